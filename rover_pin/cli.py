@@ -1,0 +1,187 @@
+"""The ``rover-pin`` command line: thin subcommands over the Python API.
+
+Exit status: 0 on success, 2 for bad input (one line on stderr, nothing written), 3 for a failed simulation.
+Heavy modules (Pinocchio, scipy, matplotlib) are imported inside the subcommands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from . import __version__
+
+EXIT_INPUT = 2
+EXIT_SIMULATION = 3
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line (exit status 2)."""
+
+    def error(self, message):
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite float (rejects NaN and infinities)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite float > 0."""
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def float_list(text: str) -> list[float]:
+    """argparse type: comma-separated finite floats."""
+    return [finite_float(part) for part in text.split(",") if part.strip()]
+
+
+def _add_analyze(sub):
+    p = sub.add_parser(
+        "analyze", help="observative reactions of a URDF rover (no soil parameters needed)",
+        description="Impose no slip and no penetration at every wheel and report the reactions the terrain must "
+                    "supply (KKT solve through Pinocchio). Give the required forward acceleration (--accel, Eq. 18 "
+                    "of the paper) or the total drive torque (--torque, Eq. 13). Signs: tangential > 0 when the "
+                    "ground pushes the wheel forward along the terrain; normal > 0 when it pushes the wheel out of "
+                    "the ground; drive torque about the wheel joint's URDF axis.")
+    p.add_argument("urdf", help="rover URDF (REP 103: x forward, y left, z up)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--accel", type=finite_float, metavar="M_S2",
+                      help="forward acceleration of the COM along the terrain [m/s^2] (default 0)")
+    mode.add_argument("--torque", type=finite_float, metavar="N_M", help="total drive torque [N·m], forward > 0")
+    split = p.add_mutually_exclusive_group()
+    split.add_argument("--alpha", type=finite_float, metavar="A",
+                       help="two-axle torque split T_rear = A · T_front (Eq. 26)")
+    split.add_argument("--split", type=float_list, metavar="a,b,...",
+                       help="torque ratios per wheel (front to rear) or per axle (default: equal per wheel)")
+    p.add_argument("--speed", type=finite_float, default=0.0, metavar="M_S", help="forward speed [m/s] (default 0)")
+    terrain = p.add_mutually_exclusive_group()
+    terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
+    terrain.add_argument("--profile", metavar="FILE", help="height profile CSV with columns x_m,z_m")
+    p.add_argument("--x", type=finite_float, default=0.0, metavar="M", help="abscissa of the chassis [m]")
+    p.add_argument("--indicators", action="store_true", help="also list every indicator in the table")
+    p.add_argument("--json", action="store_true", help="print the JSON contract instead of a table")
+    p.set_defaults(handler=_cmd_analyze)
+
+
+def _fmt(value, digits=3):
+    if value is None:
+        return "-"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "inf"
+    return f"{value:.{digits}f}"
+
+
+def _table(headers, rows) -> str:
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
+    lines = ["  ".join(str(h).ljust(w) for h, w in zip(headers, widths)),
+             "  ".join("-" * w for w in widths)]
+    for row in rows:
+        lines.append("  ".join(str(c).rjust(w) if i else str(c).ljust(w) for i, (c, w) in
+                               enumerate(zip(row, widths))))
+    return "\n".join(lines)
+
+
+def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool = False) -> str:
+    """Terminal table of an observative result."""
+
+    def det(t, n):
+        return {(True, True): "yes", (False, True): "normal only", (True, False): "tangential only"}.get(
+            (t, n), "no")
+
+    given = "given" if result.mode == "accel" else "resulting"
+    head = (f"{result.rover} on {terrain_name}: acceleration {result.accel_m_s2:.4g} m/s^2 ({given}), total drive "
+            f"torque {result.total_torque_Nm:.4g} N·m, speed {result.speed_m_s:.3g} m/s")
+    wheel_rows = [[w.joint, _fmt(w.x_m), _fmt(w.radius_m), _fmt(w.tangential_N, 2), _fmt(w.normal_N, 2),
+                   _fmt(w.friction_ratio), _fmt(w.drive_torque_Nm), det(w.tangential_determinate, w.normal_determinate)]
+                  for w in result.wheels]
+    parts = [head, "", _table(["wheel (front to rear)", "x [m]", "r [m]", "tangential [N]", "normal [N]",
+                               "friction |t|/n", "drive torque [N·m]", "determinate"], wheel_rows)]
+    if len(result.axles) < len(result.wheels) or show_all:
+        axle_rows = [[", ".join(a.joints), _fmt(a.x_m), _fmt(a.tangential_N, 2), _fmt(a.normal_N, 2),
+                      det(a.tangential_determinate, a.normal_determinate)] for a in result.axles]
+        parts += ["", _table(["axle", "x [m]", "tangential [N]", "normal [N]", "determinate"], axle_rows)]
+    if result.rank_deficiency:
+        parts += ["", f"note: the constraints are redundant (rank deficiency {result.rank_deficiency}); "
+                      "undetermined reactions show the minimum-norm solution."]
+    ind = indicators_dict
+    lines = [f"max friction ratio            {_fmt(ind['max_friction_ratio'])} ({ind['max_friction_ratio_joint']})",
+             f"normal load spread (axles)    {_fmt(ind['normal_load_spread_N'], 2)} N",
+             f"COM shift for equal loads     {_fmt(ind['com_shift_equal_loads_m'], 4)} m of the chassis COM "
+             f"({_fmt(ind['total_com_shift_equal_loads_m'], 4)} m of the rover COM), > 0 forward"]
+    if show_all:
+        lines += [f"normal load ratio min/max     {_fmt(ind['normal_load_ratio'])}",
+                  f"front - rear normal load      {_fmt(ind['front_rear_normal_difference_N'], 2)} N"]
+    parts += ["", *lines, f"KKT relative residual         {result.kkt_residual:.1e}"]
+    return "\n".join(parts)
+
+
+def _cmd_analyze(args) -> int:
+    from .indicators import indicators
+    from .io import dumps
+    from .model import load_rover
+    from .observative import ObservativeProblem, split_weights
+    from .terrain import make_terrain
+
+    rover = load_rover(args.urdf)
+    terrain = make_terrain(args.slope, args.profile)
+    problem = ObservativeProblem(rover, terrain, speed_m_s=args.speed, x_m=args.x)
+    weights = split_weights(rover, alpha=args.alpha, split=args.split)
+    result = problem.solve(accel_m_s2=args.accel, torque_Nm=args.torque, weights=weights)
+    ind = indicators(problem, result)
+    if args.json:
+        payload = result.to_dict()
+        payload["indicators"] = ind
+        payload["terrain"] = terrain.name
+        payload["total_mass_kg"] = rover.total_mass_kg
+        payload["urdf_sha256"] = rover.digest
+        print(dumps(payload))
+    else:
+        print(analysis_report(result, ind, terrain.name, show_all=args.indicators))
+    return 0
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``rover-pin`` with all subcommands."""
+    parser = _Parser(prog="rover-pin", description="Analyse wheeled rovers on soft soil with Pinocchio: "
+                     "observative constraint reactions (no soil parameters) and predictive terramechanics.")
+    parser.add_argument("--version", action="version", version=f"rover-pin {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for add in _SUBCOMMANDS:
+        add(sub)
+    return parser
+
+
+_SUBCOMMANDS = [_add_analyze]
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status."""
+    from .errors import RoverPinError
+
+    parser = get_argument_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        return args.handler(args)
+    except RoverPinError as e:
+        print(f"rover-pin {args.command}: error: {e}", file=sys.stderr)
+        return e.exit_status
+    except KeyboardInterrupt:
+        print("rover-pin: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0

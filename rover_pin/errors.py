@@ -1,0 +1,180 @@
+"""rover-pin's exception hierarchy.
+
+Every error a user can cause derives from :class:`InputError` (CLI exit status 2); every failure of a simulation
+derives from :class:`SimulationError` (exit status 3). Errors raised by Pinocchio, URDF parsers or solvers are
+re-raised as one of these, chained with ``from e``. Each exception carries the offending value as attributes, and
+its message says what is wrong and how to fix it, in one line.
+"""
+
+from __future__ import annotations
+
+
+class RoverPinError(Exception):
+    """Base class of all rover-pin errors."""
+
+    exit_status = 1
+
+
+class InputError(RoverPinError):
+    """Bad input from the user: a file, a model, an option. CLI exit status 2."""
+
+    exit_status = 2
+
+
+class URDFError(InputError):
+    """The file is missing, is not XML, is unsafe XML, or is not a usable URDF.
+
+    Attributes:
+        path: The file at fault.
+        reason: What is wrong with it.
+    """
+
+    def __init__(self, path, reason: str):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{self.path}: {reason}")
+
+
+class NoWheelsError(InputError):
+    """The URDF has no joint that rover-pin recognises as a wheel.
+
+    Attributes:
+        path: The URDF.
+        joints: Names of the joints it does have.
+    """
+
+    def __init__(self, path, joints):
+        self.path = str(path)
+        self.joints = list(joints)
+        super().__init__(
+            f"{self.path}: no wheels found; a wheel is a continuous or revolute joint about ±y (REP 103) whose child "
+            f"link has a cylinder or sphere collision shape (joints seen: {', '.join(self.joints) or 'none'})"
+        )
+
+
+class InvalidInertiaError(InputError):
+    """A link has a non-positive mass or inertia, or a wheel a non-positive radius.
+
+    Attributes:
+        link: Link name.
+        quantity: Which quantity ("mass", "inertia", "radius", ...).
+        value: The offending value.
+    """
+
+    def __init__(self, link: str, quantity: str, value, hint: str = ""):
+        self.link = link
+        self.quantity = quantity
+        self.value = value
+        hint = hint or f"give link '{link}' a positive {quantity}"
+        super().__init__(f"link '{link}' has {quantity} {value}; {hint}")
+
+
+class TerrainContactError(InputError):
+    """The wheels cannot all touch the terrain at once.
+
+    Attributes:
+        gaps_m: Mapping wheel joint -> remaining gap to the terrain [m] after settling.
+    """
+
+    def __init__(self, gaps_m: dict, hint: str = ""):
+        self.gaps_m = dict(gaps_m)
+        worst = ", ".join(f"{k}: {v * 1e3:+.3g} mm" for k, v in self.gaps_m.items())
+        hint = hint or "check the wheel positions and radii in the URDF, or the terrain"
+        super().__init__(f"the wheels cannot all touch the terrain (gaps {worst}); {hint}")
+
+
+class TerrainError(InputError):
+    """A terrain description (slope, profile file) is invalid.
+
+    Attributes:
+        source: The profile file or description.
+        reason: What is wrong.
+    """
+
+    def __init__(self, source, reason: str):
+        self.source = str(source)
+        self.reason = reason
+        super().__init__(f"{self.source}: {reason}")
+
+
+class SplitError(InputError):
+    """A torque split is singular (sums to zero, e.g. alpha = -1) or does not fit the rover.
+
+    Attributes:
+        split: The split given.
+    """
+
+    def __init__(self, split, reason: str):
+        self.split = split
+        super().__init__(f"torque split {split}: {reason}")
+
+
+class OptionError(InputError):
+    """An option value is invalid (NaN, infinite, out of range).
+
+    Attributes:
+        option: The option's name.
+        value: The value given.
+    """
+
+    def __init__(self, option: str, value, reason: str):
+        self.option = option
+        self.value = value
+        super().__init__(f"{option} {value!r}: {reason}")
+
+
+class SpecificationError(InputError):
+    """The kinematic specifications contradict each other (the KKT system has no solution).
+
+    Attributes:
+        residual: The relative residual of the least-squares solution.
+    """
+
+    def __init__(self, residual: float, reason: str):
+        self.residual = residual
+        super().__init__(f"{reason} (relative KKT residual {residual:.2e})")
+
+
+class SoilError(InputError):
+    """An unknown soil, or a malformed soil file or value.
+
+    Attributes:
+        soil: The soil name or file.
+    """
+
+    def __init__(self, soil, reason: str):
+        self.soil = str(soil)
+        super().__init__(f"soil {self.soil}: {reason}")
+
+
+class WheelStateError(InputError):
+    """A wheel geometry or state outside the model's domain (r <= 0, z >= r, |slip| > 1, ...).
+
+    Attributes:
+        quantity: The quantity at fault.
+        value: Its value.
+    """
+
+    def __init__(self, quantity: str, value, reason: str):
+        self.quantity = quantity
+        self.value = value
+        super().__init__(f"{quantity} = {value}: {reason}")
+
+
+class SimulationError(RoverPinError):
+    """A simulation failed (a wheel sank to its radius, the rover tipped, the integrator failed). Exit status 3.
+
+    Attributes:
+        time_s: Simulation time of the failure [s].
+        wheel: The wheel joint involved, if any.
+    """
+
+    exit_status = 3
+
+    def __init__(self, reason: str, time_s: float | None = None, wheel: str | None = None):
+        self.reason = reason
+        self.time_s = time_s
+        self.wheel = wheel
+        where = f" at t = {time_s:.3f} s" if time_s is not None else ""
+        which = f" (wheel {wheel})" if wheel else ""
+        super().__init__(f"simulation failed{where}{which}: {reason}")

@@ -1,0 +1,440 @@
+"""Observative analysis: the terrain reactions that keep every wheel rolling without slip or penetration.
+
+Two problems (paper, Section 3):
+
+* **accel** (Eq. 18): the forward acceleration of the COM along the terrain is given [m/s^2]. The unknowns are the
+  joint accelerations, the reactions and the total drive torque T, distributed over the wheels by a split.
+* **torque** (Eq. 13): the total drive torque T [N·m] is given and distributed by the split. The unknowns are the
+  joint accelerations and the reactions; the acceleration follows.
+
+The KKT system solved here, with unknowns x = [a (nv); lambda_t; lambda_n; mu (couplings); T (accel mode only)]:
+
+    M a - A^T lambda - C^T mu - S^T w T = -b          (dynamics; b = Coriolis + gravity)
+    A a = -drift                                      (no slip, no penetration)
+    C a = 0                                           (mimic couplings)
+    B a = accel - drift_B                             (accel mode: the required motion)
+
+**Signs of the multipliers** (the result's fields): ``lambda_t`` [N] is the ground's force on the wheel along the
+contact tangent t, > 0 when the ground pushes the wheel forward along the terrain; ``lambda_n`` [N] is along the
+normal n, > 0 when the ground pushes the wheel away from the terrain; ``mu`` [N·m] is the coupling torque on a
+follower joint about its axis (-multiplier · mu acts on the leader). ``T`` [N·m] is the total drive torque in the
+forward-rolling sense; each wheel receives ``drive_torque = axis_sign * w_i * T`` about its URDF joint axis, with
+sum(w) = 1.
+
+The system is solved by SVD. When it is rank deficient (coupled wheels, left/right pairs in the plane, three or more
+axles on one rigid chassis), the minimum-norm solution is returned and each reaction is flagged determinate only if
+it is the same in every solution; linear combinations (per-axle totals) are flagged the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contact import ContactKinematics, contact_kinematics, settle
+from .errors import OptionError, SpecificationError, SplitError
+from .model import Rover, axles
+from .terrain import Slope, Terrain
+
+RANK_TOLERANCE = 1e-10
+"""Singular values below this fraction of the largest count as zero [-]."""
+DETERMINACY_TOLERANCE = 1e-7
+"""A component is determinate when its projection on the null space is below this [-]."""
+CONSISTENCY_TOLERANCE = 1e-7
+"""Largest relative KKT residual accepted; above it the specifications contradict each other [-]."""
+
+
+@dataclass(frozen=True)
+class WheelReaction:
+    """Reaction at one wheel's contact point (see the module docstring for the signs).
+
+    Attributes:
+        joint: Wheel joint name.
+        x_m: Contact point x in the world frame [m].
+        radius_m: Wheel radius [m].
+        tangential_N: Ground force along the terrain tangent [N], > 0 pushing the wheel forward.
+        normal_N: Ground force along the terrain normal [N], > 0 pushing the wheel out of the ground.
+        friction_ratio: Required friction |tangential| / normal [-]; inf if normal <= 0 (the wheel would lift).
+        drive_torque_Nm: Drive torque about the wheel joint's URDF axis [N·m].
+        tangential_determinate: Whether the tangential reaction is determined by the model.
+        normal_determinate: Whether the normal reaction is determined by the model.
+        contact_angle_rad: Terrain angle at the contact [rad], > 0 uphill.
+    """
+
+    joint: str
+    x_m: float
+    radius_m: float
+    tangential_N: float
+    normal_N: float
+    friction_ratio: float
+    drive_torque_Nm: float
+    tangential_determinate: bool
+    normal_determinate: bool
+    contact_angle_rad: float
+
+
+@dataclass(frozen=True)
+class AxleReaction:
+    """Per-axle totals of wheels that share an axle position (what the planar model determines).
+
+    Attributes:
+        x_m: Mean contact x of the axle's wheels in the world frame [m].
+        joints: Its wheel joints.
+        tangential_N: Sum of tangential reactions [N].
+        normal_N: Sum of normal reactions [N].
+        tangential_determinate: Whether the sum is determined.
+        normal_determinate: Whether the sum is determined.
+    """
+
+    x_m: float
+    joints: tuple
+    tangential_N: float
+    normal_N: float
+    tangential_determinate: bool
+    normal_determinate: bool
+
+
+@dataclass(frozen=True, eq=False)
+class ObservativeResult:
+    """Frozen result of an observative solve.
+
+    Attributes:
+        rover: Rover name.
+        mode: "accel" (Eq. 18) or "torque" (Eq. 13).
+        accel_m_s2: Forward acceleration of the COM along the terrain [m/s^2] (given or resulting).
+        total_torque_Nm: Total drive torque in the forward-rolling sense [N·m] (resulting or given).
+        slope_deg: Terrain slope [deg] (> 0 uphill), or the mean contact angle on a profile.
+        speed_m_s: Forward speed of the COM [m/s].
+        wheels: Reactions per wheel, front to rear.
+        axles: Totals per axle, front to rear.
+        coupling_torques_Nm: Multipliers of the mimic couplings [N·m].
+        joint_accelerations: a = dv/dt (nv).
+        kkt_residual: Relative residual ||K x - r|| / ||r|| of the KKT solve [-].
+        rank_deficiency: Dimension of the KKT null space (0 when everything is determined).
+        weights: Torque split w per wheel (sum 1).
+        q: Configuration.
+        v: Velocity.
+        kinematics: The contact kinematics used.
+    """
+
+    rover: str
+    mode: str
+    accel_m_s2: float
+    total_torque_Nm: float
+    slope_deg: float
+    speed_m_s: float
+    wheels: tuple
+    axles: tuple
+    coupling_torques_Nm: tuple
+    joint_accelerations: np.ndarray
+    kkt_residual: float
+    rank_deficiency: int
+    weights: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    kinematics: ContactKinematics = field(repr=False)
+
+    def tangential_N(self) -> np.ndarray:
+        """Tangential reactions per wheel [N]."""
+        return np.array([w.tangential_N for w in self.wheels])
+
+    def normal_N(self) -> np.ndarray:
+        """Normal reactions per wheel [N]."""
+        return np.array([w.normal_N for w in self.wheels])
+
+    def to_dict(self) -> dict:
+        """The JSON contract of ``rover-pin analyze --json`` (without indicators)."""
+        return {
+            "rover": self.rover,
+            "mode": self.mode,
+            "accel_m_s2": self.accel_m_s2,
+            "total_torque_Nm": self.total_torque_Nm,
+            "slope_deg": self.slope_deg,
+            "speed_m_s": self.speed_m_s,
+            "wheels": [
+                {"joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m, "tangential_N": w.tangential_N,
+                 "normal_N": w.normal_N, "friction_ratio": w.friction_ratio, "drive_torque_Nm": w.drive_torque_Nm,
+                 "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
+                 "contact_angle_rad": w.contact_angle_rad}
+                for w in self.wheels
+            ],
+            "axles": [
+                {"x_m": a.x_m, "joints": list(a.joints), "tangential_N": a.tangential_N, "normal_N": a.normal_N,
+                 "tangential_determinate": a.tangential_determinate, "normal_determinate": a.normal_determinate}
+                for a in self.axles
+            ],
+            "coupling_torques_Nm": list(self.coupling_torques_Nm),
+            "kkt_residual": self.kkt_residual,
+            "rank_deficiency": self.rank_deficiency,
+        }
+
+
+def split_weights(rover: Rover, alpha: float | None = None, split=None) -> np.ndarray:
+    """Torque split as weights per wheel (front to rear), summing to 1.
+
+    Args:
+        alpha: Two-axle ratio T_rear = alpha · T_front (Eq. 26): front axle 1/(1+alpha), rear alpha/(1+alpha),
+            shared equally by the wheels of an axle.
+        split: Ratios per wheel (front to rear) or per axle; normalised by their sum.
+
+    Default: equal torque on every wheel.
+
+    Raises:
+        SplitError: alpha = -1, a split summing to zero, alpha on a rover without exactly two axles, or a split
+            whose length matches neither the wheels nor the axles.
+    """
+    groups = axles(rover)
+    n = len(rover.wheels)
+    if alpha is not None and split is not None:
+        raise SplitError(split, "give either alpha or a split, not both")
+    if alpha is not None:
+        alpha = float(alpha)
+        if not math.isfinite(alpha):
+            raise SplitError(alpha, "alpha must be finite")
+        if len(groups) != 2:
+            raise SplitError(alpha, f"alpha needs exactly two axles but the rover has {len(groups)}; use a split "
+                             "with one ratio per wheel")
+        split = [1.0, alpha]
+    if split is None:
+        return np.full(n, 1.0 / n)
+    ratios = np.asarray([float(s) for s in split])
+    if not np.all(np.isfinite(ratios)):
+        raise SplitError(list(split), "ratios must be finite")
+    if ratios.size == n:
+        per_wheel = ratios
+    elif ratios.size == len(groups):
+        per_wheel = np.zeros(n)
+        for ratio, group in zip(ratios, groups):
+            per_wheel[group] = ratio / len(group)
+    else:
+        raise SplitError(list(split), f"give {n} ratios (one per wheel, front to rear) or {len(groups)} "
+                         "(one per axle)")
+    total = per_wheel.sum()
+    if abs(total) < 1e-12 * max(1.0, np.abs(per_wheel).max()):
+        raise SplitError(list(split), "the ratios sum to zero (alpha = -1), so no total torque can be split; "
+                         "choose another ratio")
+    return per_wheel / total
+
+
+def coupling_rows(rover: Rover) -> np.ndarray:
+    """Rows C of the mimic couplings, C v = v_follower - multiplier · v_leader = 0; (n_couplings, nv)."""
+    rows = np.zeros((len(rover.couplings), rover.model.nv))
+    for k, c in enumerate(rover.couplings):
+        rows[k, c.idx_v_follower] += 1.0
+        rows[k, c.idx_v_leader] -= c.multiplier
+    return rows
+
+
+def _finite(name: str, value) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise OptionError(name, value, "must be a finite number")
+    return value
+
+
+class ObservativeProblem:
+    """An observative problem at one state: settle once, then solve for many accelerations, torques or splits.
+
+    Args:
+        rover: The rover.
+        terrain: The terrain (default flat).
+        speed_m_s: Forward speed of the COM along the terrain [m/s].
+        x_m: Abscissa of the chassis root [m].
+        q: A configuration to use instead of settling (the wheels must touch the terrain).
+    """
+
+    def __init__(self, rover: Rover, terrain: Terrain | None = None, speed_m_s: float = 0.0, x_m: float = 0.0,
+                 q=None):
+        self.rover = rover
+        self.terrain = Slope(0.0) if terrain is None else terrain
+        self.speed_m_s = _finite("--speed", speed_m_s)
+        q = settle(rover, self.terrain, _finite("x", x_m)) if q is None else np.asarray(q, dtype=float)
+        kin = contact_kinematics(rover, self.terrain, q)
+        self.couplings = coupling_rows(rover)
+        if self.speed_m_s != 0.0:
+            lhs = np.vstack([kin.rows, self.couplings, kin.forward_row[None, :]])
+            rhs = np.zeros(lhs.shape[0])
+            rhs[-1] = self.speed_m_s
+            v = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
+            kin = contact_kinematics(rover, self.terrain, q, v)
+        self.kin = kin
+        nv, nw, nc = rover.model.nv, len(rover.wheels), len(rover.couplings)
+        self.nv, self.nw, self.nc = nv, nw, nc
+        self.selection = np.zeros((nv, nw))  # S^T with axis signs: generalized force of a forward drive torque
+        for i, wheel in enumerate(rover.wheels):
+            self.selection[wheel.idx_v, i] = wheel.axis_sign
+        self.axle_groups = axles(rover)
+        angles = np.arctan2(kin.tangents_in_world[:, 1], kin.tangents_in_world[:, 0])
+        self.contact_angles_rad = angles
+        self.slope_deg = float(np.degrees(np.arctan2(kin.reference_tangent_in_world[1],
+                                                     kin.reference_tangent_in_world[0])))
+        scale = float(np.max(np.diag(kin.mass_matrix)))
+        self._row_scale = 1.0 / scale
+        n_base = nv + 2 * nw + nc
+        base = np.zeros((n_base, n_base))
+        base[:nv, :nv] = kin.mass_matrix
+        base[:nv, nv:nv + 2 * nw] = -kin.rows.T
+        base[:nv, nv + 2 * nw:] = -self.couplings.T
+        base[nv:nv + 2 * nw, :nv] = kin.rows
+        base[nv + 2 * nw:, :nv] = self.couplings
+        self._base = base
+        rhs = np.zeros(n_base)
+        rhs[:nv] = -kin.nonlinear_effects
+        rhs[nv:nv + 2 * nw] = -kin.drift
+        self._base_rhs = rhs
+
+    # -- assembly and solve ------------------------------------------------------------------------------------
+    def _systems(self, mode: str, weights: np.ndarray, values: np.ndarray):
+        """Stacked KKT matrices (N, n, n) and right-hand sides (N, n) for N (weights, value) pairs."""
+        nv = self.nv
+        count = weights.shape[0]
+        torque_columns = (self.selection @ weights.T).T  # (N, nv): generalized force per unit total torque
+        if mode == "accel":
+            n = self._base.shape[0] + 1
+            K = np.zeros((count, n, n))
+            K[:, :-1, :-1] = self._base
+            K[:, :nv, -1] = -torque_columns
+            K[:, -1, :nv] = self.kin.forward_row
+            r = np.zeros((count, n))
+            r[:, :-1] = self._base_rhs
+            r[:, -1] = values - self.kin.forward_drift
+        else:
+            n = self._base.shape[0]
+            K = np.broadcast_to(self._base, (count, n, n)).copy()
+            r = np.broadcast_to(self._base_rhs, (count, n)).copy()
+            r[:, :nv] += torque_columns * values[:, None]
+        K[:, :nv, :] *= self._row_scale
+        r[:, :nv] *= self._row_scale
+        return K, r
+
+    def solve_batch(self, mode: str, values, weights) -> dict:
+        """Solve N problems at once (vectorised SVD).
+
+        Args:
+            mode: "accel" or "torque".
+            values: (N,) accelerations [m/s^2] or total torques [N·m].
+            weights: (N, n_wheels) or (n_wheels,) splits summing to 1.
+
+        Returns:
+            dict of arrays: "tangential_N" (N, nw), "normal_N" (N, nw), "total_torque_Nm" (N,), "accel_m_s2" (N,),
+            "joint_accelerations" (N, nv), "coupling_torques_Nm" (N, nc), "kkt_residual" (N,),
+            "null_space" (list of (n, k) arrays), "rank_deficiency" (N,).
+        """
+        if mode not in ("accel", "torque"):
+            raise OptionError("mode", mode, "must be 'accel' or 'torque'")
+        values = np.atleast_1d(np.asarray(values, dtype=float))
+        weights = np.asarray(weights, dtype=float)
+        if weights.ndim == 1:
+            weights = np.broadcast_to(weights, (values.size, weights.size))
+        if values.size == 1 and weights.shape[0] > 1:
+            values = np.full(weights.shape[0], values[0])
+        if not np.all(np.isfinite(values)):
+            raise OptionError("--accel" if mode == "accel" else "--torque", values.tolist(), "must be finite")
+        K, r = self._systems(mode, weights, values)
+        U, s, Vt = np.linalg.svd(K)
+        cutoff = RANK_TOLERANCE * s[:, :1]
+        keep = s > cutoff
+        s_inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
+        x = np.einsum("nji,nj,nkj,nk->ni", Vt, s_inv, U, r)
+        residual = np.linalg.norm(np.einsum("nij,nj->ni", K, x) - r, axis=1) / np.maximum(
+            np.linalg.norm(r, axis=1), 1e-300)
+        nv, nw, nc = self.nv, self.nw, self.nc
+        out = {
+            "joint_accelerations": x[:, :nv],
+            "tangential_N": x[:, nv:nv + nw],
+            "normal_N": x[:, nv + nw:nv + 2 * nw],
+            "coupling_torques_Nm": x[:, nv + 2 * nw:nv + 2 * nw + nc],
+            "kkt_residual": residual,
+            "rank_deficiency": (~keep).sum(axis=1),
+            "null_space": [Vt[i][~keep[i]].T for i in range(values.size)],
+        }
+        if mode == "accel":
+            out["total_torque_Nm"] = x[:, -1]
+            out["accel_m_s2"] = values
+        else:
+            out["total_torque_Nm"] = values
+            out["accel_m_s2"] = x[:, :nv] @ self.kin.forward_row + self.kin.forward_drift
+        return out
+
+    def solve(self, accel_m_s2: float | None = None, torque_Nm: float | None = None, weights=None,
+              check: bool = True) -> ObservativeResult:
+        """Solve one problem: give ``accel_m_s2`` (Eq. 18) or ``torque_Nm`` (Eq. 13); default accel 0.
+
+        Raises:
+            SpecificationError: The kinematic specifications contradict each other.
+        """
+        if accel_m_s2 is not None and torque_Nm is not None:
+            raise OptionError("--accel/--torque", (accel_m_s2, torque_Nm), "give one of them, not both")
+        if torque_Nm is not None:
+            mode, value = "torque", _finite("--torque", torque_Nm)
+        else:
+            mode, value = "accel", _finite("--accel", 0.0 if accel_m_s2 is None else accel_m_s2)
+        weights = split_weights(self.rover) if weights is None else np.asarray(weights, dtype=float)
+        out = self.solve_batch(mode, [value], weights[None, :])
+        residual = float(out["kkt_residual"][0])
+        if check and residual > CONSISTENCY_TOLERANCE:
+            raise SpecificationError(residual, "the kinematic specifications contradict each other (for example "
+                                     "coupled wheels of different radii cannot all roll without slip)")
+        return self._result(mode, out, weights)
+
+    def _result(self, mode: str, out: dict, weights: np.ndarray) -> ObservativeResult:
+        nv, nw = self.nv, self.nw
+        null = out["null_space"][0]
+        n_unknowns = null.shape[0]
+
+        def determinate(combination: np.ndarray) -> bool:
+            if null.shape[1] == 0:
+                return True
+            return bool(np.linalg.norm(combination @ null) <= DETERMINACY_TOLERANCE * np.linalg.norm(combination))
+
+        def unit(index: int) -> np.ndarray:
+            e = np.zeros(n_unknowns)
+            e[index] = 1.0
+            return e
+
+        tangential = out["tangential_N"][0]
+        normal = out["normal_N"][0]
+        total = float(out["total_torque_Nm"][0])
+        kin = self.kin
+        wheels = []
+        for i, wheel in enumerate(self.rover.wheels):
+            ratio = abs(tangential[i]) / normal[i] if normal[i] > 0 else math.inf
+            wheels.append(WheelReaction(
+                joint=wheel.joint, x_m=float(kin.contact_points_in_world[i, 0]), radius_m=wheel.radius_m,
+                tangential_N=float(tangential[i]), normal_N=float(normal[i]), friction_ratio=float(ratio),
+                drive_torque_Nm=float(wheel.axis_sign * weights[i] * total),
+                tangential_determinate=determinate(unit(nv + i)), normal_determinate=determinate(unit(nv + nw + i)),
+                contact_angle_rad=float(self.contact_angles_rad[i])))
+        axle_list = []
+        for group in self.axle_groups:
+            comb_t, comb_n = np.zeros(n_unknowns), np.zeros(n_unknowns)
+            comb_t[[nv + i for i in group]] = 1.0
+            comb_n[[nv + nw + i for i in group]] = 1.0
+            axle_list.append(AxleReaction(
+                x_m=float(np.mean(kin.contact_points_in_world[group, 0])),
+                joints=tuple(self.rover.wheels[i].joint for i in group),
+                tangential_N=float(tangential[group].sum()), normal_N=float(normal[group].sum()),
+                tangential_determinate=determinate(comb_t), normal_determinate=determinate(comb_n)))
+        return ObservativeResult(
+            rover=self.rover.name, mode=mode, accel_m_s2=float(out["accel_m_s2"][0]), total_torque_Nm=total,
+            slope_deg=self.slope_deg, speed_m_s=self.speed_m_s, wheels=tuple(wheels), axles=tuple(axle_list),
+            coupling_torques_Nm=tuple(float(c) for c in out["coupling_torques_Nm"][0]),
+            joint_accelerations=out["joint_accelerations"][0].copy(), kkt_residual=float(out["kkt_residual"][0]),
+            rank_deficiency=int(out["rank_deficiency"][0]), weights=np.array(weights, dtype=float),
+            q=kin.q.copy(), v=kin.v.copy(), kinematics=kin)
+
+
+def analyze(rover: Rover, terrain: Terrain | None = None, *, accel_m_s2: float | None = None,
+            torque_Nm: float | None = None, alpha: float | None = None, split=None, speed_m_s: float = 0.0,
+            x_m: float = 0.0) -> ObservativeResult:
+    """Observative reactions of a rover on a terrain (flat by default).
+
+    Give ``accel_m_s2`` (required motion, Eq. 18; the default with 0) or ``torque_Nm`` (total drive torque,
+    Eq. 13). The split is ``alpha`` (T_rear = alpha · T_front) or ``split`` (ratios per wheel or per axle);
+    the default is equal torque on every wheel.
+    """
+    problem = ObservativeProblem(rover, terrain, speed_m_s=speed_m_s, x_m=x_m)
+    weights = split_weights(rover, alpha=alpha, split=split)
+    return problem.solve(accel_m_s2=accel_m_s2, torque_Nm=torque_Nm, weights=weights)
