@@ -70,6 +70,10 @@ def _add_analyze(sub):
     terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
     terrain.add_argument("--profile", metavar="FILE", help="height profile CSV with columns x_m,z_m")
     p.add_argument("--x", type=finite_float, default=0.0, metavar="M", help="abscissa of the chassis [m]")
+    p.add_argument("--ignore-mimic", action="store_true",
+                   help="drive <mimic>-coupled wheels independently (needed where coupled wheels would have to slip)")
+    p.add_argument("--lock-passive", action="store_true",
+                   help="lock passive joints about ±y (arms, legs) at zero; by default they are free rockers/bogies")
     p.add_argument("--indicators", action="store_true", help="also list every indicator in the table")
     p.add_argument("--json", action="store_true", help="print the JSON contract instead of a table")
     p.set_defaults(handler=_cmd_analyze)
@@ -93,7 +97,7 @@ def _table(headers, rows) -> str:
     return "\n".join(lines)
 
 
-def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool = False) -> str:
+def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool = False, rover=None) -> str:
     """Terminal table of an observative result."""
 
     def det(t, n):
@@ -115,6 +119,15 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
     if result.rank_deficiency:
         parts += ["", f"note: the constraints are redundant (rank deficiency {result.rank_deficiency}); "
                       "undetermined reactions show the minimum-norm solution."]
+    if abs(result.chassis_pitch_accel_rad_s2) > 1e-9:
+        parts += ["", f"warning: the wheels do not hold the chassis pitch (pitch acceleration "
+                      f"{result.chassis_pitch_accel_rad_s2:.3g} rad/s^2, > 0 nose down): fewer than two axles or a free "
+                      "passive joint; the rover would tip."]
+    moving = {k: v for k, v in (result.passive_joint_accelerations(rover) if rover else {}).items() if abs(v) > 1e-9}
+    if moving:
+        names = ", ".join(list(moving)[:6]) + (f" and {len(moving) - 6} more" if len(moving) > 6 else "")
+        parts += ["", f"warning: passive joints accelerate ({names}): the mechanism is not in equilibrium; lock "
+                      "them with --lock-passive if they are not rockers or bogies."]
     ind = indicators_dict
     lines = [f"max friction ratio            {_fmt(ind['max_friction_ratio'])} ({ind['max_friction_ratio_joint']})",
              f"normal load spread (axles)    {_fmt(ind['normal_load_spread_N'], 2)} N",
@@ -134,9 +147,9 @@ def _cmd_analyze(args) -> int:
     from .observative import ObservativeProblem, split_weights
     from .terrain import make_terrain
 
-    rover = load_rover(args.urdf)
+    rover = load_rover(args.urdf, lock_passive=args.lock_passive)
     terrain = make_terrain(args.slope, args.profile)
-    problem = ObservativeProblem(rover, terrain, speed_m_s=args.speed, x_m=args.x)
+    problem = ObservativeProblem(rover, terrain, speed_m_s=args.speed, x_m=args.x, couplings=not args.ignore_mimic)
     weights = split_weights(rover, alpha=args.alpha, split=args.split)
     result = problem.solve(accel_m_s2=args.accel, torque_Nm=args.torque, weights=weights)
     ind = indicators(problem, result)
@@ -146,9 +159,10 @@ def _cmd_analyze(args) -> int:
         payload["terrain"] = terrain.name
         payload["total_mass_kg"] = rover.total_mass_kg
         payload["urdf_sha256"] = rover.digest
+        payload["passive_joint_accelerations_rad_s2"] = result.passive_joint_accelerations(rover)
         print(dumps(payload))
     else:
-        print(analysis_report(result, ind, terrain.name, show_all=args.indicators))
+        print(analysis_report(result, ind, terrain.name, show_all=args.indicators, rover=rover))
     return 0
 
 

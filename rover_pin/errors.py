@@ -46,9 +46,10 @@ class NoWheelsError(InputError):
     def __init__(self, path, joints):
         self.path = str(path)
         self.joints = list(joints)
+        shown = ", ".join(self.joints[:8]) + (f" and {len(self.joints) - 8} more" if len(self.joints) > 8 else "")
         super().__init__(
             f"{self.path}: no wheels found; a wheel is a continuous or revolute joint about ±y (REP 103) whose child "
-            f"link has a cylinder or sphere collision shape (joints seen: {', '.join(self.joints) or 'none'})"
+            f"link has a cylinder or sphere collision shape (joints seen: {shown or 'none'})"
         )
 
 

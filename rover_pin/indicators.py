@@ -42,7 +42,8 @@ def _axle_loads(problem: ObservativeProblem, result: ObservativeResult, shift_m:
     chassis.lever = lever
     rover.model.inertias[rover.chassis_joint_id] = chassis
     rover.data = rover.model.createData()
-    shifted = ObservativeProblem(rover, problem.terrain, speed_m_s=problem.speed_m_s, q=result.q)
+    shifted = ObservativeProblem(rover, problem.terrain, speed_m_s=problem.speed_m_s, q=result.q,
+                                 couplings=problem.nc > 0)
     if result.mode == "accel":
         out = shifted.solve(accel_m_s2=result.accel_m_s2, weights=result.weights, check=False)
     else:

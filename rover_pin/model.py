@@ -167,7 +167,7 @@ def parse_safe_xml(data: bytes, source):
         raise URDFError(source, "contains a DTD or entity declaration, which URDF does not use; remove the "
                         "<!DOCTYPE>/<!ENTITY> lines")
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False,
-                             remove_blank_text=True)
+                             remove_blank_text=True, remove_comments=True, remove_pis=True)
     try:
         root = etree.parse(io.BytesIO(data), parser).getroot()
     except etree.XMLSyntaxError as e:
@@ -179,20 +179,47 @@ def parse_safe_xml(data: bytes, source):
 
 
 def _check_inertials(robot, source):
+    """Refuse negative or non-finite masses and inertias that are not positive semi-definite.
+
+    A link with zero mass and zero inertia is a massless frame (sensors, footprints), which URDFs use widely; it is
+    accepted here. The chassis and the wheels must have positive mass and inertia (checked later), and any massless
+    moving part is caught by the mass-matrix check.
+    """
     for link in robot.links:
         inertial = link.inertial
         if inertial is None:
             continue
         mass = inertial.mass if inertial.mass is not None else 0.0
-        if not math.isfinite(mass) or mass <= 0.0:
+        if not math.isfinite(mass) or mass < 0.0:
             raise InvalidInertiaError(link.name, "mass", mass, f"give link '{link.name}' a positive <mass> [kg]")
         inertia = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), dtype=float)
         if not np.all(np.isfinite(inertia)):
             raise InvalidInertiaError(link.name, "inertia", inertia.tolist())
         eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
-        if eig[0] <= 0.0:
+        if eig[0] < -(1e-3 * abs(eig[-1]) + 1e-6):  # tolerate round-off in published URDFs
             raise InvalidInertiaError(link.name, "inertia with principal moment", float(eig[0]),
                                       f"give link '{link.name}' a positive-definite <inertia> [kg·m^2]")
+
+
+def _check_body(model, joint_id: int, name: str, role: str, axis_local=None):
+    """The chassis and each wheel need a positive mass and inertia (after Pinocchio merges fixed children)."""
+    body = model.inertias[joint_id]
+    if not body.mass > 0.0:
+        raise InvalidInertiaError(name, "mass", float(body.mass), f"the {role} '{name}' needs a link with a "
+                                  "positive <mass> [kg]")
+    about_origin = body.matrix()[3:, 3:]  # rotational inertia about the joint origin, joint axes [kg·m^2]
+    if axis_local is None:
+        moment, label = float(about_origin[1, 1]), "pitch inertia"
+    else:
+        moment, label = float(axis_local @ about_origin @ axis_local), "inertia about its axis"
+    if not moment > 0.0:
+        raise InvalidInertiaError(name, label, moment, f"give the {role} '{name}' a positive <inertia> [kg·m^2]")
+
+
+def _root_link(robot):
+    children = {j.child for j in robot.joints}
+    roots = [link for link in robot.links if link.name not in children]
+    return roots[0] if roots else robot.links[0]
 
 
 def _wheel_shape(link, axis_local):
@@ -224,14 +251,18 @@ def _wheel_shape(link, axis_local):
     return None
 
 
-def load_rover(path) -> Rover:
+def load_rover(path, lock_passive: bool = False) -> Rover:
     """Load a URDF file as a planar rover. See :func:`rover_from_urdf_bytes`."""
     data = read_urdf_bytes(path)
-    return rover_from_urdf_bytes(data, source=str(path))
+    return rover_from_urdf_bytes(data, source=str(path), lock_passive=lock_passive)
 
 
-def rover_from_urdf_bytes(data: bytes, source: str = "<string>") -> Rover:
+def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: bool = False) -> Rover:
     """Build a :class:`Rover` from URDF bytes.
+
+    Args:
+        lock_passive: Lock the passive joints about ±y too (rockers, bogies, arms) at their zero position, making
+            the chassis rigid; by default they are free.
 
     Raises:
         URDFError: Not XML, unsafe XML, or not a URDF Pinocchio and yourdfpy accept.
@@ -285,13 +316,21 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>") -> Rover:
         about_y.add(name)
         shape = _wheel_shape(links_by_name[urdf_joint.child], axis_local)
         if shape is None:
-            passive.append(name)
+            if lock_passive and urdf_joint.mimic is None:
+                locked.append(jid)
+            else:
+                passive.append(name)
             continue
         center = data_pin.oMi[jid].translation
         wheels.append(dict(joint=name, link=urdf_joint.child, axis_sign=int(np.sign(axis_world[1])),
                            radius_m=shape[0], width_m=shape[1], center=center.copy()))
     if not wheels:
         raise NoWheelsError(source, [j.name for j in robot.joints])
+    _check_body(model, 1, _root_link(robot).name, "chassis")
+    for w in wheels:
+        urdf_joint = joints_by_name[w["joint"]]
+        axis = np.asarray(urdf_joint.axis if urdf_joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+        _check_body(model, model.getJointId(w["joint"]), w["link"], "wheel", axis / np.linalg.norm(axis))
 
     if locked:
         locked_names = tuple(model.names[j] for j in locked)
@@ -305,10 +344,6 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>") -> Rover:
     wheel_objs = []
     for w in sorted(wheels, key=lambda w: (-round(w["center"][0], 9), -round(w["center"][1], 9), w["joint"])):
         jid = model.getJointId(w["joint"])
-        inertia = model.inertias[jid]
-        if inertia.mass <= 0.0:
-            raise InvalidInertiaError(w["link"], "mass", inertia.mass, f"give the wheel link '{w['link']}' an "
-                                      "<inertial> with positive mass")
         wheel_objs.append(Wheel(joint=w["joint"], link=w["link"], joint_id=jid, idx_v=model.joints[jid].idx_v,
                                 radius_m=w["radius_m"], width_m=w["width_m"], axis_sign=w["axis_sign"],
                                 x_in_chassis_m=float(w["center"][0]), y_in_chassis_m=float(w["center"][1]),

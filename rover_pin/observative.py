@@ -136,6 +136,17 @@ class ObservativeResult:
     v: np.ndarray
     kinematics: ContactKinematics = field(repr=False)
 
+    @property
+    def chassis_pitch_accel_rad_s2(self) -> float:
+        """Pitch acceleration of the chassis [rad/s^2], > 0 nose down; nonzero when the wheels cannot hold the pitch
+        (a single axle, or free passive joints)."""
+        return float(self.joint_accelerations[2])
+
+    def passive_joint_accelerations(self, rover: Rover) -> dict:
+        """Accelerations of the passive joints [rad/s^2]: nonzero where the mechanism is not in equilibrium."""
+        return {name: float(self.joint_accelerations[rover.model.joints[rover.model.getJointId(name)].idx_v])
+                for name in rover.passive_joints}
+
     def tangential_N(self) -> np.ndarray:
         """Tangential reactions per wheel [N]."""
         return np.array([w.tangential_N for w in self.wheels])
@@ -166,6 +177,7 @@ class ObservativeResult:
                 for a in self.axles
             ],
             "coupling_torques_Nm": list(self.coupling_torques_Nm),
+            "chassis_pitch_accel_rad_s2": self.chassis_pitch_accel_rad_s2,
             "kkt_residual": self.kkt_residual,
             "rank_deficiency": self.rank_deficiency,
         }
@@ -243,24 +255,30 @@ class ObservativeProblem:
         speed_m_s: Forward speed of the COM along the terrain [m/s].
         x_m: Abscissa of the chassis root [m].
         q: A configuration to use instead of settling (the wheels must touch the terrain).
+        couplings: Impose the URDF's <mimic> couplings (default). Without them, coupled wheels are driven
+            independently by the split; use this where coupled wheels cannot all roll without slip (a coupled
+            rigid pair at different contact angles on a curved profile).
     """
 
     def __init__(self, rover: Rover, terrain: Terrain | None = None, speed_m_s: float = 0.0, x_m: float = 0.0,
-                 q=None):
+                 q=None, couplings: bool = True):
         self.rover = rover
         self.terrain = Slope(0.0) if terrain is None else terrain
         self.speed_m_s = _finite("--speed", speed_m_s)
         q = settle(rover, self.terrain, _finite("x", x_m)) if q is None else np.asarray(q, dtype=float)
         kin = contact_kinematics(rover, self.terrain, q)
-        self.couplings = coupling_rows(rover)
+        self.couplings = coupling_rows(rover) if couplings else np.zeros((0, rover.model.nv))
         if self.speed_m_s != 0.0:
             lhs = np.vstack([kin.rows, self.couplings, kin.forward_row[None, :]])
             rhs = np.zeros(lhs.shape[0])
             rhs[-1] = self.speed_m_s
             v = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
+            mismatch = float(np.linalg.norm(lhs @ v - rhs)) / abs(self.speed_m_s)
+            if mismatch > CONSISTENCY_TOLERANCE:
+                raise SpecificationError(mismatch, self._contradiction())
             kin = contact_kinematics(rover, self.terrain, q, v)
         self.kin = kin
-        nv, nw, nc = rover.model.nv, len(rover.wheels), len(rover.couplings)
+        nv, nw, nc = rover.model.nv, len(rover.wheels), self.couplings.shape[0]
         self.nv, self.nw, self.nc = nv, nw, nc
         self.selection = np.zeros((nv, nw))  # S^T with axis signs: generalized force of a forward drive torque
         for i, wheel in enumerate(rover.wheels):
@@ -270,47 +288,34 @@ class ObservativeProblem:
         self.contact_angles_rad = angles
         self.slope_deg = float(np.degrees(np.arctan2(kin.reference_tangent_in_world[1],
                                                      kin.reference_tangent_in_world[0])))
-        scale = float(np.max(np.diag(kin.mass_matrix)))
-        self._row_scale = 1.0 / scale
+        # The torque-given KKT matrix K (Eq. 13) does not depend on the split or the torque: they enter the
+        # right-hand side only, through tau = S w T. One SVD per state gives the minimum-norm solution
+        # x = x0 + T (P S) w for every (w, T); in accel mode T follows from the scalar motion row B a = accel - drift_B.
+        row_scale = 1.0 / float(np.max(np.diag(kin.mass_matrix)))  # dynamics rows in [1/kg] for conditioning
         n_base = nv + 2 * nw + nc
-        base = np.zeros((n_base, n_base))
-        base[:nv, :nv] = kin.mass_matrix
-        base[:nv, nv:nv + 2 * nw] = -kin.rows.T
-        base[:nv, nv + 2 * nw:] = -self.couplings.T
-        base[nv:nv + 2 * nw, :nv] = kin.rows
-        base[nv + 2 * nw:, :nv] = self.couplings
-        self._base = base
-        rhs = np.zeros(n_base)
-        rhs[:nv] = -kin.nonlinear_effects
-        rhs[nv:nv + 2 * nw] = -kin.drift
-        self._base_rhs = rhs
-
-    # -- assembly and solve ------------------------------------------------------------------------------------
-    def _systems(self, mode: str, weights: np.ndarray, values: np.ndarray):
-        """Stacked KKT matrices (N, n, n) and right-hand sides (N, n) for N (weights, value) pairs."""
-        nv = self.nv
-        count = weights.shape[0]
-        torque_columns = (self.selection @ weights.T).T  # (N, nv): generalized force per unit total torque
-        if mode == "accel":
-            n = self._base.shape[0] + 1
-            K = np.zeros((count, n, n))
-            K[:, :-1, :-1] = self._base
-            K[:, :nv, -1] = -torque_columns
-            K[:, -1, :nv] = self.kin.forward_row
-            r = np.zeros((count, n))
-            r[:, :-1] = self._base_rhs
-            r[:, -1] = values - self.kin.forward_drift
-        else:
-            n = self._base.shape[0]
-            K = np.broadcast_to(self._base, (count, n, n)).copy()
-            r = np.broadcast_to(self._base_rhs, (count, n)).copy()
-            r[:, :nv] += torque_columns * values[:, None]
-        K[:, :nv, :] *= self._row_scale
-        r[:, :nv] *= self._row_scale
-        return K, r
+        K = np.zeros((n_base, n_base))
+        K[:nv, :nv] = kin.mass_matrix * row_scale
+        K[:nv, nv:nv + 2 * nw] = -kin.rows.T * row_scale
+        K[:nv, nv + 2 * nw:] = -self.couplings.T * row_scale
+        K[nv:nv + 2 * nw, :nv] = kin.rows
+        K[nv + 2 * nw:, :nv] = self.couplings
+        r0 = np.zeros(n_base)
+        r0[:nv] = -kin.nonlinear_effects * row_scale
+        r0[nv:nv + 2 * nw] = -kin.drift
+        torque_rhs = np.zeros((n_base, nw))
+        torque_rhs[:nv] = self.selection * row_scale
+        U, sv, Vt = np.linalg.svd(K)
+        keep = sv > RANK_TOLERANCE * sv[0]
+        pinv = (Vt[keep].T / sv[keep]) @ U[:, keep].T
+        self.null_space = Vt[~keep].T  # (n_unknowns, k): directions that change no equation
+        self.x0 = pinv @ r0  # solution with zero drive torque
+        self.response = pinv @ torque_rhs  # change of the solution per unit drive torque on each wheel (n, nw)
+        self._error0 = K @ self.x0 - r0  # nonzero only if the system is inconsistent
+        self._error_response = K @ self.response - torque_rhs
+        self._r0, self._torque_rhs = r0, torque_rhs
 
     def solve_batch(self, mode: str, values, weights) -> dict:
-        """Solve N problems at once (vectorised SVD).
+        """Solve N problems at once (vectorised; one SVD per state was done at construction).
 
         Args:
             mode: "accel" or "torque".
@@ -319,44 +324,45 @@ class ObservativeProblem:
 
         Returns:
             dict of arrays: "tangential_N" (N, nw), "normal_N" (N, nw), "total_torque_Nm" (N,), "accel_m_s2" (N,),
-            "joint_accelerations" (N, nv), "coupling_torques_Nm" (N, nc), "kkt_residual" (N,),
-            "null_space" (list of (n, k) arrays), "rank_deficiency" (N,).
+            "joint_accelerations" (N, nv), "coupling_torques_Nm" (N, nc), "kkt_residual" (N,) and
+            "rank_deficiency" (int, the same for every split).
         """
         if mode not in ("accel", "torque"):
             raise OptionError("mode", mode, "must be 'accel' or 'torque'")
         values = np.atleast_1d(np.asarray(values, dtype=float))
-        weights = np.asarray(weights, dtype=float)
-        if weights.ndim == 1:
-            weights = np.broadcast_to(weights, (values.size, weights.size))
-        if values.size == 1 and weights.shape[0] > 1:
-            values = np.full(weights.shape[0], values[0])
+        weights = np.atleast_2d(np.asarray(weights, dtype=float))
+        count = max(values.size, weights.shape[0])
+        values = np.broadcast_to(values, (count,))
+        weights = np.broadcast_to(weights, (count, self.nw))
         if not np.all(np.isfinite(values)):
             raise OptionError("--accel" if mode == "accel" else "--torque", values.tolist(), "must be finite")
-        K, r = self._systems(mode, weights, values)
-        U, s, Vt = np.linalg.svd(K)
-        cutoff = RANK_TOLERANCE * s[:, :1]
-        keep = s > cutoff
-        s_inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
-        x = np.einsum("nji,nj,nkj,nk->ni", Vt, s_inv, U, r)
-        residual = np.linalg.norm(np.einsum("nij,nj->ni", K, x) - r, axis=1) / np.maximum(
-            np.linalg.norm(r, axis=1), 1e-300)
         nv, nw, nc = self.nv, self.nw, self.nc
-        out = {
+        per_torque = weights @ self.response.T  # (N, n): solution change per unit total torque
+        row, drift_b = self.kin.forward_row, self.kin.forward_drift
+        accel0 = row @ self.x0[:nv] + drift_b
+        if mode == "accel":
+            gain = per_torque[:, :nv] @ row  # acceleration per unit total torque
+            # A rolling rover accelerates by about 1 / (r M) [m/s^2] per N·m; far below that, no torque can move it.
+            tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                torque = np.where(np.abs(gain) > tiny, (values - accel0) / gain, np.nan)
+            accel = values
+        else:
+            torque = values
+            accel = accel0 + torque * (per_torque[:, :nv] @ row)
+        x = self.x0 + torque[:, None] * per_torque
+        error = self._error0 + torque[:, None] * (weights @ self._error_response.T)
+        scale = np.linalg.norm(self._r0 + torque[:, None] * (weights @ self._torque_rhs.T), axis=1)
+        return {
             "joint_accelerations": x[:, :nv],
             "tangential_N": x[:, nv:nv + nw],
             "normal_N": x[:, nv + nw:nv + 2 * nw],
             "coupling_torques_Nm": x[:, nv + 2 * nw:nv + 2 * nw + nc],
-            "kkt_residual": residual,
-            "rank_deficiency": (~keep).sum(axis=1),
-            "null_space": [Vt[i][~keep[i]].T for i in range(values.size)],
+            "kkt_residual": np.linalg.norm(error, axis=1) / np.maximum(scale, 1e-300),
+            "rank_deficiency": int(self.null_space.shape[1]),
+            "total_torque_Nm": torque,
+            "accel_m_s2": accel,
         }
-        if mode == "accel":
-            out["total_torque_Nm"] = x[:, -1]
-            out["accel_m_s2"] = values
-        else:
-            out["total_torque_Nm"] = values
-            out["accel_m_s2"] = x[:, :nv] @ self.kin.forward_row + self.kin.forward_drift
-        return out
 
     def solve(self, accel_m_s2: float | None = None, torque_Nm: float | None = None, weights=None,
               check: bool = True) -> ObservativeResult:
@@ -373,15 +379,23 @@ class ObservativeProblem:
             mode, value = "accel", _finite("--accel", 0.0 if accel_m_s2 is None else accel_m_s2)
         weights = split_weights(self.rover) if weights is None else np.asarray(weights, dtype=float)
         out = self.solve_batch(mode, [value], weights[None, :])
+        if not np.isfinite(out["total_torque_Nm"][0]):
+            raise SpecificationError(float("inf"), "no drive torque changes the acceleration: "
+                                     + self._contradiction())
         residual = float(out["kkt_residual"][0])
         if check and residual > CONSISTENCY_TOLERANCE:
-            raise SpecificationError(residual, "the kinematic specifications contradict each other (for example "
-                                     "coupled wheels of different radii cannot all roll without slip)")
+            raise SpecificationError(residual, self._contradiction())
         return self._result(mode, out, weights)
+
+    def _contradiction(self) -> str:
+        if self.couplings.shape[0]:
+            return ("the wheels coupled by <mimic> cannot all roll without slip here (different radii, or different "
+                    "contact angles on a curved profile); drop the couplings with --ignore-mimic (API: couplings=False)")
+        return "the kinematic specifications contradict each other (the wheels cannot all roll without slip)"
 
     def _result(self, mode: str, out: dict, weights: np.ndarray) -> ObservativeResult:
         nv, nw = self.nv, self.nw
-        null = out["null_space"][0]
+        null = self.null_space
         n_unknowns = null.shape[0]
 
         def determinate(combination: np.ndarray) -> bool:
@@ -422,19 +436,19 @@ class ObservativeProblem:
             slope_deg=self.slope_deg, speed_m_s=self.speed_m_s, wheels=tuple(wheels), axles=tuple(axle_list),
             coupling_torques_Nm=tuple(float(c) for c in out["coupling_torques_Nm"][0]),
             joint_accelerations=out["joint_accelerations"][0].copy(), kkt_residual=float(out["kkt_residual"][0]),
-            rank_deficiency=int(out["rank_deficiency"][0]), weights=np.array(weights, dtype=float),
+            rank_deficiency=int(out["rank_deficiency"]), weights=np.array(weights, dtype=float),
             q=kin.q.copy(), v=kin.v.copy(), kinematics=kin)
 
 
 def analyze(rover: Rover, terrain: Terrain | None = None, *, accel_m_s2: float | None = None,
             torque_Nm: float | None = None, alpha: float | None = None, split=None, speed_m_s: float = 0.0,
-            x_m: float = 0.0) -> ObservativeResult:
+            x_m: float = 0.0, couplings: bool = True) -> ObservativeResult:
     """Observative reactions of a rover on a terrain (flat by default).
 
     Give ``accel_m_s2`` (required motion, Eq. 18; the default with 0) or ``torque_Nm`` (total drive torque,
     Eq. 13). The split is ``alpha`` (T_rear = alpha · T_front) or ``split`` (ratios per wheel or per axle);
     the default is equal torque on every wheel.
     """
-    problem = ObservativeProblem(rover, terrain, speed_m_s=speed_m_s, x_m=x_m)
+    problem = ObservativeProblem(rover, terrain, speed_m_s=speed_m_s, x_m=x_m, couplings=couplings)
     weights = split_weights(rover, alpha=alpha, split=split)
     return problem.solve(accel_m_s2=accel_m_s2, torque_Nm=torque_Nm, weights=weights)

@@ -1,0 +1,64 @@
+"""Benchmark the observative KKT path on rover2d through the Python API, on one core, beside the closed form.
+
+Prints the rate of each path; the last line is the batch API's rate: ``evaluations_per_s N``.
+An evaluation is one observative solve (reactions, drive torque and determinacy for one acceleration and split).
+"""
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from rover_pin.closed_form import two_wheel_reactions  # noqa: E402
+from rover_pin.model import load_rover  # noqa: E402
+from rover_pin.observative import ObservativeProblem, analyze, split_weights  # noqa: E402
+from rover_pin.urdf_build import TwoWheelParams  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def rate(label, count, seconds):
+    print(f"{label:<58s} {count / seconds:>12,.0f} /s")
+    return count / seconds
+
+
+def main():
+    rover = load_rover(ROOT / "urdf" / "rover2d.urdf")
+    rng = np.random.default_rng(0)
+    n_single, n_batch = 2000, 100_000
+    accels = rng.uniform(-1, 1, n_batch)
+    alphas = rng.uniform(0, 3, n_batch)
+
+    start = time.perf_counter()
+    for k in range(50):
+        analyze(rover, accel_m_s2=accels[k], alpha=alphas[k])
+    rate("analyze() incl. settling, one call each", 50, time.perf_counter() - start)
+
+    problem = ObservativeProblem(rover)
+    weights = np.array([split_weights(rover, alpha=a) for a in alphas[:n_single]])
+    start = time.perf_counter()
+    for k in range(n_single):
+        problem.solve(accel_m_s2=accels[k], weights=weights[k])
+    rate("ObservativeProblem.solve(), one call each", n_single, time.perf_counter() - start)
+
+    all_weights = np.stack([1 / (1 + alphas), alphas / (1 + alphas)], axis=1)
+    start = time.perf_counter()
+    out = problem.solve_batch("accel", accels, all_weights)
+    batch = rate(f"ObservativeProblem.solve_batch(), {n_batch} at once", n_batch, time.perf_counter() - start)
+
+    params = TwoWheelParams()
+    start = time.perf_counter()
+    closed = two_wheel_reactions(params, accels, alphas)
+    rate(f"closed_form.two_wheel_reactions(), {n_batch} at once", n_batch, time.perf_counter() - start)
+    error = np.max(np.abs(out["tangential_N"] - np.stack(closed["tangential_N"], axis=1)))
+    print(f"max |KKT - closed form| tangential over the batch: {error:.2e} N")
+    print(f"evaluations_per_s {batch:.0f}")
+
+
+if __name__ == "__main__":
+    main()
