@@ -1,0 +1,129 @@
+"""Single-wheel problems: static sinkage under a load, slip curves, and a small object for one wheel on one soil."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import WheelStateError
+from .soil import Soil, load_soil
+from .wheel import WheelForces, check_wheel, wheel_forces
+
+GRAVITY_M_S2 = 9.81
+
+
+def static_sinkage(soil: Soil, radius_m: float, width_m: float, load_N: float, slip: float = 0.0,
+                   model: str = "bekker") -> float:
+    """Sinkage z [m] at which the soil's normal force F_n(z, slip) carries the vertical load W [N] (dz/dt = 0).
+
+    A bracketing root find (Brent) on (0, r): F_n increases with z for these models.
+
+    Raises:
+        WheelStateError: A non-positive or non-finite load, or a load the soil cannot carry before the wheel sinks
+            to its radius.
+    """
+    from scipy.optimize import brentq
+
+    check_wheel(radius_m, width_m)
+    if not (math.isfinite(load_N) and load_N > 0):
+        raise WheelStateError("load [N]", load_N, "must be a finite number > 0")
+    if not (math.isfinite(slip) and abs(slip) <= 1):
+        raise WheelStateError("slip", slip, "must be in [-1, 1]")
+
+    def excess(z):
+        return float(wheel_forces(soil, radius_m, width_m, z, slip, model=model, check=False).normal_N) - load_N
+
+    z_max = radius_m * (1.0 - 1e-9)
+    if excess(z_max) < 0:
+        raise WheelStateError("load [N]", load_N, f"soil '{soil.name}' cannot carry it: the wheel would sink to its "
+                              f"radius ({radius_m} m); use a wider or larger wheel or a smaller load")
+    return float(brentq(excess, 0.0, z_max, xtol=1e-14, rtol=1e-13, maxiter=200))
+
+
+def bekker_sinkage_approximation(soil: Soil, radius_m: float, width_m: float, load_N: float) -> float:
+    """Bekker's closed-form static sinkage z0 = [3 W / ((3 - n) (kc/b + kphi) b sqrt(D))]^(2 / (2n + 1)) [m].
+
+    An approximation: the contact arc is replaced by a chord (z ~ x^2 / D, D = 2 r) and shear is ignored, so it
+    is accurate for small z / D only.
+    """
+    n, k = soil.n, soil.modulus(width_m)
+    return (3 * load_N / ((3 - n) * k * width_m * math.sqrt(2 * radius_m))) ** (2 / (2 * n + 1))
+
+
+def critical_damping_Ns_m(soil: Soil, radius_m: float, width_m: float, load_N: float, model: str = "bekker",
+                          damping_ratio: float = 1.0) -> float:
+    """c_z [N·s/m] giving the vertical mode of a wheel carrying ``load_N`` the damping ratio ``damping_ratio``.
+
+    The soil acts as a spring of stiffness k_z = dF_n/dz at the static sinkage (central difference); with the
+    supported mass m = W / g, c_z = 2 zeta sqrt(k_z m). rover-pin's default is zeta = 1 (near-critical).
+    """
+    z0 = static_sinkage(soil, radius_m, width_m, load_N, 0.0, model)
+    dz = 1e-6 * radius_m
+    lo, hi = max(z0 - dz, 0.0), min(z0 + dz, radius_m * (1 - 1e-9))
+    fn = wheel_forces(soil, radius_m, width_m, np.array([lo, hi]), 0.0, model=model, check=False).normal_N
+    stiffness = (fn[1] - fn[0]) / (hi - lo)
+    return float(2 * damping_ratio * math.sqrt(stiffness * load_N / GRAVITY_M_S2))
+
+
+@dataclass(frozen=True)
+class WheelPoint:
+    """One steady state of a wheel: the JSON record of ``rover-pin wheel``."""
+
+    load_N: float
+    slip: float
+    sinkage_m: float
+    forces: WheelForces
+
+    def to_dict(self) -> dict:
+        f = self.forces
+        return {"load_N": self.load_N, "slip": self.slip, "sinkage_m": self.sinkage_m,
+                "theta1_rad": float(f.theta1_rad), "theta2_rad": float(f.theta2_rad),
+                "compaction_resistance_N": float(f.compaction_resistance_N), "traction_N": float(f.traction_N),
+                "normal_N": float(f.normal_N), "drawbar_pull_N": float(f.drawbar_pull_N),
+                "resisting_torque_Nm": float(f.resisting_torque_Nm)}
+
+
+@dataclass(frozen=True)
+class Wheel:
+    """One rigid wheel on one soil.
+
+    Attributes:
+        soil: The soil (a :class:`Soil`, a library name or a TOML path).
+        radius_m: Radius [m].
+        width_m: Width [m].
+        model: "bekker" or "wong-reece".
+    """
+
+    soil: Soil
+    radius_m: float
+    width_m: float
+    model: str = "bekker"
+
+    def __post_init__(self):
+        object.__setattr__(self, "soil", load_soil(self.soil))
+        check_wheel(self.radius_m, self.width_m)
+
+    def forces(self, sinkage_m, slip, sinkage_rate_m_s=0.0, damping_Ns_m: float = 0.0) -> WheelForces:
+        """Soil forces at the given states (vectorised)."""
+        return wheel_forces(self.soil, self.radius_m, self.width_m, sinkage_m, slip, sinkage_rate_m_s,
+                            model=self.model, damping_Ns_m=damping_Ns_m)
+
+    def at_load(self, load_N: float, slip: float) -> WheelPoint:
+        """Steady state under a vertical load [N] at a slip."""
+        z = static_sinkage(self.soil, self.radius_m, self.width_m, load_N, slip, self.model)
+        return WheelPoint(load_N, slip, z, self.forces(z, slip))
+
+    def at_sinkage(self, sinkage_m: float, slip: float) -> WheelPoint:
+        """State at a given sinkage [m]; the load is the normal force it carries."""
+        forces = self.forces(sinkage_m, slip)
+        return WheelPoint(float(forces.normal_N), slip, float(sinkage_m), forces)
+
+    def slip_curve(self, slips, load_N: float | None = None, sinkage_m: float | None = None) -> list[WheelPoint]:
+        """Drawbar pull, torque and sinkage against slip, at a fixed load (or a fixed sinkage)."""
+        if (load_N is None) == (sinkage_m is None):
+            raise WheelStateError("load/sinkage", (load_N, sinkage_m), "give exactly one of them")
+        if load_N is not None:
+            return [self.at_load(load_N, float(i)) for i in slips]
+        return [self.at_sinkage(sinkage_m, float(i)) for i in slips]

@@ -1,0 +1,164 @@
+"""Soils for Bekker / Wong-Reece wheel models: a frozen dataclass, a built-in library, and TOML files.
+
+Units are in the field names. Pressure-sinkage (Eq. 11 of the paper, Bekker's form):
+``sigma = (kc / b + kphi) * zeta^n`` with zeta the local sinkage [m] and b the wheel width [m]. With
+``pressure_form = "reece"`` the same fields are read as Reece's form ``sigma = (c kc + b kphi) (zeta / b)^n``, where
+kc is Reece's k'c [-] and kphi is gamma k'phi [N/m^3] (used by the Wong-Reece check case in soils.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+
+from ..errors import SoilError
+
+
+@dataclass(frozen=True)
+class Soil:
+    """Terrain parameters.
+
+    Attributes:
+        name: Short name.
+        n: Sinkage exponent [-].
+        c_Pa: Cohesion [Pa].
+        phi_deg: Internal friction angle [deg].
+        kc_N_m_n1: Cohesive modulus kc [N/m^(n+1)] (Reece form: k'c [-]).
+        kphi_N_m_n2: Frictional modulus kphi [N/m^(n+2)] (Reece form: gamma k'phi [N/m^3]).
+        K_m: Shear deformation modulus K [m].
+        c1: Wong-Reece maximum-stress angle coefficient, theta_m = (c1 + c2 i) theta_1 [-].
+        c2: Wong-Reece coefficient [-].
+        rear_ratio: Wong-Reece rear-angle ratio lambda, theta_2 = -acos(1 - lambda z / r) [-]; 0 gives theta_2 = 0.
+        pressure_form: "bekker" (default) or "reece".
+        source: Where the values come from, and which are assumed.
+    """
+
+    name: str
+    n: float
+    c_Pa: float
+    phi_deg: float
+    kc_N_m_n1: float
+    kphi_N_m_n2: float
+    K_m: float
+    c1: float = 0.18
+    c2: float = 0.32
+    rear_ratio: float = 0.0
+    pressure_form: str = "bekker"
+    source: str = ""
+
+    def __post_init__(self):
+        for f in ("n", "c_Pa", "phi_deg", "kc_N_m_n1", "kphi_N_m_n2", "K_m", "c1", "c2", "rear_ratio"):
+            value = getattr(self, f)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise SoilError(self.name, f"{f} = {value!r} must be a finite number")
+        if not 0.0 < self.n <= 3.0:
+            raise SoilError(self.name, f"n = {self.n} must be in (0, 3]")
+        if self.c_Pa < 0 or self.kc_N_m_n1 < 0 or self.kphi_N_m_n2 < 0:
+            raise SoilError(self.name, "c_Pa, kc_N_m_n1 and kphi_N_m_n2 must be >= 0")
+        if not 0.0 <= self.phi_deg < 90.0:
+            raise SoilError(self.name, f"phi_deg = {self.phi_deg} must be in [0, 90)")
+        if self.K_m <= 0:
+            raise SoilError(self.name, f"K_m = {self.K_m} must be > 0")
+        if self.kc_N_m_n1 == 0 and self.kphi_N_m_n2 == 0:
+            raise SoilError(self.name, "kc_N_m_n1 and kphi_N_m_n2 cannot both be 0 (the soil would carry no load)")
+        if not 0.0 <= self.rear_ratio <= 1.0:
+            raise SoilError(self.name, f"rear_ratio = {self.rear_ratio} must be in [0, 1]")
+        if self.pressure_form not in ("bekker", "reece"):
+            raise SoilError(self.name, f"pressure_form = {self.pressure_form!r} must be 'bekker' or 'reece'")
+
+    def modulus(self, width_m):
+        """Pressure modulus k such that sigma = k zeta^n [N/m^(n+2)], for a wheel of width b [m]."""
+        if self.pressure_form == "bekker":
+            return self.kc_N_m_n1 / width_m + self.kphi_N_m_n2
+        return (self.c_Pa * self.kc_N_m_n1 + width_m * self.kphi_N_m_n2) / width_m**self.n
+
+    def with_values(self, **changes) -> "Soil":
+        """A copy with some fields changed (validated)."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _wong(name, n, kc_k, kphi_k, c_k, phi, K, note):
+    return Soil(name, n, c_k * 1e3, phi, kc_k * 1e3, kphi_k * 1e3, K,
+                source=f"Wong, Theory of Ground Vehicles (Bekker-type values, as in soils.md); {note}")
+
+
+LIBRARY: dict[str, Soil] = {s.name: s for s in [
+    Soil("paper-table1", 1.0, 800.0, 37.2, 1370.0, 814e3, 0.025, c1=0.40, c2=0.15, rear_ratio=0.0,
+         source="Paper Table 1 (Ishigami et al. 2007 lunar regolith simulant, K from the paper); c1, c2 are "
+                "Ishigami's a0 = 0.40, a1 = 0.15; rear_ratio 0 (theta_2 = 0, as the paper's Bekker model)"),
+    _wong("dry-sand", 1.1, 0.99, 1528.43, 1.04, 28.0, 0.025, "Land Locomotion Lab dry sand; K assumed 25 mm (loose)"),
+    _wong("sandy-loam-lll-15", 0.7, 5.27, 1515.04, 1.72, 29.0, 0.015, "LLL 15% moisture; K assumed 15 mm"),
+    _wong("sandy-loam-lll-22", 0.2, 2.56, 43.12, 1.38, 38.0, 0.015, "LLL 22% moisture; K assumed 15 mm"),
+    _wong("sandy-loam-michigan-11", 0.9, 52.53, 1127.97, 4.83, 20.0, 0.015, "Michigan 11%; K assumed 15 mm"),
+    _wong("sandy-loam-michigan-23", 0.4, 11.42, 808.96, 9.65, 35.0, 0.015, "Michigan 23%; K assumed 15 mm"),
+    _wong("clayey-soil-thailand-38", 0.5, 13.19, 692.15, 4.14, 13.0, 0.006, "Thailand 38%; K assumed 6 mm (clay)"),
+    _wong("clayey-soil-thailand-55", 0.7, 16.03, 1262.53, 2.07, 10.0, 0.006, "Thailand 55%; K assumed 6 mm (clay)"),
+    _wong("heavy-clay-wes-25", 0.13, 12.70, 1555.95, 68.95, 34.0, 0.006, "WES 25%; K assumed 6 mm (clay)"),
+    _wong("lean-clay-wes-22", 0.2, 16.43, 1724.69, 68.95, 20.0, 0.006, "WES 22%; K assumed 6 mm (clay)"),
+    _wong("lete-sand", 0.79, 102.0, 5301.0, 1.3, 31.1, 0.012, "LETE sand; K 12 mm as in the Chrono demo"),
+    _wong("upland-sandy-loam-51", 1.10, 74.6, 2080.0, 3.3, 33.7, 0.015, "upland sandy loam 51%; K assumed 15 mm"),
+    _wong("snow-us", 1.6, 4.37, 196.72, 1.03, 19.7, 0.025, "US snow; K assumed 25 mm"),
+    Soil("lunar-nominal", 1.0, 170.0, 35.0, 1.4e3, 820e3, 0.018,
+         source="Nominal lunar soil (Bekker; Ding et al. 2015), as in soils.md"),
+    Soil("hit-lss1", 1.10, 250.0, 31.9, 15.6e3, 2407.4e3, 0.010, source="HIT-LSS1 lunar simulant, as in soils.md"),
+    Soil("dlr-mars", 0.8, 300.0, 17.8, 5.79e3, 180e3, 0.010,
+         source="DLR Mars soil simulant, as in soils.md; K not published there, assumed 10 mm"),
+    Soil("azimi-2013", 0.8, 234.0, 30.0, 0.0, 4.1e5, 0.013, c1=0.18, c2=0.32, pressure_form="reece",
+         source="Wong-Reece code-to-code check case (Azimi, Kovecses, Angeles 2013) in soils.md, Reece's form"),
+]}
+
+
+def _toml_loads(text: str) -> dict:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    return tomllib.loads(text)
+
+
+def soil_from_mapping(data: dict, name: str, source: str) -> Soil:
+    """Build a soil from a mapping of field names (validated; unknown or missing fields are refused)."""
+    known = {f.name for f in fields(Soil)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise SoilError(source, f"unknown field(s) {', '.join(unknown)}; known fields: {', '.join(sorted(known))}")
+    required = ["n", "c_Pa", "phi_deg", "kc_N_m_n1", "kphi_N_m_n2", "K_m"]
+    missing = [f for f in required if f not in data]
+    if missing:
+        raise SoilError(source, f"missing field(s) {', '.join(missing)}")
+    values = dict(data)
+    values.setdefault("name", name)
+    values.setdefault("source", source)
+    return Soil(**values)
+
+
+def load_soil(name_or_file) -> Soil:
+    """A library soil by name, or a soil from a TOML file (a ``[soil]`` table or top-level fields).
+
+    Raises:
+        SoilError: Unknown name (the message lists the library), unreadable, malformed or incomplete TOML.
+    """
+    if isinstance(name_or_file, Soil):
+        return name_or_file
+    text = str(name_or_file)
+    if text in LIBRARY:
+        return LIBRARY[text]
+    path = Path(text)
+    if path.suffix.lower() == ".toml" or path.exists():
+        if not path.is_file():
+            raise SoilError(text, "soil file not found")
+        try:
+            data = _toml_loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError) as e:
+            raise SoilError(text, f"cannot read the file: {e}") from e
+        except ValueError as e:  # tomllib.TOMLDecodeError is a ValueError
+            raise SoilError(text, f"malformed TOML ({e})") from e
+        table = data.get("soil", data)
+        if not isinstance(table, dict):
+            raise SoilError(text, "expected a [soil] table")
+        return soil_from_mapping(table, name=path.stem, source=str(path))
+    raise SoilError(text, f"unknown soil; known soils: {', '.join(LIBRARY)} (or give a .toml file)")

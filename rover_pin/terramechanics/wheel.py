@@ -1,0 +1,309 @@
+"""Rigid wheel on soft soil: Bekker (the paper's Eqs. 7-12) and Wong-Reece stress integrals, vectorised.
+
+Geometry and signs (wheel frame, the wheel driving forward in +x):
+    * theta [rad] is measured at the wheel centre from the downward vertical, positive toward the front;
+      the contact runs from the entry angle theta_1 = acos(1 - z / r) (front) to the exit angle theta_2 <= 0 (rear).
+    * sinkage z [m] > 0 is the depth of the lowest rim point below the undisturbed surface; the local sinkage is
+      zeta(theta) = r (cos theta - cos theta_1).
+    * slip i [-]: driving (r omega >= v): i = (r omega - v) / (r omega) in [0, 1] (the paper's definition);
+      braking or skid (v > r omega): i = (r omega - v) / v in [-1, 0). In the shear displacement the speed ratio is
+      v / (r omega) = 1 - i when driving and 1 / (1 + i) in skid.
+    * sinkage rate [m/s] = dz/dt > 0 when the wheel sinks deeper. The damping term of Eq. 9 then reads
+      F_n += c_z dz/dt, which opposes the motion (the paper writes -c_z z_dot with z_dot the upward velocity).
+
+Outputs (soil on the wheel): compaction resistance R_c [N] (rearward), traction F_t [N] (forward), normal force
+F_n [N] (upward), resisting torque T_r [N·m] (opposing the wheel's spin), drawbar pull DP = F_t - R_c [N].
+
+Quadrature: composite Gauss-Legendre panels graded geometrically toward the end where sigma ~ (theta_1 - theta)^n is
+singular (the entry angle, and theta_2 for the Wong-Reece rear region), shared by every state, so a batch of states
+is a handful of array operations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..errors import WheelStateError
+from .soil import Soil
+
+MODELS = ("bekker", "wong-reece")
+
+
+@lru_cache(maxsize=8)
+def graded_rule(panels: int = 7, order: int = 8, ratio: float = 0.18):
+    """Nodes and weights on [0, 1] of a composite Gauss rule graded geometrically toward 0."""
+    x, w = np.polynomial.legendre.leggauss(order)
+    edges = np.concatenate([[0.0], ratio ** np.arange(panels - 1, -1, -1.0)])
+    nodes = np.concatenate([lo + (hi - lo) * (x + 1) / 2 for lo, hi in zip(edges[:-1], edges[1:])])
+    weights = np.concatenate([w * (hi - lo) / 2 for lo, hi in zip(edges[:-1], edges[1:])])
+    return nodes, weights
+
+
+@dataclass(frozen=True, eq=False)
+class WheelForces:
+    """Soil forces on a wheel (arrays broadcast over the states given).
+
+    Attributes:
+        theta1_rad: Entry angle [rad].
+        theta2_rad: Exit angle [rad] (<= 0).
+        thetam_rad: Angle of maximum normal stress [rad] (Wong-Reece; 0 for Bekker).
+        compaction_resistance_N: R_c [N].
+        traction_N: F_t [N].
+        normal_N: F_n [N], including the damping term.
+        resisting_torque_Nm: T_r [N·m].
+    """
+
+    theta1_rad: np.ndarray
+    theta2_rad: np.ndarray
+    thetam_rad: np.ndarray
+    compaction_resistance_N: np.ndarray
+    traction_N: np.ndarray
+    normal_N: np.ndarray
+    resisting_torque_Nm: np.ndarray
+
+    @property
+    def drawbar_pull_N(self) -> np.ndarray:
+        """DP = F_t - R_c [N]."""
+        return self.traction_N - self.compaction_resistance_N
+
+
+def check_wheel(radius_m, width_m) -> None:
+    """Refuse non-positive or non-finite wheel dimensions."""
+    for name, value in (("radius", radius_m), ("width", width_m)):
+        if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
+            raise WheelStateError(f"{name} [m]", value, "must be a finite number > 0")
+
+
+def check_state(radius_m, sinkage_m, slip, sinkage_rate_m_s=0.0) -> None:
+    """Refuse sinkage outside [0, r), |slip| > 1, and NaN."""
+    z, i, zd = (np.asarray(a, dtype=float) for a in (sinkage_m, slip, sinkage_rate_m_s))
+    if not np.all(np.isfinite(z)):
+        raise WheelStateError("sinkage [m]", z, "must be finite")
+    if np.any(z < 0) or np.any(z >= radius_m):
+        bad = z[(z < 0) | (z >= radius_m)].ravel()[0]
+        raise WheelStateError("sinkage [m]", float(bad), f"must be in [0, r) = [0, {radius_m}) m")
+    if not np.all(np.isfinite(i)) or np.any(np.abs(i) > 1):
+        bad = i[~(np.abs(i) <= 1)].ravel()[0]
+        raise WheelStateError("slip", float(bad), "must be in [-1, 1] (> 0 driving, < 0 skid)")
+    if not np.all(np.isfinite(zd)):
+        raise WheelStateError("sinkage rate [m/s]", zd, "must be finite")
+
+
+def speed_ratio(slip):
+    """v / (r omega) from the slip: 1 - i when driving (i >= 0), 1 / (1 + i) in skid (i < 0) [-]."""
+    slip = np.asarray(slip, dtype=float)
+    return np.where(slip >= 0, 1.0 - slip, 1.0 / np.maximum(1.0 + slip, 1e-12))
+
+
+def slip_from_speeds(forward_speed_m_s, wheel_speed_m_s, regularisation_m_s: float = 1e-2):
+    """Slip from the wheel-centre speed v and the rim speed r omega [m/s], continuous through rest.
+
+    i = (r omega - v) / max(|r omega|, |v|, v_eps). For |r omega| or |v| above v_eps this is the paper's driving slip
+    or the skid slip; near rest (both below v_eps = ``regularisation_m_s``) it is linear in the speed difference,
+    so there is no division by zero and the forces are continuous. Clipped to [-1, 1].
+    """
+    v = np.asarray(forward_speed_m_s, dtype=float)
+    w = np.asarray(wheel_speed_m_s, dtype=float)
+    scale = np.maximum(np.maximum(np.abs(w), np.abs(v)), regularisation_m_s)
+    return np.clip((w - v) / scale, -1.0, 1.0)
+
+
+def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, sinkage_rate_m_s=0.0,
+                 model: str = "bekker", damping_Ns_m: float = 0.0, rear_angle: bool | None = None,
+                 check: bool = True) -> WheelForces:
+    """Soil forces on a rigid wheel, vectorised over sinkage, slip and sinkage rate.
+
+    Args:
+        soil: The soil.
+        radius_m: Wheel radius r [m].
+        width_m: Wheel width b [m].
+        sinkage_m: Sinkage z [m], 0 <= z < r.
+        slip: Slip i in [-1, 1] (see the module docstring).
+        sinkage_rate_m_s: dz/dt [m/s], > 0 sinking.
+        model: "bekker" (the paper: theta_2 = 0, sigma from Eq. 11 over the whole contact) or "wong-reece"
+            (theta_m = (c1 + c2 i) theta_1, Wong and Reece's rear-region stress).
+        damping_Ns_m: c_z of Eq. 9 [N·s/m].
+        rear_angle: Wong-Reece only: use theta_2 = -acos(1 - lambda z / r) with lambda = soil.rear_ratio (default:
+            when soil.rear_ratio > 0); otherwise theta_2 = 0.
+        check: Validate the inputs (skip in hot loops that already did).
+    """
+    if model not in MODELS:
+        raise WheelStateError("model", model, f"must be one of {', '.join(MODELS)}")
+    if check:
+        check_wheel(radius_m, width_m)
+        check_state(radius_m, sinkage_m, slip, sinkage_rate_m_s)
+    r, b = float(radius_m), float(width_m)
+    z, i, zd = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (sinkage_m, slip, sinkage_rate_m_s)))
+    shape = z.shape
+    z, i, zd = z.ravel(), i.ravel(), zd.ravel()
+    skid = i < 0
+    if skid.any() and not skid.all():  # skid states need more nodes: compute the two groups apart
+        parts = [wheel_forces(soil, r, b, z[m], i[m], zd[m], model, damping_Ns_m, rear_angle, check=False)
+                 for m in (~skid, skid)]
+        merged = {}
+        for name in ("theta1_rad", "theta2_rad", "thetam_rad", "compaction_resistance_N", "traction_N", "normal_N",
+                     "resisting_torque_Nm"):
+            out = np.empty(z.size)
+            out[~skid], out[skid] = getattr(parts[0], name), getattr(parts[1], name)
+            merged[name] = out.reshape(shape)
+        return WheelForces(**merged)
+    cos1 = 1.0 - z / r
+    theta1 = np.arccos(np.clip(cos1, -1.0, 1.0))
+    sin1 = np.sin(theta1)
+    rho = speed_ratio(i)
+    if model == "bekker":
+        thetam = np.zeros_like(theta1)
+        theta2 = np.zeros_like(theta1)
+    else:
+        thetam = np.clip(soil.c1 + soil.c2 * i, 0.0, 1.0) * theta1
+        use_rear = soil.rear_ratio > 0 if rear_angle is None else rear_angle
+        theta2 = -np.arccos(np.clip(1.0 - soil.rear_ratio * z / r, -1.0, 1.0)) if use_rear else np.zeros_like(theta1)
+    theta, weight = _contact_nodes(theta1, theta2, thetam, sin1, rho, model)
+    cos_t = np.cos(theta)
+    sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
+    np.copysign(sin_t, theta, out=sin_t)
+    sigma = _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model)
+    # Shear displacement j / r = (theta_1 - theta) - rho (sin theta_1 - sin theta), and tau (Eq. 12).
+    j = theta1[:, None] - theta
+    j -= rho[:, None] * (sin1[:, None] - sin_t)
+    j *= -r / soil.K_m
+    if np.any(rho > 1.0):  # skid: j may be negative somewhere; tau keeps the sign of j
+        shear = -np.sign(j)  # the sign of the shear displacement itself
+        np.abs(j, out=j)
+        np.expm1(j * -1.0, out=j)
+        j *= shear
+    else:
+        np.expm1(j, out=j)
+    # j now holds -(1 - exp(-|j|/K)) sign(j)
+    tau = sigma * math.tan(math.radians(soil.phi_deg))
+    tau += soil.c_Pa
+    tau *= j
+    tau *= -1.0
+    sigma *= weight
+    tau *= weight
+    scale = r * b
+    rc = scale * np.einsum("ij,ij->i", sigma, sin_t)
+    ft = scale * np.einsum("ij,ij->i", tau, cos_t)
+    fn = scale * (np.einsum("ij,ij->i", tau, sin_t) + np.einsum("ij,ij->i", sigma, cos_t)) + damping_Ns_m * zd
+    tr = r * scale * tau.sum(axis=1)
+    return WheelForces(
+        theta1_rad=theta1.reshape(shape), theta2_rad=theta2.reshape(shape), thetam_rad=thetam.reshape(shape),
+        compaction_resistance_N=rc.reshape(shape), traction_N=ft.reshape(shape), normal_N=fn.reshape(shape),
+        resisting_torque_Nm=tr.reshape(shape))
+
+
+def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model):
+    """sigma [Pa] at nodes theta (N, m): Eq. 11 in front of theta_m, Wong-Reece's equivalent angle behind it."""
+    if model == "wong-reece":
+        span = np.maximum(thetam - theta2, 1e-300)[:, None]
+        rear = theta1[:, None] - (theta - theta2[:, None]) / span * (theta1 - thetam)[:, None]
+        cos_t = np.where(theta >= thetam[:, None], cos_t, np.cos(rear))
+    zeta = cos_t - cos1[:, None]
+    zeta *= r
+    np.maximum(zeta, 0.0, out=zeta)
+    if soil.n != 1.0:
+        np.power(zeta, soil.n, out=zeta)
+    zeta *= soil.modulus(b)
+    return zeta
+
+
+def _shear_roots(theta1, theta2, sin1, rho):
+    """Roots of the shear displacement j(theta) strictly inside (theta_2, theta_1), two slots per state (NaN: none).
+
+    j / r = f(theta) = (theta_1 - theta) - rho (sin theta_1 - sin theta), f(theta_1) = 0, f' = -1 + rho cos theta.
+    Driving (rho <= 1): f > 0 on the whole contact, no root. Skid (rho > 1): f is monotone on
+    [-theta*, theta*] and on [., -theta*] with theta* = acos(1 / rho); each may hold one sign change.
+    """
+    roots = np.full((theta1.size, 2), np.nan)
+    skid = rho > 1.0
+    if not np.any(skid):
+        return roots
+    t1, t2, s1, rh = theta1[skid], theta2[skid], sin1[skid], rho[skid]
+    star = np.arccos(1.0 / rh)
+
+    def f(th):
+        return (t1 - th) - rh * (s1 - np.sin(th))
+
+    pieces = [(np.maximum(t2, -star), np.minimum(star, t1)), (t2, np.minimum(-star, t1))]
+    out = np.full((t1.size, 2), np.nan)
+    for slot, (lo, hi) in enumerate(pieces):
+        lo, hi = lo.copy(), hi.copy()
+        f_lo, f_hi = f(lo), f(hi)
+        valid = (hi > lo) & (np.sign(f_lo) * np.sign(f_hi) < 0)
+        for _ in range(60):  # bisection: 60 halvings reach machine precision on angles below pi
+            mid = 0.5 * (lo + hi)
+            f_mid = f(mid)
+            left = np.sign(f_mid) == np.sign(f_lo)
+            lo = np.where(left, mid, lo)
+            f_lo = np.where(left, f_mid, f_lo)
+            hi = np.where(left, hi, mid)
+        out[valid, slot] = 0.5 * (lo + hi)[valid]
+    roots[skid] = out
+    return roots
+
+
+def _contact_nodes(theta1, theta2, thetam, sin1, rho, model):
+    """Quadrature nodes (N, m) and weights over [theta_2, theta_1], with breakpoints at theta_m and the shear roots.
+
+    The interval ending at theta_1 is graded toward theta_1 (sigma ~ (theta_1 - theta)^n, and the shear layer of
+    width ~K); for Wong-Reece the rear region is graded toward theta_2 (the same singularity). In skid every interval
+    is graded toward both ends, since the shear has a layer on both sides of each root of j.
+    """
+    u, w = graded_rule()
+    if not np.any(rho > 1.0):  # driving only: no shear root inside the contact
+        inner = np.zeros((theta1.size, 0))
+    else:
+        roots = _shear_roots(theta1, theta2, sin1, rho)
+        fill = thetam[:, None] if model == "wong-reece" else theta2[:, None]
+        inner = np.where(np.isnan(roots), fill, roots)
+    if model == "wong-reece":
+        points = np.sort(np.column_stack([theta2, inner, thetam, theta1]), axis=1)
+    else:
+        points = np.sort(np.column_stack([theta2, inner, theta1]), axis=1)
+    nodes, weights = [], []
+    last = points.shape[1] - 2
+    skid = inner.shape[1] > 0
+    # In skid, tau has an exponential layer of width ~K on both sides of each shear root: grade toward both ends.
+    ub, wb = np.concatenate([0.5 * u, 1.0 - 0.5 * u]), np.concatenate([0.5 * w, 0.5 * w])
+    for k in range(points.shape[1] - 1):
+        lo, hi = points[:, k:k + 1], points[:, k + 1:k + 2]
+        span = hi - lo
+        if skid:
+            nodes.append(lo + span * ub)
+            weights.append(span * wb)
+        elif k == last:  # ends at theta_1: graded toward the upper end
+            nodes.append(hi - span * u)
+            weights.append(span * w)
+        else:  # Wong-Reece rear region, starts at theta_2: graded toward the lower end
+            nodes.append(lo + span * u)
+            weights.append(span * w)
+    return np.concatenate(nodes, axis=1), np.concatenate(weights, axis=1)
+
+
+def stress_distribution(soil: Soil, radius_m: float, width_m: float, sinkage_m: float, slip: float, theta_rad,
+                        model: str = "bekker", rear_angle: bool | None = None):
+    """Normal and shear stress [Pa] at contact angles theta [rad] (0 outside the contact), for plots and checks."""
+    r, b, z, i = float(radius_m), float(width_m), float(sinkage_m), float(slip)
+    theta = np.asarray(theta_rad, dtype=float)
+    theta1 = math.acos(1 - z / r)
+    if model == "bekker":
+        thetam, theta2 = 0.0, 0.0
+    else:
+        thetam = min(max(soil.c1 + soil.c2 * i, 0.0), 1.0) * theta1
+        use_rear = soil.rear_ratio > 0 if rear_angle is None else rear_angle
+        theta2 = -math.acos(1 - soil.rear_ratio * z / r) if use_rear else 0.0
+    k = soil.modulus(b)
+    front = theta >= thetam
+    with np.errstate(invalid="ignore", divide="ignore"):
+        equivalent = np.where(front, theta, theta1 - (theta - theta2) / max(thetam - theta2, 1e-300) * (theta1 - thetam))
+    sigma = k * np.maximum(r * (np.cos(equivalent) - math.cos(theta1)), 0.0) ** soil.n
+    inside = (theta <= theta1) & (theta >= theta2)
+    sigma = np.where(inside, sigma, 0.0)
+    rho = float(speed_ratio(i))
+    j = r * ((theta1 - theta) - rho * (math.sin(theta1) - np.sin(theta)))
+    tau = (soil.c_Pa + sigma * math.tan(math.radians(soil.phi_deg))) * np.sign(j) * -np.expm1(-np.abs(j) / soil.K_m)
+    return sigma, np.where(inside, tau, 0.0)
