@@ -94,6 +94,12 @@ class Slope(Terrain):
     def __post_init__(self):
         if not math.isfinite(self.slope_deg) or abs(self.slope_deg) >= 89.0:
             raise TerrainError("slope", f"slope {self.slope_deg} deg must be finite and within (-89, 89) deg")
+        theta = math.radians(self.slope_deg)
+        object.__setattr__(self, "_tangent", np.array([math.cos(theta), math.sin(theta)]))
+        object.__setattr__(self, "_normal", np.array([-math.sin(theta), math.cos(theta)]))
+
+    def frame_at(self, x_m: float):
+        return self._tangent, self._normal, 0.0
 
     @property
     def name(self):
@@ -109,12 +115,9 @@ class Slope(Terrain):
         return 0.0 * np.asarray(x_m, dtype=float)
 
     def closest_point(self, center_xz_m):
-        theta = math.radians(self.slope_deg)
-        tangent = (math.cos(theta), math.sin(theta))
-        normal = (-math.sin(theta), math.cos(theta))
-        along = center_xz_m[0] * tangent[0] + center_xz_m[1] * tangent[1]
-        distance = center_xz_m[0] * normal[0] + center_xz_m[1] * normal[1]
-        return along * tangent[0], distance
+        x, z = float(center_xz_m[0]), float(center_xz_m[1])
+        (tx, tz), (nx, nz) = self._tangent, self._normal
+        return (x * tx + z * tz) * tx, x * nx + z * nz
 
 
 def Flat() -> Slope:  # noqa: N802 - reads as a terrain type

@@ -43,6 +43,13 @@ def graded_rule(panels: int = 7, order: int = 8, ratio: float = 0.18):
     return nodes, weights
 
 
+@lru_cache(maxsize=1)
+def _both_ends_rule():
+    """A composite Gauss rule on [0, 1] graded toward both ends (for the symmetric contact near rest)."""
+    u, w = graded_rule(5, 6, 0.2)
+    return np.concatenate([0.5 * u, 1.0 - 0.5 * u]), np.concatenate([0.5 * w, 0.5 * w])
+
+
 @dataclass(frozen=True, eq=False)
 class WheelForces:
     """Soil forces on a wheel (arrays broadcast over the states given).
@@ -109,12 +116,25 @@ def slip_from_speeds(forward_speed_m_s, wheel_speed_m_s, regularisation_m_s: flo
     v = np.asarray(forward_speed_m_s, dtype=float)
     w = np.asarray(wheel_speed_m_s, dtype=float)
     scale = np.maximum(np.maximum(np.abs(w), np.abs(v)), regularisation_m_s)
-    return np.clip((w - v) / scale, -1.0, 1.0)
+    return np.minimum(np.maximum((w - v) / scale, -1.0), 1.0)
+
+
+def rest_blend(forward_speed_m_s, wheel_speed_m_s, regularisation_m_s: float = 1e-2):
+    """Motion factor s = 1 - exp(-(v^2 + (r omega)^2) / v_eps^2) in [0, 1): 0 at rest, 1 once moving.
+
+    Used by :func:`wheel_forces` (``motion``) to make the paper's rolling-wheel model continuous down to rest:
+    at rest the contact is symmetric (theta_2 = -theta_1) and nothing has sheared, so R_c = F_t = T_r = 0 and the
+    rover can stand still; once moving (s = 1 to machine precision above about 6 v_eps) it is exactly Eqs. 7-12.
+    The factor is smooth (C-infinity) in the speeds, which implicit integrators need near rest.
+    """
+    v = np.asarray(forward_speed_m_s, float)
+    w = np.asarray(wheel_speed_m_s, float)
+    return -np.expm1(-(v * v + w * w) / regularisation_m_s**2)
 
 
 def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, sinkage_rate_m_s=0.0,
-                 model: str = "bekker", damping_Ns_m: float = 0.0, rear_angle: bool | None = None,
-                 check: bool = True) -> WheelForces:
+                 model: str = "bekker", damping_Ns_m=0.0, rear_angle: bool | None = None,
+                 check: bool = True, motion=None) -> WheelForces:
     """Soil forces on a rigid wheel, vectorised over sinkage, slip and sinkage rate.
 
     Args:
@@ -130,6 +150,8 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         rear_angle: Wong-Reece only: use theta_2 = -acos(1 - lambda z / r) with lambda = soil.rear_ratio (default:
             when soil.rear_ratio > 0); otherwise theta_2 = 0.
         check: Validate the inputs (skip in hot loops that already did).
+        motion: Optional motion factor s in [0, 1] per state (see :func:`rest_blend`): the exit angle becomes
+            theta_2 - (1 - s) (theta_1 + theta_2) and the shear displacement is scaled by s. None means s = 1.
     """
     if model not in MODELS:
         raise WheelStateError("model", model, f"must be one of {', '.join(MODELS)}")
@@ -137,12 +159,21 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         check_wheel(radius_m, width_m)
         check_state(radius_m, sinkage_m, slip, sinkage_rate_m_s)
     r, b = float(radius_m), float(width_m)
-    z, i, zd = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (sinkage_m, slip, sinkage_rate_m_s)))
+    z, i, zd = (np.asarray(a, dtype=float) for a in (sinkage_m, slip, sinkage_rate_m_s))
+    if not (z.shape == i.shape == zd.shape and z.ndim == 1):  # the hot path passes matching 1-D arrays
+        z, i, zd = np.broadcast_arrays(z, i, zd)
     shape = z.shape
     z, i, zd = z.ravel(), i.ravel(), zd.ravel()
+    damping = np.asarray(damping_Ns_m, dtype=float)
+    if damping.shape != shape:
+        damping = np.broadcast_to(damping, shape)
+    damping = damping.ravel()
+    blend = None if motion is None else np.broadcast_to(np.asarray(motion, dtype=float), shape).ravel()
     skid = i < 0
-    if skid.any() and not skid.all():  # skid states need more nodes: compute the two groups apart
-        parts = [wheel_forces(soil, r, b, z[m], i[m], zd[m], model, damping_Ns_m, rear_angle, check=False)
+    any_skid = bool(skid.any())
+    if any_skid and not skid.all():  # skid states need more nodes: compute the two groups apart
+        parts = [wheel_forces(soil, r, b, z[m], i[m], zd[m], model, damping[m], rear_angle, check=False,
+                              motion=None if blend is None else blend[m])
                  for m in (~skid, skid)]
         merged = {}
         for name in ("theta1_rad", "theta2_rad", "thetam_rad", "compaction_resistance_N", "traction_N", "normal_N",
@@ -151,18 +182,27 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
             out[~skid], out[skid] = getattr(parts[0], name), getattr(parts[1], name)
             merged[name] = out.reshape(shape)
         return WheelForces(**merged)
-    cos1 = 1.0 - z / r
-    theta1 = np.arccos(np.clip(cos1, -1.0, 1.0))
+    cos1 = 1.0 - z / r  # in (0, 1] since 0 <= z < r
+    theta1 = np.arccos(cos1)
     sin1 = np.sin(theta1)
-    rho = speed_ratio(i)
+    rho = speed_ratio(i) if any_skid else 1.0 - i
     if model == "bekker":
-        thetam = np.zeros_like(theta1)
-        theta2 = np.zeros_like(theta1)
+        thetam = np.zeros(z.size)
+        theta2 = thetam
     else:
         thetam = np.clip(soil.c1 + soil.c2 * i, 0.0, 1.0) * theta1
         use_rear = soil.rear_ratio > 0 if rear_angle is None else rear_angle
         theta2 = -np.arccos(np.clip(1.0 - soil.rear_ratio * z / r, -1.0, 1.0)) if use_rear else np.zeros_like(theta1)
-    theta, weight = _contact_nodes(theta1, theta2, thetam, sin1, rho, model)
+    if blend is not None:  # toward rest: the contact widens to the symmetric static one
+        theta2 = theta2 - (1.0 - blend) * (theta1 + theta2)
+        if model == "bekker":
+            thetam = np.minimum(thetam, theta2)
+    if model == "bekker" and blend is None and not any_skid:  # the common case: one interval graded toward theta_1
+        u, w = graded_rule()
+        theta = theta1[:, None] - theta1[:, None] * u
+        weight = theta1[:, None] * w
+    else:
+        theta, weight = _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=blend is not None)
     cos_t = np.cos(theta)
     sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
     np.copysign(sin_t, theta, out=sin_t)
@@ -171,7 +211,9 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     j = theta1[:, None] - theta
     j -= rho[:, None] * (sin1[:, None] - sin_t)
     j *= -r / soil.K_m
-    if np.any(rho > 1.0):  # skid: j may be negative somewhere; tau keeps the sign of j
+    if blend is not None:
+        j *= blend[:, None]
+    if any_skid:  # skid: j may be negative somewhere; tau keeps the sign of j
         shear = -np.sign(j)  # the sign of the shear displacement itself
         np.abs(j, out=j)
         np.expm1(j * -1.0, out=j)
@@ -188,7 +230,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     scale = r * b
     rc = scale * np.einsum("ij,ij->i", sigma, sin_t)
     ft = scale * np.einsum("ij,ij->i", tau, cos_t)
-    fn = scale * (np.einsum("ij,ij->i", tau, sin_t) + np.einsum("ij,ij->i", sigma, cos_t)) + damping_Ns_m * zd
+    fn = scale * (np.einsum("ij,ij->i", tau, sin_t) + np.einsum("ij,ij->i", sigma, cos_t)) + damping * zd
     tr = r * scale * tau.sum(axis=1)
     return WheelForces(
         theta1_rad=theta1.reshape(shape), theta2_rad=theta2.reshape(shape), thetam_rad=thetam.reshape(shape),
@@ -234,19 +276,25 @@ def _shear_roots(theta1, theta2, sin1, rho):
         lo, hi = lo.copy(), hi.copy()
         f_lo, f_hi = f(lo), f(hi)
         valid = (hi > lo) & (np.sign(f_lo) * np.sign(f_hi) < 0)
-        for _ in range(60):  # bisection: 60 halvings reach machine precision on angles below pi
+        for _ in range(12):  # bisection to a bracket of 2.4e-4 of the piece, then safeguarded Newton
             mid = 0.5 * (lo + hi)
             f_mid = f(mid)
             left = np.sign(f_mid) == np.sign(f_lo)
             lo = np.where(left, mid, lo)
             f_lo = np.where(left, f_mid, f_lo)
             hi = np.where(left, hi, mid)
+        root = 0.5 * (lo + hi)
+        for _ in range(4):
+            slope = -1.0 + rh * np.cos(root)
+            step = np.where(np.abs(slope) > 1e-12, f(root) / np.where(slope == 0, 1.0, slope), 0.0)
+            root = np.minimum(np.maximum(root - step, lo), hi)
+        lo = hi = root
         out[valid, slot] = 0.5 * (lo + hi)[valid]
     roots[skid] = out
     return roots
 
 
-def _contact_nodes(theta1, theta2, thetam, sin1, rho, model):
+def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False):
     """Quadrature nodes (N, m) and weights over [theta_2, theta_1], with breakpoints at theta_m and the shear roots.
 
     The interval ending at theta_1 is graded toward theta_1 (sigma ~ (theta_1 - theta)^n, and the shear layer of
@@ -254,6 +302,11 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model):
     is graded toward both ends, since the shear has a layer on both sides of each root of j.
     """
     u, w = graded_rule()
+    if both_ends and model == "bekker":  # regularised toward rest: sigma is singular at theta_2 = -theta_1 too
+        # (a lighter rule: the blend regularises a transient near rest, away from the 1e-6 accuracy contract)
+        ub, wb = _both_ends_rule()
+        span = (theta1 - theta2)[:, None]
+        return theta2[:, None] + span * ub, span * wb
     if not np.any(rho > 1.0):  # driving only: no shear root inside the contact
         inner = np.zeros((theta1.size, 0))
     else:

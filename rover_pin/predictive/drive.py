@@ -1,0 +1,131 @@
+"""Drive inputs: the paper's torque trapezoid, torque profiles from CSV, and speed control.
+
+The total drive torque T(t) [N·m] (forward-rolling sense) is split over the wheels by weights summing to 1
+(Eq. 26 for alpha). A speed-controlled drive prescribes every wheel's angular velocity instead; the motor torques are
+then the constraint torques that realise it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OptionError
+
+
+@dataclass(frozen=True)
+class TorqueDrive:
+    """Total torque T(t) by linear interpolation of (t [s], T [N·m]) knots, or per-wheel torques.
+
+    Attributes:
+        times_s: Knot times [s], increasing.
+        torques_Nm: (knots,) totals split by ``weights``, or (knots, n_wheels) per-wheel torques (forward sense).
+        weights: Split per wheel (sum 1), used with totals.
+        plateau_s: The interval where the total torque is constant and largest (the constant-acceleration window
+            is looked for inside it), or None.
+    """
+
+    times_s: np.ndarray
+    torques_Nm: np.ndarray
+    weights: np.ndarray
+    plateau_s: tuple | None = None
+    kind: str = "torque"
+
+    def wheel_torques_Nm(self, t: float) -> np.ndarray:
+        """Forward-sense torque per wheel at time t [N·m]."""
+        if self.torques_Nm.ndim == 1:
+            return float(np.interp(t, self.times_s, self.torques_Nm)) * self.weights
+        return np.array([np.interp(t, self.times_s, column) for column in self.torques_Nm.T])
+
+    def total_torque_Nm(self, t: float) -> float:
+        return float(self.wheel_torques_Nm(t).sum())
+
+
+def trapezoid(weights, peak_Nm: float = 11.0, start_s: float = 1.0, rise_s: float = 1.0, hold_s: float = 10.0,
+              fall_s: float = 1.0) -> TorqueDrive:
+    """The paper's manoeuvre: 0 until 1 s, linear rise to 11 N·m at 2 s, hold 10 s, linear fall to 0 over 1 s."""
+    if not math.isfinite(peak_Nm):
+        raise OptionError("--peak", peak_Nm, "must be finite")
+    t1, t2, t3 = start_s + rise_s, start_s + rise_s + hold_s, start_s + rise_s + hold_s + fall_s
+    times = np.array([0.0, start_s, t1, t2, t3, t3 + 1e6])
+    torques = np.array([0.0, 0.0, peak_Nm, peak_Nm, 0.0, 0.0])
+    return TorqueDrive(times, torques, np.asarray(weights, float), plateau_s=(t1, t2))
+
+
+def torque_profile_csv(path, weights, n_wheels: int) -> TorqueDrive:
+    """Torque profile from a CSV: columns t_s, T_Nm (a total, split by the weights) or t_s and one column per wheel.
+
+    Raises:
+        OptionError: Missing file, non-numeric or NaN values, fewer than 2 rows, time not strictly increasing, or a
+            column count that fits neither form.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise OptionError("--profile", str(path), "file not found; give a CSV with columns t_s,T_Nm")
+    rows = []
+    for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), start=1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        try:
+            values = [float(v) for v in line.split(",")]
+        except ValueError:
+            if not rows:
+                continue  # header
+            raise OptionError("--profile", str(path), f"line {number} is not numeric: {line!r}") from None
+        rows.append(values)
+    if len(rows) < 2 or len({len(r) for r in rows}) != 1:
+        raise OptionError("--profile", str(path), "needs at least 2 rows with the same number of columns")
+    data = np.asarray(rows)
+    if not np.all(np.isfinite(data)):
+        raise OptionError("--profile", str(path), "holds NaN or infinite values")
+    if np.any(np.diff(data[:, 0]) <= 0):
+        raise OptionError("--profile", str(path), "time (first column) must be strictly increasing")
+    if data.shape[1] == 2:
+        torques = data[:, 1]
+    elif data.shape[1] == n_wheels + 1:
+        torques = data[:, 1:]
+    else:
+        raise OptionError("--profile", str(path), f"has {data.shape[1]} columns; expected t_s,T_Nm or t_s and "
+                          f"{n_wheels} wheel torques")
+    totals = torques if torques.ndim == 1 else torques.sum(axis=1)
+    peak = np.max(np.abs(totals))
+    flat = np.flatnonzero(np.isclose(totals, totals[np.argmax(np.abs(totals))], rtol=1e-9, atol=1e-12))
+    plateau = None
+    if peak > 0 and flat.size >= 2 and np.all(np.diff(flat) == 1):
+        plateau = (float(data[flat[0], 0]), float(data[flat[-1], 0]))
+    return TorqueDrive(data[:, 0], torques, np.asarray(weights, float), plateau_s=plateau)
+
+
+@dataclass(frozen=True)
+class SpeedDrive:
+    """Every wheel turns at ``omega_rad_s`` [rad/s] (forward), reached by a smooth ramp over ``ramp_s`` [s] from
+    ``start_s``; an optional horizontal drawbar load ``drawbar_N`` [N] pulls the chassis backward (-x)."""
+
+    omega_rad_s: float
+    drawbar_N: float = 0.0
+    start_s: float = 1.0
+    ramp_s: float = 1.0
+    kind: str = "speed"
+
+    @property
+    def plateau_s(self):
+        return (self.start_s + self.ramp_s, math.inf)
+
+    def omega(self, t: float) -> tuple[float, float]:
+        """Prescribed wheel speed [rad/s] and its rate [rad/s^2] at t (a C1 cubic ramp)."""
+        u = (t - self.start_s) / self.ramp_s
+        if u <= 0:
+            return 0.0, 0.0
+        if u >= 1:
+            return self.omega_rad_s, 0.0
+        return self.omega_rad_s * (3 * u * u - 2 * u**3), self.omega_rad_s * (6 * u - 6 * u * u) / self.ramp_s
+
+    def angle(self, t: float) -> float:
+        """Integral of the prescribed speed [rad]."""
+        u = min(max((t - self.start_s) / self.ramp_s, 0.0), 1.0)
+        ramp = self.omega_rad_s * self.ramp_s * (u**3 - u**4 / 2)
+        return ramp + self.omega_rad_s * max(t - self.start_s - self.ramp_s, 0.0)

@@ -1,0 +1,340 @@
+"""Forward dynamics of a URDF rover on soft soil: Pinocchio (ABA, or reduced coordinates) + terramechanics.
+
+Each wheel's soil forces act at its centre C: ``(F_t - R_c)`` along the terrain tangent t, ``F_n`` along the normal n,
+and ``-T_r`` about the wheel axis (+y world), opposing the wheel's spin. Per wheel, from the terrain under it:
+
+* sinkage z = r - d [m], with d the distance from the terrain to C along the normal (no contact when z <= 0);
+* sinkage rate dz/dt = -n · v_C [m/s] (> 0 sinking);
+* slip from the forward speed v = t · v_C and the rim speed r omega_y (see :func:`slip_from_speeds`), evaluated in
+  each wheel's direction of travel sign(v + r omega) (the slip is reported in that direction), and the rest
+  blend s (:func:`rest_blend`) that makes the model continuous down to rest;
+* the compaction resistance opposes the travel: R_c (of the travelling contact) is scaled by a smooth sign of v,
+  so a rover nudged backward is not pushed further back, and a resting rover does not creep (the paper's model
+  assumes forward travel).
+
+Velocities are reduced, v = G u + g(t): ``<mimic>`` couplings are columns of G, and wheels with a prescribed speed
+(speed control) are rows of g(t). With G = I this is Pinocchio's ABA; otherwise
+``G^T M G du/dt = G^T (tau - rnea(q, v, 0, f_ext)) - G^T M dg/dt``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SimulationError, WheelStateError
+from ..model import Rover
+from ..terramechanics import Soil, critical_damping_Ns_m, static_sinkage, wheel_forces
+from ..terramechanics.wheel import rest_blend, slip_from_speeds
+from ..terrain import Slope, Terrain
+from .drive import SpeedDrive, TorqueDrive
+
+REST_SPEED_M_S = 2e-2
+"""Regularisation speed v_eps of the slip and of the rest blend [m/s]."""
+
+
+@dataclass(frozen=True, eq=False)
+class WheelSoilState:
+    """Per-wheel soil state and forces at one instant (arrays over the wheels, front to rear)."""
+
+    sinkage_m: np.ndarray
+    sinkage_rate_m_s: np.ndarray
+    slip: np.ndarray
+    motion: np.ndarray
+    traction_N: np.ndarray
+    compaction_resistance_N: np.ndarray
+    normal_N: np.ndarray
+    resisting_torque_Nm: np.ndarray
+    tangents_in_world: np.ndarray
+    normals_in_world: np.ndarray
+    centers_in_world: np.ndarray
+
+
+class PredictiveModel:
+    """The rover, terrain, soil and drive, with the right-hand side of the equations of motion.
+
+    Args:
+        rover: The rover.
+        terrain: The terrain.
+        soil: The soil.
+        drive: A :class:`TorqueDrive` or :class:`SpeedDrive`.
+        model: Terramechanics model, "bekker" or "wong-reece".
+        damping_ratio: Damping ratio of each wheel's vertical soil mode at rest; c_z = 2 zeta sqrt(k_z W / g)
+            with k_z = dF_n/dz of the resting (symmetric) contact at the static sinkage (default 1, near-critical).
+    """
+
+    def __init__(self, rover: Rover, terrain: Terrain, soil: Soil, drive, model: str = "bekker",
+                 damping_ratio: float = 1.0):
+        import pinocchio as pin
+
+        self.pin = pin
+        self.rover, self.terrain, self.soil, self.drive, self.model = rover, terrain, soil, drive, model
+        self.damping_ratio = damping_ratio
+        m = rover.model
+        self.nv = m.nv
+        self.radii = np.array([w.radius_m for w in rover.wheels])
+        self.widths = np.array([w.width_m for w in rover.wheels])
+        self.axis_signs = np.array([w.axis_sign for w in rover.wheels], dtype=float)
+        self.wheel_v = np.array([w.idx_v for w in rover.wheels])
+        groups = {}
+        for k, w in enumerate(rover.wheels):
+            groups.setdefault((w.radius_m, w.width_m), []).append(k)
+        self.groups = {key: np.array(members) for key, members in groups.items()}
+        # Reduced velocities v = G u + g(t).
+        prescribed = list(self.wheel_v) if isinstance(drive, SpeedDrive) else []
+        followers = {c.idx_v_follower: c for c in rover.couplings}
+        independent = [k for k in range(m.nv) if k not in prescribed and k not in followers]
+        G = np.zeros((m.nv, len(independent)))
+        for col, k in enumerate(independent):
+            G[k, col] = 1.0
+        for f, c in followers.items():
+            if f in prescribed:
+                continue
+            leader_col = independent.index(c.idx_v_leader) if c.idx_v_leader in independent else None
+            if leader_col is not None:
+                G[f, leader_col] = c.multiplier
+        self.G = G
+        self.independent = np.array(independent, dtype=int)
+        self.prescribed = np.array(prescribed, dtype=int)
+        self.identity = len(independent) == m.nv
+        self.damping_Ns_m = np.zeros(len(rover.wheels))
+        self.fext = pin.StdVec_Force()
+        for _ in range(m.njoints):
+            self.fext.append(pin.Force.Zero())
+        self.rhs_calls = 0
+
+    # -- kinematics and soil forces ------------------------------------------------------------------------------
+    def prescribed_velocity(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """g(t) and dg/dt: the prescribed wheel joint velocities (speed drive), zero elsewhere."""
+        g, gd = np.zeros(self.nv), np.zeros(self.nv)
+        if self.prescribed.size:
+            omega, rate = self.drive.omega(t)
+            g[self.prescribed] = omega * self.axis_signs
+            gd[self.prescribed] = rate * self.axis_signs
+        return g, gd
+
+    def soil_state(self, q, v) -> WheelSoilState:
+        """Soil forces on every wheel at (q, v); call after nothing else (runs forward kinematics)."""
+        pin, m, d = self.pin, self.rover.model, self.rover.data
+        pin.forwardKinematics(m, d, q, v)
+        n = len(self.rover.wheels)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        centers = np.array([d.oMi[w.joint_id].translation for w in self.rover.wheels])[:, [0, 2]]
+        motions = [pin.getVelocity(m, d, w.joint_id, lwa) for w in self.rover.wheels]
+        vel = np.array([mo.linear for mo in motions])[:, [0, 2]]
+        spin = np.array([mo.angular[1] for mo in motions])
+        if isinstance(self.terrain, Slope):  # one tangent and normal for every wheel
+            t, nrm, _ = self.terrain.frame_at(0.0)
+            tangents, normals = np.broadcast_to(t, (n, 2)), np.broadcast_to(nrm, (n, 2))
+            distance = centers @ nrm
+            v_t, v_n = vel @ t, vel @ nrm
+        else:
+            tangents, normals, distance = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+            for k in range(n):
+                foot, distance[k] = self.terrain.closest_point(centers[k])
+                tangents[k], normals[k], _ = self.terrain.frame_at(foot)
+            v_t, v_n = (vel * tangents).sum(axis=1), (vel * normals).sum(axis=1)
+        sinkage = self.radii - distance
+        rate = -v_n
+        rim = self.radii * spin
+        # Eq. 12's shear kinematics describe a wheel turning in its direction of travel. Evaluate each wheel in
+        # its own travel direction d = sign(v + r omega) (mirror, compute, mirror back); at the switch both sides
+        # saturate at the same shear, so the forces stay continuous.
+        direction = np.where(v_t + rim >= 0.0, 1.0, -1.0)
+        slip = slip_from_speeds(direction * v_t, direction * rim, REST_SPEED_M_S)
+        blend = rest_blend(v_t, rim, REST_SPEED_M_S)
+        ft, rc, fn, tr = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+        contact = sinkage > 0
+        moving = bool((blend == 1.0).all())  # far from rest the blend is exactly 1: the paper's model as it is
+        # A trial state of the implicit integrator may sink a wheel to its axle: clamp it there so the RHS stays
+        # finite; the run checks the accepted states for failure.
+        np.minimum(sinkage, self.radii * (1.0 - 1e-6), out=sinkage)
+        for (r, b), members in self.groups.items():
+            idx = members if contact[members].all() else [k for k in members if contact[k]]
+            if not len(idx):
+                continue
+            if moving:
+                f = wheel_forces(self.soil, r, b, sinkage[idx], slip[idx], rate[idx], model=self.model,
+                                 damping_Ns_m=self.damping_Ns_m[idx], check=False)
+                ft[idx], rc[idx], fn[idx], tr[idx] = (f.traction_N, f.compaction_resistance_N, f.normal_N,
+                                                      f.resisting_torque_Nm)
+            else:  # the blended contact, and (second half) the travelling contact for R_c, in one call
+                both = lambda a: np.concatenate([a, a])  # noqa: E731
+                f = wheel_forces(self.soil, r, b, both(sinkage[idx]), both(slip[idx]), both(rate[idx]),
+                                 model=self.model, damping_Ns_m=both(self.damping_Ns_m[idx]), check=False,
+                                 motion=np.concatenate([blend[idx], np.ones(len(idx))]))
+                half = len(idx)
+                ft[idx], fn[idx], tr[idx] = f.traction_N[:half], f.normal_N[:half], f.resisting_torque_Nm[:half]
+                rc[idx] = f.compaction_resistance_N[half:]
+        ft *= direction
+        tr *= direction
+        fn = np.maximum(fn, 0.0)  # the soil pulls no wheel down (damping while rising out of the rut)
+        # Eqs. 7-12 assume forward travel. Compaction resistance opposes the travel, whichever way: R_c of the
+        # travelling contact scaled by a smooth sign of the forward speed, v / sqrt(v^2 + (v_eps / 10)^2) (the
+        # paper's R_c to 1e-4 above v_eps, zero at rest, smooth). Near rest R_c then grows linearly with speed and
+        # F_t (through the blend) quadratically: rolling resistance wins. (Blending R_c with the contact instead
+        # would let the zero-slip shear of Eq. 12 propel a resting rover.)
+        rc = rc * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
+        return WheelSoilState(sinkage, rate, slip, blend, ft, rc, fn, tr, tangents, normals, centers)
+
+    def _external_forces(self, state: WheelSoilState, q):
+        """Soil wrenches at the wheel centres, in each wheel joint's local frame, plus the drawbar on the chassis."""
+        pin, d = self.pin, self.rover.data
+        net = state.traction_N - state.compaction_resistance_N
+        force_xz = net[:, None] * state.tangents_in_world + state.normal_N[:, None] * state.normals_in_world
+        for k, wheel in enumerate(self.rover.wheels):
+            rotation = d.oMi[wheel.joint_id].rotation  # local = R^T world: rows of R are the world axes in local
+            linear = force_xz[k, 0] * rotation[0] + force_xz[k, 1] * rotation[2]
+            self.fext[wheel.joint_id] = pin.Force(linear, -state.resisting_torque_Nm[k] * rotation[1])
+        if isinstance(self.drive, SpeedDrive) and self.drive.drawbar_N:
+            rotation = d.oMi[1].rotation
+            self.fext[1] = pin.Force(rotation.T @ np.array([-self.drive.drawbar_N, 0.0, 0.0]), np.zeros(3))
+        return self.fext
+
+    def drive_torques(self, t: float) -> np.ndarray:
+        """Generalized drive forces tau (nv) at t for a torque drive (zero for a speed drive)."""
+        tau = np.zeros(self.nv)
+        if isinstance(self.drive, TorqueDrive):
+            tau[self.wheel_v] = self.axis_signs * self.drive.wheel_torques_Nm(t)
+        return tau
+
+    def terrain_tangent(self, q) -> np.ndarray:
+        """Unit tangent (x, z) of the terrain under the chassis root: the rover's forward direction."""
+        foot, _ = self.terrain.closest_point(np.array([q[0], q[1]]))
+        return self.terrain.frame_at(foot)[0]
+
+    # -- equations of motion -------------------------------------------------------------------------------------
+    def velocity(self, t, u):
+        g, _ = self.prescribed_velocity(t)
+        return self.G @ u + g
+
+    def acceleration(self, t, q, u):
+        """(a, soil state) with a = dv/dt for the state (q, u)."""
+        pin, m, d = self.pin, self.rover.model, self.rover.data
+        v = self.velocity(t, u)
+        state = self.soil_state(q, v)
+        fext = self._external_forces(state, q)
+        tau = self.drive_torques(t)
+        if self.identity:
+            a = pin.aba(m, d, q, v, tau, fext).copy()
+            return a, state, v
+        _, gd = self.prescribed_velocity(t)
+        generalized = tau - pin.rnea(m, d, q, v, gd * 0.0, fext)
+        mass = pin.crba(m, d, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        reduced = self.G.T @ mass @ self.G
+        rhs = self.G.T @ (generalized - mass @ gd)
+        a = self.G @ np.linalg.solve(reduced, rhs) + gd
+        return a, state, v
+
+    def configuration(self, q_ref, dq):
+        return self.pin.integrate(self.rover.model, q_ref, dq)
+
+    def rhs(self, t, y, q_ref):
+        """dy/dt for y = [dq (nv), u (n_independent)], with q = q_ref (+) dq and v = G u + g(t)."""
+        self.rhs_calls += 1
+        nv = self.nv
+        q = self.configuration(q_ref, y[:nv])
+        a, _, v = self.acceleration(t, q, y[nv:])
+        return np.concatenate([v, a[self.independent]])
+
+    def motor_torques(self, t, q, v, a) -> np.ndarray:
+        """Drive torque per wheel about its URDF axis [N·m]: given (torque drive) or realised (speed drive)."""
+        if isinstance(self.drive, TorqueDrive):
+            return self.axis_signs * self.drive.wheel_torques_Nm(t)
+        pin, m, d = self.pin, self.rover.model, self.rover.data
+        state = self.soil_state(q, v)
+        fext = self._external_forces(state, q)
+        needed = pin.rnea(m, d, q, v, a, fext)
+        # Coupled followers share their leader's joint: report each wheel's own joint torque.
+        return needed[self.wheel_v]
+
+    # -- equilibrium start ---------------------------------------------------------------------------------------
+    def settle(self, x_m: float = 0.0) -> np.ndarray:
+        """Configuration at rest in static equilibrium on the soil (no drop), and the wheels' damping c_z.
+
+        The observative static loads give each wheel's static sinkage at rest; a least-squares refinement then
+        zeroes the root's and passive joints' accelerations with the full soil model.
+        """
+        from scipy.optimize import least_squares
+
+        from ..contact import settle as settle_rigid
+        from ..observative import analyze
+
+        pin, m = self.pin, self.rover.model
+        q_rigid = settle_rigid(self.rover, self.terrain, x_m)
+        loads = analyze(self.rover, self.terrain, accel_m_s2=0.0, x_m=x_m).normal_N()
+        sinkages = np.zeros(len(loads))
+        for k, (load, wheel) in enumerate(zip(loads, self.rover.wheels)):
+            if load <= 0:
+                raise SimulationError(f"wheel carries no load at rest ({load:.1f} N)", 0.0, wheel.joint)
+            try:
+                # at rest the contact is symmetric: half the load on the front half of the contact
+                sinkages[k] = static_sinkage(self.soil, wheel.radius_m, wheel.width_m, load / 2.0, 0.0, "bekker") \
+                    if self.model == "bekker" else static_sinkage(self.soil, wheel.radius_m, wheel.width_m,
+                                                                  load / 2.0, 0.0, self.model)
+                # The vertical mode at rest: the symmetric contact is two front halves, each carrying W / 2, so
+                # k_z doubles and c_z = 2 c_crit(W / 2) = 2 zeta sqrt(k_z W / g).
+                self.damping_Ns_m[k] = 2.0 * critical_damping_Ns_m(self.soil, wheel.radius_m, wheel.width_m,
+                                                                   load / 2.0, self.model, self.damping_ratio)
+            except WheelStateError as e:  # the soil cannot carry the load
+                raise SimulationError(f"soil '{self.soil.name}' cannot carry the static load of {load:.0f} N: the "
+                                      f"wheel would sink to its radius ({wheel.radius_m} m)", 0.0, wheel.joint) from e
+        # Lower the rigid configuration by the mean sinkage along the normal, then refine on the real soil.
+        free = [1, 2] + [m.joints[m.getJointId(n)].idx_v for n in self.rover.passive_joints]
+        normal = self.terrain.frame_at(x_m)[1]
+        dq0 = np.zeros(m.nv)
+        dq0[0], dq0[1] = -normal[0] * sinkages.mean(), -normal[1] * sinkages.mean()
+        q0 = pin.integrate(m, q_rigid, dq0)
+        zero_u = np.zeros(len(self.independent))
+        passive = free[2:]
+
+        def configuration(x):
+            dq = np.zeros(m.nv)
+            dq[0], dq[1] = -normal[0] * x[0], -normal[1] * x[0]
+            dq[2] = x[1]
+            dq[passive] = x[2:]
+            return pin.integrate(m, q0, dq)
+
+        def residual(x):
+            # Balance normal to the terrain, in pitch and at the passive joints; along the terrain, unbraked wheels
+            # at rest would roll on a slope, which is physics, not a settling error.
+            a, _, _ = self.acceleration(0.0, configuration(x), zero_u)
+            return np.concatenate([[normal[0] * a[0] + normal[1] * a[1], a[2]], a[passive]])
+
+        sol = least_squares(residual, np.zeros(len(free)), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
+        q = configuration(sol.x)
+        a, state, _ = self.acceleration(0.0, q, zero_u)
+        remaining = float(np.max(np.abs(residual(sol.x))))
+        if remaining > 1e-6 or np.any(state.sinkage_m <= 0):
+            raise SimulationError(f"no static equilibrium on this soil at rest (residual acceleration "
+                                  f"{remaining:.2e})", 0.0)
+        return q
+
+
+def summary_window(times, forward_speed, plateau_s, window_s=None) -> tuple[float, float]:
+    """The constant-acceleration window [t0, t1] [s]: given, or inside the drive's plateau.
+
+    Inside the plateau, the window starts once the acceleration (finite differences of the forward COM speed) has
+    settled within 5 % of its value over the plateau's second half, and ends at the plateau's end.
+    """
+    if window_s is not None:
+        return float(window_s[0]), float(window_s[1])
+    t_end = float(times[-1])
+    if plateau_s is None:
+        return 0.5 * t_end, t_end
+    lo, hi = plateau_s[0], min(plateau_s[1], t_end)
+    accel = np.gradient(forward_speed, times)
+    late = (times >= lo + 0.5 * (hi - lo)) & (times <= hi)
+    if late.sum() < 3:
+        return lo, hi
+    target = float(np.median(accel[late]))
+    tolerance = 0.05 * max(abs(target), 1e-3)
+    inside = (times >= lo) & (times <= hi)
+    off = inside & (np.abs(accel - target) > tolerance)
+    start = float(times[off].max()) if off.any() and times[off].max() < hi - 0.1 * (hi - lo) else lo
+    if math.isinf(hi):
+        hi = t_end
+    return max(start, lo), hi

@@ -1,0 +1,91 @@
+"""Run files (.npz): a predictive run's time series with its rover name, URDF digest and text, and its CSV export.
+
+Format version 1. Arrays: ``t`` (samples,), ``q`` (samples, nq), ``v`` (samples, nv), and per wheel (samples, wheels):
+``sinkage_m``, ``slip``, ``traction_N``, ``compaction_resistance_N``, ``normal_N``, ``resisting_torque_Nm``,
+``drawbar_pull_N``, ``drive_torque_Nm``; ``forward_speed_m_s`` (samples,). Metadata is one JSON string, ``meta``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+
+from ..errors import InputError
+from ..io import atomic_write_bytes, atomic_write_text
+from .simulate import Run
+
+FORMAT_VERSION = 1
+SERIES = ("sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N", "resisting_torque_Nm",
+          "drive_torque_Nm")
+
+
+class RunFileError(InputError):
+    """A run file that is missing, corrupt, or of another format version."""
+
+    def __init__(self, path, reason: str):
+        self.path = str(path)
+        super().__init__(f"{self.path}: {reason}")
+
+
+def save_run(run: Run, path, summary: dict | None = None) -> None:
+    """Write a run atomically (temporary file, then rename)."""
+    meta = {"format": "rover-pin run", "format_version": FORMAT_VERSION, "rover": run.rover,
+            "urdf_sha256": run.urdf_sha256, "soil": run.soil, "model": run.model, "terrain": run.terrain,
+            "drive": run.drive, "wheel_joints": run.wheel_joints, "integration_wall_s": run.integration_wall_s,
+            "rhs_calls": run.rhs_calls, "total_mass_kg": run.total_mass_kg, "partial": run.partial,
+            "failure": run.failure, "summary": summary or {}}
+    arrays = {name: getattr(run, name) for name in SERIES}
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, meta=np.array(json.dumps(meta)), urdf=np.array(run.urdf_text), t=run.t, q=run.q,
+                        v=run.v, forward_speed_m_s=run.forward_speed_m_s, drawbar_pull_N=run.drawbar_pull_N,
+                        **arrays)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_run(path) -> Run:
+    """Read a run file.
+
+    Raises:
+        RunFileError: Missing, not a run file, corrupt, or written in another format version.
+    """
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise RunFileError(path, "run file not found; write one with 'rover-pin simulate ... --out run.npz'")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            if meta.get("format") != "rover-pin run":
+                raise RunFileError(path, "is not a rover-pin run file")
+            if meta.get("format_version") != FORMAT_VERSION:
+                raise RunFileError(path, f"has format version {meta.get('format_version')}; this rover-pin reads "
+                                   f"version {FORMAT_VERSION}: re-run 'rover-pin simulate' to refresh it")
+            arrays = {name: data[name] for name in ("t", "q", "v", "forward_speed_m_s", *SERIES)}
+            urdf = str(data["urdf"])
+    except RunFileError:
+        raise
+    except Exception as e:  # noqa: BLE001 - zipfile, numpy and json raise many kinds of errors on corrupt files
+        raise RunFileError(path, f"is corrupt or not a run file ({type(e).__name__}: {e})") from e
+    return Run(rover=meta["rover"], urdf_sha256=meta["urdf_sha256"], urdf_text=urdf, soil=meta["soil"],
+               model=meta["model"], terrain=meta["terrain"], drive=meta["drive"], wheel_joints=meta["wheel_joints"],
+               integration_wall_s=meta["integration_wall_s"], rhs_calls=meta["rhs_calls"],
+               total_mass_kg=meta["total_mass_kg"], partial=meta["partial"], failure=meta["failure"],
+               extras={"summary": meta.get("summary", {})}, **arrays)
+
+
+def save_csv(run: Run, path) -> None:
+    """The same series as CSV: t, q columns, v columns, then each wheel's quantities (one row per sample)."""
+    header = ["t_s"] + [f"q{k}" for k in range(run.q.shape[1])] + [f"v{k}" for k in range(run.v.shape[1])]
+    columns = [run.t[:, None], run.q, run.v]
+    for name in (*SERIES, "drawbar_pull_N"):
+        values = getattr(run, name)
+        header += [f"{joint}:{name}" for joint in run.wheel_joints]
+        columns.append(values)
+    header.append("forward_speed_m_s")
+    columns.append(run.forward_speed_m_s[:, None])
+    table = np.hstack(columns) if run.t.size else np.zeros((0, len(header)))
+    lines = [",".join(header)] + [",".join(f"{x:.9g}" for x in row) for row in table]
+    atomic_write_text(path, "\n".join(lines) + "\n")
