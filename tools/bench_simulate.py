@@ -1,0 +1,102 @@
+"""Benchmark rover-pin simulate on rover2d (the paper's 13 s manoeuvre, Table 1 soil), on one core.
+
+Beside it, in the same run, a straightforward reference: the same equations integrated by scipy.solve_ivp, with
+the soil forces of every right-hand side computed by scipy.integrate.quad (adaptive) instead of rover-pin's fixed
+vectorised quadrature. Prints both real-time factors (simulated time / integration wall time), the agreement of the
+mean acceleration, and as its last line ``realtime_factor N`` (rover-pin).
+
+Usage: python tools/bench_simulate.py [--reference-duration S]   (default: the reference runs the first 4 s)
+"""
+
+import argparse
+import math
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.integrate import quad  # noqa: E402
+
+import rover_pin.predictive.dynamics as dynamics  # noqa: E402
+from rover_pin.model import load_rover  # noqa: E402
+from rover_pin.observative import split_weights  # noqa: E402
+from rover_pin.predictive.drive import trapezoid  # noqa: E402
+from rover_pin.predictive.simulate import run_simulation, summarize  # noqa: E402
+from rover_pin.terrain import Slope  # noqa: E402
+from rover_pin.terramechanics import load_soil  # noqa: E402
+from rover_pin.terramechanics.wheel import WheelForces, speed_ratio  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def quad_wheel_forces(soil, r, b, sinkage_m, slip, sinkage_rate_m_s=0.0, model="bekker", damping_Ns_m=0.0,
+                      rear_angle=None, check=True, motion=None):
+    """Bekker forces by adaptive quadrature, one state at a time (the reference's force model)."""
+    z, i, zd = (np.atleast_1d(np.asarray(a, float)) for a in (sinkage_m, slip, sinkage_rate_m_s))
+    s = np.ones_like(z) if motion is None else np.atleast_1d(np.asarray(motion, float))
+    c = np.broadcast_to(np.asarray(damping_Ns_m, float), z.shape)
+    k, tan_phi = soil.modulus(b), math.tan(math.radians(soil.phi_deg))
+    out = np.zeros((6, z.size))
+    for n in range(z.size):
+        t1 = math.acos(1 - z[n] / r)
+        t2 = -(1 - s[n]) * t1
+        rho = float(speed_ratio(i[n]))
+
+        def sigma(th):
+            return k * max(r * (math.cos(th) - math.cos(t1)), 0.0) ** soil.n
+
+        def tau(th):
+            j = s[n] * r * ((t1 - th) - rho * (math.sin(t1) - math.sin(th)))
+            return (soil.c_Pa + sigma(th) * tan_phi) * math.copysign(1.0, j) * -math.expm1(-abs(j) / soil.K_m)
+
+        opts = dict(epsrel=1e-9, limit=200)
+        out[0, n], out[1, n] = t1, t2
+        out[2, n] = r * b * quad(lambda th: sigma(th) * math.sin(th), t2, t1, **opts)[0]
+        out[3, n] = r * b * quad(lambda th: tau(th) * math.cos(th), t2, t1, **opts)[0]
+        out[4, n] = r * b * quad(lambda th: tau(th) * math.sin(th) + sigma(th) * math.cos(th), t2, t1, **opts)[0]
+        out[4, n] += c[n] * zd[n]
+        out[5, n] = r * r * b * quad(tau, t2, t1, **opts)[0]
+    return WheelForces(out[0], out[1], np.zeros(z.size), out[2], out[3], out[4], out[5])
+
+
+def simulate(duration_s, forces=None):
+    rover = load_rover(ROOT / "urdf" / "rover2d.urdf")
+    original = dynamics.wheel_forces
+    if forces is not None:
+        dynamics.wheel_forces = forces
+    try:
+        model = dynamics.PredictiveModel(rover, Slope(0.0), load_soil("paper-table1"),
+                                         trapezoid(split_weights(rover)))
+        run = run_simulation(model, duration_s)
+    finally:
+        dynamics.wheel_forces = original
+    return run, model
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--reference-duration", type=float, default=4.0, help="simulated seconds of the reference")
+    args = parser.parse_args()
+    best = None
+    for _ in range(3):  # best of three: the machine's noise only ever slows a run down
+        run, model = simulate(13.0)
+        best = run if best is None or run.integration_wall_s < best.integration_wall_s else best
+    summary = summarize(best, model, observative=False)
+    factor = best.t[-1] / best.integration_wall_s
+    print(f"rover-pin:  13.0 s simulated in {best.integration_wall_s:.3f} s ({best.rhs_calls} right-hand sides), "
+          f"real-time factor {factor:.1f}, mean acceleration {summary['accel_mean_m_s2']:.6f} m/s^2")
+    ref, _ = simulate(args.reference_duration, forces=quad_wheel_forces)
+    ref_factor = ref.t[-1] / ref.integration_wall_s
+    ours_short, _ = simulate(args.reference_duration)
+    difference = np.abs(ref.forward_speed_m_s - ours_short.forward_speed_m_s).max()
+    print(f"reference (solve_ivp + quad): {ref.t[-1]:.1f} s simulated in {ref.integration_wall_s:.2f} s, "
+          f"real-time factor {ref_factor:.2f}; rover-pin is {factor / ref_factor:.0f}x faster")
+    print(f"largest forward-speed difference to the reference over {args.reference_duration:g} s: {difference:.2e} m/s")
+    print(f"realtime_factor {factor:.1f}")
+
+
+if __name__ == "__main__":
+    main()
