@@ -434,6 +434,221 @@ def _simulation_report(summary: dict, out) -> str:
     return "\n".join(lines)
 
 
+STUDY_PARAMETER = {"alpha": "alpha", "radius": "radius_m", "com": "com_x_m"}
+
+
+def _add_study(sub):
+    p = sub.add_parser(
+        "study", help="parametric studies of the paper (alpha, radius, com, soil, juno) and Monte Carlo sweeps",
+        description="Each point runs the predictive simulation and the observative solve at the same (mean) "
+                    "acceleration. Writes CSV, JSON and a PNG/SVG figure to --out. Finished points are cached on "
+                    "disk: an interrupted study resumes and a rerun reuses them.")
+    p.add_argument("kind", choices=("alpha", "radius", "com", "soil", "juno", "montecarlo"), help="the study")
+    p.add_argument("urdf", nargs="?", help="rover URDF (juno: not needed)")
+    p.add_argument("--values", metavar="START:STOP:COUNT", help="parameter values (alpha, radius [m], COM shift [m], "
+                   "or the soil field's values)")
+    p.add_argument("--soil", default=None, help="soil name or TOML (default paper-table1; juno: dry-sand)")
+    p.add_argument("--soils", metavar="A,B,...", help="alpha: repeat the study on these soils too (Fig. 4)")
+    p.add_argument("--field", default="kphi_N_m_n2", help="soil: the soil field to vary (default kphi_N_m_n2)")
+    p.add_argument("--alphas", default="0:2:5", metavar="START:STOP:COUNT", help="soil: alpha values")
+    p.add_argument("--speed-control", type=finite_float, metavar="RAD_S", help="com: drive at constant wheel speed")
+    p.add_argument("--drawbar", type=finite_float, default=0.0, metavar="N", help="com: drawbar load [N]")
+    p.add_argument("--condition", choices=("equal-power", "equal-slip"), default="equal-power",
+                   help="juno: compare A and B at equal input power (the paper's runs) or equal slip")
+    p.add_argument("--samples", type=int, default=20, help="montecarlo: number of soil samples")
+    p.add_argument("--soil-ranges", metavar="FILE", help="montecarlo: TOML with [ranges] field = [low, high]")
+    p.add_argument("--seed", type=int, default=0, help="montecarlo: random seed")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="simulated time per point [s]")
+    p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the points on a Dask scheduler (dask.distributed)")
+    p.add_argument("--cache", metavar="DIR", default=None, help="cache of finished points (default OUT/cache)")
+    p.add_argument("--out", metavar="DIR", default=None, help="output folder (default study-KIND)")
+    p.add_argument("--json", action="store_true", help="print the study's JSON contract")
+    p.set_defaults(handler=_cmd_study)
+
+
+class _Counter:
+    def __init__(self, label):
+        self.label = label
+        self.enabled = sys.stderr.isatty()
+
+    def __call__(self, done, total):
+        if self.enabled:
+            bar = "#" * int(30 * done / max(total, 1))
+            print(f"\r{self.label} [{bar:<30s}] {done}/{total}", end="", file=sys.stderr, flush=True)
+            if done == total:
+                print(file=sys.stderr)
+
+
+def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field="kphi_N_m_n2", alphas="0:2:5",
+                      speed_control=None, drawbar=0.0, condition="equal-power", samples=20, soil_ranges=None,
+                      seed=0, duration=None, jobs=None, scheduler=None, cache=None, out=None, progress=None) -> dict:
+    """The ``study`` subcommand as a function (also used by ``report``): returns the study and writes its files."""
+    from pathlib import Path
+
+    from .errors import InputError
+    from .io import atomic_write_text, dumps
+    from .model import read_urdf_bytes, rover_from_urdf_bytes
+    from .studies import paper
+    from .studies.figures import juno_figure, study_figure
+    from .terramechanics import load_soil
+
+    out = Path(out or f"study-{kind}")
+    if not out.parent.exists() if str(out.parent) else False:
+        raise InputError(f"--out {out}: folder {out.parent} does not exist")
+    root = Path(__file__).resolve().parent.parent / "urdf"
+    if kind == "juno":
+        a_path = Path(urdf) if urdf else root / "juno.urdf"
+        b_path = a_path.with_name(a_path.stem + "_b.urdf") if urdf else root / "juno_b.urdf"
+        soil_obj = load_soil(soil or "dry-sand")
+        study = paper.juno_study(read_urdf_bytes(a_path).decode(), read_urdf_bytes(b_path).decode(), soil_obj,
+                                 condition=condition)
+        out.mkdir(parents=True, exist_ok=True)
+        rows = ["name,normal_difference_N,drawbar_pull_N,measured_drawbar_pull_N,slip,motor_torque_Nm"] + [
+            f"{c['name']},{c['normal_difference_N']:.6g},{c['drawbar_pull_N']:.6g},{c['measured_drawbar_pull_N']},"
+            f"{c['slip']:.6g},{c['motor_torque_Nm']:.6g}" for c in study["configurations"]]
+        atomic_write_text(out / "juno.csv", "\n".join(rows) + "\n")
+        atomic_write_text(out / "juno.json", dumps(study))
+        juno_figure(study, [out / "juno.png", out / "juno.svg"])
+        return study
+    if not urdf:
+        raise InputError(f"study {kind} needs a URDF, e.g. urdf/rover2d.urdf")
+    text = read_urdf_bytes(urdf).decode("utf-8")
+    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf))
+    soil_obj = load_soil(soil or "paper-table1")
+    defaults = {"alpha": "0:2:15", "radius": "0.1:0.25:7", "com": "-0.1:0.1:7", "soil": None}
+    if kind == "soil":
+        base = getattr(soil_obj, field, None)
+        if base is None:
+            raise InputError(f"--field {field!r}: choose one of {', '.join(paper.FIELDS)}")
+        vals = paper.value_range(values) if values else [0.5 * base, base, 2.0 * base]
+        tasks = paper.soil_tasks(text, soil_obj, field, vals, paper.value_range(alphas), duration)
+        parameter = "alpha"
+    elif kind == "montecarlo":
+        if not soil_ranges:
+            raise InputError("study montecarlo needs --soil-ranges FILE (TOML: [ranges] kphi_N_m_n2 = [4e5, 1.2e6])")
+        from .terramechanics.soil import _toml_loads
+
+        try:
+            ranges = _toml_loads(Path(soil_ranges).read_text()).get("ranges", {})
+        except (OSError, ValueError) as e:
+            raise InputError(f"--soil-ranges {soil_ranges}: cannot read it ({e})") from e
+        tasks = paper.montecarlo_tasks(text, soil_obj, ranges, samples, seed, duration)
+        parameter = "sample"
+    else:
+        vals = paper.value_range(values or defaults[kind])
+        if kind == "alpha":
+            tasks = paper.alpha_tasks(text, soil_obj, vals, duration)
+            for other in (soils.split(",") if soils else []):
+                extra_soil = load_soil(other)
+                tasks += paper.alpha_tasks(text, extra_soil, vals, duration, extra={"soil": extra_soil.name})
+                for t in tasks[-len(vals):]:
+                    t["param"]["soil"] = extra_soil.name
+        elif kind == "radius":
+            tasks = paper.radius_tasks(text, soil_obj, vals, duration)
+        else:
+            tasks = paper.com_tasks(text, soil_obj, vals, duration, speed=speed_control, drawbar=drawbar)
+        parameter = STUDY_PARAMETER[kind]
+    out.mkdir(parents=True, exist_ok=True)
+    study = paper.run_study(kind, tasks, rover.name, soil_obj, jobs=jobs, scheduler=scheduler,
+                            cache_dir=cache or out / "cache", progress=progress)
+    if kind in ("alpha", "soil"):
+        study["rank_correlation_observative_tangential_vs_slip"] = paper.rank_correlations(study)
+    if kind == "com":
+        from .indicators import com_shift_equal_loads
+        from .observative import ObservativeProblem
+
+        problem = ObservativeProblem(rover)
+        study["com_shift_equal_loads_m"] = com_shift_equal_loads(problem, problem.solve(accel_m_s2=0.0))[
+            "com_shift_equal_loads_m"]
+    if kind == "montecarlo":
+        study["summary"] = paper.montecarlo_summary(study)
+    _write_study_files(study, parameter, out)
+    if kind != "montecarlo":
+        study_figure(study, parameter, [out / f"{kind}.png", out / f"{kind}.svg"])
+    return study
+
+
+def _write_study_files(study: dict, parameter: str, out) -> None:
+    from .io import atomic_write_text, dumps
+
+    header = [parameter, "accel_m_s2", "joint", "observative_tangential_N", "observative_normal_N",
+              "predictive_tangential_N", "predictive_normal_N", "slip", "sinkage_m", "failed"]
+    extra = sorted({k for p in study["points"] for k in p if k not in header and k not in
+                    ("wheels", "window_s", "integration_wall_s", "reason")})
+    rows = [",".join(header + extra)]
+    for p in study["points"]:
+        tail = [str(p.get(k, "")) for k in extra]
+        if p.get("failed"):
+            rows.append(",".join([str(p.get(parameter, "")), "", "", "", "", "", "", "", "", "1"] + tail))
+            continue
+        for w in p["wheels"]:
+            rows.append(",".join(str(x) for x in [p.get(parameter, ""), p["accel_m_s2"], w["joint"],
+                                                   w["observative_tangential_N"], w["observative_normal_N"],
+                                                   w["predictive_tangential_N"], w["predictive_normal_N"], w["slip"],
+                                                   w["sinkage_m"], 0] + tail))
+    atomic_write_text(out / f"{study['study']}.csv", "\n".join(rows) + "\n")
+    atomic_write_text(out / f"{study['study']}.json", dumps(study))
+
+
+def _cmd_study(args) -> int:
+    from .io import dumps
+
+    study = run_study_command(args.kind, args.urdf, args.values, args.soil, args.soils, args.field, args.alphas,
+                              args.speed_control, args.drawbar, args.condition, args.samples, args.soil_ranges,
+                              args.seed, args.duration, args.jobs, args.scheduler, args.cache, args.out,
+                              progress=_Counter(f"study {args.kind}"))
+    if args.json:
+        print(dumps(study))
+        return 0
+    if args.kind == "juno":
+        rows = [[c["name"], _fmt(c["normal_difference_N"], 1), _fmt(c["drawbar_pull_N"], 1),
+                 _fmt(c["measured_drawbar_pull_N"], 0), _fmt(c["slip"]), _fmt(c["motor_torque_Nm"], 1)]
+                for c in study["configurations"]]
+        print(f"Juno on {study['soil']}, {study['condition']} at {study['wheel_speed_rad_s']} rad/s "
+              f"({study['calibration']})\n")
+        print(_table(["config", "front - rear normal [N]", "drawbar pull [N]", "measured [N]", "slip",
+                      "motor torque [N·m]"], rows))
+        return 0
+    failed = [p for p in study["points"] if p.get("failed")]
+    print(f"{args.kind} study of {study['rover']} on {study['soil']}: {len(study['points'])} points, "
+          f"{len(failed)} failed; files in {args.out or 'study-' + args.kind}")
+    for p in failed:
+        print(f"  failed point {({k: v for k, v in p.items() if k not in ('failed', 'reason')})}: {p['reason']}")
+    if "rank_correlation_observative_tangential_vs_slip" in study:
+        for joint, rho in study["rank_correlation_observative_tangential_vs_slip"].items():
+            print(f"  rank correlation observative tangential vs predictive slip, {joint}: {rho:+.3f}")
+    return 0
+
+
+def _add_report(sub):
+    p = sub.add_parser("report", help="run the paper's studies and write one self-contained HTML report",
+                       description="Runs the alpha, radius, COM, soil and Juno studies on the shipped models and "
+                                   "writes OUT/report.html with figures, tables, trend agreement (rank correlation), "
+                                   "the Juno comparison, the errata and the assumptions.")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the points on a Dask scheduler")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S",
+                   help="simulated time per point [s] (default: the paper's 13 s manoeuvre)")
+    p.set_defaults(handler=_cmd_report)
+
+
+def _cmd_report(args) -> int:
+    from pathlib import Path
+
+    from .errors import OptionError
+    from .report import write_report
+
+    out = Path(args.out)
+    if str(out.parent) and not out.parent.exists():
+        raise OptionError("--out", args.out, f"folder '{out.parent}' does not exist")
+    path = write_report(out, jobs=args.jobs, scheduler=args.scheduler, progress=_Counter("report"),
+                        duration=args.duration)
+    print(f"wrote {path}")
+    return 0
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rover-pin`` with all subcommands."""
     parser = _Parser(prog="rover-pin", description="Analyse wheeled rovers on soft soil with Pinocchio: "
@@ -445,7 +660,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_SUBCOMMANDS = [_add_analyze, _add_wheel, _add_soils, _add_simulate]
+_SUBCOMMANDS = [_add_analyze, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report]
 
 
 def main(argv=None) -> int:

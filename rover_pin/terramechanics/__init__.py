@@ -6,8 +6,8 @@
 """
 
 from .problems import Wheel, bekker_sinkage_approximation, critical_damping_Ns_m, static_sinkage
-from .soil import LIBRARY, Soil, load_soil
+from .soil import LIBRARY, Soil, load_soil, soil_from_mapping
 from .wheel import WheelForces, slip_from_speeds, stress_distribution, wheel_forces
 
 __all__ = ["LIBRARY", "Soil", "Wheel", "WheelForces", "bekker_sinkage_approximation", "critical_damping_Ns_m",
-           "load_soil", "slip_from_speeds", "static_sinkage", "stress_distribution", "wheel_forces"]
+           "load_soil", "soil_from_mapping", "slip_from_speeds", "static_sinkage", "stress_distribution", "wheel_forces"]

@@ -1,0 +1,231 @@
+"""The paper's studies (Section 4.3 and 5) and Monte Carlo sweeps over soils.
+
+Every simulated point runs the predictive model (the paper's torque trapezoid unless a speed drive is given) and the
+observative solve at that run's mean acceleration over its constant-acceleration window, with the same split.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import rover_from_urdf_bytes
+from .engine import Cache, execute
+from .params import with_chassis_com_shift, with_wheel_radius
+
+FIELDS = ("n", "c_Pa", "phi_deg", "kc_N_m_n1", "kphi_N_m_n2", "K_m")
+
+
+def value_range(text: str) -> list[float]:
+    """START:STOP:COUNT -> COUNT values; refuses an empty or reversed range."""
+    parts = str(text).split(":")
+    try:
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+    except (IndexError, ValueError) as e:
+        raise InputError(f"--values {text!r}: expected START:STOP:COUNT, e.g. 0:2:15") from e
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise InputError(f"--values {text!r}: START and STOP must be finite")
+    if count < 1 or (count > 1 and not stop > start):
+        raise InputError(f"--values {text!r}: the range is empty or reversed; need STOP > START and COUNT >= 1")
+    return np.linspace(start, stop, count).tolist()
+
+
+def _task(urdf: str, soil, param: dict, drive: dict, duration_s: float, slope_deg: float = 0.0,
+          model: str = "bekker") -> dict:
+    return {"urdf": urdf, "soil": soil.to_dict(), "param": param, "drive": drive, "duration_s": duration_s,
+            "slope_deg": slope_deg, "model": model}
+
+
+def _drive(alpha=None, speed=None, drawbar=0.0, peak=11.0) -> dict:
+    if speed is not None:
+        return {"kind": "speed", "omega_rad_s": speed, "drawbar_N": drawbar}
+    return {"kind": "trapezoid", "alpha": alpha, "peak_Nm": peak}
+
+
+def _duration(drive: dict, duration_s) -> float:
+    return duration_s or (10.0 if drive["kind"] == "speed" else 13.0)
+
+
+def alpha_tasks(urdf: str, soil, alphas, duration_s=None, peak_Nm=11.0, extra=None):
+    """Fig. 3: one point per torque split alpha (T_rear = alpha T_front)."""
+    extra = extra or {}
+    drive_base = _drive(peak=peak_Nm)
+    tasks = []
+    for alpha in alphas:
+        if abs(1.0 + alpha) < 1e-12:
+            raise InputError(f"alpha = {alpha}: the split T_rear = alpha T_front is singular at alpha = -1")
+        tasks.append(_task(urdf, soil, {"alpha": float(alpha), **extra}, {**drive_base, "alpha": float(alpha)},
+                           _duration(drive_base, duration_s)))
+    return tasks
+
+
+def radius_tasks(urdf: str, soil, radii, duration_s=None, peak_Nm=11.0):
+    """Fig. 5: wheel radius with alpha = 1 and the same torque (geometry and inertia edited together)."""
+    tasks = []
+    for radius in radii:
+        if not radius > 0:
+            raise InputError(f"point radius_m = {radius}: a wheel radius must be > 0")
+        edited = with_wheel_radius(urdf, radius)
+        tasks.append(_task(edited, soil, {"radius_m": float(radius)}, _drive(alpha=1.0, peak=peak_Nm),
+                           _duration({"kind": "trapezoid"}, duration_s)))
+    return tasks
+
+
+def com_tasks(urdf: str, soil, shifts, duration_s=None, speed=None, drawbar=0.0, peak_Nm=11.0):
+    """Fig. 7: the chassis COM moved along the chassis x axis; refuses a COM outside the wheelbase."""
+    rover = rover_from_urdf_bytes(urdf.encode("utf-8"))
+    xs = [w.x_in_chassis_m for w in rover.wheels]
+    chassis = rover.model.inertias[rover.chassis_joint_id]
+    tasks = []
+    for shift in shifts:
+        x_total = (chassis.mass * (chassis.lever[0] + shift)
+                   + sum(rover.model.inertias[j].mass * rover.data.oMi[j].translation[0]
+                         for j in range(2, rover.model.njoints))) / rover.total_mass_kg
+        if not min(xs) < x_total < max(xs):
+            raise InputError(f"point com_x_m = {shift}: the rover COM (x = {x_total:.3f} m) would leave the "
+                             f"wheelbase [{min(xs):.3f}, {max(xs):.3f}] m; choose smaller shifts")
+        drive = _drive(alpha=None if speed is not None else 1.0, speed=speed, drawbar=drawbar, peak=peak_Nm)
+        tasks.append(_task(with_chassis_com_shift(urdf, shift), soil, {"com_x_m": float(shift)}, drive,
+                           _duration(drive, duration_s)))
+    return tasks
+
+
+def soil_tasks(urdf: str, soil, field: str, values, alphas, duration_s=None, peak_Nm=11.0):
+    """Fig. 4: the alpha study repeated for soils whose ``field`` (kc, kphi, ...) takes each value."""
+    if field not in FIELDS:
+        raise InputError(f"--field {field!r}: choose one of {', '.join(FIELDS)}")
+    tasks = []
+    for value in values:
+        varied = soil.with_values(**{field: float(value)})
+        tasks += alpha_tasks(urdf, varied, alphas, duration_s, peak_Nm, extra={field: float(value)})
+    return tasks
+
+
+def run_study(name: str, tasks: list, rover: str, soil, jobs=None, scheduler=None, cache_dir=None, progress=None):
+    """Execute the tasks and assemble the study's JSON contract."""
+    points = execute(tasks, jobs=jobs, scheduler=scheduler, cache=Cache(cache_dir), progress=progress)
+    return {"study": name, "rover": rover, "soil": soil.name, "points": points}
+
+
+def rank_correlations(study: dict) -> dict:
+    """Spearman rank correlation per wheel between the observative tangential reaction and the predictive slip."""
+    from scipy.stats import spearmanr
+
+    good = [p for p in study["points"] if not p.get("failed")]
+    if len(good) < 3:
+        return {}
+    out = {}
+    for k, wheel in enumerate(good[0]["wheels"]):
+        observative = [p["wheels"][k]["observative_tangential_N"] for p in good]
+        slip = [p["wheels"][k]["slip"] for p in good]
+        out[wheel["joint"]] = float(spearmanr(observative, slip).statistic)
+    return out
+
+
+# --- Juno (Section 5) -------------------------------------------------------------------------------------------
+
+
+def juno_study(urdf_a: str, urdf_b: str, soil, condition: str = "equal-power", slip: float | None = None,
+               wheel_speed_rad_s: float = 0.5, measured_a_N: float = 290.0, measured_b_N: float = 340.0) -> dict:
+    """Observative normal-force differences and predictive drawbar pulls of configurations A and B (Section 5).
+
+    At the experiment's steady state (wheels at 0.5 rad/s, constant forward speed) the accelerations vanish, so the
+    wheels carry the static loads (observative, a = 0); each wheel's soil forces follow from its load and slip
+    (terramechanics), and the drawbar pull is the sum of the wheels' DP.
+
+    ``condition``:
+        * "equal-power" (default): the paper kept runs "where the motor currents were found to be the same for both
+          configurations, so the input power ... can be considered constant". Same wheel speed and same motor
+          torque: A's total torque is calibrated so that A pulls the measured 290 N on the soil; B gets the same
+          torque, and its slip and drawbar pull follow.
+        * "equal-slip": the same slip for both (calibrated on A's 290 N unless ``slip`` is given).
+    """
+    from scipy.optimize import brentq
+
+    from ..observative import analyze
+    from ..terramechanics import Wheel
+
+    if condition not in ("equal-power", "equal-slip"):
+        raise InputError(f"--condition {condition!r}: choose equal-power or equal-slip")
+    configs = {}
+    for name, urdf in (("A", urdf_a), ("B", urdf_b)):
+        rover = rover_from_urdf_bytes(urdf.encode("utf-8"))
+        configs[name] = (rover, analyze(rover, accel_m_s2=0.0))
+
+    def totals(name, i):
+        rover, result = configs[name]
+        dp = torque = 0.0
+        for wheel, reaction in zip(rover.wheels, result.wheels):
+            point = Wheel(soil, wheel.radius_m, wheel.width_m).at_load(reaction.normal_N, i)
+            dp += float(point.forces.drawbar_pull_N)
+            torque += float(point.forces.resisting_torque_Nm)
+        return dp, torque
+
+    def solve(function, target, what):
+        try:
+            return brentq(lambda i: function(i) - target, 0.0, 0.95, xtol=1e-10)
+        except ValueError as e:
+            raise InputError(f"soil {soil.name}: no slip in [0, 0.95] gives {what}; choose another soil") from e
+
+    if slip is None:
+        slip_a = solve(lambda i: totals("A", i)[0], measured_a_N, f"configuration A the measured {measured_a_N:g} N")
+    else:
+        slip_a = float(slip)
+    torque = totals("A", slip_a)[1]
+    slip_b = slip_a if condition == "equal-slip" else solve(lambda i: totals("B", i)[1], torque,
+                                                          f"configuration B the torque {torque:.1f} N·m")
+    out = []
+    for name, i, measured in (("A", slip_a, measured_a_N), ("B", slip_b, measured_b_N)):
+        rover, result = configs[name]
+        front, rear = result.axles[0], result.axles[-1]
+        dp, tr = totals(name, i)
+        out.append({"name": name, "rover": rover.name, "normal_difference_N": front.normal_N - rear.normal_N,
+                    "front_normal_N": front.normal_N, "rear_normal_N": rear.normal_N, "drawbar_pull_N": dp,
+                    "measured_drawbar_pull_N": measured, "slip": i, "motor_torque_Nm": tr,
+                    "input_power_W": tr * wheel_speed_rad_s,
+                    "forward_speed_m_s": wheel_speed_rad_s * rover.wheels[0].radius_m * (1 - i)})
+    return {"study": "juno", "soil": soil.name, "condition": condition, "wheel_speed_rad_s": wheel_speed_rad_s,
+            "calibration": f"configuration A pulls the measured {measured_a_N:g} N" if slip is None else "given slip",
+            "configurations": out}
+
+
+# --- Monte Carlo over soils -------------------------------------------------------------------------------------
+
+
+def montecarlo_tasks(urdf: str, soil, ranges: dict, samples: int, seed: int = 0, duration_s=None, alpha=1.0):
+    """Soil fields sampled uniformly from ``ranges`` {field: [low, high]} (seeded), alpha fixed."""
+    if samples < 2:
+        raise InputError(f"--samples {samples}: need at least 2")
+    for field, bounds in ranges.items():
+        if field not in FIELDS or len(bounds) != 2 or not bounds[0] < bounds[1]:
+            raise InputError(f"soil range {field} = {bounds}: need a soil field ({', '.join(FIELDS)}) and "
+                             "[low, high] with low < high")
+    rng = np.random.default_rng(seed)
+    tasks = []
+    for k in range(samples):
+        values = {f: float(rng.uniform(lo, hi)) for f, (lo, hi) in ranges.items()}
+        tasks.append(_task(urdf, soil.with_values(**values), {"sample": k, **values}, _drive(alpha=alpha),
+                           _duration({"kind": "trapezoid"}, duration_s)))
+    return tasks
+
+
+def montecarlo_summary(study: dict) -> dict:
+    """Spread of the predictive outcomes beside the soil-independent observative indicator."""
+    good = [p for p in study["points"] if not p.get("failed")]
+    if not good:
+        return {"failed": len(study["points"])}
+    accel = np.array([p["accel_m_s2"] for p in good])
+    wheels = []
+    for k, wheel in enumerate(good[0]["wheels"]):
+        slip = np.array([p["wheels"][k]["slip"] for p in good])
+        pred = np.array([p["wheels"][k]["predictive_tangential_N"] for p in good])
+        obs_per_accel = np.array([p["wheels"][k]["observative_tangential_N"] / p["accel_m_s2"] for p in good])
+        wheels.append({"joint": wheel["joint"], "slip_mean": slip.mean(), "slip_std": slip.std(),
+                       "slip_min": slip.min(), "slip_max": slip.max(), "predictive_tangential_mean_N": pred.mean(),
+                       "predictive_tangential_std_N": pred.std(),
+                       "observative_tangential_per_accel_kg": obs_per_accel.mean(),
+                       "observative_tangential_per_accel_std_kg": obs_per_accel.std()})
+    return {"samples": len(study["points"]), "failed": len(study["points"]) - len(good),
+            "accel_mean_m_s2": accel.mean(), "accel_std_m_s2": accel.std(), "wheels": wheels}

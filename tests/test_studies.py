@@ -1,0 +1,161 @@
+"""Studies: small value sets of every study, the alpha trend claim, Juno, resume, Dask, failures and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from rover_pin.cli import run_study_command
+from rover_pin.studies.engine import Cache, execute, run_point
+from rover_pin.studies.paper import alpha_tasks, juno_study, rank_correlations
+from rover_pin.terramechanics import load_soil
+from tests.conftest import URDF_DIR
+
+CONTRACT_WHEEL = {"joint", "observative_tangential_N", "observative_normal_N", "predictive_tangential_N",
+                  "predictive_normal_N", "slip", "sinkage_m"}
+
+
+def _check_contract(study, parameter):
+    assert {"study", "rover", "soil", "points"} <= set(study)
+    for p in study["points"]:
+        assert parameter in p
+        if not p.get("failed"):
+            assert "accel_m_s2" in p and all(CONTRACT_WHEEL <= set(w) for w in p["wheels"])
+
+
+def test_alpha_trend_claim_on_rover2d(tmp_path):
+    study = run_study_command("alpha", URDF_DIR / "rover2d.urdf", values="0:2:6", out=tmp_path / "alpha", jobs=2)
+    _check_contract(study, "alpha")
+    correlations = study["rank_correlation_observative_tangential_vs_slip"]
+    assert set(correlations) == {"front_wheel_joint", "rear_wheel_joint"}
+    assert all(rho >= 0.9 for rho in correlations.values()), correlations
+    # Physics along the sweep: more torque to the rear (alpha up) raises the rear's demand and slip.
+    points = study["points"]
+    assert points[-1]["wheels"][1]["slip"] > points[0]["wheels"][1]["slip"]
+    assert points[-1]["wheels"][0]["observative_tangential_N"] < points[0]["wheels"][0]["observative_tangential_N"]
+    for name in ("alpha.csv", "alpha.json", "alpha.png", "alpha.svg"):
+        assert (tmp_path / "alpha" / name).stat().st_size > 100
+    assert json.loads((tmp_path / "alpha" / "alpha.json").read_text())["study"] == "alpha"
+
+
+@pytest.mark.parametrize("kind, values, parameter", [("radius", "0.12:0.2:2", "radius_m"),
+                                                     ("com", "-0.05:0.05:2", "com_x_m")])
+def test_radius_and_com_studies(tmp_path, kind, values, parameter):
+    study = run_study_command(kind, URDF_DIR / "rover2d.urdf", values=values, out=tmp_path / kind, duration=6.0,
+                              jobs=2)
+    _check_contract(study, parameter)
+    low, high = study["points"]
+    if kind == "radius":  # a larger wheel under the same torque: less net force, less slip (Fig. 5)
+        assert high["wheels"][0]["slip"] < low["wheels"][0]["slip"]
+        assert high["wheels"][0]["observative_tangential_N"] < low["wheels"][0]["observative_tangential_N"]
+    else:  # moving the COM forward loads the front wheel in both models
+        for model in ("observative_normal_N", "predictive_normal_N"):
+            assert high["wheels"][0][model] > low["wheels"][0][model]
+        assert study["com_shift_equal_loads_m"] == pytest.approx(0.0, abs=0.02)
+
+
+def test_soil_study_reports_a_failed_point_without_aborting(tmp_path):
+    # kphi = 3e4 barely carries the rover at rest and not once it moves: that point fails, the others run.
+    study = run_study_command("soil", URDF_DIR / "rover2d.urdf", field="kphi_N_m_n2", values="3e4:8.14e5:2",
+                              alphas="1:1:1", out=tmp_path / "soil", duration=5.0, jobs=2)
+    failed = [p for p in study["points"] if p.get("failed")]
+    assert len(failed) == 1 and failed[0]["kphi_N_m_n2"] == 3e4
+    assert "sank" in failed[0]["reason"] or "cannot carry" in failed[0]["reason"]
+    assert len(study["points"]) == 2
+
+
+def test_juno_configuration_b_is_more_even_and_pulls_more():
+    study = juno_study((URDF_DIR / "juno.urdf").read_text(), (URDF_DIR / "juno_b.urdf").read_text(),
+                       load_soil("dry-sand"))
+    a, b = study["configurations"]
+    assert a["normal_difference_N"] == pytest.approx(1571.6, abs=0.05)
+    assert abs(b["normal_difference_N"]) == pytest.approx(812.3, abs=0.05)
+    assert abs(b["normal_difference_N"]) < abs(a["normal_difference_N"])
+    assert a["drawbar_pull_N"] == pytest.approx(290.0, abs=0.01)  # the calibration
+    assert b["drawbar_pull_N"] > a["drawbar_pull_N"]
+    assert b["input_power_W"] == pytest.approx(a["input_power_W"], rel=1e-9)  # the equal-power condition
+
+
+def _tasks():
+    text = (URDF_DIR / "rover2d.urdf").read_text()
+    return alpha_tasks(text, load_soil("paper-table1"), [0.5, 1.0, 1.5], duration_s=4.0)
+
+
+class _Interrupt(Exception):
+    pass
+
+
+def test_resume_after_an_interruption(tmp_path):
+    tasks = _tasks()
+    cache = Cache(tmp_path / "cache")
+    calls = []
+
+    def interrupted(task):
+        if len(calls) == 2:
+            raise _Interrupt
+        calls.append(task["param"]["alpha"])
+        return run_point(task)
+
+    with pytest.raises(_Interrupt):
+        execute(tasks, jobs=1, cache=cache, runner=interrupted)
+    assert len(list((tmp_path / "cache").glob("*.json"))) == 2
+    resumed = []
+
+    def counting(task):
+        resumed.append(task["param"]["alpha"])
+        return run_point(task)
+
+    results = execute(tasks, jobs=1, cache=cache, runner=counting)
+    assert resumed == [1.5]  # only the unfinished point ran
+    assert [r["alpha"] for r in results] == [0.5, 1.0, 1.5]
+    again = execute(tasks, jobs=1, cache=cache, runner=counting)
+    assert resumed == [1.5] and again == results  # a rerun with the same inputs reuses every point
+
+
+def test_dask_local_cluster_gives_the_same_numbers():
+    distributed = pytest.importorskip("distributed")
+    tasks = _tasks()[:2]
+    local = execute(tasks, jobs=1)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        remote = execute(tasks, scheduler=cluster.scheduler_address)
+    for a, b in zip(local, remote):
+        assert a["accel_m_s2"] == b["accel_m_s2"]
+        assert [w["slip"] for w in a["wheels"]] == [w["slip"] for w in b["wheels"]]
+
+
+def test_montecarlo_spread_beside_the_observative_indicator(tmp_path):
+    ranges = tmp_path / "ranges.toml"
+    ranges.write_text("[ranges]\nkphi_N_m_n2 = [6e5, 1.0e6]\nK_m = [0.015, 0.03]\n")
+    study = run_study_command("montecarlo", URDF_DIR / "rover2d.urdf", samples=3, soil_ranges=ranges,
+                              duration=5.0, out=tmp_path / "mc", jobs=2)
+    summary = study["summary"]
+    assert summary["samples"] == 3 and summary["failed"] == 0
+    for wheel in summary["wheels"]:
+        assert wheel["slip_std"] > 0  # the soil changes the predictive slip ...
+        # ... while the observative reaction per unit acceleration is soil-independent
+        assert wheel["observative_tangential_per_accel_std_kg"] < 1e-6 * abs(wheel["observative_tangential_per_accel_kg"])
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["alpha", URDF_DIR / "rover2d.urdf", "--values", "2:0:5"], "empty or reversed"),
+    (["alpha", URDF_DIR / "rover2d.urdf", "--values", "0:1:0"], "empty or reversed"),
+    (["radius", URDF_DIR / "rover2d.urdf", "--values=-0.1:0.2:3"], "radius_m = -0.1"),
+    (["com", URDF_DIR / "rover2d.urdf", "--values", "0:2:3"], "leave the wheelbase"),
+    (["alpha", URDF_DIR / "rover2d.urdf", "--values", "0:1:2", "--scheduler", "tcp://127.0.0.1:9"],
+     "cannot reach the Dask scheduler"),
+])
+def test_study_bad_input(cli, tmp_path, args, fragment):
+    result = cli("study", *args, "--out", tmp_path / "out", "--duration", "3")
+    assert result.status == 2, (result.stdout, result.stderr)
+    assert fragment in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_report_writes_a_self_contained_html(cli, tmp_path):
+    result = cli("report", "--out", tmp_path / "report", "--duration", "4", "--jobs", "2")
+    assert result.status == 0, result.stderr
+    text = (tmp_path / "report" / "report.html").read_text()
+    for fragment in ("Torque split alpha", "rank correlation", "Juno", "Errata", "Assumptions",
+                     "data:image/png;base64,"):
+        assert fragment in text
+    assert "src=\"http" not in text  # nothing loaded from the network
