@@ -649,6 +649,95 @@ def _cmd_report(args) -> int:
     return 0
 
 
+def _add_view(sub):
+    p = sub.add_parser("view", help="show a rover, its terrain and its observative reactions in Meshcat",
+                       description="Serves a Meshcat scene on 127.0.0.1 (the next free port if the default is "
+                                   "taken) and prints its URL; runs until Ctrl-C. With --html, writes a "
+                                   "self-contained HTML file instead and exits.")
+    p.add_argument("urdf", help="rover URDF")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--accel", type=finite_float, metavar="M_S2", help="forward acceleration [m/s^2]")
+    mode.add_argument("--torque", type=finite_float, metavar="N_M", help="total drive torque [N·m]")
+    terrain = p.add_mutually_exclusive_group()
+    terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
+    terrain.add_argument("--profile", metavar="FILE", help="height profile CSV x_m,z_m")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
+    p.set_defaults(handler=_cmd_view)
+
+
+def _cmd_view(args) -> int:
+    from .io import check_writable_target
+    from .model import load_rover
+    from .observative import analyze
+    from .terrain import make_terrain
+    from .viz.playback import build_view, close_visualizer, export_html, open_visualizer, serve_until_interrupted
+
+    if args.html:
+        check_writable_target(args.html)
+    rover = load_rover(args.urdf)
+    terrain = make_terrain(args.slope, args.profile)
+    result = analyze(rover, terrain, accel_m_s2=args.accel, torque_Nm=args.torque)
+    vis = open_visualizer()
+    try:
+        build_view(vis, rover, terrain, result)
+        if args.html:
+            export_html(vis, args.html)
+            print(f"wrote {args.html}")
+            return 0
+    except BaseException:
+        close_visualizer(vis)
+        raise
+    return serve_until_interrupted(vis)
+
+
+def _add_playback(sub):
+    p = sub.add_parser("playback", help="play a simulate run file as a Meshcat animation",
+                       description="Animates a run file (time slider): the rover moving and sinking, its wheels "
+                                   "turning, per-wheel force arrows, and slip by colour. Serves on 127.0.0.1 until "
+                                   "Ctrl-C, or writes a self-contained HTML file with --html.")
+    p.add_argument("run", help="run file from 'rover-pin simulate'")
+    p.add_argument("--urdf", help="check the run against this URDF (its SHA-256 must match the run's)")
+    p.add_argument("--speed", type=positive_float, default=1.0, metavar="FACTOR", help="playback speed factor")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
+    p.set_defaults(handler=_cmd_playback)
+
+
+def _cmd_playback(args) -> int:
+    import hashlib
+
+    from .errors import InputError
+    from .io import check_writable_target
+    from .model import read_urdf_bytes, rover_from_urdf_bytes
+    from .predictive.runfile import load_run
+    from .terrain import make_terrain
+    from .viz.playback import build_playback, close_visualizer, export_html, open_visualizer, serve_until_interrupted
+
+    if args.html:
+        check_writable_target(args.html)
+    run = load_run(args.run)
+    if args.urdf:
+        data = read_urdf_bytes(args.urdf)
+        if hashlib.sha256(data).hexdigest() != run.urdf_sha256:
+            raise InputError(f"{args.run} was simulated with another URDF than {args.urdf} (SHA-256 differs); "
+                             "give the URDF of the run, or none")
+        rover = rover_from_urdf_bytes(data, source=str(args.urdf))
+    else:
+        rover = rover_from_urdf_bytes(run.urdf_text.encode("utf-8"), source=run.rover)
+    terrain_spec = run.terrain or {}
+    terrain = make_terrain(terrain_spec.get("slope_deg"), terrain_spec.get("profile"))
+    vis = open_visualizer()
+    try:
+        frames = build_playback(vis, rover, terrain, run, speed=args.speed)
+        if args.html:
+            export_html(vis, args.html)
+            print(f"wrote {args.html} ({frames} frames)")
+            return 0
+    except BaseException:
+        close_visualizer(vis)
+        raise
+    return serve_until_interrupted(vis)
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
     """The argument parser of ``rover-pin`` with all subcommands."""
     parser = _Parser(prog="rover-pin", description="Analyse wheeled rovers on soft soil with Pinocchio: "
@@ -660,7 +749,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_SUBCOMMANDS = [_add_analyze, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report]
+_SUBCOMMANDS = [_add_analyze, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report, _add_view,
+                _add_playback]
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,1 @@
+"""Meshcat visualisation: live scenes (``rover-pin view``), run playback (``rover-pin playback``), HTML export."""

@@ -1,0 +1,70 @@
+"""Headless Chromium (Debian's chromium + chromedriver, through selenium) for page checks and screenshots.
+
+Used by the real-browser tests and ``tools/screenshot_playback.py``. Chromium runs with the flags a closed
+network needs (no background networking, no component updates) and software WebGL (SwiftShader): no display.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+
+FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-default-apps", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+         "--allow-file-access-from-files", "--window-size=1200,800")
+
+
+def chromium_paths() -> tuple[str | None, str | None]:
+    return (shutil.which("chromium") or shutil.which("chromium-browser"), shutil.which("chromedriver"))
+
+
+def open_page(url: str, settle_s: float = 3.0):
+    """A selenium driver with ``url`` loaded and Meshcat's ``viewer`` ready."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.options import Options
+    from selenium.webdriver.chrome.service import Service
+
+    binary, driver_path = chromium_paths()
+    options = Options()
+    for flag in FLAGS:
+        options.add_argument(flag)
+    options.binary_location = binary
+    driver = webdriver.Chrome(service=Service(driver_path), options=options)
+    driver.get(url)
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if driver.execute_script("return typeof viewer !== 'undefined' && viewer.scene_tree !== undefined"):
+            break
+        time.sleep(0.2)
+    time.sleep(settle_s)
+    return driver
+
+
+def scene_children(driver, *path) -> list[str]:
+    """Names of the children of a Meshcat scene node (path below the 'meshcat' root)."""
+    script = ("var n = viewer.scene_tree.find(arguments[0]); "
+              "return n ? Object.keys(n.children) : null;")
+    return driver.execute_script(script, ["meshcat", *path]) or []
+
+
+def animation_info(driver) -> dict:
+    return driver.execute_script("var a = viewer.animator; return {duration: a.duration, "
+                                 "actions: a.actions.length};")
+
+
+def seek(driver, time_s: float) -> None:
+    # actions loaded with play=False are not active: activate (play, pause), then seek
+    driver.execute_script("var a = viewer.animator; a.play(); a.pause(); a.seek(arguments[0]);", time_s)
+    time.sleep(1.0)
+
+
+def screenshot_stats(png_bytes: bytes) -> dict:
+    """Colour statistics of a screenshot: a blank canvas has almost no distinct colours and no variance."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    image = np.asarray(Image.open(io.BytesIO(png_bytes)).convert("RGB")).astype(float)
+    return {"std": float(image.std()), "colours": int(len(np.unique(image.reshape(-1, 3), axis=0)))}

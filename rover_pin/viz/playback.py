@@ -1,0 +1,222 @@
+"""Build the Meshcat scenes of ``view`` and ``playback``, serve them on 127.0.0.1, or export static HTML."""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from .scene import (SLIP_BANDS, SLIP_COLORS, add_arrow, add_legend, add_rover, add_terrain, arrow_transform,
+                    link_transforms, set_rover, side_camera)
+
+ARROW_M = 0.5
+"""Length of the longest force arrow [m]; the legend gives its force."""
+
+
+def open_visualizer():
+    """A Meshcat visualizer with its own server on 127.0.0.1 (the next free port if the default is taken)."""
+    import meshcat
+
+    try:
+        vis = meshcat.Visualizer()
+    except Exception as e:  # noqa: BLE001 - the server subprocess may fail in many ways
+        raise InputError(f"cannot start the Meshcat server ({e})") from e
+    vis.delete()
+    return vis
+
+
+def close_visualizer(vis) -> None:
+    """Stop the Meshcat server subprocess (no orphans)."""
+    proc = getattr(vis.window, "server_proc", None)
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.wait(timeout=10)
+
+
+def _contact_geometry(rover, terrain, q):
+    import pinocchio as pin
+
+    pin.forwardKinematics(rover.model, rover.data, q)
+    points, tangents, normals = [], [], []
+    for wheel in rover.wheels:
+        center = rover.data.oMi[wheel.joint_id].translation[[0, 2]]
+        foot, _ = terrain.closest_point(center)
+        t, n, _ = terrain.frame_at(foot)
+        points.append(center - wheel.radius_m * n)
+        tangents.append(t)
+        normals.append(n)
+    return np.array(points), np.array(tangents), np.array(normals)
+
+
+def build_view(vis, rover, terrain, result) -> None:
+    """The rover at rest on the terrain with its contact points and observative reaction arrows."""
+    import meshcat.geometry as g
+
+    x = float(result.q[0])
+    vis = _world(vis, x)
+    links = add_rover(vis, rover)
+    set_rover(vis, link_transforms(rover, result.q), links)
+    add_terrain(vis, terrain, x - 2.0, x + 2.0)
+    points, tangents, normals = _contact_geometry(rover, terrain, result.q)
+    largest = max(max(abs(w.tangential_N), abs(w.normal_N)) for w in result.wheels) or 1.0
+    scale = ARROW_M / largest
+    for k, wheel in enumerate(result.wheels):
+        vis["contacts"][wheel.joint].set_object(g.Sphere(0.02), g.MeshLambertMaterial(color=0xD32F2F))
+        vis["contacts"][wheel.joint].set_transform(_translation(points[k]))
+        for name, direction, value, color in (("tangential", tangents[k], wheel.tangential_N, 0x1565C0),
+                                              ("normal", normals[k], wheel.normal_N, 0x2E7D32)):
+            node = vis["forces"][wheel.joint][name]
+            add_arrow(node, color)
+            sign = 1.0 if value >= 0 else -1.0
+            transform, scale_vec = arrow_transform(points[k], sign * direction, abs(value) * scale)
+            _place(node, transform, scale_vec)
+    add_legend(vis, [f"{result.rover}: observative reactions", f"accel {result.accel_m_s2:.3g} m/s^2, "
+                     f"slope {result.slope_deg:.3g} deg", f"arrow {ARROW_M} m = {largest:.0f} N",
+                     "blue: tangential, green: normal"], position=(x - 0.6 * _camera_distance(rover), 0.0, 0.95),
+               width_m=0.8)
+    side_camera(vis.root, (0.0, 0.3), _camera_distance(rover))
+
+
+def _translation(point_xz) -> np.ndarray:
+    transform = np.eye(4)
+    transform[:3, 3] = [point_xz[0], 0.0, point_xz[1]]
+    return transform
+
+
+def build_playback(vis, rover, terrain, run, speed: float = 1.0, fps: float = 25.0) -> int:
+    """The run as a Meshcat animation (time slider): links, force arrows, slip by colour, following camera.
+
+    Returns the number of animation frames.
+    """
+    import meshcat.geometry as g
+    from meshcat.animation import Animation
+
+    if not run.t.size:
+        raise InputError("the run file holds no samples to play")
+    xs = run.q[:, 0]
+    middle = 0.5 * (float(xs.min()) + float(xs.max()))
+    root = vis
+    vis = _world(vis, middle)
+    links = add_rover(vis, rover)
+    add_terrain(vis, terrain, float(xs.min()) - 2.0, float(xs.max()) + 2.0)
+    net = run.traction_N - run.compaction_resistance_N
+    largest = float(max(np.abs(net).max(), np.abs(run.normal_N).max(), 1.0))
+    scale = ARROW_M / largest
+    for wheel in rover.wheels:
+        for name, color in (("tangential", 0x1565C0), ("normal", 0x2E7D32)):
+            add_arrow(vis["forces"][wheel.joint][name], color)
+        for band, color in enumerate(SLIP_COLORS):
+            vis["slip"][wheel.joint][str(band)].set_object(g.Box([0.06, 0.02, 0.06]),
+                                                           g.MeshLambertMaterial(color=color))
+    add_legend(vis, [f"{run.rover} on {run.soil.get('name', '')}", f"arrow {ARROW_M} m = {largest:.0f} N",
+                     "blue: Ft - Rc, green: Fn", "slip: green < 0.05 < olive < 0.1 < amber",
+                     "       < 0.2 < orange < 0.4 < red"], position=(float(xs[0]), 0.0, 0.95), width_m=0.8)
+    times = np.arange(run.t[0], run.t[-1] + 1e-9, 1.0 / fps)
+    legend_dx = -0.6 * _camera_distance(rover)
+
+    def apply(target, k, with_camera):
+        q = run.q[k]
+        transforms = link_transforms(rover, q)
+        points, tangents, normals = _contact_geometry(rover, terrain, q)
+        for link in links:
+            if link in transforms:
+                target["rover"][link].set_transform(transforms[link])
+        for w, wheel in enumerate(rover.wheels):
+            for name, direction, value in (("tangential", tangents[w], net[k, w]),
+                                           ("normal", normals[w], run.normal_N[k, w])):
+                sign = 1.0 if value >= 0 else -1.0
+                transform, scale_vec = arrow_transform(points[w], sign * direction, abs(value) * scale)
+                _place(target["forces"][wheel.joint][name], transform, scale_vec)
+            band = min(int(np.searchsorted(SLIP_BANDS, abs(run.slip[k, w]))), len(SLIP_COLORS) - 1)
+            above = points[w] + np.array([0.0, 0.3 + wheel.radius_m * 2])
+            for b in range(len(SLIP_COLORS)):
+                _place(target["slip"][wheel.joint][str(b)], _translation(above),
+                       [1.0, 1.0, 1.0] if b == band else [1e-3] * 3)
+
+    animation = Animation(default_framerate=fps * speed)
+    for frame, t in enumerate(times):
+        with animation.at_frame(root, frame) as f:
+            apply(f["world"], min(int(np.searchsorted(run.t, t)), run.t.size - 1), True)
+    apply(vis, 0, False)  # the static scene is the run's first state (what shows before the animation plays)
+    # A fixed side view framing the whole travel (Meshcat's orbit controls do not follow an animated camera rig;
+    # the ground spans the whole run instead).
+    travel = float(xs.max() - xs.min())
+    side_camera(root, (0.0, 0.3), max(_camera_distance(rover), 0.55 * travel))
+    vis["legend"].set_transform(_legend_transform(float(xs.min()) + legend_dx))
+    root.set_animation(animation, play=False)
+    return len(times)
+
+
+def _place(node, transform, scale_vec) -> None:
+    """Place and scale a node: animation frames get a scale track; the static scene gets the scale inside the
+    4x4 (Meshcat's static set_property('scale') is ignored by the viewer, while it decomposes a scaled matrix)."""
+    from meshcat.animation import AnimationFrameVisualizer
+
+    if isinstance(node, AnimationFrameVisualizer):
+        node.set_transform(transform)
+        node.set_property("scale", "vector3", list(scale_vec))
+    else:
+        node.set_transform(transform @ np.diag([*scale_vec, 1.0]))
+
+
+def _camera_distance(rover) -> float:
+    """A side view that frames the rover: about 2.2 times its length, at least 1.5 m [m]."""
+    xs = [w.x_in_chassis_m for w in rover.wheels]
+    radius = max(w.radius_m for w in rover.wheels)
+    return max(1.5, 2.2 * (max(xs) - min(xs) + 2 * radius))
+
+
+class _World:
+    """The 'world' node, offset so that the region of interest sits at Meshcat's origin (its orbit controls always
+    look at the origin). World coordinates are used below it unchanged; ``root`` is the visualizer itself."""
+
+    def __init__(self, vis, x_center: float):
+        self.root = vis
+        self.node = vis["world"]
+        offset = np.eye(4)
+        offset[0, 3] = -x_center
+        self.node.set_transform(offset)
+
+    def __getitem__(self, key):
+        return self.node[key]
+
+
+def _world(vis, x_center: float) -> _World:
+    return _World(vis, x_center)
+
+
+def _legend_transform(x: float) -> np.ndarray:
+    transform = np.eye(4)
+    transform[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]
+    transform[:3, 3] = [x, 0.0, 0.95]
+    return transform
+
+
+def serve_until_interrupted(vis) -> int:
+    """Keep the server up until Ctrl-C (or SIGTERM); then stop it cleanly."""
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        print(f"Meshcat scene at {vis.url()} (Ctrl-C to stop)", flush=True)
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        print("stopped", file=sys.stderr)
+        return 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        close_visualizer(vis)
+
+
+def export_html(vis, path) -> None:
+    from ..io import atomic_write_text
+
+    atomic_write_text(path, vis.static_html())
+
+

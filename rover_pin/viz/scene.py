@@ -1,0 +1,198 @@
+"""Meshcat scenes: the rover from its URDF shapes, the terrain, contact points, force arrows, a legend, the camera.
+
+Meshcat is z-up like REP 103, so world coordinates go in unchanged. Scene paths (used by the browser tests):
+``rover/<link>`` (one node per link, with its visual shapes as children), ``terrain``, ``contacts/<joint>``,
+``forces/<joint>/tangential`` and ``.../normal`` (arrows of unit length along +z, scaled by the force),
+``slip/<joint>/<band>`` (slip shown by colour), and ``legend``.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..model import Rover, parse_safe_xml
+from ..terrain import Slope, Terrain
+
+SLIP_BANDS = (0.05, 0.1, 0.2, 0.4, 1.01)
+SLIP_COLORS = (0x2E7D32, 0x9E9D24, 0xF9A825, 0xEF6C00, 0xC62828)
+
+
+def _rgba_to_hex(rgba) -> int:
+    r, g, b = (int(255 * float(c)) for c in list(rgba)[:3])
+    return (r << 16) + (g << 8) + b
+
+
+def _shape(geometry_tag, base_dir: Path | None):
+    """A meshcat geometry and the rotation that lays it out like the URDF's (meshcat cylinders run along y)."""
+    import meshcat.geometry as g
+
+    if geometry_tag.box is not None:
+        return g.Box(list(np.asarray(geometry_tag.box.size, dtype=float))), np.eye(4)
+    if geometry_tag.cylinder is not None:
+        c = geometry_tag.cylinder
+        lay = np.eye(4)
+        lay[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # y (meshcat) -> z (URDF)
+        return g.Cylinder(float(c.length), float(c.radius)), lay
+    if geometry_tag.sphere is not None:
+        return g.Sphere(float(geometry_tag.sphere.radius)), np.eye(4)
+    if geometry_tag.mesh is not None and base_dir is not None:
+        name = str(geometry_tag.mesh.filename)
+        path = Path(name.replace("package://", "").replace("file://", ""))
+        for candidate in (path, base_dir / path, base_dir.parent / path, base_dir.parent.parent / path):
+            if candidate.is_file():
+                loader = {".obj": g.ObjMeshGeometry, ".stl": g.StlMeshGeometry, ".dae": g.DaeMeshGeometry}.get(
+                    candidate.suffix.lower())
+                if loader is not None:
+                    scale = np.eye(4)
+                    if geometry_tag.mesh.scale is not None:
+                        scale[:3, :3] = np.diag(np.broadcast_to(np.asarray(geometry_tag.mesh.scale, float), 3))
+                    return loader.from_file(str(candidate)), scale
+    return None, None
+
+
+def rover_shapes(rover: Rover):
+    """(link, origin 4x4, geometry, colour) for every visual shape, falling back to collision shapes per link."""
+    import yourdfpy
+
+    robot = yourdfpy.URDF._parse_robot(parse_safe_xml(rover.urdf_text.encode("utf-8"), rover.path))
+    base_dir = Path(rover.path).resolve().parent if rover.path and Path(rover.path).exists() else None
+    shapes = []
+    for link in robot.links:
+        found = []
+        for source, default_color in ((link.visuals, 0x8899AA), (link.collisions, 0x99AABB)):
+            for element in source:
+                geometry, lay = _shape(element.geometry, base_dir)
+                if geometry is None:
+                    continue
+                origin = np.eye(4) if element.origin is None else np.asarray(element.origin, dtype=float)
+                color = default_color
+                material = getattr(element, "material", None)
+                if material is not None and material.color is not None and material.color.rgba is not None:
+                    color = _rgba_to_hex(material.color.rgba)
+                found.append((link.name, origin @ lay, geometry, color))
+            if found:
+                break
+        shapes.extend(found)
+    return shapes
+
+
+def link_transforms(rover: Rover, q) -> dict:
+    """World placement (4x4) of every link frame at configuration q (Pinocchio frame kinematics)."""
+    import pinocchio as pin
+
+    model, data = rover.model, rover.data
+    pin.framesForwardKinematics(model, data, q)
+    out = {}
+    for frame_id, frame in enumerate(model.frames):
+        if frame.type == pin.FrameType.BODY:
+            out[frame.name] = data.oMf[frame_id].homogeneous.copy()
+    return out
+
+
+def add_rover(vis, rover: Rover, opacity: float = 0.55) -> list[str]:
+    """The rover's shapes under rover/<link>; semi-transparent so that the contact forces inside show."""
+    import meshcat.geometry as g
+
+    links = []
+    for k, (link, origin, geometry, color) in enumerate(rover_shapes(rover)):
+        node = vis["rover"][link][f"shape{k}"]
+        node.set_object(geometry, g.MeshLambertMaterial(color=color, reflectivity=0.4, opacity=opacity,
+                                                        transparent=opacity < 1.0))
+        node.set_transform(origin)
+        links.append(link)
+    return sorted(set(links))
+
+
+def set_rover(vis, transforms: dict, links) -> None:
+    for link in links:
+        if link in transforms:
+            vis["rover"][link].set_transform(transforms[link])
+
+
+def add_terrain(vis, terrain: Terrain, x_lo: float, x_hi: float, width_m: float = 2.0) -> None:
+    """The ground between x_lo and x_hi [m]: a slab for a slope, a ribbon mesh for a profile."""
+    import meshcat.geometry as g
+
+    material = g.MeshLambertMaterial(color=0xC8A46E, reflectivity=0.1)
+    if isinstance(terrain, Slope):
+        theta = math.radians(terrain.slope_deg)
+        length = (x_hi - x_lo) / math.cos(theta)
+        vis["terrain"].set_object(g.Box([length, width_m, 0.02]), material)
+        center = 0.5 * (x_lo + x_hi)
+        transform = np.eye(4)
+        transform[:3, :3] = [[math.cos(theta), 0, -math.sin(theta)], [0, 1, 0], [math.sin(theta), 0, math.cos(theta)]]
+        transform[:3, 3] = [center, 0.0, math.tan(theta) * center]
+        transform[:3, 3] -= transform[:3, 2] * 0.01
+        vis["terrain"].set_transform(transform)
+        return
+    lo, hi = terrain.x_range_m()
+    xs = np.linspace(max(x_lo, lo), min(x_hi, hi), 400)
+    zs = terrain.height(xs)
+    vertices = np.array([[x, y, z] for x, z in zip(xs, zs) for y in (-width_m / 2, width_m / 2)])
+    faces = []
+    for k in range(len(xs) - 1):
+        a, b, c, d = 2 * k, 2 * k + 1, 2 * k + 2, 2 * k + 3
+        faces += [[a, c, b], [b, c, d]]
+    vis["terrain"].set_object(g.TriangularMeshGeometry(vertices, np.array(faces)), material)
+
+
+def add_arrow(node, color: int) -> None:
+    """A unit arrow along +z from the node's origin (shaft and head); scale it along z to show a force."""
+    import meshcat.geometry as g
+
+    material = g.MeshLambertMaterial(color=color)
+    shaft, head = np.eye(4), np.eye(4)
+    rot = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])
+    shaft[:3, :3] = rot
+    shaft[:3, 3] = [0, 0, 0.4]
+    head[:3, :3] = rot
+    head[:3, 3] = [0, 0, 0.9]
+    node["shaft"].set_object(g.Cylinder(0.8, 0.012), material)
+    node["shaft"].set_transform(shaft)
+    node["head"].set_object(g.Cylinder(0.2, radiusTop=0.0, radiusBottom=0.035), material)
+    node["head"].set_transform(head)
+
+
+def arrow_transform(origin_xz, direction_xz, length_m: float) -> tuple[np.ndarray, list]:
+    """(4x4 placing a +z unit arrow at origin along direction in the x-z plane, scale vector for its length)."""
+    dx, dz = direction_xz
+    angle = math.atan2(dx, dz)  # rotation about y taking +z to (dx, dz)
+    transform = np.eye(4)
+    transform[:3, :3] = [[math.cos(angle), 0, math.sin(angle)], [0, 1, 0], [-math.sin(angle), 0, math.cos(angle)]]
+    transform[:3, 3] = [origin_xz[0], 0.0, origin_xz[1]]
+    return transform, [1.0, 1.0, max(length_m, 1e-6)]
+
+
+def add_legend(vis, lines, position=(0.0, 0.0, 1.0), width_m=1.2) -> None:
+    """A text panel (rendered by matplotlib into a texture) facing the side camera."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import meshcat.geometry as g
+
+    fig = plt.figure(figsize=(4.8, 0.35 * len(lines) + 0.2), dpi=100)
+    for k, line in enumerate(lines):
+        fig.text(0.03, 1 - (k + 0.8) / (len(lines) + 0.3), line, fontsize=11, family="monospace")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", facecolor="white")
+    plt.close(fig)
+    height = width_m * (0.35 * len(lines) + 0.2) / 4.8
+    texture = g.ImageTexture(image=g.PngImage(buffer.getvalue()))
+    vis["legend"].set_object(g.Box([width_m, height, 0.002]), g.MeshBasicMaterial(map=texture))
+    transform = np.eye(4)
+    transform[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # the plane's normal (+z) toward the camera (-y)
+    transform[:3, 3] = position
+    vis["legend"].set_transform(transform)
+
+
+def side_camera(vis, target_xz=(0.0, 0.3), distance_m: float = 3.0) -> None:
+    """Side view: the camera on -y, looking at the rover (Meshcat's camera frame is y-up inside 'rotated')."""
+    transform = np.eye(4)
+    transform[:3, 3] = [target_xz[0], 0.0, target_xz[1]]
+    vis["/Cameras/default"].set_transform(transform)
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.4 + 0.25 * distance_m, distance_m])

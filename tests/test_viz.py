@@ -1,0 +1,142 @@
+"""Meshcat scenes in a real browser (Debian's headless Chromium through selenium), and the viz CLIs' bad input.
+
+The browser tests fail on an empty scene (they look for the rover's links, the terrain and the force arrows) and on
+a blank canvas (a screenshot with almost no colours). The screenshot is kept in test-artifacts/.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from rover_pin.viz.browser import animation_info, chromium_paths, open_page, scene_children, screenshot_stats, seek
+from tests.conftest import ROOT, URDF_DIR
+
+ARTIFACTS = ROOT / "test-artifacts"
+
+
+def _browser_or_skip():
+    binary, driver = chromium_paths()
+    try:
+        import selenium  # noqa: F401
+    except ImportError:
+        binary = None
+    if not (binary and driver):
+        if os.environ.get("CI"):
+            pytest.fail("CI must install chromium, chromium-driver and selenium (.ci/run does)")
+        pytest.skip("chromium, chromedriver or selenium missing")
+
+
+@pytest.fixture(scope="module")
+def run_file(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("viz")
+    run = folder / "run.npz"
+    subprocess.run([sys.executable, "-m", "rover_pin", "simulate", str(URDF_DIR / "rover2d.urdf"), "--soil",
+                    "paper-table1", "--duration", "5", "--out", str(run)], check=True, capture_output=True)
+    return run
+
+
+def _check_canvas(driver, name):
+    png = driver.get_screenshot_as_png()
+    ARTIFACTS.mkdir(exist_ok=True)
+    (ARTIFACTS / name).write_bytes(png)
+    stats = screenshot_stats(png)
+    assert stats["colours"] > 200 and stats["std"] > 10, f"blank canvas? {stats}"
+    return stats
+
+
+def test_playback_html_in_a_real_browser(run_file, tmp_path):
+    _browser_or_skip()
+    page = tmp_path / "playback.html"
+    out = subprocess.run([sys.executable, "-m", "rover_pin", "playback", str(run_file), "--html", str(page)],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "<script" in page.read_text() and "http://" not in re.sub(r"<script.*?</script>", "", page.read_text(),
+                                                                          flags=re.S)
+    driver = open_page(page.resolve().as_uri())
+    try:
+        assert set(scene_children(driver, "world", "rover")) == {"chassis", "front_wheel", "rear_wheel"}
+        assert scene_children(driver, "world", "terrain") is not None
+        assert set(scene_children(driver, "world", "forces")) == {"front_wheel_joint", "rear_wheel_joint"}
+        info = animation_info(driver)
+        assert info["duration"] == pytest.approx(5.0, abs=0.1) and info["actions"] > 10
+        before = _check_canvas(driver, "playback_t0.png")
+        seek(driver, 4.0)
+        after = _check_canvas(driver, "playback_t4.png")
+        assert before != after  # the animation moved the rover
+    finally:
+        driver.quit()
+
+
+def test_live_view_server_page_and_clean_shutdown(tmp_path):
+    _browser_or_skip()
+    proc = subprocess.Popen([sys.executable, "-m", "rover_pin", "view", str(URDF_DIR / "juno.urdf"), "--accel", "0.2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    url = None
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and url is None:
+            line = proc.stdout.readline()
+            match = re.search(r"Meshcat scene at (http://127\.0\.0\.1:\d+/static/)", line)
+            url = match.group(1) if match else None
+        assert url, "view did not print its URL"
+        driver = open_page(url)
+        try:
+            assert {"chassis", "front_left_wheel", "rear_right_wheel", "payload"} <= set(
+                scene_children(driver, "world", "rover"))
+            assert len(scene_children(driver, "world", "contacts")) == 4
+            _check_canvas(driver, "view_juno.png")
+        finally:
+            driver.quit()
+        port = int(url.split(":")[2].split("/")[0])
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+        import socket
+
+        with socket.socket() as s:  # the Meshcat server went down with it: no orphan holds the port
+            assert s.connect_ex(("127.0.0.1", port)) != 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_view_takes_the_next_free_port_when_the_default_is_taken():
+    import meshcat
+
+    first = meshcat.Visualizer()
+    second = meshcat.Visualizer()
+    try:
+        assert first.url() != second.url() and "127.0.0.1" in second.url()
+    finally:
+        for vis in (first, second):
+            vis.window.server_proc.kill()
+            vis.window.server_proc.wait()
+
+
+def test_playback_bad_input(cli, run_file, tmp_path):
+    corrupt = tmp_path / "corrupt.npz"
+    corrupt.write_bytes(b"PK\x03\x04 not really a zip")
+    other = tmp_path / "other.urdf"
+    other.write_text((URDF_DIR / "rover2d.urdf").read_text().replace("24.0", "25.0", 1))
+    cases = [([corrupt, "--html", tmp_path / "a.html"], "corrupt"),
+             ([run_file, "--urdf", other, "--html", tmp_path / "b.html"], "another URDF"),
+             ([run_file, "--html", tmp_path / "missing" / "c.html"], "does not exist")]
+    for args, fragment in cases:
+        result = cli("playback", *args)
+        assert result.status == 2 and fragment in result.stderr, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1
+    assert not list(tmp_path.glob("*.html"))
+    old = tmp_path / "old.npz"
+    with np.load(run_file) as data:
+        contents = {k: data[k] for k in data.files}
+    contents["meta"] = np.array(str(contents["meta"]).replace('"format_version": 1', '"format_version": 0'))
+    np.savez(old, **contents)
+    result = cli("playback", old, "--html", tmp_path / "d.html")
+    assert result.status == 2 and "format version 0" in result.stderr
