@@ -138,6 +138,15 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
     if show_all:
         lines += [f"normal load ratio min/max     {_fmt(ind['normal_load_ratio'])}",
                   f"front - rear normal load      {_fmt(ind['front_rear_normal_difference_N'], 2)} N"]
+        best = ind.get("optimal_split", {})
+        if best.get("alpha") is not None:
+            lines.append(f"alpha minimising max friction {best['alpha']:.4f} (ratio {best['max_friction_ratio']:.4f}, "
+                         f"{best['method']})")
+        elif best.get("axle_shares") is not None:
+            shares = ", ".join(f"{x:.3f}" for x in best["axle_shares"])
+            lines.append(f"axle torque shares minimising max friction: {shares} ({best['method']})")
+        for key, value in ind.get("sensitivities", {}).items():
+            lines.append(f"{key:<42s}{value:+.5g}")
     parts += ["", *lines, f"KKT relative residual         {result.kkt_residual:.1e}"]
     return "\n".join(parts)
 
@@ -154,7 +163,7 @@ def _cmd_analyze(args) -> int:
     problem = ObservativeProblem(rover, terrain, speed_m_s=args.speed, x_m=args.x, couplings=not args.ignore_mimic)
     weights = split_weights(rover, alpha=args.alpha, split=args.split)
     result = problem.solve(accel_m_s2=args.accel, torque_Nm=args.torque, weights=weights)
-    ind = indicators(problem, result)
+    ind = indicators(problem, result, full=args.indicators)
     if args.json:
         payload = result.to_dict()
         payload["indicators"] = ind
