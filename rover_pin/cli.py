@@ -679,23 +679,33 @@ def _cmd_view(args) -> int:
     from .model import load_rover
     from .observative import analyze
     from .terrain import make_terrain
-    from .viz.playback import build_view, close_visualizer, export_html, open_visualizer, serve_until_interrupted
+    from .viz.playback import build_view
 
     if args.html:
         check_writable_target(args.html)
     rover = load_rover(args.urdf)
     terrain = make_terrain(args.slope, args.profile)
     result = analyze(rover, terrain, accel_m_s2=args.accel, torque_Nm=args.torque)
+    return _show(lambda vis: build_view(vis, rover, terrain, result) or "", args.html)
+
+
+def _show(build, html) -> int:
+    """Build a Meshcat scene, then export it to ``html`` (and stop the server) or serve it until Ctrl-C."""
+    from .viz.playback import close_visualizer, export_html, open_visualizer, serve_until_interrupted
+
     vis = open_visualizer()
     try:
-        build_view(vis, rover, terrain, result)
-        if args.html:
-            export_html(vis, args.html)
-            print(f"wrote {args.html}")
+        note = build(vis)
+        if html:
+            export_html(vis, html)
+            print(f"wrote {html}" + (f" ({note})" if note else ""))
             return 0
     except BaseException:
         close_visualizer(vis)
         raise
+    finally:
+        if html:
+            close_visualizer(vis)
     return serve_until_interrupted(vis)
 
 
@@ -719,7 +729,7 @@ def _cmd_playback(args) -> int:
     from .model import read_urdf_bytes, rover_from_urdf_bytes
     from .predictive.runfile import load_run
     from .terrain import make_terrain
-    from .viz.playback import build_playback, close_visualizer, export_html, open_visualizer, serve_until_interrupted
+    from .viz.playback import build_playback
 
     if args.html:
         check_writable_target(args.html)
@@ -734,17 +744,7 @@ def _cmd_playback(args) -> int:
         rover = rover_from_urdf_bytes(run.urdf_text.encode("utf-8"), source=run.rover)
     terrain_spec = run.terrain or {}
     terrain = make_terrain(terrain_spec.get("slope_deg"), terrain_spec.get("profile"))
-    vis = open_visualizer()
-    try:
-        frames = build_playback(vis, rover, terrain, run, speed=args.speed)
-        if args.html:
-            export_html(vis, args.html)
-            print(f"wrote {args.html} ({frames} frames)")
-            return 0
-    except BaseException:
-        close_visualizer(vis)
-        raise
-    return serve_until_interrupted(vis)
+    return _show(lambda vis: f"{build_playback(vis, rover, terrain, run, speed=args.speed)} frames", args.html)
 
 
 def get_argument_parser() -> argparse.ArgumentParser:

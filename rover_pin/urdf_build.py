@@ -113,16 +113,24 @@ def build_urdf(spec: RoverSpec) -> str:
         joints.append(y.Joint(name=w.name, type="continuous", parent="chassis", child=link_name,
                               origin=_transform(w.xyz_m, (0, 0, 0)), axis=np.array([0.0, 1.0, 0.0]),
                               mimic=None if w.mimic is None else y.Mimic(joint=w.mimic, multiplier=1.0, offset=0.0)))
-    robot = y.Robot(name=spec.name, links=links, joints=joints)
+    return write_urdf(y.Robot(name=spec.name, links=links, joints=joints))
+
+
+def write_urdf(robot) -> str:
+    """URDF text of a yourdfpy ``Robot``, keeping its ``<mimic>`` tags.
+
+    yourdfpy 0.0.60's ``_write_joint`` never calls its own ``_write_mimic``, so mimics would be dropped silently;
+    they are added back here with yourdfpy's writer.
+    """
+    import yourdfpy as y
+    from lxml import etree
+
     urdf = y.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
     xml = urdf.write_xml()
-    # yourdfpy 0.0.60's _write_joint never calls its own _write_mimic, so <mimic> would be dropped silently.
-    mimics = {j.name: j.mimic for j in joints if j.mimic is not None}
+    mimics = {j.name: j.mimic for j in robot.joints if j.mimic is not None}
     for element in xml.findall("joint"):
         if element.attrib["name"] in mimics and element.find("mimic") is None:
             urdf._write_mimic(element, mimics[element.attrib["name"]])
-    from lxml import etree
-
     return etree.tostring(xml, pretty_print=True, xml_declaration=True, encoding="utf-8").decode("utf-8")
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from rover_pin.cli import run_study_command
 from rover_pin.studies.engine import Cache, execute, run_point
-from rover_pin.studies.paper import alpha_tasks, juno_study, rank_correlations
+from rover_pin.studies.paper import alpha_tasks, juno_study
 from rover_pin.terramechanics import load_soil
 from tests.conftest import URDF_DIR
 

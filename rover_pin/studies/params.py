@@ -18,17 +18,10 @@ def _robot(urdf_text: str):
     return yourdfpy.URDF._parse_robot(parse_safe_xml(urdf_text.encode("utf-8"), "study URDF"))
 
 
-def _write(robot, original: str) -> str:
-    import yourdfpy
-    from lxml import etree
+def _write(robot) -> str:
+    from ..urdf_build import write_urdf
 
-    urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
-    xml = urdf.write_xml()
-    mimics = {j.name: j.mimic for j in robot.joints if j.mimic is not None}
-    for element in xml.findall("joint"):  # yourdfpy 0.0.60 does not write <mimic> (see urdf_build)
-        if element.attrib["name"] in mimics and element.find("mimic") is None:
-            urdf._write_mimic(element, mimics[element.attrib["name"]])
-    return etree.tostring(xml, pretty_print=True, xml_declaration=True, encoding="utf-8").decode("utf-8")
+    return write_urdf(robot)
 
 
 def with_wheel_radius(urdf_text: str, radius_m: float) -> str:
@@ -49,7 +42,7 @@ def with_wheel_radius(urdf_text: str, radius_m: float) -> str:
                 shape.geometry.sphere.radius = float(radius_m)
         if link.inertial is not None and link.inertial.inertia is not None:
             link.inertial.inertia = np.asarray(link.inertial.inertia) * scale
-    return _write(robot, urdf_text)
+    return _write(robot)
 
 
 def with_chassis_com_shift(urdf_text: str, shift_m: float) -> str:
@@ -62,7 +55,7 @@ def with_chassis_com_shift(urdf_text: str, shift_m: float) -> str:
     origin = np.eye(4) if root.inertial.origin is None else np.array(root.inertial.origin, dtype=float)
     origin[0, 3] += float(shift_m)
     root.inertial.origin = origin
-    return _write(robot, urdf_text)
+    return _write(robot)
 
 
 def with_payload_x(urdf_text: str, payload_link: str, x_m: float) -> str:
@@ -73,5 +66,5 @@ def with_payload_x(urdf_text: str, payload_link: str, x_m: float) -> str:
             origin = np.eye(4) if joint.origin is None else np.array(joint.origin, dtype=float)
             origin[0, 3] = float(x_m)
             joint.origin = origin
-            return _write(robot, urdf_text)
+            return _write(robot)
     raise InputError(f"no payload link '{payload_link}' on a fixed joint")
