@@ -89,6 +89,11 @@ def _fmt(value, digits=3):
     return f"{value:.{digits}f}"
 
 
+def _g(value, digits=4, scale=1.0):
+    """Compact number for a sentence; round-off below 1e-9 of ``scale`` reads as 0."""
+    return f"{0.0 if abs(value) < 1e-9 * scale else value:.{digits}g}"
+
+
 def _table(headers, rows) -> str:
     widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
     lines = ["  ".join(str(h).ljust(w) for h, w in zip(headers, widths)),
@@ -107,8 +112,9 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
             (t, n), "no")
 
     given = "given" if result.mode == "accel" else "resulting"
-    head = (f"{result.rover} on {terrain_name}: acceleration {result.accel_m_s2:.4g} m/s^2 ({given}), total drive "
-            f"torque {result.total_torque_Nm:.4g} N·m, speed {result.speed_m_s:.3g} m/s")
+    weight_torque = 9.81 * max(w.radius_m for w in result.wheels) * sum(max(w.normal_N, 0) for w in result.wheels)
+    head = (f"{result.rover} on {terrain_name}: acceleration {_g(result.accel_m_s2)} m/s^2 ({given}), total drive "
+            f"torque {_g(result.total_torque_Nm, scale=weight_torque)} N·m, speed {_g(result.speed_m_s, 3)} m/s")
     wheel_rows = [[w.joint, _fmt(w.x_m), _fmt(w.radius_m), _fmt(w.tangential_N, 2), _fmt(w.normal_N, 2),
                    _fmt(w.friction_ratio), _fmt(w.drive_torque_Nm), det(w.tangential_determinate, w.normal_determinate)]
                   for w in result.wheels]
@@ -432,7 +438,7 @@ def _simulation_report(summary: dict, out) -> str:
     lines = [head]
     if summary.get("window_s"):
         t0, t1 = summary["window_s"]
-        lines.append(f"window {t0:.2f}-{t1:.2f} s: mean acceleration {summary['accel_mean_m_s2']:.4f} m/s^2\n")
+        lines.append(f"window {t0:.2f}-{t1:.2f} s: mean acceleration {_fmt(summary['accel_mean_m_s2'], 4)} m/s^2\n")
         observative = {o["joint"]: o for o in summary.get("observative", [])}
         rows = [[w["joint"], _fmt(w["tangential_mean_N"], 2), _fmt(w["normal_mean_N"], 2), _fmt(w["slip_mean"]),
                  _fmt(w["sinkage_mean_m"] * 1e3, 2), _fmt(observative.get(w["joint"], {}).get("tangential_N"), 2),
