@@ -62,7 +62,7 @@ def _study_rows(study, parameter):
 
 def write_report(out_dir, jobs=None, scheduler=None, progress=None, duration=None) -> Path:
     """Run alpha, radius, com, soil and juno; write OUT/report.html (and each study's files beside it)."""
-    from .cli import run_study_command
+    from .studies.command import run_study_command
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,61 @@
+"""The ``rover-pin`` command line: thin subcommands over the Python API.
+
+Exit status: 0 on success, 2 for bad input (one line on stderr, nothing written), 3 for a failed simulation.
+Heavy modules (Pinocchio, scipy, matplotlib, meshcat) are imported inside the subcommands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import __version__
+from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, finite_float  # noqa: F401
+from .analyze import _add_analyze
+from .simulate import _add_simulate
+from .study import _add_report, _add_study
+from .viz import _add_playback, _add_view
+from .wheel import _add_soils, _add_wheel
+
+
+def run_study_command(*args, **kwargs):
+    """See :func:`rover_pin.studies.command.run_study_command`."""
+    from ..studies.command import run_study_command as run
+
+    return run(*args, **kwargs)
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``rover-pin`` with all subcommands."""
+    parser = _Parser(prog="rover-pin", description="Analyse wheeled rovers on soft soil with Pinocchio: "
+                     "observative constraint reactions (no soil parameters) and predictive terramechanics.")
+    parser.add_argument("--version", action="version", version=f"rover-pin {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for add in _SUBCOMMANDS:
+        add(sub)
+    return parser
+
+
+_SUBCOMMANDS = [_add_analyze, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report, _add_view,
+                _add_playback]
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status."""
+    from ..errors import RoverPinError
+
+    parser = get_argument_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "handler", None):
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        return args.handler(args)
+    except RoverPinError as e:
+        print(f"rover-pin {args.command}: error: {e}", file=sys.stderr)
+        return e.exit_status
+    except KeyboardInterrupt:
+        print("rover-pin: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0

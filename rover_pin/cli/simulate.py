@@ -1,0 +1,155 @@
+"""``rover-pin simulate``: predictive forward dynamics on soft soil."""
+
+from __future__ import annotations
+
+import sys
+
+import argparse
+
+from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, finite_float, float_list,  # noqa: F401
+                      positive_float)
+
+
+def window_range(text: str):
+    """argparse type: T0:T1 with T0 < T1 [s]."""
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"{text!r} is not T0:T1")
+    t0, t1 = finite_float(parts[0]), finite_float(parts[1])
+    if not t0 < t1:
+        raise argparse.ArgumentTypeError(f"{text!r}: need T0 < T1")
+    return t0, t1
+
+
+def _add_simulate(sub):
+    p = sub.add_parser(
+        "simulate", help="predictive forward dynamics on soft soil (Pinocchio + terramechanics)",
+        description="Start the rover at rest in its static sinkage, drive it (by default the paper's torque "
+                    "trapezoid: 0 until 1 s, up to 11 N·m at 2 s, held 10 s, down to 0 over 1 s, split by alpha), and "
+                    "integrate with LSODA. Writes a run file (.npz) and prints a summary over the constant-"
+                    "acceleration window, beside the observative reactions at the mean acceleration. Exit status 3 "
+                    "if the run fails (a wheel sinks to its radius, the rover tips, the integrator fails); what was "
+                    "computed is written and flagged partial.")
+    p.add_argument("urdf", help="rover URDF")
+    p.add_argument("--soil", required=True, help="library soil name (see 'rover-pin soils') or a TOML file")
+    split = p.add_mutually_exclusive_group()
+    split.add_argument("--alpha", type=finite_float, metavar="A", help="torque split T_rear = A · T_front (Eq. 26)")
+    split.add_argument("--split", type=float_list, metavar="a,b,...", help="torque ratios per wheel or per axle")
+    drive = p.add_mutually_exclusive_group()
+    drive.add_argument("--peak", type=finite_float, default=11.0, metavar="N_M",
+                       help="peak total torque of the trapezoid [N·m] (default 11)")
+    drive.add_argument("--profile", metavar="FILE", help="torque profile CSV: t_s,T_Nm (total) or t_s and one "
+                       "column per wheel (front to rear) [N·m]")
+    drive.add_argument("--speed-control", type=finite_float, metavar="RAD_S",
+                       help="hold every wheel at this angular velocity [rad/s] (reached over 1 s from t = 1 s)")
+    p.add_argument("--drawbar", type=finite_float, default=0.0, metavar="N",
+                   help="with --speed-control: horizontal load pulling the chassis back [N]")
+    terrain = p.add_mutually_exclusive_group()
+    terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
+    terrain.add_argument("--terrain-profile", metavar="FILE", help="terrain height profile CSV x_m,z_m")
+    p.add_argument("--model", choices=("bekker", "wong-reece"), default="bekker", help="terramechanics model")
+    p.add_argument("--damping-ratio", type=finite_float, default=1.0, metavar="ZETA",
+                   help="damping ratio of each wheel's vertical soil mode (c_z; default 1, near-critical)")
+    p.add_argument("--duration", type=finite_float, default=None, metavar="S",
+                   help="simulated time [s] (default 13 s for torque drives, 10 s with --speed-control)")
+    p.add_argument("--rtol", type=positive_float, default=1e-3, help="integrator relative tolerance (default 1e-3)")
+    p.add_argument("--rate", type=positive_float, default=50.0, metavar="HZ", help="output samples per second")
+    p.add_argument("--window", type=window_range, metavar="T0:T1", help="summary window [s] (default: detected)")
+    p.add_argument("--x", type=finite_float, default=0.0, metavar="M", help="starting abscissa of the chassis [m]")
+    p.add_argument("--out", required=True, metavar="RUN.npz", help="run file to write")
+    p.add_argument("--csv", action="store_true", help="also write the series as CSV next to the run file")
+    p.add_argument("--json", action="store_true", help="print the JSON summary contract instead of a table")
+    p.set_defaults(handler=_cmd_simulate)
+
+
+class _Progress:
+    """A progress bar on stderr, shown only on a terminal."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.enabled = sys.stderr.isatty() and sys.stdout.isatty()
+
+    def __call__(self, fraction: float):
+        if self.enabled:
+            bar = "#" * int(30 * fraction)
+            print(f"\r{self.label} [{bar:<30s}] {100 * fraction:5.1f} %", end="", file=sys.stderr, flush=True)
+
+    def close(self):
+        if self.enabled:
+            print(file=sys.stderr)
+
+
+def _cmd_simulate(args) -> int:
+    from pathlib import Path
+
+    from ..errors import OptionError
+    from ..io import check_writable_target, dumps
+    from ..model import load_rover
+    from ..observative import split_weights
+    from ..predictive.drive import SpeedDrive, torque_profile_csv, trapezoid
+    from ..predictive.dynamics import PredictiveModel
+    from ..predictive.runfile import save_csv, save_run
+    from ..predictive.simulate import run_simulation, summarize
+    from ..terrain import make_terrain
+    from ..terramechanics import load_soil
+
+    out = check_writable_target(args.out)
+    if args.duration is not None and args.duration <= 0:
+        raise OptionError("--duration", args.duration, "must be > 0 [s]")
+    if args.drawbar and args.speed_control is None:
+        raise OptionError("--drawbar", args.drawbar, "needs --speed-control")
+    rover = load_rover(args.urdf)
+    soil = load_soil(args.soil)
+    terrain = make_terrain(args.slope, args.terrain_profile)
+    weights = split_weights(rover, alpha=args.alpha, split=args.split)
+    if args.speed_control is not None:
+        drive = SpeedDrive(args.speed_control, args.drawbar)
+        drive_dict = {"kind": "speed", "omega_rad_s": args.speed_control, "drawbar_N": args.drawbar}
+        duration = args.duration or 10.0
+    elif args.profile:
+        drive = torque_profile_csv(args.profile, weights, len(rover.wheels))
+        drive_dict = {"kind": "torque-profile", "file": str(args.profile), "weights": weights.tolist()}
+        duration = args.duration or float(drive.times_s[-1])
+    else:
+        drive = trapezoid(weights, args.peak)
+        drive_dict = {"kind": "trapezoid", "peak_Nm": args.peak, "weights": weights.tolist()}
+        duration = args.duration or 13.0
+    terrain_dict = {"name": terrain.name, "slope_deg": getattr(terrain, "slope_deg", None),
+                    "profile": args.terrain_profile}
+    model = PredictiveModel(rover, terrain, soil, drive, model=args.model, damping_ratio=args.damping_ratio)
+    progress = _Progress(f"simulating {duration:g} s")
+    run = run_simulation(model, duration, x_m=args.x, rate_hz=args.rate, rtol=args.rtol, progress=progress,
+                         soil_dict=soil.to_dict(), terrain_dict=terrain_dict, drive_dict=drive_dict)
+    progress.close()
+    summary = summarize(run, model, window_s=args.window)
+    summary["soil"] = soil.name
+    save_run(run, out, summary)
+    if args.csv:
+        save_csv(run, Path(out).with_suffix(".csv"))
+    if args.json:
+        print(dumps(summary))
+    else:
+        print(_simulation_report(summary, out))
+    if run.partial:
+        print(f"rover-pin simulate: error: {run.failure}; the partial run is in {out}", file=sys.stderr)
+        return EXIT_SIMULATION
+    return 0
+
+
+def _simulation_report(summary: dict, out) -> str:
+    head = (f"{summary['rover']} on {summary['soil']} ({summary['model']}): {summary['sim_duration_s']:.2f} s "
+            f"simulated in {summary['integration_wall_s']:.2f} s")
+    if summary.get("realtime_factor"):
+        head += f" ({summary['realtime_factor']:.0f}x real time)"
+    lines = [head]
+    if summary.get("window_s"):
+        t0, t1 = summary["window_s"]
+        lines.append(f"window {t0:.2f}-{t1:.2f} s: mean acceleration {_fmt(summary['accel_mean_m_s2'], 4)} m/s^2\n")
+        observative = {o["joint"]: o for o in summary.get("observative", [])}
+        rows = [[w["joint"], _fmt(w["tangential_mean_N"], 2), _fmt(w["normal_mean_N"], 2), _fmt(w["slip_mean"]),
+                 _fmt(w["sinkage_mean_m"] * 1e3, 2), _fmt(observative.get(w["joint"], {}).get("tangential_N"), 2),
+                 _fmt(observative.get(w["joint"], {}).get("normal_N"), 2)] for w in summary["wheels"]]
+        lines.append(_table(["wheel", "Ft - Rc [N]", "Fn [N]", "slip", "sinkage [mm]", "observative t [N]",
+                             "observative n [N]"], rows))
+    lines.append(f"\nrun file: {out}")
+    return "\n".join(lines)

@@ -1,0 +1,96 @@
+"""``rover-pin view`` and ``rover-pin playback``: Meshcat scenes."""
+
+from __future__ import annotations
+
+
+from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, finite_float, float_list,  # noqa: F401
+                      positive_float)
+
+
+def _add_view(sub):
+    p = sub.add_parser("view", help="show a rover, its terrain and its observative reactions in Meshcat",
+                       description="Serves a Meshcat scene on 127.0.0.1 (the next free port if the default is "
+                                   "taken) and prints its URL; runs until Ctrl-C. With --html, writes a "
+                                   "self-contained HTML file instead and exits.")
+    p.add_argument("urdf", help="rover URDF")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--accel", type=finite_float, metavar="M_S2", help="forward acceleration [m/s^2]")
+    mode.add_argument("--torque", type=finite_float, metavar="N_M", help="total drive torque [N·m]")
+    terrain = p.add_mutually_exclusive_group()
+    terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
+    terrain.add_argument("--profile", metavar="FILE", help="height profile CSV x_m,z_m")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
+    p.set_defaults(handler=_cmd_view)
+
+
+def _cmd_view(args) -> int:
+    from ..io import check_writable_target
+    from ..model import load_rover
+    from ..observative import analyze
+    from ..terrain import make_terrain
+    from ..viz.playback import build_view
+
+    if args.html:
+        check_writable_target(args.html)
+    rover = load_rover(args.urdf)
+    terrain = make_terrain(args.slope, args.profile)
+    result = analyze(rover, terrain, accel_m_s2=args.accel, torque_Nm=args.torque)
+    return _show(lambda vis: build_view(vis, rover, terrain, result) or "", args.html)
+
+
+def _show(build, html) -> int:
+    """Build a Meshcat scene, then export it to ``html`` (and stop the server) or serve it until Ctrl-C."""
+    from ..viz.playback import close_visualizer, export_html, open_visualizer, serve_until_interrupted
+
+    vis = open_visualizer()
+    try:
+        note = build(vis)
+        if html:
+            export_html(vis, html)
+            print(f"wrote {html}" + (f" ({note})" if note else ""))
+            return 0
+    except BaseException:
+        close_visualizer(vis)
+        raise
+    finally:
+        if html:
+            close_visualizer(vis)
+    return serve_until_interrupted(vis)
+
+
+def _add_playback(sub):
+    p = sub.add_parser("playback", help="play a simulate run file as a Meshcat animation",
+                       description="Animates a run file (time slider): the rover moving and sinking, its wheels "
+                                   "turning, per-wheel force arrows, and slip by colour. Serves on 127.0.0.1 until "
+                                   "Ctrl-C, or writes a self-contained HTML file with --html.")
+    p.add_argument("run", help="run file from 'rover-pin simulate'")
+    p.add_argument("--urdf", help="check the run against this URDF (its SHA-256 must match the run's)")
+    p.add_argument("--speed", type=positive_float, default=1.0, metavar="FACTOR", help="playback speed factor")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
+    p.set_defaults(handler=_cmd_playback)
+
+
+def _cmd_playback(args) -> int:
+    import hashlib
+
+    from ..errors import InputError
+    from ..io import check_writable_target
+    from ..model import read_urdf_bytes, rover_from_urdf_bytes
+    from ..predictive.runfile import load_run
+    from ..terrain import make_terrain
+    from ..viz.playback import build_playback
+
+    if args.html:
+        check_writable_target(args.html)
+    run = load_run(args.run)
+    if args.urdf:
+        data = read_urdf_bytes(args.urdf)
+        if hashlib.sha256(data).hexdigest() != run.urdf_sha256:
+            raise InputError(f"{args.run} was simulated with another URDF than {args.urdf} (SHA-256 differs); "
+                             "give the URDF of the run, or none")
+        rover = rover_from_urdf_bytes(data, source=str(args.urdf))
+    else:
+        rover = rover_from_urdf_bytes(run.urdf_text.encode("utf-8"), source=run.rover)
+    terrain_spec = run.terrain or {}
+    terrain = make_terrain(terrain_spec.get("slope_deg"), terrain_spec.get("profile"))
+    return _show(lambda vis: f"{build_playback(vis, rover, terrain, run, speed=args.speed)} frames", args.html)

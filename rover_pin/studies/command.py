@@ -1,0 +1,116 @@
+"""The study command as a function: build a study's tasks, run them, write CSV, JSON and figures."""
+
+from __future__ import annotations
+
+STUDY_PARAMETER = {"alpha": "alpha", "radius": "radius_m", "com": "com_x_m"}
+
+
+def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field="kphi_N_m_n2", alphas="0:2:5",
+                      speed_control=None, drawbar=0.0, condition="equal-power", samples=20, soil_ranges=None,
+                      seed=0, duration=None, jobs=None, scheduler=None, cache=None, out=None, progress=None) -> dict:
+    """The ``study`` subcommand as a function (also used by ``report``): returns the study and writes its files."""
+    from pathlib import Path
+
+    from ..errors import InputError
+    from ..io import atomic_write_text, dumps
+    from ..model import read_urdf_bytes, rover_from_urdf_bytes
+    from . import paper
+    from .figures import juno_figure, study_figure
+    from ..terramechanics import load_soil
+
+    out = Path(out or f"study-{kind}")
+    if not out.parent.exists() if str(out.parent) else False:
+        raise InputError(f"--out {out}: folder {out.parent} does not exist")
+    root = Path(__file__).resolve().parent.parent.parent / "urdf"
+    if kind == "juno":
+        a_path = Path(urdf) if urdf else root / "juno.urdf"
+        b_path = a_path.with_name(a_path.stem + "_b.urdf") if urdf else root / "juno_b.urdf"
+        soil_obj = load_soil(soil or "dry-sand")
+        study = paper.juno_study(read_urdf_bytes(a_path).decode(), read_urdf_bytes(b_path).decode(), soil_obj,
+                                 condition=condition)
+        out.mkdir(parents=True, exist_ok=True)
+        rows = ["name,normal_difference_N,drawbar_pull_N,measured_drawbar_pull_N,slip,motor_torque_Nm"] + [
+            f"{c['name']},{c['normal_difference_N']:.6g},{c['drawbar_pull_N']:.6g},{c['measured_drawbar_pull_N']},"
+            f"{c['slip']:.6g},{c['motor_torque_Nm']:.6g}" for c in study["configurations"]]
+        atomic_write_text(out / "juno.csv", "\n".join(rows) + "\n")
+        atomic_write_text(out / "juno.json", dumps(study))
+        juno_figure(study, [out / "juno.png", out / "juno.svg"])
+        return study
+    if not urdf:
+        raise InputError(f"study {kind} needs a URDF, e.g. urdf/rover2d.urdf")
+    text = read_urdf_bytes(urdf).decode("utf-8")
+    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf))
+    soil_obj = load_soil(soil or "paper-table1")
+    defaults = {"alpha": "0:2:15", "radius": "0.1:0.25:7", "com": "-0.1:0.1:7", "soil": None}
+    if kind == "soil":
+        base = getattr(soil_obj, field, None)
+        if base is None:
+            raise InputError(f"--field {field!r}: choose one of {', '.join(paper.FIELDS)}")
+        vals = paper.value_range(values) if values else [0.5 * base, base, 2.0 * base]
+        tasks = paper.soil_tasks(text, soil_obj, field, vals, paper.value_range(alphas), duration)
+        parameter = "alpha"
+    elif kind == "montecarlo":
+        if not soil_ranges:
+            raise InputError("study montecarlo needs --soil-ranges FILE (TOML: [ranges] kphi_N_m_n2 = [4e5, 1.2e6])")
+        from ..terramechanics.soil import _toml_loads
+
+        try:
+            ranges = _toml_loads(Path(soil_ranges).read_text()).get("ranges", {})
+        except (OSError, ValueError) as e:
+            raise InputError(f"--soil-ranges {soil_ranges}: cannot read it ({e})") from e
+        tasks = paper.montecarlo_tasks(text, soil_obj, ranges, samples, seed, duration)
+        parameter = "sample"
+    else:
+        vals = paper.value_range(values or defaults[kind])
+        if kind == "alpha":
+            tasks = paper.alpha_tasks(text, soil_obj, vals, duration)
+            for other in (soils.split(",") if soils else []):
+                extra_soil = load_soil(other)
+                tasks += paper.alpha_tasks(text, extra_soil, vals, duration, extra={"soil": extra_soil.name})
+                for t in tasks[-len(vals):]:
+                    t["param"]["soil"] = extra_soil.name
+        elif kind == "radius":
+            tasks = paper.radius_tasks(text, soil_obj, vals, duration)
+        else:
+            tasks = paper.com_tasks(text, soil_obj, vals, duration, speed=speed_control, drawbar=drawbar)
+        parameter = STUDY_PARAMETER[kind]
+    out.mkdir(parents=True, exist_ok=True)
+    study = paper.run_study(kind, tasks, rover.name, soil_obj, jobs=jobs, scheduler=scheduler,
+                            cache_dir=cache or out / "cache", progress=progress)
+    if kind in ("alpha", "soil"):
+        study["rank_correlation_observative_tangential_vs_slip"] = paper.rank_correlations(study)
+    if kind == "com":
+        from ..indicators import com_shift_equal_loads
+        from ..observative import ObservativeProblem
+
+        problem = ObservativeProblem(rover)
+        study["com_shift_equal_loads_m"] = com_shift_equal_loads(problem, problem.solve(accel_m_s2=0.0))[
+            "com_shift_equal_loads_m"]
+    if kind == "montecarlo":
+        study["summary"] = paper.montecarlo_summary(study)
+    _write_study_files(study, parameter, out)
+    if kind != "montecarlo":
+        study_figure(study, parameter, [out / f"{kind}.png", out / f"{kind}.svg"])
+    return study
+
+
+def _write_study_files(study: dict, parameter: str, out) -> None:
+    from ..io import atomic_write_text, dumps
+
+    header = [parameter, "accel_m_s2", "joint", "observative_tangential_N", "observative_normal_N",
+              "predictive_tangential_N", "predictive_normal_N", "slip", "sinkage_m", "failed"]
+    extra = sorted({k for p in study["points"] for k in p if k not in header and k not in
+                    ("wheels", "window_s", "integration_wall_s", "reason")})
+    rows = [",".join(header + extra)]
+    for p in study["points"]:
+        tail = [str(p.get(k, "")) for k in extra]
+        if p.get("failed"):
+            rows.append(",".join([str(p.get(parameter, "")), "", "", "", "", "", "", "", "", "1"] + tail))
+            continue
+        for w in p["wheels"]:
+            rows.append(",".join(str(x) for x in [p.get(parameter, ""), p["accel_m_s2"], w["joint"],
+                                                   w["observative_tangential_N"], w["observative_normal_N"],
+                                                   w["predictive_tangential_N"], w["predictive_normal_N"], w["slip"],
+                                                   w["sinkage_m"], 0] + tail))
+    atomic_write_text(out / f"{study['study']}.csv", "\n".join(rows) + "\n")
+    atomic_write_text(out / f"{study['study']}.json", dumps(study))
