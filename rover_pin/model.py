@@ -372,13 +372,11 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
 
 def check_mass_matrix(rover: Rover) -> None:
     """Refuse a rover whose mass matrix is singular (a joint that moves no mass or no rotary inertia)."""
-    import pinocchio as pin
 
-    mass_matrix = pin.crba(rover.model, rover.data, rover.q_neutral)
-    mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T
-    eig = np.linalg.eigvalsh(mass_matrix)
+    matrix = mass_matrix(rover, rover.q_neutral)
+    eig = np.linalg.eigvalsh(matrix)
     if eig[0] <= 1e-12 * max(eig[-1], 1e-300):
-        diag = np.diag(mass_matrix)
+        diag = np.diag(matrix)
         idx = int(np.argmin(diag))
         joint_name = next(rover.model.names[j] for j in range(1, rover.model.njoints)
                           if rover.model.joints[j].idx_v <= idx < rover.model.joints[j].idx_v + rover.model.joints[j].nv)

@@ -159,3 +159,18 @@ def test_report_writes_a_self_contained_html(cli, tmp_path):
                      "data:image/png;base64,"):
         assert fragment in text
     assert "src=\"http" not in text  # nothing loaded from the network
+
+
+def test_moving_junos_payload_by_urdf_edit_reproduces_configuration_b():
+    # An independent route to B: edit A's URDF (yourdfpy) instead of generating B from JunoParams.
+    from rover_pin.juno import JunoParams
+    from rover_pin.model import rover_from_urdf_bytes
+    from rover_pin.observative import analyze
+    from rover_pin.studies.params import with_payload_x
+
+    params = JunoParams()
+    edited = with_payload_x((URDF_DIR / "juno.urdf").read_text(), "payload", params.front_tip_x_m - 0.91)
+    rover = rover_from_urdf_bytes(edited.encode())
+    front, rear = analyze(rover).axles
+    assert front.normal_N - rear.normal_N == pytest.approx(-812.3, abs=0.05)
+    assert rover.total_mass_kg == pytest.approx(428.9, abs=1e-9)

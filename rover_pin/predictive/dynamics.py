@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import SimulationError, WheelStateError
-from ..model import Rover
+from ..model import Rover, mass_matrix
 from ..terramechanics import Soil, critical_damping_Ns_m, static_sinkage, wheel_forces
 from ..terramechanics.wheel import rest_blend, slip_from_speeds
 from ..terrain import Slope, Terrain
@@ -37,7 +37,12 @@ REST_SPEED_M_S = 2e-2
 
 @dataclass(frozen=True, eq=False)
 class WheelSoilState:
-    """Per-wheel soil state and forces at one instant (arrays over the wheels, front to rear)."""
+    """Per-wheel soil state and forces at one instant (arrays over the wheels, front to rear).
+
+    Frames and signs as for :class:`rover_pin.predictive.simulate.Run`: F_t along the terrain tangent t, R_c > 0
+    toward -t, F_n along the normal n [N]; the soil applies -T_r about world +y [N·m]; slip in the direction of
+    travel; ``motion`` is the rest blend s in [0, 1]; vectors are (x, z) in the world frame [m].
+    """
 
     sinkage_m: np.ndarray
     sinkage_rate_m_s: np.ndarray
@@ -179,7 +184,7 @@ class PredictiveModel:
         rc = rc * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
         return WheelSoilState(sinkage, rate, slip, blend, ft, rc, fn, tr, tangents, normals, centers)
 
-    def _external_forces(self, state: WheelSoilState, q):
+    def _external_forces(self, state: WheelSoilState):
         """Soil wrenches at the wheel centres, in each wheel joint's local frame, plus the drawbar on the chassis."""
         pin, d = self.pin, self.rover.data
         net = state.traction_N - state.compaction_resistance_N
@@ -215,15 +220,14 @@ class PredictiveModel:
         pin, m, d = self.pin, self.rover.model, self.rover.data
         v = self.velocity(t, u)
         state = self.soil_state(q, v)
-        fext = self._external_forces(state, q)
+        fext = self._external_forces(state)
         tau = self.drive_torques(t)
         if self.identity:
             a = pin.aba(m, d, q, v, tau, fext).copy()
             return a, state, v
         _, gd = self.prescribed_velocity(t)
-        generalized = tau - pin.rnea(m, d, q, v, gd * 0.0, fext)
-        mass = pin.crba(m, d, q)
-        mass = np.triu(mass) + np.triu(mass, 1).T
+        generalized = tau - pin.rnea(m, d, q, v, np.zeros(self.nv), fext)  # tau - b + J^T f
+        mass = mass_matrix(self.rover, q)
         reduced = self.G.T @ mass @ self.G
         rhs = self.G.T @ (generalized - mass @ gd)
         a = self.G @ np.linalg.solve(reduced, rhs) + gd
@@ -240,13 +244,15 @@ class PredictiveModel:
         a, _, v = self.acceleration(t, q, y[nv:])
         return np.concatenate([v, a[self.independent]])
 
-    def motor_torques(self, t, q, v, a) -> np.ndarray:
-        """Drive torque per wheel about its URDF axis [N·m]: given (torque drive) or realised (speed drive)."""
+    def motor_torques(self, t, q, v, a, state: WheelSoilState) -> np.ndarray:
+        """Drive torque per wheel about its URDF axis [N·m]: given (torque drive) or realised (speed drive).
+
+        ``state`` is the soil state at (q, v), as :meth:`acceleration` returned it.
+        """
         if isinstance(self.drive, TorqueDrive):
             return self.axis_signs * self.drive.wheel_torques_Nm(t)
         pin, m, d = self.pin, self.rover.model, self.rover.data
-        state = self.soil_state(q, v)
-        fext = self._external_forces(state, q)
+        fext = self._external_forces(state)
         needed = pin.rnea(m, d, q, v, a, fext)
         # Coupled followers share their leader's joint: report each wheel's own joint torque.
         return needed[self.wheel_v]
@@ -272,9 +278,7 @@ class PredictiveModel:
                 raise SimulationError(f"wheel carries no load at rest ({load:.1f} N)", 0.0, wheel.joint)
             try:
                 # at rest the contact is symmetric: half the load on the front half of the contact
-                sinkages[k] = static_sinkage(self.soil, wheel.radius_m, wheel.width_m, load / 2.0, 0.0, "bekker") \
-                    if self.model == "bekker" else static_sinkage(self.soil, wheel.radius_m, wheel.width_m,
-                                                                  load / 2.0, 0.0, self.model)
+                sinkages[k] = static_sinkage(self.soil, wheel.radius_m, wheel.width_m, load / 2.0, 0.0, self.model)
                 # The vertical mode at rest: the symmetric contact is two front halves, each carrying W / 2, so
                 # k_z doubles and c_z = 2 c_crit(W / 2) = 2 zeta sqrt(k_z W / g).
                 self.damping_Ns_m[k] = 2.0 * critical_damping_Ns_m(self.soil, wheel.radius_m, wheel.width_m,

@@ -56,7 +56,16 @@ def _events(model: PredictiveModel, q_ref):
 class Run:
     """A predictive run: time series (one row per output sample) and metadata.
 
-    Per-wheel arrays are (samples, wheels), front to rear; signs as in :mod:`rover_pin.terramechanics.wheel`.
+    Per-wheel arrays are (samples, wheels), front to rear, in each wheel's contact frame (t forward along the
+    terrain, n out of the ground; see :mod:`rover_pin.terrain`):
+
+    * ``traction_N`` F_t [N] along +t; ``compaction_resistance_N`` R_c [N] > 0 when it pushes toward -t (it opposes
+      the travel, so it changes sign when the wheel travels backward); F_t - R_c is the net force along +t.
+    * ``normal_N`` F_n [N] along +n (damping included). ``resisting_torque_Nm`` T_r [N·m]: the soil applies -T_r
+      about world +y, i.e. T_r > 0 resists forward rolling.
+    * ``slip`` [-] in the wheel's direction of travel (> 0 driving, < 0 skid); ``sinkage_m`` [m] > 0 into the soil.
+    * ``drive_torque_Nm`` [N·m] about each wheel joint's URDF axis; ``forward_speed_m_s`` [m/s] of the COM along
+      the terrain under the chassis.
     """
 
     rover: str
@@ -107,7 +116,7 @@ def _sample(model: PredictiveModel, q_ref, times, ys):
         rows["compaction_resistance_N"].append(state.compaction_resistance_N)
         rows["normal_N"].append(state.normal_N)
         rows["resisting_torque_Nm"].append(state.resisting_torque_Nm)
-        rows["drive_torque_Nm"].append(model.motor_torques(t, q, v, a))
+        rows["drive_torque_Nm"].append(model.motor_torques(t, q, v, a, state))
         com_velocity = _com_velocity(model, q, v)
         rows["forward_speed_m_s"].append(float(model.terrain_tangent(q) @ com_velocity))
     return {k: np.array(vals) for k, vals in rows.items()}

@@ -19,7 +19,7 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
     from ..terramechanics import load_soil
 
     out = Path(out or f"study-{kind}")
-    if not out.parent.exists() if str(out.parent) else False:
+    if not out.parent.exists():
         raise InputError(f"--out {out}: folder {out.parent} does not exist")
     root = Path(__file__).resolve().parent.parent.parent / "urdf"
     if kind == "juno":

@@ -117,7 +117,7 @@ def build_playback(vis, rover, terrain, run, speed: float = 1.0, fps: float = 25
     times = np.arange(run.t[0], run.t[-1] + 1e-9, 1.0 / fps)
     legend_dx = -0.6 * _camera_distance(rover)
 
-    def apply(target, k, with_camera):
+    def apply(target, k):
         q = run.q[k]
         transforms = link_transforms(rover, q)
         points, tangents, normals = _contact_geometry(rover, terrain, q)
@@ -139,8 +139,8 @@ def build_playback(vis, rover, terrain, run, speed: float = 1.0, fps: float = 25
     animation = Animation(default_framerate=fps * speed)
     for frame, t in enumerate(times):
         with animation.at_frame(root, frame) as f:
-            apply(f["world"], min(int(np.searchsorted(run.t, t)), run.t.size - 1), True)
-    apply(vis, 0, False)  # the static scene is the run's first state (what shows before the animation plays)
+            apply(f["world"], min(int(np.searchsorted(run.t, t)), run.t.size - 1))
+    apply(vis, 0)  # the static scene is the run's first state (what shows before the animation plays)
     # A fixed side view framing the whole travel (Meshcat's orbit controls do not follow an animated camera rig;
     # the ground spans the whole run instead).
     travel = float(xs.max() - xs.min())
