@@ -27,7 +27,54 @@ import numpy as np
 
 from .errors import TerrainContactError, TerrainError
 from .model import Rover
-from .terrain import Terrain
+from .terrain import Slope, Terrain
+
+
+@dataclass(frozen=True)
+class WheelTerrain:
+    """Where each wheel centre stands over the terrain (arrays over the wheels, front to rear; world frame, x-z).
+
+    Attributes:
+        centers_in_world_m: (n, 2) wheel centres C [m].
+        feet_x_m: (n,) abscissa of the foot of the perpendicular from C to the terrain [m].
+        distances_m: (n,) distance from the terrain to C along the normal at the foot [m], > 0 above the ground.
+        tangents_in_world: (n, 2) unit tangents t at the feet (forward).
+        normals_in_world: (n, 2) unit normals n at the feet (out of the ground).
+        curvatures_per_m: (n,) signed terrain curvature at the feet [1/m] (> 0 in a valley).
+    """
+
+    centers_in_world_m: np.ndarray
+    feet_x_m: np.ndarray
+    distances_m: np.ndarray
+    tangents_in_world: np.ndarray
+    normals_in_world: np.ndarray
+    curvatures_per_m: np.ndarray
+
+    def contact_points_in_world_m(self, radii_m) -> np.ndarray:
+        """Contact points P = C - r n [m] (the rim point closest to the terrain)."""
+        return self.centers_in_world_m - np.asarray(radii_m)[:, None] * self.normals_in_world
+
+
+def wheel_centers_in_world_m(rover: Rover, data) -> np.ndarray:
+    """(n, 2) wheel centres (x, z) [m] from ``data.oMi``; the caller has just run forward kinematics on ``data``."""
+    return np.array([data.oMi[w.joint_id].translation[[0, 2]] for w in rover.wheels])
+
+
+def wheel_terrain(terrain: Terrain, centers_in_world_m) -> WheelTerrain:
+    """The terrain under each wheel centre: the one place where wheel-to-terrain geometry is computed."""
+    centers = np.asarray(centers_in_world_m, dtype=float)
+    n = centers.shape[0]
+    if isinstance(terrain, Slope):  # one tangent and normal for every wheel
+        t, nrm, _ = terrain.frame_at(0.0)
+        along = centers @ t
+        return WheelTerrain(centers, along * t[0], centers @ nrm, np.tile(t, (n, 1)), np.tile(nrm, (n, 1)),
+                            np.zeros(n))
+    feet, distances = np.empty(n), np.empty(n)
+    tangents, normals, curvatures = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    for k in range(n):
+        feet[k], distances[k] = terrain.closest_point(centers[k])
+        tangents[k], normals[k], curvatures[k] = terrain.frame_at(feet[k])
+    return WheelTerrain(centers, feet, distances, tangents, normals, curvatures)
 
 
 @dataclass(frozen=True)
@@ -67,11 +114,16 @@ class ContactKinematics:
     reference_tangent_in_world: np.ndarray
 
 
-def contact_kinematics(rover: Rover, terrain: Terrain, q, v=None) -> ContactKinematics:
-    """Pinocchio terms (M, b, Jacobians, drift) and the wheels' contact rows at (q, v)."""
+def contact_kinematics(rover: Rover, terrain: Terrain, q, v=None, data=None) -> ContactKinematics:
+    """Pinocchio terms (M, b, Jacobians, drift) and the wheels' contact rows at (q, v).
+
+    ``data`` is the caller's own Pinocchio Data (a fresh one by default); every quantity is computed here from q
+    and v, none is read from an earlier call.
+    """
     import pinocchio as pin
 
-    model, data = rover.model, rover.data
+    model = rover.model
+    data = rover.new_data() if data is None else data
     q = np.asarray(q, dtype=float)
     v = np.zeros(model.nv) if v is None else np.asarray(v, dtype=float)
     zero = np.zeros(model.nv)
@@ -84,18 +136,16 @@ def contact_kinematics(rover: Rover, terrain: Terrain, q, v=None) -> ContactKine
     com_drift = data.acom[0].copy()
 
     n = len(rover.wheels)
+    radii = np.array([w.radius_m for w in rover.wheels])
+    under = wheel_terrain(terrain, wheel_centers_in_world_m(rover, data))
     rows = np.zeros((2 * n, model.nv))
     drift = np.zeros(2 * n)
-    points, tangents, normals = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
-    curvatures, gaps = np.zeros(n), np.zeros(n)
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     for i, wheel in enumerate(rover.wheels):
         r = wheel.radius_m
-        center = data.oMi[wheel.joint_id].translation[[0, 2]]
-        foot_x, distance = terrain.closest_point(center)
-        t, nrm, kappa = terrain.frame_at(foot_x)
+        t, nrm, kappa = under.tangents_in_world[i], under.normals_in_world[i], under.curvatures_per_m[i]
         if 1.0 - r * kappa <= 1e-9:
-            raise TerrainError(terrain.name, f"at x = {foot_x:.3f} m the terrain curves with radius "
+            raise TerrainError(terrain.name, f"at x = {under.feet_x_m[i]:.3f} m the terrain curves with radius "
                                f"{1 / kappa:.3f} m, tighter than wheel '{wheel.joint}' (r = {r:.3f} m)")
         jac = pin.getJointJacobian(model, data, wheel.joint_id, lwa)
         rows[i] = t[0] * jac[0] + t[1] * jac[2] - r * jac[4]
@@ -106,63 +156,71 @@ def contact_kinematics(rover: Rover, terrain: Terrain, q, v=None) -> ContactKine
         s_dot = v_t / (1.0 - r * kappa)
         drift[i] = t @ acc.linear[[0, 2]] + kappa * v_n * s_dot - r * acc.angular[1]
         drift[n + i] = nrm @ acc.linear[[0, 2]] - kappa * v_t * s_dot
-        points[i] = center - r * nrm
-        tangents[i], normals[i], curvatures[i], gaps[i] = t, nrm, kappa, distance - r
-    t_ref = tangents.mean(axis=0)
+    t_ref = under.tangents_in_world.mean(axis=0)
     t_ref /= np.linalg.norm(t_ref)
     return ContactKinematics(q=q, v=v, mass_matrix=mass, nonlinear_effects=nle, rows=rows, drift=drift,
-                             contact_points_in_world=points, tangents_in_world=tangents, normals_in_world=normals,
-                             curvatures_per_m=curvatures, gaps_m=gaps, forward_row=t_ref @ jcom[[0, 2]],
-                             forward_drift=float(t_ref @ com_drift[[0, 2]]), reference_tangent_in_world=t_ref)
+                             contact_points_in_world=under.contact_points_in_world_m(radii),
+                             tangents_in_world=under.tangents_in_world, normals_in_world=under.normals_in_world,
+                             curvatures_per_m=under.curvatures_per_m, gaps_m=under.distances_m - radii,
+                             forward_row=t_ref @ jcom[[0, 2]], forward_drift=float(t_ref @ com_drift[[0, 2]]),
+                             reference_tangent_in_world=t_ref)
 
 
-def wheel_gaps_m(rover: Rover, terrain: Terrain, q) -> np.ndarray:
+def wheel_gaps_m(rover: Rover, terrain: Terrain, q, data=None) -> np.ndarray:
     """Distance from each wheel's rim to the terrain [m] at configuration q (negative = penetration)."""
     import pinocchio as pin
 
-    pin.forwardKinematics(rover.model, rover.data, q)
-    gaps = np.empty(len(rover.wheels))
-    for i, wheel in enumerate(rover.wheels):
-        center = rover.data.oMi[wheel.joint_id].translation[[0, 2]]
-        gaps[i] = terrain.closest_point(center)[1] - wheel.radius_m
-    return gaps
+    data = rover.new_data() if data is None else data
+    pin.forwardKinematics(rover.model, data, q)
+    radii = np.array([w.radius_m for w in rover.wheels])
+    return wheel_terrain(terrain, wheel_centers_in_world_m(rover, data)).distances_m - radii
 
 
 def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float = 1e-7) -> np.ndarray:
     """Configuration with every wheel touching the terrain, the chassis root at abscissa ``x_m`` [m].
 
-    Solves for the root height and pitch and the passive joint angles (nonlinear least squares on the wheels' gaps).
+    Solves for the root height and pitch and the passive joint angles by Gauss-Newton on the wheels' gaps, with the
+    exact Jacobian d(gap_i)/du = n_i · dC_i/du (the distance to the terrain changes along the normal at the foot)
+    and minimum-norm steps, so that a rover with more free joints than wheels moves as little as possible.
 
     Raises:
         TerrainContactError: The wheels cannot all touch the terrain.
     """
     import pinocchio as pin
-    from scipy.optimize import least_squares
 
-    model = rover.model
-    q_ref = rover.q_neutral.copy()
-    q_ref[0] = x_m
-    lowest = max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
-    q_ref[1] = float(terrain.height(x_m)) + lowest
+    model, data = rover.model, rover.new_data()
+    q = rover.q_neutral.copy()
+    q[0] = x_m
+    q[1] = float(terrain.height(x_m)) + max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
     free = [1, 2] + [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
+    radii = np.array([w.radius_m for w in rover.wheels])
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
-    def configuration(u):
-        dv = np.zeros(model.nv)
-        dv[free] = u
-        return pin.integrate(model, q_ref, dv)
+    def gaps_and_jacobian(q):
+        pin.computeJointJacobians(model, data, q)  # runs forward kinematics too
+        under = wheel_terrain(terrain, wheel_centers_in_world_m(rover, data))
+        jac = np.array([(under.normals_in_world[i] @ pin.getJointJacobian(model, data, w.joint_id, lwa)[[0, 2]])
+                        [free] for i, w in enumerate(rover.wheels)])
+        return under.distances_m - radii, jac
 
-    def residual(u):
-        return wheel_gaps_m(rover, terrain, configuration(u))
-
-    u0 = np.zeros(len(free))
-    try:
-        method = "lm" if len(rover.wheels) >= len(free) else "trf"
-        solution = least_squares(residual, u0, method=method, xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
-    except (ValueError, np.linalg.LinAlgError) as e:
-        raise TerrainContactError({w.joint: float("nan") for w in rover.wheels}, f"settling failed ({e})") from e
-    q = configuration(solution.x)
-    gaps = wheel_gaps_m(rover, terrain, q)
-    if np.max(np.abs(gaps)) > tolerance_m:
+    gaps, jac = gaps_and_jacobian(q)
+    for _ in range(60):
+        if np.max(np.abs(gaps)) < 1e-13:
+            break
+        step = np.linalg.lstsq(jac, -gaps, rcond=None)[0]
+        for _halving in range(30):  # backtrack until the gaps shrink (far from contact on a curved profile)
+            dv = np.zeros(model.nv)
+            dv[free] = step
+            trial = pin.integrate(model, q, dv)
+            trial_gaps, trial_jac = gaps_and_jacobian(trial)
+            if np.linalg.norm(trial_gaps) < np.linalg.norm(gaps):
+                break
+            step = 0.5 * step
+        else:
+            break
+        q, gaps, jac = trial, trial_gaps, trial_jac
+        if np.max(np.abs(step)) < 1e-15:
+            break
+    if not np.all(np.isfinite(gaps)) or np.max(np.abs(gaps)) > tolerance_m:
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, gaps)})
     return q
-

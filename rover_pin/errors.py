@@ -41,15 +41,20 @@ class NoWheelsError(InputError):
     Attributes:
         path: The URDF.
         joints: Names of the joints it does have.
+        candidates: The continuous joints (about any axis): the likely wheels.
     """
 
-    def __init__(self, path, joints):
+    def __init__(self, path, joints, candidates=()):
         self.path = str(path)
         self.joints = list(joints)
-        shown = ", ".join(self.joints[:8]) + (f" and {len(self.joints) - 8} more" if len(self.joints) > 8 else "")
+        self.candidates = list(candidates)
+        names = self.candidates or self.joints
+        shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+        seen = "candidate wheel joints (continuous)" if self.candidates else "joints seen"
         super().__init__(
             f"{self.path}: no wheels found; a wheel is a continuous or revolute joint about ±y (REP 103) whose child "
-            f"link has a cylinder or sphere collision shape (joints seen: {shown or 'none'})"
+            f"link has a cylinder, sphere or mesh collision shape ({seen}: {shown or 'none'}); mark wheels "
+            "explicitly with wheels={JOINT: RADIUS_M} or give the forward axis"
         )
 
 
@@ -160,6 +165,18 @@ class WheelStateError(InputError):
         self.quantity = quantity
         self.value = value
         super().__init__(f"{quantity} = {value}: {reason}")
+
+
+class RunFileError(InputError):
+    """A run file that is missing, corrupt, or of another format version.
+
+    Attributes:
+        path: The run file.
+    """
+
+    def __init__(self, path, reason: str):
+        self.path = str(path)
+        super().__init__(f"{self.path}: {reason}")
 
 
 class SimulationError(RoverPinError):

@@ -43,7 +43,6 @@ def _axle_loads(problem: ObservativeProblem, result: ObservativeResult, shift_m:
     lever[0] += shift_m
     chassis.lever = lever
     rover.model.inertias[rover.chassis_joint_id] = chassis
-    rover.data = rover.model.createData()
     shifted = ObservativeProblem(rover, problem.terrain, speed_m_s=problem.speed_m_s, q=result.q,
                                  couplings=problem.nc > 0)
     if result.mode == "accel":

@@ -71,3 +71,35 @@ def json_safe(value):
 def dumps(value) -> str:
     """JSON text of ``value`` with numpy and non-finite floats handled, indented for humans."""
     return json.dumps(json_safe(value), indent=2)
+
+
+class CapturedStderr:
+    """Text written to file descriptor 2 inside a ``with`` block (C++ libraries write there directly)."""
+
+    def __init__(self):
+        self.text = ""
+
+    def __enter__(self):
+        import sys
+
+        sys.stderr.flush()
+        self._saved = os.dup(2)
+        self._file = tempfile.TemporaryFile()
+        os.dup2(self._file.fileno(), 2)
+        return self
+
+    def __exit__(self, *exc):
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        self._file.seek(0)
+        self.text = self._file.read().decode("utf-8", errors="replace")
+        self._file.close()
+        return False
+
+    def first_line(self) -> str:
+        """The first non-empty line, stripped of the parser's 'Error:' prefix."""
+        for line in self.text.splitlines():
+            line = line.strip()
+            if line:
+                return line.removeprefix("Error:").strip()
+        return ""

@@ -12,8 +12,13 @@ Conventions (stated once for the whole package; the README repeats them):
       PX·PZ·RY: q_root = (x [m], z [m], pitch [rad]) of the chassis frame in the world frame. A positive pitch is a
       rotation about +y, i.e. nose **down** (REP 103).
     * A **wheel** is a continuous or revolute joint about ±y whose child link carries a cylinder (axis along the
-      joint axis, centred on it) or sphere collision shape; the shape gives the radius and width (a sphere's width
-      is its diameter). A positive joint velocity about +y rolls the wheel forward.
+      joint axis, centred on it), sphere or mesh collision shape; the shape gives the radius and width (a sphere's
+      width is its diameter; a mesh's radius is its largest distance from the axis and its width its extent along
+      it). ``wheels={joint: (radius, width)}`` marks wheels explicitly. A positive joint velocity about +y rolls
+      the wheel forward. Joint frames may be rotated (CAD exports write wheel axes as ``0 0 1`` under an ``rpy``):
+      only the axis in the chassis frame counts.
+    * A rover whose forward axis is not the chassis +x (``forward="+y"`` ...) is turned about z when loaded, so that
+      the analysis frame is REP 103's; :attr:`Rover.forward_axis` records it.
     * Every other revolute or continuous joint about ±y is **passive** (a rocker or a bogie: no actuation).
       Joints about other axes, and prismatic joints, are **locked** at zero for the planar analysis.
     * URDF ``<mimic>`` couples joints: q_follower = multiplier · q_leader + offset (Juno's wheels on each side).
@@ -24,17 +29,20 @@ Conventions (stated once for the whole package; the README repeats them):
 from __future__ import annotations
 
 import hashlib
-import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidInertiaError, NoWheelsError, URDFError
+from .errors import InvalidInertiaError, NoWheelsError, OptionError, URDFError
+from .urdf import FORWARD_AXES, Description, parse_safe_xml, parse_urdf  # noqa: F401 - parse_safe_xml re-exported
+
 
 AXIS_TOLERANCE = 1e-6
-"""Tolerance on |axis_world · y| - 1 for a joint to count as being about ±y [-]."""
+"""Tolerance on |axis_in_chassis · y| - 1 for a joint to count as being about ±y [-]."""
+MESH_CENTRE_TOLERANCE = 0.02
+"""A wheel mesh counts as centred on its axis when its bounding-box centre is within this fraction of its radius."""
 
 ROOT_JOINT_NAME = "root_planar"
 MAX_URDF_BYTES = 20_000_000
@@ -50,12 +58,13 @@ class Wheel:
         joint_id: Pinocchio joint index.
         idx_v: Index of the joint's velocity in v.
         radius_m: Rolling radius [m].
-        width_m: Width [m].
+        width_m: Width [m] (NaN when neither a shape nor an override gives it).
         axis_sign: +1 if the URDF joint axis is +y in the chassis frame, -1 if -y. A forward-rolling wheel turns
             at ``axis_sign * omega_y`` about its URDF axis.
         x_in_chassis_m: Wheel-centre x in the chassis frame [m].
         y_in_chassis_m: Wheel-centre y in the chassis frame [m].
         z_in_chassis_m: Wheel-centre z in the chassis frame [m].
+        size_source: Where the radius and width came from: "cylinder", "sphere", "mesh" or "given".
     """
 
     joint: str
@@ -68,6 +77,7 @@ class Wheel:
     x_in_chassis_m: float
     y_in_chassis_m: float
     z_in_chassis_m: float
+    size_source: str = "cylinder"
 
 
 @dataclass(frozen=True)
@@ -85,6 +95,9 @@ class Coupling:
 class Rover:
     """A rover ready for planar analysis. Treat as read-only; use :meth:`copy` before editing ``model``.
 
+    There is no shared scratch ``Data``: each algorithm makes its own with :meth:`new_data`, so that no caller can
+    read kinematics that another computed at another configuration.
+
     Attributes:
         name: Robot name from the URDF.
         path: Source file ('' when built from a string).
@@ -94,7 +107,9 @@ class Rover:
         couplings: Mimic couplings.
         passive_joints: Names of passive (unactuated) joints about ±y.
         locked_joints: Names of joints locked at zero for the planar analysis.
-        urdf_text: The URDF text.
+        urdf_text: The URDF text (as given, before any turn of the forward axis).
+        forward_axis: The chassis axis that points forward in the URDF ("+x" for REP 103 rovers).
+        package_dirs: Mesh package folders {name: folder} used to load the rover.
     """
 
     name: str
@@ -106,12 +121,17 @@ class Rover:
     passive_joints: tuple
     locked_joints: tuple
     urdf_text: str = field(repr=False)
+    forward_axis: str = "+x"
+    package_dirs: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         import pinocchio as pin
 
-        self.data = self.model.createData()
         self.q_neutral = pin.neutral(self.model)
+
+    def new_data(self):
+        """A fresh Pinocchio ``Data`` of the model, owned by the caller."""
+        return self.model.createData()
 
     @property
     def total_mass_kg(self) -> float:
@@ -122,6 +142,15 @@ class Rover:
     def chassis_joint_id(self) -> int:
         """Pinocchio index of the planar root joint, which carries the chassis body."""
         return 1
+
+    def com_in_chassis_m(self, q=None) -> np.ndarray:
+        """Centre of mass of the whole rover [m] in the chassis frame (x, y, z), from Pinocchio's centerOfMass at
+        configuration q (default neutral) with the root joint reset to the origin."""
+        import pinocchio as pin
+
+        q0 = np.array(self.q_neutral if q is None else q, dtype=float)
+        q0[:self.model.joints[1].nq] = 0.0
+        return np.array(pin.centerOfMass(self.model, self.new_data(), q0), dtype=float)
 
     def wheel(self, joint: str) -> Wheel:
         """The wheel of a joint name."""
@@ -135,14 +164,17 @@ class Rover:
         import pinocchio as pin
 
         return Rover(self.name, self.path, self.digest, pin.Model(self.model), self.wheels, self.couplings,
-                     self.passive_joints, self.locked_joints, self.urdf_text)
+                     self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs)
 
 
 def read_urdf_bytes(path) -> bytes:
-    """Read a URDF file, refusing what is missing, oversized, or not a file."""
-    path = Path(path)
+    """Read a URDF file (or a shipped rover by name), refusing what is missing, oversized, or not a file."""
+    from .shipped import SHIPPED_ROVERS, resolve_urdf
+
+    path = resolve_urdf(path)
     if not path.exists():
-        raise URDFError(path, "file not found; give the path to a URDF file, e.g. urdf/juno.urdf")
+        names = ", ".join(SHIPPED_ROVERS)
+        raise URDFError(path, f"file not found; give the path to a URDF file or a shipped rover ({names})")
     if not path.is_file():
         raise URDFError(path, "is not a file; give the path to a URDF file")
     try:
@@ -154,47 +186,21 @@ def read_urdf_bytes(path) -> bytes:
     return data
 
 
-def parse_safe_xml(data: bytes, source):
-    """Parse XML with DTDs, entities and network access refused; return the root element of a <robot>.
-
-    URDF never needs a DTD, so any ``<!DOCTYPE`` or ``<!ENTITY`` is refused before parsing: this stops
-    entity-expansion bombs and external entities that read local files.
-    """
-    from lxml import etree
-
-    head = data.lstrip()[:8].lower()
-    if b"<!doctype" in data.lower() or b"<!entity" in data.lower():
-        raise URDFError(source, "contains a DTD or entity declaration, which URDF does not use; remove the "
-                        "<!DOCTYPE>/<!ENTITY> lines")
-    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False,
-                             remove_blank_text=True, remove_comments=True, remove_pis=True)
-    try:
-        root = etree.parse(io.BytesIO(data), parser).getroot()
-    except etree.XMLSyntaxError as e:
-        what = "is empty" if not head else f"is not well-formed XML ({e.msg})"
-        raise URDFError(source, f"{what}; give a URDF file") from e
-    if root.tag != "robot":
-        raise URDFError(source, f"is XML but not a URDF (root element <{root.tag}>, expected <robot>)")
-    return root
-
-
-def _check_inertials(robot, source):
+def _check_inertials(description: Description) -> None:
     """Refuse negative or non-finite masses and inertias that are not positive semi-definite.
 
     A link with zero mass and zero inertia is a massless frame (sensors, footprints), which URDFs use widely; it is
     accepted here. The chassis and the wheels must have positive mass and inertia (checked later), and any massless
     moving part is caught by the mass-matrix check.
     """
-    for link in robot.links:
+    for link in description.links:
         inertial = link.inertial
         if inertial is None:
             continue
-        mass = inertial.mass if inertial.mass is not None else 0.0
-        if not math.isfinite(mass) or mass < 0.0:
-            raise InvalidInertiaError(link.name, "mass", mass, f"give link '{link.name}' a positive <mass> [kg]")
-        inertia = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), dtype=float)
-        if not np.all(np.isfinite(inertia)):
-            raise InvalidInertiaError(link.name, "inertia", inertia.tolist())
+        if inertial.mass_kg < 0.0:
+            raise InvalidInertiaError(link.name, "mass", inertial.mass_kg,
+                                      f"give link '{link.name}' a positive <mass> [kg]")
+        inertia = inertial.inertia_kg_m2
         eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
         if eig[0] < -(1e-3 * abs(eig[-1]) + 1e-6):  # tolerate round-off in published URDFs
             raise InvalidInertiaError(link.name, "inertia with principal moment", float(eig[0]),
@@ -216,158 +222,225 @@ def _check_body(model, joint_id: int, name: str, role: str, axis_local=None):
         raise InvalidInertiaError(name, label, moment, f"give the {role} '{name}' a positive <inertia> [kg·m^2]")
 
 
-def _root_link(robot):
-    children = {j.child for j in robot.joints}
-    roots = [link for link in robot.links if link.name not in children]
-    return roots[0] if roots else robot.links[0]
+def _positive_size(link: str, radius: float, width: float, what: str) -> None:
+    if not (math.isfinite(radius) and radius > 0.0):
+        raise InvalidInertiaError(link, "radius", radius, f"give the wheel '{link}' a positive {what} radius [m]")
+    if not (math.isfinite(width) and width > 0.0):
+        raise InvalidInertiaError(link, "width", width, f"give the wheel '{link}' a positive {what} width [m]")
 
 
-def _wheel_shape(link, axis_local):
-    """Radius and width [m] of a wheel link's collision shape aligned with its joint axis, or None."""
+def _wheel_shape(link, axis_local, urdf_dir, package_dirs):
+    """(radius [m], width [m], source) of a wheel link's collision shape about its joint axis, or None.
+
+    Cylinders must lie along the axis and every shape must be centred on it; a mesh counts when its file resolves.
+    """
+    from .meshes import resolve_mesh, wheel_size_from_mesh
+
     for collision in link.collisions:
-        geometry = collision.geometry
-        origin = np.eye(4) if collision.origin is None else np.asarray(collision.origin)
+        geometry, origin = collision.geometry, collision.origin
         center = origin[:3, 3]
-        off_axis = center - np.dot(center, axis_local) * axis_local
-        if geometry.cylinder is not None:
-            radius, length = float(geometry.cylinder.radius), float(geometry.cylinder.length)
-            cyl_axis = origin[:3, 2]
-            if abs(abs(np.dot(cyl_axis, axis_local)) - 1.0) > 1e-6:
+        off_axis = float(np.linalg.norm(center - np.dot(center, axis_local) * axis_local))
+        if geometry.kind == "cylinder":
+            if abs(abs(np.dot(origin[:3, 2], axis_local)) - 1.0) > 1e-6:
                 continue
-        elif geometry.sphere is not None:
-            radius = float(geometry.sphere.radius)
-            length = 2.0 * radius
+            radius, width, source = geometry.radius_m, geometry.length_m, "cylinder"
+        elif geometry.kind == "sphere":
+            radius, width, source = geometry.radius_m, 2.0 * geometry.radius_m, "sphere"
+        elif geometry.kind == "mesh":
+            path = resolve_mesh(geometry.filename, urdf_dir, package_dirs)
+            if path is None:
+                continue
+            radius, width, off_axis = wheel_size_from_mesh(path, geometry.scale, origin, axis_local, link.name)
+            if off_axis > MESH_CENTRE_TOLERANCE * radius:
+                continue
+            _positive_size(link.name, radius, width, "mesh")
+            return radius, width, "mesh"
         else:
             continue
-        if not (math.isfinite(radius) and radius > 0.0):
-            raise InvalidInertiaError(link.name, "radius", radius, f"give the wheel '{link.name}' a positive "
-                                      "collision radius [m]")
-        if not (math.isfinite(length) and length > 0.0):
-            raise InvalidInertiaError(link.name, "width", length, f"give the wheel '{link.name}' a positive "
-                                      "collision cylinder length [m]")
-        if np.linalg.norm(off_axis) > 1e-6 + 1e-6 * radius:
+        _positive_size(link.name, radius, width, "collision")
+        if off_axis > 1e-6 + 1e-6 * radius:
             continue
-        return radius, length
+        return radius, width, source
     return None
 
 
-def load_rover(path, lock_passive: bool = False) -> Rover:
-    """Load a URDF file as a planar rover. See :func:`rover_from_urdf_bytes`."""
+def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x", package_dirs=None) -> Rover:
+    """Load a URDF file, or a shipped rover by name, as a planar rover. See :func:`rover_from_urdf_bytes`."""
+    from .shipped import resolve_urdf
+
     data = read_urdf_bytes(path)
-    return rover_from_urdf_bytes(data, source=str(path), lock_passive=lock_passive)
+    resolved = resolve_urdf(path)
+    return rover_from_urdf_bytes(data, source=str(path), lock_passive=lock_passive, wheels=wheels, forward=forward,
+                                 package_dirs=package_dirs, urdf_dir=resolved.resolve().parent)
 
 
-def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: bool = False) -> Rover:
+def _forward_text(data: bytes, source, forward: str) -> tuple[Description, str]:
+    """The parsed description and the text Pinocchio gets: turned about z so that ``forward`` becomes +x."""
+    from lxml import etree
+
+    from .urdf import rotate_chassis_text
+
+    if forward not in FORWARD_AXES:
+        raise OptionError("forward", forward, f"choose one of {', '.join(FORWARD_AXES)}")
+    description = parse_urdf(data, source)
+    if forward == "+x":
+        return description, data.decode("utf-8", errors="replace")
+    tree = parse_safe_xml(data, source)
+    rotate_chassis_text(tree, description.root_link, FORWARD_AXES[forward])
+    turned = etree.tostring(tree)
+    return parse_urdf(turned, source), turned.decode("utf-8")
+
+
+def _pinocchio_model(text: str, source):
+    """Pinocchio's model with the planar root joint; the C++ parser's own stderr is folded into the error."""
+    import pinocchio as pin
+
+    from .io import CapturedStderr
+
+    root_joint = pin.JointModelComposite(pin.JointModelPX())
+    root_joint.addJoint(pin.JointModelPZ())
+    root_joint.addJoint(pin.JointModelRY())
+    captured = CapturedStderr()
+    try:
+        with captured:
+            return pin.buildModelFromXML(text, root_joint, ROOT_JOINT_NAME)
+    except Exception as e:  # noqa: BLE001 - Pinocchio raises ValueError/RuntimeError on bad URDFs
+        message = str(e).strip().splitlines()
+        detail = captured.first_line() or (message[0] if message else type(e).__name__)
+        raise URDFError(source, f"Pinocchio cannot build a model from it ({detail})") from e
+
+
+def _axis_in_chassis(data_pin, jid: int, joint) -> np.ndarray:
+    return data_pin.oMi[jid].rotation @ joint.axis
+
+
+def _classify(model, description: Description, overrides: dict, lock_passive: bool, urdf_dir, package_dirs):
+    """Wheels (dicts), passive joint names, locked joint ids and the names of the joints about ±y."""
+    import pinocchio as pin
+
+    data_pin = model.createData()
+    pin.forwardKinematics(model, data_pin, pin.neutral(model))
+    joints = {j.name: j for j in description.joints}
+    wheels, passive, locked, about_y = [], [], [], set()
+    for jid in range(2, model.njoints):
+        name = model.names[jid]
+        joint = joints.get(name)
+        if joint is None:
+            continue
+        axis = _axis_in_chassis(data_pin, jid, joint)
+        is_about_y = joint.type in ("revolute", "continuous") and abs(abs(axis[1]) - 1.0) < AXIS_TOLERANCE
+        if name in overrides and not is_about_y:
+            raise OptionError("wheels", name, f"joint '{name}' is a {joint.type} joint about "
+                              f"{np.round(axis, 3).tolist()} in the chassis frame; a wheel turns about ±y (check "
+                              "the forward axis)")
+        if not is_about_y:
+            locked.append(jid)
+            continue
+        about_y.add(name)
+        shape = _wheel_shape(description.link(joint.child), joint.axis, urdf_dir, package_dirs)
+        if name in overrides:
+            radius, width = overrides[name]
+            width = width if width is not None else (shape[1] if shape else float("nan"))
+            if not (math.isfinite(radius) and radius > 0):
+                raise OptionError("wheels", f"{name}={radius}", "a wheel radius must be > 0 [m]")
+            shape = (float(radius), float(width), "given")
+        if shape is None:
+            if lock_passive and joint.mimic is None:
+                locked.append(jid)
+            else:
+                passive.append(name)
+            continue
+        wheels.append(dict(joint=name, link=joint.child, axis_sign=int(np.sign(axis[1])), radius_m=shape[0],
+                           width_m=shape[1], size_source=shape[2], center=data_pin.oMi[jid].translation.copy(),
+                           axis_local=joint.axis))
+    return wheels, passive, locked, about_y
+
+
+def _no_wheels(source, description: Description) -> NoWheelsError:
+    candidates = [j.name for j in description.joints if j.type == "continuous"]
+    return NoWheelsError(source, [j.name for j in description.joints], candidates)
+
+
+def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: bool = False, wheels=None,
+                          forward: str = "+x", package_dirs=None, urdf_dir=None) -> Rover:
     """Build a :class:`Rover` from URDF bytes.
 
     Args:
         lock_passive: Lock the passive joints about ±y too (rockers, bogies, arms) at their zero position, making
             the chassis rigid; by default they are free.
+        wheels: {joint: (radius_m, width_m or None)}: joints to take as wheels with these sizes [m], whatever
+            their shapes.
+        forward: The chassis axis that points forward in the URDF: "+x" (REP 103), "-x", "+y" or "-y".
+        package_dirs: {package: folder} for ``package://`` mesh names (``ROS_PACKAGE_PATH`` is searched too).
+        urdf_dir: Folder of the URDF, for relative mesh names.
 
     Raises:
-        URDFError: Not XML, unsafe XML, or not a URDF Pinocchio and yourdfpy accept.
+        URDFError: Not XML, unsafe XML, or not a valid URDF.
         NoWheelsError: No wheel found.
         InvalidInertiaError: A non-positive mass, inertia or radius, or a singular mass matrix.
+        OptionError: An unknown forward axis, or a wheel override on a joint that is not a wheel.
     """
     import pinocchio as pin
-    import yourdfpy
 
-    root = parse_safe_xml(data, source)
-    try:
-        robot = yourdfpy.URDF._parse_robot(root)
-    except Exception as e:  # noqa: BLE001 - yourdfpy raises a variety of errors on malformed URDFs
-        raise URDFError(source, f"is not a valid URDF ({type(e).__name__}: {e})") from e
-    if not robot.links:
-        raise URDFError(source, "has no <link>; a URDF needs at least one link")
-    _check_inertials(robot, source)
-    for joint in robot.joints:
+    description, text = _forward_text(data, source, forward)
+    _check_inertials(description)
+    for joint in description.joints:
         if joint.type in ("floating", "planar"):
             raise URDFError(source, f"joint '{joint.name}' is {joint.type}; rover-pin adds the planar root "
                             "joint itself, so remove it and let the chassis be the root link")
-    text = data.decode("utf-8", errors="replace")
-    root_joint = pin.JointModelComposite(pin.JointModelPX())
-    root_joint.addJoint(pin.JointModelPZ())
-    root_joint.addJoint(pin.JointModelRY())
-    try:
-        model = pin.buildModelFromXML(text, root_joint, ROOT_JOINT_NAME)
-    except Exception as e:  # noqa: BLE001 - Pinocchio raises ValueError/RuntimeError on bad URDFs
-        raise URDFError(source, f"Pinocchio cannot build a model from it ({e})") from e
-
-    data_pin = model.createData()
-    q0 = pin.neutral(model)
-    pin.forwardKinematics(model, data_pin, q0)
-    joints_by_name = {j.name: j for j in robot.joints}
-    links_by_name = {link.name: link for link in robot.links}
-
-    wheels, passive, locked, about_y = [], [], [], set()
-    for jid in range(2, model.njoints):
-        name = model.names[jid]
-        urdf_joint = joints_by_name.get(name)
-        if urdf_joint is None:
-            continue
-        axis_local = np.asarray(urdf_joint.axis if urdf_joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
-        norm = np.linalg.norm(axis_local)
-        axis_local = axis_local / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
-        axis_world = data_pin.oMi[jid].rotation @ axis_local
-        is_about_y = urdf_joint.type in ("revolute", "continuous") and abs(abs(axis_world[1]) - 1.0) < AXIS_TOLERANCE
-        if not is_about_y:
-            locked.append(jid)
-            continue
-        about_y.add(name)
-        shape = _wheel_shape(links_by_name[urdf_joint.child], axis_local)
-        if shape is None:
-            if lock_passive and urdf_joint.mimic is None:
-                locked.append(jid)
-            else:
-                passive.append(name)
-            continue
-        center = data_pin.oMi[jid].translation
-        wheels.append(dict(joint=name, link=urdf_joint.child, axis_sign=int(np.sign(axis_world[1])),
-                           radius_m=shape[0], width_m=shape[1], center=center.copy()))
-    if not wheels:
-        raise NoWheelsError(source, [j.name for j in robot.joints])
-    _check_body(model, 1, _root_link(robot).name, "chassis")
-    for w in wheels:
-        urdf_joint = joints_by_name[w["joint"]]
-        axis = np.asarray(urdf_joint.axis if urdf_joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
-        _check_body(model, model.getJointId(w["joint"]), w["link"], "wheel", axis / np.linalg.norm(axis))
-
+    overrides = dict(wheels or {})
+    unknown = sorted(set(overrides) - {j.name for j in description.joints})
+    if unknown:
+        raise OptionError("wheels", unknown[0], f"no joint of that name; joints are "
+                          f"{', '.join(j.name for j in description.joints[:10])}")
+    package_dirs = dict(package_dirs or {})
+    model = _pinocchio_model(text, source)
+    found, passive, locked, about_y = _classify(model, description, overrides, lock_passive,
+                                                None if urdf_dir is None else Path(urdf_dir), package_dirs)
+    if not found:
+        raise _no_wheels(source, description)
+    _check_body(model, 1, description.root_link, "chassis")
+    for w in found:
+        _check_body(model, model.getJointId(w["joint"]), w["link"], "wheel", w["axis_local"])
+    locked_names = tuple(model.names[j] for j in locked)
     if locked:
-        locked_names = tuple(model.names[j] for j in locked)
         try:
-            model = pin.buildReducedModel(model, locked, q0)
+            model = pin.buildReducedModel(model, locked, pin.neutral(model))
         except Exception as e:  # noqa: BLE001
             raise URDFError(source, f"cannot lock the non-planar joints {locked_names} ({e})") from e
-    else:
-        locked_names = ()
-
-    wheel_objs = []
-    for w in sorted(wheels, key=lambda w: (-round(w["center"][0], 9), -round(w["center"][1], 9), w["joint"])):
-        jid = model.getJointId(w["joint"])
-        wheel_objs.append(Wheel(joint=w["joint"], link=w["link"], joint_id=jid, idx_v=model.joints[jid].idx_v,
-                                radius_m=w["radius_m"], width_m=w["width_m"], axis_sign=w["axis_sign"],
-                                x_in_chassis_m=float(w["center"][0]), y_in_chassis_m=float(w["center"][1]),
-                                z_in_chassis_m=float(w["center"][2])))
-
-    couplings = []
-    for name in sorted(about_y):
-        urdf_joint = joints_by_name[name]
-        if urdf_joint.mimic is None:
-            continue
-        leader = urdf_joint.mimic.joint
-        if leader not in about_y:
-            raise URDFError(source, f"joint '{name}' mimics '{leader}', which is not a joint about ±y")
-        multiplier = 1.0 if urdf_joint.mimic.multiplier is None else float(urdf_joint.mimic.multiplier)
-        couplings.append(Coupling(name, leader, multiplier, model.joints[model.getJointId(name)].idx_v,
-                                  model.joints[model.getJointId(leader)].idx_v))
+    wheel_objs = tuple(_wheel(model, w) for w in sorted(
+        found, key=lambda w: (-round(w["center"][0], 9), -round(w["center"][1], 9), w["joint"])))
+    couplings = _couplings(model, description, about_y, source)
     coupled = {c.follower for c in couplings}
-    passive = tuple(p for p in passive if p not in coupled)
-
-    rover = Rover(name=robot.name, path=source, digest=hashlib.sha256(data).hexdigest(), model=model,
-                  wheels=tuple(wheel_objs), couplings=tuple(couplings), passive_joints=passive,
-                  locked_joints=locked_names, urdf_text=text)
+    rover = Rover(name=description.name, path=source, digest=hashlib.sha256(data).hexdigest(), model=model,
+                  wheels=wheel_objs, couplings=couplings, passive_joints=tuple(p for p in passive if p not in coupled),
+                  locked_joints=locked_names, urdf_text=data.decode("utf-8", errors="replace"), forward_axis=forward,
+                  package_dirs=package_dirs)
     check_mass_matrix(rover)
     return rover
+
+
+def _wheel(model, w: dict) -> Wheel:
+    jid = model.getJointId(w["joint"])
+    return Wheel(joint=w["joint"], link=w["link"], joint_id=jid, idx_v=model.joints[jid].idx_v,
+                 radius_m=w["radius_m"], width_m=w["width_m"], axis_sign=w["axis_sign"],
+                 x_in_chassis_m=float(w["center"][0]), y_in_chassis_m=float(w["center"][1]),
+                 z_in_chassis_m=float(w["center"][2]), size_source=w["size_source"])
+
+
+def _couplings(model, description: Description, about_y: set, source) -> tuple:
+    couplings = []
+    for name in sorted(about_y):
+        joint = description.joint(name)
+        if joint.mimic is None:
+            continue
+        leader = joint.mimic.joint
+        if leader not in about_y:
+            raise URDFError(source, f"joint '{name}' mimics '{leader}', which is not a joint about ±y")
+        couplings.append(Coupling(name, leader, float(joint.mimic.multiplier),
+                                  model.joints[model.getJointId(name)].idx_v,
+                                  model.joints[model.getJointId(leader)].idx_v))
+    return tuple(couplings)
 
 
 def check_mass_matrix(rover: Rover) -> None:
@@ -384,11 +457,11 @@ def check_mass_matrix(rover: Rover) -> None:
                                   f"joint '{joint_name}' moves no mass or inertia; give its child link an <inertial>")
 
 
-def mass_matrix(rover: Rover, q) -> np.ndarray:
+def mass_matrix(rover: Rover, q, data=None) -> np.ndarray:
     """Joint-space mass matrix M(q) [kg, kg·m, kg·m^2] from Pinocchio's CRBA, symmetrised."""
     import pinocchio as pin
 
-    upper = pin.crba(rover.model, rover.data, q)
+    upper = pin.crba(rover.model, rover.new_data() if data is None else data, q)
     return np.triu(upper) + np.triu(upper, 1).T
 
 

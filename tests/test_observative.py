@@ -28,7 +28,7 @@ def bumpy_profile():
 
 def external_wrench_balance(rover, result):
     """Residuals of sum F_ext = M a_com and sum M_ext,y about the origin = dL_O,y/dt."""
-    model, data = rover.model, rover.data
+    model, data = rover.model, rover.new_data()
     q, v, a = result.q, result.v, result.joint_accelerations
     kin = result.kinematics
     forces = kin.tangents_in_world * result.tangential_N()[:, None] + kin.normals_in_world * result.normal_N()[:, None]

@@ -45,11 +45,11 @@ def quad_wheel_forces(soil, r, b, sinkage_m, slip, sinkage_rate_m_s=0.0, model="
         t2 = -(1 - s[n]) * t1
         rho = float(speed_ratio(i[n]))
 
-        def sigma(th):
+        def sigma(th, t1=t1):
             return k * max(r * (math.cos(th) - math.cos(t1)), 0.0) ** soil.n
 
-        def tau(th):
-            j = s[n] * r * ((t1 - th) - rho * (math.sin(t1) - math.sin(th)))
+        def tau(th, t1=t1, slip=s[n], rho=rho):
+            j = slip * r * ((t1 - th) - rho * (math.sin(t1) - math.sin(th)))
             return (soil.c_Pa + sigma(th) * tan_phi) * math.copysign(1.0, j) * -math.expm1(-abs(j) / soil.K_m)
 
         opts = dict(epsrel=1e-9, limit=200)

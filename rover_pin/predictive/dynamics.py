@@ -28,7 +28,8 @@ from ..errors import SimulationError, WheelStateError
 from ..model import Rover, mass_matrix
 from ..terramechanics import Soil, critical_damping_Ns_m, static_sinkage, wheel_forces
 from ..terramechanics.wheel import rest_blend, slip_from_speeds
-from ..terrain import Slope, Terrain
+from ..contact import wheel_centers_in_world_m, wheel_terrain
+from ..terrain import Terrain
 from .drive import SpeedDrive, TorqueDrive
 
 REST_SPEED_M_S = 2e-2
@@ -78,6 +79,7 @@ class PredictiveModel:
         self.rover, self.terrain, self.soil, self.drive, self.model = rover, terrain, soil, drive, model
         self.damping_ratio = damping_ratio
         m = rover.model
+        self.data = rover.new_data()  # this model's own Pinocchio Data
         self.nv = m.nv
         self.radii = np.array([w.radius_m for w in rover.wheels])
         self.widths = np.array([w.width_m for w in rover.wheels])
@@ -122,26 +124,17 @@ class PredictiveModel:
 
     def soil_state(self, q, v) -> WheelSoilState:
         """Soil forces on every wheel at (q, v); call after nothing else (runs forward kinematics)."""
-        pin, m, d = self.pin, self.rover.model, self.rover.data
+        pin, m, d = self.pin, self.rover.model, self.data
         pin.forwardKinematics(m, d, q, v)
         n = len(self.rover.wheels)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        centers = np.array([d.oMi[w.joint_id].translation for w in self.rover.wheels])[:, [0, 2]]
+        under = wheel_terrain(self.terrain, wheel_centers_in_world_m(self.rover, d))
+        centers, tangents, normals = under.centers_in_world_m, under.tangents_in_world, under.normals_in_world
         motions = [pin.getVelocity(m, d, w.joint_id, lwa) for w in self.rover.wheels]
         vel = np.array([mo.linear for mo in motions])[:, [0, 2]]
         spin = np.array([mo.angular[1] for mo in motions])
-        if isinstance(self.terrain, Slope):  # one tangent and normal for every wheel
-            t, nrm, _ = self.terrain.frame_at(0.0)
-            tangents, normals = np.broadcast_to(t, (n, 2)), np.broadcast_to(nrm, (n, 2))
-            distance = centers @ nrm
-            v_t, v_n = vel @ t, vel @ nrm
-        else:
-            tangents, normals, distance = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
-            for k in range(n):
-                foot, distance[k] = self.terrain.closest_point(centers[k])
-                tangents[k], normals[k], _ = self.terrain.frame_at(foot)
-            v_t, v_n = (vel * tangents).sum(axis=1), (vel * normals).sum(axis=1)
-        sinkage = self.radii - distance
+        v_t, v_n = (vel * tangents).sum(axis=1), (vel * normals).sum(axis=1)
+        sinkage = self.radii - under.distances_m
         rate = -v_n
         rim = self.radii * spin
         # Eq. 12's shear kinematics describe a wheel turning in its direction of travel. Evaluate each wheel in
@@ -186,7 +179,7 @@ class PredictiveModel:
 
     def _external_forces(self, state: WheelSoilState):
         """Soil wrenches at the wheel centres, in each wheel joint's local frame, plus the drawbar on the chassis."""
-        pin, d = self.pin, self.rover.data
+        pin, d = self.pin, self.data
         net = state.traction_N - state.compaction_resistance_N
         force_xz = net[:, None] * state.tangents_in_world + state.normal_N[:, None] * state.normals_in_world
         for k, wheel in enumerate(self.rover.wheels):
@@ -217,7 +210,7 @@ class PredictiveModel:
 
     def acceleration(self, t, q, u):
         """(a, soil state) with a = dv/dt for the state (q, u)."""
-        pin, m, d = self.pin, self.rover.model, self.rover.data
+        pin, m, d = self.pin, self.rover.model, self.data
         v = self.velocity(t, u)
         state = self.soil_state(q, v)
         fext = self._external_forces(state)
@@ -227,7 +220,7 @@ class PredictiveModel:
             return a, state, v
         _, gd = self.prescribed_velocity(t)
         generalized = tau - pin.rnea(m, d, q, v, np.zeros(self.nv), fext)  # tau - b + J^T f
-        mass = mass_matrix(self.rover, q)
+        mass = mass_matrix(self.rover, q, d)
         reduced = self.G.T @ mass @ self.G
         rhs = self.G.T @ (generalized - mass @ gd)
         a = self.G @ np.linalg.solve(reduced, rhs) + gd
@@ -251,7 +244,7 @@ class PredictiveModel:
         """
         if isinstance(self.drive, TorqueDrive):
             return self.axis_signs * self.drive.wheel_torques_Nm(t)
-        pin, m, d = self.pin, self.rover.model, self.rover.data
+        pin, m, d = self.pin, self.rover.model, self.data
         fext = self._external_forces(state)
         needed = pin.rnea(m, d, q, v, a, fext)
         # Coupled followers share their leader's joint: report each wheel's own joint torque.

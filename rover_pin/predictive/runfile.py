@@ -12,21 +12,13 @@ import json
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import RunFileError  # noqa: F401 - re-exported for callers of this module
 from ..io import atomic_write_bytes, atomic_write_text
 from .simulate import Run
 
 FORMAT_VERSION = 1
 SERIES = ("sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N", "resisting_torque_Nm",
           "drive_torque_Nm")
-
-
-class RunFileError(InputError):
-    """A run file that is missing, corrupt, or of another format version."""
-
-    def __init__(self, path, reason: str):
-        self.path = str(path)
-        super().__init__(f"{self.path}: {reason}")
 
 
 def save_run(run: Run, path, summary: dict | None = None) -> None:

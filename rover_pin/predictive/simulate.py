@@ -34,15 +34,15 @@ def _events(model: PredictiveModel, q_ref):
     """Terminal events on accepted steps: a wheel sinks to 99 % of its radius; the chassis pitches past 60 deg."""
     import pinocchio as pin
 
-    m, d = model.rover.model, model.rover.data
+    from ..contact import wheel_centers_in_world_m, wheel_terrain
+
+    m, d = model.rover.model, model.rover.new_data()  # the event's own Data: it runs between RHS calls
     nv = model.nv
 
     def sink(t, y, *args):
-        q = model.configuration(q_ref, y[:nv])
-        pin.forwardKinematics(m, d, q)
-        margins = [SINK_LIMIT * w.radius_m - (w.radius_m - model.terrain.closest_point(
-            d.oMi[w.joint_id].translation[[0, 2]])[1]) for w in model.rover.wheels]
-        return min(margins)
+        pin.forwardKinematics(m, d, model.configuration(q_ref, y[:nv]))
+        distances = wheel_terrain(model.terrain, wheel_centers_in_world_m(model.rover, d)).distances_m
+        return float(np.min(SINK_LIMIT * model.radii - (model.radii - distances)))
 
     def tip(t, y, *args):
         return TIP_LIMIT_RAD - abs(model.configuration(q_ref, y[:nv])[2])
@@ -125,8 +125,8 @@ def _sample(model: PredictiveModel, q_ref, times, ys):
 def _com_velocity(model: PredictiveModel, q, v) -> np.ndarray:
     import pinocchio as pin
 
-    pin.centerOfMass(model.rover.model, model.rover.data, q, v)
-    return model.rover.data.vcom[0][[0, 2]].copy()
+    pin.centerOfMass(model.rover.model, model.data, q, v)
+    return model.data.vcom[0][[0, 2]].copy()
 
 
 def _failure(model: PredictiveModel, samples: dict, times) -> tuple[int, str, str | None] | None:

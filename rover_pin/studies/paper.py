@@ -77,12 +77,11 @@ def com_tasks(urdf: str, soil, shifts, duration_s=None, speed=None, drawbar=0.0,
     """Fig. 7: the chassis COM moved along the chassis x axis; refuses a COM outside the wheelbase."""
     rover = rover_from_urdf_bytes(urdf.encode("utf-8"))
     xs = [w.x_in_chassis_m for w in rover.wheels]
-    chassis = rover.model.inertias[rover.chassis_joint_id]
+    chassis_mass = rover.model.inertias[rover.chassis_joint_id].mass
+    com_x = float(rover.com_in_chassis_m()[0])
     tasks = []
     for shift in shifts:
-        x_total = (chassis.mass * (chassis.lever[0] + shift)
-                   + sum(rover.model.inertias[j].mass * rover.data.oMi[j].translation[0]
-                         for j in range(2, rover.model.njoints))) / rover.total_mass_kg
+        x_total = com_x + chassis_mass * shift / rover.total_mass_kg  # moving the chassis COM moves the rover's
         if not min(xs) < x_total < max(xs):
             raise InputError(f"point com_x_m = {shift}: the rover COM (x = {x_total:.3f} m) would leave the "
                              f"wheelbase [{min(xs):.3f}, {max(xs):.3f}] m; choose smaller shifts")

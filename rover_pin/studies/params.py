@@ -9,13 +9,19 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..model import parse_safe_xml, rover_from_urdf_bytes
+from ..model import rover_from_urdf_bytes
+from ..urdf import parse_urdf
 
 
 def _robot(urdf_text: str):
+    """yourdfpy's model of a URDF, through its public loader, after rover-pin's own validation."""
+    import io
+
     import yourdfpy
 
-    return yourdfpy.URDF._parse_robot(parse_safe_xml(urdf_text.encode("utf-8"), "study URDF"))
+    parse_urdf(urdf_text.encode("utf-8"), "study URDF")  # refuse unsafe or invalid XML before yourdfpy sees it
+    return yourdfpy.URDF.load(io.BytesIO(urdf_text.encode("utf-8")), build_scene_graph=False, load_meshes=False,
+                              build_collision_scene_graph=False, load_collision_meshes=False).robot
 
 
 def _write(robot) -> str:

@@ -39,16 +39,13 @@ def close_visualizer(vis) -> None:
 def _contact_geometry(rover, terrain, q):
     import pinocchio as pin
 
-    pin.forwardKinematics(rover.model, rover.data, q)
-    points, tangents, normals = [], [], []
-    for wheel in rover.wheels:
-        center = rover.data.oMi[wheel.joint_id].translation[[0, 2]]
-        foot, _ = terrain.closest_point(center)
-        t, n, _ = terrain.frame_at(foot)
-        points.append(center - wheel.radius_m * n)
-        tangents.append(t)
-        normals.append(n)
-    return np.array(points), np.array(tangents), np.array(normals)
+    from ..contact import wheel_centers_in_world_m, wheel_terrain
+
+    data = rover.new_data()
+    pin.forwardKinematics(rover.model, data, q)
+    under = wheel_terrain(terrain, wheel_centers_in_world_m(rover, data))
+    radii = np.array([w.radius_m for w in rover.wheels])
+    return under.contact_points_in_world_m(radii), under.tangents_in_world, under.normals_in_world
 
 
 def build_view(vis, rover, terrain, result) -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model import Rover, parse_safe_xml
+from ..model import Rover
 from ..terrain import Slope, Terrain
 
 SLIP_BANDS = (0.05, 0.1, 0.2, 0.4, 1.01)
@@ -26,54 +26,47 @@ def _rgba_to_hex(rgba) -> int:
     return (r << 16) + (g << 8) + b
 
 
-def _shape(geometry_tag, base_dir: Path | None):
+def _shape(geometry, urdf_dir: Path | None, package_dirs=None):
     """A meshcat geometry and the rotation that lays it out like the URDF's (meshcat cylinders run along y)."""
     import meshcat.geometry as g
 
-    if geometry_tag.box is not None:
-        return g.Box(list(np.asarray(geometry_tag.box.size, dtype=float))), np.eye(4)
-    if geometry_tag.cylinder is not None:
-        c = geometry_tag.cylinder
+    from ..meshes import resolve_mesh
+
+    if geometry.kind == "box":
+        return g.Box(list(geometry.size_m)), np.eye(4)
+    if geometry.kind == "cylinder":
         lay = np.eye(4)
         lay[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]  # y (meshcat) -> z (URDF)
-        return g.Cylinder(float(c.length), float(c.radius)), lay
-    if geometry_tag.sphere is not None:
-        return g.Sphere(float(geometry_tag.sphere.radius)), np.eye(4)
-    if geometry_tag.mesh is not None and base_dir is not None:
-        name = str(geometry_tag.mesh.filename)
-        path = Path(name.replace("package://", "").replace("file://", ""))
-        for candidate in (path, base_dir / path, base_dir.parent / path, base_dir.parent.parent / path):
-            if candidate.is_file():
-                loader = {".obj": g.ObjMeshGeometry, ".stl": g.StlMeshGeometry, ".dae": g.DaeMeshGeometry}.get(
-                    candidate.suffix.lower())
-                if loader is not None:
-                    scale = np.eye(4)
-                    if geometry_tag.mesh.scale is not None:
-                        scale[:3, :3] = np.diag(np.broadcast_to(np.asarray(geometry_tag.mesh.scale, float), 3))
-                    return loader.from_file(str(candidate)), scale
+        return g.Cylinder(float(geometry.length_m), float(geometry.radius_m)), lay
+    if geometry.kind == "sphere":
+        return g.Sphere(float(geometry.radius_m)), np.eye(4)
+    if geometry.kind == "mesh":
+        path = resolve_mesh(geometry.filename, urdf_dir, package_dirs)
+        loader = {".obj": g.ObjMeshGeometry, ".stl": g.StlMeshGeometry, ".dae": g.DaeMeshGeometry}.get(
+            path.suffix.lower()) if path is not None else None
+        if loader is not None:
+            scale = np.eye(4)
+            scale[:3, :3] = np.diag(geometry.scale)
+            return loader.from_file(str(path)), scale
     return None, None
 
 
 def rover_shapes(rover: Rover):
     """(link, origin 4x4, geometry, colour) for every visual shape, falling back to collision shapes per link."""
-    import yourdfpy
+    from ..urdf import parse_urdf
 
-    robot = yourdfpy.URDF._parse_robot(parse_safe_xml(rover.urdf_text.encode("utf-8"), rover.path))
-    base_dir = Path(rover.path).resolve().parent if rover.path and Path(rover.path).exists() else None
+    description = parse_urdf(rover.urdf_text.encode("utf-8"), rover.path)
+    urdf_dir = Path(rover.path).resolve().parent if rover.path and Path(rover.path).exists() else None
     shapes = []
-    for link in robot.links:
+    for link in description.links:
         found = []
         for source, default_color in ((link.visuals, 0x8899AA), (link.collisions, 0x99AABB)):
             for element in source:
-                geometry, lay = _shape(element.geometry, base_dir)
+                geometry, lay = _shape(element.geometry, urdf_dir, rover.package_dirs)
                 if geometry is None:
                     continue
-                origin = np.eye(4) if element.origin is None else np.asarray(element.origin, dtype=float)
-                color = default_color
-                material = getattr(element, "material", None)
-                if material is not None and material.color is not None and material.color.rgba is not None:
-                    color = _rgba_to_hex(material.color.rgba)
-                found.append((link.name, origin @ lay, geometry, color))
+                color = _rgba_to_hex(element.rgba) if element.rgba is not None else default_color
+                found.append((link.name, element.origin @ lay, geometry, color))
             if found:
                 break
         shapes.extend(found)
@@ -84,7 +77,7 @@ def link_transforms(rover: Rover, q) -> dict:
     """World placement (4x4) of every link frame at configuration q (Pinocchio frame kinematics)."""
     import pinocchio as pin
 
-    model, data = rover.model, rover.data
+    model, data = rover.model, rover.new_data()
     pin.framesForwardKinematics(model, data, q)
     out = {}
     for frame_id, frame in enumerate(model.frames):
