@@ -66,7 +66,9 @@ def write_report(out_dir, jobs=None, scheduler=None, progress=None, duration=Non
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    urdf = Path(__file__).resolve().parent.parent / "urdf" / "rover2d.urdf"
+    from .shipped import shipped_urdf
+
+    urdf = shipped_urdf("rover2d")
     common = dict(jobs=jobs, scheduler=scheduler, duration=duration)
     studies = {
         "alpha": run_study_command("alpha", urdf, out=out / "alpha", progress=progress, **common),

@@ -1,17 +1,34 @@
-"""Shared fixtures: repository paths, the shipped rovers, and a CLI runner."""
+"""Shared fixtures: repository paths, the shipped rovers, and a CLI runner.
+
+The suite tests the *installed* rover_pin (``pip install .``), not the checkout beside it: pytest runs with
+``--import-mode=importlib`` (pyproject.toml), and the check below stops the run if the checkout shadows the
+installed package anyway (``python -m pytest`` puts the current folder first on sys.path). Developers who want to run
+against the checkout set ROVER_PIN_TEST_CHECKOUT=1.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import io
+import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF_DIR = ROOT / "urdf"
+
+
+def pytest_configure(config):
+    import rover_pin
+
+    where = Path(rover_pin.__file__).resolve()
+    if ROOT in where.parents and os.environ.get("ROVER_PIN_TEST_CHECKOUT") != "1":
+        pytest.exit(f"the tests would import rover_pin from the checkout ({where}), not the installed package; run "
+                    "'.venv-test/bin/pytest' (not 'python -m pytest'), or set ROVER_PIN_TEST_CHECKOUT=1", returncode=4)
 
 
 @pytest.fixture(scope="session")
@@ -53,10 +70,15 @@ def run_cli(*argv) -> CliResult:
     return CliResult(status, out.getvalue(), err.getvalue())
 
 
-def run_cli_subprocess(*argv, cwd=None) -> CliResult:
-    """Run ``python -m rover_pin`` in a subprocess (to see exactly what a user sees)."""
-    proc = subprocess.run([sys.executable, "-m", "rover_pin", *map(str, argv)], capture_output=True, text=True,
-                          cwd=cwd or ROOT, timeout=300)
+def run_cli_subprocess(*argv, cwd=None, timeout=300) -> CliResult:
+    """Run ``python -m rover_pin`` in a subprocess (to see exactly what a user sees).
+
+    It runs in ``cwd``, by default an empty temporary folder, so that ``-m`` imports the installed package and
+    relative paths cannot find the checkout's files.
+    """
+    with tempfile.TemporaryDirectory() as empty:
+        proc = subprocess.run([sys.executable, "-m", "rover_pin", *map(str, argv)], capture_output=True, text=True,
+                              cwd=cwd or empty, timeout=timeout)
     return CliResult(proc.returncode, proc.stdout, proc.stderr)
 
 

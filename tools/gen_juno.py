@@ -1,6 +1,6 @@
 """Generate urdf/juno.urdf (configuration A) and urdf/juno_b.urdf (configuration B) from rover_pin.juno.JunoParams.
 
-Usage: python tools/gen_juno.py [OUT_DIR]      (default: the repository's urdf/)
+Usage: python tools/gen_juno.py [OUT_DIR]      (default: rover_pin/data/urdf/, the package data that urdf/ links to)
 """
 
 import sys
@@ -25,4 +25,4 @@ def main(out_dir: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent.parent / "urdf")
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent.parent / "rover_pin" / "data" / "urdf")

@@ -1,6 +1,6 @@
 """Generate urdf/rover2d.urdf, the paper's two-wheel 5-DOF rover, from rover_pin.urdf_build.TwoWheelParams.
 
-Usage: python tools/gen_rover2d.py [OUT_DIR]      (default: the repository's urdf/)
+Usage: python tools/gen_rover2d.py [OUT_DIR]      (default: rover_pin/data/urdf/, the package data that urdf/ links to)
 """
 
 import sys
@@ -23,4 +23,4 @@ def main(out_dir: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent.parent / "urdf")
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parent.parent / "rover_pin" / "data" / "urdf")

@@ -12,6 +12,7 @@ import sys
 from .. import __version__
 from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, finite_float  # noqa: F401
 from .analyze import _add_analyze
+from .rovers import _add_rovers
 from .simulate import _add_simulate
 from .study import _add_report, _add_study
 from .viz import _add_playback, _add_view
@@ -36,7 +37,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_SUBCOMMANDS = [_add_analyze, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report, _add_view,
+_SUBCOMMANDS = [_add_analyze, _add_rovers, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report, _add_view,
                 _add_playback]
 
 

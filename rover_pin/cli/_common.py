@@ -57,11 +57,78 @@ def _g(value, digits=4, scale=1.0):
     return f"{0.0 if abs(value) < 1e-9 * scale else value:.{digits}g}"
 
 
+def _numeric(cell) -> bool:
+    """Numbers (and the '-' of a missing one) are right-aligned in tables, words left-aligned."""
+    if isinstance(cell, (int, float)):
+        return True
+    try:
+        float(str(cell).replace("inf", "1"))
+    except ValueError:
+        return str(cell) in ("-", "")
+    return True
+
+
 def _table(headers, rows) -> str:
     widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
     lines = ["  ".join(str(h).ljust(w) for h, w in zip(headers, widths)),
              "  ".join("-" * w for w in widths)]
     for row in rows:
-        lines.append("  ".join(str(c).rjust(w) if i else str(c).ljust(w) for i, (c, w) in
+        lines.append("  ".join(str(c).rjust(w) if i and _numeric(c) else str(c).ljust(w) for i, (c, w) in
                                enumerate(zip(row, widths))))
     return "\n".join(lines)
+
+
+def wheel_override(text: str):
+    """argparse type: JOINT=RADIUS[,WIDTH] [m] -> (joint, (radius, width or None))."""
+    joint, sep, sizes = text.partition("=")
+    parts = sizes.split(",")
+    if not sep or not joint or not 1 <= len(parts) <= 2:
+        raise argparse.ArgumentTypeError(f"{text!r} is not JOINT=RADIUS[,WIDTH], e.g. wheel_fl=0.1,0.08")
+    values = [positive_float(part) for part in parts]
+    return joint, (values[0], values[1] if len(values) == 2 else None)
+
+
+def package_dir(text: str):
+    """argparse type: NAME=DIR for package:// mesh names."""
+    name, sep, folder = text.partition("=")
+    if not sep or not name or not folder:
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=DIR, e.g. my_rover_description=./description")
+    return name, folder
+
+
+def add_model_options(p, lock_passive: bool = True) -> None:
+    """The options that say how a URDF becomes a rover (shared by every subcommand that loads one)."""
+    p.add_argument("urdf", help="rover URDF (REP 103: x forward, y left, z up), or a shipped rover's name "
+                   "(see 'rover-pin rovers'); an existing path wins")
+    p.add_argument("--wheel", type=wheel_override, action="append", default=[], metavar="JOINT=RADIUS[,WIDTH]",
+                   help="take JOINT as a wheel of this radius (and width) [m], whatever its shapes; repeatable")
+    p.add_argument("--forward", choices=("+x", "-x", "+y", "-y"), default="+x",
+                   help="the chassis axis that points forward in the URDF (default +x, REP 103); the model is "
+                        "turned about z so that the analysis is in REP 103's frame")
+    p.add_argument("--package-dir", type=package_dir, action="append", default=[], metavar="NAME=DIR",
+                   help="folder of package NAME for package:// mesh names (ROS_PACKAGE_PATH is searched too)")
+    if lock_passive:
+        p.add_argument("--lock-passive", action="store_true",
+                       help="lock passive joints about ±y (arms, legs) at zero; by default they are free "
+                            "rockers/bogies")
+
+
+def load_rover_from_args(args):
+    """The rover the model options describe."""
+    from ..model import load_rover
+
+    rover = load_rover(args.urdf, lock_passive=getattr(args, "lock_passive", False), wheels=dict(args.wheel),
+                       forward=args.forward, package_dirs=dict(args.package_dir))
+    return rover
+
+
+def model_notes(rover) -> list[str]:
+    """Lines that say how the URDF was read, when it was not read as it stands."""
+    notes = []
+    if rover.forward_axis != "+x":
+        notes.append(f"note: the URDF's forward axis is {rover.forward_axis}; the model was turned about z so that "
+                     "forward is +x (REP 103), and every result is in that frame.")
+    sized = [f"{w.joint} ({w.size_source})" for w in rover.wheels if w.size_source in ("mesh", "given")]
+    if sized:
+        notes.append("note: wheel sizes from meshes or given: " + ", ".join(sized) + ".")
+    return notes

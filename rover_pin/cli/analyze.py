@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 
-from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, finite_float, float_list,  # noqa: F401
-                      positive_float)
+from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
+                      finite_float, float_list, load_rover_from_args, model_notes, positive_float)
 
 
 def _add_analyze(sub):
@@ -15,7 +15,7 @@ def _add_analyze(sub):
                     "of the paper) or the total drive torque (--torque, Eq. 13). Signs: tangential > 0 when the "
                     "ground pushes the wheel forward along the terrain; normal > 0 when it pushes the wheel out of "
                     "the ground; drive torque about the wheel joint's URDF axis.")
-    p.add_argument("urdf", help="rover URDF (REP 103: x forward, y left, z up)")
+    add_model_options(p)
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--accel", type=finite_float, metavar="M_S2",
                       help="forward acceleration of the COM along the terrain [m/s^2] (default 0)")
@@ -32,8 +32,6 @@ def _add_analyze(sub):
     p.add_argument("--x", type=finite_float, default=0.0, metavar="M", help="abscissa of the chassis [m]")
     p.add_argument("--ignore-mimic", action="store_true",
                    help="drive <mimic>-coupled wheels independently (needed where coupled wheels would have to slip)")
-    p.add_argument("--lock-passive", action="store_true",
-                   help="lock passive joints about ±y (arms, legs) at zero; by default they are free rockers/bogies")
     p.add_argument("--indicators", action="store_true", help="also list every indicator in the table")
     p.add_argument("--json", action="store_true", help="print the JSON contract instead of a table")
     p.set_defaults(handler=_cmd_analyze)
@@ -95,11 +93,10 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
 def _cmd_analyze(args) -> int:
     from ..indicators import indicators
     from ..io import dumps
-    from ..model import load_rover
     from ..observative import ObservativeProblem, split_weights
     from ..terrain import make_terrain
 
-    rover = load_rover(args.urdf, lock_passive=args.lock_passive)
+    rover = load_rover_from_args(args)
     terrain = make_terrain(args.slope, args.profile)
     problem = ObservativeProblem(rover, terrain, speed_m_s=args.speed, x_m=args.x, couplings=not args.ignore_mimic)
     weights = split_weights(rover, alpha=args.alpha, split=args.split)

@@ -6,8 +6,8 @@ import sys
 
 import argparse
 
-from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, finite_float, float_list,  # noqa: F401
-                      positive_float)
+from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
+                      finite_float, float_list, load_rover_from_args, positive_float)
 
 
 def window_range(text: str):
@@ -30,7 +30,7 @@ def _add_simulate(sub):
                     "acceleration window, beside the observative reactions at the mean acceleration. Exit status 3 "
                     "if the run fails (a wheel sinks to its radius, the rover tips, the integrator fails); what was "
                     "computed is written and flagged partial.")
-    p.add_argument("urdf", help="rover URDF")
+    add_model_options(p)
     p.add_argument("--soil", required=True, help="library soil name (see 'rover-pin soils') or a TOML file")
     split = p.add_mutually_exclusive_group()
     split.add_argument("--alpha", type=finite_float, metavar="A", help="torque split T_rear = A · T_front (Eq. 26)")
@@ -84,7 +84,6 @@ def _cmd_simulate(args) -> int:
 
     from ..errors import OptionError
     from ..io import check_writable_target, dumps
-    from ..model import load_rover
     from ..observative import split_weights
     from ..predictive.drive import SpeedDrive, torque_profile_csv, trapezoid
     from ..predictive.dynamics import PredictiveModel
@@ -98,7 +97,7 @@ def _cmd_simulate(args) -> int:
         raise OptionError("--duration", args.duration, "must be > 0 [s]")
     if args.drawbar and args.speed_control is None:
         raise OptionError("--drawbar", args.drawbar, "needs --speed-control")
-    rover = load_rover(args.urdf)
+    rover = load_rover_from_args(args)
     soil = load_soil(args.soil)
     terrain = make_terrain(args.slope, args.terrain_profile)
     weights = split_weights(rover, alpha=args.alpha, split=args.split)

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 
-from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, finite_float, float_list,  # noqa: F401
-                      positive_float)
+from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
+                      finite_float, float_list, load_rover_from_args, positive_float)
 
 
 def _add_view(sub):
@@ -12,7 +12,7 @@ def _add_view(sub):
                        description="Serves a Meshcat scene on 127.0.0.1 (the next free port if the default is "
                                    "taken) and prints its URL; runs until Ctrl-C. With --html, writes a "
                                    "self-contained HTML file instead and exits.")
-    p.add_argument("urdf", help="rover URDF")
+    add_model_options(p)
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--accel", type=finite_float, metavar="M_S2", help="forward acceleration [m/s^2]")
     mode.add_argument("--torque", type=finite_float, metavar="N_M", help="total drive torque [N·m]")
@@ -25,14 +25,13 @@ def _add_view(sub):
 
 def _cmd_view(args) -> int:
     from ..io import check_writable_target
-    from ..model import load_rover
     from ..observative import analyze
     from ..terrain import make_terrain
     from ..viz.playback import build_view
 
     if args.html:
         check_writable_target(args.html)
-    rover = load_rover(args.urdf)
+    rover = load_rover_from_args(args)
     terrain = make_terrain(args.slope, args.profile)
     result = analyze(rover, terrain, accel_m_s2=args.accel, torque_Nm=args.torque)
     return _show(lambda vis: build_view(vis, rover, terrain, result) or "", args.html)

@@ -21,10 +21,11 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
     out = Path(out or f"study-{kind}")
     if not out.parent.exists():
         raise InputError(f"--out {out}: folder {out.parent} does not exist")
-    root = Path(__file__).resolve().parent.parent.parent / "urdf"
     if kind == "juno":
-        a_path = Path(urdf) if urdf else root / "juno.urdf"
-        b_path = a_path.with_name(a_path.stem + "_b.urdf") if urdf else root / "juno_b.urdf"
+        from ..shipped import resolve_urdf, shipped_urdf
+
+        a_path = resolve_urdf(urdf) if urdf else shipped_urdf("juno")
+        b_path = a_path.with_name(a_path.stem + "_b.urdf") if urdf else shipped_urdf("juno_b")
         soil_obj = load_soil(soil or "dry-sand")
         study = paper.juno_study(read_urdf_bytes(a_path).decode(), read_urdf_bytes(b_path).decode(), soil_obj,
                                  condition=condition)
