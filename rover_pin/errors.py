@@ -119,14 +119,28 @@ class OptionError(InputError):
     """An option value is invalid (NaN, infinite, out of range).
 
     Attributes:
-        option: The option's name.
+        option: The parameter's name in the Python API (``speed_m_s``, ``peak_Nm``, ...); the CLI shows its flag.
         value: The value given.
     """
 
     def __init__(self, option: str, value, reason: str):
         self.option = option
         self.value = value
+        self.reason = reason
         super().__init__(f"{option} {value!r}: {reason}")
+
+
+class MechanismError(InputError):
+    """The rover cannot stand: contacts and couplings leave the chassis or passive joints free at rest.
+
+    Attributes:
+        joints: The joints the wheels do not hold (the chassis pitch is named "chassis pitch").
+    """
+
+    def __init__(self, joints, hint: str):
+        self.joints = list(joints)
+        super().__init__(f"the wheels do not hold {', '.join(self.joints)} at rest, so the rover has no static "
+                         f"equilibrium: {hint}")
 
 
 class SpecificationError(InputError):

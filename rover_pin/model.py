@@ -110,6 +110,7 @@ class Rover:
         urdf_text: The URDF text (as given, before any turn of the forward axis).
         forward_axis: The chassis axis that points forward in the URDF ("+x" for REP 103 rovers).
         package_dirs: Mesh package folders {name: folder} used to load the rover.
+        chassis_link: The URDF root link (its frame is the chassis frame).
     """
 
     name: str
@@ -123,6 +124,7 @@ class Rover:
     urdf_text: str = field(repr=False)
     forward_axis: str = "+x"
     package_dirs: dict = field(default_factory=dict, repr=False)
+    chassis_link: str = ""
 
     def __post_init__(self):
         import pinocchio as pin
@@ -164,7 +166,8 @@ class Rover:
         import pinocchio as pin
 
         return Rover(self.name, self.path, self.digest, pin.Model(self.model), self.wheels, self.couplings,
-                     self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs)
+                     self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs,
+                     self.chassis_link)
 
 
 def read_urdf_bytes(path) -> bytes:
@@ -415,7 +418,7 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
     rover = Rover(name=description.name, path=source, digest=hashlib.sha256(data).hexdigest(), model=model,
                   wheels=wheel_objs, couplings=couplings, passive_joints=tuple(p for p in passive if p not in coupled),
                   locked_joints=locked_names, urdf_text=data.decode("utf-8", errors="replace"), forward_axis=forward,
-                  package_dirs=package_dirs)
+                  package_dirs=package_dirs, chassis_link=description.root_link)
     check_mass_matrix(rover)
     return rover
 

@@ -9,7 +9,8 @@ Two problems (paper, Section 3):
 
 The KKT system solved here, with unknowns x = [a (nv); lambda_t; lambda_n; mu (couplings); T (accel mode only)]:
 
-    M a - A^T lambda - C^T mu - S^T w T = -b          (dynamics; b = Coriolis + gravity)
+    M a - A^T lambda - C^T mu - S^T w T = -b + Q_ext  (dynamics; b = Coriolis + gravity; Q_ext = sum J_P^T f of the
+                                                      external loads, see :mod:`rover_pin.loads`)
     A a = -drift                                      (no slip, no penetration)
     C a = 0                                           (mimic couplings)
     B a = accel - drift_B                             (accel mode: the required motion)
@@ -117,6 +118,8 @@ class ObservativeResult:
         q: Configuration.
         v: Velocity.
         kinematics: The contact kinematics used.
+        external_forces: The external loads besides gravity and the terrain (:mod:`rover_pin.loads`).
+        warnings: (code, message) pairs: what the caller should know about this result (see :meth:`to_dict`).
     """
 
     rover: str
@@ -135,6 +138,8 @@ class ObservativeResult:
     q: np.ndarray
     v: np.ndarray
     kinematics: ContactKinematics = field(repr=False)
+    external_forces: tuple = ()
+    warnings: tuple = ()
 
     @property
     def chassis_pitch_accel_rad_s2(self) -> float:
@@ -180,6 +185,8 @@ class ObservativeResult:
             "chassis_pitch_accel_rad_s2": self.chassis_pitch_accel_rad_s2,
             "kkt_residual": self.kkt_residual,
             "rank_deficiency": self.rank_deficiency,
+            "external_forces": [f.to_dict() for f in self.external_forces],
+            "warnings": [{"code": code, "message": message} for code, message in self.warnings],
         }
 
 
@@ -258,14 +265,16 @@ class ObservativeProblem:
         couplings: Impose the URDF's <mimic> couplings (default). Without them, coupled wheels are driven
             independently by the split; use this where coupled wheels cannot all roll without slip (a coupled
             rigid pair at different contact angles on a curved profile).
+        external_forces: :class:`~rover_pin.loads.ExternalForce` loads (a drawbar, ...) besides gravity and the
+            terrain; the terrain's reactions then carry them too.
     """
 
     def __init__(self, rover: Rover, terrain: Terrain | None = None, speed_m_s: float = 0.0, x_m: float = 0.0,
-                 q=None, couplings: bool = True):
+                 q=None, couplings: bool = True, external_forces=()):
         self.rover = rover
         self.terrain = Slope(0.0) if terrain is None else terrain
-        self.speed_m_s = _finite("--speed", speed_m_s)
-        q = settle(rover, self.terrain, _finite("x", x_m)) if q is None else np.asarray(q, dtype=float)
+        self.speed_m_s = _finite("speed_m_s", speed_m_s)
+        q = settle(rover, self.terrain, _finite("x_m", x_m)) if q is None else np.asarray(q, dtype=float)
         kin = contact_kinematics(rover, self.terrain, q)
         self.couplings = coupling_rows(rover) if couplings else np.zeros((0, rover.model.nv))
         if self.speed_m_s != 0.0:
@@ -300,7 +309,10 @@ class ObservativeProblem:
         K[nv:nv + 2 * nw, :nv] = kin.rows
         K[nv + 2 * nw:, :nv] = self.couplings
         r0 = np.zeros(n_base)
-        r0[:nv] = -kin.nonlinear_effects * row_scale
+        from .loads import generalized_forces
+
+        self.external_forces = tuple(external_forces)
+        r0[:nv] = (generalized_forces(rover, kin.q, self.external_forces) - kin.nonlinear_effects) * row_scale
         r0[nv:nv + 2 * nw] = -kin.drift
         torque_rhs = np.zeros((n_base, nw))
         torque_rhs[:nv] = self.selection * row_scale
@@ -313,6 +325,13 @@ class ObservativeProblem:
         self._error0 = K @ self.x0 - r0  # nonzero only if the system is inconsistent
         self._error_response = K @ self.response - torque_rhs
         self._r0, self._torque_rhs = r0, torque_rhs
+        # Motions the wheels and couplings allow at zero forward speed: a joint with a component here is not held by
+        # the contacts (a rover on one axle pitches, an unloaded rocker swings). Its acceleration is then a real
+        # motion of the mechanism; otherwise it is the motion the terrain imposes (curvature), not a tip.
+        held = np.vstack([kin.rows, self.couplings, kin.forward_row[None, :]])
+        _, sv_held, vt_held = np.linalg.svd(held)
+        rank = int(np.sum(sv_held > RANK_TOLERANCE * max(sv_held[0], 1e-300)))
+        self.unheld_motions = vt_held[rank:].T  # (nv, k)
 
     def solve_batch(self, mode: str, values, weights) -> dict:
         """Solve N problems at once (vectorised; one SVD per state was done at construction).
@@ -335,7 +354,7 @@ class ObservativeProblem:
         values = np.broadcast_to(values, (count,))
         weights = np.broadcast_to(weights, (count, self.nw))
         if not np.all(np.isfinite(values)):
-            raise OptionError("--accel" if mode == "accel" else "--torque", values.tolist(), "must be finite")
+            raise OptionError("accel_m_s2" if mode == "accel" else "torque_Nm", values.tolist(), "must be finite")
         nv, nw, nc = self.nv, self.nw, self.nc
         per_torque = weights @ self.response.T  # (N, n): solution change per unit total torque
         row, drift_b = self.kin.forward_row, self.kin.forward_drift
@@ -372,11 +391,11 @@ class ObservativeProblem:
             SpecificationError: The kinematic specifications contradict each other.
         """
         if accel_m_s2 is not None and torque_Nm is not None:
-            raise OptionError("--accel/--torque", (accel_m_s2, torque_Nm), "give one of them, not both")
+            raise OptionError("accel_m_s2/torque_Nm", (accel_m_s2, torque_Nm), "give one of them, not both")
         if torque_Nm is not None:
-            mode, value = "torque", _finite("--torque", torque_Nm)
+            mode, value = "torque", _finite("torque_Nm", torque_Nm)
         else:
-            mode, value = "accel", _finite("--accel", 0.0 if accel_m_s2 is None else accel_m_s2)
+            mode, value = "accel", _finite("accel_m_s2", 0.0 if accel_m_s2 is None else accel_m_s2)
         weights = split_weights(self.rover) if weights is None else np.asarray(weights, dtype=float)
         out = self.solve_batch(mode, [value], weights[None, :])
         if not np.isfinite(out["total_torque_Nm"][0]):
@@ -387,10 +406,44 @@ class ObservativeProblem:
             raise SpecificationError(residual, self._contradiction())
         return self._result(mode, out, weights)
 
+    def joint_is_held(self, idx_v: int) -> bool:
+        """Whether the contacts and couplings fix velocity ``idx_v`` once the forward speed is given."""
+        return bool(np.linalg.norm(self.unheld_motions[idx_v]) <= 1e-9)
+
+    def _warnings(self, out: dict, weights: np.ndarray):
+        """(code, message) pairs: a chassis pitch or passive joints the wheels do not hold, a split with no effect."""
+        accel = out["joint_accelerations"][0]
+        scale = max(1.0, float(np.max(np.abs(accel))))
+        if abs(accel[2]) > 1e-9 * scale and not self.joint_is_held(2):
+            yield ("pitch-not-held", f"the wheels do not hold the chassis pitch (pitch acceleration {accel[2]:.3g} "
+                   "rad/s^2, > 0 nose down): fewer than two axles or a free passive joint; the rover would tip")
+        moving = [name for name in self.rover.passive_joints
+                  if abs(accel[self._idx_v(name)]) > 1e-9 * scale and not self.joint_is_held(self._idx_v(name))]
+        if moving:
+            names = ", ".join(moving[:6]) + (f" and {len(moving) - 6} more" if len(moving) > 6 else "")
+            yield ("passive-joint-moves", f"passive joints accelerate ({names}): the mechanism is not in "
+                   "equilibrium; lock them (lock_passive=True) if they are not rockers or bogies")
+        equal = np.full(self.nw, 1.0 / self.nw)
+        if self.nc and np.max(np.abs(weights - equal)) > 1e-12:
+            # The split has no effect when it changes the accelerations and reactions only along the null space
+            # (the undetermined shares of the coupled wheels), i.e. no determined quantity.
+            rows = slice(0, self.nv + 2 * self.nw)
+            change = self.response[rows] @ (weights - equal)
+            null = self.null_space[rows]
+            if null.shape[1]:
+                change = change - null @ np.linalg.lstsq(null, change, rcond=None)[0]
+            if np.linalg.norm(change) <= 1e-9 * max(np.linalg.norm(self.response[rows] @ equal), 1e-300):
+                pairs = ", ".join(f"{c.follower} mimics {c.leader}" for c in self.rover.couplings)
+                yield ("split-no-effect", f"the torque split changes no reaction: the wheels are coupled by <mimic> "
+                       f"({pairs}), so a torque on one drives the others; only the total per coupled group counts")
+
+    def _idx_v(self, joint: str) -> int:
+        return self.rover.model.joints[self.rover.model.getJointId(joint)].idx_v
+
     def _contradiction(self) -> str:
         if self.couplings.shape[0]:
             return ("the wheels coupled by <mimic> cannot all roll without slip here (different radii, or different "
-                    "contact angles on a curved profile); drop the couplings with --ignore-mimic (API: couplings=False)")
+                    "contact angles on a curved profile); drop the couplings (couplings=False)")
         return "the kinematic specifications contradict each other (the wheels cannot all roll without slip)"
 
     def _result(self, mode: str, out: dict, weights: np.ndarray) -> ObservativeResult:
@@ -437,7 +490,8 @@ class ObservativeProblem:
             coupling_torques_Nm=tuple(float(c) for c in out["coupling_torques_Nm"][0]),
             joint_accelerations=out["joint_accelerations"][0].copy(), kkt_residual=float(out["kkt_residual"][0]),
             rank_deficiency=int(out["rank_deficiency"]), weights=np.array(weights, dtype=float),
-            q=kin.q.copy(), v=kin.v.copy(), kinematics=kin)
+            q=kin.q.copy(), v=kin.v.copy(), kinematics=kin, external_forces=self.external_forces,
+            warnings=tuple(self._warnings(out, weights)))
 
 
 def analyze(rover: Rover, terrain: Terrain | None = None, *, accel_m_s2: float | None = None,

@@ -93,7 +93,9 @@ def write_report(out_dir, jobs=None, scheduler=None, progress=None, duration=Non
         parts.append(f"<h2>{html.escape(title)}</h2>")
         parts.append(_image(out / name / f"{name}.png"))
         if "rank_correlation_observative_tangential_vs_slip" in study:
-            rows = [[j, f"{r:+.3f}"] for j, r in study["rank_correlation_observative_tangential_vs_slip"].items()]
+            notes = study.get("rank_correlation_notes", {})
+            rows = [[j, f"{r:+.3f}" if r is not None else f"none: {notes.get(j, 'not determined')}"]
+                    for j, r in study["rank_correlation_observative_tangential_vs_slip"].items()]
             parts.append("<p>Trend agreement: Spearman rank correlation between the observative tangential "
                          "reaction and the predictive slip, per wheel.</p>" + _table(["wheel", "rank correlation"], rows))
         if name == "com" and study.get("com_shift_equal_loads_m") is not None:

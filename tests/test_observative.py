@@ -207,7 +207,8 @@ def test_coupled_wheels_of_different_radii_contradict_rolling():
 def test_coupled_wheels_on_a_curved_profile_must_slip(juno):
     from rover_pin.errors import SpecificationError
 
-    with pytest.raises(SpecificationError, match="--ignore-mimic"):
+    with pytest.raises(SpecificationError, match="couplings=False") as caught:  # the library speaks API terms
         analyze(juno, bumpy_profile(), accel_m_s2=0.2, speed_m_s=0.5, x_m=0.4)
+    assert "--" not in str(caught.value)
     free = analyze(juno, bumpy_profile(), accel_m_s2=0.2, speed_m_s=0.5, x_m=0.4, couplings=False)
     assert free.kkt_residual < 1e-10

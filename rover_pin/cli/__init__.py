@@ -10,7 +10,7 @@ import argparse
 import sys
 
 from .. import __version__
-from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, finite_float  # noqa: F401
+from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, cli_message, finite_float  # noqa: F401
 from .analyze import _add_analyze
 from .rovers import _add_rovers
 from .simulate import _add_simulate
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     try:
         return args.handler(args)
     except RoverPinError as e:
-        print(f"rover-pin {args.command}: error: {e}", file=sys.stderr)
+        print(f"rover-pin {args.command}: error: {cli_message(e)}", file=sys.stderr)
         return e.exit_status
     except KeyboardInterrupt:
         print("rover-pin: interrupted", file=sys.stderr)

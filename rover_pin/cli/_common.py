@@ -132,3 +132,36 @@ def model_notes(rover) -> list[str]:
     if sized:
         notes.append("note: wheel sizes from meshes or given: " + ", ".join(sized) + ".")
     return notes
+
+
+OPTION_FLAGS = {
+    "speed_m_s": "--speed", "accel_m_s2": "--accel", "torque_Nm": "--torque", "accel_m_s2/torque_Nm": "--accel/--torque",
+    "x_m": "--x", "peak_Nm": "--peak", "torque_profile": "--profile", "drawbar_N": "--drawbar",
+    "drawbar_height_m": "--drawbar-height", "values": "--values", "field": "--field", "condition": "--condition",
+    "samples": "--samples", "soil_ranges": "--soil-ranges", "out": "--out", "scheduler": "--scheduler",
+    "forward": "--forward", "wheels": "--wheel", "output": "output", "mode": "mode", "duration_s": "--duration",
+}
+"""Python API parameter -> the CLI flag that sets it (errors carry the API name; the CLI shows the flag)."""
+
+API_HINTS = {
+    "couplings=False": "--ignore-mimic", "lock_passive=True": "--lock-passive",
+    "wheels={JOINT: RADIUS_M}": "--wheel JOINT=RADIUS[,WIDTH]", "forward axis": "forward axis (--forward)",
+}
+"""Hints in library messages, written in API terms, and how the CLI says them."""
+
+
+def cli_terms(message: str) -> str:
+    """A library message with its API hints said as CLI flags."""
+    for api, flag in API_HINTS.items():
+        message = message.replace(api, flag)
+    return message
+
+
+def cli_message(error) -> str:
+    """One line for the terminal: the error's message, with API parameter names shown as flags."""
+    from ..errors import OptionError
+
+    if isinstance(error, OptionError) and error.option in OPTION_FLAGS:
+        value = "" if error.value is None else f" {error.value!r}"
+        return cli_terms(f"{OPTION_FLAGS[error.option]}{value}: {error.reason}")
+    return cli_terms(str(error))

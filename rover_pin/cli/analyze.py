@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
-                      finite_float, float_list, load_rover_from_args, model_notes, positive_float)
+                      cli_terms, finite_float, float_list, load_rover_from_args, model_notes, positive_float)
 
 
 def _add_analyze(sub):
@@ -30,6 +30,11 @@ def _add_analyze(sub):
     terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
     terrain.add_argument("--profile", metavar="FILE", help="height profile CSV with columns x_m,z_m")
     p.add_argument("--x", type=finite_float, default=0.0, metavar="M", help="abscissa of the chassis [m]")
+    p.add_argument("--drawbar", type=finite_float, default=None, metavar="N",
+                   help="a horizontal load pulling the chassis back (toward -x) [N], as simulate's --drawbar")
+    p.add_argument("--drawbar-height", type=finite_float, default=None, metavar="M",
+                   help="height of the drawbar's point above the ground, below the chassis origin [m] (default: the "
+                        "chassis origin, the point simulate uses)")
     p.add_argument("--ignore-mimic", action="store_true",
                    help="drive <mimic>-coupled wheels independently (needed where coupled wheels would have to slip)")
     p.add_argument("--indicators", action="store_true", help="also list every indicator in the table")
@@ -60,15 +65,12 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
     if result.rank_deficiency:
         parts += ["", f"note: the constraints are redundant (rank deficiency {result.rank_deficiency}); "
                       "undetermined reactions show the minimum-norm solution."]
-    if abs(result.chassis_pitch_accel_rad_s2) > 1e-9:
-        parts += ["", f"warning: the wheels do not hold the chassis pitch (pitch acceleration "
-                      f"{result.chassis_pitch_accel_rad_s2:.3g} rad/s^2, > 0 nose down): fewer than two axles or a free "
-                      "passive joint; the rover would tip."]
-    moving = {k: v for k, v in (result.passive_joint_accelerations(rover) if rover else {}).items() if abs(v) > 1e-9}
-    if moving:
-        names = ", ".join(list(moving)[:6]) + (f" and {len(moving) - 6} more" if len(moving) > 6 else "")
-        parts += ["", f"warning: passive joints accelerate ({names}): the mechanism is not in equilibrium; lock "
-                      "them with --lock-passive if they are not rockers or bogies."]
+    for force in result.external_forces:
+        fx, _, fz = force.force_in_world_N
+        parts += ["", f"external load on {force.link} at {tuple(round(c, 3) for c in force.point_in_link_m)} m "
+                      f"(link frame): ({_g(fx)}, {_g(fz)}) N along world x, z"]
+    for _code, message in result.warnings:
+        parts += ["", f"warning: {cli_terms(message)}."]
     ind = indicators_dict
     lines = [f"max friction ratio            {_fmt(ind['max_friction_ratio'])} ({ind['max_friction_ratio_joint']})",
              f"normal load spread (axles)    {_fmt(ind['normal_load_spread_N'], 2)} N",
@@ -93,12 +95,22 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
 def _cmd_analyze(args) -> int:
     from ..indicators import indicators
     from ..io import dumps
+    from ..contact import settle
+    from ..errors import OptionError
+    from ..loads import drawbar_force
     from ..observative import ObservativeProblem, split_weights
     from ..terrain import make_terrain
 
     rover = load_rover_from_args(args)
     terrain = make_terrain(args.slope, args.profile)
-    problem = ObservativeProblem(rover, terrain, speed_m_s=args.speed, x_m=args.x, couplings=not args.ignore_mimic)
+    loads, q = [], None
+    if args.drawbar_height is not None and args.drawbar is None:
+        raise OptionError("--drawbar-height", args.drawbar_height, "needs --drawbar N")
+    if args.drawbar is not None:
+        q = settle(rover, terrain, args.x)
+        loads.append(drawbar_force(rover, args.drawbar, args.drawbar_height, q, terrain))
+    problem = ObservativeProblem(rover, terrain, speed_m_s=args.speed, x_m=args.x, q=q,
+                                 couplings=not args.ignore_mimic, external_forces=loads)
     weights = split_weights(rover, alpha=args.alpha, split=args.split)
     result = problem.solve(accel_m_s2=args.accel, torque_Nm=args.torque, weights=weights)
     ind = indicators(problem, result, full=args.indicators)
@@ -109,7 +121,13 @@ def _cmd_analyze(args) -> int:
         payload["total_mass_kg"] = rover.total_mass_kg
         payload["urdf_sha256"] = rover.digest
         payload["passive_joint_accelerations_rad_s2"] = result.passive_joint_accelerations(rover)
+        payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
+        payload["forward_axis"] = rover.forward_axis
+        payload["notes"] = model_notes(rover)
+        for wheel, entry in zip(rover.wheels, payload["wheels"]):
+            entry["size_source"] = wheel.size_source
         print(dumps(payload))
     else:
-        print(analysis_report(result, ind, terrain.name, show_all=args.indicators, rover=rover))
+        print("\n".join([analysis_report(result, ind, terrain.name, show_all=args.indicators, rover=rover),
+                         *model_notes(rover)]))
     return 0

@@ -143,12 +143,19 @@ def _simulation_report(summary: dict, out) -> str:
     lines = [head]
     if summary.get("window_s"):
         t0, t1 = summary["window_s"]
-        lines.append(f"window {t0:.2f}-{t1:.2f} s: mean acceleration {_fmt(summary['accel_mean_m_s2'], 4)} m/s^2\n")
+        lines.append(f"window {t0:.2f}-{t1:.2f} s: mean acceleration {_fmt(summary['accel_mean_m_s2'], 4)} m/s^2, "
+                     f"mean speed {_fmt(summary['speed_mean_m_s'], 4)} m/s\n")
         observative = {o["joint"]: o for o in summary.get("observative", [])}
         rows = [[w["joint"], _fmt(w["tangential_mean_N"], 2), _fmt(w["normal_mean_N"], 2), _fmt(w["slip_mean"]),
                  _fmt(w["sinkage_mean_m"] * 1e3, 2), _fmt(observative.get(w["joint"], {}).get("tangential_N"), 2),
                  _fmt(observative.get(w["joint"], {}).get("normal_N"), 2)] for w in summary["wheels"]]
+        rows.append(["sum", _fmt(summary["predictive_tangential_sum_N"], 2), "", "", "",
+                     _fmt(summary.get("observative_tangential_sum_N"), 2), ""])
         lines.append(_table(["wheel", "Ft - Rc [N]", "Fn [N]", "slip", "sinkage [mm]", "observative t [N]",
                              "observative n [N]"], rows))
+        if summary.get("drawbar_load_N"):
+            lines.append(f"both carry the drawbar load of {summary['drawbar_load_N']:g} N at the chassis origin")
+    for warning in summary.get("warnings", []):
+        lines.append(f"warning ({warning['code']}): {warning['message']}")
     lines.append(f"\nrun file: {out}")
     return "\n".join(lines)

@@ -76,11 +76,23 @@ def _cmd_study(args) -> int:
     print(f"{args.kind} study of {study['rover']} on {study['soil']}: {len(study['points'])} points, "
           f"{len(failed)} failed; files in {args.out or 'study-' + args.kind}")
     for p in failed:
-        print(f"  failed point {({k: v for k, v in p.items() if k not in ('failed', 'reason')})}: {p['reason']}")
+        print(f"  failed point {_point_label(p)}: {p['reason']}")
+    for p in study["points"]:
+        for warning in p.get("warnings", []):
+            print(f"  point {_point_label(p)}: warning ({warning['code']}): {warning['message']}")
     if "rank_correlation_observative_tangential_vs_slip" in study:
+        notes = study.get("rank_correlation_notes", {})
         for joint, rho in study["rank_correlation_observative_tangential_vs_slip"].items():
-            print(f"  rank correlation observative tangential vs predictive slip, {joint}: {rho:+.3f}")
+            shown = f"{rho:+.3f}" if rho is not None else f"none ({notes.get(joint, 'not determined')})"
+            print(f"  rank correlation observative tangential vs predictive slip, {joint}: {shown}")
     return 0
+
+
+def _point_label(point: dict) -> dict:
+    """The parameters of a study point (what identifies it in a table)."""
+    from ..studies.engine import RESULT_KEYS
+
+    return {k: v for k, v in point.items() if k not in RESULT_KEYS}
 
 
 def _add_report(sub):

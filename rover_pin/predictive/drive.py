@@ -48,7 +48,7 @@ def trapezoid(weights, peak_Nm: float = 11.0, start_s: float = 1.0, rise_s: floa
               fall_s: float = 1.0) -> TorqueDrive:
     """The paper's manoeuvre: 0 until 1 s, linear rise to 11 N·m at 2 s, hold 10 s, linear fall to 0 over 1 s."""
     if not math.isfinite(peak_Nm):
-        raise OptionError("--peak", peak_Nm, "must be finite")
+        raise OptionError("peak_Nm", peak_Nm, "must be finite")
     t1, t2, t3 = start_s + rise_s, start_s + rise_s + hold_s, start_s + rise_s + hold_s + fall_s
     times = np.array([0.0, start_s, t1, t2, t3, t3 + 1e6])
     torques = np.array([0.0, 0.0, peak_Nm, peak_Nm, 0.0, 0.0])
@@ -64,7 +64,7 @@ def torque_profile_csv(path, weights, n_wheels: int) -> TorqueDrive:
     """
     path = Path(path)
     if not path.is_file():
-        raise OptionError("--profile", str(path), "file not found; give a CSV with columns t_s,T_Nm")
+        raise OptionError("torque_profile", str(path), "file not found; give a CSV with columns t_s,T_Nm")
     rows = []
     for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), start=1):
         line = line.split("#", 1)[0].strip()
@@ -75,21 +75,21 @@ def torque_profile_csv(path, weights, n_wheels: int) -> TorqueDrive:
         except ValueError:
             if not rows:
                 continue  # header
-            raise OptionError("--profile", str(path), f"line {number} is not numeric: {line!r}") from None
+            raise OptionError("torque_profile", str(path), f"line {number} is not numeric: {line!r}") from None
         rows.append(values)
     if len(rows) < 2 or len({len(r) for r in rows}) != 1:
-        raise OptionError("--profile", str(path), "needs at least 2 rows with the same number of columns")
+        raise OptionError("torque_profile", str(path), "needs at least 2 rows with the same number of columns")
     data = np.asarray(rows)
     if not np.all(np.isfinite(data)):
-        raise OptionError("--profile", str(path), "holds NaN or infinite values")
+        raise OptionError("torque_profile", str(path), "holds NaN or infinite values")
     if np.any(np.diff(data[:, 0]) <= 0):
-        raise OptionError("--profile", str(path), "time (first column) must be strictly increasing")
+        raise OptionError("torque_profile", str(path), "time (first column) must be strictly increasing")
     if data.shape[1] == 2:
         torques = data[:, 1]
     elif data.shape[1] == n_wheels + 1:
         torques = data[:, 1:]
     else:
-        raise OptionError("--profile", str(path), f"has {data.shape[1]} columns; expected t_s,T_Nm or t_s and "
+        raise OptionError("torque_profile", str(path), f"has {data.shape[1]} columns; expected t_s,T_Nm or t_s and "
                           f"{n_wheels} wheel torques")
     totals = torques if torques.ndim == 1 else torques.sum(axis=1)
     peak = np.max(np.abs(totals))

@@ -251,6 +251,22 @@ class PredictiveModel:
         return needed[self.wheel_v]
 
     # -- equilibrium start ---------------------------------------------------------------------------------------
+    def _check_held(self, q) -> None:
+        """Refuse a mechanism whose chassis pitch or passive joints the wheels do not hold (no rest state exists)."""
+        from ..errors import MechanismError
+        from ..observative import ObservativeProblem
+
+        problem = ObservativeProblem(self.rover, self.terrain, q=q)
+        m = self.rover.model
+        free = [] if problem.joint_is_held(2) else ["chassis pitch"]
+        free += [name for name in self.rover.passive_joints
+                 if not problem.joint_is_held(m.joints[m.getJointId(name)].idx_v)]
+        if free:
+            raise MechanismError(free, "passive joints (rockers, bogies) let the chassis turn without moving a "
+                                 "wheel. Couple the rockers with a differential (on the right rocker joint, "
+                                 "<mimic joint=\"LEFT_ROCKER\" multiplier=\"-1\"/>) or lock the passive joints "
+                                 "(lock_passive=True)")
+
     def settle(self, x_m: float = 0.0) -> np.ndarray:
         """Configuration at rest in static equilibrium on the soil (no drop), and the wheels' damping c_z.
 
@@ -264,6 +280,7 @@ class PredictiveModel:
 
         pin, m = self.pin, self.rover.model
         q_rigid = settle_rigid(self.rover, self.terrain, x_m)
+        self._check_held(q_rigid)
         loads = analyze(self.rover, self.terrain, accel_m_s2=0.0, x_m=x_m).normal_N()
         sinkages = np.zeros(len(loads))
         for k, (load, wheel) in enumerate(zip(loads, self.rover.wheels)):

@@ -46,7 +46,7 @@ def load_run(path) -> Run:
 
     path = Path(path)
     if not path.is_file():
-        raise RunFileError(path, "run file not found; write one with 'rover-pin simulate ... --out run.npz'")
+        raise RunFileError(path, "run file not found; a simulation writes one (rover_pin.predictive.runfile.save_run)")
     try:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))

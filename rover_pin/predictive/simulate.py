@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from .drive import SpeedDrive
-from .dynamics import PredictiveModel, summary_window
+from .dynamics import PredictiveModel
 
 TIP_LIMIT_RAD = math.radians(60.0)
 SINK_LIMIT = 0.99
@@ -260,52 +260,8 @@ def _drive_knots(drive):
     return list(drive.times_s)
 
 
-def summarize(run: Run, model: PredictiveModel, window_s=None, observative: bool = True) -> dict:
-    """The JSON summary contract of ``rover-pin simulate`` (see the README)."""
-    out = {"rover": run.rover, "soil": run.soil.get("name", ""), "total_mass_kg": run.total_mass_kg,
-           "sim_duration_s": float(run.t[-1]) if run.t.size else 0.0, "integration_wall_s": run.integration_wall_s,
-           "realtime_factor": (float(run.t[-1]) / run.integration_wall_s) if run.t.size and run.integration_wall_s
-           else None, "rhs_calls": run.rhs_calls, "partial": run.partial, "failure": run.failure,
-           "model": run.model}
-    if run.t.size < 3:
-        out.update({"window_s": None, "accel_mean_m_s2": None, "wheels": [], "observative": []})
-        return out
-    t0, t1 = summary_window(run.t, run.forward_speed_m_s, model.drive.plateau_s, window_s)
-    inside = (run.t >= t0 - 1e-9) & (run.t <= t1 + 1e-9)
-    if inside.sum() < 3:
-        inside = np.ones_like(run.t, dtype=bool)
-        t0, t1 = float(run.t[0]), float(run.t[-1])
-    accel = float(np.polyfit(run.t[inside], run.forward_speed_m_s[inside], 1)[0])
-    net = run.traction_N - run.compaction_resistance_N
-    out["window_s"] = [t0, t1]
-    out["accel_mean_m_s2"] = accel
-    out["drawbar_load_N"] = float(model.drive.drawbar_N) if isinstance(model.drive, SpeedDrive) else 0.0
-    out["wheels"] = [{"joint": joint, "tangential_mean_N": float(net[inside, k].mean()),
-                      "normal_mean_N": float(run.normal_N[inside, k].mean()), "slip_mean": float(run.slip[inside, k].mean()),
-                      "sinkage_mean_m": float(run.sinkage_m[inside, k].mean()),
-                      "drive_torque_mean_Nm": float(run.drive_torque_Nm[inside, k].mean())}
-                     for k, joint in enumerate(run.wheel_joints)]
-    out["observative"] = []
-    if observative:
-        from ..observative import ObservativeProblem
+def summarize(*args, **kwargs) -> dict:
+    """See :func:`rover_pin.predictive.summary.summarize`."""
+    from .summary import summarize as run_summary
 
-        weights = _observative_weights(run, model, inside)
-        problem = ObservativeProblem(model.rover, model.terrain, x_m=float(run.q[inside][0, 0]),
-                                     couplings=bool(model.rover.couplings))
-        try:
-            result = problem.solve(accel_m_s2=accel, weights=weights)
-            out["observative"] = [{"joint": w.joint, "tangential_N": w.tangential_N, "normal_N": w.normal_N,
-                                   "tangential_determinate": w.tangential_determinate,
-                                   "normal_determinate": w.normal_determinate} for w in result.wheels]
-        except Exception as e:  # noqa: BLE001 - the summary still stands without the observative column
-            out["observative_error"] = str(e)
-    return out
-
-
-def _observative_weights(run: Run, model: PredictiveModel, inside) -> np.ndarray:
-    """The torque split of the run's drive (mean over the window), for the observative solve at the same motion."""
-    torques = run.drive_torque_Nm[inside].mean(axis=0) * model.axis_signs
-    total = torques.sum()
-    if abs(total) < 1e-9:
-        return np.full(len(torques), 1.0 / len(torques))
-    return torques / total
+    return run_summary(*args, **kwargs)

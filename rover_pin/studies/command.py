@@ -11,7 +11,7 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
     """The ``study`` subcommand as a function (also used by ``report``): returns the study and writes its files."""
     from pathlib import Path
 
-    from ..errors import InputError
+    from ..errors import InputError, OptionError
     from ..io import atomic_write_text, dumps
     from ..model import read_urdf_bytes, rover_from_urdf_bytes
     from . import paper
@@ -20,7 +20,7 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
 
     out = Path(out or f"study-{kind}")
     if not out.parent.exists():
-        raise InputError(f"--out {out}: folder {out.parent} does not exist")
+        raise OptionError("out", str(out), f"folder {out.parent} does not exist")
     if kind == "juno":
         from ..shipped import resolve_urdf, shipped_urdf
 
@@ -42,23 +42,24 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
     text = read_urdf_bytes(urdf).decode("utf-8")
     rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf))
     soil_obj = load_soil(soil or "paper-table1")
+    _check_alpha_split(kind, rover, speed_control)
     defaults = {"alpha": "0:2:15", "radius": "0.1:0.25:7", "com": "-0.1:0.1:7", "soil": None}
     if kind == "soil":
         base = getattr(soil_obj, field, None)
         if base is None:
-            raise InputError(f"--field {field!r}: choose one of {', '.join(paper.FIELDS)}")
+            raise OptionError("field", field, f"choose one of {', '.join(paper.FIELDS)}")
         vals = paper.value_range(values) if values else [0.5 * base, base, 2.0 * base]
         tasks = paper.soil_tasks(text, soil_obj, field, vals, paper.value_range(alphas), duration)
         parameter = "alpha"
     elif kind == "montecarlo":
         if not soil_ranges:
-            raise InputError("study montecarlo needs --soil-ranges FILE (TOML: [ranges] kphi_N_m_n2 = [4e5, 1.2e6])")
+            raise OptionError("soil_ranges", None, "study montecarlo needs a TOML file of soil ranges ([ranges] kphi_N_m_n2 = [4e5, 1.2e6])")
         from ..terramechanics.soil import _toml_loads
 
         try:
             ranges = _toml_loads(Path(soil_ranges).read_text()).get("ranges", {})
         except (OSError, ValueError) as e:
-            raise InputError(f"--soil-ranges {soil_ranges}: cannot read it ({e})") from e
+            raise OptionError("soil_ranges", str(soil_ranges), f"cannot read it ({e})") from e
         tasks = paper.montecarlo_tasks(text, soil_obj, ranges, samples, seed, duration)
         parameter = "sample"
     else:
@@ -79,7 +80,9 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
     study = paper.run_study(kind, tasks, rover.name, soil_obj, jobs=jobs, scheduler=scheduler,
                             cache_dir=cache or out / "cache", progress=progress)
     if kind in ("alpha", "soil"):
-        study["rank_correlation_observative_tangential_vs_slip"] = paper.rank_correlations(study)
+        correlations, notes = paper.rank_correlations(study)
+        study["rank_correlation_observative_tangential_vs_slip"] = correlations
+        study["rank_correlation_notes"] = notes
     if kind == "com":
         from ..indicators import com_shift_equal_loads
         from ..observative import ObservativeProblem
@@ -95,16 +98,30 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
     return study
 
 
+def _check_alpha_split(kind: str, rover, speed_control) -> None:
+    """Refuse once, before running, a study whose drive splits by alpha on a rover without exactly two axles."""
+    from ..errors import InputError
+    from ..model import axles
+
+    uses_alpha = not (kind == "com" and speed_control is not None)
+    count = len(axles(rover))
+    if uses_alpha and count != 2:
+        raise InputError(f"study {kind} drives {rover.name} by the two-axle split alpha (T_rear = alpha T_front), "
+                         f"but it has {count} axles; run its points one by one with simulate and a per-wheel split")
+
+
 def _write_study_files(study: dict, parameter: str, out) -> None:
     from ..io import atomic_write_text, dumps
 
     header = [parameter, "accel_m_s2", "joint", "observative_tangential_N", "observative_normal_N",
               "predictive_tangential_N", "predictive_normal_N", "slip", "sinkage_m", "failed"]
-    extra = sorted({k for p in study["points"] for k in p if k not in header and k not in
-                    ("wheels", "window_s", "integration_wall_s", "reason")})
-    rows = [",".join(header + extra)]
+    from .engine import RESULT_KEYS
+
+    extra = sorted({k for p in study["points"] for k in p if k not in header and k not in RESULT_KEYS}
+                   | ({"speed_mean_m_s"} & {k for p in study["points"] for k in p}))
+    rows = [",".join(header + extra + ["warnings"])]
     for p in study["points"]:
-        tail = [str(p.get(k, "")) for k in extra]
+        tail = [str(p.get(k, "")) for k in extra] + [";".join(w["code"] for w in p.get("warnings", []))]
         if p.get("failed"):
             rows.append(",".join([str(p.get(parameter, "")), "", "", "", "", "", "", "", "", "1"] + tail))
             continue

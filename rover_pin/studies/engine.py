@@ -14,11 +14,19 @@ import os
 from pathlib import Path
 
 from .. import __version__
-from ..errors import InputError, RoverPinError
+from ..errors import InputError, OptionError, RoverPinError
+
+
+RESULT_KEYS = ("wheels", "accel_m_s2", "speed_mean_m_s", "window_s", "integration_wall_s", "failed", "reason",
+               "warnings")
+"""Keys of a finished point that are results; every other key is one of the point's parameters."""
+
+POINT_FORMAT = 2
+"""Version of a finished point's fields (2: warnings, mean speed, determinacy); a change invalidates the cache."""
 
 
 def task_key(task: dict) -> str:
-    blob = json.dumps(task, sort_keys=True, default=str) + __version__
+    blob = json.dumps(task, sort_keys=True, default=str) + __version__ + f"/point{POINT_FORMAT}"
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()[:32]
 
 
@@ -54,11 +62,15 @@ def run_point(task: dict) -> dict:
         return point
     observative = {o["joint"]: o for o in summary.get("observative", [])}
     point["accel_m_s2"] = summary["accel_mean_m_s2"]
+    point["speed_mean_m_s"] = summary["speed_mean_m_s"]
+    point["warnings"] = summary["warnings"]
     point["window_s"] = summary["window_s"]
     point["integration_wall_s"] = summary["integration_wall_s"]
     point["wheels"] = [{"joint": w["joint"],
                         "observative_tangential_N": observative.get(w["joint"], {}).get("tangential_N"),
                         "observative_normal_N": observative.get(w["joint"], {}).get("normal_N"),
+                        "observative_tangential_determinate": observative.get(w["joint"], {}).get(
+                            "tangential_determinate"),
                         "predictive_tangential_N": w["tangential_mean_N"], "predictive_normal_N": w["normal_mean_N"],
                         "slip": w["slip_mean"], "sinkage_m": w["sinkage_mean_m"]} for w in summary["wheels"]]
     return point
@@ -141,7 +153,7 @@ def _dask_client(address: str):
     try:
         from distributed import Client
     except ImportError as e:
-        raise InputError("--scheduler needs dask.distributed: pip install 'rover-pin[dask]'") from e
+        raise OptionError("scheduler", address, "needs dask.distributed: pip install 'rover-pin[dask]'") from e
     try:
         return Client(address, timeout=10)
     except (OSError, TimeoutError, ValueError) as e:

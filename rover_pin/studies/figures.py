@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 
 from ..io import atomic_write_bytes
+from .engine import RESULT_KEYS
 
 LABELS = {"alpha": "torque split alpha = T_rear / T_front [-]", "radius_m": "wheel radius r [m]",
           "com_x_m": "chassis COM shift along x [m]", "kc_N_m_n1": "kc [N/m^(n+1)]",
@@ -30,8 +31,7 @@ def study_figure(study: dict, parameter: str, paths) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     groups = {}
     for p in points:
-        key = tuple((k, v) for k, v in p.items() if k not in (parameter, "wheels", "accel_m_s2", "window_s",
-                                                              "integration_wall_s", "failed", "reason"))
+        key = tuple((k, v) for k, v in p.items() if k != parameter and k not in RESULT_KEYS)
         groups.setdefault(key, []).append(p)
     styles = ["-", "-.", ":"]
     for g, (key, members) in enumerate(sorted(groups.items())):

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, OptionError
 from ..model import rover_from_urdf_bytes
 from .engine import Cache, execute
 from .params import with_chassis_com_shift, with_wheel_radius
@@ -24,11 +24,11 @@ def value_range(text: str) -> list[float]:
     try:
         start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
     except (IndexError, ValueError) as e:
-        raise InputError(f"--values {text!r}: expected START:STOP:COUNT, e.g. 0:2:15") from e
+        raise OptionError("values", text, "expected START:STOP:COUNT, e.g. 0:2:15") from e
     if not (math.isfinite(start) and math.isfinite(stop)):
-        raise InputError(f"--values {text!r}: START and STOP must be finite")
+        raise OptionError("values", text, "START and STOP must be finite")
     if count < 1 or (count > 1 and not stop > start):
-        raise InputError(f"--values {text!r}: the range is empty or reversed; need STOP > START and COUNT >= 1")
+        raise OptionError("values", text, "the range is empty or reversed; need STOP > START and COUNT >= 1")
     return np.linspace(start, stop, count).tolist()
 
 
@@ -94,7 +94,7 @@ def com_tasks(urdf: str, soil, shifts, duration_s=None, speed=None, drawbar=0.0,
 def soil_tasks(urdf: str, soil, field: str, values, alphas, duration_s=None, peak_Nm=11.0):
     """Fig. 4: the alpha study repeated for soils whose ``field`` (kc, kphi, ...) takes each value."""
     if field not in FIELDS:
-        raise InputError(f"--field {field!r}: choose one of {', '.join(FIELDS)}")
+        raise OptionError("field", field, f"choose one of {', '.join(FIELDS)}")
     tasks = []
     for value in values:
         varied = soil.with_values(**{field: float(value)})
@@ -108,19 +108,45 @@ def run_study(name: str, tasks: list, rover: str, soil, jobs=None, scheduler=Non
     return {"study": name, "rover": rover, "soil": soil.name, "points": points}
 
 
-def rank_correlations(study: dict) -> dict:
-    """Spearman rank correlation per wheel between the observative tangential reaction and the predictive slip."""
+CONSTANT_TOLERANCE_N = 1e-6
+"""A series whose spread is below this [N] (or 1e-9 of its size) counts as constant: its ranks are round-off."""
+
+
+def rank_correlations(study: dict) -> tuple[dict, dict]:
+    """Spearman rank correlation per wheel between the observative tangential reaction and the predictive slip.
+
+    Returns ({joint: rho or None}, {joint: reason}). A correlation is None, with its reason, when the model does not
+    determine that wheel's tangential reaction (it is a minimum-norm share, so its ranks mean nothing), when the
+    reaction or the slip is constant over the study (ranks of round-off), or when fewer than 3 points succeeded.
+    """
     from scipy.stats import spearmanr
 
     good = [p for p in study["points"] if not p.get("failed")]
+    if not study["points"]:
+        return {}, {}
+    joints = [w["joint"] for w in good[0]["wheels"]] if good else []
     if len(good) < 3:
-        return {}
-    out = {}
-    for k, wheel in enumerate(good[0]["wheels"]):
-        observative = [p["wheels"][k]["observative_tangential_N"] for p in good]
-        slip = [p["wheels"][k]["slip"] for p in good]
-        out[wheel["joint"]] = float(spearmanr(observative, slip).statistic)
-    return out
+        return {j: None for j in joints}, {j: f"only {len(good)} points succeeded; a rank correlation needs 3"
+                                          for j in joints}
+    values, notes = {}, {}
+    for k, joint in enumerate(joints):
+        observative = np.array([p["wheels"][k]["observative_tangential_N"] for p in good], dtype=float)
+        slip = np.array([p["wheels"][k]["slip"] for p in good], dtype=float)
+        if not all(p["wheels"][k].get("observative_tangential_determinate", True) for p in good):
+            values[joint], notes[joint] = None, ("the observative model does not determine this wheel's tangential "
+                                                 "reaction (a minimum-norm share of coupled or redundant wheels)")
+        elif _constant(observative):
+            values[joint], notes[joint] = None, (f"the observative tangential reaction is constant over the study "
+                                                 f"({observative.mean():.3g} N)")
+        elif _constant(slip, 1e-9):
+            values[joint], notes[joint] = None, "the predictive slip is constant over the study"
+        else:
+            values[joint] = float(spearmanr(observative, slip).statistic)
+    return values, notes
+
+
+def _constant(series: np.ndarray, tolerance: float = CONSTANT_TOLERANCE_N) -> bool:
+    return bool(np.ptp(series) <= max(tolerance, 1e-9 * float(np.max(np.abs(series)))))
 
 
 # --- Juno (Section 5) -------------------------------------------------------------------------------------------
@@ -147,7 +173,7 @@ def juno_study(urdf_a: str, urdf_b: str, soil, condition: str = "equal-power", s
     from ..terramechanics import Wheel
 
     if condition not in ("equal-power", "equal-slip"):
-        raise InputError(f"--condition {condition!r}: choose equal-power or equal-slip")
+        raise OptionError("condition", condition, "choose equal-power or equal-slip")
     configs = {}
     for name, urdf in (("A", urdf_a), ("B", urdf_b)):
         rover = rover_from_urdf_bytes(urdf.encode("utf-8"))
@@ -196,7 +222,7 @@ def juno_study(urdf_a: str, urdf_b: str, soil, condition: str = "equal-power", s
 def montecarlo_tasks(urdf: str, soil, ranges: dict, samples: int, seed: int = 0, duration_s=None, alpha=1.0):
     """Soil fields sampled uniformly from ``ranges`` {field: [low, high]} (seeded), alpha fixed."""
     if samples < 2:
-        raise InputError(f"--samples {samples}: need at least 2")
+        raise OptionError("samples", samples, "need at least 2")
     for field, bounds in ranges.items():
         if field not in FIELDS or len(bounds) != 2 or not bounds[0] < bounds[1]:
             raise InputError(f"soil range {field} = {bounds}: need a soil field ({', '.join(FIELDS)}) and "

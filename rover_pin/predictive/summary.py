@@ -1,0 +1,124 @@
+"""The JSON summary of a predictive run: means over the constant-acceleration window, validity warnings, and the
+observative reactions at the same motion and the same external loads.
+
+Validity warnings (``warnings: [{"code", "message"}]``) flag runs outside the model's range, whose means look like
+results but are not:
+
+* ``stalled``: the mean forward speed in the window is below :data:`STALL_SPEED_M_S`, or the rover moves backward
+  under a forward drive;
+* ``low-speed``: the mean forward speed is below :data:`BLEND_SPEED_M_S`, where the rolling-wheel model is blended
+  toward the static contact (see :mod:`rover_pin.predictive.dynamics`), so the forces are not the paper's;
+* ``high-slip``: a wheel's mean slip is above :data:`HIGH_SLIP`, where the shear model saturates and the rover is
+  digging in rather than driving.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .dynamics import REST_SPEED_M_S, PredictiveModel, summary_window
+from .drive import SpeedDrive
+
+STALL_SPEED_M_S = 0.01
+"""Mean forward speed [m/s] below which a run counts as stalled."""
+BLEND_SPEED_M_S = REST_SPEED_M_S * math.sqrt(6.0 * math.log(10.0))
+"""Forward speed [m/s] below which the rest blend s = 1 - exp(-v^2 / v_eps^2) departs from 1 by more than 1e-6
+(about 0.074 m/s for v_eps = 0.02 m/s): the rolling-wheel forces are then no longer the paper's to the accuracy of
+the quadrature."""
+HIGH_SLIP = 0.9
+"""Mean slip [-] above which a wheel counts as spinning in place."""
+
+
+def validity_warnings(speed_mean_m_s: float, slip_means, joints, forward_drive: bool) -> list[dict]:
+    """The warnings of a run's window (see the module docstring)."""
+    out = []
+    if abs(speed_mean_m_s) < STALL_SPEED_M_S or (forward_drive and speed_mean_m_s < 0.0):
+        how = "moves backward under a forward drive" if speed_mean_m_s < 0.0 and abs(
+            speed_mean_m_s) >= STALL_SPEED_M_S else f"moves slower than {STALL_SPEED_M_S} m/s"
+        out.append({"code": "stalled", "message": f"the rover {how} (mean speed {speed_mean_m_s:.4f} m/s): the "
+                    "drive cannot move it here, and the means are not a driving state"})
+    elif abs(speed_mean_m_s) < BLEND_SPEED_M_S:
+        out.append({"code": "low-speed", "message": f"mean speed {speed_mean_m_s:.4f} m/s is below "
+                    f"{BLEND_SPEED_M_S:.3f} m/s, where the rolling-wheel model is blended toward the static contact; "
+                    "the forces are not the paper's model there"})
+    for joint, slip in zip(joints, slip_means):
+        if slip > HIGH_SLIP:
+            out.append({"code": "high-slip", "message": f"wheel {joint} spins at mean slip {slip:.3f} > {HIGH_SLIP}: "
+                        "it digs in rather than drives"})
+    return out
+
+
+def _forward_drive(model: PredictiveModel, run, inside) -> bool:
+    if isinstance(model.drive, SpeedDrive):
+        return model.drive.omega_rad_s > 0.0
+    return float((run.drive_torque_Nm[inside] * model.axis_signs).sum(axis=1).mean()) > 0.0
+
+
+def summarize(run, model: PredictiveModel, window_s=None, observative: bool = True) -> dict:
+    """The JSON summary contract of ``rover-pin simulate`` (see the README)."""
+    out = {"rover": run.rover, "soil": run.soil.get("name", ""), "total_mass_kg": run.total_mass_kg,
+           "sim_duration_s": float(run.t[-1]) if run.t.size else 0.0, "integration_wall_s": run.integration_wall_s,
+           "realtime_factor": (float(run.t[-1]) / run.integration_wall_s) if run.t.size and run.integration_wall_s
+           else None, "rhs_calls": run.rhs_calls, "partial": run.partial, "failure": run.failure,
+           "model": run.model, "warnings": []}
+    if run.t.size < 3:
+        out.update({"window_s": None, "accel_mean_m_s2": None, "speed_mean_m_s": None, "wheels": [],
+                    "observative": []})
+        return out
+    t0, t1 = summary_window(run.t, run.forward_speed_m_s, model.drive.plateau_s, window_s)
+    inside = (run.t >= t0 - 1e-9) & (run.t <= t1 + 1e-9)
+    if inside.sum() < 3:
+        inside = np.ones_like(run.t, dtype=bool)
+        t0, t1 = float(run.t[0]), float(run.t[-1])
+    accel = float(np.polyfit(run.t[inside], run.forward_speed_m_s[inside], 1)[0])
+    net = run.traction_N - run.compaction_resistance_N
+    speed_mean = float(run.forward_speed_m_s[inside].mean())
+    slip_means = run.slip[inside].mean(axis=0)
+    out["window_s"] = [t0, t1]
+    out["accel_mean_m_s2"] = accel
+    out["speed_mean_m_s"] = speed_mean
+    out["drawbar_load_N"] = float(model.drive.drawbar_N) if isinstance(model.drive, SpeedDrive) else 0.0
+    out["wheels"] = [{"joint": joint, "tangential_mean_N": float(net[inside, k].mean()),
+                      "normal_mean_N": float(run.normal_N[inside, k].mean()), "slip_mean": float(slip_means[k]),
+                      "sinkage_mean_m": float(run.sinkage_m[inside, k].mean()),
+                      "drive_torque_mean_Nm": float(run.drive_torque_Nm[inside, k].mean())}
+                     for k, joint in enumerate(run.wheel_joints)]
+    out["warnings"] = validity_warnings(speed_mean, slip_means, run.wheel_joints, _forward_drive(model, run, inside))
+    out["predictive_tangential_sum_N"] = float(sum(w["tangential_mean_N"] for w in out["wheels"]))
+    out["observative"] = []
+    if observative:
+        out.update(_observative(run, model, inside, accel))
+    return out
+
+
+def _observative(run, model: PredictiveModel, inside, accel: float) -> dict:
+    """The observative reactions at the window's mean acceleration, with the run's split and external loads."""
+    from ..errors import RoverPinError
+    from ..loads import drawbar_force
+    from ..observative import ObservativeProblem
+
+    loads = []
+    if isinstance(model.drive, SpeedDrive) and model.drive.drawbar_N:
+        loads.append(drawbar_force(model.rover, model.drive.drawbar_N))  # at the chassis origin, as simulated
+    try:
+        problem = ObservativeProblem(model.rover, model.terrain, x_m=float(run.q[inside][0, 0]),
+                                     couplings=bool(model.rover.couplings), external_forces=loads)
+        result = problem.solve(accel_m_s2=accel, weights=_observative_weights(run, model, inside))
+    except RoverPinError as e:  # the summary still stands without the observative column
+        return {"observative_error": str(e)}
+    return {"observative": [{"joint": w.joint, "tangential_N": w.tangential_N, "normal_N": w.normal_N,
+                             "tangential_determinate": w.tangential_determinate,
+                             "normal_determinate": w.normal_determinate} for w in result.wheels],
+            "observative_tangential_sum_N": float(result.tangential_N().sum()),
+            "observative_external_forces": [f.to_dict() for f in loads]}
+
+
+def _observative_weights(run, model: PredictiveModel, inside) -> np.ndarray:
+    """The torque split of the run's drive (mean over the window), for the observative solve at the same motion."""
+    torques = run.drive_torque_Nm[inside].mean(axis=0) * model.axis_signs
+    total = torques.sum()
+    if abs(total) < 1e-9:
+        return np.full(len(torques), 1.0 / len(torques))
+    return torques / total

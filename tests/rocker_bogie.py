@@ -1,0 +1,114 @@
+"""A six-wheel rocker-bogie written two ways for the tests: REP 103 (cylinders, frames aligned with the chassis) or
+as CAD exporters write it (STL mesh wheels, every joint frame rotated so that the axes read ``0 0 ±1``, optionally
+with +y as the forward axis). Both describe the same bodies, so rover-pin must give them the same reactions.
+
+Geometry (REP 103 chassis frame, metres): rocker pivots at (0, ±0.30, 0); on each rocker the front wheel at
+(+0.40, 0, -0.20) from the pivot and the bogie pivot at (-0.20, 0, -0.10); on each bogie the middle wheel at
+(+0.15, 0, -0.10) and the rear wheel at (-0.25, 0, -0.10). Every wheel centre is 0.20 m below the chassis origin.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rover_pin.urdf import rpy_of
+
+RADIUS_M, WIDTH_M = 0.10, 0.08
+WHEEL_MASS_KG, CHASSIS_MASS_KG, ROCKER_MASS_KG, BOGIE_MASS_KG = 1.2, 20.0, 2.0, 1.0
+
+
+def _rot_x(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rot_z(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def _origin(xyz, rotation) -> str:
+    rpy = rpy_of(rotation)
+    return (f'<origin xyz="{" ".join(repr(float(v)) for v in xyz)}" '
+            f'rpy="{" ".join(repr(float(v)) for v in rpy)}"/>')
+
+
+def _inertial(mass, diagonal, link_rotation, to_file) -> str:
+    """Inertia given about the REP 103 axes (``to_file`` in the file's chassis frame), written in a link whose frame
+    is turned by ``link_rotation`` (also in the file's chassis frame)."""
+    ixx, iyy, izz = diagonal
+    return (f"<inertial>{_origin((0, 0, 0), link_rotation.T @ to_file)}<mass value=\"{mass}\"/>"
+            f"<inertia ixx=\"{ixx}\" ixy=\"0\" ixz=\"0\" iyy=\"{iyy}\" iyz=\"0\" izz=\"{izz}\"/></inertial>")
+
+
+def wheel_stl(path) -> None:
+    """A cylinder of the wheel's radius and width along its local z, as a binary STL (64 sides)."""
+    import trimesh
+
+    trimesh.creation.cylinder(radius=RADIUS_M, height=WIDTH_M, sections=64).export(str(path))
+
+
+def rocker_bogie_urdf(cad: bool = False, forward: str = "+x", differential: bool = True,
+                      mesh_name: str = "wheel.stl") -> str:
+    """URDF text of the rover (see the module docstring); ``cad`` writes the CAD-style variant."""
+    to_file = _rot_z(math.pi / 2) if forward == "+y" else np.eye(3)  # REP 103 axes in the file's chassis frame
+    # A joint frame's axes in the file's chassis frame: aligned, or (CAD) turned so that its z is the left axis.
+    turned = to_file @ _rot_x(-math.pi / 2) if cad else np.eye(3)
+    left = to_file @ np.array([0.0, 1.0, 0.0])
+    links, joints = [], []
+    wheel_inertia = (WHEEL_MASS_KG * (3 * RADIUS_M**2 + WIDTH_M**2) / 12, 0.5 * WHEEL_MASS_KG * RADIUS_M**2,
+                     WHEEL_MASS_KG * (3 * RADIUS_M**2 + WIDTH_M**2) / 12)
+    box = (CHASSIS_MASS_KG * (0.6**2 + 0.15**2) / 12, CHASSIS_MASS_KG * (0.8**2 + 0.15**2) / 12,
+           CHASSIS_MASS_KG * (0.8**2 + 0.6**2) / 12)
+    eye = np.eye(3)
+    links.append(f'<link name="chassis">{_inertial(CHASSIS_MASS_KG, box, eye, to_file)}'
+                 f'<visual>{_origin((0, 0, 0), to_file)}<geometry><box size="0.8 0.6 0.15"/></geometry>'
+                 "</visual></link>")
+
+    def add_joint(name, kind, parent, parent_rotation, parent_pos, child, child_rotation, pos, axis_in_file,
+                  extra=""):
+        xyz = parent_rotation.T @ (np.asarray(pos) - parent_pos)
+        axis = child_rotation.T @ np.asarray(axis_in_file, dtype=float)
+        axis = np.where(np.abs(axis) < 1e-12, 0.0, axis)
+        joints.append(f'<joint name="{name}" type="{kind}">{_origin(xyz, parent_rotation.T @ child_rotation)}'
+                      f'<parent link="{parent}"/><child link="{child}"/>'
+                      f'<axis xyz="{" ".join(repr(float(v)) for v in axis)}"/>{extra}</joint>')
+
+    def add_wheel(name, parent, parent_pos, pos, side):
+        # CAD exporters often flip the right side's axis: 0 0 -1 (the joint turns the other way about +y).
+        sign = -1.0 if cad and side < 0 else 1.0
+        add_joint(f"{name}_joint", "continuous", parent, turned, parent_pos, f"{name}_link", turned, pos,
+                  sign * left)
+        if cad:
+            shape = f'<geometry><mesh filename="{mesh_name}"/></geometry>'  # the STL runs along the frame's z
+            shape_rotation = eye
+        else:
+            shape = f'<geometry><cylinder radius="{RADIUS_M}" length="{WIDTH_M}"/></geometry>'
+            shape_rotation = turned.T @ to_file @ _rot_x(-math.pi / 2)  # the cylinder's z along the axis
+        links.append(f'<link name="{name}_link">{_inertial(WHEEL_MASS_KG, wheel_inertia, turned, to_file)}'
+                     f"<visual>{_origin((0, 0, 0), shape_rotation)}{shape}</visual>"
+                     f"<collision>{_origin((0, 0, 0), shape_rotation)}{shape}</collision></link>")
+
+    for side, label in ((1.0, "left"), (-1.0, "right")):
+        pivot = to_file @ np.array([0.0, 0.30 * side, 0.0])
+        bogie = pivot + to_file @ np.array([-0.20, 0.0, -0.10])
+        mimic = '<mimic joint="left_rocker_joint" multiplier="-1"/>' if differential and side < 0 else ""
+        limit = '<limit lower="-0.6" upper="0.6" effort="0" velocity="1"/>'
+        add_joint(f"{label}_rocker_joint", "revolute", "chassis", eye, np.zeros(3), f"{label}_rocker", turned,
+                  pivot, left, limit + mimic)
+        links.append(f'<link name="{label}_rocker">{_inertial(ROCKER_MASS_KG, (0.02, 0.03, 0.02), turned, to_file)}'
+                     "</link>")
+        add_wheel(f"{label}_front_wheel", f"{label}_rocker", pivot, pivot + to_file @ np.array([0.40, 0.0, -0.20]),
+                  side)
+        add_joint(f"{label}_bogie_joint", "continuous", f"{label}_rocker", turned, pivot, f"{label}_bogie", turned,
+                  bogie, left)
+        links.append(f'<link name="{label}_bogie">{_inertial(BOGIE_MASS_KG, (0.01, 0.02, 0.01), turned, to_file)}'
+                     "</link>")
+        add_wheel(f"{label}_middle_wheel", f"{label}_bogie", bogie, bogie + to_file @ np.array([0.15, 0.0, -0.10]),
+                  side)
+        add_wheel(f"{label}_rear_wheel", f"{label}_bogie", bogie, bogie + to_file @ np.array([-0.25, 0.0, -0.10]),
+                  side)
+    name = "rocker_bogie_cad" if cad else "rocker_bogie"
+    return f'<?xml version="1.0"?>\n<robot name="{name}">\n' + "\n".join(links + joints) + "\n</robot>\n"
