@@ -348,7 +348,7 @@ def _classify(model, description: Description, overrides: dict, lock_passive: bo
                 raise OptionError("wheels", f"{name}={radius}", "a wheel radius must be > 0 [m]")
             shape = (float(radius), float(width), "given")
         if shape is None:
-            if lock_passive and joint.mimic is None:
+            if lock_passive:
                 locked.append(jid)
             else:
                 passive.append(name)
@@ -435,9 +435,11 @@ def _couplings(model, description: Description, about_y: set, source) -> tuple:
     couplings = []
     for name in sorted(about_y):
         joint = description.joint(name)
-        if joint.mimic is None:
-            continue
+        if joint.mimic is None or not model.existJointName(name):
+            continue  # no coupling, or a locked joint (lock_passive locks a differential's rockers with it)
         leader = joint.mimic.joint
+        if not model.existJointName(leader):
+            continue
         if leader not in about_y:
             raise URDFError(source, f"joint '{name}' mimics '{leader}', which is not a joint about ±y")
         couplings.append(Coupling(name, leader, float(joint.mimic.multiplier),
