@@ -29,20 +29,15 @@ Conventions (stated once for the whole package; the README repeats them):
 from __future__ import annotations
 
 import hashlib
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidInertiaError, NoWheelsError, OptionError, URDFError
+from .errors import InvalidInertiaError, OptionError, URDFError
 from .urdf import FORWARD_AXES, Description, parse_safe_xml, parse_urdf  # noqa: F401 - parse_safe_xml re-exported
+from .wheels import AXIS_TOLERANCE, classify_joints, no_wheels  # noqa: F401 - AXIS_TOLERANCE re-exported
 
-
-AXIS_TOLERANCE = 1e-6
-"""Tolerance on |axis_in_chassis · y| - 1 for a joint to count as being about ±y [-]."""
-MESH_CENTRE_TOLERANCE = 0.02
-"""A wheel mesh counts as centred on its axis when its bounding-box centre is within this fraction of its radius."""
 
 ROOT_JOINT_NAME = "root_planar"
 MAX_URDF_BYTES = 20_000_000
@@ -111,6 +106,7 @@ class Rover:
         forward_axis: The chassis axis that points forward in the URDF ("+x" for REP 103 rovers).
         package_dirs: Mesh package folders {name: folder} used to load the rover.
         chassis_link: The URDF root link (its frame is the chassis frame).
+        description: The parsed URDF as analysed (after any turn of the forward axis).
     """
 
     name: str
@@ -125,6 +121,7 @@ class Rover:
     forward_axis: str = "+x"
     package_dirs: dict = field(default_factory=dict, repr=False)
     chassis_link: str = ""
+    description: Description | None = field(default=None, repr=False)
 
     def __post_init__(self):
         import pinocchio as pin
@@ -167,7 +164,7 @@ class Rover:
 
         return Rover(self.name, self.path, self.digest, pin.Model(self.model), self.wheels, self.couplings,
                      self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs,
-                     self.chassis_link)
+                     self.chassis_link, self.description)
 
 
 def read_urdf_bytes(path) -> bytes:
@@ -225,48 +222,6 @@ def _check_body(model, joint_id: int, name: str, role: str, axis_local=None):
         raise InvalidInertiaError(name, label, moment, f"give the {role} '{name}' a positive <inertia> [kg·m^2]")
 
 
-def _positive_size(link: str, radius: float, width: float, what: str) -> None:
-    if not (math.isfinite(radius) and radius > 0.0):
-        raise InvalidInertiaError(link, "radius", radius, f"give the wheel '{link}' a positive {what} radius [m]")
-    if not (math.isfinite(width) and width > 0.0):
-        raise InvalidInertiaError(link, "width", width, f"give the wheel '{link}' a positive {what} width [m]")
-
-
-def _wheel_shape(link, axis_local, urdf_dir, package_dirs):
-    """(radius [m], width [m], source) of a wheel link's collision shape about its joint axis, or None.
-
-    Cylinders must lie along the axis and every shape must be centred on it; a mesh counts when its file resolves.
-    """
-    from .meshes import resolve_mesh, wheel_size_from_mesh
-
-    for collision in link.collisions:
-        geometry, origin = collision.geometry, collision.origin
-        center = origin[:3, 3]
-        off_axis = float(np.linalg.norm(center - np.dot(center, axis_local) * axis_local))
-        if geometry.kind == "cylinder":
-            if abs(abs(np.dot(origin[:3, 2], axis_local)) - 1.0) > 1e-6:
-                continue
-            radius, width, source = geometry.radius_m, geometry.length_m, "cylinder"
-        elif geometry.kind == "sphere":
-            radius, width, source = geometry.radius_m, 2.0 * geometry.radius_m, "sphere"
-        elif geometry.kind == "mesh":
-            path = resolve_mesh(geometry.filename, urdf_dir, package_dirs)
-            if path is None:
-                continue
-            radius, width, off_axis = wheel_size_from_mesh(path, geometry.scale, origin, axis_local, link.name)
-            if off_axis > MESH_CENTRE_TOLERANCE * radius:
-                continue
-            _positive_size(link.name, radius, width, "mesh")
-            return radius, width, "mesh"
-        else:
-            continue
-        _positive_size(link.name, radius, width, "collision")
-        if off_axis > 1e-6 + 1e-6 * radius:
-            continue
-        return radius, width, source
-    return None
-
-
 def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x", package_dirs=None) -> Rover:
     """Load a URDF file, or a shipped rover by name, as a planar rover. See :func:`rover_from_urdf_bytes`."""
     from .shipped import resolve_urdf
@@ -313,57 +268,6 @@ def _pinocchio_model(text: str, source):
         raise URDFError(source, f"Pinocchio cannot build a model from it ({detail})") from e
 
 
-def _axis_in_chassis(data_pin, jid: int, joint) -> np.ndarray:
-    return data_pin.oMi[jid].rotation @ joint.axis
-
-
-def _classify(model, description: Description, overrides: dict, lock_passive: bool, urdf_dir, package_dirs):
-    """Wheels (dicts), passive joint names, locked joint ids and the names of the joints about ±y."""
-    import pinocchio as pin
-
-    data_pin = model.createData()
-    pin.forwardKinematics(model, data_pin, pin.neutral(model))
-    joints = {j.name: j for j in description.joints}
-    wheels, passive, locked, about_y = [], [], [], set()
-    for jid in range(2, model.njoints):
-        name = model.names[jid]
-        joint = joints.get(name)
-        if joint is None:
-            continue
-        axis = _axis_in_chassis(data_pin, jid, joint)
-        is_about_y = joint.type in ("revolute", "continuous") and abs(abs(axis[1]) - 1.0) < AXIS_TOLERANCE
-        if name in overrides and not is_about_y:
-            raise OptionError("wheels", name, f"joint '{name}' is a {joint.type} joint about "
-                              f"{np.round(axis, 3).tolist()} in the chassis frame; a wheel turns about ±y (check "
-                              "the forward axis)")
-        if not is_about_y:
-            locked.append(jid)
-            continue
-        about_y.add(name)
-        shape = _wheel_shape(description.link(joint.child), joint.axis, urdf_dir, package_dirs)
-        if name in overrides:
-            radius, width = overrides[name]
-            width = width if width is not None else (shape[1] if shape else float("nan"))
-            if not (math.isfinite(radius) and radius > 0):
-                raise OptionError("wheels", f"{name}={radius}", "a wheel radius must be > 0 [m]")
-            shape = (float(radius), float(width), "given")
-        if shape is None:
-            if lock_passive:
-                locked.append(jid)
-            else:
-                passive.append(name)
-            continue
-        wheels.append(dict(joint=name, link=joint.child, axis_sign=int(np.sign(axis[1])), radius_m=shape[0],
-                           width_m=shape[1], size_source=shape[2], center=data_pin.oMi[jid].translation.copy(),
-                           axis_local=joint.axis))
-    return wheels, passive, locked, about_y
-
-
-def _no_wheels(source, description: Description) -> NoWheelsError:
-    candidates = [j.name for j in description.joints if j.type == "continuous"]
-    return NoWheelsError(source, [j.name for j in description.joints], candidates)
-
-
 def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: bool = False, wheels=None,
                           forward: str = "+x", package_dirs=None, urdf_dir=None) -> Rover:
     """Build a :class:`Rover` from URDF bytes.
@@ -398,10 +302,10 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
                           f"{', '.join(j.name for j in description.joints[:10])}")
     package_dirs = dict(package_dirs or {})
     model = _pinocchio_model(text, source)
-    found, passive, locked, about_y = _classify(model, description, overrides, lock_passive,
+    found, passive, locked, about_y = classify_joints(model, description, overrides, lock_passive,
                                                 None if urdf_dir is None else Path(urdf_dir), package_dirs)
     if not found:
-        raise _no_wheels(source, description)
+        raise no_wheels(source, description)
     _check_body(model, 1, description.root_link, "chassis")
     for w in found:
         _check_body(model, model.getJointId(w["joint"]), w["link"], "wheel", w["axis_local"])
@@ -418,7 +322,7 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
     rover = Rover(name=description.name, path=source, digest=hashlib.sha256(data).hexdigest(), model=model,
                   wheels=wheel_objs, couplings=couplings, passive_joints=tuple(p for p in passive if p not in coupled),
                   locked_joints=locked_names, urdf_text=data.decode("utf-8", errors="replace"), forward_axis=forward,
-                  package_dirs=package_dirs, chassis_link=description.root_link)
+                  package_dirs=package_dirs, chassis_link=description.root_link, description=description)
     check_mass_matrix(rover)
     return rover
 

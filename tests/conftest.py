@@ -26,7 +26,7 @@ def pytest_configure(config):
     import rover_pin
 
     where = Path(rover_pin.__file__).resolve()
-    if ROOT in where.parents and os.environ.get("ROVER_PIN_TEST_CHECKOUT") != "1":
+    if where.parent == ROOT / "rover_pin" and os.environ.get("ROVER_PIN_TEST_CHECKOUT") != "1":
         pytest.exit(f"the tests would import rover_pin from the checkout ({where}), not the installed package; run "
                     "'.venv-test/bin/pytest' (not 'python -m pytest'), or set ROVER_PIN_TEST_CHECKOUT=1", returncode=4)
 

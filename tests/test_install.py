@@ -17,7 +17,8 @@ def test_the_suite_tests_the_installed_package_not_the_checkout():
 
     if os.environ.get("ROVER_PIN_TEST_CHECKOUT") == "1":
         pytest.skip("ROVER_PIN_TEST_CHECKOUT=1: running against the checkout on purpose")
-    assert ROOT not in Path(rover_pin.__file__).resolve().parents
+    assert Path(rover_pin.__file__).resolve().parent != ROOT / "rover_pin"  # (a venv may sit inside the checkout)
+    assert "site-packages" in Path(rover_pin.__file__).resolve().parts
 
 
 def test_shipped_urdfs_are_package_data():

@@ -55,7 +55,7 @@ def rover_shapes(rover: Rover):
     """(link, origin 4x4, geometry, colour) for every visual shape, falling back to collision shapes per link."""
     from ..urdf import parse_urdf
 
-    description = parse_urdf(rover.urdf_text.encode("utf-8"), rover.path)
+    description = rover.description or parse_urdf(rover.urdf_text.encode("utf-8"), rover.path)
     urdf_dir = Path(rover.path).resolve().parent if rover.path and Path(rover.path).exists() else None
     shapes = []
     for link in description.links:
