@@ -8,6 +8,8 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from .errors import OptionError
 
 
@@ -51,17 +53,13 @@ def atomic_write_text(path, text: str) -> Path:
 
 def json_safe(value):
     """Convert numpy scalars/arrays and non-finite floats into JSON-compatible values (non-finite -> None)."""
-    try:
-        import numpy as np
-    except ImportError:  # pragma: no cover
-        np = None
     if isinstance(value, dict):
         return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [json_safe(v) for v in value]
-    if np is not None and isinstance(value, np.ndarray):
+    if isinstance(value, np.ndarray):
         return [json_safe(v) for v in value.tolist()]
-    if np is not None and isinstance(value, np.generic):
+    if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         return None
@@ -103,3 +101,46 @@ class CapturedStderr:
             if line:
                 return line.removeprefix("Error:").strip()
         return ""
+
+
+def read_csv_numbers(path) -> np.ndarray:
+    """The numbers of a CSV file as a (rows, columns) float array, read by numpy.
+
+    '#' comments, blank lines and one header line (a first line that is not numbers) are allowed; the separator is
+    ',' (or ';' when the first line has no comma). An empty table gives shape (0, 0).
+
+    Raises:
+        OSError, UnicodeDecodeError: The file cannot be read.
+        ValueError: A line that is not numbers, or rows of different lengths; the message names the file's line.
+    """
+    text = Path(path).read_text(encoding="utf-8")
+    lines = [(number, line.split("#", 1)[0].strip()) for number, line in enumerate(text.splitlines(), start=1)]
+    lines = [(number, line) for number, line in lines if line]
+    if not lines:
+        return np.zeros((0, 0))
+    delimiter = ";" if ";" in lines[0][1] and "," not in lines[0][1] else ","
+    lines = [(number, line.rstrip(delimiter).rstrip()) for number, line in lines]  # spreadsheets end rows with ','
+
+    if not _numbers_line(lines[0][1], delimiter):
+        lines = lines[1:]  # the header
+    try:
+        return np.loadtxt([line for _, line in lines], delimiter=delimiter, ndmin=2)
+    except ValueError:
+        pass
+    width = None  # only on failure: find the first line at fault, by its number in the file
+    for number, line in lines:
+        if not _numbers_line(line, delimiter):
+            raise ValueError(f"line {number} is not numbers: {line!r}") from None
+        count = len(line.split(delimiter))
+        if width is not None and count != width:
+            raise ValueError(f"line {number} has {count} columns, the lines before it {width}") from None
+        width = count
+    raise ValueError("the table cannot be read as numbers")
+
+
+def _numbers_line(line: str, delimiter: str) -> bool:
+    try:
+        [float(field) for field in line.split(delimiter)]
+    except ValueError:
+        return False
+    return True

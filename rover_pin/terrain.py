@@ -183,28 +183,18 @@ class Profile(Terrain):
         path = Path(path)
         if not path.is_file():
             raise TerrainError(path, "profile file not found; give a CSV with columns x_m,z_m")
-        rows = []
+        from .io import read_csv_numbers
+
         try:
-            text = path.read_text(encoding="utf-8")
+            data = read_csv_numbers(path)
         except (OSError, UnicodeDecodeError) as e:
             raise TerrainError(path, f"cannot read the profile: {e}") from e
-        for number, line in enumerate(text.splitlines(), start=1):
-            line = line.split("#", 1)[0].strip()
-            if not line:
-                continue
-            fields = [f.strip() for f in line.replace(";", ",").split(",") if f.strip()]
-            try:
-                values = [float(f) for f in fields]
-            except ValueError as e:
-                if not rows:  # a header line
-                    continue
-                raise TerrainError(path, f"line {number} is not two numbers: {line!r}") from e
-            if len(values) != 2:
-                raise TerrainError(path, f"line {number} has {len(values)} columns; expected x_m,z_m")
-            rows.append(values)
-        if not rows:
+        except ValueError as e:
+            raise TerrainError(path, f"{e}; expected two columns x_m,z_m") from e
+        if data.size == 0:
             raise TerrainError(path, "the profile holds no (x, z) rows")
-        data = np.asarray(rows)
+        if data.shape[1] != 2:
+            raise TerrainError(path, f"has {data.shape[1]} columns; expected x_m,z_m")
         return cls(data[:, 0], data[:, 1], source=str(path))
 
 

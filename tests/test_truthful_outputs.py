@@ -312,3 +312,21 @@ def test_com_check_of_the_com_study_uses_the_real_com():
     # shift +0.55: 0.517 m, outside (with the wheels counted at x = 0 it read 0.377 m and was accepted)
     with pytest.raises(InputError, match="would leave the wheelbase"):
         com_tasks(urdf, soil, [0.55])
+
+
+# --- one CSV reader ---------------------------------------------------------------------------------------------
+
+
+def test_csv_reader_takes_headers_comments_separators_and_names_bad_lines(tmp_path):
+    from rover_pin.io import read_csv_numbers
+
+    (tmp_path / "a.csv").write_text("# from a spreadsheet\nx_m,z_m\n\n0,1,\n1,2 # note\n2.5,-3e-2\n")
+    assert read_csv_numbers(tmp_path / "a.csv") == pytest.approx(np.array([[0, 1], [1, 2], [2.5, -0.03]]))
+    (tmp_path / "b.csv").write_text("t;T\n0;1\n1;2\n")
+    assert read_csv_numbers(tmp_path / "b.csv").shape == (2, 2)
+    (tmp_path / "c.csv").write_text("x,z\n0,0\n\n1,zero\n")
+    with pytest.raises(ValueError, match="line 4 is not numbers"):
+        read_csv_numbers(tmp_path / "c.csv")
+    (tmp_path / "d.csv").write_text("0,0\n1,0,5\n")
+    with pytest.raises(ValueError, match="line 2 has 3 columns"):
+        read_csv_numbers(tmp_path / "d.csv")

@@ -65,21 +65,14 @@ def torque_profile_csv(path, weights, n_wheels: int) -> TorqueDrive:
     path = Path(path)
     if not path.is_file():
         raise OptionError("torque_profile", str(path), "file not found; give a CSV with columns t_s,T_Nm")
-    rows = []
-    for number, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), start=1):
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        try:
-            values = [float(v) for v in line.split(",")]
-        except ValueError:
-            if not rows:
-                continue  # header
-            raise OptionError("torque_profile", str(path), f"line {number} is not numeric: {line!r}") from None
-        rows.append(values)
-    if len(rows) < 2 or len({len(r) for r in rows}) != 1:
+    from ..io import read_csv_numbers
+
+    try:
+        data = read_csv_numbers(path)
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise OptionError("torque_profile", str(path), f"{e}; expected columns t_s,T_Nm") from e
+    if data.shape[0] < 2:
         raise OptionError("torque_profile", str(path), "needs at least 2 rows with the same number of columns")
-    data = np.asarray(rows)
     if not np.all(np.isfinite(data)):
         raise OptionError("torque_profile", str(path), "holds NaN or infinite values")
     if np.any(np.diff(data[:, 0]) <= 0):
