@@ -49,12 +49,11 @@ class NoWheelsError(InputError):
         self.joints = list(joints)
         self.candidates = list(candidates)
         names = self.candidates or self.joints
-        shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
-        seen = "candidate wheel joints (continuous)" if self.candidates else "joints seen"
+        shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+        seen = "continuous joints" if self.candidates else "joints"
         super().__init__(
-            f"{self.path}: no wheels found; a wheel is a continuous or revolute joint about ±y (REP 103) whose child "
-            f"link has a cylinder, sphere or mesh collision shape ({seen}: {shown or 'none'}); mark wheels "
-            "explicitly with wheels={JOINT: RADIUS_M} or give the forward axis"
+            f"{self.path}: no wheels found: no joint about ±y (REP 103) has a cylinder, sphere or mesh collision "
+            f"({seen}: {shown or 'none'}); mark wheels with wheels={{JOINT: RADIUS_M}} or give the forward axis"
         )
 
 
