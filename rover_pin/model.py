@@ -40,6 +40,7 @@ from .wheels import AXIS_TOLERANCE, classify_joints, no_wheels  # noqa: F401 - A
 
 
 ROOT_JOINT_NAME = "root_planar"
+SPATIAL_ROOT_JOINT_NAME = "root_free_flyer"
 MAX_URDF_BYTES = 20_000_000
 
 
@@ -107,6 +108,9 @@ class Rover:
         package_dirs: Mesh package folders {name: folder} used to load the rover.
         chassis_link: The URDF root link (its frame is the chassis frame).
         description: The parsed URDF as analysed (after any turn of the forward axis).
+        spatial: True for the 3-D model (free-flyer root: q_root = (x, y, z [m], quaternion x, y, z, w), v_root =
+            (linear, angular) in the chassis frame, Pinocchio's convention).
+        steering_joints: Steering joints (held, so not in ``model``), each at ``steer_rad`` [rad].
     """
 
     name: str
@@ -122,6 +126,9 @@ class Rover:
     package_dirs: dict = field(default_factory=dict, repr=False)
     chassis_link: str = ""
     description: Description | None = field(default=None, repr=False)
+    spatial: bool = False
+    steering_joints: tuple = ()
+    steer_rad: dict = field(default_factory=dict)
 
     def __post_init__(self):
         import pinocchio as pin
@@ -164,7 +171,7 @@ class Rover:
 
         return Rover(self.name, self.path, self.digest, pin.Model(self.model), self.wheels, self.couplings,
                      self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs,
-                     self.chassis_link, self.description)
+                     self.chassis_link, self.description, self.spatial, self.steering_joints, dict(self.steer_rad))
 
 
 def read_urdf_bytes(path) -> bytes:
@@ -222,14 +229,17 @@ def _check_body(model, joint_id: int, name: str, role: str, axis_local=None):
         raise InvalidInertiaError(name, label, moment, f"give the {role} '{name}' a positive <inertia> [kg·m^2]")
 
 
-def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x", package_dirs=None) -> Rover:
-    """Load a URDF file, or a shipped rover by name, as a planar rover. See :func:`rover_from_urdf_bytes`."""
+def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x", package_dirs=None,
+               spatial: bool = False, steer=None) -> Rover:
+    """Load a URDF file, or a shipped rover by name, as a planar (or ``spatial``, 3-D) rover. See
+    :func:`rover_from_urdf_bytes`."""
     from .shipped import resolve_urdf
 
     data = read_urdf_bytes(path)
     resolved = resolve_urdf(path)
     return rover_from_urdf_bytes(data, source=str(path), lock_passive=lock_passive, wheels=wheels, forward=forward,
-                                 package_dirs=package_dirs, urdf_dir=resolved.resolve().parent)
+                                 package_dirs=package_dirs, urdf_dir=resolved.resolve().parent, spatial=spatial,
+                                 steer=steer)
 
 
 def _forward_text(data: bytes, source, forward: str) -> tuple[Description, str]:
@@ -249,19 +259,23 @@ def _forward_text(data: bytes, source, forward: str) -> tuple[Description, str]:
     return parse_urdf(turned, source), turned.decode("utf-8")
 
 
-def _pinocchio_model(text: str, source):
-    """Pinocchio's model with the planar root joint; the C++ parser's own stderr is folded into the error."""
+def _pinocchio_model(text: str, source, spatial: bool = False):
+    """Pinocchio's model with the planar (or, ``spatial``, the free-flyer) root joint; the C++ parser's own stderr is
+    folded into the error."""
     import pinocchio as pin
 
     from .io import CapturedStderr
 
-    root_joint = pin.JointModelComposite(pin.JointModelPX())
-    root_joint.addJoint(pin.JointModelPZ())
-    root_joint.addJoint(pin.JointModelRY())
+    if spatial:
+        root_joint = pin.JointModelFreeFlyer()
+    else:
+        root_joint = pin.JointModelComposite(pin.JointModelPX())
+        root_joint.addJoint(pin.JointModelPZ())
+        root_joint.addJoint(pin.JointModelRY())
     captured = CapturedStderr()
     try:
         with captured:
-            return pin.buildModelFromXML(text, root_joint, ROOT_JOINT_NAME)
+            return pin.buildModelFromXML(text, root_joint, SPATIAL_ROOT_JOINT_NAME if spatial else ROOT_JOINT_NAME)
     except Exception as e:  # noqa: BLE001 - Pinocchio raises ValueError/RuntimeError on bad URDFs
         message = str(e).strip().splitlines()
         detail = captured.first_line() or (message[0] if message else type(e).__name__)
@@ -269,7 +283,8 @@ def _pinocchio_model(text: str, source):
 
 
 def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: bool = False, wheels=None,
-                          forward: str = "+x", package_dirs=None, urdf_dir=None) -> Rover:
+                          forward: str = "+x", package_dirs=None, urdf_dir=None, spatial: bool = False,
+                          steer=None) -> Rover:
     """Build a :class:`Rover` from URDF bytes.
 
     Args:
@@ -280,6 +295,9 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
         forward: The chassis axis that points forward in the URDF: "+x" (REP 103), "-x", "+y" or "-y".
         package_dirs: {package: folder} for ``package://`` mesh names (``ROS_PACKAGE_PATH`` is searched too).
         urdf_dir: Folder of the URDF, for relative mesh names.
+        spatial: Build the 3-D model: a free-flyer root (all six chassis DOF) instead of the planar PX·PZ·RY.
+        steer: 3-D only: {steering joint: angle [rad]} at which steering joints are held (default 0). A steering
+            joint is a revolute joint about ±z of the chassis frame with a wheel below it.
 
     Raises:
         URDFError: Not XML, unsafe XML, or not a valid URDF.
@@ -301,20 +319,23 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
         raise OptionError("wheels", unknown[0], f"no joint of that name; joints are "
                           f"{', '.join(j.name for j in description.joints[:10])}")
     package_dirs = dict(package_dirs or {})
-    model = _pinocchio_model(text, source)
+    model = _pinocchio_model(text, source, spatial)
     found, passive, locked, about_y = classify_joints(model, description, overrides, lock_passive,
-                                                None if urdf_dir is None else Path(urdf_dir), package_dirs)
+                                                      None if urdf_dir is None else Path(urdf_dir), package_dirs)
     if not found:
         raise no_wheels(source, description)
     _check_body(model, 1, description.root_link, "chassis")
     for w in found:
         _check_body(model, model.getJointId(w["joint"]), w["link"], "wheel", w["axis_local"])
     locked_names = tuple(model.names[j] for j in locked)
+    steering = steering_joints(model, description, locked, {w["joint"] for w in found})
+    q_lock = _steered_reference(model, steering, steer, spatial)
     if locked:
         try:
-            model = pin.buildReducedModel(model, locked, pin.neutral(model))
+            model = pin.buildReducedModel(model, locked, q_lock)
         except Exception as e:  # noqa: BLE001
             raise URDFError(source, f"cannot lock the non-planar joints {locked_names} ({e})") from e
+    _wheel_centres(model, found)  # where the wheels are with the steering held
     wheel_objs = tuple(_wheel(model, w) for w in sorted(
         found, key=lambda w: (-round(w["center"][0], 9), -round(w["center"][1], 9), w["joint"])))
     couplings = _couplings(model, description, about_y, source)
@@ -322,9 +343,69 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
     rover = Rover(name=description.name, path=source, digest=hashlib.sha256(data).hexdigest(), model=model,
                   wheels=wheel_objs, couplings=couplings, passive_joints=tuple(p for p in passive if p not in coupled),
                   locked_joints=locked_names, urdf_text=data.decode("utf-8", errors="replace"), forward_axis=forward,
-                  package_dirs=package_dirs, chassis_link=description.root_link, description=description)
+                  package_dirs=package_dirs, chassis_link=description.root_link, description=description,
+                  spatial=spatial, steering_joints=tuple(steering),
+                  steer_rad={name: float((steer or {}).get(name, 0.0)) for name in steering})
     check_mass_matrix(rover)
     return rover
+
+
+def steering_joints(model, description: Description, locked, wheel_joints: set) -> list[str]:
+    """Locked revolute joints about ±z of the chassis frame (at neutral) with a wheel below them."""
+    import pinocchio as pin
+
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    children = {}
+    for joint in description.joints:
+        children.setdefault(joint.parent, []).append(joint)
+
+    def subtree(joint) -> set:
+        return {joint.name}.union(*(subtree(j) for j in children.get(joint.child, [])))
+
+    below = {joint.name: subtree(joint) for joint in description.joints}
+    out = []
+    for jid in locked:
+        name = model.names[jid]
+        joint = next((j for j in description.joints if j.name == name), None)
+        if joint is None or joint.type not in ("revolute", "continuous"):
+            continue
+        axis = data.oMi[jid].rotation @ joint.axis
+        if abs(abs(axis[2]) - 1.0) < AXIS_TOLERANCE and below[name] & wheel_joints:
+            out.append(name)
+    return out
+
+
+def _steered_reference(model, steering, steer, spatial: bool) -> np.ndarray:
+    """The configuration the locked joints are held at: zero, but the steering joints at their angles [rad]."""
+    import pinocchio as pin
+
+    q = pin.neutral(model)
+    steer = dict(steer or {})
+    if steer and not spatial:
+        raise OptionError("steer", sorted(steer)[0], "steering angles need the 3-D model (spatial=True)")
+    for name, angle in steer.items():
+        if name not in steering:
+            raise OptionError("steer", name, f"not a steering joint; steering joints are "
+                              f"{', '.join(steering) or 'none (no revolute joint about z carries a wheel)'}")
+        if not np.isfinite(angle):
+            raise OptionError("steer", f"{name}={angle}", "a steering angle must be finite")
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq == 2:  # a continuous joint: (cos, sin)
+            q[joint.idx_q:joint.idx_q + 2] = (np.cos(angle), np.sin(angle))
+        else:
+            q[joint.idx_q] = angle
+    return q
+
+
+def _wheel_centres(model, found: list) -> None:
+    """Wheel centres in the chassis frame at the (reduced) model's neutral configuration, in place."""
+    import pinocchio as pin
+
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    for w in found:
+        w["center"] = data.oMi[model.getJointId(w["joint"])].translation.copy()
 
 
 def _wheel(model, w: dict) -> Wheel:

@@ -39,10 +39,7 @@ from .errors import OptionError, SpecificationError, SplitError
 from .model import Rover, axles
 from .terrain import Slope, Terrain
 
-RANK_TOLERANCE = 1e-10
-"""Singular values below this fraction of the largest count as zero [-]."""
-DETERMINACY_TOLERANCE = 1e-7
-"""A component is determinate when its projection on the null space is below this [-]."""
+from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE  # noqa: F401 - tolerances re-exported
 CONSISTENCY_TOLERANCE = 1e-7
 """Largest relative KKT residual accepted; above it the specifications contradict each other [-]."""
 
@@ -316,14 +313,12 @@ class ObservativeProblem:
         r0[nv:nv + 2 * nw] = -kin.drift
         torque_rhs = np.zeros((n_base, nw))
         torque_rhs[:nv] = self.selection * row_scale
-        U, sv, Vt = np.linalg.svd(K)
-        keep = sv > RANK_TOLERANCE * sv[0]
-        pinv = (Vt[keep].T / sv[keep]) @ U[:, keep].T
-        self.null_space = Vt[~keep].T  # (n_unknowns, k): directions that change no equation
-        self.x0 = pinv @ r0  # solution with zero drive torque
-        self.response = pinv @ torque_rhs  # change of the solution per unit drive torque on each wheel (n, nw)
-        self._error0 = K @ self.x0 - r0  # nonzero only if the system is inconsistent
-        self._error_response = K @ self.response - torque_rhs
+        self.kkt = KKT(K)  # the minimum-norm solution (see rover_pin.kkt)
+        self.null_space = self.kkt.null_space  # (n_unknowns, k): directions that change no equation
+        self.x0 = self.kkt.solve(r0)  # solution with zero drive torque
+        self.response = self.kkt.solve(torque_rhs)  # change of the solution per unit drive torque on each wheel
+        self._error0 = self.kkt.error(self.x0, r0)  # nonzero only if the system is inconsistent
+        self._error_response = self.kkt.error(self.response, torque_rhs)
         self._r0, self._torque_rhs = r0, torque_rhs
         # Motions the wheels and couplings allow at zero forward speed: a joint with a component here is not held by
         # the contacts (a rover on one axle pitches, an unloaded rocker swings). Its acceleration is then a real
@@ -448,13 +443,8 @@ class ObservativeProblem:
 
     def _result(self, mode: str, out: dict, weights: np.ndarray) -> ObservativeResult:
         nv, nw = self.nv, self.nw
-        null = self.null_space
-        n_unknowns = null.shape[0]
-
-        def determinate(combination: np.ndarray) -> bool:
-            if null.shape[1] == 0:
-                return True
-            return bool(np.linalg.norm(combination @ null) <= DETERMINACY_TOLERANCE * np.linalg.norm(combination))
+        n_unknowns = self.null_space.shape[0]
+        determinate = self.kkt.determinate
 
         def unit(index: int) -> np.ndarray:
             e = np.zeros(n_unknowns)

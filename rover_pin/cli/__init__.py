@@ -12,6 +12,7 @@ import sys
 from .. import __version__
 from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, cli_message, finite_float  # noqa: F401
 from .analyze import _add_analyze
+from .analyze3d import _add_stability
 from .rovers import _add_rovers
 from .simulate import _add_simulate
 from .study import _add_report, _add_study
@@ -37,7 +38,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_SUBCOMMANDS = [_add_analyze, _add_rovers, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report, _add_view,
+_SUBCOMMANDS = [_add_analyze, _add_stability, _add_rovers, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report, _add_view,
                 _add_playback]
 
 

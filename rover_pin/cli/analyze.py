@@ -38,6 +38,9 @@ def _add_analyze(sub):
     p.add_argument("--ignore-mimic", action="store_true",
                    help="drive <mimic>-coupled wheels independently (needed where coupled wheels would have to slip)")
     p.add_argument("--indicators", action="store_true", help="also list every indicator in the table")
+    from .analyze3d import add_3d_options
+
+    add_3d_options(p)
     p.add_argument("--json", action="store_true", help="print the JSON contract instead of a table")
     p.set_defaults(handler=_cmd_analyze)
 
@@ -93,6 +96,11 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
 
 
 def _cmd_analyze(args) -> int:
+    from .analyze3d import check_3d_options, run_3d
+
+    check_3d_options(args)
+    if args.three_d:
+        return run_3d(args)
     from ..indicators import indicators
     from ..io import dumps
     from ..contact import settle

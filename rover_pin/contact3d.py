@@ -1,0 +1,217 @@
+"""Rolling contact of wheels on a 3-D surface: contact points, the three constraint rows per wheel, their drift.
+
+For a wheel of radius r, centre C and unit axis a (pointing to the rover's left), on a surface of normal n:
+
+* the **contact point** is the rim point closest to the surface, P = C - r u with u = normalize(n - (n·a) a), the
+  normal taken at P (a fixed point; for a plane it is the normal everywhere);
+* the **contact frame**: normal n (out of the ground), lateral l = normalize(a - (a·n) n) (toward the rover's left),
+  longitudinal t = l x n (the rolling direction, forward);
+* the constraints: the wheel's material point at P does not move, v_P = v_C + omega x (P - C) = J_P v = 0, with
+  J_P = J_lin - [P - C]_x J_ang; the rows are t·J_P (no longitudinal slip), l·J_P (no lateral slip), n·J_P (no
+  penetration), stacked per wheel as (longitudinal, lateral, normal).
+
+**Drift.** Differentiating g = E^T J_P v with the *geometric* point P(q) (it slides along the rim, so no rim-centripetal
+term enters), and v_P = 0 on the constraint (which removes dE/dt):
+``d/dt g = E^T J_P a + E^T [a_C,bias + alpha_bias x (P - C) + omega x (dP/dt - v_C)]``, where the biases are the
+classical accelerations at a = 0, dP/dt - v_C = -r du/dt, and du/dt follows from w = n - (n·a) a,
+dw/dt = (I - a a^T) dn/dt - (n · da/dt) a - (n·a) da/dt, da/dt = omega x a, dn/dt = (dn/dP) dP/dt,
+du/dt = (I - u u^T) dw/dt / |w|: a 3x3 linear solve for dP/dt. On a profile extruded along y this is exactly the planar
+drift of :mod:`rover_pin.contact` (tests check it, and check every drift by finite differences).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import TerrainContactError
+from .model import Rover
+from .terrain3d import Surface
+
+
+@dataclass(frozen=True)
+class Contacts3D:
+    """Contact geometry and constraint terms of all wheels at one state (q, v); world frame.
+
+    Attributes:
+        q, v: Configuration and velocity.
+        mass_matrix: M(q) (nv, nv); nonlinear_effects: b(q, v) (nv,) (gravity included).
+        rows: (3 n, nv) constraint rows, per wheel (longitudinal, lateral, normal).
+        drift: (3 n,) drift terms [m/s^2]: rows a + drift = 0 on the constraint.
+        contact_points_in_world_m: (n, 3). frames_in_world: (n, 3, 3), columns (t, l, n).
+        centers_in_world_m: (n, 3) wheel centres. gaps_m: (n,) contact-point height above the surface [m].
+        com_in_world_m: (3,) rover COM [m]. com_jacobian: (3, nv). com_drift: (3,) COM bias acceleration.
+        chassis_rotation: (3, 3) chassis frame in the world frame.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    mass_matrix: np.ndarray
+    nonlinear_effects: np.ndarray
+    rows: np.ndarray
+    drift: np.ndarray
+    contact_points_in_world_m: np.ndarray
+    frames_in_world: np.ndarray
+    centers_in_world_m: np.ndarray
+    gaps_m: np.ndarray
+    com_in_world_m: np.ndarray
+    com_jacobian: np.ndarray
+    com_drift: np.ndarray
+    chassis_rotation: np.ndarray
+
+
+def _axes_left(rover: Rover, data) -> list[np.ndarray]:
+    """Each wheel's unit axis in the world frame, oriented to the rover's left (axis_sign · URDF axis)."""
+    axes = []
+    for wheel in rover.wheels:
+        joint = rover.description.joint(wheel.joint)
+        axes.append(wheel.axis_sign * (data.oMi[wheel.joint_id].rotation @ joint.axis))
+    return axes
+
+
+def contact_point(surface: Surface, center, axis, radius: float, iterations: int = 30):
+    """(P, u, n): the rim point closest to the surface, the unit direction from C to it reversed, the normal at P."""
+    n = surface.normal(center[0], center[1])
+    for _ in range(iterations):
+        w = n - (n @ axis) * axis
+        u = w / np.linalg.norm(w)
+        point = center - radius * u
+        new = surface.normal(point[0], point[1])
+        if np.linalg.norm(new - n) < 1e-14:
+            n = new
+            break
+        n = new
+    w = n - (n @ axis) * axis
+    u = w / np.linalg.norm(w)
+    return center - radius * u, u, n
+
+
+def contact_frame(n: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Columns (t, l, n): longitudinal, lateral (left), normal."""
+    lateral = axis - (axis @ n) * n
+    lateral /= np.linalg.norm(lateral)
+    return np.column_stack([np.cross(lateral, n), lateral, n])
+
+
+def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> Contacts3D:
+    """Pinocchio terms and the three rows per wheel at (q, v) (see the module docstring)."""
+    import pinocchio as pin
+
+    model = rover.model
+    data = rover.new_data() if data is None else data
+    q = np.asarray(q, dtype=float)
+    v = np.zeros(model.nv) if v is None else np.asarray(v, dtype=float)
+    pin.computeAllTerms(model, data, q, v)
+    mass = np.triu(data.M) + np.triu(data.M, 1).T
+    nle, jcom, com = data.nle.copy(), data.Jcom.copy(), data.com[0].copy()
+    chassis = data.oMi[rover.chassis_joint_id].rotation.copy()
+    jacobians = [pin.getJointJacobian(model, data, w.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).copy()
+                 for w in rover.wheels]
+    axes = _axes_left(rover, data)
+    centers = np.array([data.oMi[w.joint_id].translation for w in rover.wheels])
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.centerOfMass(model, data, q, v, np.zeros(model.nv))
+    com_drift = data.acom[0].copy()
+    n_w = len(rover.wheels)
+    rows, drift = np.zeros((3 * n_w, model.nv)), np.zeros(3 * n_w)
+    points, frames, gaps = np.zeros((n_w, 3)), np.zeros((n_w, 3, 3)), np.zeros(n_w)
+    for i, wheel in enumerate(rover.wheels):
+        r, a, c = wheel.radius_m, axes[i], centers[i]
+        surface.check_inside(c[0], c[1], f"wheel {wheel.joint}")
+        p, u, n = contact_point(surface, c, a, r)
+        frame = contact_frame(n, a)
+        jac = jacobians[i]
+        lever = p - c
+        j_point = jac[:3] - np.cross(lever, jac[3:].T).T
+        rows[3 * i:3 * i + 3] = frame.T @ j_point
+        bias = pin.getClassicalAcceleration(model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        motion = pin.getVelocity(model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        omega, v_c = motion.angular, motion.linear
+        rim_motion = -r * _u_rate(surface, p, u, n, a, omega, v_c, r)  # dP/dt - v_C
+        drift[3 * i:3 * i + 3] = frame.T @ (bias.linear + np.cross(bias.angular, lever) + np.cross(omega, rim_motion))
+        points[i], frames[i], gaps[i] = p, frame, surface.signed_distance_m(p)
+    return Contacts3D(q=q, v=v, mass_matrix=mass, nonlinear_effects=nle, rows=rows, drift=drift,
+                      contact_points_in_world_m=points, frames_in_world=frames, centers_in_world_m=centers,
+                      gaps_m=gaps, com_in_world_m=com, com_jacobian=jcom, com_drift=com_drift,
+                      chassis_rotation=chassis)
+
+
+def _u_rate(surface, p, u, n, a, omega, v_c, r) -> np.ndarray:
+    """du/dt of the contact direction (see the module docstring): solve (I + r G Pa N) dP/dt = v_C - r G w_a."""
+    w = n - (n @ a) * a
+    g = (np.eye(3) - np.outer(u, u)) / np.linalg.norm(w)
+    a_rate = np.cross(omega, a)
+    w_from_axis = -(n @ a_rate) * a - (n @ a) * a_rate
+    shape = surface.normal_derivative(p[0], p[1])
+    project = np.eye(3) - np.outer(a, a)
+    p_rate = np.linalg.solve(np.eye(3) + r * g @ project @ shape, v_c - r * g @ w_from_axis)
+    return g @ (project @ shape @ p_rate + w_from_axis)
+
+
+def root_configuration(rover: Rover, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad, q_joints=None) -> np.ndarray:
+    """q with the chassis frame at (x, y, z) [m] and fixed-axis roll, pitch, yaw [rad]; other joints neutral."""
+    import pinocchio as pin
+
+    q = rover.q_neutral.copy() if q_joints is None else np.array(q_joints, dtype=float)
+    q[:3] = (x_m, y_m, z_m)
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(roll_rad, pitch_rad, yaw_rad)).coeffs()
+    return q
+
+
+def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0,
+             tolerance_m: float = 1e-9) -> np.ndarray:
+    """Configuration with every wheel touching the surface; the chassis origin at (x, y) [m], its yaw given.
+
+    Gauss-Newton on the wheels' gaps (contact-point heights above the surface) over the chassis height, roll and
+    pitch and the passive joints, with finite-difference Jacobians and minimum-norm steps.
+
+    Raises:
+        TerrainContactError: The wheels cannot all touch the surface.
+    """
+    import pinocchio as pin
+
+    model, data = rover.model, rover.new_data()
+    surface.check_inside(x_m, y_m, "the chassis")
+    passive = [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
+    lowest = max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
+    unknowns = np.zeros(3 + len(passive))
+    unknowns[0] = surface.height(x_m, y_m) + lowest
+
+    def configuration(u):
+        dv = np.zeros(model.nv)
+        dv[passive] = u[3:]  # joint angles from neutral (continuous joints are (cos, sin) in q)
+        return pin.integrate(model, root_configuration(rover, x_m, y_m, u[0], u[1], u[2], yaw_rad), dv)
+
+    def gaps(u):
+        q = configuration(u)
+        pin.forwardKinematics(model, data, q)
+        out = []
+        for wheel, axis in zip(rover.wheels, _axes_left(rover, data)):
+            center = data.oMi[wheel.joint_id].translation
+            surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+            out.append(surface.signed_distance_m(contact_point(surface, center, axis, wheel.radius_m)[0]))
+        return np.array(out)
+
+    residual = gaps(unknowns)
+    for _ in range(60):
+        if np.max(np.abs(residual)) < 1e-13:
+            break
+        step_size = 1e-7
+        jac = np.column_stack([(gaps(unknowns + step_size * e) - gaps(unknowns - step_size * e)) / (2 * step_size)
+                               for e in np.eye(unknowns.size)])
+        step = np.linalg.lstsq(jac, -residual, rcond=None)[0]
+        for _halving in range(30):
+            trial = unknowns + step
+            trial_residual = gaps(trial)
+            if np.linalg.norm(trial_residual) < np.linalg.norm(residual):
+                break
+            step = 0.5 * step
+        else:
+            break
+        unknowns, residual = trial, trial_residual
+    if not np.all(np.isfinite(residual)) or np.max(np.abs(residual)) > tolerance_m:
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, residual)},
+                                  "the rover's wheels cannot all reach the terrain here (a passive joint at its "
+                                  "limit, or a terrain no wheel can touch); move the rover or check the URDF")
+    return configuration(unknowns)

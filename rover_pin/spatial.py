@@ -1,0 +1,273 @@
+"""3-D observative analysis: the reactions that keep every wheel rolling without longitudinal or lateral slip and
+without penetration, on a plane or a heightmap, for a rover with a free-flyer root.
+
+The KKT system is the planar one (:mod:`rover_pin.observative`) with three rows per wheel (:mod:`rover_pin.contact3d`):
+unknowns x = [a (nv); lambda (3 per wheel: longitudinal, lateral, normal); mu (couplings)], and
+``M a - A^T lambda - C^T mu = -b + Q_ext + S w T``, ``A a = -drift``, ``C a = 0``, plus, in accel mode, the COM
+acceleration along the rover's forward direction in the terrain plane.
+
+**Signs.** ``longitudinal_N`` > 0 pushes the wheel forward along its rolling direction t, ``lateral_N`` > 0 pushes it
+toward the rover's left along l, ``normal_N`` > 0 pushes it out of the ground along n (frames in
+:mod:`rover_pin.contact3d`); ``force_in_world_N`` = t long + l lat + n normal is the ground's force on the wheel.
+
+**Indeterminacy.** A rigid chassis on four wheels is statically indeterminate. Among all reactions the rigid model
+allows, rover-pin returns the one of least elastic energy for contacts of relative stiffness k_i (equal by default):
+the minimum of sum_i |lambda_i|^2 / k_i over the three components of every wheel (:class:`rover_pin.kkt.KKT`). Each
+component the rigid model does not determine is flagged; determined ones do not depend on the stiffness.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contact3d import Contacts3D, contacts, settle3d
+from .errors import OptionError, SpecificationError
+from .kkt import KKT
+from .model import Rover, axles
+from .observative import CONSISTENCY_TOLERANCE, coupling_rows, split_weights
+from .terrain3d import Plane, Surface
+
+RESOLUTION = ("equal contact stiffness: among the reactions the rigid model allows, the minimum of sum_i "
+              "|lambda_i|^2 / k_i over the longitudinal, lateral and normal components of every wheel")
+
+
+@dataclass(frozen=True)
+class SpatialWheelReaction:
+    """One wheel's reaction in 3-D (signs in the module docstring); [N], [m]."""
+
+    joint: str
+    radius_m: float
+    longitudinal_N: float
+    lateral_N: float
+    normal_N: float
+    contact_point_in_world_m: tuple
+    force_in_world_N: tuple
+    longitudinal_determinate: bool
+    lateral_determinate: bool
+    normal_determinate: bool
+    drive_torque_Nm: float
+    stiffness: float
+
+    @property
+    def friction_ratio(self) -> float:
+        """sqrt(longitudinal^2 + lateral^2) / normal [-]; inf where the wheel would lift (normal <= 0)."""
+        return math.hypot(self.longitudinal_N, self.lateral_N) / self.normal_N if self.normal_N > 0 else math.inf
+
+
+@dataclass(frozen=True, eq=False)
+class SpatialResult:
+    """A frozen 3-D observative result; :meth:`to_dict` gives the ``analyze --3d --json`` contract."""
+
+    rover: str
+    mode: str
+    accel_m_s2: float
+    total_torque_Nm: float
+    slope_deg: float
+    heading_deg: float
+    speed_m_s: float
+    terrain: str
+    wheels: tuple
+    axles: tuple
+    total_mass_kg: float
+    com_in_world_m: np.ndarray
+    gravity_in_world_m_s2: np.ndarray
+    kkt_residual: float
+    rank_deficiency: int
+    joint_accelerations: np.ndarray
+    q: np.ndarray
+    contacts: Contacts3D = field(repr=False)
+    warnings: tuple = ()
+
+    def normal_N(self) -> np.ndarray:
+        return np.array([w.normal_N for w in self.wheels])
+
+    def forces_in_world_N(self) -> np.ndarray:
+        return np.array([w.force_in_world_N for w in self.wheels])
+
+    def to_dict(self) -> dict:
+        wheels = []
+        for w in self.wheels:
+            wheels.append({
+                "joint": w.joint, "x_m": w.contact_point_in_world_m[0], "radius_m": w.radius_m,
+                "tangential_N": w.longitudinal_N, "normal_N": w.normal_N, "friction_ratio": w.friction_ratio,
+                "drive_torque_Nm": w.drive_torque_Nm, "tangential_determinate": w.longitudinal_determinate,
+                "normal_determinate": w.normal_determinate, "longitudinal_N": w.longitudinal_N,
+                "lateral_N": w.lateral_N, "contact_point_in_world_m": list(w.contact_point_in_world_m),
+                "force_in_world_N": list(w.force_in_world_N), "longitudinal_determinate": w.longitudinal_determinate,
+                "lateral_determinate": w.lateral_determinate, "relative_stiffness": w.stiffness})
+        return {"rover": self.rover, "model": "3d", "mode": self.mode, "accel_m_s2": self.accel_m_s2,
+                "total_torque_Nm": self.total_torque_Nm, "slope_deg": self.slope_deg, "heading_deg": self.heading_deg,
+                "speed_m_s": self.speed_m_s, "terrain": self.terrain, "total_mass_kg": self.total_mass_kg,
+                "com_in_world_m": list(self.com_in_world_m), "gravity_in_world_m_s2": list(self.gravity_in_world_m_s2),
+                "wheels": wheels, "axles": list(self.axles), "kkt_residual": self.kkt_residual,
+                "rank_deficiency": self.rank_deficiency, "resolution": RESOLUTION if self.rank_deficiency else None,
+                "warnings": [{"code": c, "message": m} for c, m in self.warnings]}
+
+
+class SpatialProblem:
+    """A 3-D observative problem at one state: settle once, then solve for accelerations, torques or splits.
+
+    Args:
+        rover: A rover loaded with ``spatial=True``.
+        terrain: A :class:`~rover_pin.terrain3d.Surface` (default flat ground).
+        x_m, y_m: Chassis origin [m]; yaw_deg: its heading (yaw from world +x about +z) [deg].
+        speed_m_s: Forward speed [m/s] along the rolling motion the wheels allow.
+        stiffness: Relative contact stiffness per wheel (front to rear), default equal.
+        couplings: Impose the URDF's <mimic> couplings.
+        external_forces: :class:`~rover_pin.loads.ExternalForce` loads.
+        q: A configuration to use instead of settling.
+    """
+
+    def __init__(self, rover: Rover, terrain: Surface | None = None, x_m: float = 0.0, y_m: float = 0.0,
+                 yaw_deg: float = 0.0, speed_m_s: float = 0.0, stiffness=None, couplings: bool = True,
+                 external_forces=(), q=None):
+        from .loads import generalized_forces
+
+        if not rover.spatial:
+            raise OptionError("spatial", False, "the 3-D analysis needs a rover loaded with spatial=True")
+        for name, value in (("x_m", x_m), ("y_m", y_m), ("yaw_deg", yaw_deg), ("speed_m_s", speed_m_s)):
+            if not math.isfinite(value):
+                raise OptionError(name, value, "must be a finite number")
+        self.rover, self.terrain = rover, Plane(0.0) if terrain is None else terrain
+        self.yaw_deg, self.speed_m_s = float(yaw_deg), float(speed_m_s)
+        self.stiffness = self._stiffness(stiffness)
+        q = settle3d(rover, self.terrain, x_m, y_m, math.radians(yaw_deg)) if q is None else np.asarray(q, float)
+        self.couplings = coupling_rows(rover) if couplings else np.zeros((0, rover.model.nv))
+        kin = contacts(rover, self.terrain, q)
+        self.forward = self._forward(kin)
+        if self.speed_m_s:
+            kin = contacts(rover, self.terrain, q, self._velocity(kin))
+        self.kin = kin
+        nv, nw, nc = rover.model.nv, len(rover.wheels), self.couplings.shape[0]
+        self.nv, self.nw, self.nc = nv, nw, nc
+        scale = 1.0 / float(np.max(np.diag(kin.mass_matrix)))
+        n = nv + 3 * nw + nc
+        K = np.zeros((n, n))
+        K[:nv, :nv] = kin.mass_matrix * scale
+        K[:nv, nv:nv + 3 * nw] = -kin.rows.T * scale
+        K[:nv, nv + 3 * nw:] = -self.couplings.T * scale
+        K[nv:nv + 3 * nw, :nv] = kin.rows
+        K[nv + 3 * nw:, :nv] = self.couplings
+        self.external_forces = tuple(external_forces)
+        self.r0 = np.zeros(n)
+        self.r0[:nv] = (generalized_forces(rover, q, self.external_forces) - kin.nonlinear_effects) * scale
+        self.r0[nv:nv + 3 * nw] = -kin.drift
+        self.torque_rhs = np.zeros((n, nw))
+        for i, wheel in enumerate(rover.wheels):
+            self.torque_rhs[wheel.idx_v, i] = wheel.axis_sign * scale
+        weights = np.zeros(n)
+        weights[nv:nv + 3 * nw] = np.repeat(1.0 / self.stiffness, 3)
+        self.kkt = KKT(K, weights)
+        self.x0 = self.kkt.solve(self.r0)
+        self.response = self.kkt.solve(self.torque_rhs)
+        self.axle_groups = axles(rover)
+
+    def _stiffness(self, stiffness) -> np.ndarray:
+        n = len(self.rover.wheels)
+        if stiffness is None:
+            return np.ones(n)
+        values = np.asarray([float(k) for k in stiffness])
+        if values.size != n or not np.all(np.isfinite(values)) or np.any(values <= 0):
+            raise OptionError("stiffness", list(stiffness), f"give {n} relative stiffnesses > 0, one per wheel "
+                              "(front to rear)")
+        return values
+
+    def _forward(self, kin: Contacts3D) -> np.ndarray:
+        """The rover's forward direction: the chassis x axis in the mean contact plane (unit, world frame)."""
+        normal = kin.frames_in_world[:, :, 2].mean(axis=0)
+        normal /= np.linalg.norm(normal)
+        x_axis = kin.chassis_rotation[:, 0]
+        forward = x_axis - (x_axis @ normal) * normal
+        return forward / np.linalg.norm(forward)
+
+    def _velocity(self, kin: Contacts3D) -> np.ndarray:
+        rows = np.vstack([kin.rows, self.couplings, self.forward @ kin.com_jacobian])
+        rhs = np.zeros(rows.shape[0])
+        rhs[-1] = self.speed_m_s
+        v = np.linalg.lstsq(rows, rhs, rcond=None)[0]
+        mismatch = float(np.linalg.norm(rows @ v - rhs)) / abs(self.speed_m_s)
+        if mismatch > CONSISTENCY_TOLERANCE:
+            raise SpecificationError(mismatch, "the wheels cannot all roll without slip at this speed (steered wheels "
+                                     "without a common centre of rotation, or coupled wheels of different radii)")
+        return v
+
+    def solve(self, accel_m_s2: float | None = None, torque_Nm: float | None = None, weights=None,
+              check: bool = True) -> SpatialResult:
+        """Solve for the forward COM acceleration ``accel_m_s2`` [m/s^2] (default 0) or the total torque."""
+        if accel_m_s2 is not None and torque_Nm is not None:
+            raise OptionError("accel_m_s2/torque_Nm", (accel_m_s2, torque_Nm), "give one of them, not both")
+        weights = split_weights(self.rover) if weights is None else np.asarray(weights, dtype=float)
+        per_torque = self.response @ weights
+        row, bias = self.forward @ self.kin.com_jacobian, float(self.forward @ self.kin.com_drift)
+        accel0 = float(row @ self.x0[:self.nv]) + bias
+        gain = float(row @ per_torque[:self.nv])
+        if torque_Nm is not None:
+            mode, torque = "torque", float(torque_Nm)
+            if not math.isfinite(torque):
+                raise OptionError("torque_Nm", torque, "must be finite")
+        else:
+            mode, target = "accel", float(0.0 if accel_m_s2 is None else accel_m_s2)
+            if not math.isfinite(target):
+                raise OptionError("accel_m_s2", target, "must be finite")
+            tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
+            if abs(gain) <= tiny:
+                raise SpecificationError(math.inf, "no drive torque changes the forward acceleration (the wheels "
+                                         "cannot roll: steered wheels without a common centre of rotation?)")
+            torque = (target - accel0) / gain
+        x = self.x0 + torque * per_torque
+        rhs = self.r0 + torque * (self.torque_rhs @ weights)
+        residual = float(np.linalg.norm(self.kkt.error(x, rhs)) / max(np.linalg.norm(rhs), 1e-300))
+        if check and residual > CONSISTENCY_TOLERANCE:
+            raise SpecificationError(residual, "the kinematic specifications contradict each other (the wheels "
+                                     "cannot all roll without slip here); drop the couplings (couplings=False)")
+        accel = float(row @ x[:self.nv]) + bias
+        return self._result(mode, x, torque, weights, accel, residual)
+
+    def _result(self, mode, x, torque, weights, accel, residual) -> SpatialResult:
+        nv = self.nv
+        kin = self.kin
+        unit = np.eye(x.size)
+        wheels = []
+        for i, wheel in enumerate(self.rover.wheels):
+            lam = x[nv + 3 * i:nv + 3 * i + 3]
+            flags = [self.kkt.determinate(unit[nv + 3 * i + k]) for k in range(3)]
+            wheels.append(SpatialWheelReaction(
+                joint=wheel.joint, radius_m=wheel.radius_m, longitudinal_N=float(lam[0]), lateral_N=float(lam[1]),
+                normal_N=float(lam[2]), contact_point_in_world_m=tuple(kin.contact_points_in_world_m[i].tolist()),
+                force_in_world_N=tuple((kin.frames_in_world[i] @ lam).tolist()), longitudinal_determinate=flags[0],
+                lateral_determinate=flags[1], normal_determinate=flags[2],
+                drive_torque_Nm=float(wheel.axis_sign * weights[i] * torque), stiffness=float(self.stiffness[i])))
+        axle_list = []
+        for group in self.axle_groups:
+            longitudinal, normal = np.zeros(x.size), np.zeros(x.size)
+            longitudinal[[nv + 3 * i for i in group]] = 1.0
+            normal[[nv + 3 * i + 2 for i in group]] = 1.0
+            axle_list.append({"x_m": float(np.mean(kin.contact_points_in_world_m[group, 0])),
+                              "joints": [self.rover.wheels[i].joint for i in group],
+                              "tangential_N": float(longitudinal @ x), "normal_N": float(normal @ x),
+                              "tangential_determinate": self.kkt.determinate(longitudinal),
+                              "normal_determinate": self.kkt.determinate(normal)})
+        slope = getattr(self.terrain, "slope_deg", float(np.degrees(np.arcsin(np.clip(self.forward[2], -1, 1)))))
+        return SpatialResult(
+            rover=self.rover.name, mode=mode, accel_m_s2=accel, total_torque_Nm=float(torque), slope_deg=slope,
+            heading_deg=self.yaw_deg, speed_m_s=self.speed_m_s, terrain=self.terrain.name, wheels=tuple(wheels),
+            axles=tuple(axle_list), total_mass_kg=self.rover.total_mass_kg, com_in_world_m=kin.com_in_world_m.copy(),
+            gravity_in_world_m_s2=np.array(self.rover.model.gravity.linear), kkt_residual=residual,
+            rank_deficiency=self.kkt.rank_deficiency, joint_accelerations=x[:nv].copy(), q=kin.q.copy(),
+            contacts=kin, warnings=tuple(self._warnings(wheels)))
+
+    def _warnings(self, wheels):
+        lifted = [w.joint for w in wheels if w.normal_N <= 0.0]
+        if lifted:
+            yield ("wheel-lift", f"the terrain would have to pull {', '.join(lifted)} down (normal load <= 0): the "
+                   "wheel lifts and the rigid-contact answer does not hold")
+
+
+def analyze3d(rover: Rover, terrain: Surface | None = None, *, accel_m_s2=None, torque_Nm=None, alpha=None,
+              split=None, **problem) -> SpatialResult:
+    """3-D observative reactions (see :class:`SpatialProblem` for the problem's arguments)."""
+    solver = SpatialProblem(rover, terrain, **problem)
+    return solver.solve(accel_m_s2=accel_m_s2, torque_Nm=torque_Nm, weights=split_weights(rover, alpha, split))

@@ -1,0 +1,165 @@
+"""Static stability in 3-D: the support-polygon margin of a result, and the envelope of slopes over headings.
+
+**Envelope.** A rover standing on a plane of slope s at heading psi (:mod:`rover_pin.terrain3d`) keeps its pose
+relative to the plane, so its KKT matrix is that of flat ground; only gravity turns. In the rover's frame gravity is
+g (-sin s cos psi, sin s sin psi, -cos s), and every reaction is linear in it (at rest, with the forward acceleration
+held at zero by the drive torque). So each reaction is g (c sin s + d cos s), with c and d from three solves with unit
+gravity along the rover's axes. A wheel lifts where its normal load reaches zero, tan s = -d_n / c_n; with a
+friction coefficient mu, the friction limit is the smallest tan s >= 0 where |c_t tan s + d_t| = mu (c_n tan s + d_n),
+a quadratic. The envelope is the smaller of the two per heading. Where the model does not determine the normal loads
+(a rigid chassis on four wheels), they are the equal-stiffness ones (:mod:`rover_pin.spatial`), and the output says so.
+
+**Margin.** The distance [m] from the COM to the nearest edge of the support polygon (the convex hull of the contact
+points), both projected along the resultant of gravity and the inertial force -M a_com onto a plane normal to it;
+> 0 inside. The edge is named by its two wheels.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .spatial import RESOLUTION, SpatialProblem, SpatialResult
+
+G = 9.81
+
+
+def support_margin(result: SpatialResult, rover) -> dict:
+    """The COM's distance to the support polygon's nearest edge [m] (see the module docstring)."""
+    points = np.array([w.contact_point_in_world_m for w in result.wheels])
+    accel = _com_acceleration(result)
+    direction = result.total_mass_kg * (result.gravity_in_world_m_s2 - accel)
+    direction = direction / np.linalg.norm(direction)
+    basis = np.linalg.svd(np.eye(3) - np.outer(direction, direction))[0][:, :2]  # the plane normal to the resultant
+    flat_points, com = points @ basis, result.com_in_world_m @ basis
+    hull = _convex_hull(flat_points)
+    if len(hull) < 3:
+        return {"stability_margin_m": None, "stability_margin_edge": None,
+                "stability_margin_note": "the contact points are collinear: no support polygon"}
+    best = (math.inf, None)
+    for k in range(len(hull)):
+        i, j = hull[k], hull[(k + 1) % len(hull)]
+        edge = flat_points[j] - flat_points[i]
+        inward = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)  # counter-clockwise hull: left is inside
+        distance = float(inward @ (com - flat_points[i]))
+        if distance < best[0]:
+            best = (distance, f"{rover.wheels[i].joint}-{rover.wheels[j].joint}")
+    return {"stability_margin_m": best[0], "stability_margin_edge": best[1]}
+
+
+def _com_acceleration(result: SpatialResult) -> np.ndarray:
+    kin = result.contacts
+    return kin.com_jacobian @ result.joint_accelerations + kin.com_drift
+
+
+def _convex_hull(points: np.ndarray) -> list[int]:
+    """Indices of the 2-D convex hull, counter-clockwise (Andrew's monotone chain)."""
+    order = sorted(range(len(points)), key=lambda k: (points[k][0], points[k][1]))
+
+    def cross(o, a, b):
+        return (points[a][0] - points[o][0]) * (points[b][1] - points[o][1]) - (
+            points[a][1] - points[o][1]) * (points[b][0] - points[o][0])
+
+    lower, upper = [], []
+    for k in order:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], k) <= 1e-12:
+            lower.pop()
+        lower.append(k)
+    for k in reversed(order):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], k) <= 1e-12:
+            upper.pop()
+        upper.append(k)
+    return lower[:-1] + upper[:-1]
+
+
+def gravity_responses(rover, weights=None, stiffness=None) -> dict:
+    """Reactions per unit gravity along the rover's x, y, z axes at rest on flat ground, forward accel held at 0.
+
+    Returns {"normal", "longitudinal", "lateral"}: arrays (3, n_wheels) [N per m/s^2], and the problem.
+    """
+    import pinocchio as pin
+
+    from .observative import split_weights
+
+    problem = SpatialProblem(rover, stiffness=stiffness)
+    weights = split_weights(rover) if weights is None else np.asarray(weights, dtype=float)
+    model = pin.Model(rover.model)  # a copy: gravity is turned on it, not on the rover's model
+    data = model.createData()
+    q, nv, nw = problem.kin.q, problem.nv, problem.nw
+    scale = 1.0 / float(np.max(np.diag(problem.kin.mass_matrix)))
+    per_torque = problem.response @ weights
+    row = problem.forward @ problem.kin.com_jacobian
+    columns = []
+    for axis in np.eye(3):
+        model.gravity = pin.Motion(axis, np.zeros(3))
+        rhs = np.zeros_like(problem.r0)
+        rhs[:nv] = -pin.computeGeneralizedGravity(model, data, q) * scale
+        x = problem.kkt.solve(rhs)
+        x = x - (row @ x[:nv]) / (row @ per_torque[:nv]) * per_torque  # the torque that holds the rover still
+        columns.append(x[nv:nv + 3 * nw].reshape(nw, 3))
+    stacked = np.array(columns)  # (3 gravity axes, wheels, 3 components)
+    normal_determinate = all(problem.kkt.determinate(np.eye(problem.r0.size)[nv + 3 * i + 2]) for i in range(nw))
+    return {"longitudinal": stacked[:, :, 0], "lateral": stacked[:, :, 1], "normal": stacked[:, :, 2],
+            "normal_determinate": normal_determinate, "problem": problem}
+
+
+def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffness=None) -> dict:
+    """The largest slope per heading before a wheel lifts (or, with ``mu``, slips); the JSON contract."""
+    responses = gravity_responses(rover, weights, stiffness)
+    out = []
+    for heading in headings_deg:
+        psi = math.radians(heading)
+        mix = np.array([-math.cos(psi), math.sin(psi), 0.0])  # the sin(s) part of gravity in the rover frame
+        c_n, d_n = G * mix @ responses["normal"], -G * responses["normal"][2]
+        lift = np.where(c_n < 0, np.arctan2(d_n, -c_n), math.pi / 2)
+        wheel = int(np.argmin(lift))
+        best = (float(lift[wheel]), "wheel-lift", rover.wheels[wheel].joint)
+        if mu is not None:
+            c_t = G * np.stack([mix @ responses["longitudinal"], mix @ responses["lateral"]], axis=1)
+            d_t = -G * np.stack([responses["longitudinal"][2], responses["lateral"][2]], axis=1)
+            for i in range(len(rover.wheels)):
+                s = _friction_limit(c_t[i], d_t[i], c_n[i], d_n[i], mu)
+                if s < best[0]:
+                    best = (s, "friction", rover.wheels[i].joint)
+        out.append({"heading_deg": float(heading), "max_slope_deg": math.degrees(best[0]), "limit": best[1],
+                    "limiting_wheel": best[2]})
+    return {"rover": rover.name, "mu": mu, "headings": out, "normal_loads_determinate":
+            responses["normal_determinate"], "resolution": None if responses["normal_determinate"] else RESOLUTION}
+
+
+def _friction_limit(c_t, d_t, c_n, d_n, mu) -> float:
+    """Smallest slope [rad] >= 0 where |c_t t + d_t| = mu (c_n t + d_n), t = tan(s), before the wheel lifts."""
+    if np.linalg.norm(d_t) >= mu * d_n:
+        return 0.0
+    a = c_t @ c_t - mu**2 * c_n**2
+    b = 2.0 * (c_t @ d_t - mu**2 * c_n * d_n)
+    c = d_t @ d_t - mu**2 * d_n**2
+    if abs(a) < 1e-12 * max(1.0, abs(b), abs(c)):
+        roots = [-c / b] if abs(b) > 0 else []
+    else:
+        disc = b * b - 4 * a * c
+        roots = [] if disc < 0 else [(-b - math.sqrt(disc)) / (2 * a), (-b + math.sqrt(disc)) / (2 * a)]
+    valid = [t for t in roots if t >= 0 and c_n * t + d_n > 0]
+    return math.atan(min(valid)) if valid else math.pi / 2
+
+
+def envelope_figure(result: dict, paths) -> None:
+    """Polar figure: heading (angle, 0 = facing uphill, counter-clockwise) against the largest slope [deg]."""
+    from .studies.figures import _figure, _save
+
+    plt = _figure()
+    fig = plt.figure(figsize=(5.6, 5.6))
+    ax = fig.add_subplot(projection="polar")
+    headings = np.radians([h["heading_deg"] for h in result["headings"]])
+    slopes = np.array([h["max_slope_deg"] for h in result["headings"]])
+    ax.plot(np.append(headings, headings[:1]), np.append(slopes, slopes[:1]), "-", color="0.2", lw=1.2)
+    for limit, marker, color in (("wheel-lift", "o", "C0"), ("friction", "s", "C3")):
+        mask = np.array([h["limit"] == limit for h in result["headings"]])
+        if mask.any():
+            ax.plot(headings[mask], slopes[mask], marker, color=color, ms=4, label=limit)
+    ax.set_theta_zero_location("N")
+    ax.set_title(f"{result['rover']}: largest static slope [deg] against heading"
+                 + (f" (mu = {result['mu']:g})" if result["mu"] is not None else ""), fontsize=10)
+    ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=8, frameon=False)
+    _save(fig, plt, paths)

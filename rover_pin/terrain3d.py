@@ -1,0 +1,205 @@
+"""Terrains in 3-D: a surface z = h(x, y) [m] in the world frame (REP 103: x forward, y left, z up).
+
+Frames and signs (defined once here):
+    * A **plane** of ``slope_deg`` rises along world +x: h = tan(slope) x. The rover's **heading** is the yaw of the
+      chassis x axis from world +x about +z: heading 0 drives straight uphill, 90 traverses with the rover's left
+      side downhill.
+    * The unit **normal** points out of the ground: n = (-h_x, -h_y, 1) / sqrt(1 + h_x^2 + h_y^2).
+    * ``normal_derivative`` is dn/dP, the 3x3 derivative of the normal with the point P = (x, y, z) (the shape
+      operator; zero along z): for n = m / s with m = (-h_x, -h_y, 1) and s = |m|,
+      dn/dx = (dm/dx - n (n · dm/dx)) / s, dm/dx = (-h_xx, -h_xy, 0), and likewise for y.
+    * A **heightmap** is a regular grid interpolated by a bicubic spline (scipy's RectBivariateSpline, C2), so that
+      the normal and its derivative are continuous.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import TerrainError
+
+
+class Surface:
+    """Base class: h(x, y) with its gradient and Hessian; normals and their derivative follow."""
+
+    name = "surface"
+
+    def height(self, x: float, y: float) -> float:
+        raise NotImplementedError
+
+    def gradient(self, x: float, y: float) -> tuple[float, float]:
+        raise NotImplementedError
+
+    def hessian(self, x: float, y: float) -> tuple[float, float, float]:
+        """(h_xx, h_xy, h_yy) [1/m]."""
+        raise NotImplementedError
+
+    def bounds_m(self):
+        """((x_min, x_max), (y_min, y_max)) where the surface is defined [m]."""
+        return ((-math.inf, math.inf), (-math.inf, math.inf))
+
+    def normal(self, x: float, y: float) -> np.ndarray:
+        hx, hy = self.gradient(x, y)
+        m = np.array([-hx, -hy, 1.0])
+        return m / np.linalg.norm(m)
+
+    def normal_derivative(self, x: float, y: float) -> np.ndarray:
+        hx, hy = self.gradient(x, y)
+        hxx, hxy, hyy = self.hessian(x, y)
+        m = np.array([-hx, -hy, 1.0])
+        s = float(np.linalg.norm(m))
+        n = m / s
+        out = np.zeros((3, 3))
+        for column, dm in ((0, np.array([-hxx, -hxy, 0.0])), (1, np.array([-hxy, -hyy, 0.0]))):
+            out[:, column] = (dm - n * (n @ dm)) / s
+        return out
+
+    def check_inside(self, x: float, y: float, what: str) -> None:
+        (x0, x1), (y0, y1) = self.bounds_m()
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise TerrainError(self.name, f"{what} at (x, y) = ({x:.3f}, {y:.3f}) m is off the terrain, which spans "
+                               f"x in [{x0:.3f}, {x1:.3f}] m and y in [{y0:.3f}, {y1:.3f}] m; move the rover or "
+                               "extend the map")
+
+    def signed_distance_m(self, point) -> float:
+        """Height of a point above the surface along the normal [m] (exact for a plane, first order otherwise)."""
+        x, y, z = (float(c) for c in point)
+        return (z - self.height(x, y)) * float(self.normal(x, y)[2])
+
+
+class Plane(Surface):
+    """The plane through the world origin rising by ``slope_deg`` [deg] along world +x (0 is flat ground)."""
+
+    def __init__(self, slope_deg: float = 0.0):
+        if not math.isfinite(slope_deg) or abs(slope_deg) >= 89.0:
+            raise TerrainError("slope", f"slope {slope_deg} deg must be finite and within (-89, 89) deg")
+        self.slope_deg = float(slope_deg)
+        self._tan = math.tan(math.radians(slope_deg))
+
+    @property
+    def name(self):
+        return "flat" if self.slope_deg == 0.0 else f"slope {self.slope_deg:g} deg"
+
+    def height(self, x, y):
+        return self._tan * x
+
+    def gradient(self, x, y):
+        return self._tan, 0.0
+
+    def hessian(self, x, y):
+        return 0.0, 0.0, 0.0
+
+    def normal_derivative(self, x, y):
+        return np.zeros((3, 3))
+
+    def signed_distance_m(self, point) -> float:
+        return float(np.asarray(point, dtype=float) @ self.normal(0.0, 0.0))
+
+
+class Extruded(Surface):
+    """A planar terrain (:mod:`rover_pin.terrain`) z = h(x), extruded along world y."""
+
+    def __init__(self, profile):
+        self.profile = profile
+
+    @property
+    def name(self):
+        return f"{self.profile.name} (extruded along y)"
+
+    def height(self, x, y):
+        return float(self.profile.height(x))
+
+    def gradient(self, x, y):
+        return float(self.profile.dheight(x)), 0.0
+
+    def hessian(self, x, y):
+        return float(self.profile.d2height(x)), 0.0, 0.0
+
+    def bounds_m(self):
+        return (self.profile.x_range_m(), (-math.inf, math.inf))
+
+
+class Heightmap(Surface):
+    """A regular grid of heights, interpolated by a bicubic spline.
+
+    Args:
+        x_m: (nx,) strictly increasing [m], nx >= 4.
+        y_m: (ny,) strictly increasing [m], ny >= 4.
+        z_m: (ny, nx) heights [m], finite.
+        source: Where the grid came from (for messages).
+    """
+
+    def __init__(self, x_m, y_m, z_m, source: str = "heightmap"):
+        from scipy.interpolate import RectBivariateSpline
+
+        self.source = str(source)
+        x, y, z = (np.asarray(a, dtype=float) for a in (x_m, y_m, z_m))
+        if x.ndim != 1 or y.ndim != 1 or x.size < 4 or y.size < 4:
+            raise TerrainError(source, "a heightmap needs at least 4 x and 4 y values")
+        if z.shape != (y.size, x.size):
+            raise TerrainError(source, f"z_m has shape {z.shape}; expected (ny, nx) = ({y.size}, {x.size})")
+        if np.any(np.diff(x) <= 0) or np.any(np.diff(y) <= 0):
+            raise TerrainError(source, "x_m and y_m must be strictly increasing")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            raise TerrainError(source, "x_m and y_m must be finite")
+        if not np.all(np.isfinite(z)):
+            bad = np.argwhere(~np.isfinite(z))[0]
+            raise TerrainError(source, f"the map has holes (NaN or infinite heights), first at x = {x[bad[1]]:.3f} "
+                               f"m, y = {y[bad[0]]:.3f} m; fill them")
+        self._spline = RectBivariateSpline(x, y, z.T, kx=3, ky=3)
+        self._bounds = ((float(x[0]), float(x[-1])), (float(y[0]), float(y[-1])))
+
+    @property
+    def name(self):
+        return f"heightmap {Path(self.source).name}"
+
+    def _ev(self, x, y, dx=0, dy=0) -> float:
+        return float(self._spline.ev(x, y, dx=dx, dy=dy))
+
+    def height(self, x, y):
+        return self._ev(x, y)
+
+    def gradient(self, x, y):
+        return self._ev(x, y, 1, 0), self._ev(x, y, 0, 1)
+
+    def hessian(self, x, y):
+        return self._ev(x, y, 2, 0), self._ev(x, y, 1, 1), self._ev(x, y, 0, 2)
+
+    def bounds_m(self):
+        return self._bounds
+
+    @classmethod
+    def from_file(cls, path) -> "Heightmap":
+        """A heightmap from ``.npz`` (arrays x_m (nx), y_m (ny), z_m (ny, nx)) or a CSV of x_m,y_m,z_m rows on a
+        regular grid (any order)."""
+        path = Path(path)
+        if not path.is_file():
+            raise TerrainError(path, "heightmap file not found; give an .npz (x_m, y_m, z_m) or a CSV x_m,y_m,z_m")
+        if path.suffix.lower() == ".npz":
+            try:
+                with np.load(path, allow_pickle=False) as data:
+                    return cls(data["x_m"], data["y_m"], data["z_m"], source=str(path))
+            except TerrainError:
+                raise
+            except Exception as e:  # noqa: BLE001 - zipfile and numpy raise many kinds of errors
+                raise TerrainError(path, f"is not a heightmap .npz with x_m, y_m, z_m ({type(e).__name__})") from e
+        from .io import read_csv_numbers
+
+        try:
+            rows = read_csv_numbers(path)
+        except (OSError, UnicodeDecodeError, ValueError) as e:
+            raise TerrainError(path, f"{e}; expected columns x_m,y_m,z_m") from e
+        if rows.ndim != 2 or rows.shape[1] != 3 or rows.shape[0] < 16:
+            raise TerrainError(path, "a heightmap CSV needs columns x_m,y_m,z_m and at least 4 x 4 grid points")
+        xs, ys = np.unique(rows[:, 0]), np.unique(rows[:, 1])
+        if xs.size * ys.size != rows.shape[0]:
+            raise TerrainError(path, f"the points are not a regular grid ({rows.shape[0]} points, {xs.size} x "
+                               f"values, {ys.size} y values); give every (x, y) pair of the grid once")
+        z = np.full((ys.size, xs.size), np.nan)
+        z[np.searchsorted(ys, rows[:, 1]), np.searchsorted(xs, rows[:, 0])] = rows[:, 2]
+        if np.isnan(z).sum() > np.isnan(rows[:, 2]).sum():
+            raise TerrainError(path, "the points are not a regular grid (a pair repeats); give every (x, y) once")
+        return cls(xs, ys, z, source=str(path))

@@ -1,0 +1,305 @@
+"""3-D observative analysis, checked against derivations that do not use the code under test: global force and
+moment balance, the plane distribution of equal-stiffness loads, tip limits by hand statics, a hand rank count on a
+rocker-bogie, the planar model as the limit, drift terms by finite differences, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rover_pin.model import load_rover, rover_from_urdf_bytes
+from rover_pin.observative import analyze
+from rover_pin.spatial import SpatialProblem, analyze3d
+from rover_pin.terrain import Profile
+from rover_pin.terrain3d import Extruded, Heightmap, Plane
+from rover_pin.urdf_build import RoverSpec, WheelSpec, build_urdf
+from tests.conftest import run_cli
+from tests.rocker_bogie import rocker_bogie_urdf
+
+G = 9.81
+
+
+def four_wheeler(com=(0.0, 0.0, 0.1), half_track=0.35, front=0.4, rear=-0.4, radius=0.12, spatial=True):
+    """A rigid, uncoupled four-wheel rover: wheels 2 kg, chassis 30 kg with its COM at ``com`` (chassis frame)."""
+    wheels = [WheelSpec(f"{name}_wheel_joint", (x, y, -0.05), radius, 0.1, 2.0)
+              for name, x, y in (("fl", front, half_track), ("fr", front, -half_track), ("rl", rear, half_track),
+                                 ("rr", rear, -half_track))]
+    urdf = build_urdf(RoverSpec("four", 30.0, (0.9, 0.6, 0.2), wheels, chassis_com_m=com))
+    return rover_from_urdf_bytes(urdf.encode(), spatial=spatial)
+
+
+def wrench_residuals(result, rover):
+    """Static balance by hand: sum F_i + m g = 0 and sum (P_i - c) x F_i = 0 about the COM c (no motion)."""
+    forces = result.forces_in_world_N()
+    points = np.array([w.contact_point_in_world_m for w in result.wheels])
+    weight = rover.total_mass_kg * result.gravity_in_world_m_s2
+    force = forces.sum(axis=0) + weight
+    moment = np.cross(points - result.com_in_world_m, forces).sum(axis=0)
+    scale = rover.total_mass_kg * G
+    return np.linalg.norm(force) / scale, np.linalg.norm(moment) / (scale * 1.0)
+
+
+def bumpy_map(seed: int) -> Heightmap:
+    rng = np.random.default_rng(seed)
+    x, y = np.linspace(-3, 3, 41), np.linspace(-3, 3, 43)
+    a, b, c = rng.uniform(-0.05, 0.05, 3)
+    z = a * np.sin(1.1 * x)[None, :] + b * np.cos(0.9 * y)[:, None] + c * np.outer(y, x) * 0.1
+    return Heightmap(x, y, z, source=f"bumps{seed}")
+
+
+# --- balance ----------------------------------------------------------------------------------------------------
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(slope=st.floats(-25, 25), heading=st.floats(0, 360))
+def test_static_balance_on_planes_at_random_headings(slope, heading):
+    rover = four_wheeler(com=(0.05, -0.03, 0.12))
+    result = analyze3d(rover, Plane(slope), yaw_deg=heading)
+    force, moment = wrench_residuals(result, rover)
+    assert force < 1e-9 and moment < 1e-9
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_static_balance_of_a_rocker_bogie_on_heightmaps(tmp_path, seed):
+    (tmp_path / "rb.urdf").write_text(rocker_bogie_urdf())
+    rover = load_rover(tmp_path / "rb.urdf", spatial=True)
+    result = analyze3d(rover, bumpy_map(seed), x_m=0.3, y_m=-0.2, yaw_deg=20.0 * seed)
+    force, moment = wrench_residuals(result, rover)
+    assert force < 1e-9 and moment < 1e-9
+    assert np.max(np.abs(result.contacts.gaps_m)) < 1e-9  # every wheel on the ground
+
+
+# --- equal stiffness ---------------------------------------------------------------------------------------------
+
+
+def test_rigid_four_wheeler_loads_form_a_plane_distribution():
+    """Minimising sum N_i^2 under the three normal equilibrium equations (vertical force, roll and pitch moments
+    about a point of the ground plane, where the in-plane forces have no moment) gives, by Lagrange,
+    N_i = A + B x_i + C y_i. Four points, three parameters: the fit must be exact."""
+    rover = four_wheeler(com=(0.11, 0.07, 0.1), front=0.45, rear=-0.35, half_track=0.3)
+    for slope, heading in ((0.0, 0.0), (12.0, 35.0), (-8.0, 200.0)):
+        result = analyze3d(rover, Plane(slope), yaw_deg=heading)
+        assert not any(w.normal_determinate for w in result.wheels)  # statically indeterminate
+        points = np.array([w.contact_point_in_world_m for w in result.wheels])
+        frame = result.contacts.frames_in_world[0]
+        local = (points - points.mean(axis=0)) @ frame[:, :2]  # coordinates in the ground plane
+        design = np.column_stack([np.ones(4), local])
+        coeffs, *_ = np.linalg.lstsq(design, result.normal_N(), rcond=None)
+        assert design @ coeffs == pytest.approx(result.normal_N(), rel=1e-9, abs=1e-9)
+        assert sum(result.normal_N()) == pytest.approx(rover.total_mass_kg * G * math.cos(math.radians(slope)),
+                                                       rel=1e-9)
+
+
+def test_stiffness_weights_the_undetermined_share_only():
+    """A rigid four-wheeler's normals are undetermined along one twist (+, -, -, +): stiffening one diagonal makes
+    it carry more, while the axle totals (set by the pitch balance) stay."""
+    rover = four_wheeler(com=(0.05, 0.0, 0.1))
+    equal = analyze3d(rover, Plane(5.0), yaw_deg=60.0)
+    stiff = analyze3d(rover, Plane(5.0), yaw_deg=60.0, stiffness=[4, 1, 1, 4])
+    diagonal = [0, 3]
+    assert stiff.normal_N()[diagonal].sum() > equal.normal_N()[diagonal].sum() + 1.0
+    for a, b in zip(stiff.axles, equal.axles):
+        assert a["normal_determinate"] and a["normal_N"] == pytest.approx(b["normal_N"], rel=1e-9)
+    force, moment = wrench_residuals(stiff, rover)
+    assert force < 1e-9 and moment < 1e-9
+
+
+# --- tip limits by hand statics ------------------------------------------------------------------------------------
+
+
+def test_envelope_matches_hand_statics_for_a_symmetric_rover():
+    """Across the slope both uphill wheels unload together at tan s = (track / 2) / h; facing uphill the front
+    pair unloads at tan s = b_rear / h, with h the COM height above the ground and b_rear the COM's distance to the
+    rear (downhill) axle, both in the rover's frame."""
+    from rover_pin.stability import envelope
+
+    # Across: a rover symmetric front/rear and left/right (COM centred), so that both uphill wheels unload together.
+    rover = four_wheeler(com=(0.0, 0.0, 0.15), front=0.4, rear=-0.4, half_track=0.35, radius=0.12)
+    h = float(SpatialProblem(rover).kin.com_in_world_m[2])  # the ground is z = 0 on flat ground
+    slopes = {s["heading_deg"]: s for s in envelope(rover, [90.0, 270.0])["headings"]}
+    assert math.tan(math.radians(slopes[90.0]["max_slope_deg"])) == pytest.approx(0.35 / h, rel=1e-9)
+    assert math.tan(math.radians(slopes[270.0]["max_slope_deg"])) == pytest.approx(0.35 / h, rel=1e-9)
+    # Facing uphill or downhill: the COM 0.06 m forward, so b_rear = 0.46 m and b_front = 0.34 m (plus the wheels).
+    rover = four_wheeler(com=(0.06, 0.0, 0.15), front=0.4, rear=-0.4, half_track=0.35, radius=0.12)
+    problem = SpatialProblem(rover)
+    h, com_x = float(problem.kin.com_in_world_m[2]), float(problem.kin.com_in_world_m[0])
+    rear_x, front_x = (float(problem.kin.contact_points_in_world_m[k, 0]) for k in (2, 0))
+    slopes = {s["heading_deg"]: s for s in envelope(rover, [0.0, 180.0])["headings"]}
+    assert math.tan(math.radians(slopes[0.0]["max_slope_deg"])) == pytest.approx((com_x - rear_x) / h, rel=1e-9)
+    assert math.tan(math.radians(slopes[180.0]["max_slope_deg"])) == pytest.approx((front_x - com_x) / h, rel=1e-9)
+    assert slopes[0.0]["limiting_wheel"].startswith("f") and slopes[180.0]["limiting_wheel"].startswith("r")
+    # and the analysis at that slope puts the lifting wheels at zero load
+    at_limit = analyze3d(rover, Plane(slopes[0.0]["max_slope_deg"]), yaw_deg=0.0)
+    assert at_limit.normal_N()[:2] == pytest.approx([0.0, 0.0], abs=1e-7)
+
+
+def test_friction_limit_by_hand():
+    """A rover with its COM centred, facing uphill, held by equal torques: each wheel pushes m g sin s / 4 up the
+    slope. The front pair carries N_f = m g (b cos s - h sin s) / (2 L) (moments about the rear contact line, wheel
+    base L = 2 b), so the front needs |F| / N = mu first: (L / 2) tan s = mu (b - h tan s), i.e.
+    tan s = mu b / (L / 2 + mu h)."""
+    from rover_pin.stability import envelope
+
+    rover = four_wheeler(com=(0.0, 0.0, 0.15))
+    h = float(SpatialProblem(rover).kin.com_in_world_m[2])
+    mu, b, wheelbase = 0.3, 0.4, 0.8
+    out = envelope(rover, [0.0], mu=mu)["headings"][0]
+    assert out["limit"] == "friction" and out["limiting_wheel"].startswith("f")
+    assert math.tan(math.radians(out["max_slope_deg"])) == pytest.approx(mu * b / (wheelbase / 2 + mu * h), rel=1e-9)
+
+
+# --- a rocker-bogie with its differential ---------------------------------------------------------------------------
+
+
+def test_rocker_bogie_determinacy_by_hand_rank_count(tmp_path):
+    """Moments about a point of the ground plane: the normal loads (6) enter the vertical force, roll and pitch of
+    the whole rover, the two bogie pivots and the differential (6 equations): determined. The longitudinal ones
+    follow from each wheel's drive torque: determined. The lateral ones (6) only enter the lateral force and the yaw
+    moment (2 equations): a 4-dimensional indeterminacy."""
+    (tmp_path / "rb.urdf").write_text(rocker_bogie_urdf())
+    rover = load_rover(tmp_path / "rb.urdf", spatial=True)
+    result = SpatialProblem(rover, Plane(6.0), yaw_deg=30.0).solve(torque_Nm=3.0)
+    assert result.rank_deficiency == 4
+    assert all(w.normal_determinate and w.longitudinal_determinate for w in result.wheels)
+    assert not any(w.lateral_determinate for w in result.wheels)
+
+
+# --- the planar model as a limit ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name, accel, slope", [("juno", 0.3, 0.0), ("juno", -0.2, 7.0), ("rover2d", 0.25, 4.0)])
+def test_planar_limit(name, accel, slope):
+    """On a plane with heading 0 and a left/right symmetric rover, what the planar model determines is the same."""
+    from rover_pin.terrain import Slope
+
+    planar = analyze(load_rover(name), Slope(slope), accel_m_s2=accel)
+    spatial = analyze3d(load_rover(name, spatial=True), Plane(slope), accel_m_s2=accel)
+    assert spatial.total_torque_Nm == pytest.approx(planar.total_torque_Nm, rel=1e-9)
+    for p_axle, s_axle in zip(planar.axles, spatial.axles):
+        if p_axle.normal_determinate:
+            assert s_axle["normal_N"] == pytest.approx(p_axle.normal_N, rel=1e-9)
+        if p_axle.tangential_determinate:
+            assert s_axle["tangential_N"] == pytest.approx(p_axle.tangential_N, rel=1e-9, abs=1e-9)
+    for p_wheel, s_wheel in zip(planar.wheels, spatial.wheels):
+        if p_wheel.normal_determinate:
+            assert s_wheel.normal_N == pytest.approx(p_wheel.normal_N, rel=1e-9)
+        if p_wheel.tangential_determinate:
+            assert s_wheel.longitudinal_N == pytest.approx(p_wheel.tangential_N, rel=1e-9, abs=1e-9)
+
+
+def test_extruded_profile_reproduces_the_planar_profile_analysis(rover2d):
+    x = np.linspace(-2.0, 6.0, 401)
+    profile = Profile(x, 0.1 * np.sin(1.3 * x))
+    planar = analyze(rover2d, profile, accel_m_s2=0.2, speed_m_s=0.5, x_m=2.0)
+    spatial = analyze3d(load_rover("rover2d", spatial=True), Extruded(profile), accel_m_s2=0.2, speed_m_s=0.5, x_m=2.0)
+    assert spatial.normal_N() == pytest.approx(planar.normal_N(), rel=1e-8)
+    assert [w.longitudinal_N for w in spatial.wheels] == pytest.approx(list(planar.tangential_N()), rel=1e-8)
+    assert spatial.total_torque_Nm == pytest.approx(planar.total_torque_Nm, rel=1e-8)
+
+
+# --- drift terms by finite differences ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("surface", [Plane(9.0), bumpy_map(5)], ids=["plane", "heightmap"])
+def test_drift_terms_by_finite_differences(tmp_path, surface):
+    """For each wheel, with v keeping its contact point at rest (its three rows zero) and any a, the central
+    difference of d/dt (rows v) along q(t), v(t) = v + a t converges at second order to rows a + drift. (On uneven
+    ground no motion keeps all six wheels from slipping at once, so each wheel is checked on its own.)"""
+    import pinocchio as pin
+
+    from rover_pin.contact3d import contacts
+
+    (tmp_path / "rb.urdf").write_text(rocker_bogie_urdf())
+    rover = load_rover(tmp_path / "rb.urdf", spatial=True)
+    q = SpatialProblem(rover, surface, x_m=0.2, y_m=0.1, yaw_deg=25.0).kin.q
+    rng = np.random.default_rng(0)
+    base = contacts(rover, surface, q)
+    for i in range(len(rover.wheels)):
+        rows = base.rows[3 * i:3 * i + 3]
+        null = np.linalg.svd(rows)[2][3:].T
+        v = null @ rng.normal(size=null.shape[1])
+        v *= 1.0 / np.linalg.norm(v)
+        a = rng.normal(size=rover.model.nv)
+        exact = contacts(rover, surface, q, v)
+        predicted = exact.rows[3 * i:3 * i + 3] @ a + exact.drift[3 * i:3 * i + 3]
+
+        def g(t, v=v, a=a, i=i):
+            vt = v + a * t
+            kin = contacts(rover, surface, pin.integrate(rover.model, q, v * t + 0.5 * a * t * t), vt)
+            return kin.rows[3 * i:3 * i + 3] @ vt
+
+        errors = [np.max(np.abs((g(h) - g(-h)) / (2 * h) - predicted)) for h in (1e-3, 5e-4)]
+        assert errors[-1] < 1e-4 * max(1.0, np.max(np.abs(predicted))), rover.wheels[i].joint
+        assert errors[1] < errors[0] / 3.0  # second order: halving h divides the error by about 4
+
+
+# --- the command line and bad input --------------------------------------------------------------------------------
+
+
+def test_cross_slope_loads_the_downhill_pair_more(cli):
+    out = cli("analyze", "juno", "--3d", "--slope", "10", "--heading", "90", "--json")
+    assert out.status == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["model"] == "3d" and data["heading_deg"] == 90.0
+    wheels = {w["joint"]: w for w in data["wheels"]}
+    for axle in ("front", "rear"):
+        left, right = wheels[f"{axle}_left_wheel_joint"], wheels[f"{axle}_right_wheel_joint"]
+        assert left["normal_N"] > right["normal_N"] + 100.0  # heading 90: the left side is downhill
+        assert left["lateral_N"] < 0 and right["lateral_N"] < 0  # the ground pushes the rover uphill (to its right)
+    total = np.sum([w["force_in_world_N"] for w in data["wheels"]], axis=0)
+    assert total == pytest.approx([0.0, 0.0, data["total_mass_kg"] * G], abs=1e-8)
+    for key in ("com_in_world_m", "gravity_in_world_m_s2", "resolution"):
+        assert key in data
+    assert "stability_margin_edge" in data["indicators"]
+    table = cli("analyze", "juno", "--3d", "--slope", "10", "--heading", "90")
+    assert "equal contact stiffness" in table.stdout
+
+
+def test_stability_command(cli, tmp_path):
+    out = cli("stability", "juno", "--headings", "0:180:5", "--mu", "0.6", "--plot", tmp_path / "env.svg", "--json")
+    assert out.status == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["rover"] == "juno_a" and data["mu"] == 0.6 and len(data["headings"]) == 5
+    for h in data["headings"]:
+        assert set(h) >= {"heading_deg", "max_slope_deg", "limit", "limiting_wheel"}
+        assert h["limit"] in ("wheel-lift", "friction") and 0.0 <= h["max_slope_deg"] <= 90.0
+    assert (tmp_path / "env.svg").read_text().startswith("<?xml")
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--3d", "--heightmap", "irregular.csv"], "regular grid"),
+    (["--3d", "--heightmap", "holes.npz"], "holes"),
+    (["--3d", "--heightmap", "ok.npz", "--x", "40"], "off the terrain"),
+    (["--3d", "--steer", "front_left_wheel_joint=10"], "not a steering joint"),
+    (["--3d", "--indicators"], "planar-only"),
+    (["--heading", "30"], "needs --3d"),
+    (["--3d", "--stiffness", "1,2"], "--stiffness"),
+])
+def test_3d_bad_input(tmp_path, args, fragment):
+    x, y = np.linspace(-2, 2, 9), np.linspace(-2, 2, 9)
+    np.savez(tmp_path / "ok.npz", x_m=x, y_m=y, z_m=np.zeros((9, 9)))
+    holes = np.zeros((9, 9))
+    holes[4, 4] = np.nan
+    np.savez(tmp_path / "holes.npz", x_m=x, y_m=y, z_m=holes)
+    (tmp_path / "irregular.csv").write_text("x_m,y_m,z_m\n" + "\n".join(f"{a},{b},0" for a in x for b in y[:-1])
+                                            + "\n9,9,0\n")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    out = run_cli("analyze", "juno", *[tmp_path / a if a.endswith((".csv", ".npz")) else a for a in args])
+    assert out.status == 2, out.stdout
+    assert len(out.stderr.strip().splitlines()) == 1 and fragment in out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_a_twisted_terrain_that_a_rigid_rover_cannot_stand_on(tmp_path):
+    x, y = np.linspace(-3, 3, 31), np.linspace(-3, 3, 31)
+    np.savez(tmp_path / "twist.npz", x_m=x, y_m=y, z_m=0.4 * np.outer(y, x))
+    rover = four_wheeler()
+    from rover_pin.errors import TerrainContactError
+
+    with pytest.raises(TerrainContactError, match="cannot all"):
+        SpatialProblem(rover, Heightmap.from_file(tmp_path / "twist.npz"))
