@@ -13,6 +13,7 @@ SHIPPED_ROVERS = {
     "rover2d": "the paper's two-wheel, 5-DOF planar rover (Fig. 2); dimensions assumed (the paper gives none)",
     "juno": "Juno, configuration A (payload at the front tip), derived from the paper's Section 5",
     "juno_b": "Juno, configuration B (payload 0.91 m further back), derived from the paper's Section 5",
+    "rocker_bogie": "a six-wheel rocker-bogie with a differential (generic, for the 3-D analysis; not a real rover)",
 }
 """Name -> source of every shipped rover."""
 

@@ -194,6 +194,37 @@ class SpatialProblem:
                                      "without a common centre of rotation, or coupled wheels of different radii)")
         return v
 
+    def solve_batch(self, mode: str, values, weights) -> dict:
+        """N solves at once (vectorised; the one SVD of this state was done at construction).
+
+        Args:
+            mode: "accel" (values are forward accelerations [m/s^2]) or "torque" (total torques [N·m]).
+            values: (N,). weights: (N, n_wheels) or (n_wheels,) splits summing to 1.
+
+        Returns:
+            dict of arrays: "longitudinal_N", "lateral_N", "normal_N" (N, nw), "total_torque_Nm" and "accel_m_s2"
+            (N,), "joint_accelerations" (N, nv).
+        """
+        if mode not in ("accel", "torque"):
+            raise OptionError("mode", mode, "must be 'accel' or 'torque'")
+        values = np.atleast_1d(np.asarray(values, dtype=float))
+        weights = np.atleast_2d(np.asarray(weights, dtype=float))
+        count = max(values.size, weights.shape[0])
+        values, weights = np.broadcast_to(values, (count,)), np.broadcast_to(weights, (count, self.nw))
+        if not np.all(np.isfinite(values)):
+            raise OptionError("accel_m_s2" if mode == "accel" else "torque_Nm", values.tolist(), "must be finite")
+        nv, nw = self.nv, self.nw
+        per_torque = weights @ self.response.T  # (N, n)
+        row, bias = self.forward @ self.kin.com_jacobian, float(self.forward @ self.kin.com_drift)
+        accel0 = float(row @ self.x0[:nv]) + bias
+        gain = per_torque[:, :nv] @ row
+        with np.errstate(divide="ignore", invalid="ignore"):
+            torque = values if mode == "torque" else np.where(np.abs(gain) > 0, (values - accel0) / gain, np.nan)
+        x = self.x0 + torque[:, None] * per_torque
+        reactions = x[:, nv:nv + 3 * nw].reshape(count, nw, 3)
+        return {"longitudinal_N": reactions[:, :, 0], "lateral_N": reactions[:, :, 1], "normal_N": reactions[:, :, 2],
+                "total_torque_Nm": torque, "accel_m_s2": accel0 + torque * gain, "joint_accelerations": x[:, :nv]}
+
     def solve(self, accel_m_s2: float | None = None, torque_Nm: float | None = None, weights=None,
               check: bool = True) -> SpatialResult:
         """Solve for the forward COM acceleration ``accel_m_s2`` [m/s^2] (default 0) or the total torque."""

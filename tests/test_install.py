@@ -36,7 +36,8 @@ def test_rovers_lists_mass_wheels_and_source_from_an_empty_folder():
     out = run_cli_subprocess("rovers", "--json")
     assert out.status == 0, out.stderr
     listing = {r["name"]: r for r in json.loads(out.stdout)}
-    assert set(listing) == {"rover2d", "juno", "juno_b"}
+    assert set(listing) == {"rover2d", "juno", "juno_b", "rocker_bogie"}
+    assert listing["rocker_bogie"]["wheels"] == 6
     # rover2d: 24 kg body + 2 x 3 kg wheels; Juno: 317.5 kg bare + 111.4 kg payload (juno.md)
     assert listing["rover2d"]["total_mass_kg"] == pytest.approx(30.0, rel=1e-12)
     assert listing["juno"]["total_mass_kg"] == pytest.approx(317.5 + 111.4, rel=1e-9)

@@ -56,6 +56,9 @@ def test_generated_juno_files_are_up_to_date(tmp_path):
                    capture_output=True)
     for name in ("juno.urdf", "juno_b.urdf"):
         assert (tmp_path / name).read_text() == (URDF_DIR / name).read_text(), f"regenerate urdf/{name}"
+    subprocess.run([sys.executable, str(URDF_DIR.parent / "tools" / "gen_rocker_bogie.py"), str(tmp_path)],
+                   check=True, capture_output=True)
+    assert (tmp_path / "rocker_bogie.urdf").read_text() == (URDF_DIR / "rocker_bogie.urdf").read_text()
 
 
 def example_robot_data_urdfs():

@@ -1,6 +1,7 @@
 """Benchmark the observative KKT path on rover2d through the Python API, on one core, beside the closed form.
 
-Prints the rate of each path; the last line is the batch API's rate: ``evaluations_per_s N``.
+Prints the rate of each path; then the 3-D analysis on the shipped six-wheel rocker-bogie (``evaluations_3d_per_s
+N``, batched, beside one solve() call each); the last line is the planar batch API's rate: ``evaluations_per_s N``.
 An evaluation is one observative solve (reactions, drive torque and determinacy for one acceleration and split).
 """
 
@@ -57,7 +58,33 @@ def main():
     rate(f"closed_form.two_wheel_reactions(), {n_batch} at once", n_batch, time.perf_counter() - start)
     error = np.max(np.abs(out["tangential_N"] - np.stack(closed["tangential_N"], axis=1)))
     print(f"max |KKT - closed form| tangential over the batch: {error:.2e} N")
+    batch_3d = bench_3d(rng)
+    print(f"evaluations_3d_per_s {batch_3d:.0f}")
     print(f"evaluations_per_s {batch:.0f}")
+
+
+def bench_3d(rng) -> float:
+    """The 3-D analysis on the shipped six-wheel rocker-bogie: states (settle, SVD) and batched solves."""
+    from rover_pin.spatial import SpatialProblem
+    from rover_pin.terrain3d import Plane
+
+    rover = load_rover("rocker_bogie", spatial=True)
+    start = time.perf_counter()
+    problems = [SpatialProblem(rover, Plane(rng.uniform(-15, 15)), yaw_deg=rng.uniform(0, 360)) for _ in range(20)]
+    rate("3-D SpatialProblem() per state (settle, terms, SVD), 6 wheels", 20, time.perf_counter() - start)
+    problem = problems[0]
+    start = time.perf_counter()
+    for accel in rng.uniform(-1, 1, 500):
+        problem.solve(accel_m_s2=float(accel))
+    rate("3-D SpatialProblem.solve(), one call each", 500, time.perf_counter() - start)
+    n = 100_000
+    accels, shares = rng.uniform(-1, 1, n), rng.dirichlet(np.ones(6), n)
+    start = time.perf_counter()
+    out = problem.solve_batch("accel", accels, shares)
+    batch = rate(f"3-D SpatialProblem.solve_batch(), {n} at once, 6 wheels", n, time.perf_counter() - start)
+    check = problem.solve(accel_m_s2=float(accels[7]), weights=shares[7])
+    print(f"batch against single 3-D solve: {np.max(np.abs(out['normal_N'][7] - check.normal_N())):.2e} N")
+    return batch
 
 
 if __name__ == "__main__":
