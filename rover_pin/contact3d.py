@@ -43,6 +43,7 @@ class Contacts3D:
         centers_in_world_m: (n, 3) wheel centres. gaps_m: (n,) contact-point height above the surface [m].
         com_in_world_m: (3,) rover COM [m]. com_jacobian: (3, nv). com_drift: (3,) COM bias acceleration.
         chassis_rotation: (3, 3) chassis frame in the world frame.
+        com_velocity_in_world_m_s: (3,) COM velocity. chassis_angular_velocity_in_world: (3,) [rad/s].
     """
 
     q: np.ndarray
@@ -59,6 +60,8 @@ class Contacts3D:
     com_jacobian: np.ndarray
     com_drift: np.ndarray
     chassis_rotation: np.ndarray
+    com_velocity_in_world_m_s: np.ndarray
+    chassis_angular_velocity_in_world: np.ndarray
 
 
 def _axes_left(rover: Rover, data) -> list[np.ndarray]:
@@ -112,7 +115,8 @@ def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> Contacts3D
     centers = np.array([data.oMi[w.joint_id].translation for w in rover.wheels])
     pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
     pin.centerOfMass(model, data, q, v, np.zeros(model.nv))
-    com_drift = data.acom[0].copy()
+    com_drift, com_velocity = data.acom[0].copy(), data.vcom[0].copy()
+    chassis_omega = pin.getVelocity(model, data, rover.chassis_joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
     n_w = len(rover.wheels)
     rows, drift = np.zeros((3 * n_w, model.nv)), np.zeros(3 * n_w)
     points, frames, gaps = np.zeros((n_w, 3)), np.zeros((n_w, 3, 3)), np.zeros(n_w)
@@ -134,7 +138,8 @@ def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> Contacts3D
     return Contacts3D(q=q, v=v, mass_matrix=mass, nonlinear_effects=nle, rows=rows, drift=drift,
                       contact_points_in_world_m=points, frames_in_world=frames, centers_in_world_m=centers,
                       gaps_m=gaps, com_in_world_m=com, com_jacobian=jcom, com_drift=com_drift,
-                      chassis_rotation=chassis)
+                      chassis_rotation=chassis, com_velocity_in_world_m_s=com_velocity,
+                      chassis_angular_velocity_in_world=chassis_omega.copy())
 
 
 def _u_rate(surface, p, u, n, a, omega, v_c, r) -> np.ndarray:

@@ -165,6 +165,13 @@ class SpatialProblem:
         self.response = self.kkt.solve(self.torque_rhs)
         self.axle_groups = axles(rover)
 
+    def _forward_bias(self) -> float:
+        """The velocity part of d/dt (f · v_com) [m/s^2]: f turns with the chassis (df/dt = omega x f), so a steady
+        turn, whose COM speed along f is constant, has f · a_com = -(omega x f) · v_com."""
+        kin = self.kin
+        turning = np.cross(kin.chassis_angular_velocity_in_world, self.forward) @ kin.com_velocity_in_world_m_s
+        return float(self.forward @ kin.com_drift + turning)
+
     def _stiffness(self, stiffness) -> np.ndarray:
         n = len(self.rover.wheels)
         if stiffness is None:
@@ -215,7 +222,7 @@ class SpatialProblem:
             raise OptionError("accel_m_s2" if mode == "accel" else "torque_Nm", values.tolist(), "must be finite")
         nv, nw = self.nv, self.nw
         per_torque = weights @ self.response.T  # (N, n)
-        row, bias = self.forward @ self.kin.com_jacobian, float(self.forward @ self.kin.com_drift)
+        row, bias = self.forward @ self.kin.com_jacobian, self._forward_bias()
         accel0 = float(row @ self.x0[:nv]) + bias
         gain = per_torque[:, :nv] @ row
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -232,7 +239,7 @@ class SpatialProblem:
             raise OptionError("accel_m_s2/torque_Nm", (accel_m_s2, torque_Nm), "give one of them, not both")
         weights = split_weights(self.rover) if weights is None else np.asarray(weights, dtype=float)
         per_torque = self.response @ weights
-        row, bias = self.forward @ self.kin.com_jacobian, float(self.forward @ self.kin.com_drift)
+        row, bias = self.forward @ self.kin.com_jacobian, self._forward_bias()
         accel0 = float(row @ self.x0[:self.nv]) + bias
         gain = float(row @ per_torque[:self.nv])
         if torque_Nm is not None:
@@ -244,10 +251,12 @@ class SpatialProblem:
             if not math.isfinite(target):
                 raise OptionError("accel_m_s2", target, "must be finite")
             tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
-            if abs(gain) <= tiny:
-                raise SpecificationError(math.inf, "no drive torque changes the forward acceleration (the wheels "
-                                         "cannot roll: steered wheels without a common centre of rotation?)")
-            torque = (target - accel0) / gain
+            self._cannot_roll = abs(gain) <= tiny
+            if self._cannot_roll and abs(target - accel0) > 1e-9:
+                raise SpecificationError(math.inf, "no drive torque changes the forward acceleration: the wheels "
+                                         "cannot roll (steered wheels without a common centre of rotation); only "
+                                         "a standing rover (acceleration 0) can be analysed")
+            torque = 0.0 if self._cannot_roll else (target - accel0) / gain
         x = self.x0 + torque * per_torque
         rhs = self.r0 + torque * (self.torque_rhs @ weights)
         residual = float(np.linalg.norm(self.kkt.error(x, rhs)) / max(np.linalg.norm(rhs), 1e-300))
@@ -291,6 +300,9 @@ class SpatialProblem:
             contacts=kin, warnings=tuple(self._warnings(wheels)))
 
     def _warnings(self, wheels):
+        if getattr(self, "_cannot_roll", False):
+            yield ("cannot-roll", "the wheels cannot roll together (no common centre of rotation), so the rover "
+                   "stands on its brakes: the drive torque is not determined and is shown as zero")
         lifted = [w.joint for w in wheels if w.normal_N <= 0.0]
         if lifted:
             yield ("wheel-lift", f"the terrain would have to pull {', '.join(lifted)} down (normal load <= 0): the "

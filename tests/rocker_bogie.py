@@ -112,3 +112,35 @@ def rocker_bogie_urdf(cad: bool = False, forward: str = "+x", differential: bool
                   side)
     name = "rocker_bogie_cad" if cad else "rocker_bogie"
     return f'<?xml version="1.0"?>\n<robot name="{name}">\n' + "\n".join(links + joints) + "\n</robot>\n"
+
+
+def steered_four_wheeler_urdf(rear_steer: bool = False, half_track: float = 0.35, front: float = 0.45,
+                              rear: float = -0.45, com_height: float = 0.12) -> str:
+    """A rigid four-wheeler with Ackermann-ready front steering joints (revolute about +z, at the wheel centres),
+    and optionally steered rear wheels: chassis 30 kg with its COM ``com_height`` above its origin, wheels 2 kg,
+    r = 0.12 m, centres 0.05 m below the chassis origin."""
+    r, b, m = 0.12, 0.1, 2.0
+    wheel_inertia = (m * (3 * r**2 + b**2) / 12, 0.5 * m * r**2)
+    links = ['<link name="chassis"><inertial><origin xyz="0 0 %r"/><mass value="30"/>'
+             '<inertia ixx="1.2" ixy="0" ixz="0" iyy="2.0" iyz="0" izz="2.8"/></inertial></link>' % com_height]
+    joints = []
+    for name, x, y in (("fl", front, half_track), ("fr", front, -half_track), ("rl", rear, half_track),
+                       ("rr", rear, -half_track)):
+        parent = "chassis"
+        steered = name.startswith("f") or rear_steer
+        if steered:
+            links.append(f'<link name="{name}_knuckle"><inertial><mass value="0.5"/><inertia ixx="0.001" ixy="0" '
+                         'ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>')
+            joints.append(f'<joint name="{name}_steer_joint" type="revolute"><origin xyz="{x} {y} -0.05"/>'
+                          f'<parent link="chassis"/><child link="{name}_knuckle"/><axis xyz="0 0 1"/>'
+                          '<limit lower="-1" upper="1" effort="0" velocity="1"/></joint>')
+            parent, origin = f"{name}_knuckle", "0 0 0"
+        else:
+            origin = f"{x} {y} -0.05"
+        links.append(f'<link name="{name}_wheel"><inertial><mass value="{m}"/><inertia ixx="{wheel_inertia[0]}" '
+                     f'ixy="0" ixz="0" iyy="{wheel_inertia[1]}" iyz="0" izz="{wheel_inertia[0]}"/></inertial>'
+                     f'<collision><origin rpy="1.5707963267948966 0 0"/><geometry><cylinder radius="{r}" '
+                     f'length="{b}"/></geometry></collision></link>')
+        joints.append(f'<joint name="{name}_wheel_joint" type="continuous"><origin xyz="{origin}"/>'
+                      f'<parent link="{parent}"/><child link="{name}_wheel"/><axis xyz="0 1 0"/></joint>')
+    return '<?xml version="1.0"?>\n<robot name="steered">\n' + "\n".join(links + joints) + "\n</robot>\n"

@@ -303,3 +303,85 @@ def test_a_twisted_terrain_that_a_rigid_rover_cannot_stand_on(tmp_path):
 
     with pytest.raises(TerrainContactError, match="cannot all"):
         SpatialProblem(rover, Heightmap.from_file(tmp_path / "twist.npz"))
+
+
+# --- steady turning ------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture()
+def steered(tmp_path):
+    from tests.rocker_bogie import steered_four_wheeler_urdf
+
+    path = tmp_path / "steered.urdf"
+    path.write_text(steered_four_wheeler_urdf())
+    return path
+
+
+def test_turn_steering_puts_every_wheel_on_one_centre(steered):
+    """Each steered wheel's rolling direction (cos d, sin d) is perpendicular to the line from the ICR at
+    (x_rear_axle, 1/K) to the wheel: d = atan((x_i - x_c) / (1/K - y_i)), here with x_c = -0.45 m."""
+    from rover_pin.turning import steering_for_curvature
+
+    rover = load_rover(steered, spatial=True)
+    angles = steering_for_curvature(rover, 0.4)
+    for name, y in (("fl_steer_joint", 0.35), ("fr_steer_joint", -0.35)):
+        assert angles[name] == pytest.approx(math.atan2(0.45 + 0.45, 1 / 0.4 - y), rel=1e-12)
+    # and the steered rover can roll: the speed solve finds the turning motion
+    turned = load_rover(steered, spatial=True, steer=angles)
+    problem = SpatialProblem(turned, speed_m_s=0.8)
+    assert np.max(np.abs(problem.kin.rows @ problem.kin.v)) < 1e-12
+
+
+@pytest.mark.parametrize("curvature, speed", [(0.5, 1.0), (-0.3, 1.5)])
+def test_steady_turn_balances_the_centripetal_force(steered, curvature, speed):
+    """Sum of ground forces + M g = M a_com, with a_com = -omega^2 (c - ICR) (horizontal, toward the centre) and
+    omega = V / (1/K - y_com) (V the COM speed along the chassis x axis); the moments about the COM equal the rate
+    of the centroidal angular momentum, from Pinocchio's centroidal dynamics (an algorithm independent of the KKT)."""
+    import pinocchio as pin
+
+    from rover_pin.turning import steady_turn
+
+    out = steady_turn(steered, curvature, speed)
+    rover = load_rover(steered, spatial=True, steer={k: math.radians(v) for k, v in
+                                                     out["turn"]["steering_deg"].items()})
+    problem = SpatialProblem(rover, speed_m_s=speed)
+    result = problem.solve(accel_m_s2=0.0)
+    com = result.com_in_world_m
+    omega = speed / (1.0 / curvature - com[1])
+    icr = np.array([-0.45, 1.0 / curvature, com[2]])
+    a_com = -omega**2 * (com - icr)
+    forces = result.forces_in_world_N()
+    mass = rover.total_mass_kg
+    assert forces.sum(axis=0) + mass * result.gravity_in_world_m_s2 == pytest.approx(mass * a_com, abs=1e-9)
+    data = rover.new_data()
+    dh = pin.computeCentroidalMomentumTimeVariation(rover.model, data, result.q, problem.kin.v,
+                                                    result.joint_accelerations)
+    points = np.array([w.contact_point_in_world_m for w in result.wheels])
+    moment = np.cross(points - data.com[0], forces).sum(axis=0)
+    assert moment == pytest.approx(np.array(dh.angular), abs=1e-9)
+    # the outer wheels take the load; left and right trade about 2 M a h / track (the wheels' gyroscopic moment
+    # adds a little)
+    normals = {w["joint"]: w["load_transfer_N"] for w in out["wheels"]}
+    outer, inner = (("fr", "rr"), ("fl", "rl")) if curvature > 0 else (("fl", "rl"), ("fr", "rr"))
+    gain = sum(normals[f"{k}_wheel_joint"] for k in outer) - sum(normals[f"{k}_wheel_joint"] for k in inner)
+    lateral_accel = abs(a_com[1])
+    assert gain == pytest.approx(2 * mass * lateral_accel * com[2] / 0.7, rel=0.15)
+
+
+def test_turning_refuses_skid_steer_and_conflicting_options(steered):
+    out = run_cli("analyze", "juno", "--3d", "--curvature", "0.5", "--speed", "1")
+    assert out.status == 2 and "no steering joints" in out.stderr and "--curvature" in out.stderr
+    from tests.rocker_bogie import steered_four_wheeler_urdf
+
+    # steered front wheels, but a second unsteered axle: rear wheels at two x (add a middle axle by hand)
+    text = steered_four_wheeler_urdf().replace("</robot>", (
+        '<link name="mid_wheel"><inertial><mass value="2"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.0144" '
+        'iyz="0" izz="0.01"/></inertial><collision><origin rpy="1.5707963267948966 0 0"/><geometry><cylinder '
+        'radius="0.12" length="0.1"/></geometry></collision></link><joint name="mid_wheel_joint" type="continuous">'
+        '<origin xyz="0 0.35 -0.05"/><parent link="chassis"/><child link="mid_wheel"/><axis xyz="0 1 0"/></joint>'
+        "</robot>"))
+    steered.write_text(text)
+    out = run_cli("analyze", steered, "--3d", "--curvature", "0.5", "--speed", "1")
+    assert out.status == 2 and "skid-steer" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    out = run_cli("analyze", steered, "--3d", "--curvature", "0.5", "--speed", "1", "--steer", "fl_steer_joint=3")
+    assert out.status == 2 and "--steer" in out.stderr

@@ -140,7 +140,7 @@ OPTION_FLAGS = {
     "drawbar_height_m": "--drawbar-height", "values": "--values", "field": "--field", "condition": "--condition",
     "samples": "--samples", "soil_ranges": "--soil-ranges", "out": "--out", "scheduler": "--scheduler",
     "forward": "--forward", "wheels": "--wheel", "output": "output", "mode": "mode", "duration_s": "--duration",
-    "stiffness": "--stiffness", "steer": "--steer", "yaw_deg": "--heading", "y_m": "--y", "spatial": "--3d",
+    "stiffness": "--stiffness", "steer": "--steer", "curvature_per_m": "--curvature", "yaw_deg": "--heading", "y_m": "--y", "spatial": "--3d",
 }
 """Python API parameter -> the CLI flag that sets it (errors carry the API name; the CLI shows the flag)."""
 

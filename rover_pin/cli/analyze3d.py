@@ -38,6 +38,9 @@ def add_3d_options(p) -> None:
                        help="hold steering joints (revolute about z with a wheel below) at these angles [deg]")
     group.add_argument("--stiffness", type=float_list, default=None, metavar="k1,k2,...",
                        help="relative contact stiffness per wheel, front to rear (default equal)")
+    group.add_argument("--curvature", type=finite_float, default=None, metavar="PER_M",
+                       help="steady turn of this path curvature [1/m] (> 0 left) at --speed: steering angles that "
+                            "put every wheel on one centre of rotation, centripetal reactions and load transfer")
 
 
 def check_3d_options(args) -> None:
@@ -82,6 +85,8 @@ def run_3d(args) -> int:
                        package_dirs=dict(args.package_dir), spatial=True, steer=args.steer)
     surface = surface_from_args(args)
     heading = args.heading if args.heading is not None else (args.yaw or 0.0)
+    if args.curvature is not None:
+        return _run_turn(args, surface, heading)
     loads = [drawbar_force(rover, args.drawbar)] if args.drawbar is not None else []
     problem = SpatialProblem(rover, surface, x_m=args.x, y_m=args.y, yaw_deg=heading, speed_m_s=args.speed,
                              stiffness=args.stiffness, couplings=not args.ignore_mimic, external_forces=loads)
@@ -95,6 +100,35 @@ def run_3d(args) -> int:
     payload["notes"] = model_notes(rover)
     payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
     print(dumps(payload) if args.json else report_3d(payload))
+    return 0
+
+
+def _run_turn(args, surface, heading) -> int:
+    from ..errors import OptionError
+    from ..io import dumps
+    from ..turning import steady_turn
+
+    if args.steer:
+        raise OptionError("--steer", args.steer, "--curvature sets the steering angles itself; give one of them")
+    options = dict(lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
+                   package_dirs=dict(args.package_dir))
+    payload = steady_turn(args.urdf, args.curvature, args.speed, surface, options, x_m=args.x, y_m=args.y,
+                          yaw_deg=heading, stiffness=args.stiffness, couplings=not args.ignore_mimic)
+    if args.json:
+        print(dumps(payload))
+        return 0
+    turn = payload["turn"]
+    rows = [[w["joint"], _fmt(w["lateral_N"], 2), _fmt(w["normal_N"], 2), _fmt(w["load_transfer_N"], 2),
+             _fmt(w["longitudinal_N"], 2), _fmt(w["friction_ratio"])] for w in payload["wheels"]]
+    steering = ", ".join(f"{k} {v:+.2f} deg" for k, v in turn["steering_deg"].items())
+    print(f"{payload['rover']} (3-D) in a steady turn of radius {turn['radius_m']:.3f} m at {turn['speed_m_s']:g} "
+          f"m/s on {payload['terrain']}: yaw rate {turn['yaw_rate_rad_s']:.4g} rad/s, centripetal acceleration "
+          f"{turn['centripetal_accel_m_s2']:.4g} m/s^2\nsteering: {steering}\n")
+    print(_table(["wheel (front to rear)", "lateral [N]", "normal [N]", "load transfer [N]", "longitudinal [N]",
+                  "friction"], rows))
+    if payload["resolution"]:
+        print(f"\nnote: {payload['rank_deficiency']} reaction direction(s) undetermined, resolved by "
+              f"{payload['resolution']}.")
     return 0
 
 
