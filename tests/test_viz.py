@@ -107,6 +107,27 @@ def test_live_view_server_page_and_clean_shutdown(tmp_path):
             proc.kill()
 
 
+def test_view_3d_html_in_a_real_browser(tmp_path):
+    """The 3-D scene: the terrain surface, the rover in its settled pose, three arrows per wheel."""
+    _browser_or_skip()
+    page = tmp_path / "view3d.html"
+    out = subprocess.run([sys.executable, "-m", "rover_pin", "view", "juno", "--3d", "--slope", "10", "--heading",
+                          "90", "--html", str(page)], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    driver = open_page(page.resolve().as_uri())
+    try:
+        assert "chassis" in scene_children(driver, "world", "rover")
+        assert scene_children(driver, "world", "terrain") is not None
+        forces = scene_children(driver, "world", "forces")
+        assert set(forces) == {"front_left_wheel_joint", "front_right_wheel_joint", "rear_left_wheel_joint",
+                               "rear_right_wheel_joint"}
+        for joint in forces:
+            assert set(scene_children(driver, "world", "forces", joint)) == {"longitudinal", "lateral", "normal"}
+        _check_canvas(driver, "view3d.png")
+    finally:
+        driver.quit()
+
+
 def test_view_takes_the_next_free_port_when_the_default_is_taken():
     import meshcat
 

@@ -20,6 +20,9 @@ def _add_view(sub):
     terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
     terrain.add_argument("--profile", metavar="FILE", help="height profile CSV x_m,z_m")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
+    from .analyze3d import add_3d_options
+
+    add_3d_options(p)
     p.set_defaults(handler=_cmd_view)
 
 
@@ -31,10 +34,34 @@ def _cmd_view(args) -> int:
 
     if args.html:
         check_writable_target(args.html)
+    from .analyze3d import check_3d_options
+
+    check_3d_options(args)
+    if args.three_d:
+        return _view_3d(args)
     rover = load_rover_from_args(args)
     terrain = make_terrain(args.slope, args.profile)
     result = analyze(rover, terrain, accel_m_s2=args.accel, torque_Nm=args.torque)
     return _show(lambda vis: build_view(vis, rover, terrain, result) or "", args.html)
+
+
+def _view_3d(args) -> int:
+    from ..errors import OptionError
+    from ..model import load_rover
+    from ..spatial import SpatialProblem
+    from ..viz.scene3d import build_view_3d
+    from .analyze3d import surface_from_args
+
+    if args.curvature is not None:
+        raise OptionError("--curvature", args.curvature, "view shows a rover at rest or moving straight; use "
+                          "'analyze --3d --curvature' for a turn")
+    rover = load_rover(args.urdf, lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
+                       package_dirs=dict(args.package_dir), spatial=True, steer=args.steer)
+    surface = surface_from_args(args)
+    heading = args.heading if args.heading is not None else (args.yaw or 0.0)
+    result = SpatialProblem(rover, surface, x_m=getattr(args, "x", 0.0), y_m=args.y, yaw_deg=heading,
+                            stiffness=args.stiffness).solve(accel_m_s2=args.accel, torque_Nm=args.torque)
+    return _show(lambda vis: build_view_3d(vis, rover, surface, result) or "", args.html)
 
 
 def _show(build, html) -> int:

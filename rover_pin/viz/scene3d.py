@@ -1,0 +1,80 @@
+"""Meshcat scene of a 3-D observative result: the terrain surface (plane or heightmap), the rover in its settled
+pose, and the three reaction components of every wheel as arrows (longitudinal blue, lateral orange, normal green),
+with a legend giving the scale in N. Scene paths: ``world/rover/<link>``, ``world/terrain``,
+``world/contacts/<joint>``, ``world/forces/<joint>/{longitudinal,lateral,normal}``, ``legend``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .scene import add_arrow, add_legend, add_rover, link_transforms, set_rover
+
+ARROW_M = 0.9
+"""Length of the largest reaction's arrow [m]."""
+COLORS = {"longitudinal": 0x1565C0, "lateral": 0xEF6C00, "normal": 0x2E7D32}
+
+
+def arrow_transform_3d(origin, direction, length_m: float) -> np.ndarray:
+    """4x4 placing a +z unit arrow at ``origin`` along the unit ``direction``, scaled to ``length_m`` [m]."""
+    z = np.asarray(direction, dtype=float)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    transform = np.eye(4)
+    transform[:3, :3] = np.column_stack([x, np.cross(z, x), z]) @ np.diag([1.0, 1.0, max(length_m, 1e-6)])
+    transform[:3, 3] = origin
+    return transform
+
+
+def add_surface(node, surface, center_xy, half_size_m: float = 2.5, samples: int = 61) -> None:
+    """The terrain as a triangle mesh over a square around ``center_xy`` (clipped to a heightmap's extent)."""
+    import meshcat.geometry as g
+
+    (x0, x1), (y0, y1) = surface.bounds_m()
+    xs = np.linspace(max(center_xy[0] - half_size_m, x0), min(center_xy[0] + half_size_m, x1), samples)
+    ys = np.linspace(max(center_xy[1] - half_size_m, y0), min(center_xy[1] + half_size_m, y1), samples)
+    vertices = np.array([[x, y, surface.height(x, y)] for y in ys for x in xs])
+    faces = []
+    for j in range(samples - 1):
+        for i in range(samples - 1):
+            a, b = j * samples + i, j * samples + i + 1
+            c, d = a + samples, b + samples
+            faces += [[a, b, c], [b, d, c]]
+    node.set_object(g.TriangularMeshGeometry(vertices, np.array(faces)),
+                    g.MeshLambertMaterial(color=0xC8A46E, reflectivity=0.1))
+
+
+def build_view_3d(vis, rover, surface, result) -> None:
+    """The rover in its settled pose on the surface, with its contact points and reaction arrows."""
+    import meshcat.geometry as g
+
+    center = result.q[:3]
+    offset = np.eye(4)
+    offset[:3, 3] = -center
+    world = vis["world"]
+    world.set_transform(offset)  # Meshcat's orbit controls look at the origin: put the rover there
+    links = add_rover(world, rover)
+    set_rover(world, link_transforms(rover, result.q), links)
+    add_surface(world["terrain"], surface, center[:2])
+    frames = result.contacts.frames_in_world
+    largest = max(max(abs(w.longitudinal_N), abs(w.lateral_N), abs(w.normal_N)) for w in result.wheels) or 1.0
+    scale = ARROW_M / largest
+    for k, wheel in enumerate(result.wheels):
+        point = np.asarray(wheel.contact_point_in_world_m)
+        contact = np.eye(4)
+        contact[:3, 3] = point
+        world["contacts"][wheel.joint].set_object(g.Sphere(0.02), g.MeshLambertMaterial(color=0xD32F2F))
+        world["contacts"][wheel.joint].set_transform(contact)
+        for column, name in enumerate(("longitudinal", "lateral", "normal")):
+            value = getattr(wheel, f"{name}_N")
+            node = world["forces"][wheel.joint][name]
+            add_arrow(node, COLORS[name])
+            direction = frames[k][:, column] * (1.0 if value >= 0 else -1.0)
+            node.set_transform(arrow_transform_3d(point, direction, abs(value) * scale))
+    add_legend(vis, [f"{result.rover}: 3-D observative reactions", f"{result.terrain}, heading "
+                     f"{result.heading_deg:.3g} deg", f"arrow {ARROW_M} m = {largest:.0f} N",
+                     "blue long., orange lateral, green normal"], position=(0.0, -1.2, 1.2), width_m=0.9)
+    camera = np.eye(4)
+    vis["/Cameras/default"].set_transform(camera)
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [2.2, 1.6, 3.2])
