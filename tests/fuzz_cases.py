@@ -170,13 +170,17 @@ NUMBERS = st.sampled_from(["0", "0.3", "-0.3", "1e9", "-1e9", "nan", "inf", "abc
 
 @st.composite
 def analyze_options(draw) -> list:
-    argv = [draw(st.sampled_from(["rover2d", "juno"]))]
+    argv = [draw(st.sampled_from(["rover2d", "juno", "rocker_bogie"]))]
+    if draw(st.booleans()):
+        argv.append("--3d")
     for flag in draw(st.lists(st.sampled_from(["--accel", "--torque", "--slope", "--speed", "--x", "--alpha",
-                                               "--split", "--drawbar", "--drawbar-height", "--forward", "--wheel"]),
+                                               "--split", "--drawbar", "--drawbar-height", "--forward", "--wheel",
+                                               "--heading", "--y", "--steer", "--stiffness", "--curvature"]),
                               max_size=3, unique=True)):
         value = draw(st.sampled_from(["+y", "-x", "up"])) if flag == "--forward" else (
             draw(st.sampled_from(["front_wheel_joint=0.1", "x=1", "nowhere=0.1,0.1", "=", "front_wheel_joint=-1"]))
-            if flag == "--wheel" else draw(NUMBERS))
+            if flag == "--wheel" else draw(st.sampled_from(["left_rocker_joint=5", "x=1", "=", "a=b"]))
+            if flag == "--steer" else draw(NUMBERS))
         argv += [flag, value]
     return argv
 
