@@ -166,10 +166,15 @@ class SpatialProblem:
         self.axle_groups = axles(rover)
 
     def _forward_bias(self) -> float:
-        """The velocity part of d/dt (f · v_com) [m/s^2]: f turns with the chassis (df/dt = omega x f), so a steady
-        turn, whose COM speed along f is constant, has f · a_com = -(omega x f) · v_com."""
+        """The velocity part of d/dt (f · v_com) [m/s^2]: the heading f turns with the chassis's yaw about the
+        ground normal n (df/dt = (omega · n) n x f), so a steady turn, whose COM speed along f is constant, has
+        f · a_com = -((omega · n) n x f) · v_com. Pitching over bumps does not turn the heading: as in the planar
+        analysis, the acceleration there is along the terrain."""
         kin = self.kin
-        turning = np.cross(kin.chassis_angular_velocity_in_world, self.forward) @ kin.com_velocity_in_world_m_s
+        normal = kin.frames_in_world[:, :, 2].mean(axis=0)
+        normal /= np.linalg.norm(normal)
+        yaw_rate = float(kin.chassis_angular_velocity_in_world @ normal)
+        turning = yaw_rate * np.cross(normal, self.forward) @ kin.com_velocity_in_world_m_s
         return float(self.forward @ kin.com_drift + turning)
 
     def _stiffness(self, stiffness) -> np.ndarray:

@@ -197,11 +197,9 @@ def test_extruded_profile_reproduces_the_planar_profile_analysis(rover2d):
     profile = Profile(x, 0.1 * np.sin(1.3 * x))
     planar = analyze(rover2d, profile, accel_m_s2=0.2, speed_m_s=0.5, x_m=2.0)
     spatial = analyze3d(load_rover("rover2d", spatial=True), Extruded(profile), accel_m_s2=0.2, speed_m_s=0.5, x_m=2.0)
-    # On a curved profile the two settles (planar: exact Jacobian; 3-D: finite differences) agree to about 1e-10 m,
-    # which moves the reactions by about 1e-7 relative; a wrong drift term moves them by percents.
-    assert spatial.normal_N() == pytest.approx(planar.normal_N(), rel=1e-6)
-    assert [w.longitudinal_N for w in spatial.wheels] == pytest.approx(list(planar.tangential_N()), rel=1e-6)
-    assert spatial.total_torque_Nm == pytest.approx(planar.total_torque_Nm, rel=1e-6)
+    assert spatial.normal_N() == pytest.approx(planar.normal_N(), rel=1e-8)
+    assert [w.longitudinal_N for w in spatial.wheels] == pytest.approx(list(planar.tangential_N()), rel=1e-8)
+    assert spatial.total_torque_Nm == pytest.approx(planar.total_torque_Nm, rel=1e-8)
 
 
 # --- drift terms by finite differences ---------------------------------------------------------------------------
