@@ -69,3 +69,34 @@ class KKT:
             return True
         norm = np.linalg.norm(combination)
         return bool(np.linalg.norm(combination @ self.null_space) <= DETERMINACY_TOLERANCE * max(norm, 1e-300))
+
+
+def assemble(mass_matrix, rows, couplings, generalized_force, drift, selection):
+    """The KKT matrix and right-hand sides of an observative problem (see :mod:`rover_pin.observative`).
+
+    Unknowns x = [a (nv); lambda (rows); mu (couplings)]. Equations:
+    ``M a - A^T lambda - C^T mu = Q + S tau`` (dynamics; Q = external forces - b, S the drive selection),
+    ``A a = -drift``, ``C a = 0``. The dynamics rows are scaled by 1 / max(diag M) [1/kg] for conditioning.
+
+    Args:
+        mass_matrix: M (nv, nv). rows: A (m, nv). couplings: C (c, nv). generalized_force: Q (nv,).
+        drift: (m,). selection: S (nv, nw), the generalized force of a unit drive torque on each wheel.
+
+    Returns:
+        (K (n, n), r0 (n,): the right-hand side without drive torque, torque_rhs (n, nw): per unit wheel torque).
+    """
+    nv, m, c = mass_matrix.shape[0], rows.shape[0], couplings.shape[0]
+    scale = 1.0 / float(np.max(np.diag(mass_matrix)))
+    n = nv + m + c
+    K = np.zeros((n, n))
+    K[:nv, :nv] = mass_matrix * scale
+    K[:nv, nv:nv + m] = -rows.T * scale
+    K[:nv, nv + m:] = -couplings.T * scale
+    K[nv:nv + m, :nv] = rows
+    K[nv + m:, :nv] = couplings
+    r0 = np.zeros(n)
+    r0[:nv] = generalized_force * scale
+    r0[nv:nv + m] = -drift
+    torque_rhs = np.zeros((n, selection.shape[1]))
+    torque_rhs[:nv] = selection * scale
+    return K, r0, torque_rhs

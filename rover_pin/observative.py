@@ -39,7 +39,7 @@ from .errors import OptionError, SpecificationError, SplitError
 from .model import Rover, axles
 from .terrain import Slope, Terrain
 
-from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE  # noqa: F401 - tolerances re-exported
+from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
 CONSISTENCY_TOLERANCE = 1e-7
 """Largest relative KKT residual accepted; above it the specifications contradict each other [-]."""
 
@@ -297,22 +297,12 @@ class ObservativeProblem:
         # The torque-given KKT matrix K (Eq. 13) does not depend on the split or the torque: they enter the
         # right-hand side only, through tau = S w T. One SVD per state gives the minimum-norm solution
         # x = x0 + T (P S) w for every (w, T); in accel mode T follows from the scalar motion row B a = accel - drift_B.
-        row_scale = 1.0 / float(np.max(np.diag(kin.mass_matrix)))  # dynamics rows in [1/kg] for conditioning
-        n_base = nv + 2 * nw + nc
-        K = np.zeros((n_base, n_base))
-        K[:nv, :nv] = kin.mass_matrix * row_scale
-        K[:nv, nv:nv + 2 * nw] = -kin.rows.T * row_scale
-        K[:nv, nv + 2 * nw:] = -self.couplings.T * row_scale
-        K[nv:nv + 2 * nw, :nv] = kin.rows
-        K[nv + 2 * nw:, :nv] = self.couplings
-        r0 = np.zeros(n_base)
         from .loads import generalized_forces
 
         self.external_forces = tuple(external_forces)
-        r0[:nv] = (generalized_forces(rover, kin.q, self.external_forces) - kin.nonlinear_effects) * row_scale
-        r0[nv:nv + 2 * nw] = -kin.drift
-        torque_rhs = np.zeros((n_base, nw))
-        torque_rhs[:nv] = self.selection * row_scale
+        K, r0, torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings,
+                                     generalized_forces(rover, kin.q, self.external_forces) - kin.nonlinear_effects,
+                                     kin.drift, self.selection)
         self.kkt = KKT(K)  # the minimum-norm solution (see rover_pin.kkt)
         self.null_space = self.kkt.null_space  # (n_unknowns, k): directions that change no equation
         self.x0 = self.kkt.solve(r0)  # solution with zero drive torque

@@ -25,7 +25,7 @@ import numpy as np
 
 from .contact3d import Contacts3D, contacts, settle3d
 from .errors import OptionError, SpecificationError
-from .kkt import KKT
+from .kkt import KKT, assemble
 from .model import Rover, axles
 from .observative import CONSISTENCY_TOLERANCE, coupling_rows, split_weights
 from .terrain3d import Plane, Surface
@@ -143,21 +143,14 @@ class SpatialProblem:
         self.kin = kin
         nv, nw, nc = rover.model.nv, len(rover.wheels), self.couplings.shape[0]
         self.nv, self.nw, self.nc = nv, nw, nc
-        scale = 1.0 / float(np.max(np.diag(kin.mass_matrix)))
-        n = nv + 3 * nw + nc
-        K = np.zeros((n, n))
-        K[:nv, :nv] = kin.mass_matrix * scale
-        K[:nv, nv:nv + 3 * nw] = -kin.rows.T * scale
-        K[:nv, nv + 3 * nw:] = -self.couplings.T * scale
-        K[nv:nv + 3 * nw, :nv] = kin.rows
-        K[nv + 3 * nw:, :nv] = self.couplings
         self.external_forces = tuple(external_forces)
-        self.r0 = np.zeros(n)
-        self.r0[:nv] = (generalized_forces(rover, q, self.external_forces) - kin.nonlinear_effects) * scale
-        self.r0[nv:nv + 3 * nw] = -kin.drift
-        self.torque_rhs = np.zeros((n, nw))
+        selection = np.zeros((nv, nw))  # generalized force of a forward drive torque on each wheel
         for i, wheel in enumerate(rover.wheels):
-            self.torque_rhs[wheel.idx_v, i] = wheel.axis_sign * scale
+            selection[wheel.idx_v, i] = wheel.axis_sign
+        K, self.r0, self.torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings,
+                                               generalized_forces(rover, q, self.external_forces)
+                                               - kin.nonlinear_effects, kin.drift, selection)
+        n = K.shape[0]
         weights = np.zeros(n)
         weights[nv:nv + 3 * nw] = np.repeat(1.0 / self.stiffness, 3)
         self.kkt = KKT(K, weights)

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from .kkt import assemble
 from .spatial import RESOLUTION, SpatialProblem, SpatialResult
 
 G = 9.81
@@ -87,14 +88,14 @@ def gravity_responses(rover, weights=None, stiffness=None) -> dict:
     model = pin.Model(rover.model)  # a copy: gravity is turned on it, not on the rover's model
     data = model.createData()
     q, nv, nw = problem.kin.q, problem.nv, problem.nw
-    scale = 1.0 / float(np.max(np.diag(problem.kin.mass_matrix)))
     per_torque = problem.response @ weights
     row = problem.forward @ problem.kin.com_jacobian
     columns = []
     for axis in np.eye(3):
         model.gravity = pin.Motion(axis, np.zeros(3))
-        rhs = np.zeros_like(problem.r0)
-        rhs[:nv] = -pin.computeGeneralizedGravity(model, data, q) * scale
+        kin = problem.kin  # at rest: no drift; gravity is the only generalized force
+        rhs = assemble(kin.mass_matrix, kin.rows, problem.couplings, -pin.computeGeneralizedGravity(model, data, q),
+                       np.zeros(kin.rows.shape[0]), np.zeros((nv, 0)))[1]
         x = problem.kkt.solve(rhs)
         x = x - (row @ x[:nv]) / (row @ per_torque[:nv]) * per_torque  # the torque that holds the rover still
         columns.append(x[nv:nv + 3 * nw].reshape(nw, 3))
