@@ -157,6 +157,19 @@ class SpatialProblem:
         self.x0 = self.kkt.solve(self.r0)
         self.response = self.kkt.solve(self.torque_rhs)
         self.axle_groups = axles(rover)
+        # Motions the contacts and couplings allow at zero forward speed (see ObservativeProblem): the chassis's
+        # rotation or a passive joint with a component here is not held (a rover on one track of wheels rolls over).
+        held = np.vstack([kin.rows, self.couplings, self.forward @ kin.com_jacobian])
+        _, sv, vt = np.linalg.svd(held)
+        self.unheld_motions = vt[int(np.sum(sv > 1e-10 * max(sv[0], 1e-300))):].T
+
+    def unheld_joints(self) -> list[str]:
+        """The chassis rotations ("chassis roll/pitch/yaw", about its own axes) and passive joints not held."""
+        names = [f"chassis {axis}" for axis, k in (("roll", 3), ("pitch", 4), ("yaw", 5))
+                 if np.linalg.norm(self.unheld_motions[k]) > 1e-9]
+        model = self.rover.model
+        return names + [name for name in self.rover.passive_joints
+                        if np.linalg.norm(self.unheld_motions[model.joints[model.getJointId(name)].idx_v]) > 1e-9]
 
     def _forward_bias(self) -> float:
         """The velocity part of d/dt (f · v_com) [m/s^2]: the heading f turns with the chassis's yaw about the
@@ -298,6 +311,11 @@ class SpatialProblem:
             contacts=kin, warnings=tuple(self._warnings(wheels)))
 
     def _warnings(self, wheels):
+        free = self.unheld_joints()
+        if free:
+            yield ("not-held", f"the wheels do not hold {', '.join(free)}: the rover would roll over or its "
+                   "mechanism would move (one track of wheels, or a free passive joint); the reactions are those of "
+                   "that motion's first instant, not of a standing rover")
         if getattr(self, "_cannot_roll", False):
             yield ("cannot-roll", "the wheels cannot roll together (no common centre of rotation), so the rover "
                    "stands on its brakes: the drive torque is not determined and is shown as zero")

@@ -83,7 +83,13 @@ def gravity_responses(rover, weights=None, stiffness=None) -> dict:
 
     from .observative import split_weights
 
+    from .errors import MechanismError
+
     problem = SpatialProblem(rover, stiffness=stiffness)
+    free = problem.unheld_joints()
+    if free:
+        raise MechanismError(free, "it tips or folds on any slope, so it has no static stability envelope (a rover "
+                             "needs wheels on both sides, and its rockers a differential or lock_passive=True)")
     weights = split_weights(rover) if weights is None else np.asarray(weights, dtype=float)
     model = pin.Model(rover.model)  # a copy: gravity is turned on it, not on the rover's model
     data = model.createData()
@@ -97,7 +103,9 @@ def gravity_responses(rover, weights=None, stiffness=None) -> dict:
         rhs = assemble(kin.mass_matrix, kin.rows, problem.couplings, -pin.computeGeneralizedGravity(model, data, q),
                        np.zeros(kin.rows.shape[0]), np.zeros((nv, 0)))[1]
         x = problem.kkt.solve(rhs)
-        x = x - (row @ x[:nv]) / (row @ per_torque[:nv]) * per_torque  # the torque that holds the rover still
+        gain = float(row @ per_torque[:nv])
+        if abs(gain) > 1e-12:  # the torque that holds the rover still (none where the wheels cannot roll)
+            x = x - (row @ x[:nv]) / gain * per_torque
         columns.append(x[nv:nv + 3 * nw].reshape(nw, 3))
     stacked = np.array(columns)  # (3 gravity axes, wheels, 3 components)
     normal_determinate = all(problem.kkt.determinate(np.eye(problem.r0.size)[nv + 3 * i + 2]) for i in range(nw))

@@ -385,3 +385,14 @@ def test_turning_refuses_skid_steer_and_conflicting_options(steered):
     assert out.status == 2 and "skid-steer" in out.stderr and len(out.stderr.strip().splitlines()) == 1
     out = run_cli("analyze", steered, "--3d", "--curvature", "0.5", "--speed", "1", "--steer", "fl_steer_joint=3")
     assert out.status == 2 and "--steer" in out.stderr
+
+
+def test_a_single_track_rover_is_flagged_not_given_an_envelope(cli, tmp_path):
+    """rover2d's two wheels sit on one line: nothing holds its roll in 3-D, so on a cross-slope it rolls over."""
+    result = analyze3d(load_rover("rover2d", spatial=True), Plane(5.0), yaw_deg=90.0)
+    assert [code for code, _ in result.warnings] == ["not-held"] and "chassis roll" in result.warnings[0][1]
+    assert analyze3d(load_rover("juno", spatial=True), Plane(5.0), yaw_deg=90.0).warnings == ()
+    out = cli("stability", "rover2d", "--plot", tmp_path / "x.png")
+    assert out.status == 2 and "chassis roll" in out.stderr and not (tmp_path / "x.png").exists()
+    bad = cli("stability", "juno", "--headings", "0:a:3", "--plot", tmp_path / "x.png")
+    assert bad.status == 2 and "--headings '0:a:3'" in bad.stderr

@@ -207,7 +207,10 @@ def _cmd_stability(args) -> int:
 
     if args.mu is not None and not args.mu > 0:
         raise OptionError("--mu", args.mu, "must be > 0")
-    headings = value_range(args.headings)
+    try:
+        headings = value_range(args.headings)
+    except OptionError as e:
+        raise OptionError("--headings", args.headings, e.reason) from e
     rover = load_rover(args.urdf, lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
                        package_dirs=dict(args.package_dir), spatial=True)
     plot = check_writable_target(args.plot or f"{rover.name}_stability.png")
