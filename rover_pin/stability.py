@@ -2,11 +2,11 @@
 
 **Envelope.** A rover standing on a plane of slope s at heading psi (:mod:`rover_pin.terrain3d`) keeps its pose
 relative to the plane, so its KKT matrix is that of flat ground; only gravity turns. In the rover's frame gravity is
-g (-sin s cos psi, sin s sin psi, -cos s), and every reaction is linear in it (at rest, with the forward acceleration
-held at zero by the drive torque). So each reaction is g (c sin s + d cos s), with c and d from three solves with unit
-gravity along the rover's axes. A wheel lifts where its normal load reaches zero, tan s = -d_n / c_n; with a
-friction coefficient mu, the friction limit is the smallest tan s >= 0 where |c_t tan s + d_t| = mu (c_n tan s + d_n),
-a quadratic. The envelope is the smaller of the two per heading. Where the model does not determine the normal loads
+g (-sin s cos phi, sin s sin phi, -cos s), with phi the rover's angle in the plane from the uphill direction (the
+heading psi is the chassis x axis's yaw about world z, so tan phi = tan psi cos s), and every reaction is linear in
+it (at rest, with the forward acceleration held at zero by the drive torque): three solves with unit gravity along
+the rover's axes give every reaction at every slope and heading. A wheel lifts where its normal load reaches zero;
+with a friction coefficient mu, it slips where |F| = mu N. The envelope is the first of these per heading. Where the model does not determine the normal loads
 (a rigid chassis on four wheels), they are the equal-stiffness ones (:mod:`rover_pin.spatial`), and the output says so.
 
 **Margin.** The distance [m] from the COM to the nearest edge of the support polygon (the convex hull of the contact
@@ -113,44 +113,65 @@ def gravity_responses(rover, weights=None, stiffness=None) -> dict:
             "normal_determinate": normal_determinate, "problem": problem}
 
 
+def _in_plane_angle(heading_rad: float, slope_rad: float) -> float:
+    """The rover's angle in the plane from the uphill direction, phi, for a heading psi (the chassis x axis's yaw
+    about world z): the x axis (cos phi cos s, sin phi, cos phi sin s) has yaw psi, so tan phi = tan psi cos s."""
+    return math.atan2(math.sin(heading_rad) * math.cos(slope_rad), math.cos(heading_rad))
+
+
+def _reactions(responses: dict, heading_rad: float, slope_rad: float):
+    """Normal loads (nw,) and in-plane forces (nw, 2) [N] on a plane of slope s at heading psi: gravity in the rover
+    frame is g (-sin s cos phi, sin s sin phi, -cos s)."""
+    phi = _in_plane_angle(heading_rad, slope_rad)
+    gravity = G * np.array([-math.sin(slope_rad) * math.cos(phi), math.sin(slope_rad) * math.sin(phi),
+                            -math.cos(slope_rad)])
+    normal = gravity @ responses["normal"]
+    in_plane = np.stack([gravity @ responses["longitudinal"], gravity @ responses["lateral"]], axis=1)
+    return normal, in_plane
+
+
+def _margins(responses, heading_rad, slope_rad, mu):
+    """Per wheel: the normal load [N] (lift at 0) and mu N - |F| [N] (slip at 0; inf without mu)."""
+    normal, in_plane = _reactions(responses, heading_rad, slope_rad)
+    grip = mu * normal - np.linalg.norm(in_plane, axis=1) if mu is not None else np.full(normal.size, np.inf)
+    return normal, grip
+
+
 def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffness=None) -> dict:
-    """The largest slope per heading before a wheel lifts (or, with ``mu``, slips); the JSON contract."""
+    """The largest slope per heading before a wheel lifts (or, with ``mu``, slips); the JSON contract.
+
+    Each reaction is linear in gravity (three unit-gravity solves, see the module docstring); the slope where the
+    first wheel's normal load (or its grip margin mu N - |F|) reaches zero is bracketed on a 0.25 deg scan of
+    [0, 89.75] deg and refined by Brent's method.
+    """
+    from scipy.optimize import brentq
+
     responses = gravity_responses(rover, weights, stiffness)
+    grid = np.radians(np.arange(0.0, 89.76, 0.25))
     out = []
     for heading in headings_deg:
         psi = math.radians(heading)
-        mix = np.array([-math.cos(psi), math.sin(psi), 0.0])  # the sin(s) part of gravity in the rover frame
-        c_n, d_n = G * mix @ responses["normal"], -G * responses["normal"][2]
-        lift = np.where(c_n < 0, np.arctan2(d_n, -c_n), math.pi / 2)
-        wheel = int(np.argmin(lift))
-        best = (float(lift[wheel]), "wheel-lift", rover.wheels[wheel].joint)
-        if mu is not None:
-            c_t = G * np.stack([mix @ responses["longitudinal"], mix @ responses["lateral"]], axis=1)
-            d_t = -G * np.stack([responses["longitudinal"][2], responses["lateral"][2]], axis=1)
+        table = [_margins(responses, psi, s, mu) for s in grid]
+        normal = np.array([t[0] for t in table])  # (slopes, wheels)
+        grip = np.array([t[1] for t in table])
+        best = (math.pi / 2, "wheel-lift", None)
+        for kind, values, pick in (("wheel-lift", normal, 0), ("friction", grip, 1)):
             for i in range(len(rover.wheels)):
-                s = _friction_limit(c_t[i], d_t[i], c_n[i], d_n[i], mu)
-                if s < best[0]:
-                    best = (s, "friction", rover.wheels[i].joint)
+                below = np.flatnonzero(values[:, i] <= 0.0)
+                if not below.size:
+                    continue
+                k = int(below[0])
+
+                def margin(s, i=i, pick=pick, psi=psi):
+                    return _margins(responses, psi, s, mu)[pick][i]
+
+                limit = 0.0 if k == 0 else brentq(margin, grid[k - 1], grid[k], xtol=1e-13)
+                if limit < best[0]:
+                    best = (limit, kind, rover.wheels[i].joint)
         out.append({"heading_deg": float(heading), "max_slope_deg": math.degrees(best[0]), "limit": best[1],
                     "limiting_wheel": best[2]})
     return {"rover": rover.name, "mu": mu, "headings": out, "normal_loads_determinate":
             responses["normal_determinate"], "resolution": None if responses["normal_determinate"] else RESOLUTION}
-
-
-def _friction_limit(c_t, d_t, c_n, d_n, mu) -> float:
-    """Smallest slope [rad] >= 0 where |c_t t + d_t| = mu (c_n t + d_n), t = tan(s), before the wheel lifts."""
-    if np.linalg.norm(d_t) >= mu * d_n:
-        return 0.0
-    a = c_t @ c_t - mu**2 * c_n**2
-    b = 2.0 * (c_t @ d_t - mu**2 * c_n * d_n)
-    c = d_t @ d_t - mu**2 * d_n**2
-    if abs(a) < 1e-12 * max(1.0, abs(b), abs(c)):
-        roots = [-c / b] if abs(b) > 0 else []
-    else:
-        disc = b * b - 4 * a * c
-        roots = [] if disc < 0 else [(-b - math.sqrt(disc)) / (2 * a), (-b + math.sqrt(disc)) / (2 * a)]
-    valid = [t for t in roots if t >= 0 and c_n * t + d_n > 0]
-    return math.atan(min(valid)) if valid else math.pi / 2
 
 
 def envelope_figure(result: dict, paths) -> None:

@@ -138,6 +138,20 @@ def test_envelope_matches_hand_statics_for_a_symmetric_rover():
     assert at_limit.normal_N()[:2] == pytest.approx([0.0, 0.0], abs=1e-7)
 
 
+@pytest.mark.parametrize("heading", [35.0, 80.0, 135.0, 250.0])
+def test_envelope_agrees_with_direct_solves_at_any_heading(heading):
+    """Independent of the envelope's algebra: solve the rover standing on the plane at the envelope's slope; the
+    limiting wheel's normal load is zero there and every wheel is loaded just below it."""
+    from rover_pin.stability import envelope
+
+    rover = load_rover("juno", spatial=True)
+    limit = envelope(rover, [heading])["headings"][0]
+    at = analyze3d(rover, Plane(limit["max_slope_deg"]), yaw_deg=heading)
+    wheel = [w.joint for w in at.wheels].index(limit["limiting_wheel"])
+    assert at.normal_N()[wheel] == pytest.approx(0.0, abs=1e-6)
+    assert min(analyze3d(rover, Plane(limit["max_slope_deg"] - 0.5), yaw_deg=heading).normal_N()) > 1.0
+
+
 def test_friction_limit_by_hand():
     """A rover with its COM centred, facing uphill, held by equal torques: each wheel pushes m g sin s / 4 up the
     slope. The front pair carries N_f = m g (b cos s - h sin s) / (2 L) (moments about the rear contact line, wheel
