@@ -1,4 +1,5 @@
-"""Rover models: URDF -> Pinocchio with a planar root joint; wheels, couplings, passive joints.
+"""Rover models: URDF -> Pinocchio with a planar (or, for the 3-D analysis, free-flyer) root joint; wheels,
+couplings, passive and steering joints.
 
 Conventions (stated once for the whole package; the README repeats them):
     * URDFs follow ROS REP 103: x forward, y left, z up. SI units throughout: [m], [kg], [N], [N·m], [rad].
@@ -89,7 +90,8 @@ class Coupling:
 
 @dataclass
 class Rover:
-    """A rover ready for planar analysis. Treat as read-only; use :meth:`copy` before editing ``model``.
+    """A rover ready for the planar (or, ``spatial``, the 3-D) analysis. Treat as read-only; use :meth:`copy` before
+    editing ``model``.
 
     There is no shared scratch ``Data``: each algorithm makes its own with :meth:`new_data`, so that no caller can
     read kinematics that another computed at another configuration.

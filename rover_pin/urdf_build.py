@@ -11,20 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .urdf import transform as _transform
+
 WHEEL_RPY = (np.pi / 2, 0.0, 0.0)
 """Rotation that lays a URDF cylinder (axis z) along the wheel axis y."""
-
-
-def _transform(xyz, rpy) -> np.ndarray:
-    roll, pitch, yaw = rpy
-    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    rotation = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                         [-sp, cp * sr, cp * cr]])
-    out = np.eye(4)
-    out[:3, :3] = rotation
-    out[:3, 3] = xyz
-    return out
 
 
 def box_inertia(mass_kg: float, size_m) -> np.ndarray:
