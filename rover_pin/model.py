@@ -113,6 +113,8 @@ class Rover:
         spatial: True for the 3-D model (free-flyer root: q_root = (x, y, z [m], quaternion x, y, z, w), v_root =
             (linear, angular) in the chassis frame, Pinocchio's convention).
         steering_joints: Steering joints (held, so not in ``model``), each at ``steer_rad`` [rad].
+        steering_axis_signs: {steering joint: +1 if its URDF axis is chassis +z, -1 if -z}: a positive angle
+            turns the wheel left (counter-clockwise seen from above) where the sign is +1.
     """
 
     name: str
@@ -131,6 +133,7 @@ class Rover:
     spatial: bool = False
     steering_joints: tuple = ()
     steer_rad: dict = field(default_factory=dict)
+    steering_axis_signs: dict = field(default_factory=dict)
 
     def __post_init__(self):
         import pinocchio as pin
@@ -153,11 +156,12 @@ class Rover:
 
     def com_in_chassis_m(self, q=None) -> np.ndarray:
         """Centre of mass of the whole rover [m] in the chassis frame (x, y, z), from Pinocchio's centerOfMass at
-        configuration q (default neutral) with the root joint reset to the origin."""
+        configuration q (default neutral) with the root joint reset to its neutral pose (origin, no rotation)."""
         import pinocchio as pin
 
         q0 = np.array(self.q_neutral if q is None else q, dtype=float)
-        q0[:self.model.joints[1].nq] = 0.0
+        root = self.model.joints[1].nq
+        q0[:root] = self.q_neutral[:root]  # a free flyer's neutral quaternion is (0, 0, 0, 1), not zeros
         return np.array(pin.centerOfMass(self.model, self.new_data(), q0), dtype=float)
 
     def wheel(self, joint: str) -> Wheel:
@@ -173,7 +177,8 @@ class Rover:
 
         return Rover(self.name, self.path, self.digest, pin.Model(self.model), self.wheels, self.couplings,
                      self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs,
-                     self.chassis_link, self.description, self.spatial, self.steering_joints, dict(self.steer_rad))
+                     self.chassis_link, self.description, self.spatial, self.steering_joints, dict(self.steer_rad),
+                     dict(self.steering_axis_signs))
 
 
 def read_urdf_bytes(path) -> bytes:
@@ -237,8 +242,8 @@ def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x
     :func:`rover_from_urdf_bytes`."""
     from .shipped import resolve_urdf
 
-    data = read_urdf_bytes(path)
     resolved = resolve_urdf(path)
+    data = read_urdf_bytes(resolved)
     return rover_from_urdf_bytes(data, source=str(path), lock_passive=lock_passive, wheels=wheels, forward=forward,
                                  package_dirs=package_dirs, urdf_dir=resolved.resolve().parent, spatial=spatial,
                                  steer=steer)
@@ -313,8 +318,8 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
     _check_inertials(description)
     for joint in description.joints:
         if joint.type in ("floating", "planar"):
-            raise URDFError(source, f"joint '{joint.name}' is {joint.type}; rover-pin adds the planar root "
-                            "joint itself, so remove it and let the chassis be the root link")
+            raise URDFError(source, f"joint '{joint.name}' is {joint.type}; rover-pin adds the root joint "
+                            "(planar or free flyer) itself, so remove it and let the chassis be the root link")
     overrides = dict(wheels or {})
     unknown = sorted(set(overrides) - {j.name for j in description.joints})
     if unknown:
@@ -346,14 +351,15 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
                   wheels=wheel_objs, couplings=couplings, passive_joints=tuple(p for p in passive if p not in coupled),
                   locked_joints=locked_names, urdf_text=data.decode("utf-8", errors="replace"), forward_axis=forward,
                   package_dirs=package_dirs, chassis_link=description.root_link, description=description,
-                  spatial=spatial, steering_joints=tuple(steering),
+                  spatial=spatial, steering_joints=tuple(steering), steering_axis_signs=steering,
                   steer_rad={name: float((steer or {}).get(name, 0.0)) for name in steering})
     check_mass_matrix(rover)
     return rover
 
 
-def steering_joints(model, description: Description, locked, wheel_joints: set) -> list[str]:
-    """Locked revolute joints about ±z of the chassis frame (at neutral) with a wheel below them."""
+def steering_joints(model, description: Description, locked, wheel_joints: set) -> dict:
+    """{joint: sign of its axis along chassis z} of the locked revolute joints about ±z of the chassis frame (at
+    neutral) with a wheel below them."""
     import pinocchio as pin
 
     data = model.createData()
@@ -366,7 +372,7 @@ def steering_joints(model, description: Description, locked, wheel_joints: set) 
         return {joint.name}.union(*(subtree(j) for j in children.get(joint.child, [])))
 
     below = {joint.name: subtree(joint) for joint in description.joints}
-    out = []
+    out = {}
     for jid in locked:
         name = model.names[jid]
         joint = next((j for j in description.joints if j.name == name), None)
@@ -374,7 +380,7 @@ def steering_joints(model, description: Description, locked, wheel_joints: set) 
             continue
         axis = data.oMi[jid].rotation @ joint.axis
         if abs(abs(axis[2]) - 1.0) < AXIS_TOLERANCE and below[name] & wheel_joints:
-            out.append(name)
+            out[name] = int(np.sign(axis[2]))
     return out
 
 

@@ -253,6 +253,7 @@ class SpatialProblem:
         row, bias = self.forward @ self.kin.com_jacobian, self._forward_bias()
         accel0 = float(row @ self.x0[:self.nv]) + bias
         gain = float(row @ per_torque[:self.nv])
+        cannot_roll = False  # accel mode only: no torque moves the rover, which stands (torque not determined)
         if torque_Nm is not None:
             mode, torque = "torque", float(torque_Nm)
             if not math.isfinite(torque):
@@ -262,12 +263,12 @@ class SpatialProblem:
             if not math.isfinite(target):
                 raise OptionError("accel_m_s2", target, "must be finite")
             tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
-            self._cannot_roll = abs(gain) <= tiny
-            if self._cannot_roll and abs(target - accel0) > 1e-9:
+            cannot_roll = abs(gain) <= tiny
+            if cannot_roll and abs(target - accel0) > 1e-9:
                 raise SpecificationError(math.inf, "no drive torque changes the forward acceleration: the wheels "
                                          "cannot roll (steered wheels without a common centre of rotation); only "
                                          "a standing rover (acceleration 0) can be analysed")
-            torque = 0.0 if self._cannot_roll else (target - accel0) / gain
+            torque = 0.0 if cannot_roll else (target - accel0) / gain
         x = self.x0 + torque * per_torque
         rhs = self.r0 + torque * (self.torque_rhs @ weights)
         residual = float(np.linalg.norm(self.kkt.error(x, rhs)) / max(np.linalg.norm(rhs), 1e-300))
@@ -275,9 +276,9 @@ class SpatialProblem:
             raise SpecificationError(residual, "the kinematic specifications contradict each other (the wheels "
                                      "cannot all roll without slip here); drop the couplings (couplings=False)")
         accel = float(row @ x[:self.nv]) + bias
-        return self._result(mode, x, torque, weights, accel, residual)
+        return self._result(mode, x, torque, weights, accel, residual, cannot_roll)
 
-    def _result(self, mode, x, torque, weights, accel, residual) -> SpatialResult:
+    def _result(self, mode, x, torque, weights, accel, residual, cannot_roll: bool = False) -> SpatialResult:
         nv = self.nv
         kin = self.kin
         unit = np.eye(x.size)
@@ -308,15 +309,15 @@ class SpatialProblem:
             axles=tuple(axle_list), total_mass_kg=self.rover.total_mass_kg, com_in_world_m=kin.com_in_world_m.copy(),
             gravity_in_world_m_s2=np.array(self.rover.model.gravity.linear), kkt_residual=residual,
             rank_deficiency=self.kkt.rank_deficiency, joint_accelerations=x[:nv].copy(), q=kin.q.copy(),
-            contacts=kin, warnings=tuple(self._warnings(wheels)))
+            contacts=kin, warnings=tuple(self._warnings(wheels, cannot_roll)))
 
-    def _warnings(self, wheels):
+    def _warnings(self, wheels, cannot_roll: bool):
         free = self.unheld_joints()
         if free:
             yield ("not-held", f"the wheels do not hold {', '.join(free)}: the rover would roll over or its "
                    "mechanism would move (one track of wheels, or a free passive joint); the reactions are those of "
                    "that motion's first instant, not of a standing rover")
-        if getattr(self, "_cannot_roll", False):
+        if cannot_roll:
             yield ("cannot-roll", "the wheels cannot roll together (no common centre of rotation), so the rover "
                    "stands on its brakes: the drive torque is not determined and is shown as zero")
         lifted = [w.joint for w in wheels if w.normal_N <= 0.0]

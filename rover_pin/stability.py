@@ -116,24 +116,24 @@ def gravity_responses(rover, weights=None, stiffness=None) -> dict:
 def _in_plane_angle(heading_rad: float, slope_rad: float) -> float:
     """The rover's angle in the plane from the uphill direction, phi, for a heading psi (the chassis x axis's yaw
     about world z): the x axis (cos phi cos s, sin phi, cos phi sin s) has yaw psi, so tan phi = tan psi cos s."""
-    return math.atan2(math.sin(heading_rad) * math.cos(slope_rad), math.cos(heading_rad))
+    return np.arctan2(math.sin(heading_rad) * np.cos(slope_rad), math.cos(heading_rad))
 
 
-def _reactions(responses: dict, heading_rad: float, slope_rad: float):
-    """Normal loads (nw,) and in-plane forces (nw, 2) [N] on a plane of slope s at heading psi: gravity in the rover
-    frame is g (-sin s cos phi, sin s sin phi, -cos s)."""
-    phi = _in_plane_angle(heading_rad, slope_rad)
-    gravity = G * np.array([-math.sin(slope_rad) * math.cos(phi), math.sin(slope_rad) * math.sin(phi),
-                            -math.cos(slope_rad)])
+def _reactions(responses: dict, heading_rad: float, slope_rad):
+    """Normal loads (..., nw) and in-plane forces (..., nw, 2) [N] on planes of slope s [rad] (scalar or array) at
+    heading psi: gravity in the rover frame is g (-sin s cos phi, sin s sin phi, -cos s)."""
+    slope = np.asarray(slope_rad, dtype=float)
+    phi = _in_plane_angle(heading_rad, slope)
+    gravity = G * np.stack([-np.sin(slope) * np.cos(phi), np.sin(slope) * np.sin(phi), -np.cos(slope)], axis=-1)
     normal = gravity @ responses["normal"]
-    in_plane = np.stack([gravity @ responses["longitudinal"], gravity @ responses["lateral"]], axis=1)
+    in_plane = np.stack([gravity @ responses["longitudinal"], gravity @ responses["lateral"]], axis=-1)
     return normal, in_plane
 
 
 def _margins(responses, heading_rad, slope_rad, mu):
     """Per wheel: the normal load [N] (lift at 0) and mu N - |F| [N] (slip at 0; inf without mu)."""
     normal, in_plane = _reactions(responses, heading_rad, slope_rad)
-    grip = mu * normal - np.linalg.norm(in_plane, axis=1) if mu is not None else np.full(normal.size, np.inf)
+    grip = mu * normal - np.linalg.norm(in_plane, axis=-1) if mu is not None else np.full(normal.shape, np.inf)
     return normal, grip
 
 
@@ -151,9 +151,7 @@ def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffne
     out = []
     for heading in headings_deg:
         psi = math.radians(heading)
-        table = [_margins(responses, psi, s, mu) for s in grid]
-        normal = np.array([t[0] for t in table])  # (slopes, wheels)
-        grip = np.array([t[1] for t in table])
+        normal, grip = _margins(responses, psi, grid, mu)  # (slopes, wheels), the whole scan at once
         best = (math.pi / 2, "wheel-lift", None)
         for kind, values, pick in (("wheel-lift", normal, 0), ("friction", grip, 1)):
             for i in range(len(rover.wheels)):

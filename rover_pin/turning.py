@@ -17,15 +17,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .errors import OptionError, SpecificationError
 
 
 def steering_for_curvature(rover, curvature_per_m: float) -> dict:
     """{steering joint: angle [rad]} that puts every wheel on one ICR (``rover`` loaded with zero steering)."""
-    import pinocchio as pin
-
     if not math.isfinite(curvature_per_m) or curvature_per_m == 0.0:
         raise OptionError("curvature_per_m", curvature_per_m, "a turn needs a finite, nonzero curvature [1/m]")
     if not rover.steering_joints:
@@ -50,30 +46,13 @@ def steering_for_curvature(rover, curvature_per_m: float) -> dict:
                                  f"{', '.join(f'{x:.3f}' for x in axle_x)} m), so they cannot all roll about one "
                                  "centre: a skid-steer rover turns only by slipping, which the rolling model excludes")
     x_c, radius = (axle_x[0] if axle_x else 0.0), 1.0 / curvature_per_m
-    full = pin.buildModelFromXML(_text(rover), pin.JointModelFreeFlyer())  # the steering axes' signs, unreduced
-    data = full.createData()
-    pin.forwardKinematics(full, data, pin.neutral(full))
     angles = {}
     for name, wheels in steered.items():
         wheel = rover.wheel(wheels[0])
         delta = math.atan2(wheel.x_in_chassis_m - x_c, radius - wheel.y_in_chassis_m)
         delta = (delta + math.pi / 2) % math.pi - math.pi / 2  # the rolling direction, forward or backward
-        axis_z = (data.oMi[full.getJointId(name)].rotation @ description.joint(name).axis)[2]
-        angles[name] = float(delta * np.sign(axis_z))
+        angles[name] = float(delta * rover.steering_axis_signs[name])  # a joint about -z turns the other way
     return angles
-
-
-def _text(rover) -> str:
-    from lxml import etree
-
-    from .urdf import parse_safe_xml
-
-    tree = parse_safe_xml(rover.urdf_text.encode("utf-8"), rover.path)
-    if rover.forward_axis != "+x":
-        from .urdf import FORWARD_AXES, rotate_chassis_text
-
-        rotate_chassis_text(tree, rover.chassis_link, FORWARD_AXES[rover.forward_axis])
-    return etree.tostring(tree).decode("utf-8")
 
 
 def steady_turn(rover_path, curvature_per_m: float, speed_m_s: float, terrain=None, load_options=None,

@@ -291,6 +291,7 @@ def test_stability_command(cli, tmp_path):
     (["--3d", "--heightmap", "ok.npz", "--x", "40"], "off the terrain"),
     (["--3d", "--steer", "front_left_wheel_joint=10"], "not a steering joint"),
     (["--3d", "--indicators"], "planar-only"),
+    (["--3d", "--drawbar", "100", "--drawbar-height", "0.3"], "--drawbar-height 0.3: is planar-only"),
     (["--heading", "30"], "needs --3d"),
     (["--3d", "--stiffness", "1,2"], "--stiffness"),
 ])
@@ -410,3 +411,24 @@ def test_a_single_track_rover_is_flagged_not_given_an_envelope(cli, tmp_path):
     assert out.status == 2 and "chassis roll" in out.stderr and not (tmp_path / "x.png").exists()
     bad = cli("stability", "juno", "--headings", "0:a:3", "--plot", tmp_path / "x.png")
     assert bad.status == 2 and "--headings '0:a:3'" in bad.stderr
+
+
+def test_com_in_chassis_is_the_same_for_the_planar_and_3d_models():
+    """The root is reset to its neutral pose (a free flyer's is the identity quaternion, not zeros)."""
+    planar, spatial = load_rover("juno"), load_rover("juno", spatial=True)
+    assert spatial.com_in_chassis_m() == pytest.approx(planar.com_in_chassis_m(), abs=1e-12)
+    assert np.all(np.isfinite(spatial.com_in_chassis_m()))
+
+
+def test_a_steering_axis_written_minus_z_turns_the_other_way(steered):
+    """The same rover with its steering joints' axes written 0 0 -1: the joint angles change sign, the wheels point
+    the same way, so the turn is the same."""
+    from rover_pin.turning import steady_turn, steering_for_curvature
+
+    flipped = steered.with_name("flipped.urdf")
+    flipped.write_text(steered.read_text().replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 -1"/>'))
+    plain = steering_for_curvature(load_rover(steered, spatial=True), 0.4)
+    minus = steering_for_curvature(load_rover(flipped, spatial=True), 0.4)
+    assert minus == pytest.approx({k: -v for k, v in plain.items()}, rel=1e-12)
+    a, b = steady_turn(steered, 0.4, 1.0), steady_turn(flipped, 0.4, 1.0)
+    assert [w["normal_N"] for w in b["wheels"]] == pytest.approx([w["normal_N"] for w in a["wheels"]], rel=1e-9)

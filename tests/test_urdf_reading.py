@@ -159,3 +159,15 @@ def test_a_rocker_bogie_with_differential_holds_its_chassis(rover_files):
 
 def test_run_cli_helper_is_used(rover_files):  # keep run_cli imported for the in-process checks above
     assert run_cli("rovers").status == 0
+
+
+def test_a_wheel_override_without_width_is_refused_by_the_soil_model(tmp_path, cli):
+    import re
+
+    text = re.sub(r"<collision[ >].*?</collision>", "", (ROOT / "urdf" / "rover2d.urdf").read_text(), flags=re.S)
+    (tmp_path / "bare.urdf").write_text(text)
+    wheels = ["--wheel", "front_wheel_joint=0.15", "--wheel", "rear_wheel_joint=0.15"]
+    assert cli("analyze", tmp_path / "bare.urdf", *wheels).status == 0  # the observative model needs no width
+    out = cli("simulate", tmp_path / "bare.urdf", *wheels, "--soil", "paper-table1", "--out", tmp_path / "r.npz")
+    assert out.status == 2 and not (tmp_path / "r.npz").exists()
+    assert "--wheel JOINT=RADIUS,WIDTH" in out.stderr and "width" in out.stderr

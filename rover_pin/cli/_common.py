@@ -146,7 +146,8 @@ OPTION_FLAGS = {
 
 API_HINTS = {
     "couplings=False": "--ignore-mimic", "lock_passive=True": "--lock-passive",
-    "wheels={JOINT: RADIUS_M}": "--wheel JOINT=RADIUS[,WIDTH]", "forward axis": "forward axis (--forward)",
+    "wheels={JOINT: RADIUS_M}": "--wheel JOINT=RADIUS[,WIDTH]", "wheels={JOINT: (RADIUS_M, WIDTH_M)}":
+    "--wheel JOINT=RADIUS,WIDTH", "forward axis": "forward axis (--forward)",
 }
 """Hints in library messages, written in API terms, and how the CLI says them."""
 

@@ -8,7 +8,7 @@ import math
 from ._common import _fmt, _table, cli_terms, finite_float, float_list, model_notes
 
 THREE_D_ONLY = ("heading", "y", "yaw", "heightmap", "steer", "stiffness", "curvature")
-PLANAR_ONLY = ("indicators",)
+PLANAR_ONLY = ("indicators", "drawbar_height")
 
 
 def steer_list(text: str) -> dict:
@@ -51,10 +51,12 @@ def check_3d_options(args) -> None:
         if given:
             raise OptionError(f"--{given[0]}", getattr(args, given[0]), "needs --3d")
         return
-    given = [name for name in PLANAR_ONLY if getattr(args, name, False)]
+    given = [name for name in PLANAR_ONLY if getattr(args, name, None) not in (None, False)]
     if given:
-        raise OptionError(f"--{given[0]}", True, "is planar-only (the paper's indicator set); with --3d the 3-D "
-                          "indicators are always listed")
+        flag = "--" + given[0].replace("_", "-")
+        why = {"indicators": "the paper's indicator set; with --3d the 3-D indicators are always listed",
+               "drawbar_height": "with --3d the drawbar acts at the chassis origin, as in simulate"}[given[0]]
+        raise OptionError(flag, getattr(args, given[0]), f"is planar-only ({why})")
     if args.heading is not None and args.yaw is not None:
         raise OptionError("--heading/--yaw", (args.heading, args.yaw), "give one of them, not both")
 

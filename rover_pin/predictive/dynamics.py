@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SimulationError, WheelStateError
+from ..errors import OptionError, SimulationError, WheelStateError
 from ..model import Rover, mass_matrix
 from ..terramechanics import Soil, critical_damping_Ns_m, static_sinkage, wheel_forces
 from ..terramechanics.wheel import rest_blend, slip_from_speeds
@@ -83,6 +83,10 @@ class PredictiveModel:
         self.nv = m.nv
         self.radii = np.array([w.radius_m for w in rover.wheels])
         self.widths = np.array([w.width_m for w in rover.wheels])
+        for wheel in rover.wheels:
+            if not wheel.width_m > 0:  # NaN when a wheel override gave no width and no shape gives one
+                raise OptionError("wheels", wheel.joint, "the soil model needs each wheel's width; give it with the "
+                                  "radius, wheels={JOINT: (RADIUS_M, WIDTH_M)}")
         self.axis_signs = np.array([w.axis_sign for w in rover.wheels], dtype=float)
         self.wheel_v = np.array([w.idx_v for w in rover.wheels])
         groups = {}

@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import SimulationError
 from .drive import SpeedDrive
 from .dynamics import PredictiveModel
+from .summary import summarize  # noqa: F401 - re-exported: run files and studies summarise through here
 
 TIP_LIMIT_RAD = math.radians(60.0)
 SINK_LIMIT = 0.99
@@ -260,8 +261,3 @@ def _drive_knots(drive):
     return list(drive.times_s)
 
 
-def summarize(*args, **kwargs) -> dict:
-    """See :func:`rover_pin.predictive.summary.summarize`."""
-    from .summary import summarize as run_summary
-
-    return run_summary(*args, **kwargs)
