@@ -32,6 +32,10 @@ class Soil:
         rear_ratio: Wong-Reece rear-angle ratio lambda, theta_2 = -acos(1 - lambda z / r) [-]; 0 gives theta_2 = 0.
         pressure_form: "bekker" (default) or "reece".
         source: Where the values come from, and which are assumed.
+        K_y_m: Lateral shear deformation modulus K_y [m] (Janosi-Hanamoto for the lateral shear of the 3-D
+            model); None (the default) takes K_m.
+        density_kg_m3: Bulk density rho [kg/m^3], for the side-wall bulldozing of the 3-D model only (weight density
+            rho g). 1600 kg/m^3 (Ishigami et al. 2007's value) unless given: an assumption for the library soils.
     """
 
     name: str
@@ -46,6 +50,8 @@ class Soil:
     rear_ratio: float = 0.0
     pressure_form: str = "bekker"
     source: str = ""
+    K_y_m: float | None = None
+    density_kg_m3: float = 1600.0
 
     def __post_init__(self):
         for f in ("n", "c_Pa", "phi_deg", "kc_N_m_n1", "kphi_N_m_n2", "K_m", "c1", "c2", "rear_ratio"):
@@ -60,12 +66,23 @@ class Soil:
             raise SoilError(self.name, f"phi_deg = {self.phi_deg} must be in [0, 90)")
         if self.K_m <= 0:
             raise SoilError(self.name, f"K_m = {self.K_m} must be > 0")
+        if self.K_y_m is not None and (isinstance(self.K_y_m, bool) or not isinstance(self.K_y_m, (int, float))
+                                       or not math.isfinite(self.K_y_m) or self.K_y_m <= 0):
+            raise SoilError(self.name, f"K_y_m = {self.K_y_m!r} must be a finite number > 0 (omit it to use K_m)")
+        if isinstance(self.density_kg_m3, bool) or not isinstance(self.density_kg_m3, (int, float)) or not (
+                math.isfinite(self.density_kg_m3) and self.density_kg_m3 > 0):
+            raise SoilError(self.name, f"density_kg_m3 = {self.density_kg_m3!r} must be a finite number > 0")
         if self.kc_N_m_n1 == 0 and self.kphi_N_m_n2 == 0:
             raise SoilError(self.name, "kc_N_m_n1 and kphi_N_m_n2 cannot both be 0 (the soil would carry no load)")
         if not 0.0 <= self.rear_ratio <= 1.0:
             raise SoilError(self.name, f"rear_ratio = {self.rear_ratio} must be in [0, 1]")
         if self.pressure_form not in ("bekker", "reece"):
             raise SoilError(self.name, f"pressure_form = {self.pressure_form!r} must be 'bekker' or 'reece'")
+
+    @property
+    def lateral_K_m(self) -> float:
+        """K_y [m]: the lateral shear modulus, K_m unless K_y_m is given."""
+        return self.K_m if self.K_y_m is None else float(self.K_y_m)
 
     def modulus(self, width_m):
         """Pressure modulus k such that sigma = k zeta^n [N/m^(n+2)], for a wheel of width b [m]."""

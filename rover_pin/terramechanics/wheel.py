@@ -62,6 +62,11 @@ class WheelForces:
         traction_N: F_t [N].
         normal_N: F_n [N], including the damping term.
         resisting_torque_Nm: T_r [N·m].
+        lateral_N: F_y [N] along the wheel's left axis l (shear + bulldozing), when a lateral slip was given
+            (see :mod:`.lateral`); None otherwise.
+        bulldozing_N: The side-wall bulldozing part of F_y [N].
+        overturning_moment_Nm: M_t [N·m], the lateral stresses' moment about the wheel centre, about t.
+        aligning_moment_Nm: M_n [N·m], their moment about the wheel centre, about n.
     """
 
     theta1_rad: np.ndarray
@@ -71,6 +76,10 @@ class WheelForces:
     traction_N: np.ndarray
     normal_N: np.ndarray
     resisting_torque_Nm: np.ndarray
+    lateral_N: np.ndarray | None = None
+    bulldozing_N: np.ndarray | None = None
+    overturning_moment_Nm: np.ndarray | None = None
+    aligning_moment_Nm: np.ndarray | None = None
 
     @property
     def drawbar_pull_N(self) -> np.ndarray:
@@ -134,7 +143,7 @@ def rest_blend(forward_speed_m_s, wheel_speed_m_s, regularisation_m_s: float = 1
 
 def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, sinkage_rate_m_s=0.0,
                  model: str = "bekker", damping_Ns_m=0.0, rear_angle: bool | None = None,
-                 check: bool = True, motion=None) -> WheelForces:
+                 check: bool = True, motion=None, lateral_slip=None, bulldozing: bool = True) -> WheelForces:
     """Soil forces on a rigid wheel, vectorised over sinkage, slip and sinkage rate.
 
     Args:
@@ -152,6 +161,10 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         check: Validate the inputs (skip in hot loops that already did).
         motion: Optional motion factor s in [0, 1] per state (see :func:`rest_blend`): the exit angle becomes
             theta_2 - (1 - s) (theta_1 + theta_2) and the shear displacement is scaled by s. None means s = 1.
+        lateral_slip: Optional lateral slip ratio lambda_l per state (:func:`.lateral.lateral_slip_ratio`; from a
+            slip angle, :func:`.lateral.lateral_slip_ratio_from_angle`): adds the lateral force and moments of
+            :mod:`.lateral` (not blended by ``motion``). The other forces do not depend on it.
+        bulldozing: With ``lateral_slip``: include the side-wall bulldozing force.
     """
     if model not in MODELS:
         raise WheelStateError("model", model, f"must be one of {', '.join(MODELS)}")
@@ -160,7 +173,9 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         check_state(radius_m, sinkage_m, slip, sinkage_rate_m_s)
     r, b = float(radius_m), float(width_m)
     z, i, zd = (np.asarray(a, dtype=float) for a in (sinkage_m, slip, sinkage_rate_m_s))
-    if not (z.shape == i.shape == zd.shape and z.ndim == 1):  # the hot path passes matching 1-D arrays
+    if lateral_slip is not None:
+        z, i, zd, lateral_slip = np.broadcast_arrays(z, i, zd, np.asarray(lateral_slip, dtype=float))
+    elif not (z.shape == i.shape == zd.shape and z.ndim == 1):  # the hot path passes matching 1-D arrays
         z, i, zd = np.broadcast_arrays(z, i, zd)
     shape = z.shape
     z, i, zd = z.ravel(), i.ravel(), zd.ravel()
@@ -169,15 +184,20 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         damping = np.broadcast_to(damping, shape)
     damping = damping.ravel()
     blend = None if motion is None else np.broadcast_to(np.asarray(motion, dtype=float), shape).ravel()
+    lam = None if lateral_slip is None else lateral_slip.ravel()
     skid = i < 0
     any_skid = bool(skid.any())
     if any_skid and not skid.all():  # skid states need more nodes: compute the two groups apart
         parts = [wheel_forces(soil, r, b, z[m], i[m], zd[m], model, damping[m], rear_angle, check=False,
-                              motion=None if blend is None else blend[m])
+                              motion=None if blend is None else blend[m], lateral_slip=None if lam is None else lam[m],
+                              bulldozing=bulldozing)
                  for m in (~skid, skid)]
         merged = {}
-        for name in ("theta1_rad", "theta2_rad", "thetam_rad", "compaction_resistance_N", "traction_N", "normal_N",
-                     "resisting_torque_Nm"):
+        names = ["theta1_rad", "theta2_rad", "thetam_rad", "compaction_resistance_N", "traction_N", "normal_N",
+                 "resisting_torque_Nm"]
+        if lam is not None:
+            names += ["lateral_N", "bulldozing_N", "overturning_moment_Nm", "aligning_moment_Nm"]
+        for name in names:
             out = np.empty(z.size)
             out[~skid], out[skid] = getattr(parts[0], name), getattr(parts[1], name)
             merged[name] = out.reshape(shape)
@@ -207,6 +227,13 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
     np.copysign(sin_t, theta, out=sin_t)
     sigma = _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model)
+    lateral = {}
+    if lam is not None:
+        from .lateral import lateral_terms
+
+        terms = lateral_terms(soil, r, b, theta, weight, sigma, cos_t, sin_t, theta1, theta2, cos1, lam, bulldozing)
+        lateral = {name: value.reshape(shape) for name, value in zip(
+            ("lateral_N", "bulldozing_N", "overturning_moment_Nm", "aligning_moment_Nm"), terms)}
     # Shear displacement j / r = (theta_1 - theta) - rho (sin theta_1 - sin theta), and tau (Eq. 12).
     j = theta1[:, None] - theta
     j -= rho[:, None] * (sin1[:, None] - sin_t)
@@ -235,7 +262,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     return WheelForces(
         theta1_rad=theta1.reshape(shape), theta2_rad=theta2.reshape(shape), thetam_rad=thetam.reshape(shape),
         compaction_resistance_N=rc.reshape(shape), traction_N=ft.reshape(shape), normal_N=fn.reshape(shape),
-        resisting_torque_Nm=tr.reshape(shape))
+        resisting_torque_Nm=tr.reshape(shape), **lateral)
 
 
 def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model):
