@@ -97,6 +97,65 @@ def contact_frame(n: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return np.column_stack([np.cross(lateral, n), lateral, n])
 
 
+def wheel_axes_in_chassis(rover: Rover) -> np.ndarray:
+    """(n, 3) each wheel's unit axis toward the rover's left in its joint frame (axis_sign · URDF axis)."""
+    return np.array([w.axis_sign * rover.description.joint(w.joint).axis for w in rover.wheels], dtype=float)
+
+
+@dataclass(frozen=True)
+class RimContacts:
+    """Where each wheel's rim meets the surface (world frame; arrays over the wheels).
+
+    Attributes:
+        points_in_world_m: (n, 3) contact points P = C - r u [m]. directions_in_world: (n, 3) u.
+        frames_in_world: (n, 3, 3), columns (t, l, n). gaps_m: (n,) height of P above the surface [m] (< 0: the rim
+        is below the surface by the sinkage -gap).
+    """
+
+    points_in_world_m: np.ndarray
+    directions_in_world: np.ndarray
+    frames_in_world: np.ndarray
+    gaps_m: np.ndarray
+
+
+def cross_rows(a, b) -> np.ndarray:
+    """Row-wise cross products of (n, 3) arrays (numpy's cross costs tens of microseconds in a hot loop)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def rim_contacts(surface: Surface, centers_in_world_m, axes_in_world, radii_m, names=None) -> RimContacts:
+    """Contact point, frame and gap of every wheel (the module docstring's geometry); vectorised on a plane."""
+    from .terrain3d import Plane
+
+    centers, axes = np.asarray(centers_in_world_m, float), np.asarray(axes_in_world, float)
+    radii = np.asarray(radii_m, float)
+    if isinstance(surface, Plane):
+        n = surface.normal(0.0, 0.0)
+        along = (axes @ n)[:, None]
+        w = n[None, :] - along * axes
+        u = w / np.sqrt((w * w).sum(1))[:, None]
+        points = centers - radii[:, None] * u
+        lateral = axes - along * n[None, :]
+        lateral /= np.sqrt((lateral * lateral).sum(1))[:, None]
+        frames = np.empty((len(radii), 3, 3))
+        frames[:, :, 0] = cross_rows(lateral, n[None, :])
+        frames[:, :, 1] = lateral
+        frames[:, :, 2] = n
+        return RimContacts(points, u, frames, points @ n)
+    count = len(radii)
+    points, u, frames, gaps = np.zeros((count, 3)), np.zeros((count, 3)), np.zeros((count, 3, 3)), np.zeros(count)
+    for i in range(count):
+        surface.check_inside(centers[i, 0], centers[i, 1], f"wheel {names[i]}" if names else f"wheel {i}")
+        points[i], u[i], normal = contact_point(surface, centers[i], axes[i], radii[i])
+        frames[i] = contact_frame(normal, axes[i])
+        gaps[i] = surface.signed_distance_m(points[i])
+    return RimContacts(points, u, frames, gaps)
+
+
 def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> Contacts3D:
     """Pinocchio terms and the three rows per wheel at (q, v) (see the module docstring)."""
     import pinocchio as pin
@@ -120,11 +179,12 @@ def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> Contacts3D
     n_w = len(rover.wheels)
     rows, drift = np.zeros((3 * n_w, model.nv)), np.zeros(3 * n_w)
     points, frames, gaps = np.zeros((n_w, 3)), np.zeros((n_w, 3, 3)), np.zeros(n_w)
+    rim = rim_contacts(surface, centers, np.array(axes), [w.radius_m for w in rover.wheels],
+                       [w.joint for w in rover.wheels])
     for i, wheel in enumerate(rover.wheels):
         r, a, c = wheel.radius_m, axes[i], centers[i]
-        surface.check_inside(c[0], c[1], f"wheel {wheel.joint}")
-        p, u, n = contact_point(surface, c, a, r)
-        frame = contact_frame(n, a)
+        p, u, frame = rim.points_in_world_m[i], rim.directions_in_world[i], rim.frames_in_world[i]
+        n = frame[:, 2]
         jac = jacobians[i]
         lever = p - c
         j_point = jac[:3] - np.cross(lever, jac[3:].T).T
@@ -134,7 +194,7 @@ def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> Contacts3D
         omega, v_c = motion.angular, motion.linear
         rim_motion = -r * _u_rate(surface, p, u, n, a, omega, v_c, r)  # dP/dt - v_C
         drift[3 * i:3 * i + 3] = frame.T @ (bias.linear + np.cross(bias.angular, lever) + np.cross(omega, rim_motion))
-        points[i], frames[i], gaps[i] = p, frame, surface.signed_distance_m(p)
+        points[i], frames[i], gaps[i] = p, frame, rim.gaps_m[i]
     return Contacts3D(q=q, v=v, mass_matrix=mass, nonlinear_effects=nle, rows=rows, drift=drift,
                       contact_points_in_world_m=points, frames_in_world=frames, centers_in_world_m=centers,
                       gaps_m=gaps, com_in_world_m=com, com_jacobian=jcom, com_drift=com_drift,

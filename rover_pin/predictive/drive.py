@@ -96,13 +96,18 @@ def torque_profile_csv(path, weights, n_wheels: int) -> TorqueDrive:
 @dataclass(frozen=True)
 class SpeedDrive:
     """Every wheel turns at ``omega_rad_s`` [rad/s] (forward), reached by a smooth ramp over ``ramp_s`` [s] from
-    ``start_s``; an optional horizontal drawbar load ``drawbar_N`` [N] pulls the chassis backward (-x)."""
+    ``start_s``; an optional horizontal drawbar load ``drawbar_N`` [N] pulls the chassis backward (-x).
+
+    ``wheel_omegas_rad_s`` (one per wheel, front to rear) gives each wheel its own speed instead: skid-steer
+    (:func:`skid_steer`). ``omega_rad_s`` is then their mean.
+    """
 
     omega_rad_s: float
     drawbar_N: float = 0.0
     start_s: float = 1.0
     ramp_s: float = 1.0
     kind: str = "speed"
+    wheel_omegas_rad_s: tuple | None = None
 
     @property
     def plateau_s(self):
@@ -110,15 +115,47 @@ class SpeedDrive:
 
     def omega(self, t: float) -> tuple[float, float]:
         """Prescribed wheel speed [rad/s] and its rate [rad/s^2] at t (a C1 cubic ramp)."""
+        target = self.omega_rad_s if self.wheel_omegas_rad_s is None else np.asarray(self.wheel_omegas_rad_s)
         u = (t - self.start_s) / self.ramp_s
         if u <= 0:
-            return 0.0, 0.0
+            return 0.0 * target, 0.0 * target
         if u >= 1:
-            return self.omega_rad_s, 0.0
-        return self.omega_rad_s * (3 * u * u - 2 * u**3), self.omega_rad_s * (6 * u - 6 * u * u) / self.ramp_s
+            return target, 0.0 * target
+        return target * (3 * u * u - 2 * u**3), target * (6 * u - 6 * u * u) / self.ramp_s
 
     def angle(self, t: float) -> float:
         """Integral of the prescribed speed [rad]."""
         u = min(max((t - self.start_s) / self.ramp_s, 0.0), 1.0)
         ramp = self.omega_rad_s * self.ramp_s * (u**3 - u**4 / 2)
         return ramp + self.omega_rad_s * max(t - self.start_s - self.ramp_s, 0.0)
+
+
+def skid_steer(sides, left_rad_s: float | None = None, right_rad_s: float | None = None, *, omega_rad_s: float = 0.0,
+               yaw_rate_rad_s: float | None = None, track_m: float | None = None, radius_m: float | None = None,
+               drawbar_N: float = 0.0) -> SpeedDrive:
+    """A skid-steer speed drive: the left wheels at ``left_rad_s``, the right ones at ``right_rad_s`` [rad/s].
+
+    Or, with ``yaw_rate_rad_s`` [rad/s] (> 0 counter-clockwise seen from above): the no-slip conversion
+    omega_left/right = omega -/+ yaw_rate track / (2 r), about the mean wheel speed ``omega_rad_s``. It is open loop:
+    the rover turns slower than commanded, by the skid the soil allows (the run reports the yaw it achieves).
+
+    Args:
+        sides: +1 (left) or -1 (right) per wheel, front to rear.
+        track_m: Distance between the left and right wheel centres [m]; radius_m: wheel radius [m].
+    """
+    sides = np.asarray(sides, dtype=float)
+    if not (np.any(sides > 0) and np.any(sides < 0)):
+        raise OptionError("skid_steer", sides.tolist(), "skid-steer needs wheels on both sides of the rover")
+    if yaw_rate_rad_s is not None:
+        if left_rad_s is not None or right_rad_s is not None:
+            raise OptionError("skid_steer", (left_rad_s, right_rad_s), "give side speeds or a yaw rate, not both")
+        for name, value in (("yaw_rate_rad_s", yaw_rate_rad_s), ("omega_rad_s", omega_rad_s)):
+            if not math.isfinite(value):
+                raise OptionError(name, value, "must be finite")
+        delta = yaw_rate_rad_s * track_m / (2.0 * radius_m)
+        left_rad_s, right_rad_s = omega_rad_s - delta, omega_rad_s + delta
+    for name, value in (("left_rad_s", left_rad_s), ("right_rad_s", right_rad_s)):
+        if value is None or not math.isfinite(value):
+            raise OptionError(name, value, "give a finite wheel speed [rad/s] for each side")
+    omegas = np.where(sides > 0, left_rad_s, right_rad_s)
+    return SpeedDrive(float(omegas.mean()), drawbar_N, wheel_omegas_rad_s=tuple(omegas.tolist()), kind="skid-steer")

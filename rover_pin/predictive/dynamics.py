@@ -202,10 +202,30 @@ class PredictiveModel:
             tau[self.wheel_v] = self.axis_signs * self.drive.wheel_torques_Nm(t)
         return tau
 
+    spatial = False
+
     def terrain_tangent(self, q) -> np.ndarray:
         """Unit tangent (x, z) of the terrain under the chassis root: the rover's forward direction."""
         foot, _ = self.terrain.closest_point(np.array([q[0], q[1]]))
         return self.terrain.frame_at(foot)[0]
+
+    def forward_speed(self, q, v) -> float:
+        """COM velocity along the terrain tangent under the chassis [m/s]."""
+        self.pin.centerOfMass(self.rover.model, self.data, q, v)
+        return float(self.terrain_tangent(q) @ self.data.vcom[0][[0, 2]])
+
+    def tilt_rad(self, q) -> float:
+        """|pitch| of the chassis [rad] (a tip-over check)."""
+        return abs(float(q[2]))
+
+    def sinkage_m(self, q) -> np.ndarray:
+        """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
+        from ..contact import wheel_centers_in_world_m
+
+        d = self.rover.new_data() if not hasattr(self, "_event_data") else self._event_data
+        self._event_data = d
+        self.pin.forwardKinematics(self.rover.model, d, q)
+        return self.radii - wheel_terrain(self.terrain, wheel_centers_in_world_m(self.rover, d)).distances_m
 
     # -- equations of motion -------------------------------------------------------------------------------------
     def velocity(self, t, u):
@@ -286,20 +306,7 @@ class PredictiveModel:
         q_rigid = settle_rigid(self.rover, self.terrain, x_m)
         self._check_held(q_rigid)
         loads = analyze(self.rover, self.terrain, accel_m_s2=0.0, x_m=x_m).normal_N()
-        sinkages = np.zeros(len(loads))
-        for k, (load, wheel) in enumerate(zip(loads, self.rover.wheels)):
-            if load <= 0:
-                raise SimulationError(f"wheel carries no load at rest ({load:.1f} N)", 0.0, wheel.joint)
-            try:
-                # at rest the contact is symmetric: half the load on the front half of the contact
-                sinkages[k] = static_sinkage(self.soil, wheel.radius_m, wheel.width_m, load / 2.0, 0.0, self.model)
-                # The vertical mode at rest: the symmetric contact is two front halves, each carrying W / 2, so
-                # k_z doubles and c_z = 2 c_crit(W / 2) = 2 zeta sqrt(k_z W / g).
-                self.damping_Ns_m[k] = 2.0 * critical_damping_Ns_m(self.soil, wheel.radius_m, wheel.width_m,
-                                                                   load / 2.0, self.model, self.damping_ratio)
-            except WheelStateError as e:  # the soil cannot carry the load
-                raise SimulationError(f"soil '{self.soil.name}' cannot carry the static load of {load:.0f} N: the "
-                                      f"wheel would sink to its radius ({wheel.radius_m} m)", 0.0, wheel.joint) from e
+        sinkages = self._static_sinkages(loads)
         # Lower the rigid configuration by the mean sinkage along the normal, then refine on the real soil.
         free = [1, 2] + [m.joints[m.getJointId(n)].idx_v for n in self.rover.passive_joints]
         normal = self.terrain.frame_at(x_m)[1]
@@ -330,6 +337,25 @@ class PredictiveModel:
             raise SimulationError(f"no static equilibrium on this soil at rest (residual acceleration "
                                   f"{remaining:.2e})", 0.0)
         return q
+
+    def _static_sinkages(self, loads) -> np.ndarray:
+        """Each wheel's static sinkage [m] under its load [N], and (in place) its damping c_z.
+
+        At rest the contact is symmetric: half the load on the front half of the contact, so k_z doubles and
+        c_z = 2 c_crit(W / 2) = 2 zeta sqrt(k_z W / g).
+        """
+        sinkages = np.zeros(len(loads))
+        for k, (load, wheel) in enumerate(zip(loads, self.rover.wheels)):
+            if load <= 0:
+                raise SimulationError(f"wheel carries no load at rest ({load:.1f} N)", 0.0, wheel.joint)
+            try:
+                sinkages[k] = static_sinkage(self.soil, wheel.radius_m, wheel.width_m, load / 2.0, 0.0, self.model)
+                self.damping_Ns_m[k] = 2.0 * critical_damping_Ns_m(self.soil, wheel.radius_m, wheel.width_m,
+                                                                   load / 2.0, self.model, self.damping_ratio)
+            except WheelStateError as e:
+                raise SimulationError(f"soil '{self.soil.name}' cannot carry the static load of {load:.0f} N: the "
+                                      f"wheel would sink to its radius ({wheel.radius_m} m)", 0.0, wheel.joint) from e
+        return sinkages
 
 
 def summary_window(times, forward_speed, plateau_s, window_s=None) -> tuple[float, float]:

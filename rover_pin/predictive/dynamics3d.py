@@ -1,0 +1,272 @@
+"""3-D forward dynamics on soft soil: the free-flyer rover (Pinocchio's ABA, or reduced coordinates), each wheel's
+soil wrench from the longitudinal, lateral and normal terramechanics, on a plane or a heightmap.
+
+Per wheel, from the rim contact of :func:`rover_pin.contact3d.rim_contacts` (contact frame t forward, l left, n out
+of the ground; P the rim's lowest point, C the wheel centre, a the wheel axis toward the rover's left):
+
+* sinkage z = -gap(P) [m] (the rim's depth below the surface); sinkage rate dz/dt = -n · v_C [m/s];
+* speeds v_t = t · v_C, v_l = l · v_C and the rim speed r omega = r (omega · (u x t)) [m/s]; the slip and the rest
+  blend as in the planar model (:mod:`.dynamics`), the slip angle beta = atan2(v_l, |v_t|) and the lateral slip
+  ratio of :mod:`rover_pin.terramechanics.lateral`;
+* the soil's wrench about C, in the world frame: force (F_t - R_c) t + F_y l + F_n n, moment
+  -T_r a + M_t t + d s M_n n, with d = sign(v_t + r omega) the travel direction (the aligning moment turns with it)
+  and s the rest blend (at rest the contact has no front, and d switches there).
+  It is applied to the wheel's joint (its origin is C), which is the same as applying the force at the contact
+  frame with the moment about P.
+
+The configuration lives on the free-flyer's Lie group: the integrator state is y = [dq, u] with
+q = q_ref (+) dq (pin.integrate) and d(dq)/dt = J(dq)^-1 v, J = pin.dIntegrate(q_ref, dq) (the right Jacobian of the
+exponential map on the free flyer, identity elsewhere); q_ref is moved to q at every chunk of the run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..contact3d import cross_rows, rim_contacts, wheel_axes_in_chassis
+from ..errors import MechanismError, OptionError, SimulationError
+from ..terramechanics import wheel_forces
+from ..terramechanics.lateral import lateral_slip_ratio, slip_angle_rad
+from ..terramechanics.wheel import rest_blend, slip_from_speeds
+from .drive import SpeedDrive
+from .dynamics import REST_SPEED_M_S, PredictiveModel
+
+
+@dataclass(frozen=True, eq=False)
+class WheelSoilState3D:
+    """Per-wheel soil state and forces at one instant (arrays over the wheels, front to rear; world frame).
+
+    Signs as in the module docstring: ``traction_N``/``compaction_resistance_N`` along/against t (R_c opposes the
+    travel), ``lateral_N`` along l (> 0 pushes the wheel to its left), ``normal_N`` along n [N];
+    ``resisting_torque_Nm`` T_r: the soil applies -T_r about a [N·m]; ``slip_angle_rad`` > 0 sliding left.
+    ``forces_in_world_N`` and ``moments_in_world_Nm`` (n, 3) are the soil's wrench on each wheel about its centre.
+    """
+
+    sinkage_m: np.ndarray
+    sinkage_rate_m_s: np.ndarray
+    slip: np.ndarray
+    slip_angle_rad: np.ndarray
+    motion: np.ndarray
+    traction_N: np.ndarray
+    compaction_resistance_N: np.ndarray
+    lateral_N: np.ndarray
+    bulldozing_N: np.ndarray
+    normal_N: np.ndarray
+    resisting_torque_Nm: np.ndarray
+    frames_in_world: np.ndarray
+    centers_in_world_m: np.ndarray
+    contact_points_in_world_m: np.ndarray
+    forces_in_world_N: np.ndarray
+    moments_in_world_Nm: np.ndarray
+
+
+class PredictiveModel3D(PredictiveModel):
+    """The 3-D predictive model: a rover loaded with ``spatial=True`` on a :class:`~rover_pin.terrain3d.Surface`.
+
+    Args:
+        rover, surface, soil, drive, model, damping_ratio: as :class:`~rover_pin.predictive.dynamics.PredictiveModel`.
+        bulldozing: Include the side-wall bulldozing force in the lateral force.
+        yaw_deg: Initial heading of the chassis x axis from world +x about +z [deg] (on a slope, 90 traverses with
+            the left side downhill; see :mod:`rover_pin.terrain3d`).
+    """
+
+    spatial = True
+
+    def __init__(self, rover, surface, soil, drive, model: str = "bekker", damping_ratio: float = 1.0,
+                 bulldozing: bool = True, yaw_deg: float = 0.0):
+        if not rover.spatial:
+            raise OptionError("spatial", False, "the 3-D simulation needs a rover loaded with spatial=True")
+        if not math.isfinite(yaw_deg):
+            raise OptionError("yaw_deg", yaw_deg, "must be finite")
+        super().__init__(rover, surface, soil, drive, model=model, damping_ratio=damping_ratio)
+        self.surface, self.bulldozing, self.yaw_deg = surface, bool(bulldozing), float(yaw_deg)
+        self.axes_local = wheel_axes_in_chassis(rover)
+        self.joint_ids = [w.joint_id for w in rover.wheels]
+        self.names = [w.joint for w in rover.wheels]
+        self.rim_count = np.zeros(len(rover.wheels))
+
+    # -- kinematics and soil forces ------------------------------------------------------------------------------
+    def _rim(self, d):
+        rotations = np.array([d.oMi[j].rotation for j in self.joint_ids])
+        centers = np.array([d.oMi[j].translation for j in self.joint_ids])
+        axes = np.einsum("nij,nj->ni", rotations, self.axes_local)
+        return rotations, centers, axes, rim_contacts(self.surface, centers, axes, self.radii, self.names)
+
+    def soil_state(self, q, v) -> WheelSoilState3D:
+        """Soil forces on every wheel at (q, v) (runs forward kinematics on this model's Data)."""
+        pin, m, d = self.pin, self.rover.model, self.data
+        pin.forwardKinematics(m, d, q, v)
+        rotations, centers, axes, rim = self._rim(d)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        motions = [pin.getVelocity(m, d, j, lwa) for j in self.joint_ids]
+        vel = np.array([mo.linear for mo in motions])
+        omega = np.array([mo.angular for mo in motions])
+        frames = rim.frames_in_world
+        t_dir, l_dir, n_dir = frames[:, :, 0], frames[:, :, 1], frames[:, :, 2]
+        v_t, v_l, v_n = (vel * t_dir).sum(1), (vel * l_dir).sum(1), (vel * n_dir).sum(1)
+        rim_speed = self.radii * (omega * cross_rows(rim.directions_in_world, t_dir)).sum(1)
+        sinkage = -rim.gaps_m
+        rate = -v_n
+        direction = np.where(v_t + rim_speed >= 0.0, 1.0, -1.0)
+        slip = slip_from_speeds(direction * v_t, direction * rim_speed, REST_SPEED_M_S)
+        blend = rest_blend(v_t, rim_speed, REST_SPEED_M_S)
+        lam = lateral_slip_ratio(v_t, v_l, rim_speed, REST_SPEED_M_S)
+        n = len(self.rover.wheels)
+        out = {k: np.zeros(n) for k in ("ft", "rc", "fn", "tr", "fy", "fb", "mt", "mn")}
+        contact = sinkage > 0
+        moving = bool((blend == 1.0).all())
+        np.minimum(sinkage, self.radii * (1.0 - 1e-6), out=sinkage)  # a trial state may sink to the axle
+        for (r, b), members in self.groups.items():
+            idx = members if contact[members].all() else members[contact[members]]
+            if not len(idx):
+                continue
+            self._group_forces(out, idx, r, b, sinkage, slip, rate, blend, lam, moving)
+        ft, tr = out["ft"] * direction, out["tr"] * direction
+        fn = np.maximum(out["fn"], 0.0)
+        rc = out["rc"] * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))  # as the planar model
+        forces = ((ft - rc)[:, None] * t_dir + out["fy"][:, None] * l_dir + fn[:, None] * n_dir)
+        # The aligning moment comes from the lateral shear growing from the front of the rolling contact to its rear,
+        # so it turns with the travel direction d; at rest there is no front: blend it to zero there (as the
+        # rolling terms are), which also keeps it continuous where d switches.
+        moments = (-tr[:, None] * axes + out["mt"][:, None] * t_dir + (direction * blend * out["mn"])[:, None] * n_dir)
+        return WheelSoilState3D(sinkage, rate, slip, slip_angle_rad(v_t, v_l), blend, ft, rc, out["fy"], out["fb"], fn,
+                                tr, frames, centers, rim.points_in_world_m, forces, moments)
+
+    def _group_forces(self, out, idx, r, b, sinkage, slip, rate, blend, lam, moving) -> None:
+        common = dict(model=self.model, check=False, bulldozing=self.bulldozing)
+        if moving:
+            f = wheel_forces(self.soil, r, b, sinkage[idx], slip[idx], rate[idx], damping_Ns_m=self.damping_Ns_m[idx],
+                             lateral_slip=lam[idx], **common)
+            out["rc"][idx] = f.compaction_resistance_N
+        else:  # the blended contact, and (second half) the travelling contact for R_c, in one call
+            both = lambda a: np.concatenate([a, a])  # noqa: E731
+            half = len(idx)
+            f = wheel_forces(self.soil, r, b, both(sinkage[idx]), both(slip[idx]), both(rate[idx]),
+                             damping_Ns_m=both(self.damping_Ns_m[idx]), lateral_slip=both(lam[idx]),
+                             motion=np.concatenate([blend[idx], np.ones(half)]), **common)
+            out["rc"][idx] = f.compaction_resistance_N[half:]
+            f = _first(f, half)
+        out["ft"][idx], out["fn"][idx], out["tr"][idx] = f.traction_N, f.normal_N, f.resisting_torque_Nm
+        out["fy"][idx], out["fb"][idx] = f.lateral_N, f.bulldozing_N
+        out["mt"][idx], out["mn"][idx] = f.overturning_moment_Nm, f.aligning_moment_Nm
+
+    def _external_forces(self, state: WheelSoilState3D):
+        """The soil wrenches in each wheel joint's local frame (about its origin C), plus the drawbar."""
+        pin, d = self.pin, self.data
+        for k, jid in enumerate(self.joint_ids):
+            rotation_t = d.oMi[jid].rotation.T
+            self.fext[jid] = pin.Force(rotation_t @ state.forces_in_world_N[k],
+                                       rotation_t @ state.moments_in_world_Nm[k])
+        if isinstance(self.drive, SpeedDrive) and self.drive.drawbar_N:
+            rotation = d.oMi[1].rotation
+            back = -self._horizontal_heading(rotation)
+            self.fext[1] = pin.Force(rotation.T @ (self.drive.drawbar_N * back), np.zeros(3))
+        return self.fext
+
+    @staticmethod
+    def _horizontal_heading(rotation) -> np.ndarray:
+        x_axis = rotation[:, 0]
+        flat = np.array([x_axis[0], x_axis[1], 0.0])
+        return flat / max(np.linalg.norm(flat), 1e-12)
+
+    # -- quantities the run and its summary read -----------------------------------------------------------------
+    def rhs(self, t, y, q_ref):
+        """dy/dt for y = [dq (nv), u]: d(dq)/dt = J(dq)^-1 v on the free flyer (module docstring), v elsewhere."""
+        self.rhs_calls += 1
+        nv = self.nv
+        q = self.configuration(q_ref, y[:nv])
+        a, _, v = self.acceleration(t, q, y[nv:])
+        rate = v.copy()
+        jac = self.pin.dIntegrate(self.rover.model, q_ref, y[:nv], self.pin.ArgumentPosition.ARG1)
+        rate[:6] = np.linalg.solve(jac[:6, :6], v[:6])
+        return np.concatenate([rate, a[self.independent]])
+
+    def surface_normal(self, q) -> np.ndarray:
+        return self.surface.normal(float(q[0]), float(q[1]))
+
+    def forward_direction(self, q) -> np.ndarray:
+        """The chassis x axis in the terrain plane under the chassis origin (unit, world frame)."""
+        rotation = self.pin.Quaternion(np.asarray(q[3:7], float)).toRotationMatrix()
+        n = self.surface_normal(q)
+        x_axis = rotation[:, 0]
+        forward = x_axis - (x_axis @ n) * n
+        return forward / np.linalg.norm(forward)
+
+    def forward_speed(self, q, v) -> float:
+        """COM velocity along :meth:`forward_direction` [m/s]."""
+        self.pin.centerOfMass(self.rover.model, self.data, q, v)
+        return float(self.forward_direction(q) @ self.data.vcom[0])
+
+    def tilt_rad(self, q) -> float:
+        """Angle between the chassis z axis and the terrain normal under the chassis [rad]."""
+        rotation = self.pin.Quaternion(np.asarray(q[3:7], float)).toRotationMatrix()
+        return float(np.arccos(np.clip(rotation[:, 2] @ self.surface_normal(q), -1.0, 1.0)))
+
+    def sinkage_m(self, q) -> np.ndarray:
+        """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
+        d = self.rover.new_data() if not hasattr(self, "_event_data") else self._event_data
+        self._event_data = d
+        self.pin.forwardKinematics(self.rover.model, d, q)
+        return -self._rim(d)[3].gaps_m
+
+    # -- equilibrium start ---------------------------------------------------------------------------------------
+    def settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
+        """The configuration at rest in its static sinkage on the soil, at (x, y) [m] with the model's heading.
+
+        The 3-D observative static loads give each wheel's static sinkage and damping c_z; a least-squares
+        refinement then zeroes the chassis's acceleration along the normal, its roll and pitch accelerations, and
+        the passive joints' accelerations with the full soil model. The motion along the terrain is left free:
+        unbraked wheels roll on a slope, and at rest the lateral shear is zero, so the rover starts to creep
+        sideways on a cross-slope until the lateral shear holds it (a few mm/s at most; see the README).
+        """
+        from scipy.optimize import least_squares
+
+        from ..spatial import SpatialProblem
+
+        pin, m = self.pin, self.rover.model
+        problem = SpatialProblem(self.rover, self.surface, x_m=x_m, y_m=y_m, yaw_deg=self.yaw_deg,
+                                 couplings=bool(self.rover.couplings))
+        free_motion = problem.unheld_joints()
+        if free_motion:
+            raise MechanismError(free_motion, "the wheels do not hold the chassis (one track of wheels, or a free "
+                                 "passive joint): couple the rockers with a differential or lock the passive joints "
+                                 "(lock_passive=True)")
+        loads = problem.solve(accel_m_s2=0.0, check=False).normal_N()
+        sinkages = self._static_sinkages(loads)
+        q_rigid = problem.kin.q
+        normal = self.surface_normal(q_rigid)
+        passive = [m.joints[m.getJointId(name)].idx_v for name in self.rover.passive_joints]
+        rotation = pin.Quaternion(q_rigid[3:7]).toRotationMatrix()
+        normal_local = rotation.T @ normal
+        zero_u = np.zeros(len(self.independent))
+
+        def configuration(x):
+            dq = np.zeros(m.nv)
+            dq[:3] = -normal_local * (sinkages.mean() + x[0])
+            dq[3:5] = x[1:3]
+            dq[passive] = x[3:]
+            return pin.integrate(m, q_rigid, dq)
+
+        def residual(x):
+            a, _, _ = self.acceleration(0.0, configuration(x), zero_u)
+            return np.concatenate([[normal_local @ a[:3], a[3], a[4]], a[passive]])
+
+        sol = least_squares(residual, np.zeros(3 + len(passive)), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
+        q = configuration(sol.x)
+        _, state, _ = self.acceleration(0.0, q, zero_u)
+        remaining = float(np.max(np.abs(residual(sol.x))))
+        if remaining > 1e-6 or np.any(state.sinkage_m <= 0):
+            raise SimulationError(f"no static equilibrium on this soil at rest (residual acceleration "
+                                  f"{remaining:.2e})", 0.0)
+        return q
+
+
+def _first(forces, half: int):
+    """The first ``half`` states of a WheelForces (the blended contact of a doubled call)."""
+    from dataclasses import fields, replace
+
+    return replace(forces, **{f.name: getattr(forces, f.name)[:half] for f in fields(forces)
+                              if getattr(forces, f.name) is not None})
