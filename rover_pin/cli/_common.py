@@ -113,12 +113,12 @@ def add_model_options(p, lock_passive: bool = True) -> None:
                             "rockers/bogies")
 
 
-def load_rover_from_args(args):
-    """The rover the model options describe."""
+def load_rover_from_args(args, spatial: bool = False, steer=None):
+    """The rover the model options describe (``spatial``: the 3-D model, steering held at ``steer`` [rad])."""
     from ..model import load_rover
 
     rover = load_rover(args.urdf, lock_passive=getattr(args, "lock_passive", False), wheels=dict(args.wheel),
-                       forward=args.forward, package_dirs=dict(args.package_dir))
+                       forward=args.forward, package_dirs=dict(args.package_dir), spatial=spatial, steer=steer)
     return rover
 
 
@@ -141,6 +141,8 @@ OPTION_FLAGS = {
     "samples": "--samples", "soil_ranges": "--soil-ranges", "out": "--out", "scheduler": "--scheduler",
     "forward": "--forward", "wheels": "--wheel", "output": "output", "mode": "mode", "duration_s": "--duration",
     "stiffness": "--stiffness", "steer": "--steer", "curvature_per_m": "--curvature", "yaw_deg": "--heading", "y_m": "--y", "spatial": "--3d",
+    "skid_steer": "--skid-steer", "yaw_rate_rad_s": "--yaw-rate", "left_rad_s": "--skid-steer",
+    "right_rad_s": "--skid-steer",
 }
 """Python API parameter -> the CLI flag that sets it (errors carry the API name; the CLI shows the flag)."""
 

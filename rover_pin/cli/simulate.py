@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import sys
-
 import argparse
+import math
+import sys
 
 from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
                       finite_float, float_list, load_rover_from_args, positive_float)
@@ -59,7 +59,33 @@ def _add_simulate(sub):
     p.add_argument("--out", required=True, metavar="RUN.npz", help="run file to write")
     p.add_argument("--csv", action="store_true", help="also write the series as CSV next to the run file")
     p.add_argument("--json", action="store_true", help="print the JSON summary contract instead of a table")
+    _add_3d(p)
     p.set_defaults(handler=_cmd_simulate)
+
+
+def _add_3d(p) -> None:
+    from .analyze3d import steer_list
+
+    group = p.add_argument_group("3-D simulation (with --3d; see the README's 3-D conventions)")
+    group.add_argument("--3d", dest="three_d", action="store_true",
+                       help="free-flyer chassis, lateral soil forces (Ishigami 2007) and side-wall bulldozing, on "
+                            "--slope (with --heading) or --heightmap; the summary adds drift and yaw")
+    group.add_argument("--heading", type=finite_float, default=None, metavar="DEG",
+                       help="initial yaw of the chassis x axis from world +x about +z [deg]; on --slope, 0 drives "
+                            "straight uphill and 90 traverses with the left side downhill (default 0)")
+    group.add_argument("--y", type=finite_float, default=0.0, metavar="M", help="starting y of the chassis [m]")
+    group.add_argument("--heightmap", metavar="FILE", help="terrain heights: .npz with x_m (nx), y_m (ny), z_m "
+                       "(ny x nx), or a CSV x_m,y_m,z_m on a regular grid")
+    group.add_argument("--steer", type=steer_list, default={}, metavar="JOINT=DEG,...",
+                       help="hold steering joints at these angles [deg] for the whole run")
+    group.add_argument("--skid-steer", type=float_list, default=None, metavar="LEFT,RIGHT",
+                       help="speed-control the left and the right wheels at these speeds [rad/s] (reached over "
+                            "1 s from t = 1 s)")
+    group.add_argument("--yaw-rate", type=finite_float, default=None, metavar="DEG_S",
+                       help="skid-steer for this yaw rate [deg/s] (> 0 counter-clockwise seen from above) about "
+                            "--speed-control's mean wheel speed (default 0: turn in place), by the no-slip "
+                            "conversion; the run reports the yaw rate the soil allows")
+    group.add_argument("--no-bulldozing", action="store_true", help="leave out the side-wall bulldozing force")
 
 
 class _Progress:
@@ -92,16 +118,20 @@ def _cmd_simulate(args) -> int:
     from ..terrain import make_terrain
     from ..terramechanics import load_soil
 
+    _check_3d(args)
     out = check_writable_target(args.out)
     if args.duration is not None and args.duration <= 0:
         raise OptionError("--duration", args.duration, "must be > 0 [s]")
-    if args.drawbar and args.speed_control is None:
+    if args.drawbar and args.speed_control is None and args.skid_steer is None and args.yaw_rate is None:
         raise OptionError("--drawbar", args.drawbar, "needs --speed-control")
-    rover = load_rover_from_args(args)
+    rover = load_rover_from_args(args, spatial=args.three_d, steer=args.steer)
     soil = load_soil(args.soil)
-    terrain = make_terrain(args.slope, args.terrain_profile)
+    terrain = _surface(args) if args.three_d else make_terrain(args.slope, args.terrain_profile)
     weights = split_weights(rover, alpha=args.alpha, split=args.split)
-    if args.speed_control is not None:
+    if args.skid_steer is not None or args.yaw_rate is not None:
+        drive, drive_dict = _skid_steer(args, rover)
+        duration = args.duration or 10.0
+    elif args.speed_control is not None:
         drive = SpeedDrive(args.speed_control, args.drawbar)
         drive_dict = {"kind": "speed", "omega_rad_s": args.speed_control, "drawbar_N": args.drawbar}
         duration = args.duration or 10.0
@@ -115,10 +145,19 @@ def _cmd_simulate(args) -> int:
         duration = args.duration or 13.0
     terrain_dict = {"name": terrain.name, "slope_deg": getattr(terrain, "slope_deg", None),
                     "profile": args.terrain_profile}
-    model = PredictiveModel(rover, terrain, soil, drive, model=args.model, damping_ratio=args.damping_ratio)
+    if args.three_d:
+        from ..predictive.dynamics3d import PredictiveModel3D
+
+        terrain_dict.update(heightmap=args.heightmap, heading_deg=args.heading or 0.0,
+                            steering_deg={k: math.degrees(v) for k, v in rover.steer_rad.items()},
+                            bulldozing=not args.no_bulldozing)
+        model = PredictiveModel3D(rover, terrain, soil, drive, model=args.model, damping_ratio=args.damping_ratio,
+                                  bulldozing=not args.no_bulldozing, yaw_deg=args.heading or 0.0)
+    else:
+        model = PredictiveModel(rover, terrain, soil, drive, model=args.model, damping_ratio=args.damping_ratio)
     progress = _Progress(f"simulating {duration:g} s")
     run = run_simulation(model, duration, x_m=args.x, rate_hz=args.rate, rtol=args.rtol, progress=progress,
-                         soil_dict=soil.to_dict(), terrain_dict=terrain_dict, drive_dict=drive_dict)
+                         soil_dict=soil.to_dict(), terrain_dict=terrain_dict, drive_dict=drive_dict, y_m=args.y)
     progress.close()
     summary = summarize(run, model, window_s=args.window)
     summary["soil"] = soil.name
@@ -133,6 +172,60 @@ def _cmd_simulate(args) -> int:
         print(f"rover-pin simulate: error: {run.failure}; the partial run is in {out}", file=sys.stderr)
         return EXIT_SIMULATION
     return 0
+
+
+def _check_3d(args) -> None:
+    from ..errors import OptionError
+
+    if not args.three_d:
+        for name in ("heading", "heightmap", "skid_steer", "yaw_rate"):
+            if getattr(args, name) is not None:
+                raise OptionError("--" + name.replace("_", "-"), getattr(args, name), "needs --3d")
+        for name, unset in (("steer", {}), ("y", 0.0), ("no_bulldozing", False)):
+            if getattr(args, name) != unset:
+                raise OptionError("--" + name.replace("_", "-"), getattr(args, name), "needs --3d")
+        return
+    if args.terrain_profile is not None:
+        raise OptionError("--terrain-profile", args.terrain_profile, "is planar-only; with --3d give --heightmap")
+    if args.heightmap is not None and args.slope is not None:
+        raise OptionError("--slope/--heightmap", None, "give one terrain")
+    if args.skid_steer is not None and args.yaw_rate is not None:
+        raise OptionError("--skid-steer/--yaw-rate", None, "give side speeds or a yaw rate, not both")
+    if args.skid_steer is not None and len(args.skid_steer) != 2:
+        raise OptionError("--skid-steer", args.skid_steer, "give two speeds LEFT,RIGHT [rad/s]")
+    if args.skid_steer is not None and args.speed_control is not None:
+        raise OptionError("--skid-steer", args.skid_steer, "sets the wheel speeds itself; leave out --speed-control")
+    if (args.skid_steer is not None or args.yaw_rate is not None) and args.profile is not None:
+        raise OptionError("--skid-steer", args.skid_steer, "is a speed drive; leave out --profile")
+
+
+def _surface(args):
+    from ..terrain3d import Heightmap, Plane
+
+    if args.heightmap is not None:
+        return Heightmap.from_file(args.heightmap)
+    return Plane(args.slope or 0.0)
+
+
+def _skid_steer(args, rover):
+    import numpy as np
+
+    from ..predictive.drive import skid_steer
+
+    sides = [1.0 if w.y_in_chassis_m > 0 else -1.0 for w in rover.wheels]
+    if args.skid_steer is not None:
+        left, right = args.skid_steer
+        drive = skid_steer(sides, left, right, drawbar_N=args.drawbar)
+        return drive, {"kind": "skid-steer", "left_rad_s": left, "right_rad_s": right, "drawbar_N": args.drawbar}
+    lefts = [w for w in rover.wheels if w.y_in_chassis_m > 0]
+    rights = [w for w in rover.wheels if w.y_in_chassis_m < 0]
+    track = (np.mean([w.y_in_chassis_m for w in lefts]) - np.mean([w.y_in_chassis_m for w in rights])
+             if lefts and rights else float("nan"))
+    radius = float(np.mean([w.radius_m for w in rover.wheels]))
+    drive = skid_steer(sides, omega_rad_s=args.speed_control or 0.0, yaw_rate_rad_s=math.radians(args.yaw_rate),
+                       track_m=track, radius_m=radius, drawbar_N=args.drawbar)
+    return drive, {"kind": "skid-steer", "yaw_rate_deg_s": args.yaw_rate, "omega_rad_s": args.speed_control or 0.0,
+                   "wheel_omegas_rad_s": list(drive.wheel_omegas_rad_s), "drawbar_N": args.drawbar}
 
 
 def _simulation_report(summary: dict, out) -> str:
@@ -155,7 +248,23 @@ def _simulation_report(summary: dict, out) -> str:
                              "observative n [N]"], rows))
         if summary.get("drawbar_load_N"):
             lines.append(f"both carry the drawbar load of {summary['drawbar_load_N']:g} N at the chassis origin")
+    if "lateral_drift_m" in summary:
+        lines.append(_spatial_report(summary))
     for warning in summary.get("warnings", []):
         lines.append(f"warning ({warning['code']}): {warning['message']}")
     lines.append(f"\nrun file: {out}")
+    return "\n".join(lines)
+
+
+def _spatial_report(summary: dict) -> str:
+    per_m = summary.get("drift_per_m")
+    lines = [f"\n3-D: lateral drift {summary['lateral_drift_m']:+.4f} m over {summary['travel_m']:.3f} m travelled "
+             f"(> 0 toward the initial left; {_fmt(per_m, 4)} m per m in the window), yaw change "
+             f"{summary['yaw_change_deg']:+.2f} deg (> 0 counter-clockwise from above)\n"]
+    observative = {o["joint"]: o for o in summary.get("observative", [])}
+    rows = [[w["joint"], _fmt(w["lateral_mean_N"], 2), _fmt(w["slip_angle_mean_deg"], 3),
+             _fmt(observative.get(w["joint"], {}).get("lateral_N"), 2)] for w in summary["wheels"]]
+    rows.append(["sum", _fmt(summary.get("predictive_lateral_sum_N"), 2), "",
+                 _fmt(summary.get("observative_lateral_sum_N"), 2)])
+    lines.append(_table(["wheel", "lateral Fy [N]", "slip angle [deg]", "observative lateral [N]"], rows))
     return "\n".join(lines)

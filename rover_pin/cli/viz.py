@@ -114,9 +114,21 @@ def _cmd_playback(args) -> int:
         if hashlib.sha256(data).hexdigest() != run.urdf_sha256:
             raise InputError(f"{args.run} was simulated with another URDF than {args.urdf} (SHA-256 differs); "
                              "give the URDF of the run, or none")
-        rover = rover_from_urdf_bytes(data, source=str(args.urdf))
     else:
-        rover = rover_from_urdf_bytes(run.urdf_text.encode("utf-8"), source=run.rover)
+        data = run.urdf_text.encode("utf-8")
     terrain_spec = run.terrain or {}
+    if run.spatial:
+        import math
+
+        from ..terrain3d import Heightmap, Plane
+        from ..viz.playback3d import build_playback_3d
+
+        steer = {k: math.radians(v) for k, v in terrain_spec.get("steering_deg", {}).items()}
+        rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover), spatial=True, steer=steer)
+        surface = (Heightmap.from_file(terrain_spec["heightmap"]) if terrain_spec.get("heightmap")
+                   else Plane(terrain_spec.get("slope_deg") or 0.0))
+        return _show(lambda vis: f"{build_playback_3d(vis, rover, surface, run, speed=args.speed)} frames",
+                     args.html)
+    rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover))
     terrain = make_terrain(terrain_spec.get("slope_deg"), terrain_spec.get("profile"))
     return _show(lambda vis: f"{build_playback(vis, rover, terrain, run, speed=args.speed)} frames", args.html)

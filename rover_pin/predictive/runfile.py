@@ -3,6 +3,8 @@
 Format version 1. Arrays: ``t`` (samples,), ``q`` (samples, nq), ``v`` (samples, nv), and per wheel (samples, wheels):
 ``sinkage_m``, ``slip``, ``traction_N``, ``compaction_resistance_N``, ``normal_N``, ``resisting_torque_Nm``,
 ``drawbar_pull_N``, ``drive_torque_Nm``; ``forward_speed_m_s`` (samples,). Metadata is one JSON string, ``meta``.
+3-D runs (``meta["spatial"]``) add ``lateral_N`` and ``slip_angle_deg`` per wheel and ``com_in_world_m``
+(samples, 3), and ``q`` holds free-flyer configurations (x, y, z [m], quaternion x, y, z, w, joints).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from .simulate import Run
 FORMAT_VERSION = 1
 SERIES = ("sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N", "resisting_torque_Nm",
           "drive_torque_Nm")
+SPATIAL_SERIES = ("lateral_N", "slip_angle_deg", "com_in_world_m")
 
 
 def save_run(run: Run, path, summary: dict | None = None) -> None:
@@ -27,8 +30,10 @@ def save_run(run: Run, path, summary: dict | None = None) -> None:
             "urdf_sha256": run.urdf_sha256, "soil": run.soil, "model": run.model, "terrain": run.terrain,
             "drive": run.drive, "wheel_joints": run.wheel_joints, "integration_wall_s": run.integration_wall_s,
             "rhs_calls": run.rhs_calls, "total_mass_kg": run.total_mass_kg, "partial": run.partial,
-            "failure": run.failure, "summary": summary or {}}
+            "failure": run.failure, "summary": summary or {}, "spatial": run.spatial}
     arrays = {name: getattr(run, name) for name in SERIES}
+    if run.spatial:
+        arrays.update({name: getattr(run, name) for name in SPATIAL_SERIES})
     buffer = io.BytesIO()
     np.savez_compressed(buffer, meta=np.array(json.dumps(meta)), urdf=np.array(run.urdf_text), t=run.t, q=run.q,
                         v=run.v, forward_speed_m_s=run.forward_speed_m_s, drawbar_pull_N=run.drawbar_pull_N,
@@ -56,6 +61,8 @@ def load_run(path) -> Run:
                 raise RunFileError(path, f"has format version {meta.get('format_version')}; this rover-pin reads "
                                    f"version {FORMAT_VERSION}: re-run 'rover-pin simulate' to refresh it")
             arrays = {name: data[name] for name in ("t", "q", "v", "forward_speed_m_s", *SERIES)}
+            if meta.get("spatial"):
+                arrays.update({name: data[name] for name in SPATIAL_SERIES})
             urdf = str(data["urdf"])
     except RunFileError:
         raise
@@ -65,19 +72,22 @@ def load_run(path) -> Run:
                model=meta["model"], terrain=meta["terrain"], drive=meta["drive"], wheel_joints=meta["wheel_joints"],
                integration_wall_s=meta["integration_wall_s"], rhs_calls=meta["rhs_calls"],
                total_mass_kg=meta["total_mass_kg"], partial=meta["partial"], failure=meta["failure"],
-               extras={"summary": meta.get("summary", {})}, **arrays)
+               extras={"summary": meta.get("summary", {})}, spatial=bool(meta.get("spatial")), **arrays)
 
 
 def save_csv(run: Run, path) -> None:
     """The same series as CSV: t, q columns, v columns, then each wheel's quantities (one row per sample)."""
     header = ["t_s"] + [f"q{k}" for k in range(run.q.shape[1])] + [f"v{k}" for k in range(run.v.shape[1])]
     columns = [run.t[:, None], run.q, run.v]
-    for name in (*SERIES, "drawbar_pull_N"):
+    for name in (*SERIES, "drawbar_pull_N", *(("lateral_N", "slip_angle_deg") if run.spatial else ())):
         values = getattr(run, name)
         header += [f"{joint}:{name}" for joint in run.wheel_joints]
         columns.append(values)
     header.append("forward_speed_m_s")
     columns.append(run.forward_speed_m_s[:, None])
+    if run.spatial:
+        header += ["com_x_m", "com_y_m", "com_z_m"]
+        columns.append(run.com_in_world_m)
     table = np.hstack(columns) if run.t.size else np.zeros((0, len(header)))
     lines = [",".join(header)] + [",".join(f"{x:.9g}" for x in row) for row in table]
     atomic_write_text(path, "\n".join(lines) + "\n")

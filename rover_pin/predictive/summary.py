@@ -88,9 +88,77 @@ def summarize(run, model: PredictiveModel, window_s=None, observative: bool = Tr
     out["warnings"] = validity_warnings(speed_mean, slip_means, run.wheel_joints, _forward_drive(model, run, inside))
     out["predictive_tangential_sum_N"] = float(sum(w["tangential_mean_N"] for w in out["wheels"]))
     out["observative"] = []
+    if run.spatial:
+        out.update(_spatial_motion(run, model, inside))
+        for k, wheel in enumerate(out["wheels"]):
+            wheel["lateral_mean_N"] = float(run.lateral_N[inside, k].mean())
+            wheel["slip_angle_mean_deg"] = float(run.slip_angle_deg[inside, k].mean())
+        out["predictive_lateral_sum_N"] = float(sum(w["lateral_mean_N"] for w in out["wheels"]))
     if observative:
-        out.update(_observative(run, model, inside, accel))
+        out.update(_observative3d(run, model, inside, accel, speed_mean) if run.spatial
+                   else _observative(run, model, inside, accel))
     return out
+
+
+def heading_deg(run) -> np.ndarray:
+    """Yaw of the chassis x axis seen from above, from world +x about +z, unwrapped [deg] (3-D runs)."""
+    import pinocchio as pin
+
+    x_axes = np.array([pin.Quaternion(q[3:7]).toRotationMatrix()[:, 0] for q in run.q])
+    return np.degrees(np.unwrap(np.arctan2(x_axes[:, 1], x_axes[:, 0])))
+
+
+def _spatial_motion(run, model, inside) -> dict:
+    """Drift and yaw of a 3-D run. The initial forward direction f0 is the chassis x axis in the terrain plane at
+    the start, the initial left l0 = n0 x f0: ``lateral_drift_m`` is the COM's displacement along l0 over the run
+    (> 0 toward the initial left), ``travel_m`` along f0; ``drift_per_m`` is lateral over forward displacement
+    inside the window; ``yaw_change_deg`` > 0 counter-clockwise seen from above."""
+    forward0 = model.forward_direction(run.q[0])
+    left0 = np.cross(model.surface_normal(run.q[0]), forward0)
+    moved = run.com_in_world_m[-1] - run.com_in_world_m[0]
+    window = run.com_in_world_m[inside]
+    step = window[-1] - window[0]
+    along = float(step @ forward0)
+    yaw = heading_deg(run)
+    return {"lateral_drift_m": float(moved @ left0), "travel_m": float(moved @ forward0),
+            "drift_per_m": float(step @ left0) / along if abs(along) > 1e-6 else None,
+            "yaw_change_deg": float(yaw[-1] - yaw[0]), "heading_start_deg": float(yaw[0]),
+            "yaw_rate_mean_deg_s": float(np.polyfit(run.t[inside], yaw[inside], 1)[0])}
+
+
+def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
+    """The 3-D observative reactions at the window's mean motion: the rover settled rigidly where it is in the
+    middle of the window, with its heading there, moving at the window's mean speed and acceleration."""
+    from ..errors import RoverPinError
+    from ..spatial import SpatialProblem
+
+    middle = np.flatnonzero(inside)[inside.sum() // 2]
+    q = run.q[middle]
+    yaw = heading_deg(run)[middle]
+    loads = []
+    if isinstance(model.drive, SpeedDrive) and model.drive.drawbar_N:
+        from ..loads import ExternalForce
+
+        rotation = model.pin.Quaternion(q[3:7]).toRotationMatrix()
+        loads.append(ExternalForce(model.rover.chassis_link, (0.0, 0.0, 0.0),
+                                   tuple(-model.drive.drawbar_N * model._horizontal_heading(rotation))))
+    try:
+        try:
+            problem = SpatialProblem(model.rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
+                                     speed_m_s=speed, couplings=bool(model.rover.couplings), external_forces=loads)
+        except RoverPinError:  # the wheels cannot all roll without slip at this motion (skid-steer): stand still
+            problem = SpatialProblem(model.rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
+                                     couplings=bool(model.rover.couplings), external_forces=loads)
+        result = problem.solve(accel_m_s2=accel, weights=_observative_weights(run, model, inside), check=False)
+    except RoverPinError as e:
+        return {"observative_error": str(e)}
+    payload = result.to_dict()
+    return {"observative": [{key: w[key] for key in (
+                "joint", "tangential_N", "normal_N", "tangential_determinate", "normal_determinate", "longitudinal_N",
+                "lateral_N", "lateral_determinate", "friction_ratio")} for w in payload["wheels"]],
+            "observative_tangential_sum_N": float(sum(w.longitudinal_N for w in result.wheels)),
+            "observative_lateral_sum_N": float(sum(w.lateral_N for w in result.wheels)),
+            "observative_warnings": payload["warnings"], "observative_external_forces": [f.to_dict() for f in loads]}
 
 
 def _observative(run, model: PredictiveModel, inside, accel: float) -> dict:

@@ -1,0 +1,88 @@
+"""Meshcat playback of a 3-D run: the surface under the whole path, the rover's links, each wheel's soil force as
+three arrows in its contact frame (F_t - R_c blue, F_y orange, F_n green), and the COM's path.
+
+Scene paths: ``world/rover/<link>``, ``world/terrain``, ``world/path``, ``world/forces/<joint>/{longitudinal,
+lateral,normal}``, ``legend``. The ``world`` node is offset so that the middle of the path sits at Meshcat's origin,
+where its orbit controls look.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from .scene import add_arrow, add_legend, add_rover, link_transforms
+from .scene3d import COLORS, add_surface, arrow_transform_3d
+
+ARROW_M = 0.6
+"""Length of the largest force's arrow [m]."""
+
+
+def _contact_frames(rover, surface, q, data):
+    import pinocchio as pin
+
+    from ..contact3d import rim_contacts, wheel_axes_in_chassis
+
+    pin.forwardKinematics(rover.model, data, q)
+    ids = [w.joint_id for w in rover.wheels]
+    rotations = np.array([data.oMi[j].rotation for j in ids])
+    centers = np.array([data.oMi[j].translation for j in ids])
+    axes = np.einsum("nij,nj->ni", rotations, wheel_axes_in_chassis(rover))
+    rim = rim_contacts(surface, centers, axes, [w.radius_m for w in rover.wheels], [w.joint for w in rover.wheels])
+    return rim.points_in_world_m, rim.frames_in_world
+
+
+def build_playback_3d(vis, rover, surface, run, speed: float = 1.0, fps: float = 25.0) -> int:
+    """The 3-D run as a Meshcat animation; returns the number of frames."""
+    import meshcat.geometry as g
+    from meshcat.animation import Animation
+
+    if not run.t.size:
+        raise InputError("the run file holds no samples to play")
+    path = run.com_in_world_m
+    middle = 0.5 * (path.min(axis=0) + path.max(axis=0))
+    offset = np.eye(4)
+    offset[:3, 3] = -middle
+    world = vis["world"]
+    world.set_transform(offset)
+    links = add_rover(world, rover)
+    span = float(np.max(path.max(axis=0)[:2] - path.min(axis=0)[:2]))
+    add_surface(world["terrain"], surface, middle[:2], half_size_m=max(2.5, 0.5 * span + 1.5))
+    world["path"].set_object(g.Line(g.PointsGeometry(path.T.astype(np.float32)),
+                                    g.LineBasicMaterial(color=0x6A1B9A, linewidth=3)))
+    net = run.traction_N - run.compaction_resistance_N
+    largest = float(max(np.abs(net).max(), np.abs(run.lateral_N).max(), np.abs(run.normal_N).max(), 1.0))
+    scale = ARROW_M / largest
+    for wheel in rover.wheels:
+        for name in ("longitudinal", "lateral", "normal"):
+            add_arrow(world["forces"][wheel.joint][name], COLORS[name])
+    add_legend(vis, [f"{run.rover} on {run.soil.get('name', '')} (3-D run)", f"arrow {ARROW_M} m = {largest:.0f} N",
+                     "blue Ft - Rc, orange Fy, green Fn", "purple: path of the COM"],
+               position=(0.0, -1.2, 1.2), width_m=0.9)
+    data = rover.new_data()
+
+    def apply(target, k):
+        q = run.q[k]
+        transforms = link_transforms(rover, q)
+        for link in links:
+            if link in transforms:
+                target["rover"][link].set_transform(transforms[link])
+        points, frames = _contact_frames(rover, surface, q, data)
+        for w, wheel in enumerate(rover.wheels):
+            for column, (name, value) in enumerate((("longitudinal", net[k, w]), ("lateral", run.lateral_N[k, w]),
+                                                    ("normal", run.normal_N[k, w]))):
+                direction = frames[w][:, column] * (1.0 if value >= 0 else -1.0)
+                target["forces"][wheel.joint][name].set_transform(
+                    arrow_transform_3d(points[w], direction, abs(value) * scale))
+
+    times = np.arange(run.t[0], run.t[-1] + 1e-9, 1.0 / fps)
+    animation = Animation(default_framerate=fps * speed)
+    for frame, t in enumerate(times):
+        with animation.at_frame(vis, frame) as f:
+            apply(f["world"], min(int(np.searchsorted(run.t, t)), run.t.size - 1))
+    apply(world, 0)
+    distance = max(3.0, 1.2 * span + 2.0)
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [0.6 * distance, 0.5 * distance, 0.9 * distance])
+    vis.set_animation(animation, play=False)
+    return len(times)
