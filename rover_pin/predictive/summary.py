@@ -50,6 +50,12 @@ def validity_warnings(speed_mean_m_s: float, slip_means, joints, forward_drive: 
     return out
 
 
+def _turning_in_place(drive) -> bool:
+    """A skid-steer drive whose wheel speeds average zero."""
+    return (isinstance(drive, SpeedDrive) and drive.wheel_omegas_rad_s is not None
+            and abs(drive.omega_rad_s) <= 1e-12 * max(abs(w) for w in drive.wheel_omegas_rad_s))
+
+
 def _forward_drive(model: PredictiveModel, run, inside) -> bool:
     if isinstance(model.drive, SpeedDrive):
         return model.drive.omega_rad_s > 0.0
@@ -86,6 +92,8 @@ def summarize(run, model: PredictiveModel, window_s=None, observative: bool = Tr
                       "drive_torque_mean_Nm": float(run.drive_torque_Nm[inside, k].mean())}
                      for k, joint in enumerate(run.wheel_joints)]
     out["warnings"] = validity_warnings(speed_mean, slip_means, run.wheel_joints, _forward_drive(model, run, inside))
+    if _turning_in_place(model.drive):  # no forward speed is asked for: a slow rover is not a stalled one
+        out["warnings"] = [w for w in out["warnings"] if w["code"] not in ("stalled", "low-speed")]
     out["predictive_tangential_sum_N"] = float(sum(w["tangential_mean_N"] for w in out["wheels"]))
     out["observative"] = []
     if run.spatial:
