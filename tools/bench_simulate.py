@@ -5,6 +5,10 @@ the soil forces of every right-hand side computed by scipy.integrate.quad (adapt
 vectorised quadrature. Prints both real-time factors (simulated time / integration wall time), the agreement of the
 mean acceleration, and as its last line ``realtime_factor N`` (rover-pin).
 
+3-D: Juno traversing a 10 deg cross-slope on dry sand (heading 90, speed control 0.5 rad/s, 10 s, the issue's
+command), integrated by BDF, beside the same run integrated by LSODA (the planar runs' integrator) as its reference;
+printed as ``realtime_factor_3d N`` on the line before the last.
+
 Usage: python tools/bench_simulate.py [--reference-duration S]   (default: the reference runs the first 4 s)
 """
 
@@ -76,6 +80,16 @@ def simulate(duration_s, forces=None):
     return run, model
 
 
+def simulate_3d(method=None):
+    from rover_pin.predictive.drive import SpeedDrive
+    from rover_pin.predictive.dynamics3d import PredictiveModel3D
+    from rover_pin.terrain3d import Plane
+
+    rover = load_rover(ROOT / "urdf" / "juno.urdf", spatial=True)
+    model = PredictiveModel3D(rover, Plane(10.0), load_soil("dry-sand"), SpeedDrive(0.5), yaw_deg=90.0)
+    return run_simulation(model, 10.0, method=method), model
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--reference-duration", type=float, default=4.0, help="simulated seconds of the reference")
@@ -95,6 +109,16 @@ def main():
     print(f"reference (solve_ivp + quad): {ref.t[-1]:.1f} s simulated in {ref.integration_wall_s:.2f} s, "
           f"real-time factor {ref_factor:.2f}; rover-pin is {factor / ref_factor:.0f}x faster")
     print(f"largest forward-speed difference to the reference over {args.reference_duration:g} s: {difference:.2e} m/s")
+    best3d = min((simulate_3d()[0] for _ in range(3)), key=lambda r: r.integration_wall_s)
+    factor3d = best3d.t[-1] / best3d.integration_wall_s
+    lsoda, model3d = simulate_3d("LSODA")
+    lsoda_factor = lsoda.t[-1] / lsoda.integration_wall_s
+    drift = summarize(best3d, model3d, observative=False)["lateral_drift_m"]
+    drift_ref = summarize(lsoda, model3d, observative=False)["lateral_drift_m"]
+    print(f"3-D Juno, 10 deg cross-slope: {best3d.t[-1]:.1f} s simulated in {best3d.integration_wall_s:.3f} s "
+          f"({best3d.rhs_calls} right-hand sides), real-time factor {factor3d:.1f}; reference LSODA "
+          f"{lsoda_factor:.1f} ({lsoda.rhs_calls} right-hand sides); drift {drift:.5f} m against {drift_ref:.5f} m")
+    print(f"realtime_factor_3d {factor3d:.1f}")
     print(f"realtime_factor {factor:.1f}")
 
 
