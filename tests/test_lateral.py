@@ -137,3 +137,21 @@ def test_slip_angle_and_lateral_ratio_from_velocities():
     assert float(lateral_slip_ratio(v_t, v_l, 0.2)) == pytest.approx(1 / 3, rel=1e-14)
     # near rest the denominator is floored: finite and linear in v_l
     assert float(lateral_slip_ratio(0.0, 1e-4, 0.0, 1e-2)) == pytest.approx(1e-2, rel=1e-14)
+
+
+def test_wheel_cli_slip_angle_curve_and_figure(cli, tmp_path):
+    import json
+
+    plot = tmp_path / "lateral.png"
+    result = cli("wheel", "--soil", "dry-sand", "--radius", "0.3", "--width", "0.25", "--load", "1300",
+                 "--slip-angle-range=-60:60:5", "--slip-range", "0.1:0.3:2", "--plot", str(plot), "--json")
+    assert result.status == 0, result.stderr
+    points = json.loads(result.stdout)["points"]
+    assert len(points) == 10 and plot.stat().st_size > 10_000
+    for slip in (0.1, 0.3):
+        curve = {p["slip_angle_deg"]: p["lateral_N"] for p in points if p["slip"] == pytest.approx(slip)}
+        assert curve[0.0] == 0.0 and curve[60.0] < curve[30.0] < 0.0
+        assert curve[-30.0] == pytest.approx(-curve[30.0], rel=1e-12)
+    bad = cli("wheel", "--soil", "dry-sand", "--radius", "0.3", "--width", "0.25", "--load", "1300",
+              "--slip-angle", "120")
+    assert bad.status == 2 and "--slip-angle" in bad.stderr

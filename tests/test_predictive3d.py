@@ -173,3 +173,23 @@ def test_simulate_3d_cli_contract(cli, tmp_path):
     bad = cli("simulate", "juno", "--soil", "dry-sand", "--heading", "90", "--out", str(tmp_path / "x.npz"))
     assert bad.status == 2 and "--heading" in bad.stderr and "--3d" in bad.stderr
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_traverse_study_drift_grows_with_the_cross_slope(cli, tmp_path):
+    out = tmp_path / "traverse"
+    result = cli("study", "traverse", str(URDF_DIR / "juno.urdf"), "--cross-slopes", "0:12:3", "--duration", "5",
+                 "--out", str(out), "--json")
+    assert result.status == 0, result.stderr
+    study = json.loads(result.stdout)
+    points = study["points"]
+    assert [p["cross_slope_deg"] for p in points] == [0.0, 6.0, 12.0] and not any(p["failed"] for p in points)
+    drift = [p["drift_per_m"] for p in points]
+    assert abs(drift[0]) < 1e-5 and 0.0 < drift[1] < drift[2]
+    share = [p["downhill_load_share"] for p in points]
+    assert share[0] == pytest.approx(0.5, abs=1e-6) and share[0] < share[1] < share[2]
+    # the observative lateral friction ratio is tan(slope) on a plane (the lateral reactions carry m g sin)
+    for p in points:
+        assert p["lateral_friction_ratio"] == pytest.approx(np.tan(np.radians(p["cross_slope_deg"])), abs=2e-3)
+    assert study["rank_correlations"]["downhill_load_share"] == pytest.approx(1.0)
+    assert "one-parameter sweep" in study["rank_correlation_notes"]["downhill_load_share"]
+    assert (out / "traverse.png").stat().st_size > 10_000 and (out / "traverse.csv").read_text().count("\n") == 4

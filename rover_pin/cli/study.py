@@ -15,10 +15,12 @@ def _add_study(sub):
         description="Each point runs the predictive simulation and the observative solve at the same (mean) "
                     "acceleration. Writes CSV, JSON and a PNG/SVG figure to --out. Finished points are cached on "
                     "disk: an interrupted study resumes and a rerun reuses them.")
-    p.add_argument("kind", choices=("alpha", "radius", "com", "soil", "juno", "montecarlo"), help="the study")
+    p.add_argument("kind", choices=("alpha", "radius", "com", "soil", "juno", "montecarlo", "traverse"),
+                   help="the study (traverse: 3-D cross-slope drift against the observative indicators)")
     p.add_argument("urdf", nargs="?", help="rover URDF (juno: not needed)")
-    p.add_argument("--values", metavar="START:STOP:COUNT", help="parameter values (alpha, radius [m], COM shift [m], "
-                   "or the soil field's values)")
+    p.add_argument("--values", "--cross-slopes", dest="values", metavar="START:STOP:COUNT",
+                   help="parameter values (alpha, radius [m], COM shift [m], the soil field's values, or traverse: "
+                        "the cross-slopes [deg], default 0:20:9)")
     p.add_argument("--soil", default=None, help="soil name or TOML (default paper-table1; juno: dry-sand)")
     p.add_argument("--soils", metavar="A,B,...", help="alpha: repeat the study on these soils too (Fig. 4)")
     p.add_argument("--field", default="kphi_N_m_n2", help="soil: the soil field to vary (default kphi_N_m_n2)")
@@ -72,6 +74,9 @@ def _cmd_study(args) -> int:
         print(_table(["config", "front - rear normal [N]", "drawbar pull [N]", "measured [N]", "slip",
                       "motor torque [N·m]"], rows))
         return 0
+    if args.kind == "traverse":
+        print(_traverse_report(study, args.out or "study-traverse"))
+        return 0
     failed = [p for p in study["points"] if p.get("failed")]
     print(f"{args.kind} study of {study['rover']} on {study['soil']}: {len(study['points'])} points, "
           f"{len(failed)} failed; files in {args.out or 'study-' + args.kind}")
@@ -86,6 +91,26 @@ def _cmd_study(args) -> int:
             shown = f"{rho:+.3f}" if rho is not None else f"none ({notes.get(joint, 'not determined')})"
             print(f"  rank correlation observative tangential vs predictive slip, {joint}: {shown}")
     return 0
+
+
+def _traverse_report(study: dict, out) -> str:
+    rows = []
+    for p in study["points"]:
+        if p["failed"]:
+            rows.append([f"{p['cross_slope_deg']:g}", "failed: " + p["reason"], "", "", "", ""])
+            continue
+        slips = " ".join(f"{w['slip']:.3f}" for w in p["wheels"])
+        rows.append([f"{p['cross_slope_deg']:g}", _fmt(100 * p["drift_per_m"], 3), _fmt(p["heading_error_deg"], 3),
+                     _fmt(p["downhill_load_share"], 3), _fmt(p["lateral_friction_ratio"], 3), slips])
+    lines = [f"traverse study of {study['rover']} on {study['soil']} (3-D, heading 90 deg: left side downhill, "
+             f"{study['speed_control_rad_s']:g} rad/s); files in {out}\n",
+             _table(["cross-slope [deg]", "drift [cm/m]", "heading error [deg]", "downhill load share",
+                     "lateral friction ratio", "slip per wheel (front to rear)"], rows)]
+    for name, rho in study["rank_correlations"].items():
+        note = study["rank_correlation_notes"].get(name, "")
+        shown = f"{rho:+.3f}" if rho is not None else "none"
+        lines.append(f"  rank correlation {name} vs drift: {shown} ({note})")
+    return "\n".join(lines)
 
 
 def _point_label(point: dict) -> dict:

@@ -25,6 +25,14 @@ def slip_range(text: str):
     return start, stop, count
 
 
+def angle_range(text: str):
+    """argparse type: START:STOP:COUNT slip angles [deg] within [-90, 90]."""
+    start, stop, count = slip_range(text)
+    if start < -90.0 or stop > 90.0:
+        raise argparse.ArgumentTypeError(f"{text!r}: slip angles must be within [-90, 90] deg")
+    return start, stop, count
+
+
 def _add_wheel(sub):
     p = sub.add_parser(
         "wheel", help="single rigid wheel on soft soil: sinkage, drawbar pull, torque against slip",
@@ -41,8 +49,17 @@ def _add_wheel(sub):
     slips = p.add_mutually_exclusive_group()
     slips.add_argument("--slip", type=finite_float, default=0.2, metavar="I", help="slip in [-1, 1] (default 0.2)")
     slips.add_argument("--slip-range", type=slip_range, metavar="START:STOP:COUNT", help="a slip curve")
+    angles = p.add_mutually_exclusive_group()
+    angles.add_argument("--slip-angle", type=finite_float, default=None, metavar="DEG",
+                        help="slip angle beta = atan2(v_lateral, v_forward) [deg] in [-90, 90] (> 0 sliding left): "
+                             "adds the lateral force Fy (Ishigami 2007: lateral shear and side-wall bulldozing)")
+    angles.add_argument("--slip-angle-range", type=angle_range, metavar="START:STOP:COUNT",
+                        help="a lateral-force curve over the slip angle [deg], at each slip of --slip-range (default "
+                             "slips 0, 0.1, 0.2, 0.4); with --plot, Fy against beta, one line per slip")
+    p.add_argument("--no-bulldozing", action="store_true", help="with a slip angle: leave out side-wall bulldozing")
     p.add_argument("--model", choices=("bekker", "wong-reece"), default="bekker", help="stress model")
-    p.add_argument("--plot", metavar="FILE", help="with --slip-range: draw DP, Tr and z against slip (.png or .svg)")
+    p.add_argument("--plot", metavar="FILE", help="with --slip-range: draw DP, Tr and z against slip; with "
+                   "--slip-angle-range: Fy against the slip angle (.png or .svg)")
     p.add_argument("--json", action="store_true", help="print the JSON contract instead of a table")
     p.set_defaults(handler=_cmd_wheel)
 
@@ -54,17 +71,26 @@ def _cmd_wheel(args) -> int:
     from ..io import check_writable_target, dumps
     from ..terramechanics import Wheel
 
+    if args.slip_angle is not None and not -90.0 <= args.slip_angle <= 90.0:
+        raise OptionError("--slip-angle", args.slip_angle, "must be within [-90, 90] deg")
+    if args.no_bulldozing and args.slip_angle is None and args.slip_angle_range is None:
+        raise OptionError("--no-bulldozing", True, "needs --slip-angle or --slip-angle-range")
     if args.plot:
-        if not args.slip_range:
-            raise OptionError("--plot", args.plot, "needs --slip-range")
+        if not (args.slip_range or args.slip_angle_range):
+            raise OptionError("--plot", args.plot, "needs --slip-range or --slip-angle-range")
         if not args.plot.lower().endswith((".png", ".svg")):
             raise OptionError("--plot", args.plot, "must end in .png or .svg")
         check_writable_target(args.plot)
     wheel = Wheel(args.soil, args.radius, args.width, args.model)
+    if args.slip_angle_range is not None:
+        return _slip_angle_curve(args, wheel)
     slips = np.linspace(*args.slip_range[:2], args.slip_range[2]) if args.slip_range else [args.slip]
     points = wheel.slip_curve(slips, load_N=args.load, sinkage_m=args.sinkage)
     head = {"soil": wheel.soil.name, "model": wheel.model, "radius_m": wheel.radius_m, "width_m": wheel.width_m}
     records = [{**head, **p.to_dict()} for p in points]
+    if args.slip_angle is not None:
+        for record in records:
+            record.update(_lateral(wheel, record, args.slip_angle, not args.no_bulldozing))
     if args.plot:
         _plot_slip_curve(records, args.plot)
     if args.json:
@@ -74,10 +100,84 @@ def _cmd_wheel(args) -> int:
              _fmt(r["compaction_resistance_N"], 2), _fmt(r["drawbar_pull_N"], 2), _fmt(r["resisting_torque_Nm"]),
              _fmt(math.degrees(r["theta1_rad"]), 1)] for r in records]
     print(f"{wheel.model} wheel r = {wheel.radius_m} m, b = {wheel.width_m} m on {wheel.soil.name}\n")
-    print(_table(["slip", "sinkage [mm]", "load [N]", "Ft [N]", "Rc [N]", "DP [N]", "Tr [N·m]", "theta1 [deg]"], rows))
+    headers = ["slip", "sinkage [mm]", "load [N]", "Ft [N]", "Rc [N]", "DP [N]", "Tr [N·m]", "theta1 [deg]"]
+    if args.slip_angle is not None:
+        headers += [f"Fy at {args.slip_angle:g} deg [N]", "bulldozing [N]"]
+        rows = [row + [_fmt(r["lateral_N"], 2), _fmt(r["bulldozing_N"], 2)] for row, r in zip(rows, records)]
+    print(_table(headers, rows))
     if args.plot:
         print(f"\nwrote {args.plot}")
     return 0
+
+
+def _lateral(wheel, record: dict, slip_angle_deg: float, bulldozing: bool) -> dict:
+    """The lateral terms at a point of the slip curve (the same sinkage: the lateral shear leaves F_n unchanged)."""
+    from ..terramechanics import wheel_forces
+    from ..terramechanics.lateral import lateral_slip_ratio_from_angle
+
+    f = wheel_forces(wheel.soil, wheel.radius_m, wheel.width_m, record["sinkage_m"], record["slip"],
+                     model=wheel.model, bulldozing=bulldozing,
+                     lateral_slip=lateral_slip_ratio_from_angle(record["slip"], slip_angle_deg))
+    return {"slip_angle_deg": slip_angle_deg, "lateral_N": float(f.lateral_N) + 0.0,
+            "bulldozing_N": float(f.bulldozing_N) + 0.0, "overturning_moment_Nm": float(f.overturning_moment_Nm) + 0.0,
+            "aligning_moment_Nm": float(f.aligning_moment_Nm) + 0.0}
+
+
+def _slip_angle_curve(args, wheel) -> int:
+    import numpy as np
+
+    from ..io import dumps
+
+    slips = np.linspace(*args.slip_range[:2], args.slip_range[2]) if args.slip_range else [0.0, 0.1, 0.2, 0.4]
+    angles = np.linspace(*args.slip_angle_range[:2], args.slip_angle_range[2])
+    head = {"soil": wheel.soil.name, "model": wheel.model, "radius_m": wheel.radius_m, "width_m": wheel.width_m,
+            "bulldozing": not args.no_bulldozing}
+    records = []
+    for point in wheel.slip_curve(slips, load_N=args.load, sinkage_m=args.sinkage):
+        base = point.to_dict()
+        records += [{**head, **base, **_lateral(wheel, base, float(beta), not args.no_bulldozing)} for beta in angles]
+    if args.plot:
+        _plot_lateral_curve(records, args.plot)
+    if args.json:
+        print(dumps({**head, "points": records}))
+        return 0
+    rows = [[_fmt(r["slip"]), _fmt(r["slip_angle_deg"], 2), _fmt(r["sinkage_m"] * 1e3, 2), _fmt(r["lateral_N"], 2),
+             _fmt(r["bulldozing_N"], 2), _fmt(r["drawbar_pull_N"], 2)] for r in records]
+    print(f"{wheel.model} wheel r = {wheel.radius_m} m, b = {wheel.width_m} m on {wheel.soil.name}: lateral force Fy "
+          "along the wheel's left axis (> 0 pushes it left; beta > 0 slides it left)\n")
+    print(_table(["slip", "slip angle [deg]", "sinkage [mm]", "Fy [N]", "bulldozing [N]", "DP [N]"], rows))
+    if args.plot:
+        print(f"\nwrote {args.plot}")
+    return 0
+
+
+def _plot_lateral_curve(records, path) -> None:
+    import io as _io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..io import atomic_write_bytes
+
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for k, slip in enumerate(sorted({r["slip"] for r in records})):
+        mine = [r for r in records if r["slip"] == slip]
+        ax.plot([r["slip_angle_deg"] for r in mine], [r["lateral_N"] for r in mine], f"C{k}",
+                label=f"$i$ = {slip:g}")
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xlabel(r"slip angle $\beta$ [deg]")
+    ax.set_ylabel(r"lateral force $F_y$ [N]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(title="slip")
+    first = records[0]
+    ax.set_title(f"{first['model']} wheel r = {first['radius_m']} m, b = {first['width_m']} m on {first['soil']}")
+    fig.tight_layout()
+    buffer = _io.BytesIO()
+    fig.savefig(buffer, format=path.rsplit(".", 1)[1].lower(), dpi=200)
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def _plot_slip_curve(records, path) -> None:

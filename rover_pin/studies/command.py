@@ -39,6 +39,8 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
         return study
     if not urdf:
         raise InputError(f"study {kind} needs a URDF, e.g. urdf/rover2d.urdf")
+    if kind == "traverse":
+        return _traverse(urdf, soil, values, speed_control, duration, out, progress)
     text = read_urdf_bytes(urdf).decode("utf-8")
     rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf))
     soil_obj = load_soil(soil or "paper-table1")
@@ -132,3 +134,37 @@ def _write_study_files(study: dict, parameter: str, out) -> None:
                                                    w["sinkage_m"], 0] + tail))
     atomic_write_text(out / f"{study['study']}.csv", "\n".join(rows) + "\n")
     atomic_write_text(out / f"{study['study']}.json", dumps(study))
+
+
+def _traverse(urdf, soil, values, speed_control, duration, out, progress) -> dict:
+    from ..io import atomic_write_text, dumps
+    from ..model import read_urdf_bytes, rover_from_urdf_bytes
+    from ..terramechanics import load_soil
+    from . import paper
+    from .traverse import traverse_figure, traverse_study
+
+    text = read_urdf_bytes(urdf).decode("utf-8")
+    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf), spatial=True)
+    slopes = paper.value_range(values or "0:20:9")
+    study = traverse_study(text, load_soil(soil or "dry-sand"), slopes, speed_control or 0.5, duration or 8.0,
+                           rover.name, progress, source=str(urdf))
+    out.mkdir(parents=True, exist_ok=True)
+    header = "cross_slope_deg,failed,drift_per_m,heading_error_deg,downhill_load_share,lateral_friction_ratio"
+    wheels = [w.joint for w in rover.wheels]
+    header += "".join(f",{j}:slip,{j}:sinkage_m,{j}:observative_normal_N" for j in wheels)
+    rows = [header]
+    for p in study["points"]:
+        cells = [f"{p['cross_slope_deg']:g}", str(p["failed"]).lower()]
+        if p["failed"]:
+            cells += [""] * (4 + 3 * len(wheels))
+        else:
+            cells += [f"{p[k]:.6g}" if p[k] is not None else "" for k in (
+                "drift_per_m", "heading_error_deg", "downhill_load_share", "lateral_friction_ratio")]
+            for w in p["wheels"]:
+                cells += [f"{w['slip']:.6g}", f"{w['sinkage_m']:.6g}", f"{w['observative_normal_N']:.6g}"]
+        rows.append(",".join(cells))
+    atomic_write_text(out / "traverse.csv", "\n".join(rows) + "\n")
+    atomic_write_text(out / "traverse.json", dumps(study))
+    if any(not p["failed"] for p in study["points"]):
+        traverse_figure(study, [out / "traverse.png", out / "traverse.svg"])
+    return study
