@@ -231,8 +231,8 @@ class PredictiveModel3D(PredictiveModel):
                                  couplings=bool(self.rover.couplings))
         free_motion = problem.unheld_joints()
         if free_motion:
-            raise MechanismError(free_motion, "the wheels do not hold the chassis (one track of wheels, or a free "
-                                 "passive joint): couple the rockers with a differential or lock the passive joints "
+            raise MechanismError(free_motion, "a rover on one track of wheels rolls over and a free passive joint "
+                                 "moves; couple the rockers with a differential or lock the passive joints "
                                  "(lock_passive=True)")
         loads = problem.solve(accel_m_s2=0.0, check=False).normal_N()
         sinkages = self._static_sinkages(loads)
