@@ -297,8 +297,6 @@ class PredictiveModel:
         The observative static loads give each wheel's static sinkage at rest; a least-squares refinement then
         zeroes the root's and passive joints' accelerations with the full soil model.
         """
-        from scipy.optimize import least_squares
-
         from ..contact import settle as settle_rigid
         from ..observative import analyze
 
@@ -329,9 +327,15 @@ class PredictiveModel:
             a, _, _ = self.acceleration(0.0, configuration(x), zero_u)
             return np.concatenate([[normal[0] * a[0] + normal[1] * a[1], a[2]], a[passive]])
 
-        sol = least_squares(residual, np.zeros(len(free)), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
+        return self._refine_at_rest(configuration, residual, len(free))
+
+    def _refine_at_rest(self, configuration, residual, unknowns: int) -> np.ndarray:
+        """Least squares on the resting accelerations ``residual(x)``; the configuration, or SimulationError."""
+        from scipy.optimize import least_squares
+
+        sol = least_squares(residual, np.zeros(unknowns), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
         q = configuration(sol.x)
-        a, state, _ = self.acceleration(0.0, q, zero_u)
+        _, state, _ = self.acceleration(0.0, q, np.zeros(len(self.independent)))
         remaining = float(np.max(np.abs(residual(sol.x))))
         if remaining > 1e-6 or np.any(state.sinkage_m <= 0):
             raise SimulationError(f"no static equilibrium on this soil at rest (residual acceleration "

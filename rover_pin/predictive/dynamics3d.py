@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..contact3d import cross_rows, rim_contacts, wheel_axes_in_chassis
-from ..errors import MechanismError, OptionError, SimulationError
+from ..errors import MechanismError, OptionError
 from ..terramechanics import wheel_forces
 from ..terramechanics.lateral import lateral_slip_ratio, slip_angle_rad
 from ..terramechanics.wheel import rest_blend, slip_from_speeds
@@ -222,8 +222,6 @@ class PredictiveModel3D(PredictiveModel):
         unbraked wheels roll on a slope, and at rest the lateral shear is zero, so the rover starts to creep
         sideways on a cross-slope until the lateral shear holds it (a few mm/s at most; see the README).
         """
-        from scipy.optimize import least_squares
-
         from ..spatial import SpatialProblem
 
         pin, m = self.pin, self.rover.model
@@ -254,14 +252,7 @@ class PredictiveModel3D(PredictiveModel):
             a, _, _ = self.acceleration(0.0, configuration(x), zero_u)
             return np.concatenate([[normal_local @ a[:3], a[3], a[4]], a[passive]])
 
-        sol = least_squares(residual, np.zeros(3 + len(passive)), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
-        q = configuration(sol.x)
-        _, state, _ = self.acceleration(0.0, q, zero_u)
-        remaining = float(np.max(np.abs(residual(sol.x))))
-        if remaining > 1e-6 or np.any(state.sinkage_m <= 0):
-            raise SimulationError(f"no static equilibrium on this soil at rest (residual acceleration "
-                                  f"{remaining:.2e})", 0.0)
-        return q
+        return self._refine_at_rest(configuration, residual, 3 + len(passive))
 
 
 def _first(forces, half: int):
