@@ -22,20 +22,25 @@ def steer_list(text: str) -> dict:
     return out
 
 
-def add_3d_options(p) -> None:
-    group = p.add_argument_group("3-D analysis (with --3d; see the README's 3-D conventions)")
-    group.add_argument("--3d", dest="three_d", action="store_true",
-                       help="the 3-D analysis: free-flyer chassis, three reactions per wheel (longitudinal, lateral, "
-                            "normal), equal-stiffness resolution of what the rigid model does not determine")
+def add_pose_options(group) -> None:
+    """--heading, --y, --heightmap and --steer: where the 3-D rover stands (analyze, stability and simulate)."""
     group.add_argument("--heading", type=finite_float, default=None, metavar="DEG",
                        help="yaw of the chassis x axis from world +x about +z [deg]; on --slope, 0 drives straight "
                             "uphill and 90 traverses with the left side downhill (default 0)")
-    group.add_argument("--yaw", type=finite_float, default=None, metavar="DEG", help="the same as --heading")
     group.add_argument("--y", type=finite_float, default=0.0, metavar="M", help="chassis origin y [m] (default 0)")
     group.add_argument("--heightmap", metavar="FILE", help="terrain heights: .npz with x_m (nx), y_m (ny), z_m "
                        "(ny x nx), or a CSV x_m,y_m,z_m on a regular grid")
     group.add_argument("--steer", type=steer_list, default={}, metavar="JOINT=DEG,...",
                        help="hold steering joints (revolute about z with a wheel below) at these angles [deg]")
+
+
+def add_3d_options(p) -> None:
+    group = p.add_argument_group("3-D analysis (with --3d; see the README's 3-D conventions)")
+    group.add_argument("--3d", dest="three_d", action="store_true",
+                       help="the 3-D analysis: free-flyer chassis, three reactions per wheel (longitudinal, lateral, "
+                            "normal), equal-stiffness resolution of what the rigid model does not determine")
+    add_pose_options(group)
+    group.add_argument("--yaw", type=finite_float, default=None, metavar="DEG", help="the same as --heading")
     group.add_argument("--stiffness", type=float_list, default=None, metavar="k1,k2,...",
                        help="relative contact stiffness per wheel, front to rear (default equal)")
     group.add_argument("--curvature", type=finite_float, default=None, metavar="PER_M",

@@ -64,20 +64,13 @@ def _add_simulate(sub):
 
 
 def _add_3d(p) -> None:
-    from .analyze3d import steer_list
+    from .analyze3d import add_pose_options
 
     group = p.add_argument_group("3-D simulation (with --3d; see the README's 3-D conventions)")
     group.add_argument("--3d", dest="three_d", action="store_true",
                        help="free-flyer chassis, lateral soil forces (Ishigami 2007) and side-wall bulldozing, on "
                             "--slope (with --heading) or --heightmap; the summary adds drift and yaw")
-    group.add_argument("--heading", type=finite_float, default=None, metavar="DEG",
-                       help="initial yaw of the chassis x axis from world +x about +z [deg]; on --slope, 0 drives "
-                            "straight uphill and 90 traverses with the left side downhill (default 0)")
-    group.add_argument("--y", type=finite_float, default=0.0, metavar="M", help="starting y of the chassis [m]")
-    group.add_argument("--heightmap", metavar="FILE", help="terrain heights: .npz with x_m (nx), y_m (ny), z_m "
-                       "(ny x nx), or a CSV x_m,y_m,z_m on a regular grid")
-    group.add_argument("--steer", type=steer_list, default={}, metavar="JOINT=DEG,...",
-                       help="hold steering joints at these angles [deg] for the whole run")
+    add_pose_options(group)
     group.add_argument("--skid-steer", type=float_list, default=None, metavar="LEFT,RIGHT",
                        help="speed-control the left and the right wheels at these speeds [rad/s] (reached over "
                             "1 s from t = 1 s)")
