@@ -80,6 +80,7 @@ class PredictiveModel:
         self.damping_ratio = damping_ratio
         m = rover.model
         self.data = rover.new_data()  # this model's own Pinocchio Data
+        self.event_data = rover.new_data()  # the integrator's events run between right-hand sides: their own Data
         self.nv = m.nv
         self.radii = np.array([w.radius_m for w in rover.wheels])
         self.widths = np.array([w.width_m for w in rover.wheels])
@@ -222,8 +223,7 @@ class PredictiveModel:
         """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
         from ..contact import wheel_centers_in_world_m
 
-        d = self.rover.new_data() if not hasattr(self, "_event_data") else self._event_data
-        self._event_data = d
+        d = self.event_data
         self.pin.forwardKinematics(self.rover.model, d, q)
         return self.radii - wheel_terrain(self.terrain, wheel_centers_in_world_m(self.rover, d)).distances_m
 

@@ -207,8 +207,7 @@ class PredictiveModel3D(PredictiveModel):
 
     def sinkage_m(self, q) -> np.ndarray:
         """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
-        d = self.rover.new_data() if not hasattr(self, "_event_data") else self._event_data
-        self._event_data = d
+        d = self.event_data
         self.pin.forwardKinematics(self.rover.model, d, q)
         return -self._rim(d)[3].gaps_m
 
