@@ -104,7 +104,12 @@ class CapturedStderr:
 
 
 def read_csv_numbers(path) -> np.ndarray:
-    """The numbers of a CSV file as a (rows, columns) float array, read by numpy.
+    """The numbers of a CSV file as a (rows, columns) float array, read by numpy (see :func:`read_csv_table`)."""
+    return read_csv_table(path)[1]
+
+
+def read_csv_table(path) -> tuple[list | None, np.ndarray]:
+    """The header names (None without a header) and the numbers of a CSV file as a (rows, columns) float array.
 
     '#' comments, blank lines and one header line (a first line that is not numbers) are allowed; the separator is
     ',' (or ';' when the first line has no comma). An empty table gives shape (0, 0).
@@ -117,14 +122,18 @@ def read_csv_numbers(path) -> np.ndarray:
     lines = [(number, line.split("#", 1)[0].strip()) for number, line in enumerate(text.splitlines(), start=1)]
     lines = [(number, line) for number, line in lines if line]
     if not lines:
-        return np.zeros((0, 0))
+        return None, np.zeros((0, 0))
     delimiter = ";" if ";" in lines[0][1] and "," not in lines[0][1] else ","
     lines = [(number, line.rstrip(delimiter).rstrip()) for number, line in lines]  # spreadsheets end rows with ','
 
+    header = None
     if not _numbers_line(lines[0][1], delimiter):
-        lines = lines[1:]  # the header
+        header = [name.strip() for name in lines[0][1].split(delimiter)]
+        lines = lines[1:]
+    if not lines:
+        return header, np.zeros((0, 0))
     try:
-        return np.loadtxt([line for _, line in lines], delimiter=delimiter, ndmin=2)
+        return header, np.loadtxt([line for _, line in lines], delimiter=delimiter, ndmin=2)
     except ValueError:
         pass
     width = None  # only on failure: find the first line at fault, by its number in the file

@@ -112,7 +112,8 @@ class Rover:
         description: The parsed URDF as analysed (after any turn of the forward axis).
         spatial: True for the 3-D model (free-flyer root: q_root = (x, y, z [m], quaternion x, y, z, w), v_root =
             (linear, angular) in the chassis frame, Pinocchio's convention).
-        steering_joints: Steering joints (held, so not in ``model``), each at ``steer_rad`` [rad].
+        steering_joints: Steering joints, each held at ``steer_rad`` [rad] (so not in ``model``), or, when
+            ``steering_held`` is False, joints of ``model`` whose angles a simulation prescribes in time.
         steering_axis_signs: {steering joint: +1 if its URDF axis is chassis +z, -1 if -z}: a positive angle
             turns the wheel left (counter-clockwise seen from above) where the sign is +1.
     """
@@ -134,6 +135,10 @@ class Rover:
     steering_joints: tuple = ()
     steer_rad: dict = field(default_factory=dict)
     steering_axis_signs: dict = field(default_factory=dict)
+    steering_held: bool = True
+    load_options: dict = field(default_factory=dict, repr=False)
+    """The loader's options (lock_passive, wheels, forward, package_dirs, urdf_dir): :meth:`with_steering`
+    rebuilds the rover from them."""
 
     def __post_init__(self):
         import pinocchio as pin
@@ -178,7 +183,13 @@ class Rover:
         return Rover(self.name, self.path, self.digest, pin.Model(self.model), self.wheels, self.couplings,
                      self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs,
                      self.chassis_link, self.description, self.spatial, self.steering_joints, dict(self.steer_rad),
-                     dict(self.steering_axis_signs))
+                     dict(self.steering_axis_signs), self.steering_held, dict(self.load_options))
+
+    def with_steering(self, steer_rad=None, held: bool = True) -> "Rover":
+        """The same 3-D rover with its steering joints held at ``steer_rad`` {joint: angle [rad]} (default 0), or
+        (``held=False``) kept as joints of the model, for steering that varies in time."""
+        return rover_from_urdf_bytes(self.urdf_text.encode("utf-8"), source=self.path, spatial=self.spatial,
+                                     steer=steer_rad, hold_steering=held, **self.load_options)
 
 
 def read_urdf_bytes(path) -> bytes:
@@ -237,7 +248,7 @@ def _check_body(model, joint_id: int, name: str, role: str, axis_local=None):
 
 
 def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x", package_dirs=None,
-               spatial: bool = False, steer=None) -> Rover:
+               spatial: bool = False, steer=None, hold_steering: bool = True) -> Rover:
     """Load a URDF file, or a shipped rover by name, as a planar (or ``spatial``, 3-D) rover. See
     :func:`rover_from_urdf_bytes`."""
     from .shipped import resolve_urdf
@@ -246,7 +257,7 @@ def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x
     data = read_urdf_bytes(resolved)
     return rover_from_urdf_bytes(data, source=str(path), lock_passive=lock_passive, wheels=wheels, forward=forward,
                                  package_dirs=package_dirs, urdf_dir=resolved.resolve().parent, spatial=spatial,
-                                 steer=steer)
+                                 steer=steer, hold_steering=hold_steering)
 
 
 def _forward_text(data: bytes, source, forward: str) -> tuple[Description, str]:
@@ -291,7 +302,7 @@ def _pinocchio_model(text: str, source, spatial: bool = False):
 
 def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: bool = False, wheels=None,
                           forward: str = "+x", package_dirs=None, urdf_dir=None, spatial: bool = False,
-                          steer=None) -> Rover:
+                          steer=None, hold_steering: bool = True) -> Rover:
     """Build a :class:`Rover` from URDF bytes.
 
     Args:
@@ -305,6 +316,8 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
         spatial: Build the 3-D model: a free-flyer root (all six chassis DOF) instead of the planar PX·PZ·RY.
         steer: 3-D only: {steering joint: angle [rad]} at which steering joints are held (default 0). A steering
             joint is a revolute joint about ±z of the chassis frame with a wheel below it.
+        hold_steering: 3-D only: hold the steering joints (default). False keeps them as joints of the model (at
+            zero in its neutral configuration; ``steer`` is then only recorded), for steering that varies in time.
 
     Raises:
         URDFError: Not XML, unsafe XML, or not a valid URDF.
@@ -337,6 +350,12 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
     locked_names = tuple(model.names[j] for j in locked)
     steering = steering_joints(model, description, locked, {w["joint"] for w in found})
     q_lock = _steered_reference(model, steering, steer, spatial)
+    if not hold_steering:
+        if not spatial:
+            raise OptionError("hold_steering", False, "steering that varies in time needs the 3-D model "
+                              "(spatial=True)")
+        locked = [j for j in locked if model.names[j] not in steering]
+        locked_names = tuple(model.names[j] for j in locked)
     if locked:
         try:
             model = pin.buildReducedModel(model, locked, q_lock)
@@ -352,7 +371,10 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
                   locked_joints=locked_names, urdf_text=data.decode("utf-8", errors="replace"), forward_axis=forward,
                   package_dirs=package_dirs, chassis_link=description.root_link, description=description,
                   spatial=spatial, steering_joints=tuple(steering), steering_axis_signs=steering,
-                  steer_rad={name: float((steer or {}).get(name, 0.0)) for name in steering})
+                  steer_rad={name: float((steer or {}).get(name, 0.0)) for name in steering},
+                  steering_held=hold_steering,
+                  load_options=dict(lock_passive=lock_passive, wheels=overrides or None, forward=forward,
+                                    package_dirs=package_dirs, urdf_dir=urdf_dir))
     check_mass_matrix(rover)
     return rover
 

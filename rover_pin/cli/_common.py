@@ -113,12 +113,14 @@ def add_model_options(p, lock_passive: bool = True) -> None:
                             "rockers/bogies")
 
 
-def load_rover_from_args(args, spatial: bool = False, steer=None):
-    """The rover the model options describe (``spatial``: the 3-D model, steering held at ``steer`` [rad])."""
+def load_rover_from_args(args, spatial: bool = False, steer=None, hold_steering: bool = True):
+    """The rover the model options describe (``spatial``: the 3-D model, steering held at ``steer`` [rad], or kept
+    in the model for a steering profile when ``hold_steering`` is False)."""
     from ..model import load_rover
 
     rover = load_rover(args.urdf, lock_passive=getattr(args, "lock_passive", False), wheels=dict(args.wheel),
-                       forward=args.forward, package_dirs=dict(args.package_dir), spatial=spatial, steer=steer)
+                       forward=args.forward, package_dirs=dict(args.package_dir), spatial=spatial, steer=steer,
+                       hold_steering=hold_steering)
     return rover
 
 
@@ -142,7 +144,8 @@ OPTION_FLAGS = {
     "forward": "--forward", "wheels": "--wheel", "output": "output", "mode": "mode", "duration_s": "--duration",
     "stiffness": "--stiffness", "steer": "--steer", "curvature_per_m": "--curvature", "yaw_deg": "--heading", "y_m": "--y", "spatial": "--3d",
     "skid_steer": "--skid-steer", "yaw_rate_rad_s": "--yaw-rate", "left_rad_s": "--skid-steer",
-    "right_rad_s": "--skid-steer",
+    "right_rad_s": "--skid-steer", "steering": "--steer-profile", "steering_profile": "--steer-profile",
+    "hold_steering": "--steer-profile",
 }
 """Python API parameter -> the CLI flag that sets it (errors carry the API name; the CLI shows the flag)."""
 

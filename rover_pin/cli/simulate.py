@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
                       finite_float, float_list, load_rover_from_args, positive_float)
@@ -78,6 +79,9 @@ def _add_3d(p) -> None:
                        help="skid-steer for this yaw rate [deg/s] (> 0 counter-clockwise seen from above) about "
                             "--speed-control's mean wheel speed (default 0: turn in place), by the no-slip "
                             "conversion; the run reports the yaw rate the soil allows")
+    group.add_argument("--steer-profile", type=Path, default=None, metavar="FILE",
+                       help="steering angles against time: a CSV with the header t_s,JOINT_deg,... (knots joined "
+                            "by a shape-preserving cubic, held outside them; unlisted steering joints stay at 0)")
     group.add_argument("--no-bulldozing", action="store_true", help="leave out the side-wall bulldozing force")
 
 
@@ -99,8 +103,6 @@ class _Progress:
 
 
 def _cmd_simulate(args) -> int:
-    from pathlib import Path
-
     from ..errors import OptionError
     from ..io import check_writable_target, dumps
     from ..observative import split_weights
@@ -117,7 +119,12 @@ def _cmd_simulate(args) -> int:
         raise OptionError("--duration", args.duration, "must be > 0 [s]")
     if args.drawbar and args.speed_control is None and args.skid_steer is None and args.yaw_rate is None:
         raise OptionError("--drawbar", args.drawbar, "needs --speed-control")
-    rover = load_rover_from_args(args, spatial=args.three_d, steer=args.steer)
+    steering = None
+    if args.steer_profile is not None:
+        from ..predictive.drive import steering_profile_csv
+
+        steering = steering_profile_csv(args.steer_profile)
+    rover = load_rover_from_args(args, spatial=args.three_d, steer=args.steer, hold_steering=steering is None)
     soil = load_soil(args.soil)
     terrain = _surface(args) if args.three_d else make_terrain(args.slope, args.terrain_profile)
     weights = split_weights(rover, alpha=args.alpha, split=args.split)
@@ -145,7 +152,9 @@ def _cmd_simulate(args) -> int:
                             steering_deg={k: math.degrees(v) for k, v in rover.steer_rad.items()},
                             bulldozing=not args.no_bulldozing)
         model = PredictiveModel3D(rover, terrain, soil, drive, model=args.model, damping_ratio=args.damping_ratio,
-                                  bulldozing=not args.no_bulldozing, yaw_deg=args.heading or 0.0)
+                                  bulldozing=not args.no_bulldozing, yaw_deg=args.heading or 0.0, steering=steering)
+        if steering is not None:
+            terrain_dict["steering_profile"] = model.steering.to_dict()
     else:
         model = PredictiveModel(rover, terrain, soil, drive, model=args.model, damping_ratio=args.damping_ratio)
     progress = _Progress(f"simulating {duration:g} s")
@@ -171,17 +180,20 @@ def _check_3d(args) -> None:
     from ..errors import OptionError
 
     if not args.three_d:
-        for name in ("heading", "heightmap", "skid_steer", "yaw_rate"):
+        for name in ("heading", "heightmap", "skid_steer", "yaw_rate", "steer_profile"):
             if getattr(args, name) is not None:
-                raise OptionError("--" + name.replace("_", "-"), getattr(args, name), "needs --3d")
+                raise OptionError("--" + name.replace("_", "-"), str(getattr(args, name)), "needs --3d")
         for name, unset in (("steer", {}), ("y", 0.0), ("no_bulldozing", False)):
             if getattr(args, name) != unset:
-                raise OptionError("--" + name.replace("_", "-"), getattr(args, name), "needs --3d")
+                raise OptionError("--" + name.replace("_", "-"), str(getattr(args, name)), "needs --3d")
         return
     if args.terrain_profile is not None:
         raise OptionError("--terrain-profile", args.terrain_profile, "is planar-only; with --3d give --heightmap")
     if args.heightmap is not None and args.slope is not None:
         raise OptionError("--slope/--heightmap", None, "give one terrain")
+    if args.steer_profile is not None and args.steer:
+        raise OptionError("--steer-profile", str(args.steer_profile), "sets the steering angles itself; leave out "
+                          "--steer")
     if args.skid_steer is not None and args.yaw_rate is not None:
         raise OptionError("--skid-steer/--yaw-rate", None, "give side speeds or a yaw rate, not both")
     if args.skid_steer is not None and len(args.skid_steer) != 2:

@@ -124,7 +124,8 @@ def _cmd_playback(args) -> int:
         from ..viz.playback3d import build_playback_3d
 
         steer = {k: math.radians(v) for k, v in terrain_spec.get("steering_deg", {}).items()}
-        rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover), spatial=True, steer=steer)
+        rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover), spatial=True, steer=steer,
+                                      hold_steering="steering_profile" not in terrain_spec)
         surface = (Heightmap.from_file(terrain_spec["heightmap"]) if terrain_spec.get("heightmap")
                    else Plane(terrain_spec.get("slope_deg") or 0.0))
         return _show(lambda vis: f"{build_playback_3d(vis, rover, surface, run, speed=args.speed)} frames",

@@ -159,3 +159,88 @@ def skid_steer(sides, left_rad_s: float | None = None, right_rad_s: float | None
             raise OptionError(name, value, "give a finite wheel speed [rad/s] for each side")
     omegas = np.where(sides > 0, left_rad_s, right_rad_s)
     return SpeedDrive(float(omegas.mean()), drawbar_N, wheel_omegas_rad_s=tuple(omegas.tolist()), kind="skid-steer")
+
+
+@dataclass(frozen=True, eq=False)
+class SteeringProfile:
+    """Steering joint angles that vary in time, for a 3-D rover loaded with ``hold_steering=False``.
+
+    Each joint's angle [rad] (the joint's own angle: see ``Rover.steering_axis_signs`` for the sense) follows a
+    shape-preserving cubic (PCHIP) through the knots, so angle and rate are continuous and a hold between two equal
+    knots stays flat; before the first knot and after the last the angle is held. Steering joints not listed stay
+    at zero.
+
+    Attributes:
+        times_s: (knots,) knot times [s], strictly increasing.
+        angles_rad: {steering joint: (knots,) angles [rad]}.
+    """
+
+    times_s: np.ndarray
+    angles_rad: dict
+
+    def __post_init__(self):
+        times = np.asarray(self.times_s, dtype=float)
+        if times.ndim != 1 or times.size < 2 or not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+            raise OptionError("steering", self.times_s, "knot times must be 2 or more finite, strictly increasing "
+                              "values [s]")
+        for name, angles in self.angles_rad.items():
+            angles = np.asarray(angles, dtype=float)
+            if angles.shape != times.shape or not np.all(np.isfinite(angles)):
+                raise OptionError("steering", name, f"needs one finite angle per knot time ({times.size})")
+
+    @property
+    def joints(self) -> list:
+        return list(self.angles_rad)
+
+    def _splines(self):
+        cached = self.__dict__.get("_cache")
+        if cached is None:
+            from scipy.interpolate import PchipInterpolator
+
+            table = np.column_stack([np.asarray(a, float) for a in self.angles_rad.values()])
+            spline = PchipInterpolator(np.asarray(self.times_s, float), table, axis=0)
+            cached = (spline, spline.derivative(1), spline.derivative(2))
+            object.__setattr__(self, "_cache", cached)
+        return cached
+
+    def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(angles [rad], rates [rad/s], accelerations [rad/s^2]) at t, in the order of :attr:`joints`."""
+        angle, rate, accel = self._splines()
+        t0, t1 = float(self.times_s[0]), float(self.times_s[-1])
+        if t <= t0 or t >= t1:
+            zero = np.zeros(len(self.angles_rad))
+            return angle(min(max(t, t0), t1)), zero, zero
+        return angle(t), rate(t), accel(t)
+
+    def angles_at(self, t: float) -> dict:
+        """{joint: angle [rad]} at t."""
+        return dict(zip(self.joints, self.state(t)[0].tolist()))
+
+    def to_dict(self) -> dict:
+        return {"t_s": np.asarray(self.times_s, float).tolist(),
+                "angles_deg": {k: np.degrees(np.asarray(v, float)).tolist() for k, v in self.angles_rad.items()}}
+
+
+def steering_profile_csv(path) -> SteeringProfile:
+    """A steering profile from a CSV with the header ``t_s,JOINT_deg,...``: knot times [s] and each steering
+    joint's angle [deg].
+
+    Raises:
+        OptionError: Missing or unreadable file, no header, a column not named JOINT_deg, or bad knots.
+    """
+    from ..io import read_csv_table
+
+    path = Path(path)
+    example = "expected a header t_s,JOINT_deg,... e.g. t_s,fl_steer_joint_deg,fr_steer_joint_deg"
+    if not path.is_file():
+        raise OptionError("steering_profile", str(path), f"file not found; {example}")
+    try:
+        header, data = read_csv_table(path)
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise OptionError("steering_profile", str(path), f"{e}; {example}") from e
+    if header is None or len(header) < 2 or header[0] != "t_s" or not all(h.endswith("_deg") for h in header[1:]):
+        raise OptionError("steering_profile", str(path), f"header {header}; {example}")
+    if data.shape[0] < 2 or data.shape[1] != len(header):
+        raise OptionError("steering_profile", str(path), f"needs at least 2 rows of {len(header)} numbers")
+    angles = {name.removesuffix("_deg"): np.radians(data[:, k]) for k, name in enumerate(header) if k}
+    return SteeringProfile(data[:, 0], angles)

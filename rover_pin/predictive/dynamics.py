@@ -69,10 +69,12 @@ class PredictiveModel:
         model: Terramechanics model, "bekker" or "wong-reece".
         damping_ratio: Damping ratio of each wheel's vertical soil mode at rest; c_z = 2 zeta sqrt(k_z W / g)
             with k_z = dF_n/dz of the resting (symmetric) contact at the static sinkage (default 1, near-critical).
+        scheduled_v: Velocity indices of further joints whose motion a schedule prescribes (rows of g(t) that a
+            subclass's :meth:`prescribed_velocity` fills: the 3-D model's steering).
     """
 
     def __init__(self, rover: Rover, terrain: Terrain, soil: Soil, drive, model: str = "bekker",
-                 damping_ratio: float = 1.0):
+                 damping_ratio: float = 1.0, scheduled_v=()):
         import pinocchio as pin
 
         self.pin = pin
@@ -95,7 +97,7 @@ class PredictiveModel:
             groups.setdefault((w.radius_m, w.width_m), []).append(k)
         self.groups = {key: np.array(members) for key, members in groups.items()}
         # Reduced velocities v = G u + g(t).
-        prescribed = list(self.wheel_v) if isinstance(drive, SpeedDrive) else []
+        prescribed = (list(self.wheel_v) if isinstance(drive, SpeedDrive) else []) + [int(k) for k in scheduled_v]
         followers = {c.idx_v_follower: c for c in rover.couplings}
         independent = [k for k in range(m.nv) if k not in prescribed and k not in followers]
         G = np.zeros((m.nv, len(independent)))
@@ -121,10 +123,10 @@ class PredictiveModel:
     def prescribed_velocity(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """g(t) and dg/dt: the prescribed wheel joint velocities (speed drive), zero elsewhere."""
         g, gd = np.zeros(self.nv), np.zeros(self.nv)
-        if self.prescribed.size:
+        if isinstance(self.drive, SpeedDrive):
             omega, rate = self.drive.omega(t)
-            g[self.prescribed] = omega * self.axis_signs
-            gd[self.prescribed] = rate * self.axis_signs
+            g[self.wheel_v] = omega * self.axis_signs
+            gd[self.wheel_v] = rate * self.axis_signs
         return g, gd
 
     def soil_state(self, q, v) -> WheelSoilState:
@@ -250,14 +252,15 @@ class PredictiveModel:
         a = self.G @ np.linalg.solve(reduced, rhs) + gd
         return a, state, v
 
-    def configuration(self, q_ref, dq):
+    def configuration(self, q_ref, dq, t: float | None = None):
+        """q = q_ref (+) dq (``t`` [s]: the time, for joints a schedule sets exactly; unused here)."""
         return self.pin.integrate(self.rover.model, q_ref, dq)
 
     def rhs(self, t, y, q_ref):
         """dy/dt for y = [dq (nv), u (n_independent)], with q = q_ref (+) dq and v = G u + g(t)."""
         self.rhs_calls += 1
         nv = self.nv
-        q = self.configuration(q_ref, y[:nv])
+        q = self.configuration(q_ref, y[:nv], t)
         a, _, v = self.acceleration(t, q, y[nv:])
         return np.concatenate([v, a[self.independent]])
 

@@ -71,17 +71,27 @@ class PredictiveModel3D(PredictiveModel):
         bulldozing: Include the side-wall bulldozing force in the lateral force.
         yaw_deg: Initial heading of the chassis x axis from world +x about +z [deg] (on a slope, 90 traverses with
             the left side downhill; see :mod:`rover_pin.terrain3d`).
+        steering: A :class:`~rover_pin.predictive.drive.SteeringProfile` for a rover loaded with
+            ``hold_steering=False``: its steering joints are prescribed joints of the model (rows of g(t), like
+            speed-driven wheels), so their rates and accelerations enter the dynamics exactly. None holds the
+            steering where the rover was loaded.
     """
 
     spatial = True
 
     def __init__(self, rover, surface, soil, drive, model: str = "bekker", damping_ratio: float = 1.0,
-                 bulldozing: bool = True, yaw_deg: float = 0.0):
+                 bulldozing: bool = True, yaw_deg: float = 0.0, steering=None):
         if not rover.spatial:
             raise OptionError("spatial", False, "the 3-D simulation needs a rover loaded with spatial=True")
         if not math.isfinite(yaw_deg):
             raise OptionError("yaw_deg", yaw_deg, "must be finite")
-        super().__init__(rover, surface, soil, drive, model=model, damping_ratio=damping_ratio)
+        if steering is not None:
+            _steering_velocity_indices(rover, steering)  # refuse what the rover cannot take before completing
+        steering = _complete_steering(rover, steering)
+        self.steering = steering
+        self.steering_v = _steering_velocity_indices(rover, steering)
+        super().__init__(rover, surface, soil, drive, model=model, damping_ratio=damping_ratio,
+                         scheduled_v=self.steering_v)
         self.surface, self.bulldozing, self.yaw_deg = surface, bool(bulldozing), float(yaw_deg)
         self.axes_local = wheel_axes_in_chassis(rover)
         self.joint_ids = [w.joint_id for w in rover.wheels]
@@ -89,6 +99,14 @@ class PredictiveModel3D(PredictiveModel):
         self.rim_count = np.zeros(len(rover.wheels))
 
     # -- kinematics and soil forces ------------------------------------------------------------------------------
+    def prescribed_velocity(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """g(t) and dg/dt: the speed drive's wheel rates and the steering profile's joint rates."""
+        g, gd = super().prescribed_velocity(t)
+        if self.steering is not None:
+            _, rate, accel = self.steering.state(t)
+            g[self.steering_v], gd[self.steering_v] = rate, accel
+        return g, gd
+
     def _rim(self, d):
         rotations = np.array([d.oMi[j].rotation for j in self.joint_ids])
         centers = np.array([d.oMi[j].translation for j in self.joint_ids])
@@ -177,12 +195,26 @@ class PredictiveModel3D(PredictiveModel):
         """dy/dt for y = [dq (nv), u]: d(dq)/dt = J(dq)^-1 v on the free flyer (module docstring), v elsewhere."""
         self.rhs_calls += 1
         nv = self.nv
-        q = self.configuration(q_ref, y[:nv])
+        q = self.configuration(q_ref, y[:nv], t)
         a, _, v = self.acceleration(t, q, y[nv:])
         rate = v.copy()
         jac = self.pin.dIntegrate(self.rover.model, q_ref, y[:nv], self.pin.ArgumentPosition.ARG1)
         rate[:6] = np.linalg.solve(jac[:6, :6], v[:6])
         return np.concatenate([rate, a[self.independent]])
+
+    def configuration(self, q_ref, dq, t: float | None = None):
+        """q = q_ref (+) dq, with the steering joints at the profile's angles at ``t`` [s] when given: their rates are
+        prescribed, so their angles are known exactly and integrating them would only add the integrator's error."""
+        q = self.pin.integrate(self.rover.model, q_ref, dq)
+        if self.steering is not None and t is not None:
+            self._set_steering(q, t)
+        return q
+
+    def _set_steering(self, q, t: float) -> None:
+        m = self.rover.model
+        for name, angle in self.steering.angles_at(t).items():
+            joint = m.joints[m.getJointId(name)]
+            q[joint.idx_q:joint.idx_q + joint.nq] = (math.cos(angle), math.sin(angle)) if joint.nq == 2 else angle
 
     def surface_normal(self, q) -> np.ndarray:
         return self.surface.normal(float(q[0]), float(q[1]))
@@ -212,7 +244,42 @@ class PredictiveModel3D(PredictiveModel):
         return -self._rim(d)[3].gaps_m
 
     # -- equilibrium start ---------------------------------------------------------------------------------------
+    def observative_rover(self, q):
+        """The rover the observative analysis takes at q: this one, or with its steering held at q's angles."""
+        if self.steering is None:
+            return self.rover
+        m = self.rover.model
+        angles = {}
+        for name in self.rover.steering_joints:
+            joint = m.joints[m.getJointId(name)]
+            angles[name] = (float(math.atan2(q[joint.idx_q + 1], q[joint.idx_q])) if joint.nq == 2
+                            else float(q[joint.idx_q]))
+        return self.rover.with_steering(angles)
+
     def settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
+        """At rest in the static sinkage (see :meth:`_settle`); with a steering profile, the rover with its steering
+        held at the profile's starting angles settles, and its configuration carries over joint by joint."""
+        if self.steering is None:
+            return self._settle(x_m, y_m)
+        held = self.observative_rover(self._steered_neutral(0.0))
+        twin = PredictiveModel3D(held, self.surface, self.soil, self.drive, model=self.model,
+                                 damping_ratio=self.damping_ratio, bulldozing=self.bulldozing, yaw_deg=self.yaw_deg)
+        q_held = twin._settle(x_m, y_m)
+        self.damping_Ns_m[:] = twin.damping_Ns_m[[twin.names.index(name) for name in self.names]]
+        q = self._steered_neutral(0.0)
+        m, mh = self.rover.model, held.model
+        for jid in range(1, mh.njoints):
+            joint, mine = mh.joints[jid], m.joints[m.getJointId(mh.names[jid])]
+            q[mine.idx_q:mine.idx_q + mine.nq] = q_held[joint.idx_q:joint.idx_q + joint.nq]
+        return q
+
+    def _steered_neutral(self, t: float) -> np.ndarray:
+        """The neutral configuration with the steering joints at the profile's angles at t."""
+        q = self.pin.neutral(self.rover.model)
+        self._set_steering(q, t)
+        return q
+
+    def _settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
         """The configuration at rest in its static sinkage on the soil, at (x, y) [m] with the model's heading.
 
         The 3-D observative static loads give each wheel's static sinkage and damping c_z; a least-squares
@@ -252,6 +319,36 @@ class PredictiveModel3D(PredictiveModel):
             return np.concatenate([[normal_local @ a[:3], a[3], a[4]], a[passive]])
 
         return self._refine_at_rest(configuration, residual, 3 + len(passive))
+
+
+def _complete_steering(rover, steering):
+    """The profile over all of the rover's steering joints (those it does not list held at zero), a constant one at
+    the rover's ``steer_rad`` for a rover with its steering in the model and no profile, or None."""
+    from .drive import SteeringProfile
+
+    if steering is None:
+        if rover.steering_held or not rover.steering_joints:
+            return None
+        return SteeringProfile(np.array([0.0, 1.0]), {k: np.full(2, rover.steer_rad.get(k, 0.0))
+                                                       for k in rover.steering_joints})
+    times = np.asarray(steering.times_s, float)
+    missing = {name: np.zeros(times.size) for name in rover.steering_joints if name not in steering.angles_rad}
+    return SteeringProfile(times, {**steering.angles_rad, **missing}) if missing else steering
+
+
+def _steering_velocity_indices(rover, steering) -> list:
+    """The velocity indices of the steering joints a profile drives; refuse a profile the rover cannot take."""
+    if steering is None:
+        return []
+    if rover.steering_held:
+        raise OptionError("steering", steering.joints, "a steering profile needs the rover loaded with "
+                          "hold_steering=False (its steering joints in the model)")
+    unknown = [name for name in steering.joints if name not in rover.steering_joints]
+    if unknown:
+        raise OptionError("steering", unknown[0], f"not a steering joint; steering joints are "
+                          f"{', '.join(rover.steering_joints) or 'none'}")
+    m = rover.model
+    return [m.joints[m.getJointId(name)].idx_v for name in steering.joints]
 
 
 def _first(forces, half: int):

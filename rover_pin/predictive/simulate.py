@@ -36,10 +36,10 @@ def _events(model: PredictiveModel, q_ref):
     nv = model.nv
 
     def sink(t, y, *args):
-        return float(np.min(SINK_LIMIT * model.radii - model.sinkage_m(model.configuration(q_ref, y[:nv]))))
+        return float(np.min(SINK_LIMIT * model.radii - model.sinkage_m(model.configuration(q_ref, y[:nv], t))))
 
     def tip(t, y, *args):
-        return TIP_LIMIT_RAD - model.tilt_rad(model.configuration(q_ref, y[:nv]))
+        return TIP_LIMIT_RAD - model.tilt_rad(model.configuration(q_ref, y[:nv], t))
 
     for event in (sink, tip):
         event.terminal = True
@@ -113,7 +113,7 @@ def _sample(model: PredictiveModel, q_ref, times, ys):
     names = PLANAR_SERIES + (SPATIAL_SERIES if model.spatial else ())
     rows = {k: [] for k in names}
     for t, y in zip(times, ys):
-        q = model.configuration(q_ref, y[:nv])
+        q = model.configuration(q_ref, y[:nv], t)
         a, state, v = model.acceleration(t, q, y[nv:])
         rows["q"].append(q)
         rows["v"].append(v)
@@ -198,7 +198,9 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
     times_all = times_all[times_all <= duration_s + 1e-12]
     # Chunk boundaries at the drive's kinks (the trapezoid's corners, the speed ramp), so that no step straddles
     # one, and at least every chunk_s.
-    knots = {float(k) for k in _drive_knots(model.drive) if 0.0 < k < duration_s}
+    steering = getattr(model, "steering", None)
+    knots = {float(k) for k in [*_drive_knots(model.drive), *(() if steering is None else steering.times_s)]
+             if 0.0 < k < duration_s}
     knots |= set(np.arange(chunk_s, duration_s, chunk_s).tolist())
     budget = 20_000 + MAX_RHS_CALLS_PER_SIMULATED_S * duration_s  # normal runs need 100-300 per simulated second
     settings = dict(rtol=rtol, atol=atol, max_step=max_step_s, budget=budget,
@@ -216,7 +218,7 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
             collected.append({**samples, "t": inside})
         if failure:
             break
-        q_ref = model.configuration(q_ref, sol.y[:model.nv, -1])  # re-anchor: dq restarts at zero
+        q_ref = model.configuration(q_ref, sol.y[:model.nv, -1], sol.t[-1])  # re-anchor: dq restarts at zero
         y = np.concatenate([np.zeros(model.nv), sol.y[model.nv:, -1]])
         t0 = t1
         if progress is not None:

@@ -131,7 +131,8 @@ def _spatial_motion(run, model, inside) -> dict:
     return {"lateral_drift_m": float(moved @ left0), "travel_m": float(moved @ forward0),
             "drift_per_m": float(step @ left0) / along if abs(along) > 1e-6 else None,
             "yaw_change_deg": float(yaw[-1] - yaw[0]), "heading_start_deg": float(yaw[0]),
-            "yaw_rate_mean_deg_s": float(np.polyfit(run.t[inside], yaw[inside], 1)[0])}
+            "yaw_rate_mean_deg_s": float(np.polyfit(run.t[inside], yaw[inside], 1)[0]),
+            "steering_profile": None if getattr(model, "steering", None) is None else model.steering.to_dict()}
 
 
 def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
@@ -143,30 +144,52 @@ def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
     middle = np.flatnonzero(inside)[inside.sum() // 2]
     q = run.q[middle]
     yaw = heading_deg(run)[middle]
+    rover = model.observative_rover(q)  # with a steering profile: the steering held at the middle's angles
     loads = []
     if isinstance(model.drive, SpeedDrive) and model.drive.drawbar_N:
         from ..loads import ExternalForce
 
         rotation = model.pin.Quaternion(q[3:7]).toRotationMatrix()
-        loads.append(ExternalForce(model.rover.chassis_link, (0.0, 0.0, 0.0),
+        loads.append(ExternalForce(rover.chassis_link, (0.0, 0.0, 0.0),
                                    tuple(-model.drive.drawbar_N * model._horizontal_heading(rotation))))
     try:
         try:
-            problem = SpatialProblem(model.rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
-                                     speed_m_s=speed, couplings=bool(model.rover.couplings), external_forces=loads)
+            problem = SpatialProblem(rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
+                                     speed_m_s=speed, couplings=bool(rover.couplings), external_forces=loads)
         except RoverPinError:  # the wheels cannot all roll without slip at this motion (skid-steer): stand still
-            problem = SpatialProblem(model.rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
-                                     couplings=bool(model.rover.couplings), external_forces=loads)
-        result = problem.solve(accel_m_s2=accel, weights=_observative_weights(run, model, inside), check=False)
+            problem = SpatialProblem(rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
+                                     couplings=bool(rover.couplings), external_forces=loads)
+        weights = _observative_weights(run, model, inside)
+        notes = []
+        try:
+            result = problem.solve(accel_m_s2=accel, weights=weights, check=False)
+        except RoverPinError as e:  # steered wheels without a common centre cannot roll: the reactions at rest
+            result = problem.solve(accel_m_s2=0.0, weights=weights, check=False)
+            notes.append({"code": "observative-at-rest", "message": f"the observative reactions are those at rest "
+                          f"in the window's middle pose: {e}"})
     except RoverPinError as e:
         return {"observative_error": str(e)}
     payload = result.to_dict()
+    payload["warnings"].extend(notes)
+    turned = _steering_turn_deg(run, model, inside)
+    if turned > 0.5:
+        payload["warnings"].append({"code": "steering-varies", "message": (
+            f"the steering turns by up to {turned:.1f} deg in the summary window; the observative reactions hold "
+            "it at the window's middle")})
     return {"observative": [{key: w[key] for key in (
                 "joint", "tangential_N", "normal_N", "tangential_determinate", "normal_determinate", "longitudinal_N",
                 "lateral_N", "lateral_determinate", "friction_ratio")} for w in payload["wheels"]],
             "observative_tangential_sum_N": float(sum(w.longitudinal_N for w in result.wheels)),
             "observative_lateral_sum_N": float(sum(w.lateral_N for w in result.wheels)),
             "observative_warnings": payload["warnings"], "observative_external_forces": [f.to_dict() for f in loads]}
+
+
+def _steering_turn_deg(run, model, inside) -> float:
+    """The largest change of a prescribed steering angle inside the window [deg] (0 without a steering profile)."""
+    if getattr(model, "steering", None) is None:
+        return 0.0
+    angles = np.array([model.steering.state(t)[0] for t in run.t[inside]])
+    return float(np.degrees(np.ptp(angles, axis=0).max()))
 
 
 def _observative(run, model: PredictiveModel, inside, accel: float) -> dict:
