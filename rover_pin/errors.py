@@ -192,6 +192,19 @@ class RunFileError(InputError):
         super().__init__(f"{self.path}: {reason}")
 
 
+class MeasurementError(InputError):
+    """A testbed measurement file that cannot be used as it stands.
+
+    Attributes:
+        path: The file. line: Its line at fault (1-based), or None for the whole file.
+    """
+
+    def __init__(self, path, reason: str, line: int | None = None):
+        self.path, self.line = str(path), line
+        where = f" line {line}" if line is not None else ""
+        super().__init__(f"{self.path}{where}: {reason}")
+
+
 class SimulationError(RoverPinError):
     """A simulation failed (a wheel sank to its radius, the rover tipped, the integrator failed). Exit status 3.
 

@@ -13,6 +13,7 @@ from .. import __version__
 from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, cli_message, finite_float  # noqa: F401
 from .analyze import _add_analyze
 from .analyze3d import _add_stability
+from .fit import _add_fit, _add_validate
 from .rovers import _add_rovers
 from .simulate import _add_simulate
 from .study import _add_report, _add_study
@@ -38,8 +39,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_SUBCOMMANDS = [_add_analyze, _add_stability, _add_rovers, _add_wheel, _add_soils, _add_simulate, _add_study, _add_report, _add_view,
-                _add_playback]
+_SUBCOMMANDS = [_add_analyze, _add_stability, _add_rovers, _add_wheel, _add_soils, _add_fit, _add_validate, _add_simulate,
+                _add_study, _add_report, _add_view, _add_playback]
 
 
 def main(argv=None) -> int:

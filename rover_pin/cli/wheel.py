@@ -58,10 +58,35 @@ def _add_wheel(sub):
                              "slips 0, 0.1, 0.2, 0.4); with --plot, Fy against beta, one line per slip")
     p.add_argument("--no-bulldozing", action="store_true", help="with a slip angle: leave out side-wall bulldozing")
     p.add_argument("--model", choices=("bekker", "wong-reece"), default="bekker", help="stress model")
+    add_slip_sinkage_options(p)
     p.add_argument("--plot", metavar="FILE", help="with --slip-range: draw DP, Tr and z against slip; with "
                    "--slip-angle-range: Fy against the slip angle (.png or .svg)")
     p.add_argument("--json", action="store_true", help="print the JSON contract instead of a table")
     p.set_defaults(handler=_cmd_wheel)
+
+
+def add_slip_sinkage_options(p) -> None:
+    """--slip-sinkage and --n1: the soil's slip-sinkage model, for this call (wheel, fit, validate)."""
+    p.add_argument("--slip-sinkage", choices=("none", "lyasko", "ding"), default=None,
+                   help="how sinkage grows with slip under a load: none (the paper's model), lyasko (Lyasko 2010, "
+                        "z = z0 (1 + i) / (1 - 0.5 i)) or ding (Ding et al. 2011, n = n0 + n1 i) (default: the "
+                        "soil's own, 'none' for the library soils)")
+    p.add_argument("--n1", type=finite_float, default=None, metavar="N1",
+                   help="Ding's slip coefficient of the sinkage exponent [-] (with --slip-sinkage ding)")
+
+
+def soil_with_slip_sinkage(args, soil):
+    """The soil with the call's --slip-sinkage and --n1 applied."""
+    from ..errors import OptionError
+
+    changes = {}
+    if args.slip_sinkage is not None:
+        changes["slip_sinkage"] = args.slip_sinkage
+    if args.n1 is not None:
+        if (args.slip_sinkage or soil.slip_sinkage) != "ding":
+            raise OptionError("--n1", args.n1, "needs --slip-sinkage ding")
+        changes["n1"] = args.n1
+    return soil.with_values(**changes) if changes else soil
 
 
 def _cmd_wheel(args) -> int:
@@ -81,7 +106,9 @@ def _cmd_wheel(args) -> int:
         if not args.plot.lower().endswith((".png", ".svg")):
             raise OptionError("--plot", args.plot, "must end in .png or .svg")
         check_writable_target(args.plot)
-    wheel = Wheel(args.soil, args.radius, args.width, args.model)
+    from ..terramechanics import load_soil
+
+    wheel = Wheel(soil_with_slip_sinkage(args, load_soil(args.soil)), args.radius, args.width, args.model)
     if args.slip_angle_range is not None:
         return _slip_angle_curve(args, wheel)
     slips = np.linspace(*args.slip_range[:2], args.slip_range[2]) if args.slip_range else [args.slip]

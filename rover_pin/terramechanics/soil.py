@@ -14,6 +14,8 @@ from pathlib import Path
 
 from ..errors import SoilError
 
+SLIP_SINKAGE_MODELS = ("none", "lyasko", "ding")
+
 
 @dataclass(frozen=True)
 class Soil:
@@ -36,6 +38,9 @@ class Soil:
             model); None (the default) takes K_m.
         density_kg_m3: Bulk density rho [kg/m^3], for the side-wall bulldozing of the 3-D model only (weight density
             rho g). 1600 kg/m^3 (Ishigami et al. 2007's value) unless given: an assumption for the library soils.
+        slip_sinkage: How sinkage grows with slip under a load (equations in :mod:`.wheel`): "none" (the paper's
+            model, the default), "lyasko" (Lyasko 2010) or "ding" (Ding et al. 2011, with ``n1``).
+        n1: Ding's slip coefficient of the sinkage exponent, n(i) = n + n1 i for i >= 0 [-] (with "ding" only).
     """
 
     name: str
@@ -52,6 +57,8 @@ class Soil:
     source: str = ""
     K_y_m: float | None = None
     density_kg_m3: float = 1600.0
+    slip_sinkage: str = "none"
+    n1: float = 0.0
 
     def __post_init__(self):
         for f in ("n", "c_Pa", "phi_deg", "kc_N_m_n1", "kphi_N_m_n2", "K_m", "c1", "c2", "rear_ratio"):
@@ -76,8 +83,18 @@ class Soil:
             raise SoilError(self.name, "kc_N_m_n1 and kphi_N_m_n2 cannot both be 0 (the soil would carry no load)")
         if not 0.0 <= self.rear_ratio <= 1.0:
             raise SoilError(self.name, f"rear_ratio = {self.rear_ratio} must be in [0, 1]")
+        if self.slip_sinkage not in SLIP_SINKAGE_MODELS:
+            raise SoilError(self.name, f"slip_sinkage = {self.slip_sinkage!r} must be one of "
+                            f"{', '.join(SLIP_SINKAGE_MODELS)}")
+        if isinstance(self.n1, bool) or not isinstance(self.n1, (int, float)) or not math.isfinite(self.n1):
+            raise SoilError(self.name, f"n1 = {self.n1!r} must be a finite number")
+        if self.slip_sinkage == "ding" and not 0.0 < self.n + self.n1 <= 3.0:
+            raise SoilError(self.name, f"n + n1 = {self.n + self.n1} must be in (0, 3] (the exponent at slip 1)")
         if self.pressure_form not in ("bekker", "reece"):
             raise SoilError(self.name, f"pressure_form = {self.pressure_form!r} must be 'bekker' or 'reece'")
+        if self.slip_sinkage == "ding" and self.pressure_form == "reece":
+            raise SoilError(self.name, "slip_sinkage = 'ding' needs pressure_form = 'bekker' (Reece's modulus "
+                            "holds b^n, which Ding's slip-dependent exponent would change)")
 
     @property
     def lateral_K_m(self) -> float:
@@ -127,6 +144,18 @@ LIBRARY: dict[str, Soil] = {s.name: s for s in [
     Soil("azimi-2013", 0.8, 234.0, 30.0, 0.0, 4.1e5, 0.013, c1=0.18, c2=0.32, pressure_form="reece",
          source="Wong-Reece code-to-code check case (Azimi, Kovecses, Angeles 2013) in soils.md, Reece's form"),
 ]}
+
+
+def soil_to_toml(soil: Soil) -> str:
+    """The soil as a TOML ``[soil]`` table that :func:`load_soil` reads back (fields left at None are omitted)."""
+    import json
+
+    lines = ["[soil]"]
+    for name, value in soil.to_dict().items():
+        if value is None:
+            continue
+        lines.append(f"{name} = {json.dumps(value) if isinstance(value, str) else repr(float(value))}")
+    return "\n".join(lines) + "\n"
 
 
 def _toml_loads(text: str) -> dict:

@@ -11,6 +11,15 @@ Geometry and signs (wheel frame, the wheel driving forward in +x):
     * sinkage rate [m/s] = dz/dt > 0 when the wheel sinks deeper. The damping term of Eq. 9 then reads
       F_n += c_z dz/dt, which opposes the motion (the paper writes -c_z z_dot with z_dot the upward velocity).
 
+Slip-sinkage (``Soil.slip_sinkage``; "none", the paper's model, by default). Both change only the normal stress
+sigma = k zeta^n (and with it the shear tau = (c + sigma tan phi)(...)), so under a load the wheel sinks deeper as it
+slips; with i+ = clip(i, 0, 1) (skid is left as it is) and both exactly the paper's model at i = 0:
+    * "lyasko" (Lyasko 2010, J. Terramechanics 47: z = z0 (1 + i) / (1 - 0.5 i)): only the static part of the
+      sinkage compresses the soil, the rest being dug out by the slipping rim, so sigma = k (s zeta)^n with
+      s(i) = (1 - 0.5 i+) / (1 + i+). Under a load the sinkage grows by at most Lyasko's factor 1 / s (a little
+      less: the deeper contact is also longer; the tests measure it).
+    * "ding" (Ding et al. 2011, J. Terramechanics 48: n = n0 + n1 i): the exponent n(i) = n + n1 i+.
+
 Outputs (soil on the wheel): compaction resistance R_c [N] (rearward), traction F_t [N] (forward), normal force
 F_n [N] (upward), resisting torque T_r [N·m] (opposing the wheel's spin), drawbar pull DP = F_t - R_c [N].
 
@@ -226,7 +235,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     cos_t = np.cos(theta)
     sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
     np.copysign(sin_t, theta, out=sin_t)
-    sigma = _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model)
+    sigma = _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model, i)
     lateral = {}
     if lam is not None:
         from .lateral import lateral_terms
@@ -265,8 +274,19 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         resisting_torque_Nm=tr.reshape(shape), **lateral)
 
 
-def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model):
-    """sigma [Pa] at nodes theta (N, m): Eq. 11 in front of theta_m, Wong-Reece's equivalent angle behind it."""
+def slip_sinkage_terms(soil: Soil, slip):
+    """(exponent n(i), compressed fraction s(i)) of the soil's slip-sinkage model (module docstring), per slip."""
+    i = np.clip(np.asarray(slip, dtype=float), 0.0, 1.0)
+    if soil.slip_sinkage == "ding":
+        return soil.n + soil.n1 * i, np.ones_like(i)
+    if soil.slip_sinkage == "lyasko":
+        return np.full_like(i, soil.n), (1.0 - 0.5 * i) / (1.0 + i)
+    return np.full_like(i, soil.n), np.ones_like(i)
+
+
+def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model, slip=None):
+    """sigma [Pa] at nodes theta (N, m): Eq. 11 in front of theta_m, Wong-Reece's equivalent angle behind it, with
+    the soil's slip-sinkage model at ``slip`` (N,)."""
     if model == "wong-reece":
         span = np.maximum(thetam - theta2, 1e-300)[:, None]
         rear = theta1[:, None] - (theta - theta2[:, None]) / span * (theta1 - thetam)[:, None]
@@ -274,7 +294,11 @@ def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model
     zeta = cos_t - cos1[:, None]
     zeta *= r
     np.maximum(zeta, 0.0, out=zeta)
-    if soil.n != 1.0:
+    if soil.slip_sinkage != "none" and slip is not None:
+        exponent, fraction = slip_sinkage_terms(soil, slip)
+        zeta *= fraction[:, None]
+        np.power(zeta, exponent[:, None], out=zeta)
+    elif soil.n != 1.0:
         np.power(zeta, soil.n, out=zeta)
     zeta *= soil.modulus(b)
     return zeta
@@ -380,7 +404,8 @@ def stress_distribution(soil: Soil, radius_m: float, width_m: float, sinkage_m: 
     front = theta >= thetam
     with np.errstate(invalid="ignore", divide="ignore"):
         equivalent = np.where(front, theta, theta1 - (theta - theta2) / max(thetam - theta2, 1e-300) * (theta1 - thetam))
-    sigma = k * np.maximum(r * (np.cos(equivalent) - math.cos(theta1)), 0.0) ** soil.n
+    exponent, fraction = (float(v) for v in slip_sinkage_terms(soil, i))
+    sigma = k * (fraction * np.maximum(r * (np.cos(equivalent) - math.cos(theta1)), 0.0)) ** exponent
     inside = (theta <= theta1) & (theta >= theta2)
     sigma = np.where(inside, sigma, 0.0)
     rho = float(speed_ratio(i))
