@@ -170,7 +170,9 @@ def test_simulate_steer_profile_cli(cli, tmp_path):
     assert summary["yaw_change_deg"] > 5.0  # a left turn
     assert summary["steering_profile"]["angles_deg"]["fl_steer_joint"] == pytest.approx([0, 0, 20])
     html = tmp_path / "s.html"
-    assert cli("playback", str(out), "--html", str(html)).status == 0 and html.stat().st_size > 10_000
+    shown = cli("playback", str(out), "--html", str(html))
+    assert shown.status == 0 and html.stat().st_size > 10_000
+    assert "http://" not in shown.stdout and shown.stdout.startswith("wrote ")  # it only writes a file
     bad = cli("simulate", str(urdf), "--3d", "--soil", "dry-sand", "--speed-control", "2", "--steer-profile",
               str(steer), "--steer", "fl_steer_joint=3", "--out", str(tmp_path / "x.npz"))
     assert bad.status == 2 and "--steer-profile" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1

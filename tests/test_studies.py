@@ -140,7 +140,7 @@ def test_montecarlo_spread_beside_the_observative_indicator(tmp_path):
 @pytest.mark.parametrize("args, fragment", [
     (["alpha", URDF_DIR / "rover2d.urdf", "--values", "2:0:5"], "empty or reversed"),
     (["alpha", URDF_DIR / "rover2d.urdf", "--values", "0:1:0"], "empty or reversed"),
-    (["radius", URDF_DIR / "rover2d.urdf", "--values=-0.1:0.2:3"], "radius_m = -0.1"),
+    (["radius", URDF_DIR / "rover2d.urdf", "--values", "-0.1:0.2:3"], "radius_m = -0.1"),
     (["com", URDF_DIR / "rover2d.urdf", "--values", "0:2:3"], "leave the wheelbase"),
     (["alpha", URDF_DIR / "rover2d.urdf", "--values", "0:1:2", "--scheduler", "tcp://127.0.0.1:9"],
      "cannot reach the Dask scheduler"),

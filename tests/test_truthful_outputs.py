@@ -330,3 +330,21 @@ def test_csv_reader_takes_headers_comments_separators_and_names_bad_lines(tmp_pa
     (tmp_path / "d.csv").write_text("0,0\n1,0,5\n")
     with pytest.raises(ValueError, match="line 2 has 3 columns"):
         read_csv_numbers(tmp_path / "d.csv")
+
+
+@pytest.mark.parametrize("argv", [
+    ["wheel", "--soil", "dry-sand", "--radius", "0.2", "--width", "0.1", "--load", "100", "--slip-range",
+     "-0.3:0.3:3", "--json"],
+    ["wheel", "--soil", "dry-sand", "--radius", "0.2", "--width", "0.1", "--load", "100", "--slip", "-0.3", "--json"],
+])
+def test_negative_values_need_no_equals_sign(cli, argv):
+    result = cli(*argv)
+    assert result.status == 0, result.stderr
+    payload = json.loads(result.stdout)
+    slips = [p["slip"] for p in payload["points"]] if "points" in payload else [payload["slip"]]
+    assert slips[0] == pytest.approx(-0.3)
+
+
+def test_an_unknown_option_is_still_an_option_error(cli):
+    result = cli("wheel", "--soil", "dry-sand", "--radius", "0.2", "--width", "0.1", "--load", "100", "-x")
+    assert result.status == 2 and "unrecognized arguments: -x" in result.stderr

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import argparse
 
@@ -11,8 +12,18 @@ EXIT_INPUT = 2
 EXIT_SIMULATION = 3
 
 
+NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)[\d.eE+\-:,]*$")
+"""A value that starts with a minus sign and a digit (-0.3, -1e-3, -0.3:0.3:7, -0.4,0.4): never an option."""
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports a usage error in one line (exit status 2)."""
+    """argparse that reports a usage error in one line (exit status 2), and reads values that start with a minus
+    sign (``--values -0.3:0.3:7``, ``--skid-steer -0.4,0.4``) as values, not as options: argparse's own rule knows
+    only plain negative numbers."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_VALUE
 
     def error(self, message):
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")

@@ -20,7 +20,8 @@ def _add_study(sub):
     p.add_argument("urdf", nargs="?", help="rover URDF (juno: not needed)")
     p.add_argument("--values", "--cross-slopes", dest="values", metavar="START:STOP:COUNT",
                    help="parameter values (alpha, radius [m], COM shift [m], the soil field's values, or traverse: "
-                        "the cross-slopes [deg], default 0:20:9)")
+                        "the cross-slopes [deg], default 0:20:9); negative values as they are, e.g. "
+                        "--values -0.3:0.3:7")
     p.add_argument("--soil", default=None, help="soil name or TOML (default paper-table1; juno: dry-sand)")
     p.add_argument("--soils", metavar="A,B,...", help="alpha: repeat the study on these soils too (Fig. 4)")
     p.add_argument("--field", default="kphi_N_m_n2", help="soil: the soil field to vary (default kphi_N_m_n2)")

@@ -68,7 +68,7 @@ def _show(build, html) -> int:
     """Build a Meshcat scene, then export it to ``html`` (and stop the server) or serve it until Ctrl-C."""
     from ..viz.playback import close_visualizer, export_html, open_visualizer, serve_until_interrupted
 
-    vis = open_visualizer()
+    vis = open_visualizer(quiet=bool(html))
     try:
         note = build(vis)
         if html:

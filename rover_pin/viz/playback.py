@@ -16,12 +16,17 @@ ARROW_M = 0.5
 """Length of the longest force arrow [m]; the legend gives its force."""
 
 
-def open_visualizer():
-    """A Meshcat visualizer with its own server on 127.0.0.1 (the next free port if the default is taken)."""
+def open_visualizer(quiet: bool = False):
+    """A Meshcat visualizer with its own server on 127.0.0.1 (the next free port if the default is taken);
+    ``quiet`` keeps Meshcat's "open the visualizer at http://..." line off stdout (when only a file is written)."""
+    import contextlib
+    import io
+
     import meshcat
 
     try:
-        vis = meshcat.Visualizer()
+        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+            vis = meshcat.Visualizer()
     except Exception as e:  # noqa: BLE001 - the server subprocess may fail in many ways
         raise InputError(f"cannot start the Meshcat server ({e})") from e
     vis.delete()
