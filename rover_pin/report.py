@@ -60,8 +60,33 @@ def _study_rows(study, parameter):
     return rows
 
 
-def write_report(out_dir, jobs=None, scheduler=None, progress=None, duration=None) -> Path:
-    """Run alpha, radius, com, soil and juno; write OUT/report.html (and each study's files beside it)."""
+def _validation_section(out: Path, data_path, soil_name) -> str:
+    """The soil against testbed data: the figure and the errors per quantity (model - measured)."""
+    from .terramechanics import load_soil
+    from .terramechanics.fit import validation_payload
+    from .terramechanics.measurements import read_measurements
+    from .viz.fit_figure import plot_fit
+
+    data, soil = read_measurements(data_path), load_soil(soil_name)
+    payload = validation_payload(soil, data)
+    plot_fit(out / "validation.png", soil, data, "bekker", title=f"{soil.name} against {len(data)} points")
+    rows = [[q, s["count"], f"{s['rms']:.4g}", f"{s['bias']:+.4g}", f"{s['max_abs']:.4g}"]
+            for q, s in payload["errors"].items() if s]
+    source = "; ".join(data.notes) or "no source given in the file"
+    return (f"<h2>Validation: {html.escape(soil.name)} against testbed data</h2>"
+            f"<p>{html.escape(data.path)} (SHA-256 {data.digest[:16]}&hellip;): {html.escape(source)}</p>"
+            + _image(out / "validation.png")
+            + _table(["quantity", "points", "RMS error", "bias (model - measured)", "largest error"], rows)
+            + "".join(f"<p>warning: {html.escape(w)}</p>" for w in payload["warnings"]))
+
+
+def write_report(out_dir, jobs=None, scheduler=None, progress=None, duration=None, validate=None,
+                 validate_soil="paper-table1") -> Path:
+    """Run alpha, radius, com, soil and juno; write OUT/report.html (and each study's files beside it).
+
+    ``validate``: a testbed measurement CSV (:mod:`rover_pin.terramechanics.measurements`); the report then holds a
+    section comparing ``validate_soil`` (a name or TOML, e.g. from ``rover-pin fit``) with it.
+    """
     from .studies.command import run_study_command
 
     out = Path(out_dir)
@@ -112,6 +137,8 @@ def write_report(out_dir, jobs=None, scheduler=None, progress=None, duration=Non
                          "measured drawbar pull [N] (paper)", "slip"],
                         [[c["name"], f"{c['normal_difference_N']:.1f}", f"{c['drawbar_pull_N']:.1f}",
                           f"{c['measured_drawbar_pull_N']:.0f}", f"{c['slip']:.4f}"] for c in juno["configurations"]]))
+    if validate is not None:
+        parts.append(_validation_section(out, validate, validate_soil))
     parts.append("<h2>Errata found in the paper's equations</h2><ol>"
                  + "".join(f"<li>{html.escape(e)}</li>" for e in ERRATA) + "</ol>")
     parts.append("<h2>Assumptions</h2><ul>" + "".join(f"<li>{html.escape(a)}</li>" for a in ASSUMPTIONS) + "</ul>")

@@ -152,12 +152,19 @@ def test_study_bad_input(cli, tmp_path, args, fragment):
 
 
 def test_report_writes_a_self_contained_html(cli, tmp_path):
-    result = cli("report", "--out", tmp_path / "report", "--duration", "4", "--jobs", "2")
+    from tests.conftest import ROOT
+
+    data = ROOT / "tests" / "data" / "wang2016_kls1_smooth.csv"
+    result = cli("report", "--out", tmp_path / "report", "--duration", "4", "--jobs", "2", "--validate", str(data),
+                 "--validate-soil", "lunar-nominal")
     assert result.status == 0, result.stderr
     text = (tmp_path / "report" / "report.html").read_text()
     for fragment in ("Torque split alpha", "rank correlation", "Juno", "Errata", "Assumptions",
-                     "data:image/png;base64,"):
+                     "data:image/png;base64,", "Validation: lunar-nominal against testbed data", "Wang and Han 2016",
+                     "drawbar_pull_N"):
         assert fragment in text
+    bad = cli("report", "--out", tmp_path / "r2", "--validate", str(tmp_path / "none.csv"))
+    assert bad.status == 2 and "file not found" in bad.stderr and not (tmp_path / "r2").exists()
     assert "src=\"http" not in text  # nothing loaded from the network
 
 

@@ -76,7 +76,7 @@ def _cmd_fit(args) -> int:
     from ..errors import OptionError
     from ..io import atomic_write_text, check_writable_target, dumps
     from ..terramechanics import load_soil
-    from ..terramechanics.fit import fit_soil
+    from ..terramechanics.fit import fit_soil, validation_payload
     from ..terramechanics.measurements import read_measurements
     from ..terramechanics.soil import soil_to_toml
 
@@ -119,53 +119,21 @@ def _cmd_fit(args) -> int:
 
 def fit_payload(result, soil) -> dict:
     """The fit JSON contract."""
+    from ..terramechanics.fit import point_values
+
     points = []
     data = result.data
     for k in range(len(data)):
         points.append({"line": int(data.lines[k]), "radius_m": float(data.radius_m[k]),
                        "width_m": float(data.width_m[k]), "load_N": float(data.load_N[k]),
-                       "slip": float(data.slip[k]), "measured": _point(data.measured, k),
-                       "fitted": _point(result.predicted, k), "out_of_model": bool(result.predicted["saturated"][k])})
+                       "slip": float(data.slip[k]), "measured": point_values(data.measured, k),
+                       "fitted": point_values(result.predicted, k), "out_of_model": bool(result.predicted["saturated"][k])})
     names = [p.name for p in result.parameters]
     warnings = [f"{p.name} not identifiable: {p.reason}" for p in result.parameters if not p.identifiable]
     return {"model": result.model, "soil": soil.to_dict(), "parameters": [p.to_dict() for p in result.parameters],
             "correlation": {"names": names, "matrix": result.correlation.tolist()}, "rms": result.rms,
             "points": points, "data": {"path": data.path, "sha256": data.digest, "notes": list(data.notes)},
             "starts": result.starts, "dof": result.dof, "warnings": warnings}
-
-
-def validation_payload(soil, data, model: str) -> dict:
-    """The validate JSON contract: errors (model - measured) per point and per quantity."""
-    import numpy as np
-
-    from ..terramechanics.fit import predict
-    from ..terramechanics.measurements import QUANTITIES
-
-    predicted = predict(soil, data, model)
-    stats = {}
-    for q in QUANTITIES:
-        error = (predicted[q] - data.measured[q])[np.isfinite(data.measured[q])]
-        stats[q] = None if error.size == 0 else {"rms": float(np.sqrt(np.mean(error**2))),
-                                                 "bias": float(error.mean()), "max_abs": float(np.abs(error).max()),
-                                                 "count": int(error.size)}
-    points = [{"line": int(data.lines[k]), "load_N": float(data.load_N[k]), "slip": float(data.slip[k]),
-               "measured": _point(data.measured, k), "predicted": _point(predicted, k),
-               "error": {q: (None if not np.isfinite(data.measured[q][k]) else
-                             float(predicted[q][k] - data.measured[q][k])) for q in QUANTITIES},
-               "out_of_model": bool(predicted["saturated"][k])} for k in range(len(data))]
-    warnings = [f"line {p['line']}: the soil cannot carry the load; the wheel sinks to its radius"
-                for p in points if p["out_of_model"]]
-    return {"soil": soil.name, "model": model, "errors": stats,
-            "rms": {q: None if s is None else s["rms"] for q, s in stats.items()}, "points": points,
-            "warnings": warnings}
-
-
-def _point(values: dict, k: int) -> dict:
-    import math
-
-    from ..terramechanics.measurements import QUANTITIES
-
-    return {q: (None if not math.isfinite(values[q][k]) else float(values[q][k])) for q in QUANTITIES}
 
 
 def _fit_report(payload: dict, data) -> str:
@@ -201,6 +169,7 @@ def _validation_report(payload: dict, label: str) -> str:
 def _cmd_validate(args) -> int:
     from ..io import dumps
     from ..terramechanics import load_soil
+    from ..terramechanics.fit import validation_payload
     from ..terramechanics.measurements import read_measurements
 
     _check_plot(args.plot)

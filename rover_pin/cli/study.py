@@ -131,6 +131,12 @@ def _add_report(sub):
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the points on a Dask scheduler")
     p.add_argument("--duration", type=positive_float, default=None, metavar="S",
                    help="simulated time per point [s] (default: the paper's 13 s manoeuvre)")
+    p.add_argument("--validate", default=None, metavar="DATA.csv",
+                   help="add a section comparing --validate-soil with single-wheel testbed data (the CSV of "
+                        "'rover-pin fit')")
+    p.add_argument("--validate-soil", default="paper-table1", metavar="SOIL",
+                   help="the soil of the validation section (a name or TOML, e.g. from 'rover-pin fit'; default "
+                        "paper-table1)")
     p.set_defaults(handler=_cmd_report)
 
 
@@ -140,10 +146,16 @@ def _cmd_report(args) -> int:
     from ..errors import OptionError
     from ..report import write_report
 
+    from ..terramechanics import load_soil
+    from ..terramechanics.measurements import read_measurements
+
     out = Path(args.out)
     if str(out.parent) and not out.parent.exists():
         raise OptionError("--out", args.out, f"folder '{out.parent}' does not exist")
+    if args.validate is not None:  # refuse bad validation input before the studies run
+        read_measurements(args.validate)
+        load_soil(args.validate_soil)
     path = write_report(out, jobs=args.jobs, scheduler=args.scheduler, progress=_Counter("report"),
-                        duration=args.duration)
+                        duration=args.duration, validate=args.validate, validate_soil=args.validate_soil)
     print(f"wrote {path}")
     return 0

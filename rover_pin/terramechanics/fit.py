@@ -253,3 +253,29 @@ def _from_scaled(name: str, p: float) -> float:
 def _rms(errors) -> float | None:
     errors = errors[np.isfinite(errors)]
     return float(np.sqrt(np.mean(errors**2))) if errors.size else None
+
+
+def validation_payload(soil: Soil, data: Measurements, model: str = "bekker") -> dict:
+    """The validate JSON contract: errors (model - measured) per point and per quantity, in their units."""
+    predicted = predict(soil, data, model)
+    stats = {}
+    for q in QUANTITIES:
+        error = (predicted[q] - data.measured[q])[np.isfinite(data.measured[q])]
+        stats[q] = None if error.size == 0 else {"rms": float(np.sqrt(np.mean(error**2))),
+                                                 "bias": float(error.mean()), "max_abs": float(np.abs(error).max()),
+                                                 "count": int(error.size)}
+    points = [{"line": int(data.lines[k]), "load_N": float(data.load_N[k]), "slip": float(data.slip[k]),
+               "measured": point_values(data.measured, k), "predicted": point_values(predicted, k),
+               "error": {q: (None if not np.isfinite(data.measured[q][k]) else
+                             float(predicted[q][k] - data.measured[q][k])) for q in QUANTITIES},
+               "out_of_model": bool(predicted["saturated"][k])} for k in range(len(data))]
+    warnings = [f"line {p['line']}: the soil cannot carry the load; the wheel sinks to its radius"
+                for p in points if p["out_of_model"]]
+    return {"soil": soil.name, "model": model, "errors": stats,
+            "rms": {q: None if s is None else s["rms"] for q, s in stats.items()}, "points": points,
+            "warnings": warnings}
+
+
+def point_values(values: dict, k: int) -> dict:
+    """{quantity: value at point k, or None where not a number}."""
+    return {q: (None if not math.isfinite(values[q][k]) else float(values[q][k])) for q in QUANTITIES}
