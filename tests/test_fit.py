@@ -159,6 +159,8 @@ def test_more_parameters_than_values_are_refused():
     data = synthetic(1).subset(np.arange(1))
     with pytest.raises(OptionError, match="cannot fit"):
         fit_soil(data, load_soil("lunar-nominal"), free=FREE)
+    with pytest.raises(OptionError, match="more than once"):
+        fit_soil(synthetic(1), load_soil("lunar-nominal"), free=["c", "phi", "c"])
 
 
 def test_fit_cli_from_the_published_data(cli, tmp_path):

@@ -167,7 +167,7 @@ OPTION_FLAGS = {
     "stiffness": "--stiffness", "steer": "--steer", "curvature_per_m": "--curvature", "yaw_deg": "--heading", "y_m": "--y", "spatial": "--3d",
     "skid_steer": "--skid-steer", "yaw_rate_rad_s": "--yaw-rate", "left_rad_s": "--skid-steer",
     "right_rad_s": "--skid-steer", "steering": "--steer-profile", "steering_profile": "--steer-profile",
-    "hold_steering": "--steer-profile",
+    "hold_steering": "--steer-profile", "free": "--free", "start": "--start",
 }
 """Python API parameter -> the CLI flag that sets it (errors carry the API name; the CLI shows the flag)."""
 

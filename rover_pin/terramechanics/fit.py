@@ -143,6 +143,9 @@ def fit_soil(data: Measurements, start: Soil, free=None, model: str = "bekker", 
     unknown = [p for p in free if p not in PARAMETERS]
     if unknown or not free:
         raise OptionError("free", unknown[0] if unknown else free, f"choose from {', '.join(PARAMETERS)}")
+    twice = sorted({p for p in free if free.count(p) > 1})
+    if twice:
+        raise OptionError("free", ",".join(twice), "names a parameter more than once")
     measured = {q: data.measured[q] for q in QUANTITIES}
     count = sum(int(np.isfinite(v).sum()) for v in measured.values())
     if count <= len(free):
