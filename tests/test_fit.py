@@ -112,6 +112,14 @@ def test_bad_measurement_rows_name_their_line(tmp_path, rows, fragment):
     assert info.value.line == 4
 
 
+def test_bad_lug_columns_are_refused(tmp_path):
+    path = tmp_path / "m.csv"
+    path.write_text("radius_m,width_m,load_N,slip,drawbar_pull_N,sinkage_m,torque_Nm,lug_height_m,lug_count\n"
+                    "0.1,0.08,24.5,0.2,8.6,0.0095,,0.01,2.5\n")
+    with pytest.raises(MeasurementError, match="lug_count = 2.5 must be a whole number"):
+        read_measurements(path)
+
+
 def test_measurement_files_in_tests_data():
     data = read_measurements(DATA / "hurrell2025_fjs1_rashid.csv")
     assert len(data) == 5 and np.all(np.isnan(data.measured["torque_Nm"]))

@@ -143,5 +143,10 @@ def _check_row(path, line: int, row: dict) -> None:
         raise MeasurementError(path, f"slip = {row['slip']:g} must be in [-1, 1] (a ratio, not a percentage)", line)
     if all(math.isnan(row[q]) for q in QUANTITIES):
         raise MeasurementError(path, "measures nothing; give drawbar_pull_N, sinkage_m or torque_Nm", line)
+    lugs = [row.get(name, math.nan) for name in OPTIONAL]
+    if not math.isnan(lugs[0]) and lugs[0] < 0:
+        raise MeasurementError(path, f"lug_height_m = {lugs[0]:g} must be >= 0 (metres)", line)
+    if not math.isnan(lugs[1]) and (lugs[1] < 0 or lugs[1] != int(lugs[1])):
+        raise MeasurementError(path, f"lug_count = {lugs[1]:g} must be a whole number >= 0", line)
     if not math.isnan(row["sinkage_m"]) and not 0.0 <= row["sinkage_m"] < row["radius_m"]:
         raise MeasurementError(path, f"sinkage_m = {row['sinkage_m']:g} must be in [0, radius_m) (metres)", line)
