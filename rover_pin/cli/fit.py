@@ -9,7 +9,8 @@ from ._common import _fmt, _g, _table, positive_int
 from .wheel import add_slip_sinkage_options, soil_with_slip_sinkage
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
-QUANTITY_LABELS = {"drawbar_pull_N": ("DP [N]", 1.0), "sinkage_m": ("z [mm]", 1e3), "torque_Nm": ("T [N·m]", 1.0)}
+QUANTITY_LABELS = {"drawbar_pull_N": ("DP", "N", 1.0), "sinkage_m": ("z", "mm", 1e3), "torque_Nm": ("T", "N·m", 1.0)}
+"""Per quantity: its symbol, the unit the tables show it in, and the factor from its SI value to that unit."""
 
 
 def _add_fit(sub):
@@ -144,9 +145,9 @@ def _fit_report(payload: dict, data) -> str:
     lines = [f"fit of the {payload['model']} model to {data.path} ({len(payload['points'])} points, "
              f"{payload['dof']} degrees of freedom, best of {payload['starts']} starts)", "",
              _table(["parameter", "soil field", "value", "95 % interval"], rows), ""]
-    lines.append("RMS error: " + ", ".join(f"{QUANTITY_LABELS[q][0].split()[0]} {_fmt(v * QUANTITY_LABELS[q][1], 3)} "
-                                           f"{QUANTITY_LABELS[q][0].split()[1][1:-1]}"
-                                           for q, v in payload["rms"].items() if v is not None))
+    lines.append("RMS error: " + ", ".join(f"{QUANTITY_LABELS[q][0]} {_fmt(v * QUANTITY_LABELS[q][2], 3)} "
+                                           f"{QUANTITY_LABELS[q][1]}" for q, v in payload["rms"].items()
+                                           if v is not None))
     for warning in payload["warnings"]:
         lines.append(f"warning: {warning}")
     if "validation" in payload:
@@ -156,11 +157,11 @@ def _fit_report(payload: dict, data) -> str:
 
 def _validation_report(payload: dict, label: str) -> str:
     rows = [[p["line"], _fmt(p["load_N"], 1), _fmt(p["slip"], 3)] +
-            [_fmt(None if p["error"][q] is None else p["error"][q] * QUANTITY_LABELS[q][1], 3)
+            [_fmt(None if p["error"][q] is None else p["error"][q] * QUANTITY_LABELS[q][2], 3)
              for q in QUANTITY_LABELS] for p in payload["points"]]
-    headers = ["line", "load [N]", "slip"] + [f"error {label_}" for label_, _ in QUANTITY_LABELS.values()]
-    stats = ", ".join(f"{QUANTITY_LABELS[q][0].split()[0]} RMS {_fmt(s['rms'] * QUANTITY_LABELS[q][1], 3)} "
-                      f"bias {_fmt(s['bias'] * QUANTITY_LABELS[q][1], 3)}" for q, s in payload["errors"].items() if s)
+    headers = ["line", "load [N]", "slip"] + [f"error {symbol} [{unit}]" for symbol, unit, _ in QUANTITY_LABELS.values()]
+    stats = ", ".join(f"{QUANTITY_LABELS[q][0]} RMS {_fmt(s['rms'] * QUANTITY_LABELS[q][2], 3)} "
+                      f"bias {_fmt(s['bias'] * QUANTITY_LABELS[q][2], 3)}" for q, s in payload["errors"].items() if s)
     text = [f"{payload['soil']} against {label} (error = model - measured)", "", _table(headers, rows), "", stats]
     text += [f"warning: {w}" for w in payload["warnings"]]
     return "\n".join(text)

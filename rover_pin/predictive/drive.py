@@ -203,6 +203,11 @@ class SteeringProfile:
             object.__setattr__(self, "_cache", cached)
         return cached
 
+    def angles(self, t: float) -> np.ndarray:
+        """Angles [rad] at t, in the order of :attr:`joints` (the hot path: the angle spline only)."""
+        t0, t1 = float(self.times_s[0]), float(self.times_s[-1])
+        return self._splines()[0](min(max(t, t0), t1))
+
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(angles [rad], rates [rad/s], accelerations [rad/s^2]) at t, in the order of :attr:`joints`."""
         angle, rate, accel = self._splines()
@@ -214,7 +219,7 @@ class SteeringProfile:
 
     def angles_at(self, t: float) -> dict:
         """{joint: angle [rad]} at t."""
-        return dict(zip(self.joints, self.state(t)[0].tolist()))
+        return dict(zip(self.joints, self.angles(t).tolist()))
 
     def to_dict(self) -> dict:
         return {"t_s": np.asarray(self.times_s, float).tolist(),

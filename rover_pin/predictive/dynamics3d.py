@@ -90,6 +90,9 @@ class PredictiveModel3D(PredictiveModel):
         steering = _complete_steering(rover, steering)
         self.steering = steering
         self.steering_v = _steering_velocity_indices(rover, steering)
+        m = rover.model
+        self._steering_q = [] if steering is None else [  # (idx_q, nq) per profile joint, looked up once
+            (m.joints[m.getJointId(name)].idx_q, m.joints[m.getJointId(name)].nq) for name in steering.joints]
         super().__init__(rover, surface, soil, drive, model=model, damping_ratio=damping_ratio,
                          scheduled_v=self.steering_v)
         self.surface, self.bulldozing, self.yaw_deg = surface, bool(bulldozing), float(yaw_deg)
@@ -211,10 +214,9 @@ class PredictiveModel3D(PredictiveModel):
         return q
 
     def _set_steering(self, q, t: float) -> None:
-        m = self.rover.model
-        for name, angle in self.steering.angles_at(t).items():
-            joint = m.joints[m.getJointId(name)]
-            q[joint.idx_q:joint.idx_q + joint.nq] = (math.cos(angle), math.sin(angle)) if joint.nq == 2 else angle
+        """Write the profile's steering angles at t into q (in place; a continuous joint holds (cos, sin))."""
+        for (idx_q, nq), angle in zip(self._steering_q, self.steering.angles(t)):
+            q[idx_q:idx_q + nq] = (math.cos(angle), math.sin(angle)) if nq == 2 else angle
 
     def surface_normal(self, q) -> np.ndarray:
         return self.surface.normal(float(q[0]), float(q[1]))
@@ -261,7 +263,7 @@ class PredictiveModel3D(PredictiveModel):
         held at the profile's starting angles settles, and its configuration carries over joint by joint."""
         if self.steering is None:
             return self._settle(x_m, y_m)
-        held = self.observative_rover(self._steered_neutral(0.0))
+        held = self.rover.with_steering(self.steering.angles_at(0.0))
         twin = PredictiveModel3D(held, self.surface, self.soil, self.drive, model=self.model,
                                  damping_ratio=self.damping_ratio, bulldozing=self.bulldozing, yaw_deg=self.yaw_deg)
         q_held = twin._settle(x_m, y_m)

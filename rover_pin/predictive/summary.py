@@ -138,7 +138,7 @@ def _spatial_motion(run, model, inside) -> dict:
 def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
     """The 3-D observative reactions at the window's mean motion: the rover settled rigidly where it is in the
     middle of the window, with its heading there, moving at the window's mean speed and acceleration."""
-    from ..errors import RoverPinError
+    from ..errors import RoverPinError, SpecificationError
     from ..spatial import SpatialProblem
 
     middle = np.flatnonzero(inside)[inside.sum() // 2]
@@ -163,7 +163,10 @@ def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
         notes = []
         try:
             result = problem.solve(accel_m_s2=accel, weights=weights, check=False)
-        except RoverPinError as e:  # steered wheels without a common centre cannot roll: the reactions at rest
+        except SpecificationError as e:
+            if math.isfinite(e.residual):
+                raise
+            # steered wheels without a common centre cannot roll: only the reactions at rest are defined
             result = problem.solve(accel_m_s2=0.0, weights=weights, check=False)
             notes.append({"code": "observative-at-rest", "message": f"the observative reactions are those at rest "
                           f"in the window's middle pose: {e}"})
