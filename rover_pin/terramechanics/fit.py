@@ -225,7 +225,8 @@ def _intervals(free, sol, count: int):
         value = _from_scaled(name, sol.x[k])
         if loads[k] or at_bound[k] or not np.isfinite(cov[k, k]):
             reason = ("the data cannot separate it from the other parameters (near-singular Jacobian)" if loads[k]
-                      else "at a bound of its physical range: the linearised interval does not hold")
+                      else "at a bound of its physical range: the linearised interval does not hold" if at_bound[k]
+                      else "its variance from the Jacobian is not finite")
             out.append(FittedParameter(name, PARAMETERS[name][0], value, None, None, False, reason))
             continue
         half = quantile * math.sqrt(max(cov[k, k], 0.0))

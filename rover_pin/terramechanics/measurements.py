@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import io
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -96,7 +95,8 @@ def read_measurements(path) -> Measurements:
             rows.append((number, stripped))
     if not rows:
         raise MeasurementError(path, f"holds no header and no data; expected the header {HEADER}")
-    header = [h.strip() for h in next(csv.reader([rows[0][1]]))]
+    cells_of = dict(zip((n for n, _ in rows), csv.reader([line for _, line in rows])))  # {file line: cells}
+    header = [h.strip() for h in cells_of[rows[0][0]]]
     missing = [h for h in GEOMETRY + QUANTITIES if h not in header]
     unknown = [h for h in header if h not in GEOMETRY + QUANTITIES + OPTIONAL]
     if missing or unknown:
@@ -104,8 +104,8 @@ def read_measurements(path) -> Measurements:
         raise MeasurementError(path, f"{what}; the header is {HEADER}[,lug_height_m,lug_count] (units in the "
                                "names)", rows[0][0])
     table = {h: [] for h in header}
-    for number, line in rows[1:]:
-        cells = next(csv.reader(io.StringIO(line)))
+    for number, _ in rows[1:]:
+        cells = cells_of[number]
         if len(cells) != len(header):
             raise MeasurementError(path, f"has {len(cells)} cells, the header {len(header)}", number)
         for name, cell in zip(header, cells):
