@@ -134,56 +134,16 @@ class PredictiveModel:
         """Soil forces on every wheel at (q, v); call after nothing else (runs forward kinematics)."""
         pin, m, d = self.pin, self.rover.model, self.data
         pin.forwardKinematics(m, d, q, v)
-        n = len(self.rover.wheels)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         under = wheel_terrain(self.terrain, wheel_centers_in_world_m(self.rover, d))
         centers, tangents, normals = under.centers_in_world_m, under.tangents_in_world, under.normals_in_world
         motions = [pin.getVelocity(m, d, j, lwa) for j in self.wheel_joint_ids]
         vel = np.array([(mo.linear[0], mo.linear[2], mo.angular[1]) for mo in motions])  # (n, [v_x, v_z, omega_y])
-        spin = vel[:, 2]
         v_t = vel[:, 0] * tangents[:, 0] + vel[:, 1] * tangents[:, 1]
         v_n = vel[:, 0] * normals[:, 0] + vel[:, 1] * normals[:, 1]
-        sinkage = self.radii - under.distances_m
-        rate = -v_n
-        rim = self.radii * spin
-        # Eq. 12's shear kinematics describe a wheel turning in its direction of travel. Evaluate each wheel in
-        # its own travel direction d = sign(v + r omega) (mirror, compute, mirror back); at the switch both sides
-        # saturate at the same shear, so the forces stay continuous.
-        direction = np.where(v_t + rim >= 0.0, 1.0, -1.0)
-        slip = slip_from_speeds(direction * v_t, direction * rim, REST_SPEED_M_S)
-        blend = rest_blend(v_t, rim, REST_SPEED_M_S)
-        ft, rc, fn, tr = np.zeros((4, n))
-        contact = sinkage > 0
-        moving = bool((blend == 1.0).all())  # far from rest the blend is exactly 1: the paper's model as it is
-        # A trial state of the implicit integrator may sink a wheel to its axle: clamp it there so the RHS stays
-        # finite; the run checks the accepted states for failure.
-        np.minimum(sinkage, self.radii * (1.0 - 1e-6), out=sinkage)
-        for (r, b), members in self.groups.items():
-            idx = members if contact[members].all() else [k for k in members if contact[k]]
-            if not len(idx):
-                continue
-            if moving:
-                f = wheel_forces(self.soil, r, b, sinkage[idx], slip[idx], rate[idx], model=self.model,
-                                 damping_Ns_m=self.damping_Ns_m[idx], check=False)
-                ft[idx], rc[idx], fn[idx], tr[idx] = (f.traction_N, f.compaction_resistance_N, f.normal_N,
-                                                      f.resisting_torque_Nm)
-            else:  # the blended contact, and (second half) the travelling contact for R_c, in one call
-                both = lambda a: np.concatenate([a, a])  # noqa: E731
-                f = wheel_forces(self.soil, r, b, both(sinkage[idx]), both(slip[idx]), both(rate[idx]),
-                                 model=self.model, damping_Ns_m=both(self.damping_Ns_m[idx]), check=False,
-                                 motion=np.concatenate([blend[idx], np.ones(len(idx))]))
-                half = len(idx)
-                ft[idx], fn[idx], tr[idx] = f.traction_N[:half], f.normal_N[:half], f.resisting_torque_Nm[:half]
-                rc[idx] = f.compaction_resistance_N[half:]
-        ft *= direction
-        tr *= direction
-        fn = np.maximum(fn, 0.0)  # the soil pulls no wheel down (damping while rising out of the rut)
-        # Eqs. 7-12 assume forward travel. Compaction resistance opposes the travel, whichever way: R_c of the
-        # travelling contact scaled by a smooth sign of the forward speed, v / sqrt(v^2 + (v_eps / 10)^2) (the
-        # paper's R_c to 1e-4 above v_eps, zero at rest, smooth). Near rest R_c then grows linearly with speed and
-        # F_t (through the blend) quadratically: rolling resistance wins. (Blending R_c with the contact instead
-        # would let the zero-slip shear of Eq. 12 propel a resting rover.)
-        rc = rc * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
+        sinkage, rate, slip, blend, ft, rc, fn, tr = (a[0] for a in planar_soil_forces(
+            self.soil, self.radii, self.groups, self.damping_Ns_m[None], (self.radii - under.distances_m)[None],
+            v_t[None], v_n[None], vel[None, :, 2], self.model))
         return WheelSoilState(sinkage, rate, slip, blend, ft, rc, fn, tr, tangents, normals, centers)
 
     def _external_forces(self, state: WheelSoilState):
@@ -369,6 +329,71 @@ class PredictiveModel:
                 raise SimulationError(f"soil '{self.soil.name}' cannot carry the static load of {load:.0f} N: the "
                                       f"wheel would sink to its radius ({wheel.radius_m} m)", 0.0, wheel.joint) from e
         return sinkages
+
+
+def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_speed_m_s, normal_speed_m_s,
+                       spin_rad_s, model: str):
+    """The soil forces on every wheel of B rovers (arrays (B, wheels); one rover: B = 1), signs as :class:`WheelSoilState`.
+
+    Args:
+        soil: One :class:`~rover_pin.terramechanics.Soil`, or soil columns with one soil per rover (row).
+        radii_m: (wheels,) r [m]; ``groups`` maps (r, b) [m] to the wheel columns that share them.
+        damping_Ns_m: (B, wheels) c_z [N·s/m].
+        sinkage_m: (B, wheels) r - d [m] (d the distance from the terrain to the centre; <= 0: no contact); a trial
+            state sunk below the axle is clamped to just above it, so that the forces stay finite.
+        forward_speed_m_s: (B, wheels) t · v_C [m/s]; ``normal_speed_m_s`` n · v_C [m/s] (> 0 rising).
+        spin_rad_s: (B, wheels) omega_y [rad/s] about world +y (> 0 rolling forward).
+        model: "bekker" or "wong-reece".
+
+    Returns:
+        (sinkage [m], sinkage rate [m/s], slip, rest blend s, F_t, R_c, F_n [N], T_r [N·m]), each (B, wheels).
+    """
+    from ..terramechanics.soil_columns import soil_of_states
+
+    v_t, sinkage = forward_speed_m_s, sinkage_m
+    rate = -normal_speed_m_s
+    rim = radii_m * spin_rad_s
+    # Eq. 12's shear kinematics describe a wheel turning in its direction of travel. Evaluate each wheel in
+    # its own travel direction d = sign(v + r omega) (mirror, compute, mirror back); at the switch both sides
+    # saturate at the same shear, so the forces stay continuous.
+    direction = np.where(v_t + rim >= 0.0, 1.0, -1.0)
+    slip = slip_from_speeds(direction * v_t, direction * rim, REST_SPEED_M_S)
+    blend = rest_blend(v_t, rim, REST_SPEED_M_S)
+    ft, rc, fn, tr = np.zeros((4,) + sinkage.shape)
+    contact = sinkage > 0
+    moving = (blend == 1.0).all(axis=1)  # far from rest the blend is exactly 1: the paper's model as it is
+    sinkage = np.minimum(sinkage, radii_m * (1.0 - 1e-6))
+    for (r, b), columns in groups.items():
+        for plain in (True, False):
+            rows, cols = np.nonzero(contact[:, columns] & (moving if plain else ~moving)[:, None])
+            if not rows.size:
+                continue
+            cols = columns[cols]
+            here = soil_of_states(soil, rows)
+            z, i, zd, c = sinkage[rows, cols], slip[rows, cols], rate[rows, cols], damping_Ns_m[rows, cols]
+            if plain:
+                f = wheel_forces(here, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False)
+                ft[rows, cols], rc[rows, cols], fn[rows, cols], tr[rows, cols] = (
+                    f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm)
+                continue
+            # the blended contact, and (second half) the travelling contact for R_c, in one call
+            both = lambda a: np.concatenate([a, a])  # noqa: E731
+            f = wheel_forces(soil_of_states(soil, both(rows)), r, b, both(z), both(i), both(zd), model=model,
+                             damping_Ns_m=both(c), check=False,
+                             motion=np.concatenate([blend[rows, cols], np.ones(rows.size)]))
+            half = rows.size
+            ft[rows, cols], fn[rows, cols] = f.traction_N[:half], f.normal_N[:half]
+            tr[rows, cols], rc[rows, cols] = f.resisting_torque_Nm[:half], f.compaction_resistance_N[half:]
+    ft *= direction
+    tr *= direction
+    fn = np.maximum(fn, 0.0)  # the soil pulls no wheel down (damping while rising out of the rut)
+    # Eqs. 7-12 assume forward travel. Compaction resistance opposes the travel, whichever way: R_c of the
+    # travelling contact scaled by a smooth sign of the forward speed, v / sqrt(v^2 + (v_eps / 10)^2) (the
+    # paper's R_c to 1e-4 above v_eps, zero at rest, smooth). Near rest R_c then grows linearly with speed and
+    # F_t (through the blend) quadratically: rolling resistance wins. (Blending R_c with the contact instead
+    # would let the zero-slip shear of Eq. 12 propel a resting rover.)
+    rc = rc * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
+    return sinkage, rate, slip, blend, ft, rc, fn, tr
 
 
 def summary_window(times, forward_speed, plateau_s, window_s=None) -> tuple[float, float]:

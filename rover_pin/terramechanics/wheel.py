@@ -51,6 +51,7 @@ import numpy as np
 
 from ..errors import WheelStateError
 from .soil import Soil
+from .soil_columns import soil_of_states
 
 MODELS = ("bekker", "wong-reece")
 
@@ -210,7 +211,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     """Soil forces on a rigid wheel, vectorised over sinkage, slip and sinkage rate.
 
     Args:
-        soil: The soil.
+        soil: The soil, or a :class:`.soil_columns.SoilColumns` holding one soil per state.
         radius_m: Wheel radius r [m].
         width_m: Wheel width b [m].
         sinkage_m: Sinkage z [m], 0 <= z < r.
@@ -237,8 +238,10 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         check_wheel(radius_m, width_m)
         check_state(radius_m, sinkage_m, slip, sinkage_rate_m_s)
         check_lugs(lug_height_m)
+    if lateral_slip is not None and not isinstance(soil, Soil):
+        raise WheelStateError("soil", soil.name, "the lateral terms take one Soil, not soil columns")
     r, b = float(radius_m), float(width_m)
-    r_shear = r + soil.lug_shear_fraction * float(lug_height_m)
+    r_shear = r + soil.lug_shear_fraction * float(lug_height_m) if lug_height_m else r
     z, i, zd = (np.asarray(a, dtype=float) for a in (sinkage_m, slip, sinkage_rate_m_s))
     if lateral_slip is not None:
         z, i, zd, lateral_slip = np.broadcast_arrays(z, i, zd, np.asarray(lateral_slip, dtype=float))
@@ -254,10 +257,12 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     lam = None if lateral_slip is None else lateral_slip.ravel()
     if z.size > CHUNK_STATES:  # cache-sized pieces: the (states x nodes) temporaries then stay in cache
         return _chunked(soil, r, b, z, i, zd, model, damping, rear_angle, blend, lam, bulldozing, lug_height_m, shape)
+    if not isinstance(soil, Soil) and len(soil) != z.size:
+        raise WheelStateError("soil", soil.name, f"holds {len(soil)} states' columns for {z.size} states")
     skid = i < 0
     any_skid = bool(skid.any())
     if any_skid and not skid.all():  # skid states need more nodes: compute the two groups apart
-        parts = [wheel_forces(soil, r, b, z[m], i[m], zd[m], model, damping[m], rear_angle, check=False,
+        parts = [wheel_forces(soil_of_states(soil, m), r, b, z[m], i[m], zd[m], model, damping[m], rear_angle, check=False,
                               motion=None if blend is None else blend[m], lateral_slip=None if lam is None else lam[m],
                               bulldozing=bulldozing, lug_height_m=lug_height_m)
                  for m in (~skid, skid)]
@@ -271,14 +276,14 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     theta1 = np.arccos(cos1)
     sin1 = np.sin(theta1)
     rho = speed_ratio(i) if any_skid else 1.0 - i
-    if r_shear != r:  # grousers: rho' = (v / r omega) r / r_s (module docstring)
+    if lug_height_m:  # grousers: rho' = (v / r omega) r / r_s (module docstring)
         rho = rho * (r / r_shear)
     if model == "bekker":
         thetam = np.zeros(z.size)
         theta2 = thetam
     else:
         thetam = np.clip(soil.c1 + soil.c2 * i, 0.0, 1.0) * theta1
-        use_rear = soil.rear_ratio > 0 if rear_angle is None else rear_angle
+        use_rear = bool(np.any(soil.rear_ratio > 0)) if rear_angle is None else rear_angle
         theta2 = -np.arccos(np.clip(1.0 - soil.rear_ratio * z / r, -1.0, 1.0)) if use_rear else np.zeros_like(theta1)
     if blend is not None:  # toward rest: the contact widens to the symmetric static one
         theta2 = theta2 - (1.0 - blend) * (theta1 + theta2)
@@ -318,7 +323,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     # Shear displacement j / r_s = (theta_1 - theta) - rho (sin theta_1 - sin theta), and tau (Eq. 12).
     j = theta1[:, None] - theta
     j -= rho[:, None] * (sin1[:, None] - sin_t)
-    j *= -r_shear / soil.K_m
+    j *= _col(-r_shear / soil.K_m)
     if blend is not None:
         j *= blend[:, None]
     if any_skid:  # skid: j may be negative somewhere; tau keeps the sign of j
@@ -329,8 +334,8 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     else:
         np.expm1(j, out=j)
     # j now holds -(1 - exp(-|j|/K)) sign(j)
-    tau = sigma * math.tan(math.radians(soil.phi_deg))
-    tau += soil.c_Pa
+    tau = sigma * _col(np.tan(np.radians(soil.phi_deg)))
+    tau += _col(soil.c_Pa)
     tau *= j
     tau *= -1.0
     sigma *= weight
@@ -364,12 +369,12 @@ def _bekker_kernel(soil, r, r_shear, b, theta1, span, u, w, cos1, sin1, rho, sli
     e = np.multiply.outer(span, u)
     e += rho[:, None] * sin_t
     e -= (rho * sin1)[:, None]
-    e *= -r_shear / soil.K_m
+    e *= _col(-r_shear / soil.K_m)
     if blend is not None:
         e *= blend[:, None]
     np.expm1(e, out=e)
-    tau = sigma * -math.tan(math.radians(soil.phi_deg))  # tau = (c + sigma tan phi)(1 - exp(-j / K)) = -(c + ..) e
-    tau -= soil.c_Pa
+    tau = sigma * _col(-np.tan(np.radians(soil.phi_deg)))  # tau = (c + sigma tan phi)(1 - exp(-j / K)) = -(c + ..) e
+    tau -= _col(soil.c_Pa)
     tau *= e
     scale, shear_scale = r * b * span, r_shear * b * span
     rc = scale * ((sigma * sin_t) @ w)
@@ -396,12 +401,17 @@ def _chunked(soil, r, b, z, i, zd, model, damping, rear_angle, blend, lam, bulld
     parts = []
     for k in range(0, z.size, CHUNK_STATES):
         piece = slice(k, k + CHUNK_STATES)
-        parts.append(wheel_forces(soil, r, b, z[piece], i[piece], zd[piece], model, damping[piece], rear_angle,
+        parts.append(wheel_forces(soil_of_states(soil, piece), r, b, z[piece], i[piece], zd[piece], model, damping[piece], rear_angle,
                                   check=False, motion=None if blend is None else blend[piece],
                                   lateral_slip=None if lam is None else lam[piece], bulldozing=bulldozing,
                                   lug_height_m=lug_height_m))
     names = _FIELDS + (_LATERAL_FIELDS if lam is not None else ())
     return WheelForces(**{name: np.concatenate([getattr(p, name) for p in parts]).reshape(shape) for name in names})
+
+
+def _col(x):
+    """A per-state soil value as a column over the (states x nodes) arrays; a single soil's value as it is."""
+    return x[:, None] if np.ndim(x) else x
 
 
 def check_lugs(lug_height_m) -> None:
@@ -443,9 +453,9 @@ def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model
         exponent, fraction = slip_sinkage_terms(soil, slip)
         zeta *= fraction[:, None]
         np.power(zeta, exponent[:, None], out=zeta)
-    elif soil.n != 1.0:
-        np.power(zeta, soil.n, out=zeta)
-    zeta *= soil.modulus(b)
+    elif np.any(soil.n != 1.0):
+        np.power(zeta, _col(soil.n), out=zeta)
+    zeta *= _col(soil.modulus(b))
     return zeta
 
 
