@@ -27,6 +27,7 @@ import numpy as np
 from ..errors import OptionError, SimulationError, WheelStateError
 from ..model import Rover, mass_matrix
 from ..terramechanics import Soil, critical_damping_Ns_m, static_sinkage, wheel_forces
+from ..terramechanics.soil_columns import soil_of_states
 from ..terramechanics.wheel import rest_blend, slip_from_speeds
 from ..contact import wheel_centers_in_world_m, wheel_terrain
 from ..terrain import Terrain
@@ -348,8 +349,6 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     Returns:
         (sinkage [m], sinkage rate [m/s], slip, rest blend s, F_t, R_c, F_n [N], T_r [N·m]), each (B, wheels).
     """
-    from ..terramechanics.soil_columns import soil_of_states
-
     v_t, sinkage = forward_speed_m_s, sinkage_m
     rate = -normal_speed_m_s
     rim = radii_m * spin_rad_s
@@ -364,26 +363,17 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     moving = (blend == 1.0).all(axis=1)  # far from rest the blend is exactly 1: the paper's model as it is
     sinkage = np.minimum(sinkage, radii_m * (1.0 - 1e-6))
     for (r, b), columns in groups.items():
-        for plain in (True, False):
-            rows, cols = np.nonzero(contact[:, columns] & (moving if plain else ~moving)[:, None])
-            if not rows.size:
+        for plain in (True, False) if len(moving) > 1 else (bool(moving[0]),):
+            if len(moving) > 1:
+                rows, cols = np.nonzero(contact[:, columns] & (moving if plain else ~moving)[:, None])
+                at, here = (rows, columns[cols]), soil_of_states(soil, rows)
+            else:  # one rover: its wheels in contact (the hot path of a single run)
+                cols = columns if contact[0, columns].all() else columns[contact[0, columns]]
+                at, here = (0, cols), soil_of_states(soil, np.zeros(cols.size, dtype=int))
+            if not at[1].size:
                 continue
-            cols = columns[cols]
-            here = soil_of_states(soil, rows)
-            z, i, zd, c = sinkage[rows, cols], slip[rows, cols], rate[rows, cols], damping_Ns_m[rows, cols]
-            if plain:
-                f = wheel_forces(here, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False)
-                ft[rows, cols], rc[rows, cols], fn[rows, cols], tr[rows, cols] = (
-                    f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm)
-                continue
-            # the blended contact, and (second half) the travelling contact for R_c, in one call
-            both = lambda a: np.concatenate([a, a])  # noqa: E731
-            f = wheel_forces(soil_of_states(soil, both(rows)), r, b, both(z), both(i), both(zd), model=model,
-                             damping_Ns_m=both(c), check=False,
-                             motion=np.concatenate([blend[rows, cols], np.ones(rows.size)]))
-            half = rows.size
-            ft[rows, cols], fn[rows, cols] = f.traction_N[:half], f.normal_N[:half]
-            tr[rows, cols], rc[rows, cols] = f.resisting_torque_Nm[:half], f.compaction_resistance_N[half:]
+            ft[at], rc[at], fn[at], tr[at] = _contact_forces(here, r, b, sinkage[at], slip[at], rate[at],
+                                                             damping_Ns_m[at], None if plain else blend[at], model)
     ft *= direction
     tr *= direction
     fn = np.maximum(fn, 0.0)  # the soil pulls no wheel down (damping while rising out of the rut)
@@ -394,6 +384,20 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     # would let the zero-slip shear of Eq. 12 propel a resting rover.)
     rc = rc * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
     return sinkage, rate, slip, blend, ft, rc, fn, tr
+
+
+
+def _contact_forces(soil, r, b, z, i, zd, c, blend, model):
+    """(F_t, R_c, F_n, T_r) of wheels in contact: the paper's model, or (``blend`` given) the contact blended toward
+    rest with R_c of the travelling contact, both in one call."""
+    if blend is None:
+        f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False)
+        return f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm
+    n = z.size
+    both = lambda a: np.concatenate([a, a])  # noqa: E731
+    f = wheel_forces(soil_of_states(soil, both(np.arange(n))), r, b, both(z), both(i), both(zd), model=model,
+                     damping_Ns_m=both(c), check=False, motion=np.concatenate([blend, np.ones(n)]))
+    return f.traction_N[:n], f.compaction_resistance_N[n:], f.normal_N[:n], f.resisting_torque_Nm[:n]
 
 
 def summary_window(times, forward_speed, plateau_s, window_s=None) -> tuple[float, float]:

@@ -180,6 +180,15 @@ def _make_run(model: PredictiveModel, meta: dict, series: dict, wall: float, fai
     return replace(run, summary_inputs=summary_inputs(model, run))
 
 
+def run_meta(model: PredictiveModel, soil_dict=None, terrain_dict=None, drive_dict=None) -> dict:
+    """A run's metadata: the rover (name, digest, URDF), the soil, terrain and drive records, the q/v layout."""
+    rover = model.rover
+    return dict(rover=rover.name, urdf_sha256=rover.digest, urdf_text=rover.urdf_text, soil=soil_dict or {},
+                model=model.model, terrain=terrain_dict or {}, drive=drive_dict or {},
+                wheel_joints=[w.joint for w in rover.wheels], total_mass_kg=rover.total_mass_kg,
+                coordinates=coordinate_layout(rover.model))
+
+
 def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, rate_hz: float = 50.0,
                    rtol: float = 1e-3, atol: float = 1e-5, max_step_s: float = 0.1, chunk_s: float | None = None,
                    progress=None, soil_dict=None, terrain_dict=None, drive_dict=None, y_m: float = 0.0,
@@ -194,11 +203,7 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
     Returns the :class:`Run` (``partial`` with ``failure`` set if it failed; nothing is raised for a failed run,
     so that the caller can write what was computed).
     """
-    rover = model.rover
-    meta = dict(rover=rover.name, urdf_sha256=rover.digest, urdf_text=rover.urdf_text, soil=soil_dict or {},
-                model=model.model, terrain=terrain_dict or {}, drive=drive_dict or {},
-                wheel_joints=[w.joint for w in rover.wheels], total_mass_kg=rover.total_mass_kg,
-                coordinates=coordinate_layout(rover.model))
+    meta = run_meta(model, soil_dict, terrain_dict, drive_dict)
     model.rhs_calls = 0
     try:
         q_ref = model.settle(x_m, y_m) if model.spatial else model.settle(x_m)

@@ -32,27 +32,49 @@ def task_key(task: dict) -> str:
 
 def run_point(task: dict) -> dict:
     """Run one study point: the predictive simulation and the observative solve at its mean acceleration."""
-    from ..model import rover_from_urdf_bytes
-    from ..observative import split_weights
-    from ..predictive.drive import SpeedDrive, trapezoid
-    from ..predictive.dynamics import PredictiveModel
-    from ..predictive.simulate import run_simulation, summarize
-    from ..terrain import Slope
-    from ..terramechanics import soil_from_mapping
+    from ..predictive.simulate import run_simulation
 
     point = dict(task["param"])
     try:
-        rover = rover_from_urdf_bytes(task["urdf"].encode("utf-8"), source="study URDF")
-        soil = soil_from_mapping(dict(task["soil"]), task["soil"].get("name", "soil"), "study")
-        terrain = Slope(task.get("slope_deg", 0.0))
-        drive_spec = task["drive"]
-        if drive_spec["kind"] == "speed":
-            drive = SpeedDrive(drive_spec["omega_rad_s"], drive_spec.get("drawbar_N", 0.0))
-        else:
-            weights = split_weights(rover, alpha=drive_spec.get("alpha"), split=drive_spec.get("split"))
-            drive = trapezoid(weights, drive_spec.get("peak_Nm", 11.0))
-        model = PredictiveModel(rover, terrain, soil, drive, model=task.get("model", "bekker"))
+        model = _point_model(task, _point_rover(task))
         run = run_simulation(model, task["duration_s"], rate_hz=task.get("rate_hz", 25.0))
+    except RoverPinError as e:
+        point.update({"failed": True, "reason": str(e)})
+        return point
+    return _point_result(task, run, model)
+
+
+def _point_rover(task: dict):
+    from ..model import rover_from_urdf_bytes
+
+    return rover_from_urdf_bytes(task["urdf"].encode("utf-8"), source="study URDF")
+
+
+def _point_model(task: dict, rover, terrain=None):
+    """The task's predictive model on ``rover`` (and ``terrain``, when points share one)."""
+    from ..observative import split_weights
+    from ..predictive.drive import SpeedDrive, trapezoid
+    from ..predictive.dynamics import PredictiveModel
+    from ..terrain import Slope
+    from ..terramechanics import soil_from_mapping
+
+    soil = soil_from_mapping(dict(task["soil"]), task["soil"].get("name", "soil"), "study")
+    terrain = terrain or Slope(task.get("slope_deg", 0.0))
+    drive_spec = task["drive"]
+    if drive_spec["kind"] == "speed":
+        drive = SpeedDrive(drive_spec["omega_rad_s"], drive_spec.get("drawbar_N", 0.0))
+    else:
+        weights = split_weights(rover, alpha=drive_spec.get("alpha"), split=drive_spec.get("split"))
+        drive = trapezoid(weights, drive_spec.get("peak_Nm", 11.0))
+    return PredictiveModel(rover, terrain, soil, drive, model=task.get("model", "bekker"))
+
+
+def _point_result(task: dict, run, model) -> dict:
+    """The point's results from its run: the summary, and the observative solve at its mean acceleration."""
+    from ..predictive.simulate import summarize
+
+    point = dict(task["param"])
+    try:
         summary = summarize(run, model, window_s=task.get("window_s"))
     except RoverPinError as e:
         point.update({"failed": True, "reason": str(e)})
@@ -74,6 +96,53 @@ def run_point(task: dict) -> dict:
                         "predictive_tangential_N": w["tangential_mean_N"], "predictive_normal_N": w["normal_mean_N"],
                         "slip": w["slip_mean"], "sinkage_m": w["sinkage_mean_m"]} for w in summary["wheels"]]
     return point
+
+
+def _batch_key(task: dict):
+    """Points with the same key run as one batch (:func:`rover_pin.predictive.batch.run_models`): one URDF, slope,
+    terramechanics model, duration and sample rate, and a torque drive. None: the point runs alone."""
+    if task["drive"]["kind"] == "speed":
+        return None
+    return (task["urdf"], task.get("slope_deg", 0.0), task.get("model", "bekker"), task["duration_s"],
+            task.get("rate_hz", 25.0))
+
+
+def run_points_batched(tasks: list) -> list:
+    """:func:`run_point` for every task, the points that share a rover and set-up advanced together in lockstep."""
+    from ..predictive.batch import run_models
+    from ..terrain import Slope
+
+    results: list = [None] * len(tasks)
+    groups: dict = {}
+    for k, task in enumerate(tasks):
+        groups.setdefault(_batch_key(task), []).append(k)
+    for key, members in groups.items():
+        if key is None or len(members) == 1:
+            for k in members:
+                results[k] = run_point(tasks[k])
+            continue
+        try:
+            rover = _point_rover(tasks[members[0]])
+        except RoverPinError as e:
+            for k in members:
+                results[k] = {**tasks[k]["param"], "failed": True, "reason": str(e)}
+            continue
+        terrain, models, ready = Slope(key[1]), [], []
+        for k in members:
+            try:
+                models.append(_point_model(tasks[k], rover, terrain))
+                ready.append(k)
+            except RoverPinError as e:
+                results[k] = {**tasks[k]["param"], "failed": True, "reason": str(e)}
+        if not models:
+            continue
+        try:
+            runs = run_models(models, key[3], rate_hz=key[4])
+        except RoverPinError:  # a set-up the batch does not take: one by one
+            runs = None
+        for i, k in enumerate(ready):
+            results[k] = run_point(tasks[k]) if runs is None else _point_result(tasks[k], runs[i], models[i])
+    return results
 
 
 class Cache:
@@ -138,8 +207,9 @@ def execute(tasks: list[dict], jobs: int | None = None, scheduler: str | None = 
             client.close()
         return results
     if jobs == 1 or len(todo) == 1:
-        for k in todo:
-            finish(k, runner(tasks[k]))
+        for batch in batches:
+            for k, result in zip(batch, run_batch([tasks[k] for k in batch], runner)):
+                finish(k, result)
         return results
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -156,15 +226,22 @@ def execute(tasks: list[dict], jobs: int | None = None, scheduler: str | None = 
 BATCHES_PER_WORKER = 4
 """Batches per worker: enough to balance uneven points, few enough that a batch amortises its dispatch."""
 
+MAX_BATCH = 256
+"""Most points per batch: a lockstep batch's cost per point falls as it grows (its fixed cost per step is shared),
+and a batch reports its progress when it ends."""
+
 
 def _batches(todo: list, jobs: int) -> list[list[int]]:
-    """The task indices cut into consecutive batches, about BATCHES_PER_WORKER per worker (at most 50 points)."""
-    size = max(1, min(50, -(-len(todo) // (jobs * BATCHES_PER_WORKER))))
+    """The task indices cut into consecutive batches, about BATCHES_PER_WORKER per worker (at most MAX_BATCH)."""
+    size = max(1, min(MAX_BATCH, -(-len(todo) // (jobs * BATCHES_PER_WORKER))))
     return [todo[k:k + size] for k in range(0, len(todo), size)]
 
 
 def run_batch(tasks: list, runner=run_point) -> list:
-    """Run a batch of points one after the other in this process (one task of the pool or of Dask)."""
+    """Run a batch of points in this process (one task of the pool or of Dask): study points together in lockstep
+    (:func:`run_points_batched`), any other runner one after the other."""
+    if runner is run_point:
+        return run_points_batched(tasks)
     return [runner(task) for task in tasks]
 
 

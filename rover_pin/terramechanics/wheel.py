@@ -334,7 +334,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     else:
         np.expm1(j, out=j)
     # j now holds -(1 - exp(-|j|/K)) sign(j)
-    tau = sigma * _col(np.tan(np.radians(soil.phi_deg)))
+    tau = sigma * _tan_phi(soil)
     tau += _col(soil.c_Pa)
     tau *= j
     tau *= -1.0
@@ -373,7 +373,7 @@ def _bekker_kernel(soil, r, r_shear, b, theta1, span, u, w, cos1, sin1, rho, sli
     if blend is not None:
         e *= blend[:, None]
     np.expm1(e, out=e)
-    tau = sigma * _col(-np.tan(np.radians(soil.phi_deg)))  # tau = (c + sigma tan phi)(1 - exp(-j / K)) = -(c + ..) e
+    tau = sigma * -_tan_phi(soil)  # tau = (c + sigma tan phi)(1 - exp(-j / K)) = -(c + ..) e
     tau -= _col(soil.c_Pa)
     tau *= e
     scale, shear_scale = r * b * span, r_shear * b * span
@@ -411,7 +411,14 @@ def _chunked(soil, r, b, z, i, zd, model, damping, rear_angle, blend, lam, bulld
 
 def _col(x):
     """A per-state soil value as a column over the (states x nodes) arrays; a single soil's value as it is."""
-    return x[:, None] if np.ndim(x) else x
+    return x if isinstance(x, float) or not np.ndim(x) else x[:, None]
+
+
+def _tan_phi(soil):
+    """tan phi [-] of the soil, a column for soil columns."""
+    if isinstance(soil, Soil):
+        return math.tan(math.radians(soil.phi_deg))
+    return np.tan(np.radians(soil.phi_deg))[:, None]
 
 
 def check_lugs(lug_height_m) -> None:
@@ -453,7 +460,7 @@ def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model
         exponent, fraction = slip_sinkage_terms(soil, slip)
         zeta *= fraction[:, None]
         np.power(zeta, exponent[:, None], out=zeta)
-    elif np.any(soil.n != 1.0):
+    elif (soil.n != 1.0) if isinstance(soil, Soil) else np.any(soil.n != 1.0):
         np.power(zeta, _col(soil.n), out=zeta)
     zeta *= _col(soil.modulus(b))
     return zeta

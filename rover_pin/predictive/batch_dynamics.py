@@ -1,0 +1,224 @@
+"""The right-hand sides of many predictive runs of one planar rover in one evaluation, and their Jacobian.
+
+Member b is its own :class:`~.dynamics.PredictiveModel` (its soil, torque drive and damping; the rover, terrain and
+terramechanics model shared). Each member's equations of motion, in the world frame (x forward, z up, pitch about +y):
+
+    M(q) dv/dt = tau(t) - b(q, v) + sum_k L_k(q)^T phi_k,
+
+with L_k = [J_x; J_z; J_wy] (3 x nv) the rows that map v to wheel k's centre velocity (x, z) [m/s] and to its angular
+velocity about world +y [rad/s], and phi_k = (f_x, f_z [N], tau_y [N·m]) the soil's force at the centre and its torque
+about +y (:func:`.dynamics.planar_soil_forces`; f = (F_t - R_c) t + F_n n and tau_y = -T_r). L_k comes from
+Pinocchio's world-frame joint Jacobian J^0 of the wheel joint, whose rows give the spatial velocity (v_O, omega) of the
+wheel body at the world origin O; at the centre C, v_C = v_O + omega x C, so
+
+    J_x = J^0_vx + C_z J^0_wy - C_y J^0_wz,    J_z = J^0_vz + C_y J^0_wx - C_x J^0_wy,    J_wy = J^0_wy,
+
+and by virtual work the same rows map phi_k to generalized forces. With couplings (``<mimic>``), v = G u and
+G^T M G du/dt = G^T (tau - b + sum_k L_k^T phi_k). This is the model of :class:`.dynamics.PredictiveModel` (ABA with
+the soil wrenches) computed a second way, from M (CRBA), b and the Jacobians; ``tests/test_batch.py`` checks that
+both give the same accelerations.
+
+Jacobian (for the W-method of :mod:`.batch`). The stiffness sits in the soil forces: the vertical soil mode, and the
+slip at low speed. With s_k = (z, v_t, v_n, omega_y) wheel k's soil inputs (sinkage z = r - d [m], v_t = t · v_C,
+v_n = n · v_C [m/s], spin [rad/s]),
+
+    d(du/dt)/du  ~ (G^T M G)^-1 G^T sum_k L_k^T (dphi_k/ds_k)(ds_k/dv_k) L_k G,
+    d(du/dt)/ddq ~ (G^T M G)^-1 G^T sum_k L_k^T (dphi_k/dz_k)(-n^T [J_x; J_z]),     d(dq/dt)/du = G,
+
+with dphi/ds by forward differences of the soil model alone, and M, b, L held fixed (they change slowly).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..contact import wheel_terrain
+from ..errors import OptionError
+from ..terramechanics.soil_columns import soil_columns, soil_of_states
+from .drive import TorqueDrive
+from .dynamics import PredictiveModel, planar_soil_forces
+
+SOIL_STEPS = (1e-7, 1e-6, 1e-6, 1e-5)
+"""Forward-difference steps of the soil inputs (z [m], v_t [m/s], v_n [m/s], omega_y [rad/s]) for the Jacobian."""
+
+
+@dataclass(frozen=True, eq=False)
+class BatchEvaluation:
+    """One evaluation of the members ``members`` (arrays over them; per wheel (members, wheels)).
+
+    ``dy`` is dy/dt for y = [dq, u]; ``q``, ``v`` the configurations and joint velocities; the soil quantities are
+    those of :class:`.dynamics.WheelSoilState` (same names, frames and signs); ``rows`` the L_k (members, wheels, 3,
+    nv); ``mass_inverse`` (G^T M G)^-1; ``soil_inputs`` the s_k (members, wheels, 4); ``com_jacobian`` d(v_COM)/dv
+    (members, 3, nv) in the world frame.
+    """
+
+    members: np.ndarray
+    dy: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    sinkage_m: np.ndarray
+    sinkage_rate_m_s: np.ndarray
+    slip: np.ndarray
+    motion: np.ndarray
+    traction_N: np.ndarray
+    compaction_resistance_N: np.ndarray
+    normal_N: np.ndarray
+    resisting_torque_Nm: np.ndarray
+    tangents_in_world: np.ndarray
+    normals_in_world: np.ndarray
+    rows: np.ndarray
+    mass_inverse: np.ndarray
+    soil_inputs: np.ndarray
+    com_jacobian: np.ndarray
+
+
+class BatchModel:
+    """The members' right-hand sides, evaluated together (module docstring). Build it after settling each member
+    (settling sets the members' damping).
+
+    Raises:
+        OptionError: Members of different rovers, terrains or terramechanics models, a 3-D member, a drive other
+            than a torque drive, or soils that cannot share columns.
+    """
+
+    def __init__(self, models: list[PredictiveModel]):
+        import pinocchio as pin
+
+        first = models[0]
+        for m in models:
+            if m.spatial or not isinstance(m.drive, TorqueDrive) or len(m.prescribed):
+                raise OptionError("models", type(m).__name__, "a batch takes planar models with a torque drive")
+            if m.rover is not first.rover or m.terrain is not first.terrain or m.model != first.model:
+                raise OptionError("models", m.rover.name, "every member of a batch shares one rover, terrain and model")
+        self.pin, self.models, self.first = pin, models, first
+        self.size = len(models)
+        rover = first.rover
+        self.model, self.data = rover.model, rover.new_data()
+        soils = [m.soil for m in models]
+        self.soil = first.soil if all(s == first.soil for s in soils) else soil_columns(soils)
+        self.damping_Ns_m = np.array([m.damping_Ns_m for m in models])
+        self.G, self.identity = first.G, first.identity
+        nv = self.model.nv
+        self.masks = np.zeros((len(rover.wheels), nv))
+        for k, wheel in enumerate(rover.wheels):
+            for j in self.model.supports[wheel.joint_id]:
+                joint = self.model.joints[j]
+                if j:
+                    self.masks[k, joint.idx_v:joint.idx_v + joint.nv] = 1.0
+        self.torque_table = self._torque_table()
+
+    def _torque_table(self):
+        """(times, totals, weights (B, wheels)) when every member splits the same total torque T(t); else None."""
+        drives = [m.drive for m in self.models]
+        d0 = drives[0]
+        if all(d.torques_Nm.ndim == 1 and np.array_equal(d.times_s, d0.times_s) and np.array_equal(
+                d.torques_Nm, d0.torques_Nm) for d in drives):
+            return d0.times_s, d0.torques_Nm, np.array([d.weights for d in drives])
+        return None
+
+    def drive_torques(self, t, members) -> np.ndarray:
+        """(members, nv) generalized drive forces tau at the members' times t [s]."""
+        first = self.first
+        tau = np.zeros((len(members), self.model.nv))
+        if self.torque_table is not None:
+            times, totals, weights = self.torque_table
+            tau[:, first.wheel_v] = first.axis_signs * np.interp(t, times, totals)[:, None] * weights[members]
+            return tau
+        for row, (b, time_s) in enumerate(zip(members, t)):
+            tau[row] = self.models[b].drive_torques(float(time_s))
+        return tau
+
+    def evaluate(self, t, q_ref, y, members) -> BatchEvaluation:
+        """dy/dt and the soil state of the members ``members`` at times t (members,), q = q_ref (+) dq, y = [dq, u]."""
+        pin, m, d, first = self.pin, self.model, self.data, self.first
+        count, nv, nw = len(members), m.nv, len(first.wheel_joint_ids)
+        u = y[:, nv:]
+        v = u if self.identity else u @ self.G.T
+        q = np.empty((count, m.nq))
+        jacobians, mass, bias = np.empty((count, 6, nv)), np.empty((count, nv, nv)), np.empty((count, nv))
+        centers, com = np.empty((count, nw, 3)), np.empty((count, 3, nv))
+        for row in range(count):  # Pinocchio per member: its configuration, J^0, M, b and the wheel centres
+            q[row] = pin.integrate(m, q_ref[row], y[row, :nv])
+            pin.computeAllTerms(m, d, q[row], v[row])
+            jacobians[row], mass[row], bias[row], com[row] = d.J, d.M, d.nle, d.Jcom
+            for k, j in enumerate(first.wheel_joint_ids):
+                centers[row, k] = d.oMi[j].translation
+        mass = np.triu(mass) + np.swapaxes(np.triu(mass, 1), 1, 2)  # CRBA fills the upper triangle
+        rows = self._rows(jacobians, centers)
+        wheel_v = np.einsum("bkin,bn->bki", rows, v)
+        under = wheel_terrain(first.terrain, centers[:, :, [0, 2]].reshape(-1, 2))
+        tangents = under.tangents_in_world.reshape(count, nw, 2)
+        normals = under.normals_in_world.reshape(count, nw, 2)
+        inputs = np.stack([first.radii - under.distances_m.reshape(count, nw),
+                           np.einsum("bki,bki->bk", wheel_v[..., :2], tangents),
+                           np.einsum("bki,bki->bk", wheel_v[..., :2], normals), wheel_v[..., 2]], axis=-1)
+        soil = self._soil(members)
+        state = planar_soil_forces(soil, first.radii, first.groups, self.damping_Ns_m[members], *np.moveaxis(
+            inputs, -1, 0), first.model)
+        phi = self._wrench(state, tangents, normals)
+        generalized = self.drive_torques(t, members) - bias + np.einsum("bkin,bki->bn", rows, phi)
+        if self.identity:
+            mass_inverse = np.linalg.inv(mass)
+            du = np.einsum("bij,bj->bi", mass_inverse, generalized)
+        else:
+            mass_inverse = np.linalg.inv(np.einsum("ni,bnm,mj->bij", self.G, mass, self.G))
+            du = np.einsum("bij,bj->bi", mass_inverse, generalized @ self.G)
+        return BatchEvaluation(np.asarray(members), np.concatenate([v, du], axis=1), q, v, *state, tangents, normals,
+                               rows, mass_inverse, inputs, com)
+
+    def _soil(self, members):
+        return soil_of_states(self.soil, np.asarray(members))
+
+    def _rows(self, jacobians, centers) -> np.ndarray:
+        """L_k (members, wheels, 3, nv) from J^0 (members, 6, nv) and the centres (members, wheels, 3)."""
+        jk = jacobians[:, None] * self.masks[None, :, None, :]  # each wheel's own supporting columns
+        cx, cy, cz = (centers[..., i, None] for i in range(3))
+        jx = jk[:, :, 0] + cz * jk[:, :, 4] - cy * jk[:, :, 5]
+        jz = jk[:, :, 2] + cy * jk[:, :, 3] - cx * jk[:, :, 4]
+        return np.stack([jx, jz, jk[:, :, 4]], axis=2)
+
+    @staticmethod
+    def _wrench(state, tangents, normals) -> np.ndarray:
+        """phi = (f_x, f_z, tau_y) (members, wheels, 3) from the soil state (F_t, R_c, F_n, T_r) of each wheel."""
+        _, _, _, _, ft, rc, fn, tr = state
+        net = ft - rc
+        return np.stack([net * tangents[..., 0] + fn * normals[..., 0], net * tangents[..., 1] + fn * normals[..., 1],
+                         -tr], axis=-1)
+
+    def jacobian(self, ev: BatchEvaluation) -> np.ndarray:
+        """(members, ny, ny) approximate d(dy/dt)/dy at the evaluation ``ev`` (module docstring)."""
+        first = self.first
+        count, nw, _ = ev.soil_inputs.shape
+        nv = self.model.nv
+        steps = np.array(SOIL_STEPS)
+        perturbed = np.repeat(ev.soil_inputs[None], 4, axis=0)  # (4, members, wheels, 4): input p moved by its step
+        for p in range(4):
+            perturbed[p, :, :, p] += steps[p]
+        perturbed = perturbed.reshape(4 * count, nw, 4)
+        tiled = np.tile(ev.members, 4)
+        state = planar_soil_forces(self._soil(tiled), first.radii, first.groups, self.damping_Ns_m[tiled],
+                                   *np.moveaxis(perturbed, -1, 0), first.model)
+        tangents, normals = np.tile(ev.tangents_in_world, (4, 1, 1)), np.tile(ev.normals_in_world, (4, 1, 1))
+        phi = self._wrench(state, tangents, normals).reshape(4, count, nw, 3)
+        base = self._wrench(tuple(getattr(ev, name) for name in (
+            "sinkage_m", "sinkage_rate_m_s", "slip", "motion", "traction_N", "compaction_resistance_N", "normal_N",
+            "resisting_torque_Nm")), ev.tangents_in_world, ev.normals_in_world)
+        dphi = np.moveaxis((phi - base[None]) / steps[:, None, None, None], 0, -1)  # (members, wheels, 3, 4)
+        tn = np.zeros((count, nw, 3, 3))  # ds/d(v_x, v_z, omega_y) for s = (v_t, v_n, omega_y)
+        tn[:, :, 0, :2], tn[:, :, 1, :2], tn[:, :, 2, 2] = ev.tangents_in_world, ev.normals_in_world, 1.0
+        dphi_dw = np.einsum("bkis,bksj->bkij", dphi[..., 1:], tn)
+        dz_dq = -np.einsum("bki,bkin->bkn", ev.normals_in_world, ev.rows[:, :, :2])
+        stiff_v = np.einsum("bkin,bkij,bkjm->bnm", ev.rows, dphi_dw, ev.rows)
+        stiff_q = np.einsum("bkin,bki,bkm->bnm", ev.rows, dphi[..., 0], dz_dq)
+        nu = ev.mass_inverse.shape[1]
+        out = np.zeros((count, nv + nu, nv + nu))
+        out[:, :nv, nv:] = self.G
+        if self.identity:
+            out[:, nv:, :nv] = ev.mass_inverse @ stiff_q
+            out[:, nv:, nv:] = ev.mass_inverse @ stiff_v
+        else:
+            out[:, nv:, :nv] = ev.mass_inverse @ (self.G.T @ stiff_q)
+            out[:, nv:, nv:] = ev.mass_inverse @ (self.G.T @ stiff_v @ self.G)
+        return out
