@@ -8,9 +8,11 @@ Integrator: ROS34PW2 (:mod:`.rosenbrock`), a Rosenbrock W-method of order 3 with
 L-stable, which suits the stiff soil modes; W is the Jacobian of :meth:`.batch_dynamics.BatchModel.jacobian` at each
 step's start. A step is accepted when the RMS of e / (atol + rtol max(|y|, |y_new|)) is at most 1 (scipy's norm, with
 the single run's tolerances; e the embedded error estimate), and the next step is h 0.9 err^(-1/3), within
-[0.2 h, 5 h] and at most ``max_step_s``. Steps end exactly on the output samples, the drive's kinks and the chunk
-boundaries (where the configuration is re-anchored, as in :func:`.simulate.run_simulation`), so the samples are the
-accepted states themselves, with no interpolation.
+[0.2 h, 5 h] (no growth right after a rejection) and at most ``max_step_s`` (:data:`MAX_STEP_S`). Steps end exactly
+on the drive's kinks and the chunk boundaries (where the configuration is re-anchored, as in
+:func:`.simulate.run_simulation`). The output samples in between come from cubic Hermite interpolation of y over
+the step (third order, as the step; LSODA's dense output plays this part in the single run), each then evaluated
+for its soil state.
 
 A member fails, and leaves the batch with the samples up to its failure, on the single run's checks at each sample and
 each accepted step (a wheel sunk to 99 % of its radius, a chassis pitched beyond 60 deg, non-finite values; a step's
@@ -33,6 +35,11 @@ from .simulate import (MAX_RHS_CALLS_PER_SIMULATED_S, SINK_LIMIT, TIP_LIMIT_RAD,
                        _failure, _make_run, run_meta)
 
 FIRST_STEP_S = 1e-3
+MAX_STEP_S = 0.5
+"""Largest step [s]. The single run's 0.1 s keeps LSODA's events from stepping over a failure; here failures are
+checked at every output sample, so only the error control limits the step. On 100 Monte Carlo soils 0.5 s takes a
+third fewer steps than 0.1 s (median 124 against 207) and moves the mean accelerations by at most 3.4e-6 m/s^2,
+below atol."""
 MIN_STEP_S = 1e-10
 SERIES = ("sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N", "resisting_torque_Nm")
 
@@ -62,7 +69,7 @@ def simulate_batch(rover, terrain, soils, drives, duration_s: float, model: str 
 
 
 def run_models(models: list[PredictiveModel], duration_s: float, x_m: float = 0.0, rate_hz: float = 50.0,
-               rtol: float = 1e-3, atol: float = 1e-5, max_step_s: float = 0.1, chunk_s: float = 15.0,
+               rtol: float = 1e-3, atol: float = 1e-5, max_step_s: float = MAX_STEP_S, chunk_s: float = 15.0,
                progress=None, metas: list[dict] | None = None) -> list[Run]:
     """Settle each model at x_m [m], then integrate all for ``duration_s`` [s] in lockstep (module docstring).
 
@@ -116,6 +123,7 @@ class _Stepper:
         self.next_stop = np.zeros(size, dtype=int)
         self.next_sample = np.zeros(size, dtype=int)
         self.age = np.zeros(size, dtype=int)  # accepted steps since W was computed
+        self.just_rejected = np.zeros(size, dtype=bool)
         self.budget = 20_000 + MAX_RHS_CALLS_PER_SIMULATED_S * duration_s
         self.steps, self.rejected, self.calls = (np.zeros(len(models), dtype=int) for _ in range(3))
         self.records = {b: [] for b in running}
@@ -153,7 +161,9 @@ class _Stepper:
         err = np.sqrt(np.mean((error / scale) ** 2, axis=1))
         err = np.where(np.isfinite(err) & np.isfinite(y_new).all(axis=1), err, np.inf)
         accept = err <= 1.0
-        factor = np.clip(0.9 * err ** (-1.0 / (ROS34PW2.embedded_order + 1)), 0.2, 5.0)
+        factor = np.clip(0.9 * err ** (-1.0 / (ROS34PW2.embedded_order + 1)), 0.2, MAX_GROWTH)
+        factor = np.where(self.just_rejected[rows], np.minimum(factor, 1.0), factor)  # no growth right after a rejection
+        self.just_rejected[rows] = ~accept
         # a step cut short to land on a stop does not shrink the next one
         self.h[rows] = np.where(accept, np.minimum(np.where(lands, self.h[rows], h) * factor, self.max_step),
                                 h * factor)
@@ -258,8 +268,11 @@ class _Stepper:
         return {name: np.array([r[k] for r in records]) for k, name in enumerate(names)}, self.failure[b]
 
 
-JACOBIAN_AGE = 3
-"""Accepted steps between two computations of W (a W-method keeps its order with an older W; 3 measured fastest)."""
+JACOBIAN_AGE = 1
+"""Accepted steps between two computations of W. A W-method keeps its order with an older W, but on the Monte Carlo
+soils W at every step was fastest: 72 ms per member against 74, 77 and 87 with W kept for 2, 3 and 5 steps (fewer
+rejections)."""
+MAX_GROWTH = 5.0
 
 
 def _take(ev, index):

@@ -223,12 +223,13 @@ def execute(tasks: list[dict], jobs: int | None = None, scheduler: str | None = 
     return results
 
 
-BATCHES_PER_WORKER = 4
-"""Batches per worker: enough to balance uneven points, few enough that a batch amortises its dispatch."""
+BATCHES_PER_WORKER = 2
+"""Batches per worker: enough to balance uneven points and to report progress as batches end, few enough that each
+lockstep batch is large (its cost per point falls as it grows: 77 ms per Monte Carlo point with 250 points, 61 ms
+with 1000, on one core)."""
 
-MAX_BATCH = 256
-"""Most points per batch: a lockstep batch's cost per point falls as it grows (its fixed cost per step is shared),
-and a batch reports its progress when it ends."""
+MAX_BATCH = 500
+"""Most points per batch."""
 
 
 def _batches(todo: list, jobs: int) -> list[list[int]]:

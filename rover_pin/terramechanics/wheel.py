@@ -559,6 +559,7 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False):
         inner = np.zeros((theta1.size, 0))
     else:
         roots = _shear_roots(theta1, theta2, sin1, rho)
+        roots = roots[:, ~np.isnan(roots).all(axis=0)]  # a slot no state has a root in adds only empty intervals
         fill = thetam[:, None] if model == "wong-reece" else theta2[:, None]
         inner = np.where(np.isnan(roots), fill, roots)
     if model == "wong-reece":
@@ -567,7 +568,7 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False):
         points = np.sort(np.column_stack([theta2, inner, theta1]), axis=1)
     nodes, weights = [], []
     last = points.shape[1] - 2
-    skid = inner.shape[1] > 0
+    skid = bool(np.any(rho > 1.0))
     # In skid, tau has an exponential layer of width ~K on both sides of each shear root: grade toward both ends.
     ub, wb = np.concatenate([0.5 * u, 1.0 - 0.5 * u]), np.concatenate([0.5 * w, 0.5 * w])
     for k in range(points.shape[1] - 1):
