@@ -273,6 +273,8 @@ JACOBIAN_AGE = 1
 soils W at every step was fastest: 72 ms per member against 74, 77 and 87 with W kept for 2, 3 and 5 steps (fewer
 rejections)."""
 MAX_GROWTH = 5.0
+"""Largest step growth. (Gustafsson's PI control halved the rejections on 100 Monte Carlo soils but took a quarter
+more steps, 2193 soil evaluations per member against 1894: not used.)"""
 
 
 def _take(ev, index):

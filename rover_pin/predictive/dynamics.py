@@ -142,9 +142,9 @@ class PredictiveModel:
         vel = np.array([(mo.linear[0], mo.linear[2], mo.angular[1]) for mo in motions])  # (n, [v_x, v_z, omega_y])
         v_t = vel[:, 0] * tangents[:, 0] + vel[:, 1] * tangents[:, 1]
         v_n = vel[:, 0] * normals[:, 0] + vel[:, 1] * normals[:, 1]
-        sinkage, rate, slip, blend, ft, rc, fn, tr = (a[0] for a in planar_soil_forces(
-            self.soil, self.radii, self.groups, self.damping_Ns_m[None], (self.radii - under.distances_m)[None],
-            v_t[None], v_n[None], vel[None, :, 2], self.model))
+        sinkage, rate, slip, blend, ft, rc, fn, tr = planar_soil_forces(
+            self.soil, self.radii, self.groups, self.damping_Ns_m, self.radii - under.distances_m, v_t, v_n,
+            vel[:, 2], self.model)
         return WheelSoilState(sinkage, rate, slip, blend, ft, rc, fn, tr, tangents, normals, centers)
 
     def _external_forces(self, state: WheelSoilState):
@@ -334,7 +334,8 @@ class PredictiveModel:
 
 def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_speed_m_s, normal_speed_m_s,
                        spin_rad_s, model: str):
-    """The soil forces on every wheel of B rovers (arrays (B, wheels); one rover: B = 1), signs as :class:`WheelSoilState`.
+    """The soil forces on every wheel of B rovers (arrays (B, wheels); of one rover, (wheels,)), signs as
+    :class:`WheelSoilState`.
 
     Args:
         soil: One :class:`~rover_pin.terramechanics.Soil`, or soil columns with one soil per rover (row).
@@ -360,17 +361,18 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     blend = rest_blend(v_t, rim, REST_SPEED_M_S)
     ft, rc, fn, tr = np.zeros((4,) + sinkage.shape)
     contact = sinkage > 0
-    moving = (blend == 1.0).all(axis=1)  # far from rest the blend is exactly 1: the paper's model as it is
+    moving = (blend == 1.0).all(axis=-1)  # far from rest the blend is exactly 1: the paper's model as it is
+    one = sinkage.ndim == 1
     sinkage = np.minimum(sinkage, radii_m * (1.0 - 1e-6))
     for (r, b), columns in groups.items():
-        for plain in (True, False) if len(moving) > 1 else (bool(moving[0]),):
-            if len(moving) > 1:
+        for plain in (bool(moving),) if one else (True, False):
+            if one:  # one rover: its wheels in contact (the hot path of a single run)
+                at = columns if contact[columns].all() else columns[contact[columns]]
+                here = soil if isinstance(soil, Soil) else soil_of_states(soil, np.zeros(at.size, dtype=int))
+            else:
                 rows, cols = np.nonzero(contact[:, columns] & (moving if plain else ~moving)[:, None])
                 at, here = (rows, columns[cols]), soil_of_states(soil, rows)
-            else:  # one rover: its wheels in contact (the hot path of a single run)
-                cols = columns if contact[0, columns].all() else columns[contact[0, columns]]
-                at, here = (0, cols), soil_of_states(soil, np.zeros(cols.size, dtype=int))
-            if not at[1].size:
+            if not _selected(at):
                 continue
             ft[at], rc[at], fn[at], tr[at] = _contact_forces(here, r, b, sinkage[at], slip[at], rate[at],
                                                              damping_Ns_m[at], None if plain else blend[at], model)
@@ -385,6 +387,11 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     rc = rc * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
     return sinkage, rate, slip, blend, ft, rc, fn, tr
 
+
+
+def _selected(at) -> int:
+    """How many states an index (an index array, or a (rows, columns) pair) selects."""
+    return at.size if isinstance(at, np.ndarray) else at[0].size
 
 
 def _contact_forces(soil, r, b, z, i, zd, c, blend, model):

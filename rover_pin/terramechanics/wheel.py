@@ -493,6 +493,8 @@ def _shear_roots(theta1, theta2, sin1, rho):
         lo, hi = lo.copy(), hi.copy()
         f_lo, f_hi = f(lo), f(hi)
         valid = (hi > lo) & (np.sign(f_lo) * np.sign(f_hi) < 0)
+        if not valid.any():  # (the piece below -theta* when theta_2 = 0)
+            continue
         for _ in range(12):  # bisection to a bracket of 2.4e-4 of the piece, then safeguarded Newton
             mid = 0.5 * (lo + hi)
             f_mid = f(mid)
