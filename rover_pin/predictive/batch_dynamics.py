@@ -25,7 +25,8 @@ v_n = n · v_C [m/s], spin [rad/s]),
     d(du/dt)/du  ~ (G^T M G)^-1 G^T sum_k L_k^T (dphi_k/ds_k)(ds_k/dv_k) L_k G,
     d(du/dt)/ddq ~ (G^T M G)^-1 G^T sum_k L_k^T (dphi_k/dz_k)(-n^T [J_x; J_z]),     d(dq/dt)/du = G,
 
-with dphi/ds by forward differences of the soil model alone, and M, b, L held fixed (they change slowly).
+with dphi/ds by forward differences of the soil model alone in z, v_t and omega_y, exactly in v_n (it enters only
+through the damping, dF_n/dv_n = -c_z), and M, b, L held fixed (they change slowly).
 """
 
 from __future__ import annotations
@@ -193,19 +194,27 @@ class BatchModel:
         count, nw, _ = ev.soil_inputs.shape
         nv = self.model.nv
         steps = np.array(SOIL_STEPS)
-        perturbed = np.repeat(ev.soil_inputs[None], 4, axis=0)  # (4, members, wheels, 4): input p moved by its step
-        for p in range(4):
-            perturbed[p, :, :, p] += steps[p]
-        perturbed = perturbed.reshape(4 * count, nw, 4)
-        tiled = np.tile(ev.members, 4)
+        moved = (0, 1, 3)  # z, v_t, omega_y by differences; v_n exactly (below)
+        perturbed = np.repeat(ev.soil_inputs[None], len(moved), axis=0)  # (3, members, wheels, 4)
+        for row, p in enumerate(moved):
+            perturbed[row, :, :, p] += steps[p]
+        perturbed = perturbed.reshape(len(moved) * count, nw, 4)
+        tiled = np.tile(ev.members, len(moved))
         state = planar_soil_forces(self._soil(tiled), first.radii, first.groups, self.damping_Ns_m[tiled],
                                    *np.moveaxis(perturbed, -1, 0), first.model)
-        tangents, normals = np.tile(ev.tangents_in_world, (4, 1, 1)), np.tile(ev.normals_in_world, (4, 1, 1))
-        phi = self._wrench(state, tangents, normals).reshape(4, count, nw, 3)
+        tangents = np.tile(ev.tangents_in_world, (len(moved), 1, 1))
+        normals = np.tile(ev.normals_in_world, (len(moved), 1, 1))
+        phi = self._wrench(state, tangents, normals).reshape(len(moved), count, nw, 3)
         base = self._wrench(tuple(getattr(ev, name) for name in (
             "sinkage_m", "sinkage_rate_m_s", "slip", "motion", "traction_N", "compaction_resistance_N", "normal_N",
             "resisting_torque_Nm")), ev.tangents_in_world, ev.normals_in_world)
-        dphi = np.moveaxis((phi - base[None]) / steps[:, None, None, None], 0, -1)  # (members, wheels, 3, 4)
+        dphi = np.empty((count, nw, 3, 4))  # (members, wheels, phi, s)
+        dphi[..., list(moved)] = np.moveaxis((phi - base[None]) / steps[list(moved), None, None, None], 0, -1)
+        # v_n enters only through the damping, F_n += c_z dz/dt with dz/dt = -v_n (zero where F_n is clamped at 0)
+        pushing = (ev.normal_N > 0.0) & (ev.sinkage_m > 0.0)
+        dfn = np.where(pushing, -self.damping_Ns_m[ev.members], 0.0)
+        dphi[..., 0, 2], dphi[..., 1, 2], dphi[..., 2, 2] = dfn * ev.normals_in_world[..., 0], dfn * ev.normals_in_world[
+            ..., 1], 0.0
         tn = np.zeros((count, nw, 3, 3))  # ds/d(v_x, v_z, omega_y) for s = (v_t, v_n, omega_y)
         tn[:, :, 0, :2], tn[:, :, 1, :2], tn[:, :, 2, 2] = ev.tangents_in_world, ev.normals_in_world, 1.0
         dphi_dw = np.einsum("bkis,bksj->bkij", dphi[..., 1:], tn)
