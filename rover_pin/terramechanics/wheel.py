@@ -322,7 +322,8 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
             ("lateral_N", "bulldozing_N", "overturning_moment_Nm", "aligning_moment_Nm"), terms)}
     # Shear displacement j / r_s = (theta_1 - theta) - rho (sin theta_1 - sin theta), and tau (Eq. 12).
     j = theta1[:, None] - theta
-    j -= rho[:, None] * (sin1[:, None] - sin_t)
+    j += rho[:, None] * sin_t
+    j -= (rho * sin1)[:, None]
     j *= _col(-r_shear / soil.K_m)
     if blend is not None:
         j *= blend[:, None]
@@ -568,24 +569,30 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False):
         points = np.sort(np.column_stack([theta2, inner, thetam, theta1]), axis=1)
     else:
         points = np.sort(np.column_stack([theta2, inner, theta1]), axis=1)
-    nodes, weights = [], []
     last = points.shape[1] - 2
     skid = bool(np.any(rho > 1.0))
     # In skid, tau has an exponential layer of width ~K on both sides of each shear root: grade toward both ends.
     ub, wb = np.concatenate([0.5 * u, 1.0 - 0.5 * u]), np.concatenate([0.5 * w, 0.5 * w])
-    for k in range(points.shape[1] - 1):
+    size = ub.size if skid else u.size
+    nodes = np.empty((theta1.size, (points.shape[1] - 1) * size))
+    weights = np.empty_like(nodes)
+    for k in range(points.shape[1] - 1):  # each interval's nodes and weights written in place
         lo, hi = points[:, k:k + 1], points[:, k + 1:k + 2]
         span = hi - lo
+        at = np.s_[:, k * size:(k + 1) * size]
         if skid:
-            nodes.append(lo + span * ub)
-            weights.append(span * wb)
+            np.multiply(span, ub, out=nodes[at])
+            nodes[at] += lo
+            np.multiply(span, wb, out=weights[at])
         elif k == last:  # ends at theta_1: graded toward the upper end
-            nodes.append(hi - span * u)
-            weights.append(span * w)
+            np.multiply(span, -u, out=nodes[at])
+            nodes[at] += hi
+            np.multiply(span, w, out=weights[at])
         else:  # Wong-Reece rear region, starts at theta_2: graded toward the lower end
-            nodes.append(lo + span * u)
-            weights.append(span * w)
-    return np.concatenate(nodes, axis=1), np.concatenate(weights, axis=1)
+            np.multiply(span, u, out=nodes[at])
+            nodes[at] += lo
+            np.multiply(span, w, out=weights[at])
+    return nodes, weights
 
 
 def stress_distribution(soil: Soil, radius_m: float, width_m: float, sinkage_m: float, slip: float, theta_rad,
