@@ -163,3 +163,21 @@ def test_a_failing_member_leaves_the_batch_with_its_reason(batch_and_single):
     assert np.degrees(abs(failed.q[-1, 2])) == pytest.approx(60.0, abs=5.0)
     assert all(r.t[-1] == pytest.approx(13.0) for r in runs[:3])
     assert failed.extras["batch"]["members"] == 4
+
+
+def test_batched_settling_finds_the_single_runs_rest(rover2d):
+    """Newton over all members at once reaches the configuration the single run's least squares finds, on a slope,
+    and an unloadable soil fails in both with the single run's reason."""
+    from rover_pin.errors import SimulationError
+    from rover_pin.predictive.batch import settle_batch
+
+    terrain = Slope(8.0)
+    drive = trapezoid(split_weights(rover2d))
+    soils = _soils(5, 21) + [load_soil("paper-table1").with_values(kphi_N_m_n2=3e4, kc_N_m_n1=100.0)]
+    failures = {}
+    batched = settle_batch([PredictiveModel(rover2d, terrain, s, drive) for s in soils], 0.0, failures)
+    for soil, q in zip(soils[:5], batched[:5]):
+        np.testing.assert_allclose(q, PredictiveModel(rover2d, terrain, soil, drive).settle(0.0), rtol=0, atol=1e-12)
+    with pytest.raises(SimulationError) as single:
+        PredictiveModel(rover2d, terrain, soils[5], drive).settle(0.0)
+    assert batched[5] is None and failures == {5: str(single.value)}

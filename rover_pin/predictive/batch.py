@@ -77,14 +77,8 @@ def run_models(models: list[PredictiveModel], duration_s: float, x_m: float = 0.
     """
     metas = metas or [{}] * len(models)
     start = time.perf_counter()
-    q_ref, failures = [], {}
-    for b, m in enumerate(models):
-        m.rhs_calls = 0
-        try:
-            q_ref.append(m.settle(x_m))
-        except SimulationError as e:
-            q_ref.append(None)
-            failures[b] = str(e)
+    failures: dict = {}
+    q_ref = settle_batch(models, x_m, failures)
     running = [b for b in range(len(models)) if b not in failures]
     stepper = _Stepper(models, running, q_ref, duration_s, rate_hz, chunk_s, rtol, atol, max_step_s) if running else None
     if stepper is not None:
@@ -102,6 +96,69 @@ def run_models(models: list[PredictiveModel], duration_s: float, x_m: float = 0.
                                "rejected": int(stepper.rejected[b])}
         runs.append(run)
     return runs
+
+
+REST_ITERATIONS = 30
+REST_TOLERANCE_M_S2 = 1e-10
+
+
+def settle_batch(models: list[PredictiveModel], x_m: float, failures: dict) -> list:
+    """Each model's configuration at rest (:meth:`.dynamics.PredictiveModel.settle`), the refinements together.
+
+    Newton's method on the resting accelerations of all members at once, with forward-difference Jacobians (steps of
+    1e-8 m and rad), from :meth:`~.dynamics.PredictiveModel.rest_start`, until every residual is below
+    REST_TOLERANCE_M_S2 [m/s^2]. A member whose residual stays above the single run's 1e-6 m/s^2 is settled alone,
+    by the single run's least squares. Failures go into ``failures`` (member -> message); the list holds None there.
+    """
+    q_ref: list = [None] * len(models)
+    starts = {}
+    rigid = models[0].rigid_rest(x_m)  # the same rover and terrain for every member
+    for b, m in enumerate(models):
+        m.rhs_calls = 0
+        try:
+            starts[b] = m.rest_start(x_m, rigid)
+        except SimulationError as e:
+            failures[b] = str(e)
+    members = sorted(starts)
+    if not members:
+        return q_ref
+    first = models[members[0]]
+    batch = BatchModel([models[b] for b in members])
+    q0 = np.array([starts[b][0] for b in members])
+    moves, balances = starts[members[0]][1:]
+    count, nv = len(members), first.nv
+    rows, zero_t = np.arange(count), np.zeros(count)
+
+    def residual(x):
+        y = np.zeros((count, nv + len(first.independent)))
+        y[:, :nv] = x @ moves.T
+        ev = batch.evaluate(zero_t, q0, y, rows)
+        accel = ev.dy[:, nv:] if batch.identity else ev.dy[:, nv:] @ batch.G.T
+        return accel @ balances.T, ev
+
+    x = np.zeros((count, moves.shape[1]))
+    with np.errstate(all="ignore"):
+        for _ in range(REST_ITERATIONS):
+            r, ev = residual(x)
+            if np.all(np.abs(r) < REST_TOLERANCE_M_S2):
+                break
+            jac = np.empty((count,) + (r.shape[1],) * 2)
+            for k in range(r.shape[1]):
+                step = np.zeros_like(x)
+                step[:, k] = 1e-8
+                jac[:, :, k] = (residual(x + step)[0] - r) / 1e-8
+            jac[~np.isfinite(jac).all(axis=(1, 2))] = np.eye(r.shape[1])  # a lost member: judged below
+            x = x - np.einsum("bij,bj->bi", np.linalg.pinv(jac), np.nan_to_num(r))  # (pinv: a singular one too)
+        r, ev = residual(x)
+    for row, b in enumerate(members):
+        if np.all(np.abs(r[row]) <= 1e-6) and np.all(ev.sinkage_m[row] > 0) and np.isfinite(ev.q[row]).all():
+            q_ref[b] = ev.q[row]
+            continue
+        try:  # alone, as the single run settles
+            q_ref[b] = models[b].settle(x_m)
+        except SimulationError as e:
+            failures[b] = str(e)
+    return q_ref
 
 
 class _Stepper:

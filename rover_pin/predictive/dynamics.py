@@ -265,39 +265,51 @@ class PredictiveModel:
         """Configuration at rest in static equilibrium on the soil (no drop), and the wheels' damping c_z.
 
         The observative static loads give each wheel's static sinkage at rest; a least-squares refinement then
-        zeroes the root's and passive joints' accelerations with the full soil model.
+        zeroes the root's and passive joints' accelerations with the full soil model (:meth:`rest_start`).
         """
+        pin, m = self.pin, self.rover.model
+        q0, moves, balances = self.rest_start(x_m)
+        zero_u = np.zeros(len(self.independent))
+
+        def configuration(x):
+            return pin.integrate(m, q0, moves @ x)
+
+        def residual(x):
+            return balances @ self.acceleration(0.0, configuration(x), zero_u)[0]
+
+        return self._refine_at_rest(configuration, residual, moves.shape[1])
+
+    def rigid_rest(self, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """The rover resting on rigid ground at x_m [m] (checked to be held by its wheels), and the wheels' static
+        loads [N] (observative, at rest): what :meth:`rest_start` needs that does not depend on the soil."""
         from ..contact import settle as settle_rigid
         from ..observative import analyze
 
-        pin, m = self.pin, self.rover.model
         q_rigid = settle_rigid(self.rover, self.terrain, x_m)
         self._check_held(q_rigid)
-        loads = analyze(self.rover, self.terrain, accel_m_s2=0.0, x_m=x_m).normal_N()
+        return q_rigid, analyze(self.rover, self.terrain, accel_m_s2=0.0, x_m=x_m).normal_N()
+
+    def rest_start(self, x_m: float = 0.0, rigid=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The start of the refinement at rest, and (in place) the wheels' damping c_z.
+
+        Returns (q0, moves, balances): q0 is the rigid configuration lowered by the mean static sinkage along the
+        terrain normal n; the configurations tried are q0 (+) moves x, x = (depth along -n [m], pitch [rad], passive
+        joints [rad]); the refinement zeroes balances a (nv accelerations to: n · (a_x, a_z), the pitch and the
+        passive joints). Along the terrain, unbraked wheels at rest would roll on a slope, which is physics, not a
+        settling error. ``rigid``: :meth:`rigid_rest` at x_m, when the caller has it (a batch over soils).
+        """
+        pin, m = self.pin, self.rover.model
+        q_rigid, loads = rigid or self.rigid_rest(x_m)
         sinkages = self._static_sinkages(loads)
-        # Lower the rigid configuration by the mean sinkage along the normal, then refine on the real soil.
-        free = [1, 2] + [m.joints[m.getJointId(n)].idx_v for n in self.rover.passive_joints]
+        passive = [m.joints[m.getJointId(n)].idx_v for n in self.rover.passive_joints]
         normal = self.terrain.frame_at(x_m)[1]
-        dq0 = np.zeros(m.nv)
-        dq0[0], dq0[1] = -normal[0] * sinkages.mean(), -normal[1] * sinkages.mean()
-        q0 = pin.integrate(m, q_rigid, dq0)
-        zero_u = np.zeros(len(self.independent))
-        passive = free[2:]
-
-        def configuration(x):
-            dq = np.zeros(m.nv)
-            dq[0], dq[1] = -normal[0] * x[0], -normal[1] * x[0]
-            dq[2] = x[1]
-            dq[passive] = x[2:]
-            return pin.integrate(m, q0, dq)
-
-        def residual(x):
-            # Balance normal to the terrain, in pitch and at the passive joints; along the terrain, unbraked wheels
-            # at rest would roll on a slope, which is physics, not a settling error.
-            a, _, _ = self.acceleration(0.0, configuration(x), zero_u)
-            return np.concatenate([[normal[0] * a[0] + normal[1] * a[1], a[2]], a[passive]])
-
-        return self._refine_at_rest(configuration, residual, len(free))
+        moves = np.zeros((m.nv, 2 + len(passive)))
+        moves[0, 0], moves[1, 0], moves[2, 1] = -normal[0], -normal[1], 1.0
+        balances = np.zeros((2 + len(passive), m.nv))
+        balances[0, 0], balances[0, 1], balances[1, 2] = normal[0], normal[1], 1.0
+        for k, v in enumerate(passive):
+            moves[v, 2 + k] = balances[2 + k, v] = 1.0
+        return pin.integrate(m, q_rigid, moves[:, 0] * sinkages.mean()), moves, balances
 
     def _refine_at_rest(self, configuration, residual, unknowns: int) -> np.ndarray:
         """Least squares on the resting accelerations ``residual(x)``; the configuration, or SimulationError."""
@@ -325,7 +337,8 @@ class PredictiveModel:
             try:
                 sinkages[k] = static_sinkage(self.soil, wheel.radius_m, wheel.width_m, load / 2.0, 0.0, self.model)
                 self.damping_Ns_m[k] = 2.0 * critical_damping_Ns_m(self.soil, wheel.radius_m, wheel.width_m,
-                                                                   load / 2.0, self.model, self.damping_ratio)
+                                                                   load / 2.0, self.model, self.damping_ratio,
+                                                                   sinkage_m=sinkages[k])
             except WheelStateError as e:
                 raise SimulationError(f"soil '{self.soil.name}' cannot carry the static load of {load:.0f} N: the "
                                       f"wheel would sink to its radius ({wheel.radius_m} m)", 0.0, wheel.joint) from e
