@@ -84,6 +84,39 @@ def test_view_returns_the_meshcat_scene(client):
     assert bad.status_code == 422
 
 
+def _node_matrix(commands, path_end):
+    """The last transform set on the scene node ending in ``path_end`` (4x4, from Meshcat's column-major list)."""
+    import numpy as np
+
+    found = [c for c in commands if c["type"] == "set_transform" and c["path"].endswith(path_end)]
+    return np.array(found[-1]["matrix"]).reshape(4, 4).T
+
+
+def test_scene_commands_follow_the_reactions(client):
+    """POST /scene (view --commands): the terrain turns by the slope, and each wheel's normal arrow points along
+    the slope's normal with a length in proportion to the normal reaction that analyze gives."""
+    import numpy as np
+
+    for slope in (0.0, 12.0):
+        commands = client.post("/scene", json={"rover": "juno", "accel": 0.3, "slope": slope}).json()["commands"]
+        assert {c["type"] for c in commands} <= {"set_object", "set_transform", "set_property"}
+        assert not any("/rover/" in c["path"] and c["type"] == "set_object" for c in commands)  # the page has them
+        terrain = _node_matrix(commands, "/terrain")
+        assert np.degrees(np.arctan2(terrain[2, 0], terrain[0, 0])) == pytest.approx(slope, abs=1e-9)
+        reactions = _cli_json("analyze", "juno", "--accel", "0.3", "--slope", str(slope))["wheels"]
+        theta = np.radians(slope)
+        lengths = []
+        for wheel in reactions:
+            arrow = _node_matrix(commands, f"/forces/{wheel['joint']}/normal")[:3, 2]  # the arrow's scaled +z axis
+            lengths.append(np.linalg.norm(arrow))
+            np.testing.assert_allclose(arrow / lengths[-1], [-np.sin(theta), 0.0, np.cos(theta)], atol=1e-9)
+        loads = np.array([w["normal_N"] for w in reactions])
+        np.testing.assert_allclose(np.array(lengths) / max(lengths), loads / loads.max(), rtol=1e-9)
+    three_d = client.post("/scene", json={"rover": "juno", "3d": True, "slope": 10, "heading": 90})
+    assert three_d.status_code == 200 and three_d.json()["commands"]
+    assert client.post("/scene", json={"rover": "juno", "commands": "/tmp/x.json"}).status_code == 422
+
+
 def test_rovers_upload_list_and_use(client):
     listed = client.get("/rovers").json()
     assert {"rover2d", "juno", "juno_b", "rocker_bogie"} <= {r["id"] for r in listed if r["shipped"]}
@@ -349,6 +382,29 @@ def test_design_page_follows_the_slope_in_a_real_browser(tmp_path):
                                   "c.dispatchEvent(new Event('input'));")
             moved = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "15", "--com-shift", "0.1")
             wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in moved["wheels"]], abs=0.006))
+            # The Meshcat scene, once shown, follows the inputs: the terrain turns with the slope slider.
+            driver.execute_script("document.getElementById('scene').click();")
+            terrain_angle = ("const w = document.getElementById('view').contentWindow; "
+                             "if (!w || !w.viewer) { return null; } "
+                             "const n = w.viewer.scene_tree.find(['meshcat', 'world', 'terrain']); "
+                             "if (!n) { return null; } const q = n.object.quaternion; "
+                             "return 2 * Math.atan2(q.y, q.w) * 180 / Math.PI;")
+
+            def wait_angle(expected, timeout=30):
+                deadline = time.time() + timeout
+                while time.time() < deadline:
+                    angle = driver.execute_script(terrain_angle)
+                    if angle is not None and abs(-angle - expected) < 1e-3:  # Meshcat's y rotation: uphill is -y
+                        return
+                    time.sleep(0.1)
+                raise AssertionError(f"the scene did not follow: terrain at {driver.execute_script(terrain_angle)}")
+
+            wait_angle(15.0)
+            driver.execute_script("const s = document.getElementById('slope'); s.value = 20; "
+                                  "s.dispatchEvent(new Event('input'));")
+            wait_angle(20.0)
+            scene_ms = driver.execute_script("return window.sceneMs")
+            assert scene_ms < 300, scene_ms  # input to scene, measured by the page itself [ms]
         finally:
             driver.quit()
     finally:

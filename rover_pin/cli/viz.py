@@ -23,12 +23,16 @@ def _add_view(sub):
                        help="torque ratios per wheel (front to rear) or per axle (default: equal per wheel)")
     p.add_argument("--ignore-mimic", action="store_true",
                    help="drive <mimic>-coupled wheels independently (needed where coupled wheels would have to slip)")
+    p.add_argument("--com-shift", type=finite_float, default=None, metavar="M",
+                   help="move the chassis COM along the chassis (URDF) x axis first [m] (> 0 forward), as analyze does")
     terrain = p.add_mutually_exclusive_group()
     terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
     terrain.add_argument("--terrain-profile", "--profile", dest="profile", metavar="FILE",
                          action=deprecated_alias("--terrain-profile"),
                          help="terrain height profile CSV x_m,z_m (--profile: deprecated alias)")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
+    p.add_argument("--commands", metavar="FILE", help="write the scene as Meshcat commands in JSON (no server; for a "
+                   "page that shows the scene already: its viewer.handle_command applies them) and exit")
     from .analyze3d import add_3d_options
 
     add_3d_options(p)
@@ -40,8 +44,13 @@ def _cmd_view(args) -> int:
     from ..terrain import make_terrain
     from ..viz.playback import build_view
 
-    if args.html:
-        check_writable_target(args.html)
+    for target in (args.html, args.commands):
+        if target:
+            check_writable_target(target)
+    if args.html and args.commands:
+        from ..errors import OptionError
+
+        raise OptionError("--commands", args.commands, "give either --html or --commands")
     from .analyze3d import check_3d_options
 
     check_3d_options(args)
@@ -54,12 +63,11 @@ def _cmd_view(args) -> int:
     terrain = make_terrain(args.slope, args.profile)
     result = analyze(rover, terrain, accel_m_s2=args.accel, torque_Nm=args.torque, alpha=args.alpha,
                      split=args.split, couplings=not args.ignore_mimic)
-    return _show(lambda vis: build_view(vis, rover, terrain, result) or "", args.html)
+    return _show(lambda vis: build_view(vis, rover, terrain, result) or "", args.html, args.commands)
 
 
 def _view_3d(args) -> int:
     from ..errors import OptionError
-    from ..model import load_rover
     from ..spatial import SpatialProblem
     from ..viz.scene3d import build_view_3d
     from .analyze3d import surface_from_args
@@ -67,8 +75,7 @@ def _view_3d(args) -> int:
     if args.curvature is not None:
         raise OptionError("--curvature", args.curvature, "view shows a rover at rest or moving straight; use "
                           "'analyze --3d --curvature' for a turn")
-    rover = load_rover(args.urdf, lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
-                       package_dirs=dict(args.package_dir), spatial=True, steer=args.steer)
+    rover = load_rover_from_args(args, spatial=True, steer=args.steer)
     warn_missing_meshes(rover)
     surface = surface_from_args(args)
     heading = args.heading if args.heading is not None else (args.yaw or 0.0)
@@ -77,7 +84,7 @@ def _view_3d(args) -> int:
     result = SpatialProblem(rover, surface, x_m=getattr(args, "x", 0.0), y_m=args.y, yaw_deg=heading,
                             stiffness=args.stiffness, couplings=not args.ignore_mimic).solve(
         accel_m_s2=args.accel, torque_Nm=args.torque, weights=split_weights(rover, alpha=args.alpha, split=args.split))
-    return _show(lambda vis: build_view_3d(vis, rover, surface, result) or "", args.html)
+    return _show(lambda vis: build_view_3d(vis, rover, surface, result) or "", args.html, args.commands)
 
 
 def warn_missing_meshes(rover) -> None:
@@ -93,9 +100,21 @@ def warn_missing_meshes(rover) -> None:
               "their other shapes or left out (give --package-dir NAME=DIR or set ROS_PACKAGE_PATH)", file=sys.stderr)
 
 
-def _show(build, html) -> int:
-    """Build a Meshcat scene, then export it to ``html`` (and stop the server) or serve it until Ctrl-C."""
+def _show(build, html, commands=None) -> int:
+    """Build a Meshcat scene, then export it to ``html`` (and stop the server) or serve it until Ctrl-C; or write
+    its commands to ``commands`` (no server)."""
     from ..viz.playback import close_visualizer, export_html, open_visualizer, serve_until_interrupted
+
+    if commands:
+        import json
+
+        from ..io import atomic_write_text
+        from ..viz.commands import scene_commands
+
+        recorded = scene_commands(build)
+        atomic_write_text(commands, json.dumps({"commands": recorded}))
+        print(f"wrote {commands} ({len(recorded)} commands)")
+        return 0
 
     vis = open_visualizer(quiet=bool(html))
     try:

@@ -216,6 +216,17 @@ def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
             await run_in_threadpool(run_text_command, [*argv, "--html", str(page)])  # a second or two, off the loop
             return page.read_text(encoding="utf-8")
 
+    @app.post("/scene", summary="the scene of 'view' as Meshcat commands (view --commands), for a page showing it")
+    async def scene(request: Request):
+        import json
+        import tempfile
+
+        argv = argv_for("view", await json_body(request))
+        with tempfile.TemporaryDirectory() as folder:
+            target = Path(folder) / "scene.json"
+            await run_in_threadpool(run_text_command, [*argv, "--commands", str(target)])
+            return json.loads(target.read_text(encoding="utf-8"))
+
     @app.post("/jobs")
     async def add_job(request: Request):
         body = await json_body(request)

@@ -21,8 +21,16 @@ from functools import lru_cache
 
 FILE_OPTIONS = {"terrain_profile", "profile", "torque_profile", "heightmap", "steer_profile", "package_dir", "out",
                 "plot", "csv", "mat", "html", "cache", "scheduler", "soil_ranges", "jobs", "urdf", "validate",
-                "validate_soil", "start", "json"}
-"""Options the API does not take: they name files or processes on the server, or the output format."""
+                "validate_soil", "start", "json", "commands"}
+"""Options the API does not take: they name files or processes on the server, or the output format. Any option
+whose metavar names a file or folder (:data:`FILE_METAVARS`) is refused as well, so that a new one cannot slip
+through."""
+
+FILE_METAVARS = {"FILE", "DIR", "NAME=DIR", "PATH", "FOLDER"}
+
+
+def _refused(key: str, action) -> bool:
+    return key in FILE_OPTIONS or action.metavar in FILE_METAVARS
 
 
 class SchemaError(Exception):
@@ -113,8 +121,8 @@ def body_to_argv(command: str, body: dict, positional: list[str]) -> list[str]:
                 options.setdefault(flag[2:].replace("-", "_"), (flag, action))
     argv = command.split() + list(positional)
     for key, value in body.items():
-        if key in FILE_OPTIONS or key not in options:
-            known = sorted(k for k in options if k not in FILE_OPTIONS | {"help", "version"})
+        if key not in options or _refused(key, options[key][1]):
+            known = sorted(k for k in options if not _refused(k, options[k][1]) and k not in {"help", "version"})
             raise SchemaError(f"unknown field {key!r} for {command}; known fields: {', '.join(known)}")
         flag, action = options[key]
         if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
@@ -145,7 +153,7 @@ def body_schema(command: str, rover: bool = True) -> dict:
         properties["rover"] = {"type": "string", "description": "a shipped rover's name or an uploaded rover's id"}
     for action in subcommand_parser(command)._actions:
         names = [f[2:].replace("-", "_") for f in action.option_strings if f.startswith("--")]
-        if not names or names[0] in FILE_OPTIONS or names[0] in ("help", "version"):
+        if not names or _refused(names[0], action) or names[0] in ("help", "version"):
             continue
         if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
             entry = {"type": "boolean"}
