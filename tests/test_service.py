@@ -382,8 +382,7 @@ def test_design_page_follows_the_slope_in_a_real_browser(tmp_path):
                                   "c.dispatchEvent(new Event('input'));")
             moved = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "15", "--com-shift", "0.1")
             wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in moved["wheels"]], abs=0.006))
-            # The Meshcat scene, once shown, follows the inputs: the terrain turns with the slope slider.
-            driver.execute_script("document.getElementById('scene').click();")
+            # The Meshcat scene (loaded with the page) follows the inputs: the terrain turns with the slope slider.
             terrain_angle = ("const w = document.getElementById('view').contentWindow; "
                              "if (!w || !w.viewer) { return null; } "
                              "const n = w.viewer.scene_tree.find(['meshcat', 'world', 'terrain']); "

@@ -1,5 +1,5 @@
 """Make the README's screenshot of the design page: start 'rover-pin serve' on a temporary store, load the page in
-headless Chromium (Juno at 0.3 m/s^2 on a 10 deg slope), and save docs/service.png. Needs chromium, chromedriver,
+headless Chromium (Juno at 0.3 m/s^2 on a 10 deg slope, with its Meshcat scene), and save docs/service.png. Needs chromium, chromedriver,
 selenium and the serve extra.
 
 Usage: python tools/screenshot_service.py [OUT.png]
@@ -25,7 +25,7 @@ def main(out: Path) -> None:
         try:
             driver = chrome_driver()
             try:
-                driver.set_window_size(1250, 1050)
+                driver.set_window_size(1250, 1500)
                 for _ in range(100):
                     try:
                         driver.get(url)
@@ -35,6 +35,11 @@ def main(out: Path) -> None:
                 time.sleep(1.5)
                 driver.execute_script("const s = document.getElementById('slope'); s.value = 10; "
                                       "s.dispatchEvent(new Event('input'));")
+                for _ in range(100):  # the scene loads with the page (a Meshcat server starts), then follows
+                    if driver.execute_script("const w = document.getElementById('view').contentWindow; "
+                                             "return !!(w && w.viewer) && window.sceneMs !== undefined;"):
+                        break
+                    time.sleep(0.2)
                 time.sleep(1.0)
                 png = driver.get_screenshot_as_png()
             finally:
