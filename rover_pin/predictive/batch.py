@@ -151,7 +151,7 @@ def settle_batch(models: list[PredictiveModel], x_m: float, failures: dict) -> l
             x = x - np.einsum("bij,bj->bi", np.linalg.pinv(jac), np.nan_to_num(r))  # (pinv: a singular one too)
         r, ev = residual(x)
     for row, b in enumerate(members):
-        if np.all(np.abs(r[row]) <= 1e-6) and np.all(ev.sinkage_m[row] > 0) and np.isfinite(ev.q[row]).all():
+        if np.all(np.abs(r[row]) <= 1e-6) and np.all(ev.state.sinkage_m[row] > 0) and np.isfinite(ev.q[row]).all():
             q_ref[b] = ev.q[row]
             continue
         try:  # alone, as the single run settles
@@ -243,7 +243,7 @@ class _Stepper:
         self.dy[done] = ev.dy
         self._samples(done, t0, y0, dy0, t1, y1, ev.dy, h)
         first = self.batch.first
-        failing = (ev.sinkage_m >= SINK_LIMIT * first.radii).any(axis=1) | np.array(
+        failing = (ev.state.sinkage_m >= SINK_LIMIT * first.radii).any(axis=1) | np.array(
             [first.tilt_rad(q) > TIP_LIMIT_RAD for q in ev.q])
         for k in np.flatnonzero(failing):  # between samples: record the failing state itself, as the single run's event
             if self.alive[done[k]]:
@@ -291,16 +291,16 @@ class _Stepper:
         first = self.batch.first
         speed = self._forward_speed(ev)
         torque = self.batch.drive_torques(ts, rows)[:, first.wheel_v]
-        sunk = ev.sinkage_m >= SINK_LIMIT * first.radii
+        sunk = ev.state.sinkage_m >= SINK_LIMIT * first.radii
         for k, row in enumerate(rows):
             if not self.alive[row]:
                 continue
             b, t = self.index[row], float(ts[k])
-            sample = (t, ev.q[k], ev.v[k], *(getattr(ev, name)[k] for name in SERIES), torque[k], speed[k])
+            sample = (t, ev.q[k], ev.v[k], *(getattr(ev.state, name)[k] for name in SERIES), torque[k], speed[k])
             self.records[b].append(sample)
             if sunk[k].any() or not (np.isfinite(ev.q[k]).all() and np.isfinite(ev.v[k]).all()) or (
                     first.tilt_rad(ev.q[k]) > TIP_LIMIT_RAD):
-                one = {"q": ev.q[k][None], "v": ev.v[k][None], "sinkage_m": ev.sinkage_m[k][None]}
+                one = {"q": ev.q[k][None], "v": ev.v[k][None], "sinkage_m": ev.state.sinkage_m[k][None]}
                 _, reason, wheel = _failure(self.models[b], one, [t])
                 self._fail(row, SimulationError(reason, t, wheel).args[0])
 
@@ -335,6 +335,8 @@ more steps, 2193 soil evaluations per member against 1894: not used.)"""
 
 
 def _take(ev, index):
-    from dataclasses import fields, replace
+    """The evaluation (or soil state) of the rows ``index``."""
+    from dataclasses import fields, is_dataclass, replace
 
-    return replace(ev, **{f.name: getattr(ev, f.name)[index] for f in fields(ev)})
+    return replace(ev, **{f.name: (_take(value, index) if is_dataclass(value) else value[index])
+                          for f in fields(ev) for value in [getattr(ev, f.name)]})

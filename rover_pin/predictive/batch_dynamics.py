@@ -39,19 +39,19 @@ from ..contact import wheel_terrain
 from ..errors import OptionError
 from ..terramechanics.soil_columns import soil_columns, soil_of_states
 from .drive import TorqueDrive
-from .dynamics import PredictiveModel, planar_soil_forces
+from .dynamics import PredictiveModel, WheelSoilState, planar_soil_forces
 
-SOIL_STEPS = (1e-7, 1e-6, 1e-6, 1e-5)
-"""Forward-difference steps of the soil inputs (z [m], v_t [m/s], v_n [m/s], omega_y [rad/s]) for the Jacobian."""
+SOIL_STEPS = (1e-7, 1e-6, float("nan"), 1e-5)
+"""Forward-difference steps of the soil inputs (z [m], v_t [m/s], v_n (none: exact), omega_y [rad/s]) for W."""
 
 
 @dataclass(frozen=True, eq=False)
 class BatchEvaluation:
     """One evaluation of the members ``members`` (arrays over them; per wheel (members, wheels)).
 
-    ``dy`` is dy/dt for y = [dq, u]; ``q``, ``v`` the configurations and joint velocities; the soil quantities are
-    those of :class:`.dynamics.WheelSoilState` (same names, frames and signs); ``rows`` the L_k (members, wheels, 3,
-    nv); ``mass_inverse`` (G^T M G)^-1; ``soil_inputs`` the s_k (members, wheels, 4); ``com_jacobian`` d(v_COM)/dv
+    ``dy`` is dy/dt for y = [dq, u]; ``q``, ``v`` the configurations and joint velocities; ``state`` the soil state
+    of every wheel (a :class:`.dynamics.WheelSoilState` of (members, wheels) arrays); ``rows`` the L_k (members,
+    wheels, 3, nv); ``mass_inverse`` (G^T M G)^-1; ``soil_inputs`` the s_k (members, wheels, 4); ``com_jacobian`` d(v_COM)/dv
     (members, 3, nv) in the world frame.
     """
 
@@ -59,16 +59,7 @@ class BatchEvaluation:
     dy: np.ndarray
     q: np.ndarray
     v: np.ndarray
-    sinkage_m: np.ndarray
-    sinkage_rate_m_s: np.ndarray
-    slip: np.ndarray
-    motion: np.ndarray
-    traction_N: np.ndarray
-    compaction_resistance_N: np.ndarray
-    normal_N: np.ndarray
-    resisting_torque_Nm: np.ndarray
-    tangents_in_world: np.ndarray
-    normals_in_world: np.ndarray
+    state: WheelSoilState
     rows: np.ndarray
     mass_inverse: np.ndarray
     soil_inputs: np.ndarray
@@ -158,7 +149,8 @@ class BatchModel:
         soil = self._soil(members)
         state = planar_soil_forces(soil, first.radii, first.groups, self.damping_Ns_m[members], *np.moveaxis(
             inputs, -1, 0), first.model)
-        phi = self._wrench(state, tangents, normals)
+        state = WheelSoilState(*state, tangents, normals, centers[:, :, [0, 2]])
+        phi = self._wrench(state)
         generalized = self.drive_torques(t, members) - bias + np.einsum("bkin,bki->bn", rows, phi)
         if self.identity:
             mass_inverse = np.linalg.inv(mass)
@@ -166,8 +158,8 @@ class BatchModel:
         else:
             mass_inverse = np.linalg.inv(np.einsum("ni,bnm,mj->bij", self.G, mass, self.G))
             du = np.einsum("bij,bj->bi", mass_inverse, generalized @ self.G)
-        return BatchEvaluation(np.asarray(members), np.concatenate([v, du], axis=1), q, v, *state, tangents, normals,
-                               rows, mass_inverse, inputs, com)
+        return BatchEvaluation(np.asarray(members), np.concatenate([v, du], axis=1), q, v, state, rows, mass_inverse,
+                               inputs, com)
 
     def _soil(self, members):
         return soil_of_states(self.soil, np.asarray(members))
@@ -181,12 +173,11 @@ class BatchModel:
         return np.stack([jx, jz, jk[:, :, 4]], axis=2)
 
     @staticmethod
-    def _wrench(state, tangents, normals) -> np.ndarray:
-        """phi = (f_x, f_z, tau_y) (members, wheels, 3) from the soil state (F_t, R_c, F_n, T_r) of each wheel."""
-        _, _, _, _, ft, rc, fn, tr = state
-        net = ft - rc
-        return np.stack([net * tangents[..., 0] + fn * normals[..., 0], net * tangents[..., 1] + fn * normals[..., 1],
-                         -tr], axis=-1)
+    def _wrench(state: WheelSoilState) -> np.ndarray:
+        """phi = (f_x, f_z, tau_y) (members, wheels, 3): f = (F_t - R_c) t + F_n n, tau_y = -T_r."""
+        net, t, n = state.traction_N - state.compaction_resistance_N, state.tangents_in_world, state.normals_in_world
+        return np.stack([net * t[..., 0] + state.normal_N * n[..., 0], net * t[..., 1] + state.normal_N * n[..., 1],
+                         -state.resisting_torque_Nm], axis=-1)
 
     def jacobian(self, ev: BatchEvaluation) -> np.ndarray:
         """(members, ny, ny) approximate d(dy/dt)/dy at the evaluation ``ev`` (module docstring)."""
@@ -202,23 +193,22 @@ class BatchModel:
         tiled = np.tile(ev.members, len(moved))
         state = planar_soil_forces(self._soil(tiled), first.radii, first.groups, self.damping_Ns_m[tiled],
                                    *np.moveaxis(perturbed, -1, 0), first.model)
-        tangents = np.tile(ev.tangents_in_world, (len(moved), 1, 1))
-        normals = np.tile(ev.normals_in_world, (len(moved), 1, 1))
-        phi = self._wrench(state, tangents, normals).reshape(len(moved), count, nw, 3)
-        base = self._wrench(tuple(getattr(ev, name) for name in (
-            "sinkage_m", "sinkage_rate_m_s", "slip", "motion", "traction_N", "compaction_resistance_N", "normal_N",
-            "resisting_torque_Nm")), ev.tangents_in_world, ev.normals_in_world)
+        frames = (np.tile(ev.state.tangents_in_world, (len(moved), 1, 1)),
+                  np.tile(ev.state.normals_in_world, (len(moved), 1, 1)),
+                  np.tile(ev.state.centers_in_world, (len(moved), 1, 1)))
+        phi = self._wrench(WheelSoilState(*state, *frames)).reshape(len(moved), count, nw, 3)
+        base = self._wrench(ev.state)
         dphi = np.empty((count, nw, 3, 4))  # (members, wheels, phi, s)
         dphi[..., list(moved)] = np.moveaxis((phi - base[None]) / steps[list(moved), None, None, None], 0, -1)
         # v_n enters only through the damping, F_n += c_z dz/dt with dz/dt = -v_n (zero where F_n is clamped at 0)
-        pushing = (ev.normal_N > 0.0) & (ev.sinkage_m > 0.0)
+        normals = ev.state.normals_in_world
+        pushing = (ev.state.normal_N > 0.0) & (ev.state.sinkage_m > 0.0)
         dfn = np.where(pushing, -self.damping_Ns_m[ev.members], 0.0)
-        dphi[..., 0, 2], dphi[..., 1, 2], dphi[..., 2, 2] = dfn * ev.normals_in_world[..., 0], dfn * ev.normals_in_world[
-            ..., 1], 0.0
+        dphi[..., 0, 2], dphi[..., 1, 2], dphi[..., 2, 2] = dfn * normals[..., 0], dfn * normals[..., 1], 0.0
         tn = np.zeros((count, nw, 3, 3))  # ds/d(v_x, v_z, omega_y) for s = (v_t, v_n, omega_y)
-        tn[:, :, 0, :2], tn[:, :, 1, :2], tn[:, :, 2, 2] = ev.tangents_in_world, ev.normals_in_world, 1.0
+        tn[:, :, 0, :2], tn[:, :, 1, :2], tn[:, :, 2, 2] = ev.state.tangents_in_world, normals, 1.0
         dphi_dw = np.einsum("bkis,bksj->bkij", dphi[..., 1:], tn)
-        dz_dq = -np.einsum("bki,bkin->bkn", ev.normals_in_world, ev.rows[:, :, :2])
+        dz_dq = -np.einsum("bki,bkin->bkn", normals, ev.rows[:, :, :2])
         stiff_v = np.einsum("bkin,bkij,bkjm->bnm", ev.rows, dphi_dw, ev.rows)
         stiff_q = np.einsum("bkin,bki,bkm->bnm", ev.rows, dphi[..., 0], dz_dq)
         nu = ev.mass_inverse.shape[1]
