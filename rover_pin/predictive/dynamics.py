@@ -372,23 +372,18 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     direction = np.where(v_t + rim >= 0.0, 1.0, -1.0)
     slip = slip_from_speeds(direction * v_t, direction * rim, REST_SPEED_M_S)
     blend = rest_blend(v_t, rim, REST_SPEED_M_S)
-    ft, rc, fn, tr = np.zeros((4,) + sinkage.shape)
     contact = sinkage > 0
     moving = (blend == 1.0).all(axis=-1)  # far from rest the blend is exactly 1: the paper's model as it is
     one = sinkage.ndim == 1
     sinkage = np.minimum(sinkage, radii_m * (1.0 - 1e-6))
-    for (r, b), columns in groups.items():
-        for plain in (bool(moving),) if one else (True, False):
-            if one:  # one rover: its wheels in contact (the hot path of a single run)
-                at = columns if contact[columns].all() else columns[contact[columns]]
-                here = soil if isinstance(soil, Soil) else soil_of_states(soil, np.zeros(at.size, dtype=int))
-            else:
-                rows, cols = np.nonzero(contact[:, columns] & (moving if plain else ~moving)[:, None])
-                at, here = (rows, columns[cols]), soil_of_states(soil, rows)
-            if not _selected(at):
-                continue
-            ft[at], rc[at], fn[at], tr[at] = _contact_forces(here, r, b, sinkage[at], slip[at], rate[at],
-                                                             damping_Ns_m[at], None if plain else blend[at], model)
+    if one and len(groups) == 1 and contact.all() and isinstance(soil, Soil):
+        # one rover, one wheel size, every wheel in contact (a single run's hot path): the whole arrays
+        ((r, b),) = groups
+        ft, rc, fn, tr = _contact_forces(soil, r, b, sinkage, slip, rate, damping_Ns_m, None if moving else blend,
+                                         model)
+    else:
+        ft, rc, fn, tr = _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping_Ns_m, blend,
+                                         model)
     ft *= direction
     tr *= direction
     fn = np.maximum(fn, 0.0)  # the soil pulls no wheel down (damping while rising out of the rut)
@@ -400,6 +395,26 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     rc = rc * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
     return sinkage, rate, slip, blend, ft, rc, fn, tr
 
+
+
+def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping, blend, model):
+    """(F_t, R_c, F_n, T_r) of :func:`planar_soil_forces`, one call per wheel size and kind of contact (the paper's,
+    or blended toward rest), for the wheels in contact; zero elsewhere."""
+    ft, rc, fn, tr = np.zeros((4,) + sinkage.shape)
+    one = sinkage.ndim == 1
+    for (r, b), columns in groups.items():
+        for plain in (bool(moving),) if one else (True, False):
+            if one:  # one rover: its wheels in contact
+                at = columns if contact[columns].all() else columns[contact[columns]]
+                here = soil if isinstance(soil, Soil) else soil_of_states(soil, np.zeros(at.size, dtype=int))
+            else:
+                rows, cols = np.nonzero(contact[:, columns] & (moving if plain else ~moving)[:, None])
+                at, here = (rows, columns[cols]), soil_of_states(soil, rows)
+            if not _selected(at):
+                continue
+            ft[at], rc[at], fn[at], tr[at] = _contact_forces(here, r, b, sinkage[at], slip[at], rate[at], damping[at],
+                                                             None if plain else blend[at], model)
+    return ft, rc, fn, tr
 
 
 def _selected(at) -> int:

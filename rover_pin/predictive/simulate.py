@@ -220,7 +220,7 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
     knots |= set(np.arange(chunk_s, duration_s, chunk_s).tolist())
     budget = 20_000 + MAX_RHS_CALLS_PER_SIMULATED_S * duration_s  # normal runs need 100-300 per simulated second
     settings = dict(rtol=rtol, atol=atol, max_step=max_step_s, budget=budget,
-                    method=method or ("BDF" if model.spatial else "LSODA"))
+                    method=method or ("BDF" if model.spatial else "LSODA"), jac=soil_jacobian(model))
     y = np.zeros(model.nv + len(model.independent))
     collected, wall, failure, t0 = [], 0.0, "", 0.0
     for t1 in sorted(knots | {duration_s}):
@@ -243,6 +243,25 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
     return _make_run(model, meta, series, wall, failure)
 
 
+def soil_jacobian(model: PredictiveModel):
+    """The integrator's Jacobian for a planar model with a torque drive: the soil part of d(dy/dt)/dy
+    (:meth:`.batch_dynamics.BatchModel.jacobian`, the chain rule through each wheel's sinkage, speeds and spin, which
+    holds the stiffness), one evaluation instead of LSODA's ny finite differences. None (finite differences) for
+    other models. Call it after settling (it reads the damping)."""
+    from .batch_dynamics import BatchModel
+    from .drive import TorqueDrive
+
+    if model.spatial or not isinstance(model.drive, TorqueDrive) or len(model.prescribed):
+        return None
+    batch, rows = BatchModel([model]), np.arange(1)
+
+    def jac(t, y, q_ref):
+        model.rhs_calls += 1  # one right-hand side's worth, counted against the budget
+        return batch.jacobian(batch.evaluate(np.array([t]), q_ref[None], y[None], rows))[0]
+
+    return jac
+
+
 def _integrate_chunk(model, q_ref, y, t0, t1, settings):
     """(solution or None, wall time [s], failure message) of one chunk."""
     from scipy.integrate import solve_ivp
@@ -256,6 +275,8 @@ def _integrate_chunk(model, q_ref, y, t0, t1, settings):
 
     options = dict(method=settings["method"], args=(q_ref,), rtol=settings["rtol"], atol=settings["atol"],
                    max_step=settings["max_step"], dense_output=True)
+    if settings["jac"] is not None:
+        options["jac"] = settings["jac"]
     start = time.perf_counter()
     try:
         try:
