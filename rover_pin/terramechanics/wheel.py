@@ -242,7 +242,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         raise WheelStateError("soil", soil.name, "the lateral terms take one Soil, not soil columns")
     r, b = float(radius_m), float(width_m)
     r_shear = r + soil.lug_shear_fraction * float(lug_height_m) if lug_height_m else r
-    z, i, zd = (np.asarray(a, dtype=float) for a in (sinkage_m, slip, sinkage_rate_m_s))
+    z, i, zd = np.asarray(sinkage_m, dtype=float), np.asarray(slip, dtype=float), np.asarray(sinkage_rate_m_s, float)
     if lateral_slip is not None:
         z, i, zd, lateral_slip = np.broadcast_arrays(z, i, zd, np.asarray(lateral_slip, dtype=float))
     elif not (z.shape == i.shape == zd.shape and z.ndim == 1):  # the hot path passes matching 1-D arrays
@@ -253,7 +253,13 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     if damping.shape != shape:
         damping = np.broadcast_to(damping, shape)
     damping = damping.ravel()
-    blend = None if motion is None else np.broadcast_to(np.asarray(motion, dtype=float), shape).ravel()
+    if motion is None:
+        blend = None
+    else:
+        blend = np.asarray(motion, dtype=float)
+        if blend.shape != shape:
+            blend = np.broadcast_to(blend, shape)
+        blend = blend.ravel()
     lam = None if lateral_slip is None else lateral_slip.ravel()
     if z.size > CHUNK_STATES:  # cache-sized pieces: the (states x nodes) temporaries then stay in cache
         return _chunked(soil, r, b, z, i, zd, model, damping, rear_angle, blend, lam, bulldozing, lug_height_m, shape)
@@ -298,6 +304,8 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
             rc, ft, fn, tr = _bekker_kernel(soil, r, r_shear, b, theta1, theta1 - theta2, 1.0 - ub, wb, cos1, sin1,
                                             rho, i, blend)
         fn += damping * zd
+        if shape == theta1.shape:  # 1-D states as they came (the hot path): no reshapes
+            return WheelForces(theta1, theta2, thetam, rc, ft, fn, tr)
         return WheelForces(
             theta1_rad=theta1.reshape(shape), theta2_rad=theta2.reshape(shape), thetam_rad=thetam.reshape(shape),
             compaction_resistance_N=rc.reshape(shape), traction_N=ft.reshape(shape), normal_N=fn.reshape(shape),
