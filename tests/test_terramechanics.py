@@ -51,6 +51,23 @@ def test_fixed_quadrature_matches_adaptive_quad(soil_name, model):
         assert abs(float(f.drawbar_pull_N) - (ref[1] - ref[0])) <= 1e-6 * (abs(ref[1]) + abs(ref[0]))
 
 
+@pytest.mark.parametrize("model", ["bekker", "wong-reece"])
+@pytest.mark.filterwarnings("ignore:The occurrence of roundoff error")  # quad at epsrel 1e-12 meets roundoff, far
+def test_skid_states_match_adaptive_quad(model):  # below the 1e-6 bar it checks
+    """Skid (shear roots inside the contact, each interval on its own graded rule) to the 1e-6 contract, on seeded
+    deep and strong skid states of every test soil."""
+    rng = np.random.default_rng(20261214)
+    for soil_name in SOILS:
+        soil = LIBRARY[soil_name].with_values(rear_ratio=0.9) if model == "wong-reece" else LIBRARY[soil_name]
+        for _ in range(3):
+            r, b = rng.uniform(0.05, 0.5), rng.uniform(0.05, 0.4)
+            z, i = r * rng.uniform(0.001, 0.95), -rng.uniform(0.001, 1.0)
+            f, ref = quad_forces(soil, r, b, z, i, model)
+            got = np.array([float(f.compaction_resistance_N), float(f.traction_N), float(f.normal_N),
+                            float(f.resisting_torque_Nm)])
+            np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-12 * abs(ref).max())
+
+
 def test_bekker_closed_forms_for_a_frictionless_linear_soil():
     # n = 1, c = 0, phi = 0: tau = 0, and with k = kc / b + kphi:
     # R_c = b k z^2 / 2, F_n = r^2 b k (theta_1 / 2 - sin(2 theta_1) / 4) exactly.

@@ -107,6 +107,15 @@ def _trig_series(theta1):
 
 
 @lru_cache(maxsize=1)
+def _skid_rule():
+    """The rule of each skid interval: on [0, 1], graded toward both ends, 6 panels of 8 points a side (96 nodes).
+    Against adaptive quad on 192 random skid states (8 soils, Bekker and Wong-Reece, r 0.05-0.5 m, z/r up to 0.95,
+    i down to -1) its worst relative error is 5.5e-7, as with 7 panels (112 nodes); 5 panels reach 2.2e-6."""
+    u, w = graded_rule(6, 8, 0.18)
+    return np.concatenate([0.5 * u, 1.0 - 0.5 * u]), np.concatenate([0.5 * w, 0.5 * w])
+
+
+@lru_cache(maxsize=1)
 def _both_ends_rule():
     """A composite Gauss rule on [0, 1] graded toward both ends (for the symmetric contact near rest)."""
     u, w = graded_rule(5, 6, 0.2)
@@ -580,7 +589,7 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False):
     last = points.shape[1] - 2
     skid = bool(np.any(rho > 1.0))
     # In skid, tau has an exponential layer of width ~K on both sides of each shear root: grade toward both ends.
-    ub, wb = np.concatenate([0.5 * u, 1.0 - 0.5 * u]), np.concatenate([0.5 * w, 0.5 * w])
+    ub, wb = _skid_rule()
     size = ub.size if skid else u.size
     nodes = np.empty((theta1.size, (points.shape[1] - 1) * size))
     weights = np.empty_like(nodes)
