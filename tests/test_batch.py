@@ -163,6 +163,7 @@ def test_a_failing_member_leaves_the_batch_with_its_reason(batch_and_single):
     assert np.degrees(abs(failed.q[-1, 2])) == pytest.approx(60.0, abs=5.0)
     assert all(r.t[-1] == pytest.approx(13.0) for r in runs[:3])
     assert failed.extras["batch"]["members"] == 4
+    assert all(r.rhs_calls > 4 * r.extras["batch"]["steps"] for r in runs)  # three stages and the new state per step
 
 
 def test_batched_settling_finds_the_single_runs_rest(rover2d):

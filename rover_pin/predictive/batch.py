@@ -91,6 +91,7 @@ def run_models(models: list[PredictiveModel], duration_s: float, x_m: float = 0.
             runs.append(_make_run(m, meta, _empty(m), 0.0, failures[b]))
             continue
         series, failure = stepper.series(b)
+        m.rhs_calls = int(stepper.calls[b])  # the member's right-hand sides, as a single run counts them
         run = _make_run(m, meta, series, wall, failure)
         run.extras["batch"] = {"members": len(models), "wall_s": wall * len(models), "steps": int(stepper.steps[b]),
                                "rejected": int(stepper.rejected[b])}
@@ -112,7 +113,11 @@ def settle_batch(models: list[PredictiveModel], x_m: float, failures: dict) -> l
     """
     q_ref: list = [None] * len(models)
     starts = {}
-    rigid = models[0].rigid_rest(x_m)  # the same rover and terrain for every member
+    try:
+        rigid = models[0].rigid_rest(x_m)  # the same rover and terrain for every member
+    except SimulationError as e:
+        failures.update({b: str(e) for b in range(len(models))})
+        return q_ref
     for b, m in enumerate(models):
         m.rhs_calls = 0
         try:
@@ -200,7 +205,11 @@ class _Stepper:
     def run(self, progress=None) -> None:
         while self.alive.any():
             with np.errstate(all="ignore"):  # a trial state may be wild; the error control rejects it
-                self._step(np.flatnonzero(self.alive))
+                try:
+                    self._step(np.flatnonzero(self.alive))
+                except np.linalg.LinAlgError as e:  # an exactly singular W or mass matrix: no member can go on
+                    raise SimulationError(f"the batched integrator met a singular matrix ({e}); run the members "
+                                          "one by one (run_simulation)", float(np.min(self.t[self.alive]))) from e
             if progress is not None:
                 progress(float(np.min(self.t[self.alive])) / self.duration if self.alive.any() else 1.0)
 
