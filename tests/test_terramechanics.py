@@ -68,6 +68,23 @@ def test_skid_states_match_adaptive_quad(model):  # below the 1e-6 bar it checks
             np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-12 * abs(ref).max())
 
 
+@pytest.mark.parametrize("model", ["bekker", "wong-reece"])
+def test_travelling_compaction_resistance_is_the_full_models(model):
+    """R_c from the normal stress alone equals the full model's at motion 1 (driving, skid, slip-sinkage, soil
+    columns, more states than one piece), so the blended contact can take it without a second full evaluation."""
+    from rover_pin.terramechanics.soil_columns import soil_columns
+    from rover_pin.terramechanics.wheel import travelling_compaction_resistance_N
+
+    rng = np.random.default_rng(7)
+    z, i = rng.uniform(0.001, 0.09, 600), rng.uniform(-0.8, 0.9, 600)
+    soils = [LIBRARY["paper-table1"], LIBRARY["snow-us"].with_values(slip_sinkage="lyasko"),
+             soil_columns([LIBRARY["dry-sand"], LIBRARY["lete-sand"]], rng.integers(0, 2, 600))]
+    for soil in soils:
+        full = wheel_forces(soil, 0.1, 0.08, z, i, model=model, check=False, motion=np.ones(600))
+        np.testing.assert_allclose(travelling_compaction_resistance_N(soil, 0.1, 0.08, z, i, model),
+                                   full.compaction_resistance_N, rtol=1e-12, atol=0)
+
+
 def test_bekker_closed_forms_for_a_frictionless_linear_soil():
     # n = 1, c = 0, phi = 0: tau = 0, and with k = kc / b + kphi:
     # R_c = b k z^2 / 2, F_n = r^2 b k (theta_1 / 2 - sin(2 theta_1) / 4) exactly.

@@ -28,7 +28,7 @@ from ..errors import OptionError, SimulationError, WheelStateError
 from ..model import Rover, mass_matrix
 from ..terramechanics import Soil, critical_damping_Ns_m, static_sinkage, wheel_forces
 from ..terramechanics.soil_columns import soil_of_states
-from ..terramechanics.wheel import rest_blend, slip_from_speeds
+from ..terramechanics.wheel import rest_blend, slip_from_speeds, travelling_compaction_resistance_N
 from ..contact import wheel_centers_in_world_m, wheel_terrain
 from ..terrain import Terrain
 from .drive import SpeedDrive, TorqueDrive
@@ -424,15 +424,13 @@ def _selected(at) -> int:
 
 def _contact_forces(soil, r, b, z, i, zd, c, blend, model):
     """(F_t, R_c, F_n, T_r) of wheels in contact: the paper's model, or (``blend`` given) the contact blended toward
-    rest with R_c of the travelling contact, both in one call."""
+    rest with R_c of the travelling contact (from the normal stress alone)."""
     if blend is None:
         f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False)
         return f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm
-    n = z.size
-    both = lambda a: np.concatenate([a, a])  # noqa: E731
-    f = wheel_forces(soil_of_states(soil, both(np.arange(n))), r, b, both(z), both(i), both(zd), model=model,
-                     damping_Ns_m=both(c), check=False, motion=np.concatenate([blend, np.ones(n)]))
-    return f.traction_N[:n], f.compaction_resistance_N[n:], f.normal_N[:n], f.resisting_torque_Nm[:n]
+    f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False, motion=blend)
+    return (f.traction_N, travelling_compaction_resistance_N(soil, r, b, z, i, model), f.normal_N,
+            f.resisting_torque_Nm)
 
 
 def summary_window(times, forward_speed, plateau_s, window_s=None) -> tuple[float, float]:
