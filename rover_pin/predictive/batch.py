@@ -101,13 +101,15 @@ def run_models(models: list[PredictiveModel], duration_s: float, x_m: float = 0.
 
 REST_ITERATIONS = 30
 REST_TOLERANCE_M_S2 = 1e-10
+REST_STEP = 1e-8
+"""Forward-difference step of the resting refinement's unknowns (depth [m], pitch and passive joints [rad])."""
 
 
 def settle_batch(models: list[PredictiveModel], x_m: float, failures: dict) -> list:
     """Each model's configuration at rest (:meth:`.dynamics.PredictiveModel.settle`), the refinements together.
 
     Newton's method on the resting accelerations of all members at once, with forward-difference Jacobians (steps of
-    1e-8 m and rad), from :meth:`~.dynamics.PredictiveModel.rest_start`, until every residual is below
+    REST_STEP), from :meth:`~.dynamics.PredictiveModel.rest_start`, until every residual is below
     REST_TOLERANCE_M_S2 [m/s^2]. A member whose residual stays above the single run's 1e-6 m/s^2 is settled alone,
     by the single run's least squares. Failures go into ``failures`` (member -> message); the list holds None there.
     """
@@ -150,8 +152,8 @@ def settle_batch(models: list[PredictiveModel], x_m: float, failures: dict) -> l
             jac = np.empty((count,) + (r.shape[1],) * 2)
             for k in range(r.shape[1]):
                 step = np.zeros_like(x)
-                step[:, k] = 1e-8
-                jac[:, :, k] = (residual(x + step)[0] - r) / 1e-8
+                step[:, k] = REST_STEP
+                jac[:, :, k] = (residual(x + step)[0] - r) / REST_STEP
             jac[~np.isfinite(jac).all(axis=(1, 2))] = np.eye(r.shape[1])  # a lost member: judged below
             x = x - np.einsum("bij,bj->bi", np.linalg.pinv(jac), np.nan_to_num(r))  # (pinv: a singular one too)
         r, ev = residual(x)
@@ -251,10 +253,7 @@ class _Stepper:
         ev = self._evaluate(t1, self.q_ref[done], y1, done)
         self.dy[done] = ev.dy
         self._samples(done, t0, y0, dy0, t1, y1, ev.dy, h)
-        first = self.batch.first
-        failing = (ev.state.sinkage_m >= SINK_LIMIT * first.radii).any(axis=1) | np.array(
-            [first.tilt_rad(q) > TIP_LIMIT_RAD for q in ev.q])
-        for k in np.flatnonzero(failing):  # between samples: record the failing state itself, as the single run's event
+        for k in np.flatnonzero(self._failing(ev)):  # between samples: record the failing state itself, as the single run's event
             if self.alive[done[k]]:
                 self._record(done[k:k + 1], t1[k:k + 1], _take(ev, [k]))
         bad = ~np.isfinite(ev.dy).all(axis=1)
@@ -297,21 +296,28 @@ class _Stepper:
 
     def _record(self, rows, ts, ev) -> None:
         """Store the samples (rows may repeat, in time order) and check each for failure (the single run's checks)."""
-        first = self.batch.first
         speed = self._forward_speed(ev)
-        torque = self.batch.drive_torques(ts, rows)[:, first.wheel_v]
-        sunk = ev.state.sinkage_m >= SINK_LIMIT * first.radii
+        torque = self.batch.drive_torques(ts, rows)[:, self.batch.first.wheel_v]
+        failing = self._failing(ev)
         for k, row in enumerate(rows):
             if not self.alive[row]:
                 continue
             b, t = self.index[row], float(ts[k])
             sample = (t, ev.q[k], ev.v[k], *(getattr(ev.state, name)[k] for name in SERIES), torque[k], speed[k])
             self.records[b].append(sample)
-            if sunk[k].any() or not (np.isfinite(ev.q[k]).all() and np.isfinite(ev.v[k]).all()) or (
-                    first.tilt_rad(ev.q[k]) > TIP_LIMIT_RAD):
+            if failing[k]:  # the single run's check names the reason
                 one = {"q": ev.q[k][None], "v": ev.v[k][None], "sinkage_m": ev.state.sinkage_m[k][None]}
                 _, reason, wheel = _failure(self.models[b], one, [t])
                 self._fail(row, SimulationError(reason, t, wheel).args[0])
+
+    def _failing(self, ev) -> np.ndarray:
+        """Per evaluated state: does it fail the single run's checks (:func:`.simulate._failure`: a wheel sunk to
+        SINK_LIMIT of its radius, the chassis tilted beyond TIP_LIMIT_RAD, non-finite values)?"""
+        first = self.batch.first
+        finite = np.isfinite(ev.q).all(axis=1) & np.isfinite(ev.v).all(axis=1)
+        sunk = (ev.state.sinkage_m >= SINK_LIMIT * first.radii).any(axis=1)
+        tipped = np.array([first.tilt_rad(q) > TIP_LIMIT_RAD for q in ev.q])
+        return ~finite | sunk | tipped
 
     def _forward_speed(self, ev) -> np.ndarray:
         """COM velocity along the terrain tangent under the chassis root [m/s], per evaluated state."""

@@ -20,8 +20,10 @@ class _Recorder:
         self.commands: list[dict] = []
 
     def send(self, command) -> None:
+        from meshcat.commands import SetObject
+
         path = "/".join(command.path.entries) if hasattr(command, "path") else ""
-        if path.startswith("Cameras") or (type(command).__name__ == "SetObject" and "/rover/" in f"/{path}/"):
+        if path.startswith("Cameras") or (isinstance(command, SetObject) and "/rover/" in f"/{path}/"):
             return
         self.commands.append(_plain(command.lower()))
 
