@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import zlib
 
 import numpy as np
 import pytest
@@ -35,11 +36,12 @@ SOILS = ["paper-table1", "heavy-clay-wes-25", "snow-us", "lete-sand", "azimi-201
 
 @pytest.mark.parametrize("soil_name", SOILS)
 @pytest.mark.parametrize("model", ["bekker", "wong-reece"])
+@pytest.mark.filterwarnings("ignore:The occurrence of roundoff error")  # the reference's own, far below 1e-6
 def test_fixed_quadrature_matches_adaptive_quad(soil_name, model):
     soil = LIBRARY[soil_name]
     if model == "wong-reece":
         soil = soil.with_values(rear_ratio=0.9)  # exercise the rear region too
-    rng = np.random.default_rng(abs(hash((soil_name, model))) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(f"{soil_name}/{model}".encode()))  # the same states in every run
     for _ in range(6):
         r, b = rng.uniform(0.05, 0.5), rng.uniform(0.05, 0.4)
         z, i = r * rng.uniform(0.001, 0.95), rng.uniform(-1, 1)
