@@ -70,21 +70,41 @@ def test_skid_states_match_adaptive_quad(model):  # below the 1e-6 bar it checks
             np.testing.assert_allclose(got, ref, rtol=1e-6, atol=1e-12 * abs(ref).max())
 
 
-@pytest.mark.parametrize("model", ["bekker", "wong-reece"])
-def test_travelling_compaction_resistance_is_the_full_models(model):
-    """R_c from the normal stress alone equals the full model's at motion 1 (driving, skid, slip-sinkage, soil
-    columns, more states than one piece), so the blended contact can take it without a second full evaluation."""
+def test_blended_kernel_is_the_two_calls_it_replaces():
+    """Near rest the predictive model takes F_t, F_n, T_r of the blended contact and R_c of the travelling one.
+    The one-pass kernel (driving and skid together, cos and sin by series) equals wheel_forces at the blend and at
+    motion 1, on driving and skid states, blends 0 to 1, slip-sinkage, soil columns and more states than a piece."""
+    from rover_pin.terramechanics.rest_contact import PIECE_STATES, blended_bekker_forces
     from rover_pin.terramechanics.soil_columns import soil_columns
-    from rover_pin.terramechanics.wheel import travelling_compaction_resistance_N
 
-    rng = np.random.default_rng(7)
-    z, i = rng.uniform(0.001, 0.09, 600), rng.uniform(-0.8, 0.9, 600)
+    rng = np.random.default_rng(19)
+    count = 3 * PIECE_STATES + 5
+    z, i = rng.uniform(0.0005, 0.095, count), rng.uniform(-0.95, 0.95, count)
+    zd, c, s = rng.normal(0.0, 0.02, count), rng.uniform(0.0, 800.0, count), rng.uniform(0.0, 1.0, count)
+    s[:20], s[20:40] = 0.0, 1.0
     soils = [LIBRARY["paper-table1"], LIBRARY["snow-us"].with_values(slip_sinkage="lyasko"),
-             soil_columns([LIBRARY["dry-sand"], LIBRARY["lete-sand"]], rng.integers(0, 2, 600))]
+             LIBRARY["dry-sand"].with_values(slip_sinkage="ding", n1=0.3),
+             soil_columns([LIBRARY["dry-sand"], LIBRARY["heavy-clay-wes-25"]], rng.integers(0, 2, count))]
     for soil in soils:
-        full = wheel_forces(soil, 0.1, 0.08, z, i, model=model, check=False, motion=np.ones(600))
-        np.testing.assert_allclose(travelling_compaction_resistance_N(soil, 0.1, 0.08, z, i, model),
-                                   full.compaction_resistance_N, rtol=1e-12, atol=0)
+        blended = wheel_forces(soil, 0.1, 0.08, z, i, zd, damping_Ns_m=c, check=False, motion=s)
+        travelling = wheel_forces(soil, 0.1, 0.08, z, i, check=False, motion=np.ones(count))
+        got = blended_bekker_forces(soil, 0.1, 0.08, z, i, zd, c, s)
+        for value, ref in zip(got, (blended.traction_N, travelling.compaction_resistance_N, blended.normal_N,
+                                    blended.resisting_torque_Nm)):
+            np.testing.assert_allclose(value, ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
+
+
+def test_rest_contact_series_are_cos_and_sin():
+    from rover_pin.terramechanics.rest_contact import _series, _series_coefficients
+    from rover_pin.terramechanics.wheel import _both_ends_rule
+
+    ub, _ = _both_ends_rule()
+    blended, travelling = _series_coefficients()
+    for x, coefficients, fractions in ((np.linspace(0.0, math.pi, 41), blended, 1.0 - ub),
+                                       (np.linspace(0.0, math.pi / 2, 41), travelling, ub)):
+        cos_t, sin_t = _series(x, coefficients)
+        np.testing.assert_allclose(cos_t, np.cos(np.multiply.outer(x, fractions)), rtol=0, atol=2e-15)
+        np.testing.assert_allclose(sin_t, np.sin(np.multiply.outer(x, fractions)), rtol=0, atol=2e-15)
 
 
 def test_bekker_closed_forms_for_a_frictionless_linear_soil():

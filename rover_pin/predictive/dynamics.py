@@ -28,7 +28,8 @@ from ..errors import OptionError, SimulationError, WheelStateError
 from ..model import Rover, mass_matrix
 from ..terramechanics import Soil, critical_damping_Ns_m, static_sinkage, wheel_forces
 from ..terramechanics.soil_columns import soil_of_states
-from ..terramechanics.wheel import rest_blend, slip_from_speeds, travelling_compaction_resistance_N
+from ..terramechanics.wheel import rest_blend, slip_from_speeds
+from ..terramechanics.rest_contact import blended_bekker_forces
 from ..contact import wheel_centers_in_world_m, wheel_terrain
 from ..terrain import Terrain
 from .drive import SpeedDrive, TorqueDrive
@@ -423,14 +424,17 @@ def _selected(at) -> int:
 
 
 def _contact_forces(soil, r, b, z, i, zd, c, blend, model):
-    """(F_t, R_c, F_n, T_r) of wheels in contact: the paper's model, or (``blend`` given) the contact blended toward
-    rest with R_c of the travelling contact (from the normal stress alone)."""
+    """(F_t, R_c, F_n, T_r) of wheels in contact: the paper's model, or (``blend`` given) F_t, F_n, T_r of the
+    contact blended toward rest and R_c of the travelling contact (Bekker: :mod:`~rover_pin.terramechanics.rest_contact`
+    in one pass; Wong-Reece: two evaluations of the full model)."""
     if blend is None:
         f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False)
         return f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm
+    if model == "bekker":  # driving and skid in one pass (rest_contact)
+        return blended_bekker_forces(soil, r, b, z, i, zd, c, blend)
     f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False, motion=blend)
-    return (f.traction_N, travelling_compaction_resistance_N(soil, r, b, z, i, model), f.normal_N,
-            f.resisting_torque_Nm)
+    travelling = wheel_forces(soil, r, b, z, i, model=model, check=False, motion=np.ones(z.size))
+    return f.traction_N, travelling.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm
 
 
 def summary_window(times, forward_speed, plateau_s, window_s=None) -> tuple[float, float]:

@@ -369,32 +369,6 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         resisting_torque_Nm=tr.reshape(shape), **lateral)
 
 
-def travelling_compaction_resistance_N(soil, radius_m: float, width_m: float, sinkage_m, slip,
-                                       model: str = "bekker") -> np.ndarray:
-    """R_c [N] of the travelling contact at these states: ``wheel_forces(..., motion=1).compaction_resistance_N``
-    from the normal stress alone, since R_c = r b int sigma sin theta involves no shear.
-
-    Bekker: on the nodes ``wheel_forces`` uses for motion = 1 (the rule graded toward both ends over [0, theta_1]);
-    it then agrees to rounding. Wong-Reece: ``wheel_forces`` itself. ``soil`` may be soil columns (one per state).
-    """
-    z, i = np.asarray(sinkage_m, dtype=float).ravel(), np.asarray(slip, dtype=float).ravel()
-    if model != "bekker":
-        return wheel_forces(soil, radius_m, width_m, z, i, model=model, check=False,
-                            motion=np.ones(z.size)).compaction_resistance_N
-    r, b = float(radius_m), float(width_m)
-    ub, wb = _both_ends_rule()
-    out = np.empty(z.size)
-    for k in range(0, z.size, CHUNK_STATES):  # cache-sized pieces, as wheel_forces
-        piece = slice(k, k + CHUNK_STATES)
-        cos1 = 1.0 - z[piece] / r
-        theta1 = np.arccos(cos1)
-        nodes = theta1[:, None] - np.multiply.outer(theta1, 1.0 - ub)
-        sigma = _normal_stress(soil_of_states(soil, piece), r, b, None, np.cos(nodes), theta1, None, None, cos1,
-                               "bekker", i[piece])
-        out[piece] = r * b * theta1 * ((sigma * np.sin(nodes)) @ wb)
-    return out
-
-
 def _bekker_kernel(soil, r, r_shear, b, theta1, span, u, w, cos1, sin1, rho, slip, blend=None):
     """(R_c, F_t, F_n without damping, T_r) of Bekker states without skid or lateral slip: the integrals of the
     general path over the same nodes, with fewer passes over the (states x nodes) arrays.
