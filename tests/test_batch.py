@@ -102,6 +102,36 @@ def test_batched_equations_equal_aba(settled):
             np.testing.assert_allclose(ev.dy[b], expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
+@pytest.mark.parametrize("rover_name", ["juno", "rocker_bogie", "rover2d-minus-y"])
+def test_batched_equations_equal_aba_on_other_rovers(rover_name):
+    """As above on four wheels, on six with passive rocker and bogie joints, and on a wheel whose URDF axis is -y
+    (the wheel centres come from the wheels' own Jacobian columns, which needs the axis sign)."""
+    from tests.conftest import URDF_DIR
+
+    from rover_pin.model import load_rover, rover_from_urdf_bytes
+
+    if rover_name == "rover2d-minus-y":
+        text = (URDF_DIR / "rover2d.urdf").read_text()
+        assert text.count('<axis xyz="0.0 1.0 0.0"/>') == 2
+        rover = rover_from_urdf_bytes(text.replace('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0.0 -1.0 0.0"/>', 1).encode())
+        assert sorted(w.axis_sign for w in rover.wheels) == [-1, 1]
+    else:
+        rover = load_rover(URDF_DIR / f"{rover_name}.urdf")
+    terrain = Slope(5.0)
+    models = [PredictiveModel(rover, terrain, soil, trapezoid(split_weights(rover))) for soil in _soils(2, 3)]
+    q_ref = np.array([m.settle(0.0) for m in models])
+    batch = BatchModel(models)
+    rng = np.random.default_rng(5)
+    nv, nu = models[0].nv, len(models[0].independent)
+    for _ in range(3):
+        y = np.concatenate([rng.normal(0, 3e-3, (2, nv)), rng.normal(0, 0.3, (2, nu))], axis=1)
+        t = rng.uniform(0.0, 13.0, 2)
+        ev = batch.evaluate(t, q_ref, y, np.arange(2))
+        for b, model in enumerate(models):
+            expected = model.rhs(t[b], y[b], q_ref[b])
+            np.testing.assert_allclose(ev.dy[b], expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
 def test_soil_jacobian_against_finite_differences(settled):
     """The velocity block of W (soil part, chain rule) against forward differences of the whole right-hand side:
     within 2 % in norm (M, b and the Jacobians' own change are left out of W)."""

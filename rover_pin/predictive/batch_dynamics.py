@@ -100,6 +100,7 @@ class BatchModel:
                 if j:
                     self.masks[k, joint.idx_v:joint.idx_v + joint.nv] = 1.0
         self.torque_table = self._torque_table()
+        self.wheel_columns = [self.model.joints[j].idx_v for j in first.wheel_joint_ids]  # each wheel's own velocity
 
     def _torque_table(self):
         """(times, totals, weights (B, wheels)) when every member splits the same total torque T(t); else None."""
@@ -130,14 +131,14 @@ class BatchModel:
         v = u if self.identity else u @ self.G.T
         q = np.empty((count, m.nq))
         jacobians, mass, bias = np.empty((count, 6, nv)), np.empty((count, nv, nv)), np.empty((count, nv))
-        centers, com = np.empty((count, nw, 3)), np.empty((count, 3, nv))
-        for row in range(count):  # Pinocchio per member: its configuration, J^0, M, b and the wheel centres
-            q[row] = pin.integrate(m, q_ref[row], y[row, :nv])
-            pin.computeAllTerms(m, d, q[row], v[row])
+        com = np.empty((count, 3, nv))
+        integrate, terms = pin.integrate, pin.computeAllTerms
+        for row in range(count):  # Pinocchio per member: its configuration, J^0, M, b and d(v_COM)/dv
+            q[row] = q_row = integrate(m, q_ref[row], y[row, :nv])
+            terms(m, d, q_row, v[row])
             jacobians[row], mass[row], bias[row], com[row] = d.J, d.M, d.nle, d.Jcom
-            for k, j in enumerate(first.wheel_joint_ids):
-                centers[row, k] = d.oMi[j].translation
         mass = np.triu(mass) + np.swapaxes(np.triu(mass, 1), 1, 2)  # CRBA fills the upper triangle
+        centers = self._centers(jacobians)
         rows = self._rows(jacobians, centers)
         wheel_v = np.einsum("bkin,bn->bki", rows, v)
         under = wheel_terrain(first.terrain, centers[:, :, [0, 2]].reshape(-1, 2))
@@ -163,6 +164,20 @@ class BatchModel:
 
     def _soil(self, members):
         return soil_of_states(self.soil, np.asarray(members))
+
+    def _centers(self, jacobians) -> np.ndarray:
+        """The wheel centres (members, wheels, 3) [m] in the world frame, from each wheel joint's own column of J^0.
+
+        A revolute joint about the unit axis a through its origin p moves the body with omega = a and, at the world
+        origin O, v_O = omega x (O - p) = p x a: its column of J^0 is (p x a, a). A planar rover's wheel axes are
+        +-y (a = (0, a_y, 0), a_y = +-1), so p x a = (-p_z a_y, 0, p_x a_y) gives p_x and p_z (any point of the axis
+        has them; y is left 0, which the planar rows below never use, J^0_wx = J^0_wz = 0).
+        """
+        axis_y = jacobians[:, 4, self.wheel_columns]
+        centers = np.zeros(axis_y.shape + (3,))
+        centers[..., 0] = jacobians[:, 2, self.wheel_columns] / axis_y
+        centers[..., 2] = -jacobians[:, 0, self.wheel_columns] / axis_y
+        return centers
 
     def _rows(self, jacobians, centers) -> np.ndarray:
         """L_k (members, wheels, 3, nv) from J^0 (members, 6, nv) and the centres (members, wheels, 3)."""
