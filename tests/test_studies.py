@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from rover_pin.cli import run_study_command
-from rover_pin.studies.engine import Cache, execute, run_point
+from rover_pin.studies.engine import run_point
+from rover_pin.studies.execution import Cache, execute
 from rover_pin.studies.paper import alpha_tasks, juno_study
 from rover_pin.terramechanics import load_soil
 from tests.conftest import URDF_DIR
@@ -115,12 +116,29 @@ def test_resume_after_an_interruption(tmp_path):
     assert resumed == [1.5] and again == results  # a rerun with the same inputs reuses every point
 
 
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_progress_moves_while_a_lockstep_batch_runs(monkeypatch, jobs):
+    """A batch of points reports its members' progress as it runs (in this process, or from the pool's workers
+    through their queue), not only when it ends; the count never goes back and ends at the number of points."""
+    from rover_pin.studies import execution
+
+    monkeypatch.setattr(execution, "PROGRESS_S", 0.0)  # (this process only; the pool's workers keep theirs)
+    tasks = _tasks() * 2  # six points that batch together (the same rover, drive kind and duration)
+    seen = []
+    results = execute(tasks, jobs=jobs, progress=lambda done, total: seen.append((done, total)))
+    assert all(total == len(tasks) for _, total in seen) and seen[-1][0] == len(tasks)
+    assert [d for d, _ in seen] == sorted(d for d, _ in seen)
+    if jobs == 1:  # one batch of six: the count moves before it ends
+        assert any(0 < d < len(tasks) for d, _ in seen)
+    assert [r["alpha"] for r in results] == [0.5, 1.0, 1.5] * 2
+
+
 def test_dask_local_cluster_gives_the_same_numbers():
     distributed = pytest.importorskip("distributed")
     tasks = _tasks()[:2]
-    local = execute(tasks, jobs=1)
+    local = execute(tasks, jobs=2)  # the same batches as the Dask run's (a lockstep batch and a single run agree
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        remote = execute(tasks, scheduler=cluster.scheduler_address)
+        remote = execute(tasks, jobs=2, scheduler=cluster.scheduler_address)  # to the tolerance, not bitwise)
     for a, b in zip(local, remote):
         assert a["accel_m_s2"] == b["accel_m_s2"]
         assert [w["slip"] for w in a["wheels"]] == [w["slip"] for w in b["wheels"]]

@@ -212,8 +212,8 @@ class _Stepper:
                 except np.linalg.LinAlgError as e:  # an exactly singular W or mass matrix: no member can go on
                     raise SimulationError(f"the batched integrator met a singular matrix ({e}); run the members "
                                           "one by one (run_simulation)", float(np.min(self.t[self.alive]))) from e
-            if progress is not None:
-                progress(float(np.min(self.t[self.alive])) / self.duration if self.alive.any() else 1.0)
+            if progress is not None:  # the members' simulated time (a finished or failed member counts whole)
+                progress(float(np.mean(np.where(self.alive, np.minimum(self.t / self.duration, 1.0), 1.0))))
 
     def _step(self, rows) -> None:
         t, y, q_ref = self.t[rows], self.y[rows], self.q_ref[rows]

@@ -1,20 +1,20 @@
-"""Study execution: one picklable point runner, an on-disk cache of finished points, local processes or Dask.
+"""Study points: one picklable point runner, and the batched runner of points that share a rover and set-up.
 
 A *task* is a JSON-serialisable dict (URDF text, soil, terrain, drive, duration, parameters). Its cache key is the
 SHA-256 of the task and rover-pin's version, so a rerun with the same inputs reuses finished points and an
 interrupted study resumes where it stopped. A point that fails (a wheel sinks, an invalid model) is returned as
-``{"failed": true, "reason": ...}``; it does not abort the study.
+``{"failed": true, "reason": ...}``; it does not abort the study. :mod:`.execution` runs many tasks (cache, local
+processes or Dask).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
-from pathlib import Path
+from functools import partial
 
 from .. import __version__
-from ..errors import InputError, OptionError, RoverPinError
+from ..errors import RoverPinError
 
 
 RESULT_KEYS = ("wheels", "accel_m_s2", "speed_mean_m_s", "window_s", "integration_wall_s", "failed", "reason",
@@ -107,8 +107,11 @@ def _batch_key(task: dict):
             task.get("rate_hz", 25.0))
 
 
-def run_points_batched(tasks: list) -> list:
-    """:func:`run_point` for every task, the points that share a rover and set-up advanced together in lockstep."""
+def run_points_batched(tasks: list, progress=None) -> list:
+    """:func:`run_point` for every task, the points that share a rover and set-up advanced together in lockstep.
+
+    ``progress``, if given, is called with the fraction of these points done [0, 1] (a batch's part by the simulated
+    time of its members, :func:`rover_pin.predictive.batch.run_models`)."""
     from ..predictive.batch import run_models
     from ..terrain import Slope
 
@@ -116,16 +119,26 @@ def run_points_batched(tasks: list) -> list:
     groups: dict = {}
     for k, task in enumerate(tasks):
         groups.setdefault(_batch_key(task), []).append(k)
+    done = 0
+
+    def report(members: int, fraction: float) -> None:
+        if progress is not None:
+            progress((done + fraction * members) / len(tasks))
+
     for key, members in groups.items():
         if key is None or len(members) == 1:
             for k in members:
                 results[k] = run_point(tasks[k])
+                done += 1
+                report(0, 0.0)
             continue
+        runs = None
         try:
             rover = _point_rover(tasks[members[0]])
         except RoverPinError as e:
             for k in members:
                 results[k] = {**tasks[k]["param"], "failed": True, "reason": str(e)}
+            done += len(members)
             continue
         terrain, models, ready = Slope(key[1]), [], []
         for k in members:
@@ -134,125 +147,13 @@ def run_points_batched(tasks: list) -> list:
                 ready.append(k)
             except RoverPinError as e:
                 results[k] = {**tasks[k]["param"], "failed": True, "reason": str(e)}
-        if not models:
-            continue
-        try:
-            runs = run_models(models, key[3], rate_hz=key[4])
-        except RoverPinError:  # a set-up the batch does not take: one by one
-            runs = None
+        if models:
+            try:
+                runs = run_models(models, key[3], rate_hz=key[4], progress=partial(report, len(members)))
+            except RoverPinError:  # a set-up the batch does not take: one by one
+                runs = None
         for i, k in enumerate(ready):
             results[k] = run_point(tasks[k]) if runs is None else _point_result(tasks[k], runs[i], models[i])
+        done += len(members)
+        report(0, 0.0)
     return results
-
-
-class Cache:
-    """Finished points on disk, one JSON file per task key (written atomically)."""
-
-    def __init__(self, folder):
-        self.folder = Path(folder) if folder else None
-        if self.folder is not None:
-            self.folder.mkdir(parents=True, exist_ok=True)
-
-    def get(self, task: dict):
-        if self.folder is None:
-            return None
-        path = self.folder / f"{task_key(task)}.json"
-        try:
-            return json.loads(path.read_text())
-        except (OSError, ValueError):
-            return None
-
-    def put(self, task: dict, result: dict) -> None:
-        if self.folder is None:
-            return
-        from ..io import atomic_write_text
-
-        atomic_write_text(self.folder / f"{task_key(task)}.json", json.dumps(result))
-
-
-def execute(tasks: list[dict], jobs: int | None = None, scheduler: str | None = None, cache: Cache | None = None,
-            progress=None, runner=run_point) -> list[dict]:
-    """Run tasks (cached ones are reused), on local processes or a Dask scheduler; results in task order."""
-    cache = cache or Cache(None)
-    results: list = [cache.get(t) for t in tasks]
-    todo = [k for k, r in enumerate(results) if r is None]
-    done = len(tasks) - len(todo)
-    if progress:
-        progress(done, len(tasks))
-    if not todo:
-        return results
-
-    def finish(k, result):
-        nonlocal done
-        results[k] = result
-        cache.put(tasks[k], result)
-        done += 1
-        if progress:
-            progress(done, len(tasks))
-
-    jobs = max(1, jobs or os.cpu_count() or 1)
-    batches = _batches(todo, jobs)
-    if scheduler:
-        client = _dask_client(scheduler)
-        try:  # each Dask task is a batch of points (many samples per task, not one run per task)
-            futures = client.map(run_batch, [[tasks[k] for k in batch] for batch in batches],
-                                 [runner] * len(batches), pure=False)
-            index = {f.key: batch for f, batch in zip(futures, batches)}
-            from distributed import as_completed
-
-            for future in as_completed(futures):
-                for k, result in zip(index[future.key], future.result()):
-                    finish(k, result)
-        finally:
-            client.close()
-        return results
-    if jobs == 1 or len(todo) == 1:
-        for batch in batches:
-            for k, result in zip(batch, run_batch([tasks[k] for k in batch], runner)):
-                finish(k, result)
-        return results
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
-    with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=context) as pool:
-        futures = {pool.submit(run_batch, [tasks[k] for k in batch], runner): batch for batch in batches}
-        for future in as_completed(futures):
-            for k, result in zip(futures[future], future.result()):
-                finish(k, result)
-    return results
-
-
-BATCHES_PER_WORKER = 2
-"""Batches per worker: enough to balance uneven points and to report progress as batches end, few enough that each
-lockstep batch is large (its cost per point falls as it grows: 77 ms per Monte Carlo point with 250 points, 61 ms
-with 1000, on one core)."""
-
-MAX_BATCH = 500
-"""Most points per batch."""
-
-
-def _batches(todo: list, jobs: int) -> list[list[int]]:
-    """The task indices cut into consecutive batches, about BATCHES_PER_WORKER per worker (at most MAX_BATCH)."""
-    size = max(1, min(MAX_BATCH, -(-len(todo) // (jobs * BATCHES_PER_WORKER))))
-    return [todo[k:k + size] for k in range(0, len(todo), size)]
-
-
-def run_batch(tasks: list, runner=run_point) -> list:
-    """Run a batch of points in this process (one task of the pool or of Dask): study points together in lockstep
-    (:func:`run_points_batched`), any other runner one after the other."""
-    if runner is run_point:
-        return run_points_batched(tasks)
-    return [runner(task) for task in tasks]
-
-
-def _dask_client(address: str):
-    try:
-        from distributed import Client
-    except ImportError as e:
-        raise OptionError("scheduler", address, "needs dask.distributed: pip install 'rover-pin[dask]'") from e
-    try:
-        return Client(address, timeout=10)
-    except (OSError, TimeoutError, ValueError) as e:
-        raise InputError(f"cannot reach the Dask scheduler at {address} ({type(e).__name__}); start one with "
-                         "'dask scheduler' or check the address") from e

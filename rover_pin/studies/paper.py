@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InputError, OptionError
 from ..model import rover_from_urdf_bytes
-from .engine import Cache, execute
+from .execution import Cache, execute
 from .params import with_chassis_com_shift, with_wheel_radius
 
 FIELDS = ("n", "c_Pa", "phi_deg", "kc_N_m_n1", "kphi_N_m_n2", "K_m")
