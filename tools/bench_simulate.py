@@ -66,17 +66,27 @@ def quad_wheel_forces(soil, r, b, sinkage_m, slip, sinkage_rate_m_s=0.0, model="
     return WheelForces(out[0], out[1], np.zeros(z.size), out[2], out[3], out[4], out[5])
 
 
-def simulate(duration_s, forces=None):
+def quad_blended_forces(soil, r, b, sinkage_m, slip, sinkage_rate_m_s, damping_Ns_m, blend):
+    """The contact near rest by adaptive quadrature (the reference of rest_contact.blended_bekker_forces): F_t,
+    F_n, T_r of the contact blended toward rest, R_c of the travelling contact."""
+    blended = quad_wheel_forces(soil, r, b, sinkage_m, slip, sinkage_rate_m_s, damping_Ns_m=damping_Ns_m,
+                                motion=blend)
+    travelling = quad_wheel_forces(soil, r, b, sinkage_m, slip, np.zeros(np.size(sinkage_m)))
+    return blended.traction_N, travelling.compaction_resistance_N, blended.normal_N, blended.resisting_torque_Nm
+
+
+def simulate(duration_s, reference=False):
+    """rover2d's manoeuvre; ``reference``: every soil force by adaptive quadrature (both of rover-pin's paths)."""
     rover = load_rover(ROOT / "urdf" / "rover2d.urdf")
-    original = dynamics.wheel_forces
-    if forces is not None:
-        dynamics.wheel_forces = forces
+    originals = dynamics.wheel_forces, dynamics.blended_bekker_forces
+    if reference:
+        dynamics.wheel_forces, dynamics.blended_bekker_forces = quad_wheel_forces, quad_blended_forces
     try:
         model = dynamics.PredictiveModel(rover, Slope(0.0), load_soil("paper-table1"),
                                          trapezoid(split_weights(rover)))
         run = run_simulation(model, duration_s)
     finally:
-        dynamics.wheel_forces = original
+        dynamics.wheel_forces, dynamics.blended_bekker_forces = originals
     return run, model
 
 
@@ -102,7 +112,7 @@ def main():
     factor = best.t[-1] / best.integration_wall_s
     print(f"rover-pin:  13.0 s simulated in {best.integration_wall_s:.3f} s ({best.rhs_calls} right-hand sides), "
           f"real-time factor {factor:.1f}, mean acceleration {summary['accel_mean_m_s2']:.6f} m/s^2")
-    ref, _ = simulate(args.reference_duration, forces=quad_wheel_forces)
+    ref, _ = simulate(args.reference_duration, reference=True)
     ref_factor = ref.t[-1] / ref.integration_wall_s
     ours_short, _ = simulate(args.reference_duration)
     difference = np.abs(ref.forward_speed_m_s - ours_short.forward_speed_m_s).max()

@@ -25,7 +25,8 @@ from functools import lru_cache
 import numpy as np
 
 from .soil_columns import soil_of_states
-from .wheel import CHUNK_STATES, _both_ends_rule, _col, _normal_stress, _tan_phi, speed_ratio
+from .wheel import (CHUNK_STATES, SERIES_MIN_STATES, _both_ends_rule, _col, _normal_stress, _tan_phi,
+                    speed_ratio)
 
 PIECE_STATES = CHUNK_STATES // 2
 """States per piece, so that each (states x nodes) temporary stays in cache and below glibc's mmap threshold (as
@@ -62,21 +63,30 @@ def _piece(soil, r, b, z, i, s):
     theta1 = np.arccos(cos1)
     sin1 = np.sin(theta1)
     span = theta1 * (2.0 - s)  # theta_1 - theta_2 with theta_2 = -(1 - s) theta_1
+    offsets = np.multiply.outer(span, 1.0 - ub)  # theta_1 - theta of the blended nodes
+    few = z.size < SERIES_MIN_STATES  # a few states: cos and sin directly (fewer calls than the series)
     blended, travelling = _series_coefficients()
     # travelling contact, nodes theta = theta_1 u_k over [0, theta_1]: R_c only
-    cos_t, sin_t = _series(theta1, travelling)
+    if few:
+        nodes = np.multiply.outer(theta1, ub)
+        cos_t, sin_t = np.cos(nodes), np.sin(nodes)
+    else:
+        cos_t, sin_t = _series(theta1, travelling)
     sigma = _normal_stress(soil, r, b, None, cos_t, theta1, None, None, cos1, "bekker", i)
     sigma *= sin_t
     rc = r * b * theta1 * (sigma @ wb)
     # blended contact, nodes theta = theta_1 - span v_k (v = 1 - u) over [theta_2, theta_1]: by the angle difference
-    cos_v, sin_v = _series(span, blended)
-    cos_t = cos1[:, None] * cos_v
-    cos_t += sin1[:, None] * sin_v
-    sin_t = sin1[:, None] * cos_v
-    sin_v *= cos1[:, None]
-    sin_t -= sin_v
+    if few:
+        nodes = theta1[:, None] - offsets
+        cos_t, sin_t = np.cos(nodes), np.sin(nodes)
+    else:
+        cos_v, sin_v = _series(span, blended)
+        cos_t = cos1[:, None] * cos_v
+        cos_t += sin1[:, None] * sin_v
+        sin_t = sin1[:, None] * cos_v
+        sin_v *= cos1[:, None]
+        sin_t -= sin_v
     sigma = _normal_stress(soil, r, b, None, cos_t, theta1, None, None, cos1, "bekker", i)
-    offsets = np.multiply.outer(span, 1.0 - ub)  # theta_1 - theta of the blended nodes
     # x = -s j / K with j / r = (theta_1 - theta) - rho (sin theta_1 - sin theta); then
     # sign(x) expm1(-|x|) = (1 - exp(-s |j| / K)) sign(j), and tau = (c + sigma tan phi) times that
     rho = speed_ratio(i)
