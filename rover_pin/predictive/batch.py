@@ -190,7 +190,8 @@ class _Stepper:
         self.just_rejected = np.zeros(size, dtype=bool)
         self.budget = 20_000 + MAX_RHS_CALLS_PER_SIMULATED_S * duration_s
         self.steps, self.rejected, self.calls = (np.zeros(len(models), dtype=int) for _ in range(3))
-        self.records = {b: [] for b in running}
+        self.blocks: list = []  # recorded samples, one block per _record call: (members, arrays in NAMES order)
+        self.assembled: dict | None = None
         self.failure = {b: "" for b in running}
         self.alive = np.ones(size, dtype=bool)
         rows = np.arange(size)
@@ -295,20 +296,25 @@ class _Stepper:
         self._record(rows, ts, self._evaluate(ts, self.q_ref[rows], ys, rows))
 
     def _record(self, rows, ts, ev) -> None:
-        """Store the samples (rows may repeat, in time order) and check each for failure (the single run's checks)."""
-        speed = self._forward_speed(ev)
-        torque = self.batch.drive_torques(ts, rows)[:, self.batch.first.wheel_v]
-        failing = self._failing(ev)
-        for k, row in enumerate(rows):
-            if not self.alive[row]:
+        """Store the samples (rows may repeat, in time order) and check each for failure (the single run's checks):
+        a member's failing sample is its last."""
+        keep = self.alive[rows].copy()
+        for k in np.flatnonzero(self._failing(ev) & keep):
+            row = rows[k]
+            if not self.alive[row]:  # it failed at an earlier sample of this call
                 continue
             b, t = self.index[row], float(ts[k])
-            sample = (t, ev.q[k], ev.v[k], *(getattr(ev.state, name)[k] for name in SERIES), torque[k], speed[k])
-            self.records[b].append(sample)
-            if failing[k]:  # the single run's check names the reason
-                one = {"q": ev.q[k][None], "v": ev.v[k][None], "sinkage_m": ev.state.sinkage_m[k][None]}
-                _, reason, wheel = _failure(self.models[b], one, [t])
-                self._fail(row, SimulationError(reason, t, wheel).args[0])
+            one = {"q": ev.q[k][None], "v": ev.v[k][None], "sinkage_m": ev.state.sinkage_m[k][None]}
+            _, reason, wheel = _failure(self.models[b], one, [t])  # the single run's check names the reason
+            self._fail(row, SimulationError(reason, t, wheel).args[0])
+            keep[(rows == row) & (np.arange(rows.size) > k)] = False
+        if not keep.any():
+            return
+        torque = self.batch.drive_torques(ts[keep], rows[keep])[:, self.batch.first.wheel_v]
+        arrays = (ts[keep], ev.q[keep], ev.v[keep], *(getattr(ev.state, name)[keep] for name in SERIES), torque,
+                  self._forward_speed(ev)[keep])
+        self.blocks.append((self.index[rows[keep]], arrays))
+        self.assembled = None
 
     def _failing(self, ev) -> np.ndarray:
         """Per evaluated state: does it fail the single run's checks (:func:`.simulate._failure`: a wheel sunk to
@@ -333,13 +339,20 @@ class _Stepper:
 
     def series(self, b) -> tuple[dict, str]:
         """The member's samples as run_simulation's series, and its failure message ('' if none)."""
-        records = self.records[b]
-        if not records:
+        if self.assembled is None:  # every block at once, split by member (a stable sort keeps time order)
+            members = np.concatenate([block[0] for block in self.blocks])
+            order = np.argsort(members, kind="stable")
+            starts = np.searchsorted(members[order], np.arange(len(self.models) + 1))
+            columns = [np.concatenate([block[1][k] for block in self.blocks])[order] for k in range(len(NAMES))]
+            self.assembled = {"starts": starts, "columns": columns}
+        lo, hi = self.assembled["starts"][b], self.assembled["starts"][b + 1]
+        if hi == lo:
             return _empty(self.models[b]), self.failure[b]
-        names = ("t", "q", "v", *SERIES, "drive_torque_Nm", "forward_speed_m_s")
-        return {name: np.array([r[k] for r in records]) for k, name in enumerate(names)}, self.failure[b]
+        return {name: column[lo:hi] for name, column in zip(NAMES, self.assembled["columns"])}, self.failure[b]
 
 
+NAMES = ("t", "q", "v", *SERIES, "drive_torque_Nm", "forward_speed_m_s")
+"""The recorded series, in the order of a block's arrays."""
 JACOBIAN_AGE = 1
 """Accepted steps between two computations of W. A W-method keeps its order with an older W, but on the Monte Carlo
 soils W at every step was fastest: 72 ms per member against 74, 77 and 87 with W kept for 2, 3 and 5 steps (fewer

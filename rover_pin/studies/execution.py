@@ -22,7 +22,8 @@ BATCHES_PER_WORKER = 1
 batch of 1000 per worker against 41 s with two of 500 (the slowest members' tails)."""
 
 MAX_BATCH = 1000
-"""Most points per lockstep batch (their series stay in memory until the batch ends: about 0.1 MB a point)."""
+"""Most points per lockstep batch. Their series stay in memory until the batch ends: a worker running 1000 Monte
+Carlo points peaks at 0.45 GB resident (0.22 GB with 100)."""
 
 ALONE_BATCHES_PER_WORKER = 4
 """Batches per worker for the points that run one by one (speed drives): small enough to balance the workers."""
