@@ -219,13 +219,13 @@ def test_a_split_that_couplings_make_pointless_says_so(juno, rover2d, cli):
 
 def test_alpha_studies_on_three_axles_are_refused_before_running(tmp_path, monkeypatch):
     from rover_pin.errors import InputError
-    from rover_pin.studies import engine
+    from rover_pin.studies import paper
     from rover_pin.studies.command import run_study_command
 
     def no_run(*args, **kwargs):
         raise AssertionError("the study ran points before refusing")
 
-    monkeypatch.setattr(engine, "execute", no_run)
+    monkeypatch.setattr(paper, "execute", no_run)  # the name the studies call (engine's was never called)
     urdf = tmp_path / "three.urdf"
     urdf.write_bytes(three_axle_rover())
     for kind in ("soil", "alpha", "radius"):
