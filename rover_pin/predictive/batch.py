@@ -271,6 +271,8 @@ class _Stepper:
 
     def series(self, b) -> tuple[dict, str]:
         """The member's samples as run_simulation's series, and its failure message ('' if none)."""
+        if not self.blocks:
+            return _empty(self.models[b]), self.failure[b]
         if self.assembled is None:  # every block at once, split by member (a stable sort keeps time order)
             members = np.concatenate([block[0] for block in self.blocks])
             order = np.argsort(members, kind="stable")
