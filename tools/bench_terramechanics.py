@@ -34,7 +34,9 @@ def quad_state(soil, r, b, z, i, model="bekker"):
     return np.array([rc, ft, fn, r * tr]) * r * b
 
 
-def timed(label, function, count, repeat=3):
+def timed(label, function, count, repeat=7):
+    """Rate [states/s] of the best of ``repeat`` runs: the machine's noise only ever slows a run down (on this VM a
+    run now and then takes 1.5 times as long)."""
     best = min(_time(function) for _ in range(repeat))
     print(f"{label:<55s} {count / best:>12,.0f} states/s")
     return count / best
