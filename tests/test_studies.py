@@ -139,6 +139,16 @@ def test_dask_local_cluster_gives_the_same_numbers():
     local = execute(tasks, jobs=2)  # the same batches as the Dask run's (a lockstep batch and a single run agree
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         remote = execute(tasks, jobs=2, scheduler=cluster.scheduler_address)  # to the tolerance, not bitwise)
+        from rover_pin.studies import execution
+
+        cut = []
+        original = execution._batches
+        execution._batches = lambda *args, **kwargs: cut.append(args[2]) or original(*args, **kwargs)
+        try:  # without jobs, the batches are cut for the cluster's one thread, not for this machine's cores
+            execute(tasks, scheduler=cluster.scheduler_address)
+        finally:
+            execution._batches = original
+        assert cut == [1]
     for a, b in zip(local, remote):
         assert a["accel_m_s2"] == b["accel_m_s2"]
         assert [w["slip"] for w in a["wheels"]] == [w["slip"] for w in b["wheels"]]

@@ -116,9 +116,11 @@ def _study_options(q, kind: str) -> None:
         q.add_argument("--duration", type=positive_float, default=None, metavar="S", help=(
             "simulated time per point [s] (default 8 s)" if kind == "traverse" else
             "simulated time per point [s] (default: the paper's 13 s manoeuvre)"))
-        q.add_argument("--jobs", type=positive_int, default=None, help="local worker processes (default: all cores)")
+        q.add_argument("--jobs", type=positive_int, default=None, help="local worker processes (default: all "
+                       "cores); with --scheduler, the workers the points are cut into batches for (default: the "
+                       "cluster's threads)")
         q.add_argument("--scheduler", metavar="ADDRESS", help="run the points on a Dask scheduler "
-                       "(dask.distributed), e.g. tcp://10.0.0.5:8786")
+                       "(dask.distributed), e.g. tcp://10.0.0.5:8786; each Dask task is a batch of points")
         q.add_argument("--cache", metavar="DIR", default=None, help="cache of finished points (default OUT/cache)")
     q.add_argument("--out", metavar="DIR", default=f"study-{kind}", help="output folder")
     q.add_argument("--json", action="store_true", help="print the study's JSON contract instead of a table")

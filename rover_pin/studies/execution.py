@@ -86,10 +86,10 @@ def execute(tasks: list[dict], jobs: int | None = None, scheduler: str | None = 
     report()
     if not todo:
         return results
+    if scheduler:
+        return _on_dask(scheduler, tasks, todo, jobs, runner, finish, results)
     jobs = max(1, jobs or os.cpu_count() or 1)
     batches = _batches(tasks, todo, jobs, batched=runner is run_point)
-    if scheduler:
-        return _on_dask(scheduler, tasks, batches, runner, finish, results)
     if jobs == 1 or len(todo) == 1:
         for n, batch in enumerate(batches):
             running[n] = (len(batch), 0.0)
@@ -193,10 +193,13 @@ class _Throttled:
             self.callback(fraction)
 
 
-def _on_dask(scheduler: str, tasks: list, batches: list, runner, finish, results: list) -> list:
-    """The batches as Dask tasks (many points per task, not one run per task); each reports as it ends."""
+def _on_dask(scheduler: str, tasks: list, todo: list, jobs: int | None, runner, finish, results: list) -> list:
+    """The points as Dask tasks, each a batch of many points (not one run per task), cut for ``jobs`` workers (by
+    default the cluster's threads, not this machine's cores); each batch reports as it ends."""
     client = _dask_client(scheduler)
     try:
+        jobs = max(1, jobs or sum(client.nthreads().values()))
+        batches = _batches(tasks, todo, jobs, batched=runner is run_point)
         futures = client.map(run_batch, [[tasks[k] for k in batch] for batch in batches], [runner] * len(batches),
                              pure=False)
         index = {f.key: batch for f, batch in zip(futures, batches)}
