@@ -196,6 +196,60 @@ def test_a_failing_member_leaves_the_batch_with_its_reason(batch_and_single):
     assert all(r.rhs_calls > 4 * r.extras["batch"]["steps"] for r in runs)  # three stages and the new state per step
 
 
+def _speed_members(rover, terrain):
+    """Three soils under speed drives (0.5 and 0.8 rad/s, one with a 30 N drawbar), settled, with their batch."""
+    from rover_pin.predictive.drive import SpeedDrive
+
+    drives = [SpeedDrive(0.5), SpeedDrive(0.8, drawbar_N=30.0), SpeedDrive(0.5, drawbar_N=30.0)]
+    return [PredictiveModel(rover, terrain, soil, drive) for soil, drive in zip(_soils(3, 13), drives)]
+
+
+@pytest.mark.parametrize("rover_name", ["rover2d", "rocker_bogie"])
+def test_batched_equations_with_speed_drives_equal_rnea(rover_name):
+    """Prescribed wheel speeds and a drawbar: the batch's G^T M G du/dt = G^T (-b + L^T phi + f_D - M dg/dt) equals
+    the single model's (RNEA with the soil and drawbar wrenches), and its motor torques equal motor_torques, at
+    random states during the speed ramp and after it."""
+    from tests.conftest import URDF_DIR
+
+    from rover_pin.model import load_rover
+
+    rover = load_rover(URDF_DIR / f"{rover_name}.urdf")
+    models = _speed_members(rover, Slope(5.0))
+    q_ref = np.array([m.settle(0.0) for m in models])
+    batch = BatchModel(models)
+    rng = np.random.default_rng(17)
+    nv, nu = models[0].nv, len(models[0].independent)
+    for t in (np.array([0.5, 1.4, 1.7]), np.array([2.5, 6.0, 1.2])):  # before, on and after the ramp (1 s to 2 s)
+        y = np.concatenate([rng.normal(0, 3e-3, (3, nv)), rng.normal(0, 0.3, (3, nu))], axis=1)
+        ev = batch.evaluate(t, q_ref, y, np.arange(3))
+        for b, model in enumerate(models):
+            expected = model.rhs(t[b], y[b], q_ref[b])
+            np.testing.assert_allclose(ev.dy[b], expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+            q = model.configuration(q_ref[b], y[b, :nv])
+            a, state, v = model.acceleration(t[b], q, y[b, nv:])
+            torques = model.motor_torques(t[b], q, v, a, state)
+            np.testing.assert_allclose(ev.motor_torques_Nm[b], torques, rtol=1e-9, atol=1e-9 * np.abs(torques).max())
+
+
+def test_batched_speed_drive_runs_agree_with_single_runs(rover2d):
+    """Speed drives (one with a drawbar) batched and one by one: mean slips, sinkages and motor torques over the
+    window, and the forward speed, to the runs' tolerances."""
+    terrain = Slope(0.0)
+    models = _speed_members(rover2d, terrain)
+    runs = simulate_batch(rover2d, terrain, [m.soil for m in models], [m.drive for m in models], 8.0, rate_hz=25.0)
+    for run, model in zip(runs, models):
+        single = run_simulation(PredictiveModel(rover2d, terrain, model.soil, model.drive), 8.0, rate_hz=25.0)
+        assert not run.partial and not single.partial
+        ours, theirs = summarize(run, model, observative=False), summarize(single, model, observative=False)
+        for a, b in zip(ours["wheels"], theirs["wheels"]):
+            assert a["slip_mean"] == pytest.approx(b["slip_mean"], rel=1e-3, abs=1e-4)
+            assert a["sinkage_mean_m"] == pytest.approx(b["sinkage_mean_m"], rel=1e-3, abs=1e-5)
+        late = run.t > 3.0
+        np.testing.assert_allclose(run.drive_torque_Nm[late], single.drive_torque_Nm[late], rtol=2e-3,
+                                   atol=2e-3 * np.abs(single.drive_torque_Nm).max())
+        np.testing.assert_allclose(run.forward_speed_m_s, single.forward_speed_m_s, rtol=0, atol=2e-3)
+
+
 def test_batched_settling_finds_the_single_runs_rest(rover2d):
     """Newton over all members at once reaches the configuration the single run's least squares finds, on a slope,
     and an unloadable soil fails in both with the single run's reason."""

@@ -53,7 +53,7 @@ def simulate_batch(rover, terrain, soils, drives, duration_s: float, model: str 
         rover: The planar :class:`~rover_pin.model.Rover`.
         terrain: The terrain.
         soils: B soils.
-        drives: A :class:`~.drive.TorqueDrive`, or B of them.
+        drives: A :class:`~.drive.TorqueDrive` or :class:`~.drive.SpeedDrive`, or B of them (of one kind).
         duration_s: Simulated time [s].
         model: Terramechanics model, "bekker" or "wong-reece".
         damping_ratio: As :class:`~.dynamics.PredictiveModel`.
@@ -242,9 +242,8 @@ class _Stepper:
             keep[(rows == row) & (np.arange(rows.size) > k)] = False
         if not keep.any():
             return
-        torque = self.batch.drive_torques(ts[keep], rows[keep])[:, self.batch.first.wheel_v]
-        arrays = (ts[keep], ev.q[keep], ev.v[keep], *(getattr(ev.state, name)[keep] for name in SERIES), torque,
-                  self._forward_speed(ev)[keep])
+        arrays = (ts[keep], ev.q[keep], ev.v[keep], *(getattr(ev.state, name)[keep] for name in SERIES),
+                  ev.motor_torques_Nm[keep], self._forward_speed(ev)[keep])
         self.blocks.append((self.index[rows[keep]], arrays))
         self.assembled = None
 

@@ -1,9 +1,10 @@
 """The right-hand sides of many predictive runs of one planar rover in one evaluation, and their Jacobian.
 
-Member b is its own :class:`~.dynamics.PredictiveModel` (its soil, torque drive and damping; the rover, terrain and
-terramechanics model shared). Each member's equations of motion, in the world frame (x forward, z up, pitch about +y):
+Member b is its own :class:`~.dynamics.PredictiveModel` (its soil, drive and damping; the rover, terrain,
+terramechanics model and kind of drive shared). Each member's equations of motion, in the world frame (x forward, z
+up, pitch about +y):
 
-    M(q) dv/dt = tau(t) - b(q, v) + sum_k L_k(q)^T phi_k,
+    M(q) dv/dt = tau(t) - b(q, v) + sum_k L_k(q)^T phi_k + f_D,
 
 with L_k = [J_x; J_z; J_wy] (3 x nv) the rows that map v to wheel k's centre velocity (x, z) [m/s] and to its angular
 velocity about world +y [rad/s], and phi_k = (f_x, f_z [N], tau_y [N·m]) the soil's force at the centre and its torque
@@ -13,10 +14,14 @@ wheel body at the world origin O; at the centre C, v_C = v_O + omega x C, so
 
     J_x = J^0_vx + C_z J^0_wy - C_y J^0_wz,    J_z = J^0_vz + C_y J^0_wx - C_x J^0_wy,    J_wy = J^0_wy,
 
-and by virtual work the same rows map phi_k to generalized forces. With couplings (``<mimic>``), v = G u and
-G^T M G du/dt = G^T (tau - b + sum_k L_k^T phi_k). This is the model of :class:`.dynamics.PredictiveModel` (ABA with
-the soil wrenches) computed a second way, from M (CRBA), b and the Jacobians; ``tests/test_batch.py`` checks that
-both give the same accelerations.
+and by virtual work the same rows map phi_k to generalized forces. With couplings (``<mimic>``) or prescribed wheel
+speeds (a speed drive), v = G u + g(t) and G^T M G du/dt = G^T (tau - b + sum_k L_k^T phi_k + f_D - M dg/dt). A
+torque drive gives tau (on the wheel joints); a speed drive gives g(t) (:meth:`.drive.SpeedDrive.omega` on the
+wheel joints, tau = 0 there: its motor torques are what holds the speeds, M a + b - sum_k L_k^T phi_k - f_D on the
+wheel joints, with a = G du/dt + dg/dt) and the drawbar f_D = J_R^T (-D, 0, 0), the horizontal load D [N] pulling
+the chassis root's origin R backward (J_R the rows of R's world velocity). This is the model of
+:class:`.dynamics.PredictiveModel` (ABA or RNEA with the soil wrenches) computed a second way, from M (CRBA), b and
+the Jacobians; ``tests/test_batch.py`` checks that both give the same accelerations.
 
 Jacobian (for the W-method of :mod:`.batch`). The stiffness sits in the soil forces: the vertical soil mode, and the
 slip at low speed. With s_k = (z, v_t, v_n, omega_y) wheel k's soil inputs (sinkage z = r - d [m], v_t = t · v_C,
@@ -38,7 +43,7 @@ import numpy as np
 from ..contact import wheel_terrain
 from ..errors import OptionError
 from ..terramechanics.soil_columns import soil_columns, soil_of_states
-from .drive import TorqueDrive
+from .drive import SpeedDrive, TorqueDrive
 from .dynamics import PredictiveModel, WheelSoilState, planar_soil_forces
 
 SOIL_STEPS = (1e-7, 1e-6, float("nan"), 1e-5)
@@ -51,8 +56,10 @@ class BatchEvaluation:
 
     ``dy`` is dy/dt for y = [dq, u]; ``q``, ``v`` the configurations and joint velocities; ``state`` the soil state
     of every wheel (a :class:`.dynamics.WheelSoilState` of (members, wheels) arrays); ``rows`` the L_k (members,
-    wheels, 3, nv); ``mass_inverse`` (G^T M G)^-1; ``soil_inputs`` the s_k (members, wheels, 4); ``com_jacobian`` d(v_COM)/dv
-    (members, 3, nv) in the world frame.
+    wheels, 3, nv); ``mass_inverse`` (G^T M G)^-1; ``soil_inputs`` the s_k (members, wheels, 4); ``com_jacobian``
+    d(v_COM)/dv (members, 3, nv) in the world frame; ``motor_torques_Nm`` (members, wheels) each wheel's drive torque
+    about its URDF axis [N·m], given (torque drive) or realised (speed drive), as
+    :meth:`.dynamics.PredictiveModel.motor_torques`.
     """
 
     members: np.ndarray
@@ -64,6 +71,7 @@ class BatchEvaluation:
     mass_inverse: np.ndarray
     soil_inputs: np.ndarray
     com_jacobian: np.ndarray
+    motor_torques_Nm: np.ndarray
 
 
 class BatchModel:
@@ -72,16 +80,20 @@ class BatchModel:
 
     Raises:
         OptionError: Members of different rovers, terrains or terramechanics models, a 3-D member, a drive other
-            than a torque drive, or soils that cannot share columns.
+            than a torque or speed drive, torque and speed drives in one batch, or soils that cannot share columns.
     """
 
     def __init__(self, models: list[PredictiveModel]):
         import pinocchio as pin
 
         first = models[0]
+        self.speed = isinstance(first.drive, SpeedDrive)
         for m in models:
-            if m.spatial or not isinstance(m.drive, TorqueDrive) or len(m.prescribed):
-                raise OptionError("models", type(m).__name__, "a batch takes planar models with a torque drive")
+            if m.spatial or not isinstance(m.drive, (TorqueDrive, SpeedDrive)) or (
+                    set(m.prescribed.tolist()) != (set(m.wheel_v.tolist()) if self.speed else set())):
+                raise OptionError("models", type(m).__name__, "a batch takes planar models with a torque or speed drive")
+            if isinstance(m.drive, SpeedDrive) != self.speed:
+                raise OptionError("models", type(m.drive).__name__, "the members of a batch share one kind of drive")
             if m.rover is not first.rover or m.terrain is not first.terrain or m.model != first.model:
                 raise OptionError("models", m.rover.name, "every member of a batch shares one rover, terrain and model")
         self.pin, self.models, self.first = pin, models, first
@@ -99,8 +111,10 @@ class BatchModel:
                 joint = self.model.joints[j]
                 if j:
                     self.masks[k, joint.idx_v:joint.idx_v + joint.nv] = 1.0
-        self.torque_table = self._torque_table()
+        self.torque_table = None if self.speed else self._torque_table()
         self.wheel_columns = [self.model.joints[j].idx_v for j in first.wheel_joint_ids]  # each wheel's own velocity
+        if self.speed:
+            self._speed_table(rover)
 
     def _torque_table(self):
         """(times, totals, weights (B, wheels)) when every member splits the same total torque T(t); else None."""
@@ -111,10 +125,55 @@ class BatchModel:
             return d0.times_s, d0.torques_Nm, np.array([d.weights for d in drives])
         return None
 
+    def _speed_table(self, rover) -> None:
+        """Each member's prescribed wheel speeds (:meth:`.drive.SpeedDrive.omega`: a C1 cubic ramp from start_s over
+        ramp_s to the target) and drawbar, as arrays over the members."""
+        drives = [m.drive for m in self.models]
+        nw = len(self.first.wheel_v)
+        self.ramp_start_s = np.array([d.start_s for d in drives])
+        self.ramp_s = np.array([d.ramp_s for d in drives])
+        self.target_rad_s = np.array([np.broadcast_to(d.omega_rad_s if d.wheel_omegas_rad_s is None else
+                                                      np.asarray(d.wheel_omegas_rad_s, float), (nw,)) for d in drives])
+        self.drawbar_N = np.array([d.drawbar_N for d in drives], dtype=float)
+        mask = np.zeros(self.model.nv)
+        for j in self.model.supports[1]:  # the chassis root joint's own columns
+            if j:
+                joint = self.model.joints[j]
+                mask[joint.idx_v:joint.idx_v + joint.nv] = 1.0
+        self.root_mask = mask
+
+    def prescribed(self, t, members) -> tuple[np.ndarray, np.ndarray]:
+        """(g, dg/dt), each (members, nv): the prescribed wheel speeds [rad/s] and their rates at times t [s]."""
+        first = self.first
+        g, gd = np.zeros((2, len(members), self.model.nv))
+        if not self.speed:
+            return g, gd
+        ramp = self.ramp_s[members]
+        x = (np.asarray(t, float) - self.ramp_start_s[members]) / ramp
+        inside = (x > 0.0) & (x < 1.0)
+        shape = np.where(x >= 1.0, 1.0, np.where(inside, 3 * x * x - 2 * x ** 3, 0.0))
+        rate = np.where(inside, (6 * x - 6 * x * x) / ramp, 0.0)
+        target = self.target_rad_s[members] * first.axis_signs
+        g[:, first.wheel_v], gd[:, first.wheel_v] = target * shape[:, None], target * rate[:, None]
+        return g, gd
+
+    def _drawbar(self, jacobians, members) -> np.ndarray | None:
+        """f_D (members, nv) = J_R^T (-D, 0, 0) [N]: the drawbar D at the chassis root's origin R, whose world x
+        velocity is J^0_vx + R_z J^0_wy - R_y J^0_wz over the root joint's columns (R from J^0 as the wheel centres:
+        its pitch column is (R x a, a) with a = y). None without a drawbar."""
+        if not self.speed or not np.any(self.drawbar_N[members]):
+            return None
+        pitch = int(np.flatnonzero((self.root_mask > 0) & (np.abs(jacobians[0, 4]) > 0.5))[0])
+        root_z = -jacobians[:, 0, pitch] / jacobians[:, 4, pitch]
+        row_x = (jacobians[:, 0] + root_z[:, None] * jacobians[:, 4]) * self.root_mask
+        return -self.drawbar_N[members][:, None] * row_x
+
     def drive_torques(self, t, members) -> np.ndarray:
-        """(members, nv) generalized drive forces tau at the members' times t [s]."""
+        """(members, nv) generalized drive forces tau at the members' times t [s] (zero for speed drives)."""
         first = self.first
         tau = np.zeros((len(members), self.model.nv))
+        if self.speed:
+            return tau
         if self.torque_table is not None:
             times, totals, weights = self.torque_table
             tau[:, first.wheel_v] = first.axis_signs * np.interp(t, times, totals)[:, None] * weights[members]
@@ -129,6 +188,9 @@ class BatchModel:
         count, nv, nw = len(members), m.nv, len(first.wheel_joint_ids)
         u = y[:, nv:]
         v = u if self.identity else u @ self.G.T
+        g, gd = self.prescribed(t, members)
+        if self.speed:
+            v = v + g
         q = np.empty((count, m.nq))
         jacobians, mass, bias = np.empty((count, 6, nv)), np.empty((count, nv, nv)), np.empty((count, nv))
         com = np.empty((count, 3, nv))
@@ -152,15 +214,25 @@ class BatchModel:
             inputs, -1, 0), first.model)
         state = WheelSoilState(*state, tangents, normals, centers[:, :, [0, 2]])
         phi = self._wrench(state)
-        generalized = self.drive_torques(t, members) - bias + np.einsum("bkin,bki->bn", rows, phi)
+        tau = self.drive_torques(t, members)
+        external = np.einsum("bkin,bki->bn", rows, phi)  # sum_k L_k^T phi_k (+ f_D)
+        drawbar = self._drawbar(jacobians, members)
+        if drawbar is not None:
+            external += drawbar
+        generalized = tau - bias + external
         if self.identity:
             mass_inverse = np.linalg.inv(mass)
             du = np.einsum("bij,bj->bi", mass_inverse, generalized)
         else:
             mass_inverse = np.linalg.inv(np.einsum("ni,bnm,mj->bij", self.G, mass, self.G))
-            du = np.einsum("bij,bj->bi", mass_inverse, generalized @ self.G)
+            du = np.einsum("bij,bj->bi", mass_inverse, (generalized - np.einsum("bij,bj->bi", mass, gd)) @ self.G)
+        if self.speed:  # the torques that hold the prescribed speeds: M a + b - sum_k L_k^T phi_k - f_D
+            a = du @ self.G.T + gd
+            motor = (np.einsum("bij,bj->bi", mass, a) + bias - external)[:, first.wheel_v]
+        else:
+            motor = tau[:, first.wheel_v]
         return BatchEvaluation(np.asarray(members), np.concatenate([v, du], axis=1), q, v, state, rows, mass_inverse,
-                               inputs, com)
+                               inputs, com, motor)
 
     def _soil(self, members):
         return soil_of_states(self.soil, np.asarray(members))

@@ -100,11 +100,9 @@ def _point_result(task: dict, run, model) -> dict:
 
 def _batch_key(task: dict):
     """Points with the same key run as one batch (:func:`rover_pin.predictive.batch.run_models`): one URDF, slope,
-    terramechanics model, duration and sample rate, and a torque drive. None: the point runs alone."""
-    if task["drive"]["kind"] == "speed":
-        return None
+    terramechanics model, duration, sample rate and kind of drive (torque or speed)."""
     return (task["urdf"], task.get("slope_deg", 0.0), task.get("model", "bekker"), task["duration_s"],
-            task.get("rate_hz", 25.0))
+            task.get("rate_hz", 25.0), task["drive"]["kind"])
 
 
 def run_points_batched(tasks: list, progress=None) -> list:

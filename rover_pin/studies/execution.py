@@ -26,7 +26,8 @@ MAX_BATCH = 1000
 Carlo points peaks at 0.45 GB resident (0.22 GB with 100)."""
 
 ALONE_BATCHES_PER_WORKER = 4
-"""Batches per worker for the points that run one by one (speed drives): small enough to balance the workers."""
+"""Batches per worker for the points that run one by one (a point alone in its set-up, or another runner's):
+small enough to balance the workers."""
 
 PROGRESS_S = 0.5
 """Least time between two progress reports of a running batch [s]."""
