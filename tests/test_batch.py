@@ -250,6 +250,28 @@ def test_batched_speed_drive_runs_agree_with_single_runs(rover2d):
         np.testing.assert_allclose(run.forward_speed_m_s, single.forward_speed_m_s, rtol=0, atol=2e-3)
 
 
+def test_single_speed_drive_runs_take_the_soil_jacobian(rover2d, monkeypatch):
+    """LSODA with the batch model's soil Jacobian under a speed drive with a drawbar: the same run as with its own
+    finite differences (slips, motor torques, speed to the tolerances), in fewer right-hand sides."""
+    from rover_pin.predictive import simulate
+    from rover_pin.predictive.drive import SpeedDrive
+
+    def run():
+        model = PredictiveModel(rover2d, Slope(5.0), load_soil("paper-table1"), SpeedDrive(0.5, drawbar_N=10.0))
+        result = run_simulation(model, 8.0)
+        return result, summarize(result, model, observative=False)
+
+    ours, ours_summary = run()
+    monkeypatch.setattr(simulate, "soil_jacobian", lambda model: None)
+    theirs, theirs_summary = run()
+    assert ours.rhs_calls < 0.8 * theirs.rhs_calls
+    assert ours_summary["speed_mean_m_s"] == pytest.approx(theirs_summary["speed_mean_m_s"], rel=1e-4)
+    for a, b in zip(ours_summary["wheels"], theirs_summary["wheels"]):
+        assert a["slip_mean"] == pytest.approx(b["slip_mean"], rel=1e-3, abs=1e-5)
+    late = ours.t > 3.0
+    np.testing.assert_allclose(ours.drive_torque_Nm[late], theirs.drive_torque_Nm[late], rtol=1e-3)
+
+
 def test_batched_settling_finds_the_single_runs_rest(rover2d):
     """Newton over all members at once reaches the configuration the single run's least squares finds, on a slope,
     and an unloadable soil fails in both with the single run's reason."""

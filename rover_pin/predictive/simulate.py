@@ -244,16 +244,19 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
 
 
 def soil_jacobian(model: PredictiveModel):
-    """The integrator's Jacobian for a planar model with a torque drive: the soil part of d(dy/dt)/dy
+    """The integrator's Jacobian for a planar model with a torque or speed drive: the soil part of d(dy/dt)/dy
     (:meth:`.batch_dynamics.BatchModel.jacobian`, the chain rule through each wheel's sinkage, speeds and spin, which
     holds the stiffness), one evaluation instead of LSODA's ny finite differences. None (finite differences) for
     other models. Call it after settling (it reads the damping)."""
+    from ..errors import OptionError
     from .batch_dynamics import BatchModel
-    from .drive import TorqueDrive
 
-    if model.spatial or not isinstance(model.drive, TorqueDrive) or len(model.prescribed):
+    if model.spatial:
         return None
-    batch, rows = BatchModel([model]), np.arange(1)
+    try:
+        batch, rows = BatchModel([model]), np.arange(1)
+    except OptionError:  # a drive or schedule the batch model does not take: LSODA's finite differences
+        return None
 
     def jac(t, y, q_ref):
         model.rhs_calls += 1  # one right-hand side's worth, counted against the budget
