@@ -124,7 +124,7 @@ def run_points_batched(tasks: list, progress=None) -> list:
             progress((done + fraction * members) / len(tasks))
 
     for key, members in groups.items():
-        if key is None or len(members) == 1:
+        if len(members) == 1:  # alone in its set-up: the single run
             for k in members:
                 results[k] = run_point(tasks[k])
                 done += 1

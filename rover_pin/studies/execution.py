@@ -98,6 +98,13 @@ def execute(tasks: list[dict], jobs: int | None = None, scheduler: str | None = 
             running.pop(n)
             finish(batch, batch_results)
         return results
+    _on_pool(jobs, tasks, batches, runner, running, finish, report)
+    return results
+
+
+def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finish, report) -> None:
+    """The batches on local worker processes; their progress reports (on a queue the workers inherit) go into
+    ``running`` (batch number -> (size, fraction)) before each ``report()``, and each batch ends with ``finish``."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from queue import Empty
@@ -108,8 +115,7 @@ def execute(tasks: list[dict], jobs: int | None = None, scheduler: str | None = 
                              initargs=(queue,)) as pool:
         futures = {pool.submit(_run_reported, [tasks[k] for k in batch], runner, n): n for n, batch in
                    enumerate(batches)}
-        pending = set(futures)
-        ended = set()
+        pending, ended = set(futures), set()
         while pending:
             finished, pending = wait(pending, timeout=PROGRESS_S, return_when=FIRST_COMPLETED)
             while True:  # the running batches' reports
@@ -125,7 +131,6 @@ def execute(tasks: list[dict], jobs: int | None = None, scheduler: str | None = 
                 running.pop(n, None)
                 finish(batches[n], future.result())
             report()
-    return results
 
 
 def _batches(tasks: list, todo: list, jobs: int, batched: bool = True) -> list[list[int]]:
