@@ -114,7 +114,7 @@ class BatchModel:
         self.torque_table = None if self.speed else self._torque_table()
         self.wheel_columns = [self.model.joints[j].idx_v for j in first.wheel_joint_ids]  # each wheel's own velocity
         if self.speed:
-            self._speed_table(rover)
+            self._speed_table()
 
     def _torque_table(self):
         """(times, totals, weights (B, wheels)) when every member splits the same total torque T(t); else None."""
@@ -125,7 +125,7 @@ class BatchModel:
             return d0.times_s, d0.torques_Nm, np.array([d.weights for d in drives])
         return None
 
-    def _speed_table(self, rover) -> None:
+    def _speed_table(self) -> None:
         """Each member's prescribed wheel speeds (:meth:`.drive.SpeedDrive.omega`: a C1 cubic ramp from start_s over
         ramp_s to the target) and drawbar, as arrays over the members."""
         drives = [m.drive for m in self.models]
