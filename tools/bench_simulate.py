@@ -105,7 +105,8 @@ def main():
     parser.add_argument("--reference-duration", type=float, default=4.0, help="simulated seconds of the reference")
     args = parser.parse_args()
     best = None
-    for _ in range(3):  # best of three: the machine's noise only ever slows a run down
+    for _ in range(7):  # best of seven: the machine's noise only ever slows a run down (one best of three on a
+        # clean clone measured 79, the next 117)
         run, model = simulate(13.0)
         best = run if best is None or run.integration_wall_s < best.integration_wall_s else best
     summary = summarize(best, model, observative=False)
