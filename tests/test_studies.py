@@ -191,6 +191,13 @@ def test_montecarlo_with_default_ranges_reports_its_statistics(cli, tmp_path):
         assert wheel["sinkage_p95_m"] == pytest.approx(np.percentile(sinkage, 95), rel=1e-12)
         assert wheel["slip_p5"] <= wheel["slip_p50"] <= wheel["slip_p95"]
     assert set(summary["rank_correlation_observative_tangential_vs_slip"]) == {"front_wheel_joint", "rear_wheel_joint"}
+    clean = [p for p in good if not p["warnings"]]  # in range: the same statistics without the flagged samples
+    assert summary["in_range"]["samples"] == len(clean)
+    if clean:
+        assert summary["in_range"]["accel_mean_m_s2"] == pytest.approx(np.mean([p["accel_m_s2"] for p in clean]),
+                                                                      rel=1e-12)
+        assert summary["in_range"]["wheels"][0]["slip_p50"] == pytest.approx(
+            np.median([p["wheels"][0]["slip"] for p in clean]), rel=1e-12)
     for suffix in ("png", "svg", "pdf", "csv", "json"):
         assert (tmp_path / "mc" / f"montecarlo.{suffix}").stat().st_size > 0
     table = cli("study", "montecarlo", "rover2d", "--samples", "6", "--duration", "4", "--out", tmp_path / "mc")

@@ -200,12 +200,18 @@ def _montecarlo_report(summary: dict, points: list) -> str:
     def cells(entry, name, unit="", scale=1.0, digits=3):
         return [_fmt(entry[f"{name}_{s}{unit}"] * scale, digits) for s in ("mean", "std", "p5", "p50", "p95")]
 
-    rows = [["acceleration [m/s^2]", ""] + cells(summary, "accel", "_m_s2", digits=4)]
-    for w in summary["wheels"]:
-        rows.append(["slip [-]", w["joint"]] + cells(w, "slip"))
-        rows.append(["sinkage [mm]", w["joint"]] + cells(w, "sinkage", "_m", 1e3, 2))
-    lines = [f"\n{summary['samples'] - summary['failed']} of {summary['samples']} samples ran\n",
-             _table(["quantity", "wheel", "mean", "std", "5 %", "50 %", "95 %"], rows)]
+    def table(stats):
+        rows = [["acceleration [m/s^2]", ""] + cells(stats, "accel", "_m_s2", digits=4)]
+        for w in stats["wheels"]:
+            rows.append(["slip [-]", w["joint"]] + cells(w, "slip"))
+            rows.append(["sinkage [mm]", w["joint"]] + cells(w, "sinkage", "_m", 1e3, 2))
+        return _table(["quantity", "wheel", "mean", "std", "5 %", "50 %", "95 %"], rows)
+
+    ran = summary["samples"] - summary["failed"]
+    lines = [f"\n{ran} of {summary['samples']} samples ran\n", table(summary)]
+    in_range = summary.get("in_range", {})
+    if 0 < in_range.get("samples", 0) < ran:
+        lines += [f"\nthe {in_range['samples']} samples without validity warnings\n", table(in_range)]
     codes = Counter(w["code"] for p in points for w in p.get("warnings", []))
     for code, count in sorted(codes.items()):
         lines.append(f"  warning ({code}) in {count} samples: their means are outside the model's range "

@@ -35,21 +35,37 @@ def _stats(values, unit: str, name: str) -> dict:
     return out
 
 
+def _outcome_stats(points: list) -> dict:
+    """The acceleration's statistics and, per wheel, the slip's, the sinkage's and the predictive tangential
+    force's, over ``points``."""
+    out = _stats([p["accel_m_s2"] for p in points], "_m_s2", "accel")
+    out["wheels"] = []
+    for k, wheel in enumerate(points[0]["wheels"]):
+        entry = {"joint": wheel["joint"]}
+        entry.update(_stats([p["wheels"][k]["slip"] for p in points], "", "slip"))
+        entry.update(_stats([p["wheels"][k]["sinkage_m"] for p in points], "_m", "sinkage"))
+        entry.update(_stats([p["wheels"][k]["predictive_tangential_N"] for p in points], "_N",
+                            "predictive_tangential"))
+        out["wheels"].append(entry)
+    return out
+
+
 def montecarlo_summary(study: dict) -> dict:
-    """The statistics of the samples that ran (module docstring); failed samples are counted, not used."""
+    """The statistics of the samples that ran (module docstring); failed samples are counted, not used. ``in_range``
+    holds the same statistics over the samples without validity warnings (:mod:`rover_pin.predictive.summary`)."""
     from .paper import rank_correlations
 
     good = [p for p in study["points"] if not p.get("failed")]
     summary = {"samples": len(study["points"]), "failed": len(study["points"]) - len(good)}
     if not good:
         return summary
-    summary.update(_stats([p["accel_m_s2"] for p in good], "_m_s2", "accel"))
-    wheels = []
-    for k, wheel in enumerate(good[0]["wheels"]):
-        entry = {"joint": wheel["joint"]}
-        entry.update(_stats([p["wheels"][k]["slip"] for p in good], "", "slip"))
-        entry.update(_stats([p["wheels"][k]["sinkage_m"] for p in good], "_m", "sinkage"))
-        entry.update(_stats([p["wheels"][k]["predictive_tangential_N"] for p in good], "_N", "predictive_tangential"))
+    summary.update(_outcome_stats(good))
+    # the samples inside the model's range: a bogged-down rover's crawl (low-speed) is set by the rest blend's
+    # v_eps, not by the soil, so its speeds and slips are not results
+    in_range = [p for p in good if not p.get("warnings")]
+    summary["in_range"] = {"samples": len(in_range), **(_outcome_stats(in_range) if in_range else {})}
+    wheels = summary["wheels"]
+    for k, entry in enumerate(wheels):
         # kept from the first contract: the observative reaction per unit acceleration and the slip's extremes
         per_accel = np.array([p["wheels"][k]["observative_tangential_N"] / p["accel_m_s2"] for p in good
                               if p["accel_m_s2"]])
@@ -57,8 +73,6 @@ def montecarlo_summary(study: dict) -> dict:
         entry["observative_tangential_per_accel_std_kg"] = float(per_accel.std()) if per_accel.size else None
         slips = np.array([p["wheels"][k]["slip"] for p in good])
         entry["slip_min"], entry["slip_max"] = float(slips.min()), float(slips.max())
-        wheels.append(entry)
-    summary["wheels"] = wheels
     correlations, notes = rank_correlations(study)
     summary["rank_correlation_observative_tangential_vs_slip"] = correlations
     summary["rank_correlation_notes"] = notes
