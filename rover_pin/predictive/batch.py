@@ -126,6 +126,7 @@ class _Stepper:
         self.assembled: dict | None = None
         self.failure = {b: "" for b in running}
         self.alive = np.ones(size, dtype=bool)
+        self.done_fraction = 0.0
         rows = np.arange(size)
         ev = self._evaluate(self.t, self.q_ref, self.y, rows)
         self.dy, self.jac = ev.dy, self.batch.jacobian(ev)  # dy/dt and W at each member's current state
@@ -145,8 +146,19 @@ class _Stepper:
                 except np.linalg.LinAlgError as e:  # an exactly singular W or mass matrix: no member can go on
                     raise SimulationError(f"the batched integrator met a singular matrix ({e}); run the members "
                                           "one by one (run_simulation)", float(np.min(self.t[self.alive]))) from e
-            if progress is not None:  # the members' simulated time (a finished or failed member counts whole)
-                progress(float(np.mean(np.where(self.alive, np.minimum(self.t / self.duration, 1.0), 1.0))))
+            if progress is not None:
+                progress(self._progress())
+
+    def _progress(self) -> float:
+        """The fraction of the work done [0, 1): the steps tried so far, against each running member's steps
+        projected to the end at its rate so far (its steps over its fraction of the simulated time). A bogged-down
+        member steps 5 to 10 times as often as the others, so the simulated time alone would read 95 % with a third
+        of the work left. Never decreasing."""
+        tried = (self.steps + self.rejected)[self.index].astype(float)
+        elapsed = np.clip(self.t / self.duration, 0.05, 1.0)  # (the first 5 % is a poor guide: a rest, then the ramp)
+        projected = np.where(self.alive, np.maximum(tried / elapsed, tried), tried)
+        self.done_fraction = max(self.done_fraction, min(float(tried.sum() / max(projected.sum(), 1.0)), 0.99))
+        return self.done_fraction
 
     def _step(self, rows) -> None:
         t, y, q_ref = self.t[rows], self.y[rows], self.q_ref[rows]
