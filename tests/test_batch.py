@@ -113,7 +113,8 @@ def test_batched_equations_equal_aba_on_other_rovers(rover_name):
     if rover_name == "rover2d-minus-y":
         text = (URDF_DIR / "rover2d.urdf").read_text()
         assert text.count('<axis xyz="0.0 1.0 0.0"/>') == 2
-        rover = rover_from_urdf_bytes(text.replace('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0.0 -1.0 0.0"/>', 1).encode())
+        minus_y = text.replace('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0.0 -1.0 0.0"/>', 1)
+        rover = rover_from_urdf_bytes(minus_y.encode())
         assert sorted(w.axis_sign for w in rover.wheels) == [-1, 1]
     else:
         rover = load_rover(URDF_DIR / f"{rover_name}.urdf")

@@ -198,6 +198,8 @@ def test_montecarlo_with_default_ranges_reports_its_statistics(cli, tmp_path):
                                                                       rel=1e-12)
         assert summary["in_range"]["wheels"][0]["slip_p50"] == pytest.approx(
             np.median([p["wheels"][0]["slip"] for p in clean]), rel=1e-12)
+        assert set(summary["in_range"]["rank_correlation_observative_tangential_vs_slip"]) == {
+            "front_wheel_joint", "rear_wheel_joint"}
     for suffix in ("png", "svg", "pdf", "csv", "json"):
         assert (tmp_path / "mc" / f"montecarlo.{suffix}").stat().st_size > 0
     table = cli("study", "montecarlo", "rover2d", "--samples", "6", "--duration", "4", "--out", tmp_path / "mc")

@@ -219,10 +219,16 @@ def _montecarlo_report(summary: dict, points: list) -> str:
     reasons = Counter(p["reason"].split(":")[0] for p in points if p.get("failed"))
     for reason, count in sorted(reasons.items()):
         lines.append(f"  failed in {count} samples: {reason}")
-    notes = summary.get("rank_correlation_notes", {})
-    for joint, rho in summary.get("rank_correlation_observative_tangential_vs_slip", {}).items():
-        shown = f"{rho:+.3f}" if rho is not None else f"none ({notes.get(joint, 'not determined')})"
-        lines.append(f"  rank correlation observative tangential vs predictive slip, {joint}: {shown}")
+    def shown(stats, joint):
+        rho = stats.get("rank_correlation_observative_tangential_vs_slip", {}).get(joint)
+        reason = stats.get("rank_correlation_notes", {}).get(joint, "not determined")
+        return f"{rho:+.3f}" if rho is not None else f"none ({reason})"
+
+    for joint in summary.get("rank_correlation_observative_tangential_vs_slip", {}):
+        line = f"  rank correlation observative tangential vs predictive slip, {joint}: {shown(summary, joint)}"
+        if 0 < in_range.get("samples", 0) < ran:
+            line += f"; without the flagged samples {shown(in_range, joint)}"
+        lines.append(line)
     return "\n".join(lines)
 
 

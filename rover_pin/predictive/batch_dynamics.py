@@ -91,7 +91,8 @@ class BatchModel:
         for m in models:
             if m.spatial or not isinstance(m.drive, (TorqueDrive, SpeedDrive)) or (
                     set(m.prescribed.tolist()) != (set(m.wheel_v.tolist()) if self.speed else set())):
-                raise OptionError("models", type(m).__name__, "a batch takes planar models with a torque or speed drive")
+                raise OptionError("models", type(m).__name__,
+                                  "a batch takes planar models with a torque or speed drive")
             if isinstance(m.drive, SpeedDrive) != self.speed:
                 raise OptionError("models", type(m.drive).__name__, "the members of a batch share one kind of drive")
             if m.rover is not first.rover or m.terrain is not first.terrain or m.model != first.model:

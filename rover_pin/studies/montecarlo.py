@@ -76,6 +76,10 @@ def montecarlo_summary(study: dict) -> dict:
     correlations, notes = rank_correlations(study)
     summary["rank_correlation_observative_tangential_vs_slip"] = correlations
     summary["rank_correlation_notes"] = notes
+    if in_range:
+        correlations, notes = rank_correlations({**study, "points": in_range})
+        summary["in_range"]["rank_correlation_observative_tangential_vs_slip"] = correlations
+        summary["in_range"]["rank_correlation_notes"] = notes
     return summary
 
 
