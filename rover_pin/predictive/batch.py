@@ -75,6 +75,8 @@ def run_models(models: list[PredictiveModel], duration_s: float, x_m: float = 0.
     """Settle each model at x_m [m], then integrate all for ``duration_s`` [s] in lockstep (module docstring).
 
     ``metas`` are each run's soil, terrain and drive records (dicts with those keys), as run_simulation takes them.
+    ``progress``, if given, is called after every lockstep iteration with the fraction of the work done, in [0, 1)
+    and never decreasing (the steps tried against each running member's steps projected to the end).
     """
     metas = metas or [{}] * len(models)
     start = time.perf_counter()
