@@ -206,6 +206,26 @@ def test_montecarlo_with_default_ranges_reports_its_statistics(cli, tmp_path):
     assert "5 %" in table.stdout and "95 %" in table.stdout and "rank correlation" in table.stdout
 
 
+def test_montecarlo_report_says_when_every_sample_is_flagged():
+    """With every sample outside the model's range the printout says so instead of an in-range table."""
+    from rover_pin.cli.study import _montecarlo_report
+    from rover_pin.studies.montecarlo import montecarlo_summary
+
+    def point(k):
+        wheel = {"joint": "front", "slip": 0.1 * k, "sinkage_m": 0.01 * k, "predictive_tangential_N": 10.0 + k,
+                 "observative_tangential_N": 5.0 + k, "observative_tangential_determinate": True}
+        return {"sample": k, "accel_m_s2": 0.01 * (k + 1), "wheels": [wheel],
+                "warnings": [{"code": "low-speed", "message": "slow"}]}
+
+    study = {"points": [point(k) for k in range(4)]}
+    summary = montecarlo_summary(study)
+    assert summary["in_range"] == {"samples": 0}
+    report = _montecarlo_report(summary, study["points"])
+    assert "every sample carries a validity warning" in report and "without validity warnings\n" not in report
+    study["points"][0]["warnings"] = []
+    assert montecarlo_summary(study)["in_range"]["samples"] == 1
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["alpha", URDF_DIR / "rover2d.urdf", "--values", "2:0:5"], "empty or reversed"),
     (["alpha", URDF_DIR / "rover2d.urdf", "--values", "0:1:0"], "empty or reversed"),

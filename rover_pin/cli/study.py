@@ -212,6 +212,9 @@ def _montecarlo_report(summary: dict, points: list) -> str:
     in_range = summary.get("in_range", {})
     if 0 < in_range.get("samples", 0) < ran:
         lines += [f"\nthe {in_range['samples']} samples without validity warnings\n", table(in_range)]
+    elif in_range and not in_range["samples"]:
+        lines.append("\nevery sample carries a validity warning: none of these statistics is inside the model's "
+                     "range")
     codes = Counter(w["code"] for p in points for w in p.get("warnings", []))
     for code, count in sorted(codes.items()):
         lines.append(f"  warning ({code}) in {count} samples: their means are outside the model's range "

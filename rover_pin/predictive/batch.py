@@ -295,7 +295,8 @@ class _Stepper:
         lo, hi = self.assembled["starts"][b], self.assembled["starts"][b + 1]
         if hi == lo:
             return _empty(self.models[b]), self.failure[b]
-        return {name: column[lo:hi] for name, column in zip(NAMES, self.assembled["columns"])}, self.failure[b]
+        # (copies: each run owns its arrays, and the batch's columns can go once every member has its series)
+        return {name: column[lo:hi].copy() for name, column in zip(NAMES, self.assembled["columns"])}, self.failure[b]
 
 
 NAMES = ("t", "q", "v", *SERIES, "drive_torque_Nm", "forward_speed_m_s")
