@@ -214,3 +214,26 @@ def test_simulate_bad_files(cli, tmp_path):
     result = cli("simulate", tmp_path / "bad.urdf", "--soil", "paper-table1", "--out", tmp_path / "r.npz")
     assert result.status == 2 and "no wheels" in result.stderr
     assert sorted(os.listdir(tmp_path)) == before
+
+
+@pytest.mark.parametrize("columns", [False, True])
+def test_wong_reece_contact_near_rest_is_the_blended_and_travelling_contacts(columns):
+    """Near rest (Wong-Reece) one call of the full model on the blended states and then on the travelling ones gives
+    F_t, F_n, T_r of wheel_forces at the blend and R_c of wheel_forces at motion 1, state by state (driving and
+    skid, one soil or soil columns)."""
+    from rover_pin.predictive.dynamics import _contact_forces
+    from rover_pin.terramechanics import LIBRARY, wheel_forces
+    from rover_pin.terramechanics.soil_columns import soil_columns
+
+    rng = np.random.default_rng(23)
+    n = 40
+    z, i = rng.uniform(0.002, 0.08, n), rng.uniform(-0.8, 0.8, n)
+    zd, c, s = rng.normal(0.0, 0.02, n), rng.uniform(0.0, 600.0, n), rng.uniform(0.0, 1.0, n)
+    soil = (soil_columns([LIBRARY["dry-sand"], LIBRARY["lete-sand"]], rng.integers(0, 2, n)) if columns
+            else LIBRARY["lete-sand"])
+    ft, rc, fn, tr = _contact_forces(soil, 0.1, 0.08, z, i, zd, c, s, "wong-reece")
+    blended = wheel_forces(soil, 0.1, 0.08, z, i, zd, model="wong-reece", damping_Ns_m=c, check=False, motion=s)
+    travelling = wheel_forces(soil, 0.1, 0.08, z, i, model="wong-reece", check=False, motion=np.ones(n))
+    for value, ref in ((ft, blended.traction_N), (rc, travelling.compaction_resistance_N), (fn, blended.normal_N),
+                       (tr, blended.resisting_torque_Nm)):
+        np.testing.assert_allclose(value, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())

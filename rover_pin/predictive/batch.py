@@ -83,7 +83,8 @@ def run_models(models: list[PredictiveModel], duration_s: float, x_m: float = 0.
     failures: dict = {}
     q_ref = settle_batch(models, x_m, failures)
     running = [b for b in range(len(models)) if b not in failures]
-    stepper = _Stepper(models, running, q_ref, duration_s, rate_hz, chunk_s, rtol, atol, max_step_s) if running else None
+    stepper = (_Stepper(models, running, q_ref, duration_s, rate_hz, chunk_s, rtol, atol, max_step_s) if running
+               else None)
     if stepper is not None:
         stepper.run(progress)
     wall = (time.perf_counter() - start) / len(models)
@@ -177,7 +178,8 @@ class _Stepper:
         err = np.where(np.isfinite(err) & np.isfinite(y_new).all(axis=1), err, np.inf)
         accept = err <= 1.0
         factor = np.clip(0.9 * err ** (-1.0 / (ROS34PW2.embedded_order + 1)), 0.2, MAX_GROWTH)
-        factor = np.where(self.just_rejected[rows], np.minimum(factor, 1.0), factor)  # no growth right after a rejection
+        # no growth right after a rejection
+        factor = np.where(self.just_rejected[rows], np.minimum(factor, 1.0), factor)
         self.just_rejected[rows] = ~accept
         # a step cut short to land on a stop does not shrink the next one
         self.h[rows] = np.where(accept, np.minimum(np.where(lands, self.h[rows], h) * factor, self.max_step),
@@ -200,7 +202,8 @@ class _Stepper:
         ev = self._evaluate(t1, self.q_ref[done], y1, done)
         self.dy[done] = ev.dy
         self._samples(done, t0, y0, dy0, t1, y1, ev.dy, h)
-        for k in np.flatnonzero(self._failing(ev)):  # between samples: record the failing state itself, as the single run's event
+        # between samples: record the failing state itself, as the single run's terminal event adds it
+        for k in np.flatnonzero(self._failing(ev)):
             if self.alive[done[k]]:
                 self._record(done[k:k + 1], t1[k:k + 1], _take(ev, [k]))
         bad = ~np.isfinite(ev.dy).all(axis=1)

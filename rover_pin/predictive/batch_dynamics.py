@@ -189,8 +189,8 @@ class BatchModel:
         count, nv, nw = len(members), m.nv, len(first.wheel_joint_ids)
         u = y[:, nv:]
         v = u if self.identity else u @ self.G.T
-        g, gd = self.prescribed(t, members)
         if self.speed:
+            g, gd = self.prescribed(t, members)
             v = v + g
         q = np.empty((count, m.nq))
         jacobians, mass, bias = np.empty((count, 6, nv)), np.empty((count, nv, nv)), np.empty((count, nv))
@@ -226,7 +226,9 @@ class BatchModel:
             du = np.einsum("bij,bj->bi", mass_inverse, generalized)
         else:
             mass_inverse = np.linalg.inv(np.einsum("ni,bnm,mj->bij", self.G, mass, self.G))
-            du = np.einsum("bij,bj->bi", mass_inverse, (generalized - np.einsum("bij,bj->bi", mass, gd)) @ self.G)
+            if self.speed:  # G^T (... - M dg/dt)
+                generalized = generalized - np.einsum("bij,bj->bi", mass, gd)
+            du = np.einsum("bij,bj->bi", mass_inverse, generalized @ self.G)
         if self.speed:  # the torques that hold the prescribed speeds: M a + b - sum_k L_k^T phi_k - f_D
             a = du @ self.G.T + gd
             motor = (np.einsum("bij,bj->bi", mass, a) + bias - external)[:, first.wheel_v]

@@ -397,7 +397,6 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     return sinkage, rate, slip, blend, ft, rc, fn, tr
 
 
-
 def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping, blend, model):
     """(F_t, R_c, F_n, T_r) of :func:`planar_soil_forces`, one call per wheel size and kind of contact (the paper's,
     or blended toward rest), for the wheels in contact; zero elsewhere."""
@@ -426,15 +425,17 @@ def _selected(at) -> int:
 def _contact_forces(soil, r, b, z, i, zd, c, blend, model):
     """(F_t, R_c, F_n, T_r) of wheels in contact: the paper's model, or (``blend`` given) F_t, F_n, T_r of the
     contact blended toward rest and R_c of the travelling contact (Bekker: :mod:`~rover_pin.terramechanics.rest_contact`
-    in one pass; Wong-Reece: two evaluations of the full model)."""
+    in one pass; Wong-Reece: one call of the full model on both, the blended states then the travelling ones)."""
     if blend is None:
         f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False)
         return f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm
     if model == "bekker":  # driving and skid in one pass (rest_contact)
         return blended_bekker_forces(soil, r, b, z, i, zd, c, blend)
-    f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False, motion=blend)
-    travelling = wheel_forces(soil, r, b, z, i, model=model, check=False, motion=np.ones(z.size))
-    return f.traction_N, travelling.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm
+    n = z.size
+    both = soil if isinstance(soil, Soil) else soil_of_states(soil, np.tile(np.arange(n), 2))
+    f = wheel_forces(both, r, b, np.tile(z, 2), np.tile(i, 2), np.tile(zd, 2), model=model,
+                     damping_Ns_m=np.tile(c, 2), check=False, motion=np.concatenate([blend, np.ones(n)]))
+    return f.traction_N[:n], f.compaction_resistance_N[n:], f.normal_N[:n], f.resisting_torque_Nm[:n]
 
 
 def summary_window(times, forward_speed, plateau_s, window_s=None) -> tuple[float, float]:

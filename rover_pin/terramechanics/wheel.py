@@ -277,9 +277,10 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     skid = i < 0
     any_skid = bool(skid.any())
     if any_skid and not skid.all():  # skid states need more nodes: compute the two groups apart
-        parts = [wheel_forces(soil_of_states(soil, m), r, b, z[m], i[m], zd[m], model, damping[m], rear_angle, check=False,
-                              motion=None if blend is None else blend[m], lateral_slip=None if lam is None else lam[m],
-                              bulldozing=bulldozing, lug_height_m=lug_height_m)
+        parts = [wheel_forces(soil_of_states(soil, m), r, b, z[m], i[m], zd[m], model, damping[m], rear_angle,
+                              check=False, motion=None if blend is None else blend[m],
+                              lateral_slip=None if lam is None else lam[m], bulldozing=bulldozing,
+                              lug_height_m=lug_height_m)
                  for m in (~skid, skid)]
         merged = {}
         for name in _FIELDS + (_LATERAL_FIELDS if lam is not None else ()):
@@ -419,8 +420,9 @@ def _chunked(soil, r, b, z, i, zd, model, damping, rear_angle, blend, lam, bulld
     parts = []
     for k in range(0, z.size, CHUNK_STATES):
         piece = slice(k, k + CHUNK_STATES)
-        parts.append(wheel_forces(soil_of_states(soil, piece), r, b, z[piece], i[piece], zd[piece], model, damping[piece], rear_angle,
-                                  check=False, motion=None if blend is None else blend[piece],
+        parts.append(wheel_forces(soil_of_states(soil, piece), r, b, z[piece], i[piece], zd[piece], model,
+                                  damping[piece], rear_angle, check=False,
+                                  motion=None if blend is None else blend[piece],
                                   lateral_slip=None if lam is None else lam[piece], bulldozing=bulldozing,
                                   lug_height_m=lug_height_m))
     names = _FIELDS + (_LATERAL_FIELDS if lam is not None else ())
