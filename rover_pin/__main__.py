@@ -2,7 +2,10 @@
 
 import sys
 
-from .cli import main
-
 if __name__ == "__main__":
+    from .processes import die_with_parent_from_env
+
+    die_with_parent_from_env()  # a service job (or any child started with processes.child_env) dies with its parent
+    from .cli import main
+
     sys.exit(main())

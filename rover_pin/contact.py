@@ -189,9 +189,11 @@ def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float 
     """
     import pinocchio as pin
 
+    from .limits import check_position
+
     model, data = rover.model, rover.new_data()
     q = rover.q_neutral.copy()
-    q[0] = x_m
+    q[0] = check_position("x_m", x_m)
     q[1] = float(terrain.height(x_m)) + max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
     free = [1, 2] + [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
     radii = np.array([w.radius_m for w in rover.wheels])

@@ -236,7 +236,10 @@ def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
     """
     import pinocchio as pin
 
+    from .limits import check_position
+
     model, data = rover.model, rover.new_data()
+    x_m, y_m = check_position("x_m", x_m), check_position("y_m", y_m)
     surface.check_inside(x_m, y_m, "the chassis")
     passive = [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
     lowest = max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)

@@ -17,6 +17,8 @@ combination ``c · x`` is *determinate* when it is the same in every solution: `
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 RANK_TOLERANCE = 1e-10
@@ -38,8 +40,17 @@ class KKT:
     """
 
     def __init__(self, K: np.ndarray, weights=None):
+        from .errors import SpecificationError
+
         self.K = K
-        U, sv, Vt = np.linalg.svd(K)
+        if not np.all(np.isfinite(K)):
+            raise SpecificationError(math.nan, "the KKT matrix has non-finite entries: an input (a position, speed "
+                                     "or geometry) is beyond the range the model can represent")
+        try:
+            U, sv, Vt = np.linalg.svd(K)
+        except np.linalg.LinAlgError as e:
+            raise SpecificationError(math.nan, f"the KKT matrix cannot be factored ({e}): an input (a position, "
+                                     "speed or geometry) is beyond the range the model can represent") from None
         keep = sv > RANK_TOLERANCE * sv[0]
         pinv = (Vt[keep].T / sv[keep]) @ U[:, keep].T
         self.null_space = Vt[~keep].T

@@ -87,9 +87,9 @@ def drawbar_force(rover, pull_N: float, height_above_ground_m: float | None = No
     """
     import pinocchio as pin
 
-    if not np.isfinite(pull_N):
-        raise OptionError("drawbar_N", pull_N, "must be a finite force [N]")
-    force = (-float(pull_N), 0.0, 0.0)
+    from .limits import check_force
+
+    force = (-check_force("drawbar_N", pull_N), 0.0, 0.0)
     if height_above_ground_m is None:
         return ExternalForce(rover.chassis_link, (0.0, 0.0, 0.0), force)
     if q is None or terrain is None:

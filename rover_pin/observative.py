@@ -39,6 +39,7 @@ from .errors import OptionError, SpecificationError, SplitError
 from .model import Rover, axles
 from .terrain import Slope, Terrain
 
+from .limits import ACCEL_M_S2, TORQUE_NM, check_accel, check_position, check_speed, check_torque
 from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
 CONSISTENCY_TOLERANCE = 1e-7
 """Largest relative KKT residual accepted; above it the specifications contradict each other [-]."""
@@ -243,11 +244,14 @@ def coupling_rows(rover: Rover) -> np.ndarray:
     return rows
 
 
-def _finite(name: str, value) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise OptionError(name, value, "must be a finite number")
-    return value
+def check_values(mode: str, values) -> None:
+    """Refuse accelerations or torques that are not finite or outside their physical range (:mod:`.limits`)."""
+    values = np.asarray(values, dtype=float)
+    limit = ACCEL_M_S2 if mode == "accel" else TORQUE_NM
+    bad = values[~(np.abs(values) <= limit)]
+    if bad.size:
+        check = check_accel if mode == "accel" else check_torque
+        check("accel_m_s2" if mode == "accel" else "torque_Nm", bad.ravel()[0])
 
 
 class ObservativeProblem:
@@ -270,8 +274,8 @@ class ObservativeProblem:
                  q=None, couplings: bool = True, external_forces=()):
         self.rover = rover
         self.terrain = Slope(0.0) if terrain is None else terrain
-        self.speed_m_s = _finite("speed_m_s", speed_m_s)
-        q = settle(rover, self.terrain, _finite("x_m", x_m)) if q is None else np.asarray(q, dtype=float)
+        self.speed_m_s = check_speed("speed_m_s", speed_m_s)
+        q = settle(rover, self.terrain, check_position("x_m", x_m)) if q is None else np.asarray(q, dtype=float)
         kin = contact_kinematics(rover, self.terrain, q)
         self.couplings = coupling_rows(rover) if couplings else np.zeros((0, rover.model.nv))
         if self.speed_m_s != 0.0:
@@ -338,8 +342,7 @@ class ObservativeProblem:
         count = max(values.size, weights.shape[0])
         values = np.broadcast_to(values, (count,))
         weights = np.broadcast_to(weights, (count, self.nw))
-        if not np.all(np.isfinite(values)):
-            raise OptionError("accel_m_s2" if mode == "accel" else "torque_Nm", values.tolist(), "must be finite")
+        check_values(mode, values)
         nv, nw, nc = self.nv, self.nw, self.nc
         per_torque = weights @ self.response.T  # (N, n): solution change per unit total torque
         row, drift_b = self.kin.forward_row, self.kin.forward_drift
@@ -378,9 +381,9 @@ class ObservativeProblem:
         if accel_m_s2 is not None and torque_Nm is not None:
             raise OptionError("accel_m_s2/torque_Nm", (accel_m_s2, torque_Nm), "give one of them, not both")
         if torque_Nm is not None:
-            mode, value = "torque", _finite("torque_Nm", torque_Nm)
+            mode, value = "torque", check_torque("torque_Nm", torque_Nm)
         else:
-            mode, value = "accel", _finite("accel_m_s2", 0.0 if accel_m_s2 is None else accel_m_s2)
+            mode, value = "accel", check_accel("accel_m_s2", 0.0 if accel_m_s2 is None else accel_m_s2)
         weights = split_weights(self.rover) if weights is None else np.asarray(weights, dtype=float)
         out = self.solve_batch(mode, [value], weights[None, :])
         if not np.isfinite(out["total_torque_Nm"][0]):

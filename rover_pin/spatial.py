@@ -26,6 +26,7 @@ import numpy as np
 from .contact3d import Contacts3D, contacts, settle3d
 from .errors import OptionError, SpecificationError
 from .kkt import KKT, assemble
+from .limits import check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
 from .observative import CONSISTENCY_TOLERANCE, coupling_rows, split_weights
 from .terrain3d import Plane, Surface
@@ -128,9 +129,8 @@ class SpatialProblem:
 
         if not rover.spatial:
             raise OptionError("spatial", False, "the 3-D analysis needs a rover loaded with spatial=True")
-        for name, value in (("x_m", x_m), ("y_m", y_m), ("yaw_deg", yaw_deg), ("speed_m_s", speed_m_s)):
-            if not math.isfinite(value):
-                raise OptionError(name, value, "must be a finite number")
+        x_m, y_m = check_position("x_m", x_m), check_position("y_m", y_m)
+        yaw_deg, speed_m_s = check_heading("yaw_deg", yaw_deg), check_speed("speed_m_s", speed_m_s)
         self.rover, self.terrain = rover, Plane(0.0) if terrain is None else terrain
         self.yaw_deg, self.speed_m_s = float(yaw_deg), float(speed_m_s)
         self.stiffness = self._stiffness(stiffness)
@@ -255,13 +255,9 @@ class SpatialProblem:
         gain = float(row @ per_torque[:self.nv])
         cannot_roll = False  # accel mode only: no torque moves the rover, which stands (torque not determined)
         if torque_Nm is not None:
-            mode, torque = "torque", float(torque_Nm)
-            if not math.isfinite(torque):
-                raise OptionError("torque_Nm", torque, "must be finite")
+            mode, torque = "torque", check_torque("torque_Nm", torque_Nm)
         else:
-            mode, target = "accel", float(0.0 if accel_m_s2 is None else accel_m_s2)
-            if not math.isfinite(target):
-                raise OptionError("accel_m_s2", target, "must be finite")
+            mode, target = "accel", check_accel("accel_m_s2", 0.0 if accel_m_s2 is None else accel_m_s2)
             tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
             cannot_roll = abs(gain) <= tiny
             if cannot_roll and abs(target - accel0) > 1e-9:

@@ -144,8 +144,15 @@ def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffne
     first wheel's normal load (or its grip margin mu N - |F|) reaches zero is bracketed on a 0.25 deg scan of
     [0, 89.75] deg and refined by Brent's method.
     """
+    if mu is not None:
+        from .limits import FRICTION_COEFFICIENT, check_interval
+
+        mu = check_interval("mu", mu, (1e-6, FRICTION_COEFFICIENT), "", "a soil's friction coefficient")
     from scipy.optimize import brentq
 
+    from .limits import check_heading
+
+    headings_deg = [check_heading("headings_deg", h) for h in headings_deg]
     responses = gravity_responses(rover, weights, stiffness)
     grid = np.radians(np.arange(0.0, 89.76, 0.25))
     out = []

@@ -22,13 +22,49 @@ ROOT = Path(__file__).resolve().parent.parent
 URDF_DIR = ROOT / "urdf"
 
 
+TEST_RUN_ENV = "ROVER_PIN_TEST_RUN"
+"""A marker every process the tests start inherits, so that a process left behind is found by it (see below)."""
+
+
 def pytest_configure(config):
+    import uuid
+
+    os.environ.setdefault(TEST_RUN_ENV, f"{os.getpid()}-{uuid.uuid4().hex[:8]}")
     import rover_pin
 
     where = Path(rover_pin.__file__).resolve()
     if where.parent == ROOT / "rover_pin" and os.environ.get("ROVER_PIN_TEST_CHECKOUT") != "1":
         pytest.exit(f"the tests would import rover_pin from the checkout ({where}), not the installed package; run "
                     "'.venv-test/bin/pytest' (not 'python -m pytest'), or set ROVER_PIN_TEST_CHECKOUT=1", returncode=4)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Fail the run if a process it started outlived its parent: one that carries this run's marker and whose
+    parent is neither this process nor another of the run's (an orphan adopted by init or a subreaper)."""
+    import time
+
+    from tests.proc_util import LINUX, orphans_of_run
+
+    if not LINUX:
+        return
+    marker = f"{TEST_RUN_ENV}={os.environ[TEST_RUN_ENV]}"
+    deadline = time.monotonic() + 5.0
+    left = orphans_of_run(marker)
+    while left and time.monotonic() < deadline:
+        time.sleep(0.2)
+        left = orphans_of_run(marker)
+    if left:
+        from tests.proc_util import command
+
+        described = [f"{pid}: {command(pid)[:120]}" for pid in left]
+        for pid in left:
+            with contextlib.suppress(OSError):
+                os.kill(pid, 9)
+        reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+        if reporter is not None:
+            reporter.ensure_newline()
+            reporter.write_line("processes left behind by the tests (now killed): " + "; ".join(described), red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @pytest.fixture(scope="session")

@@ -76,3 +76,59 @@ def valid_run(tmp_path_factory):
 def test_fuzz_run_files(valid_run, data, mode):
     _in_fresh_folder({"run.npz": run_file_bytes(data, valid_run, mode)},
                      lambda folder: ["playback", "run.npz", "--html", "out.html"])
+
+
+EXTREME_BASES = {
+    "analyze": ["analyze", "rover2d"],
+    "analyze --3d": ["analyze", "juno", "--3d"],
+    "stability": ["stability", "juno"],
+    "wheel": ["wheel", "--soil", "dry-sand", "--radius", "0.1", "--width", "0.1", "--load", "50"],
+    "simulate": ["simulate", "rover2d", "--soil", "paper-table1", "--duration", "0.5", "--out", "run.npz"],
+    "simulate --3d": ["simulate", "juno", "--3d", "--soil", "paper-table1", "--duration", "0.5", "--out", "run.npz"],
+}
+HUGE = ("1e308", "-1e308")
+TINY = ("1e-308", "-5e-324")  # subnormals: numbers like any other, inside every range that holds zero
+SAME_AS = {"--yaw": "--heading"}
+"""Options documented as another one, whose messages name that one."""
+RATIOS = {"--alpha", "--split"}
+"""Options whose every finite value is meaningful: a torque ratio of 1e308 puts all the torque on the rear."""
+
+
+def _numeric_options(argv0):
+    import argparse
+
+    from rover_pin.cli import get_argument_parser
+
+    parser = get_argument_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[argv0[0]]
+    numeric = ("finite_float", "positive_float", "float_list", "positive_int", "int", "float")
+    return [a.option_strings for a in sub._actions
+            if a.option_strings and getattr(a.type, "__name__", "") in numeric]
+
+
+@pytest.mark.parametrize("name", list(EXTREME_BASES))
+def test_extreme_finite_values_get_one_line(name):
+    """Every numeric option at +-1e308 is refused before any solve (one line, exit 2, nothing written), and at a
+    subnormal keeps the fuzz rule; the options are read off the parser, so a new one is covered too."""
+    argv0 = EXTREME_BASES[name]
+    options = _numeric_options(argv0)
+    assert len(options) >= 2, options
+    for aliases in options:
+        option = aliases[0]
+        aliases = [*aliases, *(SAME_AS[a] for a in aliases if a in SAME_AS)]
+        for value in HUGE + TINY:
+            argv = list(argv0)
+            if option in argv:
+                argv[argv.index(option) + 1] = value
+            else:
+                argv += [option, value]
+            if option == "--torque" and "--accel" in argv:
+                continue
+            with tempfile.TemporaryDirectory() as folder:
+                outcome = run_case(argv, Path(folder))
+            check(outcome)
+            if value in HUGE and option not in RATIOS:
+                lines = [line for line in outcome.stderr.splitlines() if line.strip()]
+                assert outcome.status == 2 and len(lines) == 1, (argv, outcome.status, outcome.stderr)
+                assert any(a in lines[0] for a in aliases) or "=" in lines[0], (argv, lines[0])  # the flag, or
+                # the quantity named

@@ -274,7 +274,8 @@ def test_serve_refuses_an_open_address_without_a_token(cli):
 
 def _serve(data, port):
     proc = subprocess.Popen([sys.executable, "-m", "rover_pin", "serve", "--data", str(data), "--port", str(port),
-                             "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # its own session: what it leaves behind is counted by it
     line = proc.stdout.readline()
     url = line.split(" serving on ")[1].split()[0].rstrip("/")
     import httpx
@@ -311,20 +312,32 @@ def test_a_killed_worker_fails_its_job_and_retry_completes(client):
 def test_a_job_survives_a_kill_of_the_server(tmp_path):
     import httpx
 
+    from tests.proc_util import in_group, in_session, wait_until_gone
+
     data = tmp_path / "data"
-    proc, url = _serve(data, 8841)
+    proc, url = _serve(data, 0)
+    port = int(url.rsplit(":", 1)[1])
+    groups = []
     try:
         job = httpx.post(url + "/jobs", json={"command": "study", "kind": "alpha", "rover": "rover2d",
                                               "values": "0:2:4", "duration": 13}).json()
         deadline = time.time() + 60
-        while httpx.get(f"{url}/jobs/{job['id']}").json()["status"] != "running" and time.time() < deadline:
+        while time.time() < deadline:
+            state = httpx.get(f"{url}/jobs/{job['id']}").json()
+            if state["status"] == "running" and state["worker_pgid"]:
+                groups.append(state["worker_pgid"])
+                break
             time.sleep(0.2)
         os.kill(proc.pid, signal.SIGKILL)  # kill -9 mid-run
         proc.wait(timeout=10)
     finally:
         if proc.poll() is None:
             proc.kill()
-    proc, url = _serve(data, 8841)
+        proc.stdout.close()
+        proc.stderr.close()
+    sessions = [proc.pid]
+    proc, url = _serve(data, port)
+    sessions.append(proc.pid)
     try:
         state = httpx.get(f"{url}/jobs/{job['id']}").json()
         assert state["status"] == "failed" and "interrupted" in state["error"]["message"]
@@ -341,13 +354,19 @@ def test_a_job_survives_a_kill_of_the_server(tmp_path):
     finally:
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 0
+        proc.stdout.close()
+        proc.stderr.close()
+    # nothing of either server, nor of the job's first run (its own process group), is left running
+    left = wait_until_gone(lambda: [pid for sid in sessions for pid in in_session(sid)] +
+                           [pid for group in groups for pid in in_group(group)], 10)
+    assert not left, f"processes left behind: {left}"
 
 
 def test_design_page_follows_the_slope_in_a_real_browser(tmp_path):
     from tests.test_viz import _browser_or_skip
 
     _browser_or_skip()
-    proc, url = _serve(tmp_path / "data", 8851)
+    proc, url = _serve(tmp_path / "data", 0)
     try:
         from rover_pin.viz.browser import chrome_driver
 

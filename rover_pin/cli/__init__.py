@@ -7,7 +7,10 @@ Heavy modules (Pinocchio, scipy, matplotlib, meshcat) are imported inside the su
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
+import threading
 
 from .. import __version__
 from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, cli_message, finite_float  # noqa: F401
@@ -56,12 +59,38 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_INPUT
     try:
-        return args.handler(args)
+        with _terminate_as_interrupt():
+            return args.handler(args)
     except RoverPinError as e:
         print(f"rover-pin {args.command}: error: {cli_message(e)}", file=sys.stderr)
         return e.exit_status
+    except Terminated:
+        print("rover-pin: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("rover-pin: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C's KeyboardInterrupt so that every ``finally`` runs: worker pools are ended, the
+    Meshcat server is stopped, and no half-written file is left."""
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM raises :class:`Terminated` while a subcommand runs (main thread only: signals go there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum, frame):
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -222,7 +222,10 @@ OPTION_FLAGS = {
     "stiffness": "--stiffness", "steer": "--steer", "curvature_per_m": "--curvature", "yaw_deg": "--heading", "y_m": "--y", "spatial": "--3d",
     "skid_steer": "--skid-steer", "yaw_rate_rad_s": "--yaw-rate", "left_rad_s": "--skid-steer",
     "right_rad_s": "--skid-steer", "steering": "--steer-profile", "steering_profile": "--steer-profile",
-    "hold_steering": "--steer-profile", "free": "--free", "start": "--start",
+    "hold_steering": "--steer-profile", "free": "--free", "start": "--start", "rate_hz": "--rate", "rtol": "--rtol",
+    "damping_ratio": "--damping-ratio", "mu": "--mu", "omega_rad_s": "--wheel-speed",
+    "wheel_omegas_rad_s": "--skid-steer", "headings_deg": "--headings",
+    "slope": "--slope", "com_shift_m": "--com-shift",
 }
 """Python API parameter -> the CLI flag that sets it (errors carry the API name; the CLI shows the flag)."""
 
@@ -243,9 +246,11 @@ def cli_terms(message: str) -> str:
 
 def cli_message(error) -> str:
     """One line for the terminal: the error's message, with API parameter names shown as flags."""
-    from ..errors import OptionError
+    from ..errors import OptionError, TerrainError
 
     if isinstance(error, OptionError) and error.option in OPTION_FLAGS:
         value = "" if error.value is None else f" {error.value!r}"
         return cli_terms(f"{OPTION_FLAGS[error.option]}{value}: {error.reason}")
+    if isinstance(error, TerrainError) and error.source in OPTION_FLAGS:
+        return cli_terms(f"{OPTION_FLAGS[error.source]}: {error.reason}")
     return cli_terms(str(error))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import errno
 import sys
 
 from ._common import _Formatter, positive_int
@@ -16,31 +18,62 @@ def _add_serve(sub):
         description="Serves rover-pin over HTTP: GET/POST /rovers and /soils, POST /analyze, /wheel and /stability "
                     "(the CLI's JSON contracts, synchronously), POST /jobs for simulate, study, report and fit (worker "
                     "processes, a SQLite store that survives restarts), the design page at / and the OpenAPI docs "
-                    "at /docs. Binds 127.0.0.1 unless told otherwise; any other address needs --token. Takes the "
-                    "next free port when the port is taken. Ctrl-C or SIGTERM stop it.",
+                    "at /docs. Binds 127.0.0.1 unless told otherwise; any other address needs --token. Binds the "
+                    "port it is given (SO_REUSEADDR, so a restart after a crash gets the same port) and exits with "
+                    "status 2 when another process holds it; --port 0 takes a free port, and the first line "
+                    "printed gives the address bound. Ctrl-C or SIGTERM stop it (running jobs go back to the "
+                    "queue); after a crash, jobs that were running are marked failed (interrupted) and their "
+                    "processes are gone.",
         epilog="example: rover-pin serve --data ./rover-pin-data   (then open http://127.0.0.1:8800/)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind")
-    p.add_argument("--port", type=positive_int, default=8800, help="port (the next free one if taken)")
+    p.add_argument("--port", type=port_number, default=8800, help="TCP port to bind (0: a free one, printed)")
     p.add_argument("--data", default="rover-pin-data", metavar="DIR", help="folder of the store (created if missing)")
     p.add_argument("--token", default=None, help="require 'Authorization: Bearer TOKEN' on every request")
     p.add_argument("--workers", type=positive_int, default=None, help="job worker processes (default: all cores)")
     p.set_defaults(handler=_cmd_serve)
 
 
-def free_port(host: str, port: int, tries: int = 50) -> int:
-    """The first port from ``port`` on that ``host`` can bind."""
+def port_number(text: str) -> int:
+    """argparse type: a TCP port, 0 to 65535 (0: the OS picks a free one)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a TCP port from 0 to 65535 (0: any free port)")
+    return value
+
+
+def bind_listening_socket(host: str, port: int):
+    """A listening TCP socket on (host, port), with SO_REUSEADDR as uvicorn sets it, so that the connections a
+    crashed server left in TIME_WAIT do not hold the port; port 0 takes a free one. Another process listening on
+    the port is an :class:`~rover_pin.errors.OptionError` (never a silent move to another port)."""
     import socket
 
     from ..errors import OptionError
 
-    for candidate in range(port, port + tries):
-        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
-            try:
-                s.bind((host, candidate))
-            except OSError:
-                continue
-            return candidate
-    raise OptionError("--port", port, f"no free port in {port}..{port + tries - 1} on {host}")
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as e:
+        raise OptionError("--host", host, f"not an address of this machine ({e.strerror})") from None
+    family, _, _, _, address = infos[0]
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind(address)
+        sock.listen(2048)
+    except OSError as e:
+        sock.close()
+        if e.errno == errno.EADDRINUSE:
+            raise OptionError("--port", port, f"port {port} on {host} is in use by another process; stop it, or "
+                              "choose another --port (0 takes a free one)") from None
+        raise OptionError("--port", port, f"cannot bind {host}:{port} ({e.strerror})") from None
+    sock.set_inheritable(False)
+    return sock
+
+
+def _url(host: str, port: int) -> str:
+    return f"http://[{host}]:{port}/" if ":" in host else f"http://{host}:{port}/"
 
 
 def _cmd_serve(args) -> int:
@@ -55,11 +88,15 @@ def _cmd_serve(args) -> int:
         from ..service.app import create_app
     except ImportError as e:
         raise InputError(f"the service needs its extra ({e.name} is missing): pip install 'rover-pin[serve]'") from e
-    port = free_port(args.host, args.port)
-    app = create_app(args.data, token=args.token, workers=args.workers)
-    print(f"rover-pin serving on http://{args.host}:{port}/ (API docs at /docs, data in {args.data}); Ctrl-C stops",
-          flush=True)
-    _Server(uvicorn.Config(app, host=args.host, port=port, log_level="warning")).run()
+    sock = bind_listening_socket(args.host, args.port)
+    port = sock.getsockname()[1]
+    try:
+        app = create_app(args.data, token=args.token, workers=args.workers)
+        print(f"rover-pin serving on {_url(args.host, port)} (API docs at /docs, data in {args.data}); Ctrl-C "
+              "stops", flush=True)
+        _Server(uvicorn.Config(app, host=args.host, port=port, log_level="warning")).run(sockets=[sock])
+    finally:
+        sock.close()
     print("rover-pin serve: stopped", file=sys.stderr)
     return 0
 

@@ -47,8 +47,9 @@ class TorqueDrive:
 def trapezoid(weights, peak_Nm: float = 11.0, start_s: float = 1.0, rise_s: float = 1.0, hold_s: float = 10.0,
               fall_s: float = 1.0) -> TorqueDrive:
     """The paper's manoeuvre: 0 until 1 s, linear rise to 11 N·m at 2 s, hold 10 s, linear fall to 0 over 1 s."""
-    if not math.isfinite(peak_Nm):
-        raise OptionError("peak_Nm", peak_Nm, "must be finite")
+    from ..limits import check_torque
+
+    peak_Nm = check_torque("peak_Nm", peak_Nm)
     t1, t2, t3 = start_s + rise_s, start_s + rise_s + hold_s, start_s + rise_s + hold_s + fall_s
     times = np.array([0.0, start_s, t1, t2, t3, t3 + 1e6])
     torques = np.array([0.0, 0.0, peak_Nm, peak_Nm, 0.0, 0.0])
@@ -109,6 +110,14 @@ class SpeedDrive:
     kind: str = "speed"
     wheel_omegas_rad_s: tuple | None = None
 
+    def __post_init__(self):
+        from ..limits import check_force, check_wheel_speed
+
+        check_wheel_speed("omega_rad_s", self.omega_rad_s)
+        for omega in self.wheel_omegas_rad_s or ():
+            check_wheel_speed("wheel_omegas_rad_s", omega)
+        check_force("drawbar_N", self.drawbar_N)
+
     @property
     def plateau_s(self):
         return (self.start_s + self.ramp_s, math.inf)
@@ -149,9 +158,10 @@ def skid_steer(sides, left_rad_s: float | None = None, right_rad_s: float | None
     if yaw_rate_rad_s is not None:
         if left_rad_s is not None or right_rad_s is not None:
             raise OptionError("skid_steer", (left_rad_s, right_rad_s), "give side speeds or a yaw rate, not both")
-        for name, value in (("yaw_rate_rad_s", yaw_rate_rad_s), ("omega_rad_s", omega_rad_s)):
-            if not math.isfinite(value):
-                raise OptionError(name, value, "must be finite")
+        from ..limits import check_wheel_speed, check_yaw_rate
+
+        check_yaw_rate("yaw_rate_rad_s", yaw_rate_rad_s)
+        check_wheel_speed("omega_rad_s", omega_rad_s)
         delta = yaw_rate_rad_s * track_m / (2.0 * radius_m)
         left_rad_s, right_rad_s = omega_rad_s - delta, omega_rad_s + delta
     for name, value in (("left_rad_s", left_rad_s), ("right_rad_s", right_rad_s)):

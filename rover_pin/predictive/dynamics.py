@@ -81,7 +81,10 @@ class PredictiveModel:
 
         self.pin = pin
         self.rover, self.terrain, self.soil, self.drive, self.model = rover, terrain, soil, drive, model
-        self.damping_ratio = damping_ratio
+        from ..limits import DAMPING_RATIO, check_interval
+
+        self.damping_ratio = check_interval("damping_ratio", damping_ratio, (0.0, DAMPING_RATIO), "",
+                                            "a damping ratio (1 is critical)")
         m = rover.model
         self.data = rover.new_data()  # this model's own Pinocchio Data
         self.event_data = rover.new_data()  # the integrator's events run between right-hand sides: their own Data

@@ -83,8 +83,9 @@ class PredictiveModel3D(PredictiveModel):
                  bulldozing: bool = True, yaw_deg: float = 0.0, steering=None):
         if not rover.spatial:
             raise OptionError("spatial", False, "the 3-D simulation needs a rover loaded with spatial=True")
-        if not math.isfinite(yaw_deg):
-            raise OptionError("yaw_deg", yaw_deg, "must be finite")
+        from ..limits import check_heading
+
+        yaw_deg = check_heading("yaw_deg", yaw_deg)
         if steering is not None:
             _steering_velocity_indices(rover, steering)  # refuse what the rover cannot take before completing
         steering = _complete_steering(rover, steering)

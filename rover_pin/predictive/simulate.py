@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SimulationError
+from ..errors import OptionError, SimulationError
 from .drive import SpeedDrive
 from .dynamics import PredictiveModel
 from .runtable import coordinate_layout
@@ -203,6 +203,14 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
     Returns the :class:`Run` (``partial`` with ``failure`` set if it failed; nothing is raised for a failed run,
     so that the caller can write what was computed).
     """
+    from ..limits import DURATION_S, RTOL, SAMPLE_RATE_HZ, SAMPLES, check_interval
+
+    check_interval("duration_s", duration_s, DURATION_S, "s", "a simulated duration")
+    check_interval("rate_hz", rate_hz, SAMPLE_RATE_HZ, "Hz", "an output sample rate")
+    check_interval("rtol", rtol, RTOL, "", "an integrator's relative tolerance")
+    if duration_s * rate_hz > SAMPLES:
+        raise OptionError("rate_hz", rate_hz, f"gives {duration_s * rate_hz:.3g} samples over {duration_s:g} s; at "
+                          f"most {SAMPLES:g} fit in a run (lower the rate)")
     meta = run_meta(model, soil_dict, terrain_dict, drive_dict)
     model.rhs_calls = 0
     try:

@@ -270,6 +270,7 @@ def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
         warnings = (job["result"] or {}).get("warnings", []) if isinstance(job["result"], dict) else []
         return {"id": job_id, "command": job["kind"], "status": job["status"], "progress": job["progress"],
                 "worker_pid": job["pid"] if job["status"] == "running" else None,
+                "worker_pgid": job.get("pgid") if job["status"] == "running" else None,
                 "warnings": warnings, "result": job["result"] if job["status"] == "done" else None,
                 "error": job["error"], "files": files}
 

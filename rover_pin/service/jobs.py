@@ -1,11 +1,15 @@
 """Jobs: long subcommands (simulate, study, report, fit) run as worker processes, as many as cores (settable).
 
 A dispatcher thread claims queued jobs from the store and starts each as ``python -m rover_pin COMMAND ... --json``
-in the job's folder, so a job is the CLI run exactly (the same contracts, files and exit statuses). Its stdout (the
+in the job's folder, in a session (and process group) of its own, so a job is the CLI run exactly (the same contracts, files and exit statuses). Its stdout (the
 JSON contract) becomes the result; exit status 2 or 3 a failure with the CLI's one-line message; its progress comes
 from the file that the CLI's progress writes when ``ROVER_PIN_PROGRESS_FILE`` is set. The result is written to the
 store only after the process has exited, so a crash leaves the job "running" in the store, which
 :meth:`.store.Store.recover` turns into "failed: interrupted" at the next start.
+
+A job's process tree (the job and its study's pool workers) ends with it: cancel, a clean stop and the recovery
+after a crash each kill the job's whole process group (its id is stored with the job), and every process in it
+also dies with its parent (:mod:`rover_pin.processes`), so a server killed with SIGKILL leaves no worker running.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ import subprocess
 import sys
 import threading
 import time
+
+from ..processes import child_env, kill_group
 
 LOG = logging.getLogger("rover_pin.service")
 JOB_COMMANDS = ("simulate", "study", "report", "fit")
@@ -44,7 +50,7 @@ class Dispatcher:
         with self._lock:
             procs = list(self._running.values())
         for proc in procs:
-            proc.kill()
+            _kill_tree(proc)
         self._thread.join(timeout=10)
 
     def cancel(self, job_id: str) -> bool:
@@ -56,7 +62,7 @@ class Dispatcher:
             self._cancelled.add(job_id)
             proc = self._running.get(job_id)
         if proc is not None:
-            proc.kill()
+            _kill_tree(proc)
         self.store.update_job(job_id, status="cancelled", finished=time.time())
         return True
 
@@ -78,10 +84,13 @@ class Dispatcher:
         env = dict(os.environ, ROVER_PIN_PROGRESS_FILE=str(progress), MPLBACKEND="Agg")
         argv = [sys.executable, "-m", "rover_pin", *job["body"]["argv"]]
         with open(folder / "stdout.json.part", "w") as out, open(folder / "stderr.txt", "w") as err:
-            proc = subprocess.Popen(argv, cwd=folder, stdout=out, stderr=err, env=env)
+            # this thread waits for the job, so the job's parent-death signal (armed on this thread) fires only
+            # when the server dies
+            proc = subprocess.Popen(argv, cwd=folder, stdout=out, stderr=err, env=child_env(env),
+                                    start_new_session=True)
             with self._lock:
                 self._running[job["id"]] = proc
-            self.store.update_job(job["id"], pid=proc.pid)
+            self.store.update_job(job["id"], pid=proc.pid, pgid=proc.pid)  # a session leader leads its group
             while proc.poll() is None:
                 time.sleep(0.2)
                 if progress.exists():
@@ -89,13 +98,14 @@ class Dispatcher:
                         self.store.update_job(job["id"], progress=float(progress.read_text() or 0.0))
                     except ValueError:
                         pass
+        kill_group(proc.pid)  # anything the job left in its group (a pool worker) ends with it
         with self._lock:
             self._running.pop(job["id"], None)
             cancelled = job["id"] in self._cancelled
         if cancelled:
             return
         if self._stop.is_set() and proc.returncode != 0:  # stopped by a clean shutdown: run it again next time
-            self.store.update_job(job["id"], status="queued", progress=0.0, started=None, pid=None)
+            self.store.update_job(job["id"], status="queued", progress=0.0, started=None, pid=None, pgid=None)
             return
         self._finish(job, proc.returncode, folder)
 
@@ -113,12 +123,20 @@ class Dispatcher:
         if result is not None:
             part.replace(folder / "result.json")  # the result is in place before the job is marked done
         if status == 0 and result is not None:
-            self.store.update_job(job["id"], status="done", progress=1.0, result=result, finished=time.time())
+            self.store.update_job(job["id"], status="done", progress=1.0, result=result, finished=time.time(),
+                                  pgid=None)
         else:
             kind = "SimulationError" if status == 3 else "InputError" if status == 2 else "JobError"
             message = error_line.split(": error: ", 1)[-1] if ": error: " in error_line else (
                 f"the worker was killed (signal {-status}); POST /jobs/ID/retry runs it again" if status < 0
                 else f"the worker stopped with exit status {status}: {error_line}".rstrip(": "))
             self.store.update_job(job["id"], status="failed", result=result, finished=time.time(), pid=None,
-                                  error={"type": kind, "message": message})
+                                  pgid=None, error={"type": kind, "message": message})
         LOG.info("job %s (%s) finished with status %s", job["id"], job["kind"], status)
+
+
+def _kill_tree(proc: subprocess.Popen) -> None:
+    """SIGKILL a job's process and its process group (its pool workers), whichever is still there."""
+    kill_group(proc.pid)
+    if proc.poll() is None:
+        proc.kill()

@@ -2,7 +2,8 @@
 rovers and soils as files beside it and one folder per job.
 
 Tables: ``rovers(id, name, sha256, wheels, path, created)``, ``soils(id, name, path, created)``,
-``jobs(id, kind, body, status, progress, result, error, created, started, finished, pid)``. Job status is one of
+``jobs(id, kind, body, status, progress, result, error, created, started, finished, pid, pgid)`` (``pgid``: the
+process group of a running job's process tree). Job status is one of
 queued, running, done, failed, cancelled. After a crash the jobs left ``running`` are marked failed with the reason
 "interrupted" (:meth:`Store.recover`); ``retry`` puts a job back in the queue. Results and files are written to a
 temporary name and renamed, and a job is marked done only after its result is in place, so a reader never sees a
@@ -18,13 +19,16 @@ import time
 import uuid
 from pathlib import Path
 
+from ..processes import kill_group
+
 STATUSES = ("queued", "running", "done", "failed", "cancelled")
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS rovers (id TEXT PRIMARY KEY, name TEXT, sha256 TEXT, wheels TEXT, path TEXT, created REAL);
 CREATE TABLE IF NOT EXISTS soils (id TEXT PRIMARY KEY, name TEXT, path TEXT, created REAL);
 CREATE TABLE IF NOT EXISTS jobs (id TEXT PRIMARY KEY, kind TEXT, body TEXT, status TEXT, progress REAL,
-                                 result TEXT, error TEXT, created REAL, started REAL, finished REAL, pid INTEGER);
+                                 result TEXT, error TEXT, created REAL, started REAL, finished REAL, pid INTEGER,
+                                 pgid INTEGER);
 """
 
 
@@ -40,6 +44,9 @@ class Store:
         self._db.row_factory = sqlite3.Row
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.executescript(SCHEMA)
+        columns = {row["name"] for row in self._db.execute("PRAGMA table_info(jobs)")}
+        if "pgid" not in columns:  # a store written before jobs ran in their own process group
+            self._db.execute("ALTER TABLE jobs ADD COLUMN pgid INTEGER")
 
     def _execute(self, sql: str, args=()):
         with self._lock:
@@ -87,7 +94,7 @@ class Store:
         (self.folder / "jobs" / job_id).mkdir()
         for name, text in (files or {}).items():
             _atomic_write(self.folder / "jobs" / job_id / name, text)
-        self._execute("INSERT INTO jobs VALUES (?, ?, ?, 'queued', 0, NULL, NULL, ?, NULL, NULL, NULL)",
+        self._execute("INSERT INTO jobs (id, kind, body, status, progress, created) VALUES (?, ?, ?, 'queued', 0, ?)",
                       (job_id, kind, json.dumps(body), time.time()))
         return job_id
 
@@ -119,10 +126,12 @@ class Store:
 
     def recover(self) -> int:
         """Jobs left running by a crash become failed ("interrupted"); returns how many."""
-        rows = self._execute("SELECT id, pid FROM jobs WHERE status = 'running'")
+        rows = self._execute("SELECT id, pid, pgid FROM jobs WHERE status = 'running'")
         for row in rows:
-            _kill_orphan(row["pid"])  # a worker of the stopped server must not write into the job's folder again
-            self.update_job(row["id"], status="failed", finished=time.time(), pid=None,
+            # a job of the stopped server, and its pool workers, must not write into the job's folder again
+            kill_group(row["pgid"])
+            _kill_orphan(row["pid"])
+            self.update_job(row["id"], status="failed", finished=time.time(), pid=None, pgid=None,
                             error={"type": "Interrupted", "message": "interrupted: the server stopped while the job "
                                    "ran; POST /jobs/ID/retry runs it again"})
         return len(rows)

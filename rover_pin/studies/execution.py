@@ -9,6 +9,7 @@ processes inherit), so the study's progress moves while its batches run; Dask ta
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -112,7 +113,7 @@ def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finis
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
     queue = context.Queue()
     with ProcessPoolExecutor(max_workers=min(jobs, len(batches)), mp_context=context, initializer=_worker_start,
-                             initargs=(queue,)) as pool:
+                             initargs=(queue, os.getpid())) as pool, _ended_on_interrupt(pool):
         futures = {pool.submit(_run_reported, [tasks[k] for k in batch], runner, n): n for n, batch in
                    enumerate(batches)}
         pending, ended = set(futures), set()
@@ -131,6 +132,19 @@ def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finis
                 running.pop(n, None)
                 finish(batches[n], future.result())
             report()
+
+
+@contextlib.contextmanager
+def _ended_on_interrupt(pool):
+    """On Ctrl-C, SIGTERM or an error, kill the pool's workers at once: the pool's own exit would wait for the
+    running batches (minutes) to finish."""
+    try:
+        yield
+    except BaseException:
+        for process in list(getattr(pool, "_processes", {}).values()):
+            process.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
 
 
 def _batches(tasks: list, todo: list, jobs: int, batched: bool = True) -> list[list[int]]:
@@ -165,8 +179,13 @@ _QUEUE = None
 """In a pool's worker: the queue its batches report their progress on ((batch number, fraction))."""
 
 
-def _worker_start(queue) -> None:
+def _worker_start(queue, parent_pid: int) -> None:
+    """A pool worker's start: it dies with the study's process (even one killed with SIGKILL), and keeps the
+    progress queue."""
     global _QUEUE
+    from ..processes import die_with_parent
+
+    die_with_parent(parent_pid)
     _QUEUE = queue
 
 

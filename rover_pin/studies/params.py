@@ -53,6 +53,9 @@ def with_wheel_radius(urdf_text: str, radius_m: float) -> str:
 
 def with_chassis_com_shift(urdf_text: str, shift_m: float) -> str:
     """Move the chassis (root link) COM by ``shift_m`` [m] along the chassis x axis (> 0 forward)."""
+    from ..limits import COM_SHIFT_M, check_range
+
+    shift_m = check_range("com_shift_m", shift_m, COM_SHIFT_M, "m", "a COM shift on a rover")
     robot = _robot(urdf_text)
     children = {j.child for j in robot.joints}
     root = next(link for link in robot.links if link.name not in children)

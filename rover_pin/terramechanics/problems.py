@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..limits import FORCE_N
 from ..errors import WheelStateError
 from .soil import Soil, load_soil
 from .wheel import WheelForces, check_lugs, check_wheel, wheel_forces
@@ -28,11 +29,11 @@ def static_sinkage(soil: Soil, radius_m: float, width_m: float, load_N: float, s
     from scipy.optimize import brentq
 
     check_wheel(radius_m, width_m)
-    if not (math.isfinite(load_N) and load_N > 0):
-        raise WheelStateError("load [N]", load_N, "must be a finite number > 0")
+    if not (math.isfinite(load_N) and 0 < load_N <= FORCE_N):
+        raise WheelStateError("load [N]", load_N, f"must be a finite number > 0 and at most {FORCE_N:g} N")
     if not (math.isfinite(slip) and abs(slip) <= 1):
         raise WheelStateError("slip", slip, "must be in [-1, 1]")
-    check_lugs(lug_height_m)
+    check_lugs(lug_height_m, radius_m)
 
     def excess(z):
         return float(wheel_forces(soil, radius_m, width_m, z, slip, model=model, check=False,
@@ -110,7 +111,7 @@ class Wheel:
     def __post_init__(self):
         object.__setattr__(self, "soil", load_soil(self.soil))
         check_wheel(self.radius_m, self.width_m)
-        check_lugs(self.lug_height_m)
+        check_lugs(self.lug_height_m, self.radius_m)
 
     def forces(self, sinkage_m, slip, sinkage_rate_m_s=0.0, damping_Ns_m: float = 0.0) -> WheelForces:
         """Soil forces at the given states (vectorised)."""

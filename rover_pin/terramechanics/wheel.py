@@ -159,11 +159,20 @@ class WheelForces:
         return self.traction_N - self.compaction_resistance_N
 
 
+WHEEL_SIZE_M = (1e-3, 10.0)
+"""The range of wheel radii and widths the stress integrals are checked for [m] (a 1 mm lab wheel to a 10 m one):
+outside it their terms overflow or vanish below round-off."""
+
+
 def check_wheel(radius_m, width_m) -> None:
-    """Refuse non-positive or non-finite wheel dimensions."""
+    """Refuse non-finite wheel dimensions or ones outside :data:`WHEEL_SIZE_M`."""
+    low, high = WHEEL_SIZE_M
     for name, value in (("radius", radius_m), ("width", width_m)):
         if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
             raise WheelStateError(f"{name} [m]", value, "must be a finite number > 0")
+        if not low <= value <= high:
+            raise WheelStateError(f"{name} [m]", value, f"must be from {low:g} to {high:g} m, the range of wheel "
+                                  "sizes the model is checked for")
 
 
 def check_state(radius_m, sinkage_m, slip, sinkage_rate_m_s=0.0) -> None:
@@ -246,7 +255,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     if check:
         check_wheel(radius_m, width_m)
         check_state(radius_m, sinkage_m, slip, sinkage_rate_m_s)
-        check_lugs(lug_height_m)
+        check_lugs(lug_height_m, radius_m)
     if lateral_slip is not None and not isinstance(soil, Soil):
         raise WheelStateError("soil", soil.name, "the lateral terms take one Soil, not soil columns")
     r, b = float(radius_m), float(width_m)
@@ -441,11 +450,13 @@ def _tan_phi(soil):
     return np.tan(np.radians(soil.phi_deg))[:, None]
 
 
-def check_lugs(lug_height_m) -> None:
-    """Refuse a negative or non-finite grouser height."""
+def check_lugs(lug_height_m, radius_m: float | None = None) -> None:
+    """Refuse a negative or non-finite grouser height, or (given the wheel's radius) one not below the radius."""
     if isinstance(lug_height_m, bool) or not isinstance(lug_height_m, (int, float, np.floating)) or not (
             math.isfinite(lug_height_m) and lug_height_m >= 0):
         raise WheelStateError("lug height [m]", lug_height_m, "must be a finite number >= 0 (0: a smooth wheel)")
+    if radius_m is not None and lug_height_m >= radius_m:
+        raise WheelStateError("lug height [m]", lug_height_m, f"must be below the wheel's radius ({radius_m:g} m)")
 
 
 def lugs_in_contact(lug_count, theta1_rad, theta2_rad):

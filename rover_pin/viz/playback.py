@@ -17,31 +17,45 @@ ARROW_M = 0.5
 
 
 def open_visualizer(quiet: bool = False):
-    """A Meshcat visualizer with its own server on 127.0.0.1 (the next free port if the default is taken);
-    ``quiet`` keeps Meshcat's "open the visualizer at http://..." line off stdout (when only a file is written)."""
+    """A Meshcat visualizer with its own server on 127.0.0.1 (the next free port if the default is taken), a child
+    that dies with this process (:mod:`.meshcat_server`); ``quiet`` keeps Meshcat's "open the visualizer at
+    http://..." line off stdout (when only a file is written). :func:`close_visualizer` stops the server."""
     import contextlib
     import io
 
     import meshcat
 
+    from .meshcat_server import start_server, stop_server
+
+    try:
+        proc, zmq_url, _ = start_server()
+    except Exception as e:  # noqa: BLE001 - the server subprocess may fail in many ways
+        raise InputError(f"cannot start the Meshcat server ({e})") from e
     # redirect_stdout swaps sys.stdout for every thread; under the service, whose stdout already keeps each
     # thread's output apart (service.bridge), that would swallow other requests' output: leave it alone there
     isolated = getattr(sys.stdout, "thread_local", False)
     try:
         with contextlib.redirect_stdout(io.StringIO()) if quiet and not isolated else contextlib.nullcontext():
-            vis = meshcat.Visualizer()
-    except Exception as e:  # noqa: BLE001 - the server subprocess may fail in many ways
-        raise InputError(f"cannot start the Meshcat server ({e})") from e
-    vis.delete()
+            vis = meshcat.Visualizer(zmq_url=zmq_url)
+        vis.window.server_proc = proc
+        vis.delete()
+    except BaseException:
+        stop_server(proc)
+        raise
     return vis
 
 
 def close_visualizer(vis) -> None:
     """Stop the Meshcat server subprocess (no orphans)."""
+    from .meshcat_server import stop_server
+
     proc = getattr(vis.window, "server_proc", None)
-    if proc is not None and proc.poll() is None:
-        proc.kill()
-        proc.wait(timeout=10)
+    if proc is not None:
+        stop_server(proc)
+        vis.window.server_proc = None
+    close = getattr(getattr(vis.window, "zmq_socket", None), "close", None)
+    if close is not None:
+        close(linger=0)
 
 
 def _contact_geometry(rover, terrain, q):

@@ -1,0 +1,188 @@
+"""Crash and restart without leftovers: every process rover-pin starts dies with its parent, and the service keeps
+its port across a kill -9.
+
+Each command runs in a session of its own (``start_new_session``), and the tests count the processes of that
+session (and of the service job's process group) through /proc, not by name: a pool worker or Meshcat server left
+behind keeps its session after init adopts it.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tests.proc_util import in_group, in_session, needs_proc, wait_until_gone
+
+pytestmark = needs_proc
+
+
+def _start(argv, cwd):
+    return subprocess.Popen([sys.executable, "-m", "rover_pin", *map(str, argv)], cwd=cwd, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(condition, timeout_s: float, what: str, poll_s: float = 0.1):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(poll_s)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def _kill9(proc) -> None:
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    for stream in (proc.stdout, proc.stderr):
+        stream.close()
+
+
+def test_a_study_killed_with_sigkill_leaves_no_worker(tmp_path):
+    proc = _start(["study", "montecarlo", "rover2d", "--samples", 400, "--jobs", 2, "--out", tmp_path / "mc"],
+                  tmp_path)
+    try:
+        # the pool is up: the study, multiprocessing's resource tracker and two workers
+        _wait_for(lambda: len(in_session(proc.pid)) >= 4, 120, "the study's pool workers")
+    finally:
+        _kill9(proc)
+    left = wait_until_gone(lambda: in_session(proc.pid), 10)
+    assert not left, f"processes of the killed study still running: {left}"
+
+
+def _serve(data, port, cwd):
+    proc = _start(["serve", "--data", data, "--port", port, "--workers", 1], cwd)
+    line = proc.stdout.readline()
+    if " serving on " not in line:
+        proc.kill()
+        raise AssertionError(f"serve did not start: {line!r} {proc.stderr.read()!r}")
+    url = line.split(" serving on ")[1].split()[0].rstrip("/")
+    return proc, url
+
+
+def _answers(url) -> bool:
+    import httpx
+
+    try:
+        return httpx.get(url + "/rovers", timeout=2).status_code == 200
+    except httpx.HTTPError:
+        return False
+
+
+def test_a_service_killed_mid_job_leaves_nothing_and_restarts_on_its_port(tmp_path):
+    import httpx
+
+    data = tmp_path / "data"
+    proc, url = _serve(data, 0, tmp_path)  # --port 0: a free port, printed on the first line
+    port = int(url.rsplit(":", 1)[1])
+    assert port > 0
+    job_group = None
+    try:
+        _wait_for(lambda: _answers(url), 60, "the server")
+        with httpx.Client(timeout=10) as keep_alive:  # connections open at the kill: TIME_WAIT on the server's side
+            job = keep_alive.post(url + "/jobs", json={"command": "study", "kind": "montecarlo", "rover": "rover2d",
+                                                       "samples": 400}).json()
+            state = _wait_for(lambda: (lambda s: s if s["worker_pgid"] else None)(
+                keep_alive.get(f"{url}/jobs/{job['id']}").json()), 60, "the job to start")
+            job_group = state["worker_pgid"]
+            assert job_group == state["worker_pid"]  # the job leads a process group of its own
+            _wait_for(lambda: len(in_group(job_group)) >= 3, 120, "the job's pool workers")
+            _kill9(proc)
+        left = wait_until_gone(lambda: in_session(proc.pid) + in_group(job_group), 10)
+        assert not left, f"processes of the killed server or its job still running: {left}"
+    finally:
+        if proc.poll() is None:
+            _kill9(proc)
+        if job_group:
+            wait_until_gone(lambda: in_group(job_group), 0)
+
+    started = time.monotonic()
+    proc, url2 = _serve(data, port, tmp_path)  # at once, on the same port
+    try:
+        assert url2 == url
+        _wait_for(lambda: _answers(url), 30, "the restarted server", poll_s=0.05)
+        restart_s = time.monotonic() - started
+        assert restart_s < 30, restart_s
+        state = httpx.get(f"{url}/jobs/{job['id']}").json()
+        assert state["status"] == "failed" and "interrupted" in state["error"]["message"]
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+        proc.stdout.close()
+        proc.stderr.close()
+    assert not wait_until_gone(lambda: in_session(proc.pid), 10)
+
+
+def test_serve_refuses_a_port_another_process_holds(tmp_path):
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen(1)
+        port = holder.getsockname()[1]
+        result = subprocess.run([sys.executable, "-m", "rover_pin", "serve", "--data", tmp_path / "data", "--port",
+                                 str(port)], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and "--port" in result.stderr and "in use" in result.stderr
+    assert "Traceback" not in result.stderr and result.stdout == ""
+
+
+@pytest.mark.parametrize("port", ["-1", "65536", "http"])
+def test_serve_refuses_a_port_that_is_not_one(cli, port):
+    result = cli("serve", "--port", port)
+    assert result.status == 2 and "--port" in result.stderr
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_view_stops_its_meshcat_server_on_a_signal(tmp_path, signum):
+    proc = _start(["view", "rover2d"], tmp_path)
+    try:
+        line = ""
+        while "Meshcat scene at" not in line:
+            line = proc.stdout.readline()
+            assert line or proc.poll() is None, proc.stderr.read()
+        assert len(in_session(proc.pid)) >= 2  # view and its Meshcat server
+        proc.send_signal(signum)
+        status = proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            _kill9(proc)
+    assert status == 0, proc.stderr.read()
+    left = wait_until_gone(lambda: in_session(proc.pid), 10)
+    assert not left, f"the Meshcat server outlived view: {left}"
+
+
+def test_view_killed_with_sigkill_takes_its_meshcat_server_along(tmp_path):
+    proc = _start(["view", "rover2d"], tmp_path)
+    try:
+        while "Meshcat scene at" not in proc.stdout.readline():
+            assert proc.poll() is None, proc.stderr.read()
+    finally:
+        _kill9(proc)
+    left = wait_until_gone(lambda: in_session(proc.pid), 10)
+    assert not left, f"the Meshcat server outlived view: {left}"
+
+
+def test_a_child_dies_with_its_parent_through_the_environment(tmp_path):
+    """processes.child_env + die_with_parent_from_env, as a service job uses them: a grandchild whose parent is
+    killed ends too."""
+    script = ("import os, subprocess, sys, time\n"
+              "from rover_pin.processes import child_env\n"
+              "child = subprocess.Popen([sys.executable, '-c', 'from rover_pin.processes import "
+              "die_with_parent_from_env as d; d(); import time; time.sleep(600)'], env=child_env())\n"
+              "print(child.pid, flush=True)\n"
+              "time.sleep(600)\n")
+    parent = subprocess.Popen([sys.executable, "-c", script], cwd=tmp_path, start_new_session=True,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        child = int(parent.stdout.readline())
+        assert child in in_session(parent.pid)
+    finally:
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(timeout=10)
+        parent.stdout.close()
+    assert not wait_until_gone(lambda: in_session(parent.pid), 10)
