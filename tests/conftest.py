@@ -26,10 +26,25 @@ TEST_RUN_ENV = "ROVER_PIN_TEST_RUN"
 """A marker every process the tests start inherits, so that a process left behind is found by it (see below)."""
 
 
+def _git_status():
+    """The checkout's ``git status --porcelain`` (untracked files included), or None outside a git checkout."""
+    try:
+        done = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=all"],
+                              capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return set(done.stdout.splitlines()) if done.returncode == 0 else None
+
+
+_STATUS_BEFORE = None
+
+
 def pytest_configure(config):
     import uuid
 
+    global _STATUS_BEFORE
     os.environ.setdefault(TEST_RUN_ENV, f"{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    _STATUS_BEFORE = _git_status()
     import rover_pin
 
     where = Path(rover_pin.__file__).resolve()
@@ -45,6 +60,15 @@ def pytest_sessionfinish(session, exitstatus):
 
     from tests.proc_util import LINUX, orphans_of_run
 
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    after = _git_status()
+    if _STATUS_BEFORE is not None and after is not None and after - _STATUS_BEFORE:
+        # the tests write only to temporary folders: a file they leave in the checkout fails the run
+        if reporter is not None:
+            reporter.ensure_newline()
+            reporter.write_line("the tests changed the checkout (git status): " +
+                                "; ".join(sorted(after - _STATUS_BEFORE)), red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
     if not LINUX:
         return
     marker = f"{TEST_RUN_ENV}={os.environ[TEST_RUN_ENV]}"
@@ -60,7 +84,6 @@ def pytest_sessionfinish(session, exitstatus):
         for pid in left:
             with contextlib.suppress(OSError):
                 os.kill(pid, 9)
-        reporter = session.config.pluginmanager.get_plugin("terminalreporter")
         if reporter is not None:
             reporter.ensure_newline()
             reporter.write_line("processes left behind by the tests (now killed): " + "; ".join(described), red=True)

@@ -135,3 +135,64 @@ def test_long_commands_show_progress_on_a_terminal_only(tmp_path, cli):
     assert "study com [" not in quiet and quiet.lstrip().startswith("{")
     piped = cli(*args, "--out", tmp_path / "c")  # not a terminal: no progress
     assert "[" not in piped.stderr
+
+
+def _all_parsers():
+    from rover_pin.cli import get_argument_parser
+
+    parser = get_argument_parser()
+    out = [("rover-pin", parser)]
+    for command, sub in parser._subparsers._group_actions[0].choices.items():
+        out.append((command, sub))
+        if command == "study":
+            out += [(f"study {k}", p) for k, p in sub._subparsers._group_actions[0].choices.items()]
+    return out
+
+
+def test_no_parser_takes_an_abbreviation(cli, tmp_path):
+    assert all(not p.allow_abbrev for _, p in _all_parsers())
+    # --slop was silently --slope, and --sample --samples
+    result = cli("analyze", "rover2d", "--slop", "10")
+    assert result.status == 2 and result.stdout == ""
+    assert result.stderr.startswith("rover-pin analyze: error: unknown option --slop; did you mean --slope?")
+    result = cli("study", "montecarlo", "rover2d", "--sample", "10", "--out", tmp_path / "mc")
+    assert result.status == 2 and "rover-pin study montecarlo: error: unknown option --sample; did you mean " \
+                                  "--samples?" in result.stderr
+    assert not (tmp_path / "mc").exists()
+
+
+@pytest.mark.parametrize("argv, command, option, suggestion", [
+    (["simulate", "rover2d", "--soil", "paper-table1", "--wheelspeed", "1", "--out", "x.npz"], "simulate",
+     "--wheelspeed", "--wheel-speed"),
+    (["analyze", "juno", "--3d", "--heding=30"], "analyze", "--heding", "--heading"),
+    (["wheel", "--soil", "dry-sand", "--radius", "0.1", "--width", "0.1", "--lod", "50"], "wheel", "--lod", "--load"),
+    (["analyze", "juno", "--frobnicate", "3"], "analyze", "--frobnicate", None),
+])
+def test_an_unknown_option_names_the_subcommand_and_the_closest_options(cli, argv, command, option, suggestion):
+    result = cli(*argv)
+    lines = result.stderr.strip().splitlines()
+    assert result.status == 2 and len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"rover-pin {command}: error: unknown option {option}")
+    if suggestion:
+        assert f"did you mean {suggestion}" in lines[0]
+    else:
+        assert "did you mean" not in lines[0]
+
+
+def test_negative_axes_parse_without_equals(cli):
+    # --forward -y used to be read as an option; the model is then turned, and rover2d (wheels about URDF y)
+    # has no wheel about the turned y axis: the message says so, not "expected one argument"
+    result = cli("analyze", "rover2d", "--forward", "-y")
+    assert result.status == 2 and "expected one argument" not in result.stderr and "no wheels found" in result.stderr
+    assert cli("analyze", "rover2d", "--forward", "-x", "--json").status == 0
+
+
+def test_stability_writes_a_figure_only_when_asked(cli, tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    result = cli("stability", "juno", "--headings", "0:90:3", "--json")
+    assert result.status == 0, result.stderr
+    assert json.loads(result.stdout)["figure"] is None and list(tmp_path.iterdir()) == []
+    result = cli("stability", "juno", "--headings", "0:90:3", "--plot", "env.svg", "--json")
+    assert json.loads(result.stdout)["figure"] == "env.svg" and (tmp_path / "env.svg").stat().st_size > 0

@@ -348,4 +348,4 @@ def test_negative_values_need_no_equals_sign(cli, argv):
 
 def test_an_unknown_option_is_still_an_option_error(cli):
     result = cli("wheel", "--soil", "dry-sand", "--radius", "0.2", "--width", "0.1", "--load", "100", "-x")
-    assert result.status == 2 and "unrecognized arguments: -x" in result.stderr
+    assert result.status == 2 and "unexpected argument -x" in result.stderr and result.stdout == ""

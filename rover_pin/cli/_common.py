@@ -12,21 +12,66 @@ EXIT_INPUT = 2
 EXIT_SIMULATION = 3
 
 
-NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)[\d.eE+\-:,]*$")
-"""A value that starts with a minus sign and a digit (-0.3, -1e-3, -0.3:0.3:7, -0.4,0.4): never an option."""
+NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)[\d.eE+\-:,]*$|^-[xyz]$")
+"""A value that starts with a minus sign and a digit (-0.3, -1e-3, -0.3:0.3:7, -0.4,0.4), or a negative axis (-x,
+-y, -z, as ``--forward -y`` takes): never an option (no parser has a one-letter option)."""
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports a usage error in one line (exit status 2), and reads values that start with a minus
-    sign (``--values -0.3:0.3:7``, ``--skid-steer -0.4,0.4``) as values, not as options: argparse's own rule knows
-    only plain negative numbers."""
+    """argparse that reports a usage error in one line (exit status 2), reads values that start with a minus sign
+    (``--values -0.3:0.3:7``, ``--skid-steer -0.4,0.4``, ``--forward -y``) as values, not as options (argparse's
+    own rule knows only plain negative numbers), takes no abbreviation of an option (``--slop`` is not ``--slope``),
+    and names the subcommand and the closest options for an unknown one."""
 
     def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = NEGATIVE_VALUE
 
     def error(self, message):
+        unknown = [a for a in getattr(self, "_given", ()) if a.startswith("--") and a.split("=", 1)[0] not in
+                   self._option_string_actions]
+        if unknown and not message.startswith("unknown option"):
+            message = unknown_arguments_message(self, unknown)  # a mistyped option first: it explains the rest
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._given = list(args) if args is not None else []  # for error(): the arguments this parser was given
+        return super().parse_known_args(args, namespace)
+
+    def parse_args(self, args=None, namespace=None):
+        namespace, extras = self.parse_known_args(args, namespace)
+        if extras:
+            parser = self._innermost(namespace)
+            parser.error(unknown_arguments_message(parser, extras))
+        return namespace
+
+    def _innermost(self, namespace):
+        """The (sub)subcommand's parser that the namespace went through: ``rover-pin study montecarlo``'s."""
+        parser = self
+        while True:
+            chosen = None
+            for action in parser._actions:
+                if isinstance(action, argparse._SubParsersAction) and action.dest is not argparse.SUPPRESS:
+                    chosen = action.choices.get(getattr(namespace, action.dest, None))
+            if chosen is None:
+                return parser
+            parser = chosen
+
+
+def unknown_arguments_message(parser: argparse.ArgumentParser, extras: list) -> str:
+    """What is wrong with arguments no option took: an unknown option with the closest known ones (difflib), or
+    arguments left over."""
+    import difflib
+
+    known = sorted({s for action in parser._actions for s in action.option_strings if s.startswith("--")})
+    for extra in extras:
+        if extra.startswith("--"):
+            name = extra.split("=", 1)[0]
+            close = difflib.get_close_matches(name, known, n=2, cutoff=0.8)
+            hint = f"; did you mean {' or '.join(close)}?" if close else ""
+            return f"unknown option {name}{hint}"
+    return f"unexpected argument{'s' if len(extras) > 1 else ''} {' '.join(extras)}"
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter):

@@ -191,7 +191,7 @@ def _add_stability(sub):
         description="For each heading (the rover's yaw relative to the uphill direction: 0 faces uphill, 90 has the "
                     "left side downhill), the largest slope of a plane before a wheel's normal reaction reaches "
                     "zero, from the 3-D observative model at rest; with --mu, also where the required friction ratio "
-                    "exceeds MU. Writes a polar figure.")
+                    "exceeds MU. With --plot, draws the envelope as a polar figure.")
     from ._common import add_model_options
 
     add_model_options(p)
@@ -201,7 +201,7 @@ def _add_stability(sub):
     p.add_argument("--stiffness", type=float_list, default=None, metavar="k1,k2,...",
                    help="relative contact stiffness per wheel (default equal)")
     p.add_argument("--plot", default=None, metavar="FILE",
-                   help="figure (.png, .svg or .pdf; default ROVER_stability.png in the current folder)")
+                   help="write the polar figure to FILE (.png, .svg or .pdf); no figure without it")
     p.add_argument("--json", action="store_true", help="print the JSON contract instead of a table")
     p.set_defaults(handler=_cmd_stability)
 
@@ -221,12 +221,13 @@ def _cmd_stability(args) -> int:
         raise OptionError("--headings", args.headings, e.reason) from e
     rover = load_rover(args.urdf, lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
                        package_dirs=dict(args.package_dir), spatial=True)
-    plot = check_writable_target(args.plot or f"{rover.name}_stability.png")
-    if plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+    plot = check_writable_target(args.plot) if args.plot else None
+    if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise OptionError("--plot", str(plot), "must end in .png, .svg or .pdf")
     result = envelope(rover, headings, mu=args.mu, stiffness=args.stiffness)
-    envelope_figure(result, [plot])
-    result["figure"] = str(plot)
+    if plot is not None:
+        envelope_figure(result, [plot])
+    result["figure"] = None if plot is None else str(plot)
     if args.json:
         print(dumps(result))
         return 0
@@ -236,5 +237,6 @@ def _cmd_stability(args) -> int:
     print(_table(["heading [deg]", "max slope [deg]", "limit", "limiting wheel"], rows))
     if result["resolution"]:
         print(f"\nnote: the rigid model does not determine the normal loads; they are resolved by {result['resolution']}.")
-    print(f"\nfigure: {plot}")
+    if plot is not None:
+        print(f"\nfigure: {plot}")
     return 0
