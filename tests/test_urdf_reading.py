@@ -171,3 +171,42 @@ def test_a_wheel_override_without_width_is_refused_by_the_soil_model(tmp_path, c
     out = cli("simulate", tmp_path / "bare.urdf", *wheels, "--soil", "paper-table1", "--out", tmp_path / "r.npz")
     assert out.status == 2 and not (tmp_path / "r.npz").exists()
     assert "--wheel JOINT=RADIUS,WIDTH" in out.stderr and "width" in out.stderr
+
+
+def _turned_urdf(text: str, yaw_rad: float) -> bytes:
+    """The same rover described with every link frame turned by ``yaw_rad`` about z (coordinates p -> R p), as a
+    model that drives along -y publishes it: joint origins T -> R T R^T and axes a -> R a (the joint frames turn
+    with the links); shapes' and inertials' origins V -> R V (they stay where they are, with their own axes, so a
+    tensor with ixx != iyy keeps its physical orientation)."""
+    from lxml import etree
+
+    from rover_pin.urdf import rpy_of, transform
+
+    rotation = transform(rpy=(0.0, 0.0, yaw_rad))
+    tree = etree.fromstring(text.encode())
+    for element in tree.iter("visual", "collision", "inertial", "joint"):
+        origin = element.find("origin")
+        if origin is None:
+            origin = etree.SubElement(element, "origin")
+        frame = transform(rpy=[float(v) for v in origin.get("rpy", "0 0 0").split()])
+        frame[:3, 3] = [float(v) for v in origin.get("xyz", "0 0 0").split()]
+        turned = rotation @ frame @ rotation.T if element.tag == "joint" else rotation @ frame
+        origin.set("xyz", " ".join(repr(float(v)) for v in turned[:3, 3]))
+        origin.set("rpy", " ".join(repr(float(v)) for v in rpy_of(turned[:3, :3])))
+    for axis in tree.iter("axis"):
+        axis.set("xyz", " ".join(repr(float(v)) for v in rotation[:3, :3] @ [float(v) for v in axis.get("xyz").split()]))
+    return etree.tostring(tree)
+
+
+def test_a_minus_y_forward_rover_with_x_axis_wheels_analyses_like_its_rep103_twin(tmp_path, juno):
+    path = tmp_path / "juno_minus_y.urdf"
+    path.write_bytes(_turned_urdf((ROOT / "urdf" / "juno.urdf").read_text(), -np.pi / 2))
+    assert b'<axis xyz="1.0 ' in path.read_bytes()  # the wheels turn about URDF x
+    out = run_cli("analyze", path, "--forward", "-y", "--accel", "0.2", "--slope", "8", "--json")  # no '=' needed
+    assert out.status == 0, out.stderr
+    turned = json.loads(out.stdout)
+    assert turned["forward_axis"] == "-y"
+    reference = analyze(juno, Slope(8.0), accel_m_s2=0.2)
+    assert [w["joint"] for w in turned["wheels"]] == [w.joint for w in reference.wheels]
+    assert [w["normal_N"] for w in turned["wheels"]] == pytest.approx(list(reference.normal_N()), rel=1e-9, abs=1e-9)
+    assert [w["tangential_N"] for w in turned["wheels"]] == pytest.approx(list(reference.tangential_N()), rel=1e-9, abs=1e-9)
