@@ -6,9 +6,13 @@
 * ``front_rear_normal_difference_N`` [N]: front axle normal load minus rear axle normal load.
 * ``optimal_split``: the torque split minimising the largest friction ratio (closed form for two axles).
 * ``sensitivities``: d(indicator)/d(parameter) by central differences.
-* ``com_shift_equal_loads_m`` [m]: the shift of the chassis COM along the chassis x axis (> 0 forward) that makes
-  the per-axle normal loads equal (least squares with more than two axles); ``total_com_shift_equal_loads_m`` is the
-  same expressed as the shift of the whole rover's COM. None when the axle loads are not determined.
+* ``com_shift_equal_loads_m`` [m]: the shift of the chassis link's COM (the URDF root link's ``<inertial>``, what
+  ``--com-shift`` and the COM study move) along the chassis x axis (> 0 forward) that makes the per-axle normal
+  loads equal (least squares with more than two axles); ``total_com_shift_equal_loads_m`` is the same expressed as
+  the shift of the whole rover's COM. None when the axle loads are not determined. Links fixed to the chassis (a
+  payload) ride along with it but do not move: the body they form with the chassis shifts its COM by
+  m_link / m_body of the link's shift, and the loads depend on that mass moment alone (the chassis does not pitch
+  while every wheel rolls on the ground).
 """
 
 from __future__ import annotations
@@ -68,10 +72,20 @@ def com_shift_equal_loads(problem: ObservativeProblem, result: ObservativeResult
     denominator = float(centred_slope @ centred_slope)
     if denominator <= 1e-12 * max(1.0, float(base @ base)):
         return {"com_shift_equal_loads_m": None, "total_com_shift_equal_loads_m": None}
-    shift = -float(centred_slope @ centred_base) / denominator
-    chassis_mass = problem.rover.model.inertias[problem.rover.chassis_joint_id].mass
-    return {"com_shift_equal_loads_m": shift,
-            "total_com_shift_equal_loads_m": shift * chassis_mass / problem.rover.total_mass_kg}
+    body_shift = -float(centred_slope @ centred_base) / denominator  # of the chassis body (with its fixed links)
+    body_mass = problem.rover.model.inertias[problem.rover.chassis_joint_id].mass
+    return {"com_shift_equal_loads_m": body_shift * body_mass / chassis_link_mass_kg(problem.rover, body_mass),
+            "total_com_shift_equal_loads_m": body_shift * body_mass / problem.rover.total_mass_kg}
+
+
+def chassis_link_mass_kg(rover, default: float) -> float:
+    """The mass [kg] of the URDF root link alone (without the links fixed to it), or ``default`` without one."""
+    description = getattr(rover, "description", None)
+    try:
+        inertial = description.link(rover.chassis_link).inertial
+    except (AttributeError, StopIteration):
+        return default
+    return float(inertial.mass_kg) if inertial is not None and inertial.mass_kg > 0 else default
 
 
 def indicators(problem: ObservativeProblem, result: ObservativeResult, full: bool = False) -> dict:

@@ -210,3 +210,31 @@ def test_com_shift_moves_the_loads_as_hand_statics_say(cli):
     planar = json.loads(cli("analyze", "juno", "--com-shift", "0.1", "--json").stdout)
     assert sum(w["normal_N"] for w in spatial["wheels"][:2]) == pytest.approx(
         sum(w["normal_N"] for w in planar["wheels"][:2]), rel=1e-6)  # the front axle's load, 3-D and planar
+
+
+@pytest.mark.parametrize("rover, extra", [("juno", []), ("juno_b", ["--accel", "0.2"]),
+                                          ("rover2d", ["--slope", "10", "--accel", "0.3"])])
+def test_the_printed_com_shift_applied_with_com_shift_equalises_the_loads(cli, rover, extra):
+    """The loop closed: the indicator and --com-shift move the same body (Juno's chassis link carries a fixed
+    payload, which made the indicator print -0.181 m where --com-shift needed -0.260 m)."""
+    data = json.loads(cli("analyze", rover, *extra, "--json").stdout)
+    shift = data["indicators"]["com_shift_equal_loads_m"]
+    before = [a["normal_N"] for a in data["axles"]]
+    assert abs(before[0] - before[1]) > 10.0  # unequal to start with
+    shifted = json.loads(cli("analyze", rover, *extra, "--com-shift", repr(shift), "--json").stdout)
+    after = [a["normal_N"] for a in shifted["axles"]]
+    assert after[0] == pytest.approx(after[1], rel=1e-9)
+    # the rover's COM moves by the link's mass share of that shift
+    assert data["indicators"]["total_com_shift_equal_loads_m"] * data["total_mass_kg"] == pytest.approx(
+        shift * _root_link_mass_kg(rover), rel=1e-9)
+
+
+def _root_link_mass_kg(rover: str) -> float:
+    from lxml import etree
+
+    from rover_pin.shipped import resolve_urdf
+
+    tree = etree.parse(str(resolve_urdf(rover))).getroot()
+    children = {j.find("child").get("link") for j in tree.iter("joint")}
+    root = next(link for link in tree.iter("link") if link.get("name") not in children)
+    return float(root.find("inertial/mass").get("value"))
