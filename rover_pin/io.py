@@ -53,7 +53,8 @@ def atomic_write_text(path, text: str) -> Path:
 
 
 def json_safe(value):
-    """Convert numpy scalars/arrays and non-finite floats into JSON-compatible values (non-finite -> None)."""
+    """Convert numpy scalars/arrays and non-finite floats into JSON-compatible values (non-finite -> None, -0.0 ->
+    0.0)."""
     if isinstance(value, dict):
         return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -62,8 +63,11 @@ def json_safe(value):
         return [json_safe(v) for v in value.tolist()]
     if isinstance(value, np.generic):
         value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return None
+        if value == 0.0:
+            return 0.0  # -0.0 (round-off, or a sign flip of zero) reads as 0.0
     return value
 
 

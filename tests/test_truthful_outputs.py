@@ -349,3 +349,18 @@ def test_negative_values_need_no_equals_sign(cli, argv):
 def test_an_unknown_option_is_still_an_option_error(cli):
     result = cli("wheel", "--soil", "dry-sand", "--radius", "0.2", "--width", "0.1", "--load", "100", "-x")
     assert result.status == 2 and "unexpected argument -x" in result.stderr and result.stdout == ""
+
+
+def test_no_value_is_null_and_zero_has_no_sign(cli, tmp_path):
+    import re
+
+    run = cli("simulate", "rover2d", "--soil", "paper-table1", "--duration", "1", "--out", tmp_path / "r.npz",
+              "--json")
+    assert run.status == 0, run.stderr
+    assert json.loads(run.stdout)["failure"] is None  # was ""
+    from rover_pin.io import dumps
+
+    assert dumps({"a": -0.0, "b": [np.float64(-0.0), 1e-300, -2.0]}) == dumps({"a": 0.0, "b": [0.0, 1e-300, -2.0]})
+    for argv in (["analyze", "juno", "--json"], ["analyze", "juno", "--3d", "--json"]):
+        text = cli(*argv).stdout
+        assert not re.search(r"-0\.0(?![0-9])", text), argv

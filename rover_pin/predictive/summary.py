@@ -94,8 +94,8 @@ def summarize(run, model: PredictiveModel | None, window_s=None, observative: bo
     out = {"rover": run.rover, "soil": run.soil.get("name", ""), "total_mass_kg": run.total_mass_kg,
            "sim_duration_s": float(run.t[-1]) if run.t.size else 0.0, "integration_wall_s": run.integration_wall_s,
            "realtime_factor": (float(run.t[-1]) / run.integration_wall_s) if run.t.size and run.integration_wall_s
-           else None, "rhs_calls": run.rhs_calls, "partial": run.partial, "failure": run.failure,
-           "model": run.model, "warnings": []}
+           else None, "rhs_calls": run.rhs_calls, "partial": run.partial,
+           "failure": run.failure or None, "model": run.model, "warnings": []}  # null, not "", when none
     if run.t.size < 3:
         out.update({"window_s": None, "accel_mean_m_s2": None, "speed_mean_m_s": None, "wheels": [],
                     "observative": []})
