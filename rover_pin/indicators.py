@@ -62,7 +62,8 @@ def com_shift_equal_loads(problem: ObservativeProblem, result: ObservativeResult
     The axle loads are affine in the shift when the configuration is held (moment balance is linear in the COM
     position), so two solves give the exact answer; a third checks it.
     """
-    if len(result.axles) < 2 or not all(a.normal_determinate for a in result.axles):
+    if len(result.axles) < 2 or not all(a.normal_determinate for a in result.axles) or problem.unheld_joints():
+        # undetermined loads, or a mechanism that can move (its loads are a first instant's, not a stance's)
         return {"com_shift_equal_loads_m": None, "total_com_shift_equal_loads_m": None}
     base = np.array([a.normal_N for a in result.axles])
     step = 0.01

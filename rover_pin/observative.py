@@ -398,19 +398,28 @@ class ObservativeProblem:
         """Whether the contacts and couplings fix velocity ``idx_v`` once the forward speed is given."""
         return bool(np.linalg.norm(self.unheld_motions[idx_v]) <= 1e-9)
 
+    def unheld_joints(self) -> list[str]:
+        """"chassis pitch" and the passive joints that the contacts and couplings do not hold (the mechanism can
+        move there), as :meth:`.spatial.SpatialProblem.unheld_joints` in 3-D."""
+        names = ["chassis pitch"] if not self.joint_is_held(2) else []
+        return names + [name for name in self.rover.passive_joints if not self.joint_is_held(self._idx_v(name))]
+
     def _warnings(self, out: dict, weights: np.ndarray):
         """(code, message) pairs: a chassis pitch or passive joints the wheels do not hold, a split with no effect."""
+        # The rank test of the contacts and couplings (as in 3-D), not the acceleration: a mechanism that can move
+        # is reported on flat ground too, where symmetry may leave its first-instant acceleration at zero.
         accel = out["joint_accelerations"][0]
-        scale = max(1.0, float(np.max(np.abs(accel))))
-        if abs(accel[2]) > 1e-9 * scale and not self.joint_is_held(2):
+        free = self.unheld_joints()
+        if "chassis pitch" in free:
             yield ("pitch-not-held", f"the wheels do not hold the chassis pitch (pitch acceleration {accel[2]:.3g} "
-                   "rad/s^2, > 0 nose down): fewer than two axles or a free passive joint; the rover would tip")
-        moving = [name for name in self.rover.passive_joints
-                  if abs(accel[self._idx_v(name)]) > 1e-9 * scale and not self.joint_is_held(self._idx_v(name))]
+                   "rad/s^2, > 0 nose down): fewer than two axles or a free passive joint; the rover would tip, and "
+                   "the reactions are those of that motion's first instant, not of a standing rover")
+        moving = [name for name in free if name != "chassis pitch"]
         if moving:
             names = ", ".join(moving[:6]) + (f" and {len(moving) - 6} more" if len(moving) > 6 else "")
-            yield ("passive-joint-moves", f"passive joints accelerate ({names}): the mechanism is not in "
-                   "equilibrium; lock them (lock_passive=True) if they are not rockers or bogies")
+            yield ("passive-joint-moves", f"the wheels do not hold the passive joints {names}: the mechanism can "
+                   "move (rockers without a differential); lock them (lock_passive=True) if they are not rockers "
+                   "or bogies")
         equal = np.full(self.nw, 1.0 / self.nw)
         if self.nc and np.max(np.abs(weights - equal)) > 1e-12:
             # The split has no effect when it changes the accelerations and reactions only along the null space
