@@ -177,7 +177,18 @@ def wheel_gaps_m(rover: Rover, terrain: Terrain, q, data=None) -> np.ndarray:
     return wheel_terrain(terrain, wheel_centers_in_world_m(rover, data)).distances_m - radii
 
 
-def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float = 1e-7) -> np.ndarray:
+TOUCH_TOLERANCE = 1e-6
+"""A wheel whose rim is within this fraction of its radius from the terrain touches it. CAD exports place wheels to
+a few nanometres (six wheels that miss a common plane by 10 nm); what remains after settling is reported as
+``geometry_mismatch_m``, not refused."""
+
+
+def touch_tolerances_m(rover: Rover) -> np.ndarray:
+    """Per wheel, the gap [m] within which it touches the terrain: :data:`TOUCH_TOLERANCE` of its radius."""
+    return TOUCH_TOLERANCE * np.array([w.radius_m for w in rover.wheels])
+
+
+def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float | None = None) -> np.ndarray:
     """Configuration with every wheel touching the terrain, the chassis root at abscissa ``x_m`` [m].
 
     Solves for the root height and pitch and the passive joint angles by Gauss-Newton on the wheels' gaps, with the
@@ -224,6 +235,7 @@ def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float 
         q, gaps, jac = trial, trial_gaps, trial_jac
         if np.max(np.abs(step)) < 1e-15:
             break
-    if not np.all(np.isfinite(gaps)) or np.max(np.abs(gaps)) > tolerance_m:
+    limit = touch_tolerances_m(rover) if tolerance_m is None else tolerance_m
+    if not np.all(np.isfinite(gaps)) or np.any(np.abs(gaps) > limit):
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, gaps)})
     return q

@@ -225,7 +225,7 @@ def root_configuration(rover: Rover, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad
 
 
 def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0,
-             tolerance_m: float = 1e-9) -> np.ndarray:
+             tolerance_m: float | None = None) -> np.ndarray:
     """Configuration with every wheel touching the surface; the chassis origin at (x, y) [m], its yaw given.
 
     Gauss-Newton on the wheels' gaps (contact-point heights above the surface) over the chassis height, roll and
@@ -278,7 +278,10 @@ def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
         else:
             break
         unknowns, residual = trial, trial_residual
-    if not np.all(np.isfinite(residual)) or np.max(np.abs(residual)) > tolerance_m:
+    from .contact import touch_tolerances_m
+
+    limit = touch_tolerances_m(rover) if tolerance_m is None else tolerance_m
+    if not np.all(np.isfinite(residual)) or np.any(np.abs(residual) > limit):
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, residual)},
                                   "the rover's wheels cannot all reach the terrain here (a passive joint at its "
                                   "limit, or a terrain no wheel can touch); move the rover or check the URDF")

@@ -183,6 +183,7 @@ class ObservativeResult:
             "chassis_pitch_accel_rad_s2": self.chassis_pitch_accel_rad_s2,
             "kkt_residual": self.kkt_residual,
             "rank_deficiency": self.rank_deficiency,
+            "geometry_mismatch_m": float(np.max(np.abs(self.kinematics.gaps_m))),
             "external_forces": [f.to_dict() for f in self.external_forces],
             "warnings": [{"code": code, "message": message} for code, message in self.warnings],
         }

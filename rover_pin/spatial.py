@@ -89,10 +89,15 @@ class SpatialResult:
         return np.array([w.force_in_world_N for w in self.wheels])
 
     def to_dict(self) -> dict:
+        import pinocchio as pin
+
+        chassis = pin.XYZQUATToSE3(self.q[:7])  # the free-flyer root joint's frame is the chassis frame
         wheels = []
         for w in self.wheels:
+            in_chassis = chassis.actInv(np.asarray(w.contact_point_in_world_m, dtype=float))
             wheels.append({
                 "joint": w.joint, "x_m": w.contact_point_in_world_m[0], "radius_m": w.radius_m,
+                "x_in_chassis_m": float(in_chassis[0]), "y_in_chassis_m": float(in_chassis[1]),
                 "tangential_N": w.longitudinal_N, "normal_N": w.normal_N, "friction_ratio": w.friction_ratio,
                 "drive_torque_Nm": w.drive_torque_Nm, "tangential_determinate": w.longitudinal_determinate,
                 "normal_determinate": w.normal_determinate, "longitudinal_N": w.longitudinal_N,
@@ -105,6 +110,7 @@ class SpatialResult:
                 "com_in_world_m": list(self.com_in_world_m), "gravity_in_world_m_s2": list(self.gravity_in_world_m_s2),
                 "wheels": wheels, "axles": list(self.axles), "kkt_residual": self.kkt_residual,
                 "rank_deficiency": self.rank_deficiency, "resolution": RESOLUTION if self.rank_deficiency else None,
+                "geometry_mismatch_m": float(np.max(np.abs(self.contacts.gaps_m))),
                 "warnings": [{"code": c, "message": m} for c, m in self.warnings]}
 
 

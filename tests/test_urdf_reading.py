@@ -210,3 +210,36 @@ def test_a_minus_y_forward_rover_with_x_axis_wheels_analyses_like_its_rep103_twi
     assert [w["joint"] for w in turned["wheels"]] == [w.joint for w in reference.wheels]
     assert [w["normal_N"] for w in turned["wheels"]] == pytest.approx(list(reference.normal_N()), rel=1e-9, abs=1e-9)
     assert [w["tangential_N"] for w in turned["wheels"]] == pytest.approx(list(reference.tangential_N()), rel=1e-9, abs=1e-9)
+
+
+def _cad_six_wheeler(miss_m: float) -> str:
+    """A rigid six-wheeler as a CAD exporter writes it: wheel joint frames turned so that the axle is their z
+    (rpy -pi/2 about x, axis 0 0 1), inertias with products, and the middle-left wheel ``miss_m`` above the plane
+    of the others."""
+    wheel = ('<link name="{n}"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="1.84"/>'
+             '<inertia ixx="0.00761" ixy="0" ixz="0" iyy="0.00761" iyz="0" izz="0.01288"/></inertial>'
+             '<collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="0.1185" length="0.0952"/>'
+             '</geometry></collision></link>'
+             '<joint name="{n}_joint" type="continuous"><parent link="base_link"/><child link="{n}"/>'
+             '<origin xyz="{x} {y} {z!r}" rpy="-1.5707963267948966 0 0"/><axis xyz="0 0 1"/></joint>')
+    wheels = "".join(wheel.format(n=f"wheel_{side}{k}", x=x, y=y, z=-0.0812 + (miss_m if (k, side) == (1, "l") else 0))
+                     for k, x in enumerate((0.3127, 0.0041, -0.3045)) for side, y in (("l", 0.2891), ("r", -0.2891)))
+    return ('<?xml version="1.0"?><robot name="cad_six"><link name="base_link"><inertial>'
+            '<origin xyz="0.0213 -0.0004 0.0617" rpy="0 0 0"/><mass value="31.7"/>'
+            '<inertia ixx="0.7012" ixy="-0.0031" ixz="0.0108" iyy="1.3390" iyz="0.0007" izz="1.8826"/></inertial>'
+            '<collision><geometry><box size="0.72 0.48 0.16"/></geometry></collision></link>' + wheels + "</robot>")
+
+
+@pytest.mark.parametrize("three_d", [False, True])
+def test_wheels_that_miss_a_plane_by_nanometres_analyse_and_say_so(tmp_path, three_d):
+    path = tmp_path / "cad_six.urdf"
+    path.write_text(_cad_six_wheeler(1e-8))  # 10 nm: a CAD export's round-off
+    out = run_cli("analyze", path, *(["--3d"] if three_d else []), "--json")
+    assert out.status == 0, out.stderr
+    data = json.loads(out.stdout)
+    mass = 31.7 + 6 * 1.84
+    assert sum(w["normal_N"] for w in data["wheels"]) == pytest.approx(mass * 9.81, rel=1e-9)
+    assert 1e-10 < data["geometry_mismatch_m"] < 1e-8  # what is left of the 10 nm, reported
+    path.write_text(_cad_six_wheeler(1e-3))  # 1 mm is a rover that cannot stand on all six, still refused
+    refused = run_cli("analyze", path, *(["--3d"] if three_d else []))
+    assert refused.status == 2 and "cannot all" in refused.stderr
