@@ -11,7 +11,11 @@ with a friction coefficient mu, it slips where |F| = mu N. The envelope is the f
 
 **Margin.** The distance [m] from the COM to the nearest edge of the support polygon (the convex hull of the contact
 points), both projected along the resultant of gravity and the inertial force -M a_com onto a plane normal to it;
-> 0 inside. The edge is named by its two wheels.
+> 0 inside. At rest that plane is horizontal: ``stability_margin_m`` is a horizontal distance, the one that reaches
+zero when the rover tips. ``stability_margin_in_ground_plane_m`` is the same distance projected along the ground's
+normal (the mean contact normal) instead, in the plane of the ground: the rover's own geometry, whatever the slope.
+On a cross-slope s with the COM at height h above the ground and b across from the downhill edge, the first is
+b cos s - h sin s, the second b. The edge is named by its two wheels.
 """
 
 from __future__ import annotations
@@ -30,23 +34,40 @@ def support_margin(result: SpatialResult, rover) -> dict:
     """The COM's distance to the support polygon's nearest edge [m] (see the module docstring)."""
     points = np.array([w.contact_point_in_world_m for w in result.wheels])
     accel = _com_acceleration(result)
-    direction = result.total_mass_kg * (result.gravity_in_world_m_s2 - accel)
-    direction = direction / np.linalg.norm(direction)
-    basis = np.linalg.svd(np.eye(3) - np.outer(direction, direction))[0][:, :2]  # the plane normal to the resultant
-    flat_points, com = points @ basis, result.com_in_world_m @ basis
+    resultant = result.total_mass_kg * (result.gravity_in_world_m_s2 - accel)
+    normal = np.mean([frame[:, 2] for frame in result.contacts.frames_in_world], axis=0)
+    along_resultant = _edge_distance(points, result.com_in_world_m, resultant)
+    if along_resultant is None:
+        return {"stability_margin_m": None, "stability_margin_edge": None,
+                "stability_margin_in_ground_plane_m": None,
+                "stability_margin_note": "the contact points are collinear: no support polygon"}
+    in_ground = _edge_distance(points, result.com_in_world_m, normal)
+    return {"stability_margin_m": along_resultant[0],
+            "stability_margin_edge": "-".join(rover.wheels[k].joint for k in along_resultant[1]),
+            "stability_margin_in_ground_plane_m": None if in_ground is None else in_ground[0],
+            "stability_margin_measured": "stability_margin_m: in the plane normal to gravity minus the COM's "
+                                         "acceleration (horizontal at rest); stability_margin_in_ground_plane_m: in "
+                                         "the plane of the ground (normal to the mean contact normal)"}
+
+
+def _edge_distance(points, com, direction):
+    """(The COM's distance [m] to the nearest edge of the contact points' convex hull, that edge's two wheel
+    indices), both projected along ``direction`` onto the plane normal to it; None if the points are collinear."""
+    direction = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    basis = np.linalg.svd(np.eye(3) - np.outer(direction, direction))[0][:, :2]  # the plane normal to direction
+    flat_points, flat_com = points @ basis, com @ basis
     hull = _convex_hull(flat_points)
     if len(hull) < 3:
-        return {"stability_margin_m": None, "stability_margin_edge": None,
-                "stability_margin_note": "the contact points are collinear: no support polygon"}
+        return None
     best = (math.inf, None)
     for k in range(len(hull)):
         i, j = hull[k], hull[(k + 1) % len(hull)]
         edge = flat_points[j] - flat_points[i]
         inward = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)  # counter-clockwise hull: left is inside
-        distance = float(inward @ (com - flat_points[i]))
+        distance = float(inward @ (flat_com - flat_points[i]))
         if distance < best[0]:
-            best = (distance, f"{rover.wheels[i].joint}-{rover.wheels[j].joint}")
-    return {"stability_margin_m": best[0], "stability_margin_edge": best[1]}
+            best = (distance, (i, j))
+    return best
 
 
 def _com_acceleration(result: SpatialResult) -> np.ndarray:

@@ -432,3 +432,27 @@ def test_a_steering_axis_written_minus_z_turns_the_other_way(steered):
     assert minus == pytest.approx({k: -v for k, v in plain.items()}, rel=1e-12)
     a, b = steady_turn(steered, 0.4, 1.0), steady_turn(flipped, 0.4, 1.0)
     assert [w["normal_N"] for w in b["wheels"]] == pytest.approx([w["normal_N"] for w in a["wheels"]], rel=1e-9)
+
+
+def test_the_stability_margin_says_what_it_measures_and_gives_both_planes(cli):
+    """Cross-slope s (heading 90: the left side downhill): with the COM at height h above the ground, b across from
+    the downhill wheels' line and b_up from the uphill one, the horizontal margins to those edges are
+    b cos s - h sin s and b_up cos s + h sin s, the in-plane ones b and b_up; the front and rear edges run down the
+    fall line, so both projections keep their distance |dy|. Hand geometry from the contact points."""
+    for slope in (12.0, 40.0):  # at 40 deg the downhill edge is nearest horizontally, the front edge in the plane
+        data = json.loads(cli("analyze", "juno", "--3d", "--slope", str(slope), "--heading", "90", "--json").stdout)
+        ind = data["indicators"]
+        points = np.array([w["contact_point_in_world_m"] for w in data["wheels"]])
+        com = np.array(data["com_in_world_m"])
+        s = np.radians(slope)
+        normal = np.array([-np.sin(s), 0.0, np.cos(s)])  # the plane rises along world x
+        up = np.array([np.cos(s), 0.0, np.sin(s)])  # up the fall line, in the plane
+        order = np.argsort(points[:, 0])
+        b = float(up @ (com - points[order[0]]))  # from the downhill wheels' line
+        b_up = float(up @ (points[order[-1]] - com))
+        h = float(normal @ (com - points[order[0]]))
+        front, rear = points[:, 1].max() - com[1], com[1] - points[:, 1].min()  # heading 90: chassis x is world y
+        assert ind["stability_margin_in_ground_plane_m"] == pytest.approx(min(b, b_up, front, rear), rel=1e-6)
+        assert ind["stability_margin_m"] == pytest.approx(
+            min(b * np.cos(s) - h * np.sin(s), b_up * np.cos(s) + h * np.sin(s), front, rear), rel=1e-6)
+        assert "horizontal" in ind["stability_margin_measured"]

@@ -178,7 +178,8 @@ def report_3d(payload: dict) -> str:
               f"largest friction ratio          {_fmt(ind['max_friction_ratio'])} ({ind['max_friction_ratio_joint']})"]
     if ind.get("stability_margin_m") is not None:
         parts.append(f"static stability margin         {_fmt(ind['stability_margin_m'], 3)} m to the support edge "
-                     f"{ind['stability_margin_edge']}")
+                     f"{ind['stability_margin_edge']} (horizontal, along gravity and inertia; "
+                     f"{_fmt(ind['stability_margin_in_ground_plane_m'], 3)} m in the ground's plane)")
     parts.append(f"KKT relative residual           {payload['kkt_residual']:.1e}")
     parts += [f"warning: {w['message']}." for w in payload["warnings"]]
     parts += payload["notes"]
