@@ -30,12 +30,14 @@ Conventions (stated once for the whole package; the README repeats them):
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .errors import InvalidInertiaError, OptionError, URDFError
+from .roles import actuated_joints, held_joints
 from .urdf import FORWARD_AXES, Description, parse_safe_xml, parse_urdf  # noqa: F401 - parse_safe_xml re-exported
 from .wheels import AXIS_TOLERANCE, classify_joints, no_wheels  # noqa: F401 - AXIS_TOLERANCE re-exported
 
@@ -137,8 +139,11 @@ class Rover:
     steering_axis_signs: dict = field(default_factory=dict)
     steering_held: bool = True
     load_options: dict = field(default_factory=dict, repr=False)
-    """The loader's options (lock_passive, wheels, forward, package_dirs, urdf_dir): :meth:`with_steering`
-    rebuilds the rover from them."""
+    """The loader's options (lock_passive, wheels, forward, package_dirs, urdf_dir, hold_joints, free_joints):
+    :meth:`with_steering` rebuilds the rover from them."""
+    held_joints: dict = field(default_factory=dict)
+    """{joint: {"reason": "transmission" | "ros2_control" | "hold", "angle_deg"}}: joints an actuator holds at rest
+    (locked in ``model`` at that angle; :mod:`rover_pin.roles`)."""
 
     def __post_init__(self):
         import pinocchio as pin
@@ -183,7 +188,26 @@ class Rover:
         return Rover(self.name, self.path, self.digest, pin.Model(self.model), self.wheels, self.couplings,
                      self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs,
                      self.chassis_link, self.description, self.spatial, self.steering_joints, dict(self.steer_rad),
-                     dict(self.steering_axis_signs), self.steering_held, dict(self.load_options))
+                     dict(self.steering_axis_signs), self.steering_held, dict(self.load_options),
+                     dict(self.held_joints))
+
+    @property
+    def joint_roles(self) -> dict:
+        """Each moving joint's role and why: {"wheels", "steering", "held", "passive", "coupled", "locked"}, lists
+        of {"joint", "reason"} (a held joint with its "angle_deg"); see :mod:`rover_pin.roles`."""
+        held = set(self.held_joints) | set(self.steering_joints)
+        return {
+            "wheels": [{"joint": w.joint, "reason": f"about ±y with a {w.size_source} wheel"} for w in self.wheels],
+            "steering": [{"joint": j, "reason": "about ±z with a wheel below"} for j in self.steering_joints],
+            "held": [{"joint": j, "reason": h["reason"], "angle_deg": h["angle_deg"]}
+                     for j, h in self.held_joints.items()],
+            "passive": [{"joint": j, "reason": "about ±y, no actuator: a rocker or bogie"} for j in self.passive_joints],
+            "coupled": [{"joint": c.follower, "reason": f"mimics {c.leader} (x{c.multiplier:g})"}
+                        for c in self.couplings],
+            "locked": [{"joint": j, "reason": "locked (lock_passive=True)" if self.load_options.get("lock_passive")
+                        else "not about ±y: held for the planar model" if not self.spatial else "not a rocker axis"}
+                       for j in self.locked_joints if j not in held],
+        }
 
     def with_steering(self, steer_rad=None, held: bool = True) -> "Rover":
         """The same 3-D rover with its steering joints held at ``steer_rad`` {joint: angle [rad]} (default 0), or
@@ -248,7 +272,8 @@ def _check_body(model, joint_id: int, name: str, role: str, axis_local=None):
 
 
 def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x", package_dirs=None,
-               spatial: bool = False, steer=None, hold_steering: bool = True) -> Rover:
+               spatial: bool = False, steer=None, hold_steering: bool = True, hold_joints=None,
+               free_joints=None) -> Rover:
     """Load a URDF file, or a shipped rover by name, as a planar (or ``spatial``, 3-D) rover. See
     :func:`rover_from_urdf_bytes`."""
     from .shipped import resolve_urdf
@@ -257,7 +282,8 @@ def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x
     data = read_urdf_bytes(resolved)
     return rover_from_urdf_bytes(data, source=str(path), lock_passive=lock_passive, wheels=wheels, forward=forward,
                                  package_dirs=package_dirs, urdf_dir=resolved.resolve().parent, spatial=spatial,
-                                 steer=steer, hold_steering=hold_steering)
+                                 steer=steer, hold_steering=hold_steering, hold_joints=hold_joints,
+                                 free_joints=free_joints)
 
 
 def _forward_text(data: bytes, source, forward: str) -> tuple[Description, str]:
@@ -302,7 +328,7 @@ def _pinocchio_model(text: str, source, spatial: bool = False):
 
 def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: bool = False, wheels=None,
                           forward: str = "+x", package_dirs=None, urdf_dir=None, spatial: bool = False,
-                          steer=None, hold_steering: bool = True) -> Rover:
+                          steer=None, hold_steering: bool = True, hold_joints=None, free_joints=None) -> Rover:
     """Build a :class:`Rover` from URDF bytes.
 
     Args:
@@ -318,6 +344,10 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
             joint is a revolute joint about ±z of the chassis frame with a wheel below it.
         hold_steering: 3-D only: hold the steering joints (default). False keeps them as joints of the model (at
             zero in its neutral configuration; ``steer`` is then only recorded), for steering that varies in time.
+        hold_joints: Joints to hold at rest, as an actuator does: ``PATTERN[=DEG]`` strings (globs on joint names;
+            the angle defaults to the neutral 0). Joints named in a ``<transmission>`` or ``<ros2_control>`` block
+            are held anyway (:mod:`rover_pin.roles`).
+        free_joints: Patterns of held joints to make passive again.
 
     Raises:
         URDFError: Not XML, unsafe XML, or not a valid URDF.
@@ -339,17 +369,27 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
         raise OptionError("wheels", unknown[0], f"no joint of that name; joints are "
                           f"{', '.join(j.name for j in description.joints[:10])}")
     package_dirs = dict(package_dirs or {})
+    held = held_joints(description, actuated_joints(data, source), hold_joints, free_joints)
     model = _pinocchio_model(text, source, spatial)
     found, passive, locked, about_y = classify_joints(model, description, overrides, lock_passive,
-                                                      None if urdf_dir is None else Path(urdf_dir), package_dirs)
+                                                      None if urdf_dir is None else Path(urdf_dir), package_dirs,
+                                                      held=set(held))
     if not found:
         raise no_wheels(source, description)
+    for w in found:  # a wheel keeps its role: its transmission drives it
+        if held.pop(w["joint"], {}).get("reason") == "hold":
+            raise OptionError("hold_joints", w["joint"], "is a wheel; hold the joints between the chassis and the "
+                              "wheels (a wheel is held by its drive torque)")
     _check_body(model, 1, description.root_link, "chassis")
     for w in found:
         _check_body(model, model.getJointId(w["joint"]), w["link"], "wheel", w["axis_local"])
     locked_names = tuple(model.names[j] for j in locked)
     steering = steering_joints(model, description, locked, {w["joint"] for w in found})
+    for name in steering:  # a steering joint keeps its role too (steer sets its angle)
+        if held.pop(name, {}).get("reason") == "hold":
+            raise OptionError("hold_joints", name, "is a steering joint; give its angle with steer={JOINT: RAD}")
     q_lock = _steered_reference(model, steering, steer, spatial)
+    _hold_angles(model, q_lock, held)
     if not hold_steering:
         if not spatial:
             raise OptionError("hold_steering", False, "steering that varies in time needs the 3-D model "
@@ -374,7 +414,9 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
                   steer_rad={name: float((steer or {}).get(name, 0.0)) for name in steering},
                   steering_held=hold_steering,
                   load_options=dict(lock_passive=lock_passive, wheels=overrides or None, forward=forward,
-                                    package_dirs=package_dirs, urdf_dir=urdf_dir))
+                                    package_dirs=package_dirs, urdf_dir=urdf_dir, hold_joints=hold_joints,
+                                    free_joints=free_joints),
+                  held_joints=held)
     check_mass_matrix(rover)
     return rover
 
@@ -426,6 +468,19 @@ def _steered_reference(model, steering, steer, spatial: bool) -> np.ndarray:
         else:
             q[joint.idx_q] = angle
     return q
+
+
+def _hold_angles(model, q, held: dict) -> None:
+    """Put the held joints' angles [deg -> rad, or m for a prismatic joint] into the lock configuration q."""
+    for name, entry in held.items():
+        if not model.existJointName(name):
+            continue
+        joint = model.joints[model.getJointId(name)]
+        angle = math.radians(entry["angle_deg"])
+        if joint.nq == 2:  # a continuous joint: (cos, sin)
+            q[joint.idx_q:joint.idx_q + 2] = (math.cos(angle), math.sin(angle))
+        else:
+            q[joint.idx_q] = angle
 
 
 def _wheel_centres(model, found: list) -> None:

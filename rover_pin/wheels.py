@@ -65,8 +65,10 @@ def _axis_in_chassis(data_pin, jid: int, joint) -> np.ndarray:
     return data_pin.oMi[jid].rotation @ joint.axis
 
 
-def classify_joints(model, description: Description, overrides: dict, lock_passive: bool, urdf_dir, package_dirs):
-    """Wheels (dicts), passive joint names, locked joint ids and the names of the joints about ±y."""
+def classify_joints(model, description: Description, overrides: dict, lock_passive: bool, urdf_dir, package_dirs,
+                    held=()):
+    """Wheels (dicts), passive joint names, locked joint ids and the names of the joints about ±y. Joints about ±y
+    that are not wheels are passive, unless ``lock_passive`` or they are ``held`` (by an actuator): then locked."""
     import pinocchio as pin
 
     data_pin = model.createData()
@@ -96,7 +98,7 @@ def classify_joints(model, description: Description, overrides: dict, lock_passi
                 raise OptionError("wheels", f"{name}={radius}", "a wheel radius must be > 0 [m]")
             shape = (float(radius), float(width), "given")
         if shape is None:
-            if lock_passive:
+            if lock_passive or name in held:
                 locked.append(jid)
             else:
                 passive.append(name)

@@ -225,6 +225,12 @@ def add_model_options(p, lock_passive: bool = True) -> None:
         p.add_argument("--lock-passive", action="store_true",
                        help="lock passive joints about ±y (arms, legs) at zero; by default they are free "
                             "rockers/bogies")
+    p.add_argument("--hold", action="append", default=[], metavar="PATTERN[=DEG]",
+                   help="hold the joints whose names match PATTERN (a glob) at DEG [deg] (default 0), as an "
+                        "actuator does; joints named in a <transmission> or <ros2_control> block are held anyway; "
+                        "repeatable")
+    p.add_argument("--free", dest="free_joints", action="append", default=[], metavar="PATTERN",
+                   help="make the held joints whose names match PATTERN (a glob) passive again; repeatable")
 
 
 def load_rover_from_args(args, spatial: bool = False, steer=None, hold_steering: bool = True):
@@ -234,7 +240,8 @@ def load_rover_from_args(args, spatial: bool = False, steer=None, hold_steering:
     from ..shipped import resolve_urdf
 
     options = dict(lock_passive=getattr(args, "lock_passive", False), wheels=dict(args.wheel), forward=args.forward,
-                   package_dirs=dict(args.package_dir), spatial=spatial, steer=steer, hold_steering=hold_steering)
+                   package_dirs=dict(args.package_dir), spatial=spatial, steer=steer, hold_steering=hold_steering,
+                   hold_joints=list(getattr(args, "hold", [])), free_joints=list(getattr(args, "free_joints", [])))
     shift = getattr(args, "com_shift", None)
     if not shift:
         return load_rover(args.urdf, **options)
@@ -244,6 +251,17 @@ def load_rover_from_args(args, spatial: bool = False, steer=None, hold_steering:
     text = with_chassis_com_shift(read_urdf_bytes(path).decode("utf-8"), shift)
     return rover_from_urdf_bytes(text.encode("utf-8"), source=f"{args.urdf} (chassis COM {shift:+g} m along x)",
                                  urdf_dir=path.resolve().parent, **options)
+
+
+def roles_summary(rover) -> str:
+    """One line: how many joints of each role, with the held ones named and why."""
+    roles = rover.joint_roles
+    parts = [f"{len(roles[k])} {k}" for k in ("wheels", "steering", "passive", "coupled", "locked") if roles[k]]
+    if roles["held"]:
+        parts.append(f"{len(roles['held'])} held (" + ", ".join(
+            f"{h['joint']}: {h['reason']}" + (f" at {h['angle_deg']:g} deg" if h["angle_deg"] else "")
+            for h in roles["held"][:6]) + (", ..." if len(roles["held"]) > 6 else "") + ")")
+    return "joints: " + ", ".join(parts)
 
 
 def model_notes(rover) -> list[str]:
@@ -268,7 +286,7 @@ OPTION_FLAGS = {
     "skid_steer": "--skid-steer", "yaw_rate_rad_s": "--yaw-rate", "left_rad_s": "--skid-steer",
     "right_rad_s": "--skid-steer", "steering": "--steer-profile", "steering_profile": "--steer-profile",
     "hold_steering": "--steer-profile", "free": "--free", "start": "--start", "rate_hz": "--rate", "rtol": "--rtol",
-    "damping_ratio": "--damping-ratio", "mu": "--mu", "omega_rad_s": "--wheel-speed",
+    "damping_ratio": "--damping-ratio", "mu": "--mu", "hold_joints": "--hold", "free_joints": "--free", "omega_rad_s": "--wheel-speed",
     "wheel_omegas_rad_s": "--skid-steer", "headings_deg": "--headings",
     "slope": "--slope", "com_shift_m": "--com-shift",
 }

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 
 from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
-                      cli_terms, deprecated_alias, finite_float, float_list, load_rover_from_args, model_notes, positive_float)
+                      cli_terms, deprecated_alias, finite_float, float_list, load_rover_from_args, model_notes, positive_float,
+                      roles_summary)
 
 
 def _add_analyze(sub):
@@ -137,10 +138,11 @@ def _cmd_analyze(args) -> int:
         payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
         payload["forward_axis"] = rover.forward_axis
         payload["notes"] = model_notes(rover)
+        payload["joint_roles"] = rover.joint_roles
         for wheel, entry in zip(rover.wheels, payload["wheels"]):
             entry["size_source"] = wheel.size_source
         print(dumps(payload))
     else:
         print("\n".join([analysis_report(result, ind, terrain.name, show_all=args.indicators, rover=rover),
-                         *model_notes(rover)]))
+                         roles_summary(rover), *model_notes(rover)]))
     return 0

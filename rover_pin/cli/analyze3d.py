@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from ._common import _fmt, _table, cli_terms, finite_float, float_list, load_rover_from_args, model_notes
+from ._common import (_fmt, _table, cli_terms, finite_float, float_list, load_rover_from_args, model_notes,
+                      roles_summary)
 
 THREE_D_ONLY = ("heading", "y", "yaw", "heightmap", "steer", "stiffness", "curvature")
 PLANAR_ONLY = ("indicators", "drawbar_height")
@@ -106,8 +107,9 @@ def run_3d(args) -> int:
     payload["forward_axis"] = rover.forward_axis
     payload["steering_deg"] = {k: math.degrees(v) for k, v in rover.steer_rad.items()}
     payload["notes"] = model_notes(rover)
+    payload["joint_roles"] = rover.joint_roles
     payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
-    print(dumps(payload) if args.json else report_3d(payload))
+    print(dumps(payload) if args.json else "\n".join([report_3d(payload), roles_summary(rover)]))
     return 0
 
 
@@ -119,7 +121,8 @@ def _run_turn(args, surface, heading) -> int:
     if args.steer:
         raise OptionError("--steer", args.steer, "--curvature sets the steering angles itself; give one of them")
     options = dict(lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
-                   package_dirs=dict(args.package_dir))
+                   package_dirs=dict(args.package_dir), hold_joints=list(args.hold),
+                   free_joints=list(args.free_joints))
     payload = steady_turn(args.urdf, args.curvature, args.speed, surface, options, x_m=args.x, y_m=args.y,
                           yaw_deg=heading, stiffness=args.stiffness, couplings=not args.ignore_mimic)
     if args.json:
@@ -221,7 +224,8 @@ def _cmd_stability(args) -> int:
     except OptionError as e:
         raise OptionError("--headings", args.headings, e.reason) from e
     rover = load_rover(args.urdf, lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
-                       package_dirs=dict(args.package_dir), spatial=True)
+                       package_dirs=dict(args.package_dir), spatial=True, hold_joints=list(args.hold),
+                       free_joints=list(args.free_joints))
     plot = check_writable_target(args.plot) if args.plot else None
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise OptionError("--plot", str(plot), "must end in .png, .svg or .pdf")
@@ -229,6 +233,7 @@ def _cmd_stability(args) -> int:
     if plot is not None:
         envelope_figure(result, [plot])
     result["figure"] = None if plot is None else str(plot)
+    result["joint_roles"] = rover.joint_roles
     if args.json:
         print(dumps(result))
         return 0
@@ -238,6 +243,7 @@ def _cmd_stability(args) -> int:
     print(_table(["heading [deg]", "max slope [deg]", "limit", "limiting wheel"], rows))
     if result["resolution"]:
         print(f"\nnote: the rigid model does not determine the normal loads; they are resolved by {result['resolution']}.")
+    print(f"\n{roles_summary(rover)}")
     if plot is not None:
         print(f"\nfigure: {plot}")
     return 0
