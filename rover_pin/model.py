@@ -88,6 +88,8 @@ class Coupling:
     multiplier: float
     idx_v_follower: int
     idx_v_leader: int
+    reason: str = "mimic"
+    """Where it comes from: "mimic" (the URDF), "differential" or "couple" (the loader's options)."""
 
 
 @dataclass
@@ -202,7 +204,7 @@ class Rover:
             "held": [{"joint": j, "reason": h["reason"], "angle_deg": h["angle_deg"]}
                      for j, h in self.held_joints.items()],
             "passive": [{"joint": j, "reason": "about ±y, no actuator: a rocker or bogie"} for j in self.passive_joints],
-            "coupled": [{"joint": c.follower, "reason": f"mimics {c.leader} (x{c.multiplier:g})"}
+            "coupled": [{"joint": c.follower, "reason": f"{c.reason}: follows {c.leader} (x{c.multiplier:g})"}
                         for c in self.couplings],
             "locked": [{"joint": j, "reason": "locked (lock_passive=True)" if self.load_options.get("lock_passive")
                         else "not about ±y: held for the planar model" if not self.spatial else "not a rocker axis"}
@@ -273,7 +275,7 @@ def _check_body(model, joint_id: int, name: str, role: str, axis_local=None):
 
 def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x", package_dirs=None,
                spatial: bool = False, steer=None, hold_steering: bool = True, hold_joints=None,
-               free_joints=None) -> Rover:
+               free_joints=None, differential=None, couple=None) -> Rover:
     """Load a URDF file, or a shipped rover by name, as a planar (or ``spatial``, 3-D) rover. See
     :func:`rover_from_urdf_bytes`."""
     from .shipped import resolve_urdf
@@ -283,7 +285,7 @@ def load_rover(path, lock_passive: bool = False, wheels=None, forward: str = "+x
     return rover_from_urdf_bytes(data, source=str(path), lock_passive=lock_passive, wheels=wheels, forward=forward,
                                  package_dirs=package_dirs, urdf_dir=resolved.resolve().parent, spatial=spatial,
                                  steer=steer, hold_steering=hold_steering, hold_joints=hold_joints,
-                                 free_joints=free_joints)
+                                 free_joints=free_joints, differential=differential, couple=couple)
 
 
 def _forward_text(data: bytes, source, forward: str) -> tuple[Description, str]:
@@ -328,7 +330,8 @@ def _pinocchio_model(text: str, source, spatial: bool = False):
 
 def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: bool = False, wheels=None,
                           forward: str = "+x", package_dirs=None, urdf_dir=None, spatial: bool = False,
-                          steer=None, hold_steering: bool = True, hold_joints=None, free_joints=None) -> Rover:
+                          steer=None, hold_steering: bool = True, hold_joints=None, free_joints=None,
+                          differential=None, couple=None) -> Rover:
     """Build a :class:`Rover` from URDF bytes.
 
     Args:
@@ -348,6 +351,10 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
             the angle defaults to the neutral 0). Joints named in a ``<transmission>`` or ``<ros2_control>`` block
             are held anyway (:mod:`rover_pin.roles`).
         free_joints: Patterns of held joints to make passive again.
+        differential: (LEFT, RIGHT): couple two passive joints so that their rotations about the chassis's lateral
+            axis are equal and opposite (a differential bar or tilt plate, which a URDF cannot express); the
+            multiplier's sign comes from the joints' axes in the chassis frame.
+        couple: [(JOINT, LEADER, MULTIPLIER)]: q_JOINT = MULTIPLIER · q_LEADER, as a ``<mimic>`` would.
 
     Raises:
         URDFError: Not XML, unsafe XML, or not a valid URDF.
@@ -405,6 +412,8 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
     wheel_objs = tuple(_wheel(model, w) for w in sorted(
         found, key=lambda w: (-round(w["center"][0], 9), -round(w["center"][1], 9), w["joint"])))
     couplings = _couplings(model, description, about_y, source)
+    couplings += _user_couplings(model, description, passive, couplings, differential, couple,
+                                 {w["joint"] for w in found}, held)
     coupled = {c.follower for c in couplings}
     rover = Rover(name=description.name, path=source, digest=hashlib.sha256(data).hexdigest(), model=model,
                   wheels=wheel_objs, couplings=couplings, passive_joints=tuple(p for p in passive if p not in coupled),
@@ -415,7 +424,7 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
                   steering_held=hold_steering,
                   load_options=dict(lock_passive=lock_passive, wheels=overrides or None, forward=forward,
                                     package_dirs=package_dirs, urdf_dir=urdf_dir, hold_joints=hold_joints,
-                                    free_joints=free_joints),
+                                    free_joints=free_joints, differential=differential, couple=couple),
                   held_joints=held)
     check_mass_matrix(rover)
     return rover
@@ -516,6 +525,66 @@ def _couplings(model, description: Description, about_y: set, source) -> tuple:
                                   model.joints[model.getJointId(name)].idx_v,
                                   model.joints[model.getJointId(leader)].idx_v))
     return tuple(couplings)
+
+
+def _user_couplings(model, description: Description, passive: list, existing: tuple, differential,
+                    couple, wheels=(), held=()) -> tuple:
+    """The couplings a caller adds (``differential`` and ``couple`` of :func:`rover_from_urdf_bytes`).
+
+    A differential makes the two joints' rotations about the chassis's lateral axis (y) equal and opposite:
+    s_R q_R = -s_L q_L, with s the sign of each joint's axis along chassis y, so q_R = -s_L s_R q_L."""
+    import pinocchio as pin
+
+    pairs = []
+    if differential:
+        if len(differential) != 2:
+            raise OptionError("differential", differential, "give two joints, LEFT,RIGHT")
+        left, right = differential
+        if left == right:
+            raise OptionError("differential", f"{left},{right}", "names one joint twice; give LEFT,RIGHT")
+        pairs.append((right, left, None, "differential"))
+    for joint, leader, multiplier in couple or ():
+        pairs.append((joint, leader, float(multiplier), "couple"))
+    if not pairs:
+        return ()
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    followers = {c.follower: c.leader for c in existing}
+    out = []
+    for follower, leader, multiplier, option in pairs:
+        for name in (follower, leader):
+            if name not in passive:
+                raise OptionError(option, name, _not_passive(model, description, name, wheels, held))
+        if follower in followers:
+            raise OptionError(option, follower, f"already follows {followers[follower]}")
+        if multiplier is None:
+            signs = [float(np.sign((data.oMi[model.getJointId(n)].rotation @ description.joint(n).axis)[1]))
+                     for n in (leader, follower)]
+            multiplier = -signs[0] * signs[1]
+        if not (math.isfinite(multiplier) and multiplier != 0.0):
+            raise OptionError(option, multiplier, "the multiplier must be finite and not zero")
+        followers[follower] = leader
+        out.append(Coupling(follower, leader, multiplier, model.joints[model.getJointId(follower)].idx_v,
+                            model.joints[model.getJointId(leader)].idx_v, option))
+    for start in followers:  # a loop of couplings (a follows b, b follows a) fixes nothing and solves nothing
+        seen, name = {start}, followers[start]
+        while name in followers:
+            if name in seen:
+                raise OptionError("couple", start, f"the couplings form a loop through {name}")
+            seen.add(name)
+            name = followers[name]
+    return tuple(out)
+
+
+def _not_passive(model, description: Description, name: str, wheels, held) -> str:
+    if name not in {j.name for j in description.joints}:
+        return "no joint of that name"
+    if name in wheels:
+        return "is a wheel; couple the passive joints between the chassis and the wheels (rockers, bogies)"
+    if name in held:
+        return "is held by an actuator (its transmission, or hold_joints); free it (free_joints) to couple it"
+    return ("is not a passive joint about the chassis's lateral axis (a steering or locked joint): only rockers "
+            "and bogies can be coupled")
 
 
 def check_mass_matrix(rover: Rover) -> None:

@@ -419,8 +419,8 @@ class ObservativeProblem:
         if moving:
             names = ", ".join(moving[:6]) + (f" and {len(moving) - 6} more" if len(moving) > 6 else "")
             yield ("passive-joint-moves", f"the wheels do not hold the passive joints {names}: the mechanism can "
-                   "move (rockers without a differential); lock them (lock_passive=True) if they are not rockers "
-                   "or bogies")
+                   "move (rockers without a differential: differential=(LEFT, RIGHT)); lock them "
+                   "(lock_passive=True) if they are not rockers or bogies")
         equal = np.full(self.nw, 1.0 / self.nw)
         if self.nc and np.max(np.abs(weights - equal)) > 1e-12:
             # The split has no effect when it changes the accelerations and reactions only along the null space

@@ -110,7 +110,8 @@ def gravity_responses(rover, weights=None, stiffness=None) -> dict:
     free = problem.unheld_joints()
     if free:
         raise MechanismError(free, "it tips or folds on any slope, so it has no static stability envelope (a rover "
-                             "needs wheels on both sides, and its rockers a differential or lock_passive=True)")
+                             "needs wheels on both sides, and its rockers a differential, differential=(LEFT, RIGHT), or "
+                             "lock_passive=True)")
     weights = split_weights(rover) if weights is None else np.asarray(weights, dtype=float)
     model = pin.Model(rover.model)  # a copy: gravity is turned on it, not on the rover's model
     data = model.createData()

@@ -62,12 +62,13 @@ def pytest_sessionfinish(session, exitstatus):
 
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     after = _git_status()
-    if _STATUS_BEFORE is not None and after is not None and after - _STATUS_BEFORE:
-        # the tests write only to temporary folders: a file they leave in the checkout fails the run
+    # the tests write only to temporary folders: a file they leave in the checkout fails the run (new untracked
+    # files only, so that a developer's own edits during a run do not count)
+    stray = sorted(line for line in (after or set()) - (_STATUS_BEFORE or set()) if line.startswith("??"))
+    if _STATUS_BEFORE is not None and stray:
         if reporter is not None:
             reporter.ensure_newline()
-            reporter.write_line("the tests changed the checkout (git status): " +
-                                "; ".join(sorted(after - _STATUS_BEFORE)), red=True)
+            reporter.write_line("the tests left files in the checkout (git status): " + "; ".join(stray), red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
     if not LINUX:
         return

@@ -131,3 +131,73 @@ def test_bad_roles_are_one_line(walker, argv, fragment):
     out = run_cli("analyze", walker, *argv)
     assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
     assert fragment in out.stderr and out.stdout == ""
+
+
+def _mirrored_right_rocker(text: str) -> str:
+    """The right rocker's axis written -y (as a mirrored CAD part is); its mimic, if any, then multiplies by +1."""
+    import re
+
+    text = re.sub(r'(<joint name="right_rocker_joint".*?<axis xyz=")([^"]*)(")',
+                  lambda m: m.group(1) + " ".join(repr(-float(v) + 0.0) for v in m.group(2).split()) + m.group(3),
+                  text, flags=re.S)
+    return text.replace('<mimic joint="left_rocker_joint" multiplier="-1"/>',
+                        '<mimic joint="left_rocker_joint" multiplier="1"/>')
+
+
+@pytest.mark.parametrize("mirrored", [False, True])
+@pytest.mark.parametrize("three_d", [False, True])
+def test_differential_equals_the_mimic_written_in_the_urdf(tmp_path, mirrored, three_d):
+    """Two independent rockers plus --differential give exactly what the same rover with the differential written
+    as a <mimic> gives, whatever the sign of the right rocker's axis."""
+    from tests.rocker_bogie import rocker_bogie_urdf
+
+    edit = _mirrored_right_rocker if mirrored else (lambda t: t)
+    free, mimic = tmp_path / "free.urdf", tmp_path / "mimic.urdf"
+    free.write_text(edit(rocker_bogie_urdf(differential=False)))
+    mimic.write_text(edit(rocker_bogie_urdf(differential=True)))
+    if mirrored:
+        assert 'multiplier="1"' in mimic.read_text() and "-1.0" in free.read_text()
+    extra = ["--accel", "0.25", "--slope", "7", *(["--3d", "--heading", "20"] if three_d else [])]
+    loose = _json("analyze", free, *extra)
+    assert "pitch-not-held" in [w["code"] for w in loose["warnings"]] or "not-held" in [
+        w["code"] for w in loose["warnings"]]
+    coupled = _json("analyze", free, "--differential", "left_rocker_joint,right_rocker_joint", *extra)
+    reference = _json("analyze", mimic, *extra)
+    assert coupled["warnings"] == reference["warnings"] == []
+    for a, b in zip(coupled["wheels"], reference["wheels"]):
+        assert a["joint"] == b["joint"]
+        assert a["normal_N"] == pytest.approx(b["normal_N"], rel=1e-12, abs=1e-9)
+        assert a["tangential_N"] == pytest.approx(b["tangential_N"], rel=1e-12, abs=1e-9)
+    roles = {c["joint"]: c["reason"] for c in coupled["joint_roles"]["coupled"]}
+    assert roles["right_rocker_joint"].startswith("differential: follows left_rocker_joint (x")
+
+
+def test_couple_adds_a_mimic(tmp_path):
+    from tests.rocker_bogie import rocker_bogie_urdf
+
+    free, mimic = tmp_path / "free.urdf", tmp_path / "mimic.urdf"
+    free.write_text(rocker_bogie_urdf(differential=False))
+    mimic.write_text(rocker_bogie_urdf(differential=True))
+    coupled = _json("analyze", free, "--couple", "right_rocker_joint=left_rocker_joint,-1", "--accel", "0.2")
+    reference = _json("analyze", mimic, "--accel", "0.2")
+    assert [w["normal_N"] for w in coupled["wheels"]] == pytest.approx([w["normal_N"] for w in reference["wheels"]],
+                                                                       rel=1e-12)
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--differential", "left_rocker_joint,left_front_wheel_joint"], "is a wheel"),
+    (["--differential", "left_rocker_joint,left_rocker_joint"], "names one joint twice"),
+    (["--differential", "left_rocker_joint"], "is not LEFT,RIGHT"),
+    (["--couple", "right_rocker_joint=left_rocker_joint", "--couple", "left_rocker_joint=right_rocker_joint"],
+     "loop"),
+    (["--couple", "right_rocker_joint=nowhere"], "no joint of that name"),
+    (["--hold", "left_rocker_joint", "--differential", "left_rocker_joint,right_rocker_joint"], "held"),
+])
+def test_bad_couplings_are_one_line(tmp_path, argv, fragment):
+    from tests.rocker_bogie import rocker_bogie_urdf
+
+    free = tmp_path / "free.urdf"
+    free.write_text(rocker_bogie_urdf(differential=False))
+    out = run_cli("analyze", free, *argv)
+    assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert fragment in out.stderr and out.stdout == ""

@@ -202,6 +202,23 @@ def wheel_override(text: str):
     return joint, (values[0], values[1] if len(values) == 2 else None)
 
 
+def joint_pair(text: str):
+    """argparse type: LEFT,RIGHT joint names."""
+    parts = [part.strip() for part in text.split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise argparse.ArgumentTypeError(f"{text!r} is not LEFT,RIGHT, e.g. left_rocker_joint,right_rocker_joint")
+    return tuple(parts)
+
+
+def coupling(text: str):
+    """argparse type: JOINT=LEADER[,MULTIPLIER] -> (joint, leader, multiplier)."""
+    joint, sep, rest = text.partition("=")
+    leader, _, multiplier = rest.partition(",")
+    if not sep or not joint or not leader:
+        raise argparse.ArgumentTypeError(f"{text!r} is not JOINT=LEADER[,MULTIPLIER], e.g. right_bogie=left_bogie,-1")
+    return joint, leader, finite_float(multiplier) if multiplier else 1.0
+
+
 def package_dir(text: str):
     """argparse type: NAME=DIR for package:// mesh names."""
     name, sep, folder = text.partition("=")
@@ -231,6 +248,11 @@ def add_model_options(p, lock_passive: bool = True) -> None:
                         "repeatable")
     p.add_argument("--free", dest="free_joints", action="append", default=[], metavar="PATTERN",
                    help="make the held joints whose names match PATTERN (a glob) passive again; repeatable")
+    p.add_argument("--differential", type=joint_pair, default=None, metavar="LEFT,RIGHT",
+                   help="couple two passive joints (rockers) so that their rotations about the chassis's lateral "
+                        "axis are equal and opposite, as a differential bar does (signs from the joints' axes)")
+    p.add_argument("--couple", type=coupling, action="append", default=[], metavar="JOINT=LEADER[,MULTIPLIER]",
+                   help="q_JOINT = MULTIPLIER · q_LEADER (default 1), as a <mimic> would; repeatable")
 
 
 def load_rover_from_args(args, spatial: bool = False, steer=None, hold_steering: bool = True):
@@ -241,7 +263,8 @@ def load_rover_from_args(args, spatial: bool = False, steer=None, hold_steering:
 
     options = dict(lock_passive=getattr(args, "lock_passive", False), wheels=dict(args.wheel), forward=args.forward,
                    package_dirs=dict(args.package_dir), spatial=spatial, steer=steer, hold_steering=hold_steering,
-                   hold_joints=list(getattr(args, "hold", [])), free_joints=list(getattr(args, "free_joints", [])))
+                   hold_joints=list(getattr(args, "hold", [])), free_joints=list(getattr(args, "free_joints", [])),
+                   differential=getattr(args, "differential", None), couple=list(getattr(args, "couple", [])))
     shift = getattr(args, "com_shift", None)
     if not shift:
         return load_rover(args.urdf, **options)
@@ -286,7 +309,8 @@ OPTION_FLAGS = {
     "skid_steer": "--skid-steer", "yaw_rate_rad_s": "--yaw-rate", "left_rad_s": "--skid-steer",
     "right_rad_s": "--skid-steer", "steering": "--steer-profile", "steering_profile": "--steer-profile",
     "hold_steering": "--steer-profile", "free": "--free", "start": "--start", "rate_hz": "--rate", "rtol": "--rtol",
-    "damping_ratio": "--damping-ratio", "mu": "--mu", "hold_joints": "--hold", "free_joints": "--free", "omega_rad_s": "--wheel-speed",
+    "damping_ratio": "--damping-ratio", "mu": "--mu", "hold_joints": "--hold", "free_joints": "--free",
+    "differential": "--differential", "couple": "--couple", "omega_rad_s": "--wheel-speed",
     "wheel_omegas_rad_s": "--skid-steer", "headings_deg": "--headings",
     "slope": "--slope", "com_shift_m": "--com-shift",
 }
@@ -294,6 +318,7 @@ OPTION_FLAGS = {
 
 API_HINTS = {
     "couplings=False": "--ignore-mimic", "lock_passive=True": "--lock-passive",
+    "differential=(LEFT, RIGHT)": "--differential LEFT,RIGHT", "hold_joints": "--hold", "free_joints": "--free",
     "wheels={JOINT: RADIUS_M}": "--wheel JOINT=RADIUS[,WIDTH]", "wheels={JOINT: (RADIUS_M, WIDTH_M)}":
     "--wheel JOINT=RADIUS,WIDTH", "forward axis": "forward axis (--forward)",
 }

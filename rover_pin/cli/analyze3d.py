@@ -122,7 +122,7 @@ def _run_turn(args, surface, heading) -> int:
         raise OptionError("--steer", args.steer, "--curvature sets the steering angles itself; give one of them")
     options = dict(lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
                    package_dirs=dict(args.package_dir), hold_joints=list(args.hold),
-                   free_joints=list(args.free_joints))
+                   free_joints=list(args.free_joints), differential=args.differential, couple=list(args.couple))
     payload = steady_turn(args.urdf, args.curvature, args.speed, surface, options, x_m=args.x, y_m=args.y,
                           yaw_deg=heading, stiffness=args.stiffness, couplings=not args.ignore_mimic)
     if args.json:
@@ -225,7 +225,8 @@ def _cmd_stability(args) -> int:
         raise OptionError("--headings", args.headings, e.reason) from e
     rover = load_rover(args.urdf, lock_passive=args.lock_passive, wheels=dict(args.wheel), forward=args.forward,
                        package_dirs=dict(args.package_dir), spatial=True, hold_joints=list(args.hold),
-                       free_joints=list(args.free_joints))
+                       free_joints=list(args.free_joints), differential=args.differential,
+                       couple=list(args.couple))
     plot = check_writable_target(args.plot) if args.plot else None
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise OptionError("--plot", str(plot), "must end in .png, .svg or .pdf")

@@ -261,7 +261,7 @@ class PredictiveModel:
                  if not problem.joint_is_held(m.joints[m.getJointId(name)].idx_v)]
         if free:
             raise MechanismError(free, "passive joints (rockers, bogies) let the chassis turn without moving a "
-                                 "wheel. Couple the rockers with a differential (on the right rocker joint, "
+                                 "wheel. Couple the rockers with a differential (differential=(LEFT, RIGHT), or on the right rocker joint, "
                                  "<mimic joint=\"LEFT_ROCKER\" multiplier=\"-1\"/>) or lock the passive joints "
                                  "(lock_passive=True)")
 

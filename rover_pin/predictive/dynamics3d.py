@@ -299,7 +299,7 @@ class PredictiveModel3D(PredictiveModel):
         free_motion = problem.unheld_joints()
         if free_motion:
             raise MechanismError(free_motion, "a rover on one track of wheels rolls over and a free passive joint "
-                                 "moves; couple the rockers with a differential or lock the passive joints "
+                                 "moves; couple the rockers with a differential (differential=(LEFT, RIGHT)) or lock the passive joints "
                                  "(lock_passive=True)")
         loads = problem.solve(accel_m_s2=0.0, check=False).normal_N()
         sinkages = self._static_sinkages(loads)
