@@ -17,6 +17,7 @@ from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, cli_message, finite_f
 from .analyze import _add_analyze
 from .analyze3d import _add_stability
 from .fit import _add_fit, _add_validate
+from .glossary import _add_glossary
 from .rovers import _add_rovers
 from .runs import _add_plot, _add_summary
 from .serve import _add_serve
@@ -45,7 +46,7 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
 
 _SUBCOMMANDS = [_add_analyze, _add_stability, _add_rovers, _add_wheel, _add_soils, _add_fit, _add_validate, _add_simulate,
-                _add_summary, _add_plot, _add_study, _add_report, _add_view, _add_playback, _add_serve]
+                _add_summary, _add_plot, _add_study, _add_report, _add_view, _add_playback, _add_serve, _add_glossary]
 
 
 def main(argv=None) -> int:

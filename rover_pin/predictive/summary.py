@@ -116,6 +116,7 @@ def summarize(run, model: PredictiveModel | None, window_s=None, observative: bo
     out["speed_mean_m_s"] = speed_mean
     out["drawbar_load_N"] = inputs["drawbar_N"]
     out["wheels"] = [{"joint": joint, "tangential_mean_N": float(net[inside, k].mean()),
+                      "drawbar_pull_mean_N": float(net[inside, k].mean()),  # the canonical name (glossary)
                       "normal_mean_N": float(run.normal_N[inside, k].mean()), "slip_mean": float(slip_means[k]),
                       "sinkage_mean_m": float(run.sinkage_m[inside, k].mean()),
                       "drive_torque_mean_Nm": float(run.drive_torque_Nm[inside, k].mean())}
