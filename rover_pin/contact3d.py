@@ -286,3 +286,80 @@ def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
                                   "the rover's wheels cannot all reach the terrain here (a passive joint at its "
                                   "limit, or a terrain no wheel can touch); move the rover or check the URDF")
     return configuration(unknowns)
+
+
+def settle3d_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
+                        yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The rest pose of a rover that need not touch with every wheel: (q, gaps [m] per wheel).
+
+    The pose minimises the potential energy M g z_COM over the chassis height, roll and pitch and the passive
+    joints, subject to non-penetration (every wheel's gap >= 0), with the chassis origin at (x, y) and its yaw
+    held (scipy's SLSQP, finite-difference gradients). A rigid four-wheeler on twisted ground then rests on three
+    wheels and lifts the fourth. The wheels that touch (gap within :func:`rover_pin.contact.touch_tolerances_m`)
+    are then put exactly on the surface by Gauss-Newton on their gaps alone, as :func:`settle3d` does for all.
+
+    Raises:
+        TerrainContactError: No pose puts at least three wheels on the ground with the others above it.
+    """
+    import pinocchio as pin
+    from scipy.optimize import minimize
+
+    from .contact import touch_tolerances_m
+
+    model, data = rover.model, rover.new_data()
+    surface.check_inside(x_m, y_m, "the chassis")
+    passive = [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
+    lowest = max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
+    mass_g = rover.total_mass_kg * 9.81
+
+    def configuration(u):
+        dv = np.zeros(model.nv)
+        dv[passive] = u[3:]
+        return pin.integrate(model, root_configuration(rover, x_m, y_m, u[0], u[1], u[2], yaw_rad), dv)
+
+    def gaps(u):
+        q = configuration(u)
+        pin.forwardKinematics(model, data, q)
+        out = []
+        for wheel, axis in zip(rover.wheels, _axes_left(rover, data)):
+            center = data.oMi[wheel.joint_id].translation
+            surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+            out.append(surface.signed_distance_m(contact_point(surface, center, axis, wheel.radius_m)[0]))
+        return np.array(out)
+
+    def energy(u):
+        return mass_g * float(pin.centerOfMass(model, data, configuration(u))[2])
+
+    radii = np.array([w.radius_m for w in rover.wheels])
+    start = np.zeros(3 + len(passive))
+    start[0] = surface.height(x_m, y_m) + lowest
+    start[0] -= min(0.0, float(np.min(gaps(start)))) - 0.01 * float(np.max(radii))  # every wheel above the ground
+    scale = float(np.max(radii))
+    found = minimize(lambda u: energy(u) / (mass_g * scale), start, method="SLSQP",
+                     constraints=[{"type": "ineq", "fun": lambda u: gaps(u) / scale}],
+                     options={"ftol": 1e-14, "maxiter": 300})
+    u = found.x
+    final = gaps(u)
+    touching = final <= np.maximum(1e-4 * radii, 1e-7)
+    if not np.all(np.isfinite(final)) or np.min(final) < -1e-4 * scale or touching.sum() < 3:
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, final)},
+                                  "no pose puts three wheels on the ground with the others above it (a terrain "
+                                  "the rover cannot stand on here); move the rover or check the URDF")
+    for _ in range(30):  # the touching wheels exactly on the surface (minimum-norm Gauss-Newton steps)
+        residual = final[touching]
+        if np.max(np.abs(residual)) < 1e-13:
+            break
+        step_size = 1e-7
+        jac = np.column_stack([(gaps(u + step_size * e)[touching] - gaps(u - step_size * e)[touching])
+                               / (2 * step_size) for e in np.eye(u.size)])
+        trial = u + np.linalg.lstsq(jac, -residual, rcond=None)[0]
+        trial_gaps = gaps(trial)
+        if np.linalg.norm(trial_gaps[touching]) >= np.linalg.norm(residual):
+            break
+        u, final = trial, trial_gaps
+    limit = touch_tolerances_m(rover)
+    if np.any(np.abs(final[touching]) > limit[touching]) or np.any(final[~touching] <= 0.0):
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, final)},
+                                  "the rover's stance did not settle (a passive joint with no rest here); move "
+                                  "the rover or check the URDF")
+    return configuration(u), final

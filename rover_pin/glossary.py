@@ -68,6 +68,9 @@ GLOSSARY = (
              "abscissa: of the chassis root, or a wheel's contact point (3-D: world x; see x_in_chassis_m)"),
     Quantity("x_in_chassis_m", "", "m", "> 0 forward", "chassis", "a wheel's contact point along the chassis x axis"),
     Quantity("y_in_chassis_m", "", "m", "> 0 left", "chassis", "a wheel's contact point along the chassis y axis"),
+    Quantity("gap_m", "", "m", ">= 0; 0 when in contact", "wheel contact (n)",
+             "a lifted wheel's rim height above the terrain (3-D, unilateral contact); in_contact says whether the "
+             "wheel is in the stance"),
     Quantity("geometry_mismatch_m", "", "m", ">= 0", "wheel contact (n)",
              "largest gap left between a wheel's rim and the terrain after settling (CAD round-off)"),
     Quantity("total_mass_kg", "M", "kg", "> 0", "", "mass of the whole rover"),
@@ -91,12 +94,12 @@ GLOSSARY = (
              "mean yaw rate over the window; heading_start_deg the yaw at the start"),
     Quantity("normal_load_spread_N", "", "N", ">= 0", "", "max - min of the per-axle normal loads"),
     Quantity("com_shift_equal_loads_m", "", "m", "> 0 forward", "chassis",
-             "shift of the chassis link's COM that equalises the axle loads (what --com-shift moves); "
+             "shift of the chassis link's COM that equalises the axle loads (the body the COM-shift option and the COM study move); "
              "total_com_shift_equal_loads_m is the rover COM's"),
     Quantity("stability_margin_m", "", "m", "> 0 inside the support polygon", "horizontal at rest",
              "COM's distance to the nearest support edge, in the plane normal to gravity minus the COM's "
              "acceleration; stability_margin_in_ground_plane_m is the same in the ground's plane"),
-    Quantity("max_slope_deg", "", "deg", ">= 0", "world", "largest slope before a wheel lifts (or slips, with --mu)"),
+    Quantity("max_slope_deg", "", "deg", ">= 0", "world", "largest slope before a wheel lifts (or slips, given a friction coefficient mu)"),
     Quantity("kkt_residual", "", "-", ">= 0", "", "relative residual ||K x - r|| / ||r|| of the KKT solve"),
     Quantity("lateral_drift_m", "", "m", "> 0 toward the initial left", "world (the start's heading)",
              "COM displacement across the initial heading over the run; travel_m along it"),

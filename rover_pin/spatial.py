@@ -23,13 +23,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact3d import Contacts3D, contacts, settle3d
-from .errors import OptionError, SpecificationError
+from .contact import touch_tolerances_m
+from .contact3d import Contacts3D, contacts, settle3d, settle3d_unilateral
+from .errors import OptionError, SpecificationError, TerrainContactError
 from .kkt import KKT, assemble
 from .limits import check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
 from .observative import CONSISTENCY_TOLERANCE, coupling_rows, split_weights
 from .terrain3d import Plane, Surface
+
+NORMAL_TOLERANCE = 1e-9
+"""A stance wheel's normal load below -this fraction of the rover's weight lifts it (unilateral contact) [-]."""
 
 RESOLUTION = ("equal contact stiffness: among the reactions the rigid model allows, the minimum of sum_i "
               "|lambda_i|^2 / k_i over the longitudinal, lateral and normal components of every wheel")
@@ -51,6 +55,10 @@ class SpatialWheelReaction:
     normal_determinate: bool
     drive_torque_Nm: float
     stiffness: float
+    in_contact: bool = True
+    """Whether the wheel is in the rover's stance (touching and loaded); a lifted wheel carries nothing."""
+    gap_m: float = 0.0
+    """Its rim's height above the terrain [m] (0 when in contact)."""
 
     @property
     def friction_ratio(self) -> float:
@@ -103,14 +111,18 @@ class SpatialResult:
                 "normal_determinate": w.normal_determinate, "longitudinal_N": w.longitudinal_N,
                 "lateral_N": w.lateral_N, "contact_point_in_world_m": list(w.contact_point_in_world_m),
                 "force_in_world_N": list(w.force_in_world_N), "longitudinal_determinate": w.longitudinal_determinate,
-                "lateral_determinate": w.lateral_determinate, "relative_stiffness": w.stiffness})
+                "lateral_determinate": w.lateral_determinate, "relative_stiffness": w.stiffness,
+                "in_contact": w.in_contact, "gap_m": w.gap_m})
         return {"rover": self.rover, "model": "3d", "mode": self.mode, "accel_m_s2": self.accel_m_s2,
                 "total_torque_Nm": self.total_torque_Nm, "slope_deg": self.slope_deg, "heading_deg": self.heading_deg,
                 "speed_m_s": self.speed_m_s, "terrain": self.terrain, "total_mass_kg": self.total_mass_kg,
                 "com_in_world_m": list(self.com_in_world_m), "gravity_in_world_m_s2": list(self.gravity_in_world_m_s2),
                 "wheels": wheels, "axles": list(self.axles), "kkt_residual": self.kkt_residual,
                 "rank_deficiency": self.rank_deficiency, "resolution": RESOLUTION if self.rank_deficiency else None,
-                "geometry_mismatch_m": float(np.max(np.abs(self.contacts.gaps_m))),
+                "geometry_mismatch_m": float(max((abs(g) for g, w in zip(self.contacts.gaps_m, self.wheels)
+                                                  if w.in_contact), default=0.0)),
+                "wheels_in_contact": sum(w.in_contact for w in self.wheels),
+                "stance": [w.joint for w in self.wheels if w.in_contact],
                 "warnings": [{"code": c, "message": m} for c, m in self.warnings]}
 
 
@@ -140,9 +152,19 @@ class SpatialProblem:
         self.rover, self.terrain = rover, Plane(0.0) if terrain is None else terrain
         self.yaw_deg, self.speed_m_s = float(yaw_deg), float(speed_m_s)
         self.stiffness = self._stiffness(stiffness)
-        q = settle3d(rover, self.terrain, x_m, y_m, math.radians(yaw_deg)) if q is None else np.asarray(q, float)
+        touching = None
+        if q is None:
+            try:
+                q = settle3d(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
+            except TerrainContactError:  # not every wheel can touch: the stance the rover really takes
+                q, gaps = settle3d_unilateral(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
+                touching = np.abs(gaps) <= touch_tolerances_m(rover)
+        else:
+            q = np.asarray(q, float)
         self.couplings = coupling_rows(rover) if couplings else np.zeros((0, rover.model.nv))
         kin = contacts(rover, self.terrain, q)
+        self.settled_stance = np.ones(len(rover.wheels), bool) if touching is None else touching
+        """The wheels that touch the terrain at rest (all, unless the settle had to lift some)."""
         self.forward = self._forward(kin)
         if self.speed_m_s:
             kin = contacts(rover, self.terrain, q, self._velocity(kin))
@@ -150,22 +172,35 @@ class SpatialProblem:
         nv, nw, nc = rover.model.nv, len(rover.wheels), self.couplings.shape[0]
         self.nv, self.nw, self.nc = nv, nw, nc
         self.external_forces = tuple(external_forces)
-        selection = np.zeros((nv, nw))  # generalized force of a forward drive torque on each wheel
+        self._selection = np.zeros((nv, nw))  # generalized force of a forward drive torque on each wheel
         for i, wheel in enumerate(rover.wheels):
-            selection[wheel.idx_v, i] = wheel.axis_sign
-        K, self.r0, self.torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings,
-                                               generalized_forces(rover, q, self.external_forces)
-                                               - kin.nonlinear_effects, kin.drift, selection)
+            self._selection[wheel.idx_v, i] = wheel.axis_sign
+        self._forces = generalized_forces(rover, q, self.external_forces) - kin.nonlinear_effects
+        self.axle_groups = axles(rover)
+        self._set_stance(self.settled_stance)
+
+    def _set_stance(self, stance) -> None:
+        """Build the KKT system with the wheels of ``stance`` (bool per wheel) in contact: a lifted wheel's three
+        reaction components are held at zero (rows lambda = 0 in place of its contact rows), so the unknowns keep
+        their layout."""
+        kin, nv, nw = self.kin, self.nv, self.nw
+        self.stance = np.asarray(stance, bool).copy()
+        lifted = np.repeat(~self.stance, 3)
+        rows, drift = kin.rows.copy(), kin.drift.copy()
+        rows[lifted], drift[lifted] = 0.0, 0.0
+        K, self.r0, self.torque_rhs = assemble(kin.mass_matrix, rows, self.couplings, self._forces, drift,
+                                               self._selection)
+        held_zero = nv + np.flatnonzero(lifted)
+        K[held_zero, held_zero] = 1.0
         n = K.shape[0]
         weights = np.zeros(n)
         weights[nv:nv + 3 * nw] = np.repeat(1.0 / self.stiffness, 3)
         self.kkt = KKT(K, weights)
         self.x0 = self.kkt.solve(self.r0)
         self.response = self.kkt.solve(self.torque_rhs)
-        self.axle_groups = axles(rover)
         # Motions the contacts and couplings allow at zero forward speed (see ObservativeProblem): the chassis's
         # rotation or a passive joint with a component here is not held (a rover on one track of wheels rolls over).
-        held = np.vstack([kin.rows, self.couplings, self.forward @ kin.com_jacobian])
+        held = np.vstack([rows, self.couplings, self.forward @ kin.com_jacobian])
         _, sv, vt = np.linalg.svd(held)
         self.unheld_motions = vt[int(np.sum(sv > 1e-10 * max(sv[0], 1e-300))):].T
 
@@ -251,10 +286,31 @@ class SpatialProblem:
 
     def solve(self, accel_m_s2: float | None = None, torque_Nm: float | None = None, weights=None,
               check: bool = True) -> SpatialResult:
-        """Solve for the forward COM acceleration ``accel_m_s2`` [m/s^2] (default 0) or the total torque."""
+        """Solve for the forward COM acceleration ``accel_m_s2`` [m/s^2] (default 0) or the total torque.
+
+        Unilateral contact: a wheel of the stance whose normal load comes out negative would have to be pulled
+        down; it lifts instead (zero reaction), and the rest is solved again, the most negative first, until every
+        normal load is >= 0. Where every wheel touches with positive loads this is the bilateral answer."""
         if accel_m_s2 is not None and torque_Nm is not None:
             raise OptionError("accel_m_s2/torque_Nm", (accel_m_s2, torque_Nm), "give one of them, not both")
+        if not np.array_equal(self.stance, self.settled_stance):
+            self._set_stance(self.settled_stance)
         weights = split_weights(self.rover) if weights is None else np.asarray(weights, dtype=float)
+        while True:
+            # a lifted wheel takes no share of the drive torque (it would only spin up): the split is that of the
+            # stance's wheels
+            loaded = np.where(self.stance, weights, 0.0)
+            share = weights if self.stance.all() or abs(loaded.sum()) < 1e-12 else loaded / loaded.sum()
+            result = self._solve_stance(accel_m_s2, torque_Nm, share, check)
+            normals = np.array([w.normal_N for w in result.wheels])
+            pulled = self.stance & (normals < -NORMAL_TOLERANCE * self.rover.total_mass_kg * 9.81)
+            if not pulled.any() or self.stance.sum() <= 3:
+                return result
+            stance = self.stance.copy()
+            stance[int(np.argmin(np.where(self.stance, normals, np.inf)))] = False
+            self._set_stance(stance)
+
+    def _solve_stance(self, accel_m_s2, torque_Nm, weights, check: bool) -> SpatialResult:
         per_torque = self.response @ weights
         row, bias = self.forward @ self.kin.com_jacobian, self._forward_bias()
         accel0 = float(row @ self.x0[:self.nv]) + bias
@@ -286,14 +342,16 @@ class SpatialProblem:
         unit = np.eye(x.size)
         wheels = []
         for i, wheel in enumerate(self.rover.wheels):
-            lam = x[nv + 3 * i:nv + 3 * i + 3]
-            flags = [self.kkt.determinate(unit[nv + 3 * i + k]) for k in range(3)]
+            lam = x[nv + 3 * i:nv + 3 * i + 3] if self.stance[i] else np.zeros(3)  # a lifted wheel: exactly none
+            # a lifted wheel's zero reactions are no reactions of a contact: marked not determinate
+            flags = [bool(self.stance[i]) and self.kkt.determinate(unit[nv + 3 * i + k]) for k in range(3)]
             wheels.append(SpatialWheelReaction(
                 joint=wheel.joint, radius_m=wheel.radius_m, longitudinal_N=float(lam[0]), lateral_N=float(lam[1]),
                 normal_N=float(lam[2]), contact_point_in_world_m=tuple(kin.contact_points_in_world_m[i].tolist()),
                 force_in_world_N=tuple((kin.frames_in_world[i] @ lam).tolist()), longitudinal_determinate=flags[0],
                 lateral_determinate=flags[1], normal_determinate=flags[2],
-                drive_torque_Nm=float(wheel.axis_sign * weights[i] * torque), stiffness=float(self.stiffness[i])))
+                drive_torque_Nm=float(wheel.axis_sign * weights[i] * torque), stiffness=float(self.stiffness[i]),
+                in_contact=bool(self.stance[i]), gap_m=0.0 if self.stance[i] else float(max(kin.gaps_m[i], 0.0))))
         axle_list = []
         for group in self.axle_groups:
             longitudinal, normal = np.zeros(x.size), np.zeros(x.size)
@@ -322,7 +380,7 @@ class SpatialProblem:
         if cannot_roll:
             yield ("cannot-roll", "the wheels cannot roll together (no common centre of rotation), so the rover "
                    "stands on its brakes: the drive torque is not determined and is shown as zero")
-        lifted = [w.joint for w in wheels if w.normal_N <= 0.0]
+        lifted = [w.joint for w in wheels if w.in_contact and w.normal_N < 0.0]
         if lifted:
             yield ("wheel-lift", f"the terrain would have to pull {', '.join(lifted)} down (normal load <= 0): the "
                    "wheel lifts and the rigid-contact answer does not hold")

@@ -240,6 +240,14 @@ def test_wheels_that_miss_a_plane_by_nanometres_analyse_and_say_so(tmp_path, thr
     mass = 31.7 + 6 * 1.84
     assert sum(w["normal_N"] for w in data["wheels"]) == pytest.approx(mass * 9.81, rel=1e-9)
     assert 1e-10 < data["geometry_mismatch_m"] < 1e-8  # what is left of the 10 nm, reported
-    path.write_text(_cad_six_wheeler(1e-3))  # 1 mm is a rover that cannot stand on all six, still refused
-    refused = run_cli("analyze", path, *(["--3d"] if three_d else []))
-    assert refused.status == 2 and "cannot all" in refused.stderr
+    path.write_text(_cad_six_wheeler(1e-3))  # 1 mm: a rigid rover that cannot stand on all six
+    if not three_d:  # the planar model has bilateral contact only: refused
+        refused = run_cli("analyze", path)
+        assert refused.status == 2 and "cannot all" in refused.stderr
+        return
+    lifted = json.loads(run_cli("analyze", path, "--3d", "--json").stdout)  # 3-D: it rests on the other five
+    by_joint = {w["joint"]: w for w in lifted["wheels"]}
+    assert lifted["wheels_in_contact"] == 5 and "wheel_l1_joint" not in lifted["stance"]
+    assert not by_joint["wheel_l1_joint"]["in_contact"] and by_joint["wheel_l1_joint"]["normal_N"] == 0.0
+    assert by_joint["wheel_l1_joint"]["gap_m"] == pytest.approx(1e-3, rel=1e-6)
+    assert sum(w["normal_N"] for w in lifted["wheels"]) == pytest.approx(mass * 9.81, rel=1e-9)

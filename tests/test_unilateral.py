@@ -1,0 +1,121 @@
+"""Unilateral contact in 3-D: a rigid rover on uneven ground rests on the wheels of the stance it really takes, the
+others lifted with zero load, and its normals are >= 0 (checked against hand statics and wrench balance).
+
+The test rover is a rigid four-wheeler written as a CAD exporter writes it: wheel joint frames turned so that the
+axle is their z, inertias with products, the COM off-centre.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import run_cli
+
+G = 9.81
+CHASSIS_KG, WHEEL_KG = 31.7, 1.84
+WHEELS = {"fl": (0.3127, 0.2891), "fr": (0.3127, -0.2891), "rl": (-0.3045, 0.2891), "rr": (-0.3045, -0.2891)}
+
+
+def rigid_four_wheeler(com=(0.06, -0.05, 0.06)) -> str:
+    wheel = ('<link name="wheel_{n}"><inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="{m}"/>'
+             '<inertia ixx="0.00761" ixy="0" ixz="0" iyy="0.00761" iyz="0" izz="0.01288"/></inertial>'
+             '<collision><geometry><cylinder radius="0.1185" length="0.0952"/></geometry></collision></link>'
+             '<joint name="wheel_{n}_joint" type="continuous"><parent link="base_link"/><child link="wheel_{n}"/>'
+             '<origin xyz="{x} {y} -0.0812" rpy="-1.5707963267948966 0 0"/><axis xyz="0 0 1"/></joint>')
+    wheels = "".join(wheel.format(n=n, m=WHEEL_KG, x=x, y=y) for n, (x, y) in WHEELS.items())
+    return ('<?xml version="1.0"?><robot name="skid4"><link name="base_link"><inertial>'
+            f'<origin xyz="{com[0]} {com[1]} {com[2]}" rpy="0 0 0"/><mass value="{CHASSIS_KG}"/>'
+            '<inertia ixx="0.7012" ixy="-0.0031" ixz="0.0108" iyy="1.3390" iyz="0.0007" izz="1.8826"/></inertial>'
+            '<collision><geometry><box size="0.72 0.48 0.16"/></geometry></collision></link>' + wheels + "</robot>")
+
+
+def _heightmap(path, z_of):
+    x = np.linspace(-1.0, 1.0, 201)
+    y = np.linspace(-1.0, 1.0, 201)
+    xx, yy = np.meshgrid(x, y)
+    np.savez(path, x_m=x, y_m=y, z_m=z_of(xx, yy))
+    return path
+
+
+def _analyze(urdf, heightmap, *extra):
+    out = run_cli("analyze", urdf, "--3d", "--heightmap", heightmap, "--json", *extra)
+    assert out.status == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+def test_a_wheel_on_a_plateau_gives_a_three_wheel_stance_with_hand_statics(tmp_path):
+    urdf = tmp_path / "skid4.urdf"
+    urdf.write_text(rigid_four_wheeler())
+    rise = 0.02  # the front-left quadrant is 2 cm higher, with smooth edges far from every wheel
+    plateau = _heightmap(tmp_path / "plateau.npz", lambda x, y: rise * 0.25 * (1 + np.tanh(x / 0.03))
+                         * (1 + np.tanh(y / 0.03)))
+    data = _analyze(urdf, plateau)
+    by = {w["joint"]: w for w in data["wheels"]}
+    # FL on the plateau, its diagonal partner RR, and FR: the COM (y < 0 of the FL-RR diagonal) is on its side
+    assert set(data["stance"]) == {"wheel_fl_joint", "wheel_rr_joint", "wheel_fr_joint"}
+    assert data["wheels_in_contact"] == 3
+    lifted = by["wheel_rl_joint"]
+    assert not lifted["in_contact"] and lifted["gap_m"] > 1e-3
+    assert lifted["normal_N"] == lifted["tangential_N"] == lifted["lateral_N"] == 0.0
+    # three-point statics by hand: vertical normals (flat ground under each wheel) carry M g, with no moment
+    # about the COM's vertical line. The equal-stiffness resolution also puts equal and opposite lateral forces
+    # on the two front wheels (the rigid model leaves them open); at contact points 2 cm apart in height they
+    # shift the normals by about |lateral| 0.02 m / 0.6 m, so the hand statics hold to that, and the exact
+    # wrench balance (with every component) is checked below.
+    mass = CHASSIS_KG + 4 * WHEEL_KG
+    com = np.array(data["com_in_world_m"])
+    names = ["wheel_fl_joint", "wheel_fr_joint", "wheel_rr_joint"]
+    points = np.array([by[n]["contact_point_in_world_m"] for n in names])
+    statics = np.vstack([np.ones(3), points[:, 0] - com[0], points[:, 1] - com[1]])
+    expected = np.linalg.solve(statics, [mass * G, 0.0, 0.0])
+    shift = max(abs(by[n]["lateral_N"]) for n in names) * rise / 0.5
+    assert [by[n]["normal_N"] for n in names] == pytest.approx(expected, abs=shift + 1e-9 * mass * G)
+    assert all(by[n]["normal_N"] > 0 for n in names)
+    forces = np.array([w["force_in_world_N"] for w in data["wheels"]])
+    contact = np.array([w["contact_point_in_world_m"] for w in data["wheels"]])
+    weight = np.array([0.0, 0.0, -mass * G])
+    assert np.abs(forces.sum(axis=0) + weight).max() <= 1e-9 * mass * G
+    assert np.abs(np.cross(contact, forces).sum(axis=0) + np.cross(com, weight)).max() <= 1e-9 * mass * G
+    assert lifted["drive_torque_Nm"] == 0.0  # a lifted wheel needs no torque
+
+
+def test_every_wheel_on_flat_ground_is_todays_answer(tmp_path):
+    """No regression: where every wheel touches with positive loads, the stance is all four."""
+    urdf = tmp_path / "skid4.urdf"
+    urdf.write_text(rigid_four_wheeler())
+    data = json.loads(run_cli("analyze", urdf, "--3d", "--slope", "5", "--json").stdout)
+    assert data["wheels_in_contact"] == 4 and all(w["in_contact"] and w["gap_m"] == 0.0 for w in data["wheels"])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_rough_ground_balances_with_non_negative_normals(tmp_path, seed):
+    rng = np.random.default_rng(1000 + seed)
+    urdf = tmp_path / "skid4.urdf"
+    urdf.write_text(rigid_four_wheeler(com=(rng.uniform(-0.08, 0.08), rng.uniform(-0.06, 0.06), 0.06)))
+    waves = [(rng.uniform(-0.03, 0.03), rng.uniform(1.0, 4.0), rng.uniform(1.0, 4.0), rng.uniform(0, 2 * np.pi))
+             for _ in range(3)]
+    ground = _heightmap(tmp_path / "rough.npz", lambda x, y: sum(a * np.sin(kx * x + ky * y + p)
+                                                                 for a, kx, ky, p in waves))
+    data = _analyze(urdf, ground, "--heading", str(rng.uniform(0, 360)))
+    mass = CHASSIS_KG + 4 * WHEEL_KG
+    forces = np.array([w["force_in_world_N"] for w in data["wheels"]])
+    points = np.array([w["contact_point_in_world_m"] for w in data["wheels"]])
+    com = np.array(data["com_in_world_m"])
+    weight = np.array([0.0, 0.0, -mass * G])
+    assert all(w["normal_N"] >= 0.0 for w in data["wheels"])
+    for w in data["wheels"]:
+        if not w["in_contact"]:
+            assert w["gap_m"] > 0.0 and w["force_in_world_N"] == [0.0, 0.0, 0.0]
+    # the wrench of the ground's forces balances the weight at the COM (at rest)
+    assert np.abs(forces.sum(axis=0) + weight).max() <= 1e-9 * mass * G
+    moment = np.cross(points, forces).sum(axis=0) + np.cross(com, weight)
+    assert np.abs(moment).max() <= 1e-9 * mass * G
+    # the COM lies over the stance's support polygon (horizontal projection)
+    stance = points[[w["in_contact"] for w in data["wheels"]], :2]
+    assert len(stance) >= 3 and data["indicators"]["stability_margin_m"] > 0.0
+    from scipy.spatial import Delaunay
+
+    assert Delaunay(stance).find_simplex(com[:2]) >= 0
