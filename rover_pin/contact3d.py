@@ -224,6 +224,44 @@ def root_configuration(rover: Rover, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad
     return q
 
 
+class _RestPose:
+    """The unknowns of a rest pose, u = (chassis height [m], roll, pitch [rad], passive joint angles [rad] from
+    neutral), with the chassis origin's x, y [m] and yaw [rad] given: the configuration they give and the wheels'
+    gaps [m] there (contact-point heights above the surface)."""
+
+    def __init__(self, rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: float):
+        model = rover.model
+        surface.check_inside(x_m, y_m, "the chassis")
+        self.rover, self.surface, self.x_m, self.y_m, self.yaw_rad = rover, surface, x_m, y_m, yaw_rad
+        self.data = rover.new_data()
+        self.passive = [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
+
+    def start(self) -> np.ndarray:
+        """The chassis at the height where its lowest wheel's rim meets the ground under its origin, level."""
+        u = np.zeros(3 + len(self.passive))
+        u[0] = self.surface.height(self.x_m, self.y_m) + max(w.radius_m - w.z_in_chassis_m for w in self.rover.wheels)
+        return u
+
+    def configuration(self, u) -> np.ndarray:
+        import pinocchio as pin
+
+        dv = np.zeros(self.rover.model.nv)
+        dv[self.passive] = u[3:]  # joint angles from neutral (continuous joints are (cos, sin) in q)
+        return pin.integrate(self.rover.model, root_configuration(self.rover, self.x_m, self.y_m, u[0], u[1], u[2],
+                                                                  self.yaw_rad), dv)
+
+    def gaps(self, u) -> np.ndarray:
+        import pinocchio as pin
+
+        pin.forwardKinematics(self.rover.model, self.data, self.configuration(u))
+        out = []
+        for wheel, axis in zip(self.rover.wheels, _axes_left(self.rover, self.data)):
+            center = self.data.oMi[wheel.joint_id].translation
+            self.surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+            out.append(self.surface.signed_distance_m(contact_point(self.surface, center, axis, wheel.radius_m)[0]))
+        return np.array(out)
+
+
 def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0,
              tolerance_m: float | None = None) -> np.ndarray:
     """Configuration with every wheel touching the surface; the chassis origin at (x, y) [m], its yaw given.
@@ -234,33 +272,11 @@ def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
     Raises:
         TerrainContactError: The wheels cannot all touch the surface.
     """
-    import pinocchio as pin
-
     from .limits import check_position
 
-    model, data = rover.model, rover.new_data()
     x_m, y_m = check_position("x_m", x_m), check_position("y_m", y_m)
-    surface.check_inside(x_m, y_m, "the chassis")
-    passive = [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
-    lowest = max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
-    unknowns = np.zeros(3 + len(passive))
-    unknowns[0] = surface.height(x_m, y_m) + lowest
-
-    def configuration(u):
-        dv = np.zeros(model.nv)
-        dv[passive] = u[3:]  # joint angles from neutral (continuous joints are (cos, sin) in q)
-        return pin.integrate(model, root_configuration(rover, x_m, y_m, u[0], u[1], u[2], yaw_rad), dv)
-
-    def gaps(u):
-        q = configuration(u)
-        pin.forwardKinematics(model, data, q)
-        out = []
-        for wheel, axis in zip(rover.wheels, _axes_left(rover, data)):
-            center = data.oMi[wheel.joint_id].translation
-            surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
-            out.append(surface.signed_distance_m(contact_point(surface, center, axis, wheel.radius_m)[0]))
-        return np.array(out)
-
+    pose = _RestPose(rover, surface, x_m, y_m, yaw_rad)
+    configuration, gaps, unknowns = pose.configuration, pose.gaps, pose.start()
     residual = gaps(unknowns)
     for _ in range(60):
         if np.max(np.abs(residual)) < 1e-13:
@@ -306,33 +322,15 @@ def settle3d_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: f
 
     from .contact import touch_tolerances_m
 
-    model, data = rover.model, rover.new_data()
-    surface.check_inside(x_m, y_m, "the chassis")
-    passive = [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
-    lowest = max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
+    pose = _RestPose(rover, surface, x_m, y_m, yaw_rad)
+    configuration, gaps = pose.configuration, pose.gaps
     mass_g = rover.total_mass_kg * 9.81
 
-    def configuration(u):
-        dv = np.zeros(model.nv)
-        dv[passive] = u[3:]
-        return pin.integrate(model, root_configuration(rover, x_m, y_m, u[0], u[1], u[2], yaw_rad), dv)
-
-    def gaps(u):
-        q = configuration(u)
-        pin.forwardKinematics(model, data, q)
-        out = []
-        for wheel, axis in zip(rover.wheels, _axes_left(rover, data)):
-            center = data.oMi[wheel.joint_id].translation
-            surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
-            out.append(surface.signed_distance_m(contact_point(surface, center, axis, wheel.radius_m)[0]))
-        return np.array(out)
-
     def energy(u):
-        return mass_g * float(pin.centerOfMass(model, data, configuration(u))[2])
+        return mass_g * float(pin.centerOfMass(rover.model, pose.data, configuration(u))[2])
 
     radii = np.array([w.radius_m for w in rover.wheels])
-    start = np.zeros(3 + len(passive))
-    start[0] = surface.height(x_m, y_m) + lowest
+    start = pose.start()
     start[0] -= min(0.0, float(np.min(gaps(start)))) - 0.01 * float(np.max(radii))  # every wheel above the ground
     scale = float(np.max(radii))
     found = minimize(lambda u: energy(u) / (mass_g * scale), start, method="SLSQP",
