@@ -33,24 +33,26 @@ class KKT:
     Args:
         K: (n, n) matrix.
         weights: Optional (n,) non-negative weights of the resolution (see the module docstring).
+        inputs: The problem's inputs, for the message of a matrix that cannot be solved ("x_m = 1e+05, ...").
 
     Attributes:
         solution_map: P, (n, n): x = P r.
         null_space: (n, k) orthonormal basis of the directions that change no equation.
     """
 
-    def __init__(self, K: np.ndarray, weights=None):
+    def __init__(self, K: np.ndarray, weights=None, inputs: str = ""):
         from .errors import SpecificationError
 
         self.K = K
+        given = f" ({inputs})" if inputs else ""
         if not np.all(np.isfinite(K)):
-            raise SpecificationError(math.nan, "the KKT matrix has non-finite entries: an input (a position, speed "
-                                     "or geometry) is beyond the range the model can represent")
+            raise SpecificationError(math.nan, f"the KKT matrix has non-finite entries: an input{given} or the "
+                                     "rover's geometry is beyond the range the model can represent")
         try:
             U, sv, Vt = np.linalg.svd(K)
         except np.linalg.LinAlgError as e:
-            raise SpecificationError(math.nan, f"the KKT matrix cannot be factored ({e}): an input (a position, "
-                                     "speed or geometry) is beyond the range the model can represent") from None
+            raise SpecificationError(math.nan, f"the KKT matrix cannot be factored ({e}): an input{given} or the "
+                                     "rover's geometry is beyond the range the model can represent") from None
         keep = sv > RANK_TOLERANCE * sv[0]
         pinv = (Vt[keep].T / sv[keep]) @ U[:, keep].T
         self.null_space = Vt[~keep].T

@@ -308,7 +308,8 @@ class ObservativeProblem:
         K, r0, torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings,
                                      generalized_forces(rover, kin.q, self.external_forces) - kin.nonlinear_effects,
                                      kin.drift, self.selection)
-        self.kkt = KKT(K)  # the minimum-norm solution (see rover_pin.kkt)
+        inputs = f"x_m = {float(kin.q[0]):g}, speed_m_s = {self.speed_m_s:g}"  # the chassis root's x, as settled
+        self.kkt = KKT(K, inputs=inputs)  # the minimum-norm solution (see rover_pin.kkt)
         self.null_space = self.kkt.null_space  # (n_unknowns, k): directions that change no equation
         self.x0 = self.kkt.solve(r0)  # solution with zero drive torque
         self.response = self.kkt.solve(torque_rhs)  # change of the solution per unit drive torque on each wheel

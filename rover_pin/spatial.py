@@ -151,6 +151,7 @@ class SpatialProblem:
         yaw_deg, speed_m_s = check_heading("yaw_deg", yaw_deg), check_speed("speed_m_s", speed_m_s)
         self.rover, self.terrain = rover, Plane(0.0) if terrain is None else terrain
         self.yaw_deg, self.speed_m_s = float(yaw_deg), float(speed_m_s)
+        self._inputs = f"x_m = {x_m:g}, y_m = {y_m:g}, yaw_deg = {yaw_deg:g}, speed_m_s = {speed_m_s:g}"
         self.stiffness = self._stiffness(stiffness)
         touching = None
         if q is None:
@@ -195,7 +196,7 @@ class SpatialProblem:
         n = K.shape[0]
         weights = np.zeros(n)
         weights[nv:nv + 3 * nw] = np.repeat(1.0 / self.stiffness, 3)
-        self.kkt = KKT(K, weights)
+        self.kkt = KKT(K, weights, inputs=self._inputs)
         self.x0 = self.kkt.solve(self.r0)
         self.response = self.kkt.solve(self.torque_rhs)
         # Motions the contacts and couplings allow at zero forward speed (see ObservativeProblem): the chassis's

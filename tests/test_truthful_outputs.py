@@ -382,3 +382,12 @@ def test_a_rocker_bogie_without_differential_is_flagged_on_flat_ground_in_the_pl
     assert "not-held" in [w["code"] for w in spatial["warnings"]]
     with_differential = json.loads(cli("analyze", held, "--json").stdout)
     assert [w["code"] for w in with_differential["warnings"]] == []
+
+
+def test_a_kkt_matrix_the_solver_cannot_take_is_a_specification_error_naming_the_inputs():
+    from rover_pin.errors import SpecificationError
+    from rover_pin.kkt import KKT
+
+    for matrix in (np.full((4, 4), np.nan), np.diag([1.0, np.inf, 1.0, 1.0])):
+        with pytest.raises(SpecificationError, match=r"an input \(x_m = 2, speed_m_s = 0\)"):
+            KKT(matrix, inputs="x_m = 2, speed_m_s = 0")
