@@ -113,10 +113,11 @@ def test_extreme_finite_values_get_one_line(name):
     argv0 = EXTREME_BASES[name]
     options = _numeric_options(argv0)
     assert len(options) >= 2, options
+    tiny = TINY[1:] if argv0[0] == "simulate" else TINY  # one subnormal for the runs (each simulates 0.5 s)
     for aliases in options:
         option = aliases[0]
         aliases = [*aliases, *(SAME_AS[a] for a in aliases if a in SAME_AS)]
-        for value in HUGE + TINY:
+        for value in HUGE + tiny:
             argv = list(argv0)
             if option in argv:
                 argv[argv.index(option) + 1] = value

@@ -389,18 +389,6 @@ def test_design_page_follows_the_slope_in_a_real_browser(tmp_path):
 
             flat = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "0")
             wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in flat["wheels"]], abs=0.006))
-            start = time.perf_counter()
-            driver.execute_script("const s = document.getElementById('slope'); s.value = 15; "
-                                  "s.dispatchEvent(new Event('input'));")
-            slope = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "15")
-            wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in slope["wheels"]], abs=0.006))
-            assert time.perf_counter() - start < 5.0
-            latency = driver.execute_script("return window.updateMs")
-            assert latency < 300, latency  # input to table, measured by the page itself [ms]
-            driver.execute_script("const c = document.getElementById('com'); c.value = 0.1; "
-                                  "c.dispatchEvent(new Event('input'));")
-            moved = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "15", "--com-shift", "0.1")
-            wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in moved["wheels"]], abs=0.006))
             # The Meshcat scene (loaded with the page) follows the inputs: the terrain turns with the slope slider.
             terrain_angle = ("const w = document.getElementById('view').contentWindow; "
                              "if (!w || !w.viewer) { return null; } "
@@ -417,6 +405,23 @@ def test_design_page_follows_the_slope_in_a_real_browser(tmp_path):
                     time.sleep(0.1)
                 raise AssertionError(f"the scene did not follow: terrain at {driver.execute_script(terrain_angle)}")
 
+            # the latencies below are the page's steady state: measured once its scene has loaded (the first load
+            # starts a Meshcat server on the same two cores, a one-time cost of a second or two)
+            wait_angle(0.0)
+            # the expected answers are computed before each input, so that this process does not compete with the
+            # page and the server for the two cores while the page measures itself
+            slope = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "15")
+            moved = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "15", "--com-shift", "0.1")
+            start = time.perf_counter()
+            driver.execute_script("const s = document.getElementById('slope'); s.value = 15; "
+                                  "s.dispatchEvent(new Event('input'));")
+            wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in slope["wheels"]], abs=0.006))
+            assert time.perf_counter() - start < 5.0
+            latency = driver.execute_script("return window.updateMs")
+            assert latency < 300, latency  # input to table, measured by the page itself [ms]
+            driver.execute_script("const c = document.getElementById('com'); c.value = 0.1; "
+                                  "c.dispatchEvent(new Event('input'));")
+            wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in moved["wheels"]], abs=0.006))
             wait_angle(15.0)
             driver.execute_script("const s = document.getElementById('slope'); s.value = 20; "
                                   "s.dispatchEvent(new Event('input'));")
