@@ -116,8 +116,12 @@ def by_name() -> dict:
     return {q.name: q for q in GLOSSARY}
 
 
+FRAMES = ("world: x forward at the start, y left, z up, gravity -z; chassis: the URDF root link's frame (REP 103); "
+          "wheel contact: t along the rolling direction in the tangent plane, l the wheel axis projected on it, n out "
+          "of the ground")
+"""The frames the entries name (as the module docstring and :mod:`rover_pin.model` define them)."""
+
+
 def as_json() -> dict:
     """The glossary as JSON: {"frames", "quantities": [{name, symbol, unit, sign, frame, meaning, deprecated}]}."""
-    frames = __doc__.split("Frames (defined once in :mod:`rover_pin.model`): ")[1].split(". A name")[0]
-    return {"frames": " ".join(frames.split()), "quantities": [asdict(q) | {"deprecated": list(q.deprecated)}
-                                                               for q in GLOSSARY]}
+    return {"frames": FRAMES, "quantities": [asdict(q) | {"deprecated": list(q.deprecated)} for q in GLOSSARY]}

@@ -62,26 +62,29 @@ DAMPING_RATIO = 100.0
 """Largest damping ratio of a wheel's vertical soil mode [-] (1 is critical)."""
 
 
-def check_interval(name: str, value, interval: tuple, unit: str, what: str) -> float:
-    """``value`` as a float if it is finite and within ``interval`` (low, high); else an OptionError."""
-    low, high = interval
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise OptionError(name, value, f"must be a number [{unit}]") from None
-    if not (math.isfinite(value) and low <= value <= high):
-        raise OptionError(name, value, f"must be from {low:g} to {high:g} {unit}, the range of {what}")
-    return value
-
-
-def check_range(name: str, value, limit: float, unit: str, what: str) -> float:
-    """``value`` as a float if it is finite and |value| <= ``limit``; else an OptionError naming ``name``."""
+def _number(name: str, value, unit: str) -> float:
+    """``value`` as a finite float; else an OptionError naming ``name``."""
     try:
         value = float(value)
     except (TypeError, ValueError):
         raise OptionError(name, value, f"must be a number [{unit}]") from None
     if not math.isfinite(value):
         raise OptionError(name, value, f"must be a finite number [{unit}]")
+    return value
+
+
+def check_interval(name: str, value, interval: tuple, unit: str, what: str) -> float:
+    """``value`` as a float if it is finite and within ``interval`` (low, high); else an OptionError."""
+    low, high = interval
+    value = _number(name, value, unit)
+    if not low <= value <= high:
+        raise OptionError(name, value, f"must be from {low:g} to {high:g} {unit}, the range of {what}")
+    return value
+
+
+def check_range(name: str, value, limit: float, unit: str, what: str) -> float:
+    """``value`` as a float if it is finite and |value| <= ``limit``; else an OptionError naming ``name``."""
+    value = _number(name, value, unit)
     if abs(value) > limit:
         raise OptionError(name, value, f"must be within ±{limit:g} {unit}, the physical range of {what}")
     return value

@@ -29,7 +29,7 @@ from .errors import OptionError, SpecificationError, TerrainContactError
 from .kkt import KKT, assemble
 from .limits import check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
-from .observative import CONSISTENCY_TOLERANCE, coupling_rows, split_weights
+from .observative import CONSISTENCY_TOLERANCE, check_values, coupling_rows, split_weights
 from .terrain3d import Plane, Surface
 
 NORMAL_TOLERANCE = 1e-9
@@ -263,7 +263,8 @@ class SpatialProblem:
 
         Returns:
             dict of arrays: "longitudinal_N", "lateral_N", "normal_N" (N, nw), "total_torque_Nm" and "accel_m_s2"
-            (N,), "joint_accelerations" (N, nv).
+            (N,), "joint_accelerations" (N, nv). All with the settled stance: no wheel lifts per member (bilateral
+            at the touching wheels, unlike :meth:`solve`).
         """
         if mode not in ("accel", "torque"):
             raise OptionError("mode", mode, "must be 'accel' or 'torque'")
@@ -271,8 +272,9 @@ class SpatialProblem:
         weights = np.atleast_2d(np.asarray(weights, dtype=float))
         count = max(values.size, weights.shape[0])
         values, weights = np.broadcast_to(values, (count,)), np.broadcast_to(weights, (count, self.nw))
-        if not np.all(np.isfinite(values)):
-            raise OptionError("accel_m_s2" if mode == "accel" else "torque_Nm", values.tolist(), "must be finite")
+        check_values(mode, values)
+        if not np.array_equal(self.stance, self.settled_stance):  # a solve() may have lifted a wheel
+            self._set_stance(self.settled_stance)
         nv, nw = self.nv, self.nw
         per_torque = weights @ self.response.T  # (N, n)
         row, bias = self.forward @ self.kin.com_jacobian, self._forward_bias()

@@ -10,7 +10,7 @@ with a friction coefficient mu, it slips where |F| = mu N. The envelope is the f
 (a rigid chassis on four wheels), they are the equal-stiffness ones (:mod:`rover_pin.spatial`), and the output says so.
 
 **Margin.** The distance [m] from the COM to the nearest edge of the support polygon (the convex hull of the contact
-points), both projected along the resultant of gravity and the inertial force -M a_com onto a plane normal to it;
+points of the stance: a lifted wheel supports nothing), both projected along the resultant of gravity and the inertial force -M a_com onto a plane normal to it;
 > 0 inside. At rest that plane is horizontal: ``stability_margin_m`` is a horizontal distance, the one that reaches
 zero when the rover tips. ``stability_margin_in_ground_plane_m`` is the same distance projected along the ground's
 normal (the mean contact normal) instead, in the plane of the ground: the rover's own geometry, whatever the slope.
@@ -32,10 +32,11 @@ G = 9.81
 
 def support_margin(result: SpatialResult, rover) -> dict:
     """The COM's distance to the support polygon's nearest edge [m] (see the module docstring)."""
-    points = np.array([w.contact_point_in_world_m for w in result.wheels])
+    stance = [k for k, w in enumerate(result.wheels) if w.in_contact]  # a lifted wheel supports nothing
+    points = np.array([result.wheels[k].contact_point_in_world_m for k in stance])
     accel = _com_acceleration(result)
     resultant = result.total_mass_kg * (result.gravity_in_world_m_s2 - accel)
-    normal = np.mean([frame[:, 2] for frame in result.contacts.frames_in_world], axis=0)
+    normal = np.mean([result.contacts.frames_in_world[k][:, 2] for k in stance], axis=0)
     along_resultant = _edge_distance(points, result.com_in_world_m, resultant)
     if along_resultant is None:
         return {"stability_margin_m": None, "stability_margin_edge": None,
@@ -43,7 +44,7 @@ def support_margin(result: SpatialResult, rover) -> dict:
                 "stability_margin_note": "the contact points are collinear: no support polygon"}
     in_ground = _edge_distance(points, result.com_in_world_m, normal)
     return {"stability_margin_m": along_resultant[0],
-            "stability_margin_edge": "-".join(rover.wheels[k].joint for k in along_resultant[1]),
+            "stability_margin_edge": "-".join(rover.wheels[stance[k]].joint for k in along_resultant[1]),
             "stability_margin_in_ground_plane_m": None if in_ground is None else in_ground[0],
             "stability_margin_measured": "stability_margin_m: in the plane normal to gravity minus the COM's "
                                          "acceleration (horizontal at rest); stability_margin_in_ground_plane_m: in "

@@ -410,24 +410,32 @@ def test_design_page_follows_the_slope_in_a_real_browser(tmp_path):
             wait_angle(0.0)
             # the expected answers are computed before each input, so that this process does not compete with the
             # page and the server for the two cores while the page measures itself
-            slope = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "15")
+            slopes = {deg: _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", str(deg))
+                      for deg in (13, 14, 15)}
             moved = _cli_json("analyze", "juno", "--accel", "0.3", "--alpha", "1", "--slope", "15", "--com-shift", "0.1")
-            start = time.perf_counter()
-            driver.execute_script("const s = document.getElementById('slope'); s.value = 15; "
-                                  "s.dispatchEvent(new Event('input'));")
-            wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in slope["wheels"]], abs=0.006))
-            assert time.perf_counter() - start < 5.0
-            latency = driver.execute_script("return window.updateMs")
-            assert latency < 300, latency  # input to table, measured by the page itself [ms]
+            latencies = []
+            for deg, slope in slopes.items():  # three inputs: the median, not one sample of a shared 2-core machine
+                start = time.perf_counter()
+                driver.execute_script(f"const s = document.getElementById('slope'); s.value = {deg}; "
+                                      "s.dispatchEvent(new Event('input'));")
+                wait_for(lambda v, slope=slope: v == pytest.approx([w["normal_N"] for w in slope["wheels"]],
+                                                                   abs=0.006))
+                assert time.perf_counter() - start < 5.0
+                latencies.append(driver.execute_script("return window.updateMs"))
+            latency = sorted(latencies)[1]
+            assert latency < 300, latencies  # input to table, measured by the page itself [ms]
             driver.execute_script("const c = document.getElementById('com'); c.value = 0.1; "
                                   "c.dispatchEvent(new Event('input'));")
             wait_for(lambda v: v == pytest.approx([w["normal_N"] for w in moved["wheels"]], abs=0.006))
             wait_angle(15.0)
-            driver.execute_script("const s = document.getElementById('slope'); s.value = 20; "
-                                  "s.dispatchEvent(new Event('input'));")
-            wait_angle(20.0)
-            scene_ms = driver.execute_script("return window.sceneMs")
-            assert scene_ms < 300, scene_ms  # input to scene, measured by the page itself [ms]
+            scene_latencies = []
+            for deg in (18, 19, 20):  # the median of three inputs, as for the table
+                driver.execute_script(f"const s = document.getElementById('slope'); s.value = {deg}; "
+                                      "s.dispatchEvent(new Event('input'));")
+                wait_angle(float(deg))
+                scene_latencies.append(driver.execute_script("return window.sceneMs"))
+            scene_ms = sorted(scene_latencies)[1]
+            assert scene_ms < 300, scene_latencies  # input to scene, measured by the page itself [ms]
         finally:
             driver.quit()
     finally:

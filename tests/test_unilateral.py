@@ -80,6 +80,21 @@ def test_a_wheel_on_a_plateau_gives_a_three_wheel_stance_with_hand_statics(tmp_p
     assert np.abs(forces.sum(axis=0) + weight).max() <= 1e-9 * mass * G
     assert np.abs(np.cross(contact, forces).sum(axis=0) + np.cross(com, weight)).max() <= 1e-9 * mass * G
     assert lifted["drive_torque_Nm"] == 0.0  # a lifted wheel needs no torque
+    # the indicators are the stance's: the lifted wheel supports nothing and needs no friction
+    ind = data["indicators"]
+    assert ind["lifted_wheels"] == ["wheel_rl_joint"]
+    assert ind["max_friction_ratio"] == pytest.approx(max(by[n]["friction_ratio"] for n in names), rel=1e-12)
+    assert ind["min_normal_N"] == pytest.approx(min(by[n]["normal_N"] for n in names), rel=1e-12)
+    # the support polygon is the stance's triangle: at rest, the horizontal distance from the COM to its nearest
+    # edge, by hand in the xy plane
+    flat = points[:, :2]
+    edges = [(flat[i], flat[j]) for i, j in ((0, 1), (1, 2), (2, 0))]
+    def cross(u, v):
+        return u[0] * v[1] - u[1] * v[0]
+
+    distances = [abs(cross(b - a, com[:2] - a)) / np.linalg.norm(b - a) for a, b in edges]
+    assert ind["stability_margin_m"] == pytest.approx(min(distances), rel=1e-9)
+    assert "wheel_rl_joint" not in ind["stability_margin_edge"]
 
 
 def test_every_wheel_on_flat_ground_is_todays_answer(tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+import threading
 
 import argparse
 
@@ -15,6 +16,10 @@ EXIT_SIMULATION = 3
 NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)[\d.eE+\-:,]*$|^-[xyz]$")
 """A value that starts with a minus sign and a digit (-0.3, -1e-3, -0.3:0.3:7, -0.4,0.4), or a negative axis (-x,
 -y, -z, as ``--forward -y`` takes): never an option (no parser has a one-letter option)."""
+
+
+_GIVEN = threading.local()
+"""Per thread, {id(parser): the arguments it was last given}: what _Parser.error reads to name a mistyped option."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,14 +34,17 @@ class _Parser(argparse.ArgumentParser):
         self._negative_number_matcher = NEGATIVE_VALUE
 
     def error(self, message):
-        unknown = [a for a in getattr(self, "_given", ()) if a.startswith("--") and a.split("=", 1)[0] not in
-                   self._option_string_actions]
+        given = getattr(_GIVEN, "args", {}).get(id(self), ())
+        unknown = [a for a in given if a.startswith("--") and a.split("=", 1)[0] not in self._option_string_actions]
         if unknown and not message.startswith("unknown option"):
             message = unknown_arguments_message(self, unknown)  # a mistyped option first: it explains the rest
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
     def parse_known_args(self, args=None, namespace=None):
-        self._given = list(args) if args is not None else []  # for error(): the arguments this parser was given
+        # for error(): the arguments this parser was given, per thread (the service's threads share one parser)
+        if not hasattr(_GIVEN, "args"):
+            _GIVEN.args = {}
+        _GIVEN.args[id(self)] = list(args) if args is not None else []
         return super().parse_known_args(args, namespace)
 
     def parse_args(self, args=None, namespace=None):
