@@ -203,3 +203,21 @@ def sensitivities(problem: ObservativeProblem, result: ObservativeResult, step: 
         out["d_normal_load_spread_d_com_shift_N_m"] = float(((plus.max() - plus.min()) - (minus.max() - minus.min()))
                                                              / (2 * step))
     return out
+
+
+def indicators_3d(result, rover) -> dict:
+    """The 3-D indicators, with the planar contract's keys kept (null where the 3-D analysis does not give them)."""
+    from .stability import support_margin
+
+    # over the stance: a lifted wheel carries nothing and needs no friction (it is listed in lifted_wheels)
+    stance = [w for w in result.wheels if w.in_contact]
+    low = min(stance, key=lambda w: w.normal_N)
+    high = max(stance, key=lambda w: w.friction_ratio)
+    axle_loads = [a["normal_N"] for a in result.axles]
+    return {"max_friction_ratio": high.friction_ratio, "max_friction_ratio_joint": high.joint,
+            "min_normal_N": low.normal_N, "min_normal_joint": low.joint,
+            "lifted_wheels": [w.joint for w in result.wheels if not w.in_contact],
+            "normal_load_spread_N": max(axle_loads) - min(axle_loads),
+            "com_shift_equal_loads_m": None, "total_com_shift_equal_loads_m": None,
+            "com_shift_note": "the COM shift for equal loads is a planar indicator (analyze without --3d)",
+            **support_margin(result, rover)}

@@ -138,11 +138,13 @@ class SpatialProblem:
         couplings: Impose the URDF's <mimic> couplings.
         external_forces: :class:`~rover_pin.loads.ExternalForce` loads.
         q: A configuration to use instead of settling.
+        stance: With ``q``, the wheels that touch the terrain there (bool per wheel; default all), as another
+            problem's ``settled_stance`` gives them.
     """
 
     def __init__(self, rover: Rover, terrain: Surface | None = None, x_m: float = 0.0, y_m: float = 0.0,
                  yaw_deg: float = 0.0, speed_m_s: float = 0.0, stiffness=None, couplings: bool = True,
-                 external_forces=(), q=None):
+                 external_forces=(), q=None, stance=None):
         from .loads import generalized_forces
 
         if not rover.spatial:
@@ -162,6 +164,7 @@ class SpatialProblem:
                 touching = np.abs(gaps) <= touch_tolerances_m(rover)
         else:
             q = np.asarray(q, float)
+            touching = None if stance is None else np.asarray(stance, bool)
         self.couplings = coupling_rows(rover) if couplings else np.zeros((0, rover.model.nv))
         kin = contacts(rover, self.terrain, q)
         self.settled_stance = np.ones(len(rover.wheels), bool) if touching is None else touching

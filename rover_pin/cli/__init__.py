@@ -14,19 +14,6 @@ import threading
 
 from .. import __version__
 from ._common import EXIT_INPUT, EXIT_SIMULATION, _Parser, cli_message, finite_float  # noqa: F401
-from .analyze import _add_analyze
-from .analyze3d import _add_stability
-from .fit import _add_fit, _add_validate
-from .glossary import _add_glossary
-from .rovers import _add_rovers
-from .runs import _add_plot, _add_summary
-from .serve import _add_serve
-from .simulate import _add_simulate
-from .study import _add_report, _add_study
-from .viz import _add_playback, _add_view
-from .wheel import _add_soils, _add_wheel
-
-
 def run_study_command(*args, **kwargs):
     """See :func:`rover_pin.studies.command.run_study_command`."""
     from ..studies.command import run_study_command as run
@@ -34,19 +21,47 @@ def run_study_command(*args, **kwargs):
     return run(*args, **kwargs)
 
 
+def _handlers() -> dict:
+    """Command name -> the function that runs it on the command line (its table or its --json)."""
+    from .analyze import _cmd_analyze
+    from .analyze3d import _cmd_stability
+    from .fit import _cmd_fit, _cmd_validate
+    from .glossary import _cmd_glossary
+    from .rovers import _cmd_rovers
+    from .runs import _cmd_plot, _cmd_summary
+    from .serve import _cmd_serve
+    from .simulate import _cmd_simulate
+    from .study import _cmd_report, _cmd_study
+    from .viz import _cmd_playback, _cmd_view
+    from .wheel import _cmd_soils, _cmd_wheel
+
+    return {"analyze": _cmd_analyze, "stability": _cmd_stability, "rovers": _cmd_rovers, "wheel": _cmd_wheel,
+            "soils": _cmd_soils, "fit": _cmd_fit, "validate": _cmd_validate, "simulate": _cmd_simulate,
+            "summary": _cmd_summary, "plot": _cmd_plot, "study": _cmd_study, "report": _cmd_report,
+            "view": _cmd_view, "playback": _cmd_playback, "serve": _cmd_serve, "glossary": _cmd_glossary}
+
+
 def get_argument_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``rover-pin`` with all subcommands."""
+    """The argument parser of ``rover-pin`` with all subcommands, built from :data:`rover_pin.commands.COMMANDS`."""
+    from ..commands.specs import COMMANDS, STUDY_DESCRIPTION, STUDY_EPILOG, STUDY_SUMMARY
+    from ._build import add_command
+    from ._common import _Formatter
+
     parser = _Parser(prog="rover-pin", description="Analyse wheeled rovers on soft soil with Pinocchio: "
                      "observative constraint reactions (no soil parameters) and predictive terramechanics.")
     parser.add_argument("--version", action="version", version=f"rover-pin {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for add in _SUBCOMMANDS:
-        add(sub)
+    handlers, kinds = _handlers(), None
+    for name, command in COMMANDS.items():
+        if name.startswith("study "):
+            if kinds is None:
+                study = sub.add_parser("study", help=STUDY_SUMMARY, formatter_class=_Formatter,
+                                       description=STUDY_DESCRIPTION, epilog=STUDY_EPILOG)
+                kinds = study.add_subparsers(dest="kind", metavar="KIND", parser_class=_Parser, required=True)
+            add_command(kinds, command, handlers["study"])
+        else:
+            add_command(sub, command, handlers[name])
     return parser
-
-
-_SUBCOMMANDS = [_add_analyze, _add_stability, _add_rovers, _add_wheel, _add_soils, _add_fit, _add_validate, _add_simulate,
-                _add_summary, _add_plot, _add_study, _add_report, _add_view, _add_playback, _add_serve, _add_glossary]
 
 
 def main(argv=None) -> int:

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 import re
 import threading
+from functools import lru_cache
+from pathlib import Path
 
-import argparse
+from ..commands.messages import API_HINTS, OPTION_FLAGS, cli_message, cli_terms  # noqa: F401
+from ..commands.model import load_rover_from_args, model_notes  # noqa: F401
+from ..commands.options import KINDS, ValueRefused
 
 
 EXIT_INPUT = 2
@@ -97,6 +102,35 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
         return f"{text} (default: {shown.replace('%', '%%')})"
 
 
+TYPE_NAMES = {"float": "finite_float", "positive_float": "positive_float", "positive_int": "positive_int",
+              "float_list": "float_list", "wheel_size": "wheel_override", "package_dir": "package_dir",
+              "joint_pair": "joint_pair", "coupling": "coupling", "steer": "steer_list", "slip_range": "slip_range",
+              "angle_range": "angle_range", "window": "window_range", "port": "port_number"}
+"""Value kind -> the name argparse shows for its type (the names the validators had)."""
+
+
+@lru_cache(maxsize=None)
+def argparse_type(kind: str):
+    """The argparse type of a value kind: its parser, with a refused value as argparse's type error."""
+    if kind == "int":
+        return int
+    if kind == "path":
+        return Path
+    if kind == "text":
+        return None
+    parse = KINDS[kind]
+
+    def convert(text: str):
+        try:
+            return parse(text)
+        except ValueRefused as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+
+    convert.__name__ = convert.__qualname__ = TYPE_NAMES.get(kind, kind)
+    convert.__doc__ = parse.__doc__
+    return convert
+
+
 def report_progress(fraction: float) -> None:
     """Write the fraction done [0, 1] to the file ``ROVER_PIN_PROGRESS_FILE`` names, when it is set (the service's
     job runner reads it); atomic, so a reader never sees half a number."""
@@ -129,39 +163,10 @@ def deprecated_alias(new: str):
     return _Alias
 
 
-def finite_float(text: str) -> float:
-    """argparse type: a finite float (rejects NaN and infinities)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """argparse type: a finite float > 0."""
-    value = finite_float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return value
-
-
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return value
-
-
-def float_list(text: str) -> list[float]:
-    """argparse type: comma-separated finite floats."""
-    return [finite_float(part) for part in text.split(",") if part.strip()]
+finite_float = argparse_type("float")
+positive_float = argparse_type("positive_float")
+positive_int = argparse_type("positive_int")
+float_list = argparse_type("float_list")
 
 
 def _fmt(value, digits=3):
@@ -200,90 +205,6 @@ def _table(headers, rows) -> str:
     return "\n".join(lines)
 
 
-def wheel_override(text: str):
-    """argparse type: JOINT=RADIUS[,WIDTH] [m] -> (joint, (radius, width or None))."""
-    joint, sep, sizes = text.partition("=")
-    parts = sizes.split(",")
-    if not sep or not joint or not 1 <= len(parts) <= 2:
-        raise argparse.ArgumentTypeError(f"{text!r} is not JOINT=RADIUS[,WIDTH], e.g. wheel_fl=0.1,0.08")
-    values = [positive_float(part) for part in parts]
-    return joint, (values[0], values[1] if len(values) == 2 else None)
-
-
-def joint_pair(text: str):
-    """argparse type: LEFT,RIGHT joint names."""
-    parts = [part.strip() for part in text.split(",")]
-    if len(parts) != 2 or not all(parts):
-        raise argparse.ArgumentTypeError(f"{text!r} is not LEFT,RIGHT, e.g. left_rocker_joint,right_rocker_joint")
-    return tuple(parts)
-
-
-def coupling(text: str):
-    """argparse type: JOINT=LEADER[,MULTIPLIER] -> (joint, leader, multiplier)."""
-    joint, sep, rest = text.partition("=")
-    leader, _, multiplier = rest.partition(",")
-    if not sep or not joint or not leader:
-        raise argparse.ArgumentTypeError(f"{text!r} is not JOINT=LEADER[,MULTIPLIER], e.g. right_bogie=left_bogie,-1")
-    return joint, leader, finite_float(multiplier) if multiplier else 1.0
-
-
-def package_dir(text: str):
-    """argparse type: NAME=DIR for package:// mesh names."""
-    name, sep, folder = text.partition("=")
-    if not sep or not name or not folder:
-        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=DIR, e.g. my_rover_description=./description")
-    return name, folder
-
-
-def add_model_options(p, lock_passive: bool = True) -> None:
-    """The options that say how a URDF becomes a rover (shared by every subcommand that loads one)."""
-    p.add_argument("urdf", help="rover URDF (REP 103: x forward, y left, z up), or a shipped rover's name "
-                   "(see 'rover-pin rovers'); an existing path wins")
-    p.add_argument("--wheel", type=wheel_override, action="append", default=[], metavar="JOINT=RADIUS[,WIDTH]",
-                   help="take JOINT as a wheel of this radius (and width) [m], whatever its shapes; repeatable")
-    p.add_argument("--forward", choices=("+x", "-x", "+y", "-y"), default="+x",
-                   help="the chassis axis that points forward in the URDF (default +x, REP 103); the model is "
-                        "turned about z so that the analysis is in REP 103's frame")
-    p.add_argument("--package-dir", type=package_dir, action="append", default=[], metavar="NAME=DIR",
-                   help="folder of package NAME for package:// mesh names (ROS_PACKAGE_PATH is searched too)")
-    if lock_passive:
-        p.add_argument("--lock-passive", action="store_true",
-                       help="lock passive joints about ±y (arms, legs) at zero; by default they are free "
-                            "rockers/bogies")
-    p.add_argument("--hold", action="append", default=[], metavar="PATTERN[=DEG]",
-                   help="hold the joints whose names match PATTERN (a glob) at DEG [deg] (default 0), as an "
-                        "actuator does; joints named in a <transmission> or <ros2_control> block are held anyway; "
-                        "repeatable")
-    p.add_argument("--free", dest="free_joints", action="append", default=[], metavar="PATTERN",
-                   help="make the held joints whose names match PATTERN (a glob) passive again; repeatable")
-    p.add_argument("--differential", type=joint_pair, default=None, metavar="LEFT,RIGHT",
-                   help="couple two passive joints (rockers) so that their rotations about the chassis's lateral "
-                        "axis are equal and opposite, as a differential bar does (signs from the joints' axes)")
-    p.add_argument("--couple", type=coupling, action="append", default=[], metavar="JOINT=LEADER[,MULTIPLIER]",
-                   help="q_JOINT = MULTIPLIER · q_LEADER (default 1), as a <mimic> would; repeatable")
-
-
-def load_rover_from_args(args, spatial: bool = False, steer=None, hold_steering: bool = True):
-    """The rover the model options describe (``spatial``: the 3-D model, steering held at ``steer`` [rad], or kept
-    in the model for a steering profile when ``hold_steering`` is False)."""
-    from ..model import load_rover, read_urdf_bytes, rover_from_urdf_bytes
-    from ..shipped import resolve_urdf
-
-    options = dict(lock_passive=getattr(args, "lock_passive", False), wheels=dict(args.wheel), forward=args.forward,
-                   package_dirs=dict(args.package_dir), spatial=spatial, steer=steer, hold_steering=hold_steering,
-                   hold_joints=list(getattr(args, "hold", [])), free_joints=list(getattr(args, "free_joints", [])),
-                   differential=getattr(args, "differential", None), couple=list(getattr(args, "couple", [])))
-    shift = getattr(args, "com_shift", None)
-    if not shift:
-        return load_rover(args.urdf, **options)
-    from ..studies.params import with_chassis_com_shift
-
-    path = resolve_urdf(args.urdf)
-    text = with_chassis_com_shift(read_urdf_bytes(path).decode("utf-8"), shift)
-    return rover_from_urdf_bytes(text.encode("utf-8"), source=f"{args.urdf} (chassis COM {shift:+g} m along x)",
-                                 urdf_dir=path.resolve().parent, **options)
-
-
 def roles_summary(rover) -> str:
     """One line: how many joints of each role, with the held ones named and why."""
     roles = rover.joint_roles
@@ -293,60 +214,3 @@ def roles_summary(rover) -> str:
             f"{h['joint']}: {h['reason']}" + (f" at {h['angle_deg']:g} deg" if h["angle_deg"] else "")
             for h in roles["held"][:6]) + (", ..." if len(roles["held"]) > 6 else "") + ")")
     return "joints: " + ", ".join(parts)
-
-
-def model_notes(rover) -> list[str]:
-    """Lines that say how the URDF was read, when it was not read as it stands."""
-    notes = []
-    if rover.forward_axis != "+x":
-        notes.append(f"note: the URDF's forward axis is {rover.forward_axis}; the model was turned about z so that "
-                     "forward is +x (REP 103), and every result is in that frame.")
-    sized = [f"{w.joint} ({w.size_source})" for w in rover.wheels if w.size_source in ("mesh", "given")]
-    if sized:
-        notes.append("note: wheel sizes from meshes or given: " + ", ".join(sized) + ".")
-    return notes
-
-
-OPTION_FLAGS = {
-    "speed_m_s": "--speed", "accel_m_s2": "--accel", "torque_Nm": "--torque", "accel_m_s2/torque_Nm": "--accel/--torque",
-    "x_m": "--x", "peak_Nm": "--peak", "torque_profile": "--torque-profile", "drawbar_N": "--drawbar",
-    "drawbar_height_m": "--drawbar-height", "values": "--values", "field": "--field", "condition": "--condition",
-    "samples": "--samples", "soil_ranges": "--soil-ranges", "slips": "--slips", "out": "--out", "scheduler": "--scheduler",
-    "forward": "--forward", "wheels": "--wheel", "output": "output", "mode": "mode", "duration_s": "--duration",
-    "stiffness": "--stiffness", "steer": "--steer", "curvature_per_m": "--curvature", "yaw_deg": "--heading", "y_m": "--y", "spatial": "--3d",
-    "skid_steer": "--skid-steer", "yaw_rate_rad_s": "--yaw-rate", "left_rad_s": "--skid-steer",
-    "right_rad_s": "--skid-steer", "steering": "--steer-profile", "steering_profile": "--steer-profile",
-    "hold_steering": "--steer-profile", "free": "--free", "start": "--start", "rate_hz": "--rate", "rtol": "--rtol",
-    "damping_ratio": "--damping-ratio", "mu": "--mu", "hold_joints": "--hold", "free_joints": "--free",
-    "differential": "--differential", "couple": "--couple", "omega_rad_s": "--wheel-speed",
-    "wheel_omegas_rad_s": "--skid-steer", "headings_deg": "--headings",
-    "slope": "--slope", "com_shift_m": "--com-shift",
-}
-"""Python API parameter -> the CLI flag that sets it (errors carry the API name; the CLI shows the flag)."""
-
-API_HINTS = {
-    "couplings=False": "--ignore-mimic", "lock_passive=True": "--lock-passive",
-    "differential=(LEFT, RIGHT)": "--differential LEFT,RIGHT", "hold_joints": "--hold", "free_joints": "--free",
-    "wheels={JOINT: RADIUS_M}": "--wheel JOINT=RADIUS[,WIDTH]", "wheels={JOINT: (RADIUS_M, WIDTH_M)}":
-    "--wheel JOINT=RADIUS,WIDTH", "forward axis": "forward axis (--forward)",
-}
-"""Hints in library messages, written in API terms, and how the CLI says them."""
-
-
-def cli_terms(message: str) -> str:
-    """A library message with its API hints said as CLI flags."""
-    for api, flag in API_HINTS.items():
-        message = message.replace(api, flag)
-    return message
-
-
-def cli_message(error) -> str:
-    """One line for the terminal: the error's message, with API parameter names shown as flags."""
-    from ..errors import OptionError, TerrainError
-
-    if isinstance(error, OptionError) and error.option in OPTION_FLAGS:
-        value = "" if error.value is None else f" {error.value!r}"
-        return cli_terms(f"{OPTION_FLAGS[error.option]}{value}: {error.reason}")
-    if isinstance(error, TerrainError) and error.source in OPTION_FLAGS:
-        return cli_terms(f"{OPTION_FLAGS[error.source]}: {error.reason}")
-    return cli_terms(str(error))

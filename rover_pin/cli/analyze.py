@@ -3,52 +3,7 @@
 from __future__ import annotations
 
 
-from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
-                      cli_terms, deprecated_alias, finite_float, float_list, load_rover_from_args, model_notes, positive_float,
-                      roles_summary)
-
-
-def _add_analyze(sub):
-    p = sub.add_parser(
-        "analyze", help="observative reactions of a URDF rover (no soil parameters needed)",
-        description="Impose no slip and no penetration at every wheel and report the reactions the terrain must "
-                    "supply (KKT solve through Pinocchio). Give the required forward acceleration (--accel, Eq. 18 "
-                    "of the paper) or the total drive torque (--torque, Eq. 13). Signs: tangential > 0 when the "
-                    "ground pushes the wheel forward along the terrain; normal > 0 when it pushes the wheel out of "
-                    "the ground; drive torque about the wheel joint's URDF axis.")
-    add_model_options(p)
-    mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--accel", type=finite_float, metavar="M_S2",
-                      help="forward acceleration of the COM along the terrain [m/s^2] (default 0)")
-    mode.add_argument("--torque", type=finite_float, metavar="N_M", help="total drive torque [N·m], forward > 0")
-    split = p.add_mutually_exclusive_group()
-    split.add_argument("--alpha", type=finite_float, metavar="A",
-                       help="two-axle torque split T_rear = A · T_front [-] (Eq. 26)")
-    split.add_argument("--split", type=float_list, metavar="a,b,...",
-                       help="torque ratios per wheel (front to rear) or per axle (default: equal per wheel)")
-    p.add_argument("--speed", type=finite_float, default=0.0, metavar="M_S", help="forward speed [m/s] (default 0)")
-    terrain = p.add_mutually_exclusive_group()
-    terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
-    terrain.add_argument("--terrain-profile", "--profile", dest="profile", metavar="FILE",
-                         action=deprecated_alias("--terrain-profile"),
-                         help="terrain height profile CSV with columns x_m,z_m (--profile: deprecated alias)")
-    p.add_argument("--x", type=finite_float, default=0.0, metavar="M", help="abscissa of the chassis [m]")
-    p.add_argument("--drawbar", type=finite_float, default=None, metavar="N",
-                   help="a horizontal load pulling the chassis back (toward -x) [N], as simulate's --drawbar")
-    p.add_argument("--drawbar-height", type=finite_float, default=None, metavar="M",
-                   help="height of the drawbar's point above the ground, below the chassis origin [m] (default: the "
-                        "chassis origin, the point simulate uses)")
-    p.add_argument("--ignore-mimic", action="store_true",
-                   help="drive <mimic>-coupled wheels independently (needed where coupled wheels would have to slip)")
-    p.add_argument("--com-shift", type=finite_float, default=None, metavar="M",
-                   help="move the chassis COM along the chassis (URDF) x axis first [m] (> 0 forward): a payload "
-                        "placed elsewhere, as 'study com' does")
-    p.add_argument("--indicators", action="store_true", help="also list every indicator in the table")
-    from .analyze3d import add_3d_options
-
-    add_3d_options(p)
-    p.add_argument("--json", action="store_true", help="print the JSON contract instead of a table")
-    p.set_defaults(handler=_cmd_analyze)
+from ._common import EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, cli_terms, model_notes, roles_summary  # noqa: F401
 
 
 def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool = False, rover=None) -> str:
@@ -102,47 +57,20 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
 
 
 def _cmd_analyze(args) -> int:
-    from .analyze3d import check_3d_options, run_3d
-
-    check_3d_options(args)
-    if args.three_d:
-        return run_3d(args)
-    from ..indicators import indicators
+    from ..commands.analyze import run
     from ..io import dumps
-    from ..contact import settle
-    from ..errors import OptionError
-    from ..loads import drawbar_force
-    from ..observative import ObservativeProblem, split_weights
-    from ..terrain import make_terrain
+    from ._build import request_of
+    from .analyze3d import report_3d, report_turn
 
-    rover = load_rover_from_args(args)
-    terrain = make_terrain(args.slope, args.profile)
-    loads, q = [], None
-    if args.drawbar_height is not None and args.drawbar is None:
-        raise OptionError("--drawbar-height", args.drawbar_height, "needs --drawbar N")
-    if args.drawbar is not None:
-        q = settle(rover, terrain, args.x)
-        loads.append(drawbar_force(rover, args.drawbar, args.drawbar_height, q, terrain))
-    problem = ObservativeProblem(rover, terrain, speed_m_s=args.speed, x_m=args.x, q=q,
-                                 couplings=not args.ignore_mimic, external_forces=loads)
-    weights = split_weights(rover, alpha=args.alpha, split=args.split)
-    result = problem.solve(accel_m_s2=args.accel, torque_Nm=args.torque, weights=weights)
-    ind = indicators(problem, result, full=args.indicators)
+    analysis = run(request_of(args))
     if args.json:
-        payload = result.to_dict()
-        payload["indicators"] = ind
-        payload["terrain"] = terrain.name
-        payload["total_mass_kg"] = rover.total_mass_kg
-        payload["urdf_sha256"] = rover.digest
-        payload["passive_joint_accelerations_rad_s2"] = result.passive_joint_accelerations(rover)
-        payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
-        payload["forward_axis"] = rover.forward_axis
-        payload["notes"] = model_notes(rover)
-        payload["joint_roles"] = rover.joint_roles
-        for wheel, entry in zip(rover.wheels, payload["wheels"]):
-            entry["size_source"] = wheel.size_source
-        print(dumps(payload))
+        print(dumps(analysis.payload))
+    elif analysis.kind == "turn":
+        print(report_turn(analysis.payload))
+    elif analysis.kind == "3d":
+        print("\n".join([report_3d(analysis.payload), roles_summary(analysis.rover)]))
     else:
-        print("\n".join([analysis_report(result, ind, terrain.name, show_all=args.indicators, rover=rover),
-                         roles_summary(rover), *model_notes(rover)]))
+        print("\n".join([analysis_report(analysis.result, analysis.indicators, analysis.terrain_name,
+                                         show_all=args.indicators, rover=analysis.rover),
+                         roles_summary(analysis.rover), *model_notes(analysis.rover)]))
     return 0

@@ -3,62 +3,13 @@ against such data."""
 
 from __future__ import annotations
 
-import argparse
 
-from ._common import _fmt, _g, _table, positive_int
-from .wheel import add_slip_sinkage_options, soil_with_slip_sinkage
+from ._common import _fmt, _g, _table
+from ..commands.wheel import soil_with_slip_sinkage
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 QUANTITY_LABELS = {"drawbar_pull_N": ("DP", "N", 1.0), "sinkage_m": ("z", "mm", 1e3), "torque_Nm": ("T", "N·m", 1.0)}
 """Per quantity: its symbol, the unit the tables show it in, and the factor from its SI value to that unit."""
-
-
-def _add_fit(sub):
-    p = sub.add_parser(
-        "fit", help="identify soil parameters from single-wheel testbed data (DP, sinkage, torque against slip)",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        description="Weighted nonlinear least squares (scipy least_squares, physical bounds, a seeded multistart) "
-                    "of the rigid-wheel model to measured drawbar pull, sinkage and torque. Each quantity's "
-                    "residuals are divided by the spread of its measured values. Prints each parameter with its "
-                    "95 %% interval from the Jacobian, flags those the data cannot identify, and the RMS error "
-                    "per quantity. The CSV header is radius_m,width_m,load_N,slip,drawbar_pull_N,sinkage_m,"
-                    "torque_Nm (blank cells: not measured; '#' lines: the source).",
-        epilog="example: rover-pin fit tests/data/wang2016_kls1_smooth.csv --slip-sinkage ding --out fitted.toml "
-               "--plot fit.png")
-    p.add_argument("data", help="measurement CSV")
-    p.add_argument("--start", default="lunar-nominal", help="start soil (library name or TOML): the fixed "
-                   "parameters keep its values")
-    p.add_argument("--model", choices=("bekker", "wong-reece"), default="bekker", help="stress model")
-    add_slip_sinkage_options(p)
-    p.add_argument("--free", default=None, metavar="NAMES",
-                   help="parameters to fit, from c,phi,K,n,kc,kphi,n1,c1,c2,lug (default: c,phi,K,n,kphi; kc "
-                        "too with two or more wheel widths; n1 with ding; c1,c2 with wong-reece; lug, the grousers' "
-                        "shear fraction of their height, only when named)")
-    p.add_argument("--starts", type=positive_int, default=5, help="starts of the multistart (the start soil and "
-                   "seeded random ones)")
-    p.add_argument("--holdout", type=positive_int, default=None, metavar="K",
-                   help="hold back every K-th point (the K-th, 2K-th, ...) from the fit and validate on them")
-    p.add_argument("--out", default=None, metavar="SOIL.toml", help="write the fitted soil as TOML")
-    p.add_argument("--plot", default=None, metavar="FILE", help="measured points against fitted curves "
-                   "(.png, .svg or .pdf)")
-    p.add_argument("--json", action="store_true", help="print the JSON contract instead of tables")
-    p.set_defaults(handler=_cmd_fit)
-
-
-def _add_validate(sub):
-    p = sub.add_parser(
-        "validate", help="compare a soil's predictions with single-wheel testbed data",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        description="Predict every measured point (the sinkage under the load at the slip, then DP and torque) and "
-                    "report the errors: RMS, mean bias and largest error per quantity, and a table per point.",
-        epilog="example: rover-pin validate tests/data/wang2016_kls1_smooth.csv --soil fitted.toml")
-    p.add_argument("data", help="measurement CSV (the header of 'rover-pin fit')")
-    p.add_argument("--soil", required=True, help="library soil name or a TOML file (e.g. from 'rover-pin fit')")
-    p.add_argument("--model", choices=("bekker", "wong-reece"), default="bekker", help="stress model")
-    add_slip_sinkage_options(p)
-    p.add_argument("--plot", default=None, metavar="FILE", help="measured points against the model's curves")
-    p.add_argument("--json", action="store_true", help="print the JSON contract instead of tables")
-    p.set_defaults(handler=_cmd_validate)
 
 
 def _check_plot(path):

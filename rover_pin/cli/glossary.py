@@ -5,15 +5,6 @@ from __future__ import annotations
 from ._common import _table
 
 
-def _add_glossary(sub):
-    p = sub.add_parser("glossary", help="each quantity's canonical name, symbol, unit, sign and frame",
-                       description="One name per quantity: the canonical name of each quantity the contracts "
-                                   "report, with its symbol, unit, sign and frame, and the older names that "
-                                   "contracts still carry (deprecated, never dropped).")
-    p.add_argument("--json", action="store_true", help="print the glossary as JSON instead of a table")
-    p.set_defaults(handler=_cmd_glossary)
-
-
 def _cmd_glossary(args) -> int:
     from ..glossary import GLOSSARY, as_json
     from ..io import dumps

@@ -5,15 +5,6 @@ from __future__ import annotations
 from ._common import _fmt, _table
 
 
-def _add_rovers(sub):
-    p = sub.add_parser("rovers", help="list the shipped rovers (usable by name, e.g. 'rover-pin analyze juno')",
-                       description="Lists the rovers that ship with rover-pin as package data, with their mass, "
-                                   "wheel count and source. Their names work wherever a URDF path is accepted; a "
-                                   "path that exists wins over a name.")
-    p.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
-    p.set_defaults(handler=_cmd_rovers)
-
-
 def rover_listing() -> list[dict]:
     """Name, robot name, mass [kg], wheel count, file and source of every shipped rover."""
     from ..model import load_rover

@@ -2,46 +2,11 @@
 
 from __future__ import annotations
 
-import argparse
 import errno
 import sys
 
-from ._common import _Formatter, positive_int
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
-
-
-def _add_serve(sub):
-    p = sub.add_parser(
-        "serve", help="serve the HTTP API (the CLI's JSON contracts, a job store) and the design page",
-        formatter_class=_Formatter,
-        description="Serves rover-pin over HTTP: GET/POST /rovers and /soils, POST /analyze, /wheel and /stability "
-                    "(the CLI's JSON contracts, synchronously), POST /jobs for simulate, study, report and fit (worker "
-                    "processes, a SQLite store that survives restarts), the design page at / and the OpenAPI docs "
-                    "at /docs. Binds 127.0.0.1 unless told otherwise; any other address needs --token. Binds the "
-                    "port it is given (SO_REUSEADDR, so a restart after a crash gets the same port) and exits with "
-                    "status 2 when another process holds it; --port 0 takes a free port, and the first line "
-                    "printed gives the address bound. Ctrl-C or SIGTERM stop it (running jobs go back to the "
-                    "queue); after a crash, jobs that were running are marked failed (interrupted) and their "
-                    "processes are gone.",
-        epilog="example: rover-pin serve --data ./rover-pin-data   (then open http://127.0.0.1:8800/)")
-    p.add_argument("--host", default="127.0.0.1", help="address to bind")
-    p.add_argument("--port", type=port_number, default=8800, help="TCP port to bind (0: a free one, printed)")
-    p.add_argument("--data", default="rover-pin-data", metavar="DIR", help="folder of the store (created if missing)")
-    p.add_argument("--token", default=None, help="require 'Authorization: Bearer TOKEN' on every request")
-    p.add_argument("--workers", type=positive_int, default=None, help="job worker processes (default: all cores)")
-    p.set_defaults(handler=_cmd_serve)
-
-
-def port_number(text: str) -> int:
-    """argparse type: a TCP port, 0 to 65535 (0: the OS picks a free one)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"{text!r} must be a TCP port from 0 to 65535 (0: any free port)")
-    return value
 
 
 def bind_listening_socket(host: str, port: int):

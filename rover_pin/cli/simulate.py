@@ -2,95 +2,12 @@
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
 
-from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
-                      deprecated_alias, finite_float, float_list, load_rover_from_args, positive_float,
+from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, load_rover_from_args,  # noqa: F401
                       report_progress)
-
-
-def window_range(text: str):
-    """argparse type: T0:T1 with T0 < T1 [s]."""
-    parts = text.split(":")
-    if len(parts) != 2:
-        raise argparse.ArgumentTypeError(f"{text!r} is not T0:T1")
-    t0, t1 = finite_float(parts[0]), finite_float(parts[1])
-    if not t0 < t1:
-        raise argparse.ArgumentTypeError(f"{text!r}: need T0 < T1")
-    return t0, t1
-
-
-def _add_simulate(sub):
-    p = sub.add_parser(
-        "simulate", help="predictive forward dynamics on soft soil (Pinocchio + terramechanics)",
-        description="Start the rover at rest in its static sinkage, drive it (by default the paper's torque "
-                    "trapezoid: 0 until 1 s, up to 11 N·m at 2 s, held 10 s, down to 0 over 1 s, split by alpha), and "
-                    "integrate with LSODA. Writes a run file (.npz) and prints a summary over the constant-"
-                    "acceleration window, beside the observative reactions at the mean acceleration. Exit status 3 "
-                    "if the run fails (a wheel sinks to its radius, the rover tips, the integrator fails); what was "
-                    "computed is written and flagged partial.")
-    add_model_options(p)
-    p.add_argument("--soil", required=True, help="library soil name (see 'rover-pin soils') or a TOML file")
-    split = p.add_mutually_exclusive_group()
-    split.add_argument("--alpha", type=finite_float, metavar="A", help="torque split T_rear = A · T_front [-] (Eq. 26)")
-    split.add_argument("--split", type=float_list, metavar="a,b,...", help="torque ratios per wheel or per axle")
-    drive = p.add_mutually_exclusive_group()
-    drive.add_argument("--peak", type=finite_float, default=11.0, metavar="N_M",
-                       help="peak total torque of the trapezoid [N·m] (default 11)")
-    drive.add_argument("--torque-profile", "--profile", dest="profile", metavar="FILE",
-                       action=deprecated_alias("--torque-profile"),
-                       help="torque profile CSV (--profile: deprecated alias): t_s,T_Nm (total) or t_s and one "
-                       "column per wheel (front to rear) [N·m]")
-    drive.add_argument("--wheel-speed", "--speed-control", dest="speed_control", type=finite_float, metavar="RAD_S",
-                       action=deprecated_alias("--wheel-speed"),
-                       help="hold every wheel at this angular velocity [rad/s] (reached over 1 s from t = 1 s; "
-                            "--speed-control: deprecated alias)")
-    p.add_argument("--drawbar", type=finite_float, default=0.0, metavar="N",
-                   help="with --wheel-speed: horizontal load pulling the chassis back [N]")
-    terrain = p.add_mutually_exclusive_group()
-    terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
-    terrain.add_argument("--terrain-profile", metavar="FILE", help="terrain height profile CSV x_m,z_m")
-    p.add_argument("--model", choices=("bekker", "wong-reece"), default="bekker", help="terramechanics model")
-    p.add_argument("--damping-ratio", type=finite_float, default=1.0, metavar="ZETA",
-                   help="damping ratio of each wheel's vertical soil mode [-] (c_z; default 1, near-critical)")
-    p.add_argument("--duration", type=finite_float, default=None, metavar="S",
-                   help="simulated time [s] (default 13 s for torque drives, 10 s with --wheel-speed)")
-    p.add_argument("--rtol", type=positive_float, default=1e-3, help="integrator relative tolerance [-] (default 1e-3)")
-    p.add_argument("--rate", type=positive_float, default=50.0, metavar="HZ", help="output samples per second [Hz] (default 50)")
-    p.add_argument("--window", type=window_range, metavar="T0:T1", help="summary window [s] (default: detected)")
-    p.add_argument("--x", type=finite_float, default=0.0, metavar="M", help="starting abscissa of the chassis [m]")
-    p.add_argument("--out", required=True, metavar="RUN.npz", help="run file to write")
-    p.add_argument("--csv", action="store_true", help="also write the series as CSV next to the run file (RUN.csv: "
-                   "named columns with units, e.g. t_s, x_m, pitch_rad, JOINT_slip, JOINT_Ft_N; see the README)")
-    p.add_argument("--mat", action="store_true", help="also write the same columns as a MATLAB file next to the run "
-                   "file (RUN.mat: data, columns, series.NAME, meta_json)")
-    p.add_argument("--json", action="store_true", help="print the JSON summary contract instead of a table")
-    _add_3d(p)
-    p.set_defaults(handler=_cmd_simulate)
-
-
-def _add_3d(p) -> None:
-    from .analyze3d import add_pose_options
-
-    group = p.add_argument_group("3-D simulation (with --3d; see the README's 3-D conventions)")
-    group.add_argument("--3d", dest="three_d", action="store_true",
-                       help="free-flyer chassis, lateral soil forces (Ishigami 2007) and side-wall bulldozing, on "
-                            "--slope (with --heading) or --heightmap; the summary adds drift and yaw")
-    add_pose_options(group)
-    group.add_argument("--skid-steer", type=float_list, default=None, metavar="LEFT,RIGHT",
-                       help="speed-control the left and the right wheels at these speeds [rad/s] (reached over "
-                            "1 s from t = 1 s)")
-    group.add_argument("--yaw-rate", type=finite_float, default=None, metavar="DEG_S",
-                       help="skid-steer for this yaw rate [deg/s] (> 0 counter-clockwise seen from above) about "
-                            "--wheel-speed's mean wheel speed (default 0: turn in place), by the no-slip "
-                            "conversion; the run reports the yaw rate the soil allows")
-    group.add_argument("--steer-profile", type=Path, default=None, metavar="FILE",
-                       help="steering angles against time: a CSV with the header t_s,JOINT_deg,... (knots joined "
-                            "by a shape-preserving cubic, held outside them; unlisted steering joints stay at 0)")
-    group.add_argument("--no-bulldozing", action="store_true", help="leave out the side-wall bulldozing force")
 
 
 class _Progress:

@@ -2,102 +2,37 @@
 
 from __future__ import annotations
 
-
-from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, add_model_options,  # noqa: F401
-                      deprecated_alias, finite_float, float_list, load_rover_from_args, package_dir, positive_float)
-
-
-def _add_view(sub):
-    p = sub.add_parser("view", help="show a rover, its terrain and its observative reactions in Meshcat",
-                       description="Serves a Meshcat scene on 127.0.0.1 (the next free port if the default is "
-                                   "taken) and prints its URL; runs until Ctrl-C. With --html, writes a "
-                                   "self-contained HTML file instead and exits.")
-    add_model_options(p)
-    mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--accel", type=finite_float, metavar="M_S2", help="forward acceleration [m/s^2]")
-    mode.add_argument("--torque", type=finite_float, metavar="N_M", help="total drive torque [N·m]")
-    split = p.add_mutually_exclusive_group()
-    split.add_argument("--alpha", type=finite_float, metavar="A",
-                       help="two-axle torque split T_rear = A · T_front [-] (Eq. 26)")
-    split.add_argument("--split", type=float_list, metavar="a,b,...",
-                       help="torque ratios per wheel (front to rear) or per axle (default: equal per wheel)")
-    p.add_argument("--ignore-mimic", action="store_true",
-                   help="drive <mimic>-coupled wheels independently (needed where coupled wheels would have to slip)")
-    p.add_argument("--com-shift", type=finite_float, default=None, metavar="M",
-                   help="move the chassis COM along the chassis (URDF) x axis first [m] (> 0 forward), as analyze does")
-    terrain = p.add_mutually_exclusive_group()
-    terrain.add_argument("--slope", type=finite_float, metavar="DEG", help="constant slope [deg], > 0 uphill")
-    terrain.add_argument("--terrain-profile", "--profile", dest="profile", metavar="FILE",
-                         action=deprecated_alias("--terrain-profile"),
-                         help="terrain height profile CSV x_m,z_m (--profile: deprecated alias)")
-    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
-    p.add_argument("--commands", metavar="FILE", help="write the scene as Meshcat commands in JSON (no server; for a "
-                   "page that shows the scene already: its viewer.handle_command applies them) and exit")
-    from .analyze3d import add_3d_options
-
-    add_3d_options(p)
-    p.set_defaults(handler=_cmd_view)
+from ._common import EXIT_INPUT, EXIT_SIMULATION  # noqa: F401
 
 
 def _cmd_view(args) -> int:
+    from ..commands.view import scene
+    from ..errors import OptionError
     from ..io import check_writable_target
-    from ..terrain import make_terrain
-    from ..viz.playback import build_view
+    from ._build import request_of
 
     for target in (args.html, args.commands):
         if target:
             check_writable_target(target)
     if args.html and args.commands:
-        from ..errors import OptionError
-
         raise OptionError("--commands", args.commands, "give either --html or --commands")
-    from .analyze3d import check_3d_options
-
-    check_3d_options(args)
-    if args.three_d:
-        return _view_3d(args)
-    from ..observative import analyze
-
-    rover = load_rover_from_args(args)
-    warn_missing_meshes(rover)
-    terrain = make_terrain(args.slope, args.profile)
-    result = analyze(rover, terrain, accel_m_s2=args.accel, torque_Nm=args.torque, alpha=args.alpha,
-                     split=args.split, couplings=not args.ignore_mimic)
-    return _show(lambda vis: build_view(vis, rover, terrain, result) or "", args.html, args.commands)
-
-
-def _view_3d(args) -> int:
-    from ..errors import OptionError
-    from ..spatial import SpatialProblem
-    from ..viz.scene3d import build_view_3d
-    from .analyze3d import surface_from_args
-
-    if args.curvature is not None:
-        raise OptionError("--curvature", args.curvature, "view shows a rover at rest or moving straight; use "
-                          "'analyze --3d --curvature' for a turn")
-    rover = load_rover_from_args(args, spatial=True, steer=args.steer)
-    warn_missing_meshes(rover)
-    surface = surface_from_args(args)
-    heading = args.heading if args.heading is not None else (args.yaw or 0.0)
-    from ..observative import split_weights
-
-    result = SpatialProblem(rover, surface, x_m=getattr(args, "x", 0.0), y_m=args.y, yaw_deg=heading,
-                            stiffness=args.stiffness, couplings=not args.ignore_mimic).solve(
-        accel_m_s2=args.accel, torque_Nm=args.torque, weights=split_weights(rover, alpha=args.alpha, split=args.split))
-    return _show(lambda vis: build_view_3d(vis, rover, surface, result) or "", args.html, args.commands)
+    build, warnings = scene(request_of(args))
+    print_warnings(warnings)
+    return _show(build, args.html, args.commands)
 
 
 def warn_missing_meshes(rover) -> None:
     """One line on stderr naming the meshes the scene cannot find (the links fall back to their other shapes)."""
+    from ..commands.view import missing_meshes
+
+    print_warnings(missing_meshes(rover))
+
+
+def print_warnings(warnings) -> None:
     import sys
 
-    from ..viz.scene import unresolved_meshes
-
-    missing = unresolved_meshes(rover)
-    if missing:
-        shown = ", ".join(missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
-        print(f"rover-pin: warning: {len(missing)} mesh file(s) not found: {shown}; those links are drawn from "
-              "their other shapes or left out (give --package-dir NAME=DIR or set ROS_PACKAGE_PATH)", file=sys.stderr)
+    for warning in warnings:
+        print(f"rover-pin: warning: {warning}", file=sys.stderr)
 
 
 def _show(build, html, commands=None) -> int:
@@ -130,23 +65,6 @@ def _show(build, html, commands=None) -> int:
         if html:
             close_visualizer(vis)
     return serve_until_interrupted(vis)
-
-
-def _add_playback(sub):
-    p = sub.add_parser("playback", help="play a simulate run file as a Meshcat animation",
-                       description="Animates a run file (time slider): the rover moving and sinking, its wheels "
-                                   "turning, per-wheel force arrows, and slip by colour. Serves on 127.0.0.1 until "
-                                   "Ctrl-C, or writes a self-contained HTML file with --html.")
-    p.add_argument("run", help="run file from 'rover-pin simulate'")
-    p.add_argument("--urdf", help="check the run against this URDF (its SHA-256 must match the run's)")
-    p.add_argument("--time-scale", "--speed", dest="speed", type=positive_float, default=1.0, metavar="FACTOR",
-                   action=deprecated_alias("--time-scale"),
-                   help="playback speed against real time [-] (2: twice as fast; --speed: deprecated alias)")
-    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML file and exit")
-    p.add_argument("--package-dir", type=package_dir, action="append", default=[], metavar="NAME=DIR",
-                   help="folder of package NAME for package:// mesh names (ROS_PACKAGE_PATH and this environment's "
-                        "share folders, e.g. example-robot-data's, are searched too)")
-    p.set_defaults(handler=_cmd_playback)
 
 
 def _cmd_playback(args) -> int:

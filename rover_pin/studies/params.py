@@ -10,18 +10,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import rover_from_urdf_bytes
-from ..urdf import parse_urdf
-
-
-def _robot(urdf_text: str):
-    """yourdfpy's model of a URDF, through its public loader, after rover-pin's own validation."""
-    import io
-
-    import yourdfpy
-
-    parse_urdf(urdf_text.encode("utf-8"), "study URDF")  # refuse unsafe or invalid XML before yourdfpy sees it
-    return yourdfpy.URDF.load(io.BytesIO(urdf_text.encode("utf-8")), build_scene_graph=False, load_meshes=False,
-                              build_collision_scene_graph=False, load_collision_meshes=False).robot
+from ..urdf_build import read_robot as _robot
+from ..urdf_build import with_chassis_com_shift  # noqa: F401  (the studies' edits, here beside the others)
 
 
 def _write(robot) -> str:
@@ -48,22 +38,6 @@ def with_wheel_radius(urdf_text: str, radius_m: float) -> str:
                 shape.geometry.sphere.radius = float(radius_m)
         if link.inertial is not None and link.inertial.inertia is not None:
             link.inertial.inertia = np.asarray(link.inertial.inertia) * scale
-    return _write(robot)
-
-
-def with_chassis_com_shift(urdf_text: str, shift_m: float) -> str:
-    """Move the chassis (root link) COM by ``shift_m`` [m] along the chassis x axis (> 0 forward)."""
-    from ..limits import COM_SHIFT_M, check_range
-
-    shift_m = check_range("com_shift_m", shift_m, COM_SHIFT_M, "m", "a COM shift on a rover")
-    robot = _robot(urdf_text)
-    children = {j.child for j in robot.joints}
-    root = next(link for link in robot.links if link.name not in children)
-    if root.inertial is None:
-        raise InputError(f"the chassis link '{root.name}' has no <inertial> to move")
-    origin = np.eye(4) if root.inertial.origin is None else np.array(root.inertial.origin, dtype=float)
-    origin[0, 3] += float(shift_m)
-    root.inertial.origin = origin
     return _write(robot)
 
 

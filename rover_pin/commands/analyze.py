@@ -1,0 +1,168 @@
+"""``analyze``: the observative reactions and indicators of a rover, planar (the paper's model) or 3-D.
+
+:func:`analyze` returns the JSON contract; :func:`run` also hands back the objects the command line's table is
+drawn from. Both faces call them: the command line with the rover it reads from the URDF, the service with the one
+it has already built from its store (``load``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..errors import OptionError
+from .messages import cli_terms
+from .model import load_rover_for, model_notes
+
+THREE_D_ONLY = ("heading", "y", "yaw", "heightmap", "steer", "stiffness", "curvature")
+PLANAR_ONLY = ("indicators",)
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """What ``analyze`` found: ``payload`` is the JSON contract; ``kind`` is "planar", "3d" or "turn"; the planar
+    result, its indicators and the terrain's name are kept for the table."""
+
+    payload: dict
+    kind: str
+    rover: object
+    result: object = None
+    indicators: dict | None = None
+    terrain_name: str | None = None
+
+
+def check_3d_options(request) -> None:
+    """Refuse 3-D options without --3d and planar-only ones with it.
+
+    Raises:
+        OptionError: An option given where it has no meaning.
+    """
+    if not request.three_d:
+        given = [name for name in THREE_D_ONLY if getattr(request, name, None) not in (None, {}, 0.0)]
+        if given:
+            raise OptionError(f"--{given[0]}", getattr(request, given[0]), "needs --3d")
+        return
+    given = [name for name in PLANAR_ONLY if getattr(request, name, None) not in (None, False)]
+    if given:
+        raise OptionError("--indicators", True, "is planar-only (the paper's indicator set; with --3d the 3-D "
+                          "indicators are always listed)")
+    if request.heading is not None and request.yaw is not None:
+        raise OptionError("--heading/--yaw", (request.heading, request.yaw), "give one of them, not both")
+
+
+def surface_of(request):
+    """The 3-D surface a request names: --heightmap, an extruded --terrain-profile, or the plane of --slope."""
+    from ..terrain import Profile
+    from ..terrain3d import Extruded, Heightmap, Plane
+
+    chosen = [name for name in ("slope", "profile", "heightmap") if getattr(request, name, None) is not None]
+    if len(chosen) > 1:
+        raise OptionError(f"--{chosen[0]}/--{chosen[1]}", None, "give one terrain")
+    if request.heightmap is not None:
+        return Heightmap.from_file(request.heightmap)
+    if request.profile is not None:
+        return Extruded(Profile.from_csv(request.profile))
+    return Plane(request.slope or 0.0)
+
+
+def heading_of(request) -> float:
+    """The chassis heading [deg] of --heading or --yaw (default 0)."""
+    return request.heading if request.heading is not None else (request.yaw or 0.0)
+
+
+def run(request, load=load_rover_for) -> Analysis:
+    """The analysis a request asks for; ``load(request, spatial=..., steer=...)`` gives the rover."""
+    check_3d_options(request)
+    if request.drawbar_height is not None and request.drawbar is None:
+        raise OptionError("--drawbar-height", request.drawbar_height, "needs --drawbar N")
+    if request.three_d:
+        return _spatial(request, load)
+    return _planar(request, load)
+
+
+def analyze(request, load=load_rover_for) -> dict:
+    """The ``analyze --json`` contract of a request."""
+    return run(request, load).payload
+
+
+def _planar(request, load) -> Analysis:
+    from ..contact import settle
+    from ..indicators import indicators
+    from ..loads import drawbar_force
+    from ..observative import ObservativeProblem, split_weights
+    from ..terrain import make_terrain
+
+    rover = load(request)
+    terrain = make_terrain(request.slope, request.profile)
+    loads, q = [], None
+    if request.drawbar is not None:
+        q = settle(rover, terrain, request.x)
+        loads.append(drawbar_force(rover, request.drawbar, request.drawbar_height, q, terrain))
+    problem = ObservativeProblem(rover, terrain, speed_m_s=request.speed, x_m=request.x, q=q,
+                                 couplings=not request.ignore_mimic, external_forces=loads)
+    weights = split_weights(rover, alpha=request.alpha, split=request.split)
+    result = problem.solve(accel_m_s2=request.accel, torque_Nm=request.torque, weights=weights)
+    ind = indicators(problem, result, full=request.indicators)
+    payload = result.to_dict()
+    payload["indicators"] = ind
+    payload["terrain"] = terrain.name
+    payload["total_mass_kg"] = rover.total_mass_kg
+    payload["urdf_sha256"] = rover.digest
+    payload["passive_joint_accelerations_rad_s2"] = result.passive_joint_accelerations(rover)
+    payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
+    payload["forward_axis"] = rover.forward_axis
+    payload["notes"] = model_notes(rover)
+    payload["joint_roles"] = rover.joint_roles
+    for wheel, entry in zip(rover.wheels, payload["wheels"]):
+        entry["size_source"] = wheel.size_source
+    return Analysis(payload, "planar", rover, result, ind, terrain.name)
+
+
+def _spatial(request, load) -> Analysis:
+    from ..indicators import indicators_3d
+    from ..loads import drawbar_force
+    from ..observative import split_weights
+    from ..spatial import SpatialProblem
+
+    if request.curvature is not None and request.com_shift:
+        raise OptionError("--com-shift", request.com_shift, "is not available with --curvature yet")
+    rover = load(request, spatial=True, steer=request.steer)
+    surface = surface_of(request)
+    heading = heading_of(request)
+    if request.curvature is not None:
+        return _turn(request, rover, surface, heading)
+    pose = dict(x_m=request.x, y_m=request.y, yaw_deg=heading, speed_m_s=request.speed, stiffness=request.stiffness,
+                couplings=not request.ignore_mimic)
+    loads, rest = [], {}
+    if request.drawbar is not None:
+        if request.drawbar_height is not None:  # the point is placed on the rest pose, which the load leaves as is
+            at_rest = SpatialProblem(rover, surface, **pose)
+            rest = dict(q=at_rest.kin.q, stance=at_rest.settled_stance)
+        loads.append(drawbar_force(rover, request.drawbar, request.drawbar_height, rest.get("q"), surface))
+    problem = SpatialProblem(rover, surface, external_forces=loads, **rest, **pose)
+    result = problem.solve(accel_m_s2=request.accel, torque_Nm=request.torque,
+                           weights=split_weights(rover, alpha=request.alpha, split=request.split))
+    payload = result.to_dict()
+    payload["indicators"] = indicators_3d(result, rover)
+    payload["urdf_sha256"] = rover.digest
+    payload["forward_axis"] = rover.forward_axis
+    payload["steering_deg"] = {k: math.degrees(v) for k, v in rover.steer_rad.items()}
+    payload["notes"] = model_notes(rover)
+    payload["joint_roles"] = rover.joint_roles
+    payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
+    return Analysis(payload, "3d", rover, result)
+
+
+def _turn(request, rover, surface, heading) -> Analysis:
+    from ..turning import steady_turn
+    from .model import model_options
+
+    if request.steer:
+        raise OptionError("--steer", request.steer, "--curvature sets the steering angles itself; give one of them")
+    options = model_options(request)
+    for key in ("spatial", "steer", "hold_steering"):
+        options.pop(key)
+    payload = steady_turn(request.urdf, request.curvature, request.speed, surface, options, x_m=request.x,
+                          y_m=request.y, yaw_deg=heading, stiffness=request.stiffness,
+                          couplings=not request.ignore_mimic)
+    return Analysis(payload, "turn", rover)

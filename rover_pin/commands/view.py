@@ -1,0 +1,81 @@
+"""``view``: the Meshcat scene of a rover on its terrain with its observative reactions, as a builder for a live
+viewer, as Meshcat commands (JSON, no server) or as a self-contained HTML page."""
+
+from __future__ import annotations
+
+from ..errors import OptionError
+from .analyze import check_3d_options, heading_of, surface_of
+from .model import load_rover_for
+
+
+def scene(request, load=load_rover_for):
+    """(build, warnings): ``build(vis)`` draws the scene on a Meshcat visualizer and returns a note (or ""), and
+    the warnings say what the scene lacks (meshes not found)."""
+    check_3d_options(request)
+    if request.three_d:
+        return _scene_3d(request, load)
+    from ..observative import analyze
+    from ..terrain import make_terrain
+    from ..viz.playback import build_view
+
+    rover = load(request)
+    terrain = make_terrain(request.slope, request.profile)
+    result = analyze(rover, terrain, accel_m_s2=request.accel, torque_Nm=request.torque, alpha=request.alpha,
+                     split=request.split, couplings=not request.ignore_mimic)
+    return (lambda vis: build_view(vis, rover, terrain, result) or ""), missing_meshes(rover)
+
+
+def _scene_3d(request, load):
+    from ..observative import split_weights
+    from ..spatial import SpatialProblem
+    from ..viz.scene3d import build_view_3d
+
+    if request.curvature is not None:
+        raise OptionError("--curvature", request.curvature, "view shows a rover at rest or moving straight; use "
+                          "'analyze --3d --curvature' for a turn")
+    rover = load(request, spatial=True, steer=request.steer)
+    surface = surface_of(request)
+    result = SpatialProblem(rover, surface, x_m=getattr(request, "x", 0.0), y_m=request.y, yaw_deg=heading_of(request),
+                            stiffness=request.stiffness, couplings=not request.ignore_mimic).solve(
+        accel_m_s2=request.accel, torque_Nm=request.torque,
+        weights=split_weights(rover, alpha=request.alpha, split=request.split))
+    return (lambda vis: build_view_3d(vis, rover, surface, result) or ""), missing_meshes(rover)
+
+
+def missing_meshes(rover) -> list[str]:
+    """One warning naming the meshes the scene cannot find (the links fall back to their other shapes), or none."""
+    from ..viz.scene import unresolved_meshes
+
+    missing = unresolved_meshes(rover)
+    if not missing:
+        return []
+    shown = ", ".join(missing[:3]) + (f" and {len(missing) - 3} more" if len(missing) > 3 else "")
+    return [f"{len(missing)} mesh file(s) not found: {shown}; those links are drawn from their other shapes or left "
+            "out (give --package-dir NAME=DIR or set ROS_PACKAGE_PATH)"]
+
+
+def scene_commands(request, load=load_rover_for) -> dict:
+    """The scene as Meshcat commands, ``{"commands": [...]}`` (what ``view --commands FILE`` writes)."""
+    from ..viz.commands import scene_commands as record
+
+    build, _ = scene(request, load)
+    return {"commands": record(build)}
+
+
+def html_page(request, load=load_rover_for) -> str:
+    """The scene as a self-contained HTML page (what ``view --html FILE`` writes); a Meshcat server runs meanwhile."""
+    import tempfile
+    from pathlib import Path
+
+    from ..viz.playback import close_visualizer, export_html, open_visualizer
+
+    build, _ = scene(request, load)
+    vis = open_visualizer(quiet=True)
+    try:
+        build(vis)
+        with tempfile.TemporaryDirectory() as folder:
+            page = Path(folder) / "view.html"
+            export_html(vis, page)
+            return page.read_text(encoding="utf-8")
+    finally:
+        close_visualizer(vis)
