@@ -66,6 +66,58 @@ def test_wheel_and_stability_mirror_their_subcommands(client):
     assert stability.status_code == 200 and stability.json() == _cli_json("stability", "juno")
 
 
+BYTE_FOR_BYTE = [
+    ("/analyze", {"rover": "juno", "accel": 0.3, "slope": 10}, ["analyze", "juno", "--accel", "0.3", "--slope", "10"]),
+    ("/analyze", {"rover": "rover2d", "torque": 4, "drawbar": 10, "drawbar_height": 0.05, "indicators": True},
+     ["analyze", "rover2d", "--torque", "4", "--drawbar", "10", "--drawbar-height", "0.05", "--indicators"]),
+    ("/analyze", {"rover": "juno", "3d": True, "slope": 10, "heading": 90, "stiffness": [1, 2, 1, 2]},
+     ["analyze", "juno", "--3d", "--slope", "10", "--heading", "90", "--stiffness", "1,2,1,2"]),
+    ("/analyze", {"rover": "juno", "3d": True, "drawbar": 50, "drawbar_height": 0.1, "wheel": {"front_left_wheel_joint": [0.2, 0.1]}},
+     ["analyze", "juno", "--3d", "--drawbar", "50", "--drawbar-height", "0.1", "--wheel", "front_left_wheel_joint=0.2,0.1"]),
+    ("/wheel", {"soil": "dry-sand", "radius": 0.1, "width": 0.1, "load": 100, "slip_range": "0:0.4:3"},
+     ["wheel", "--soil", "dry-sand", "--radius", "0.1", "--width", "0.1", "--load", "100", "--slip-range", "0:0.4:3"]),
+    ("/wheel", {"soil": "lunar-nominal", "radius": 0.2, "width": 0.15, "sinkage": 0.02, "slip_angle": 10},
+     ["wheel", "--soil", "lunar-nominal", "--radius", "0.2", "--width", "0.15", "--sinkage", "0.02", "--slip-angle",
+      "10"]),
+    ("/stability", {"rover": "juno", "headings": "0:90:4", "mu": 0.5},
+     ["stability", "juno", "--headings", "0:90:4", "--mu", "0.5"]),
+]
+
+
+@pytest.mark.parametrize("url, body, argv", BYTE_FOR_BYTE, ids=[f"{u}-{i}" for i, (u, _, _) in
+                                                                 enumerate(BYTE_FOR_BYTE)])
+def test_the_synchronous_answers_are_the_cli_json_byte_for_byte(client, url, body, argv):
+    answer = client.post(url, json=body)
+    assert answer.status_code == 200, answer.text
+    printed = run_cli(*argv, "--json")
+    assert printed.status == 0, printed.stderr
+    assert answer.content == printed.stdout.encode("utf-8")
+
+
+def test_the_scene_is_what_view_commands_writes(client, tmp_path):
+    answer = client.post("/scene", json={"rover": "juno", "slope": 5, "accel": 0.1})
+    assert answer.status_code == 200
+    written = run_cli("view", "juno", "--slope", "5", "--accel", "0.1", "--commands", tmp_path / "scene.json")
+    assert written.status == 0, written.stderr
+    import re
+
+    def without_uuids(data: bytes) -> bytes:  # Meshcat names each object afresh (uuid1)
+        return re.sub(rb"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}", b"UUID", data)
+
+    assert without_uuids(answer.content) == without_uuids((tmp_path / "scene.json").read_bytes())
+
+
+def test_a_request_reuses_the_rover_an_earlier_one_built(client, monkeypatch):
+    """The service builds a rover once per URDF and model options (the store's rovers never change)."""
+    import rover_pin.service.bridge as bridge
+
+    client.post("/analyze", json={"rover": "juno", "accel": 0.1})
+    built = []
+    monkeypatch.setattr(bridge, "load_rover", lambda *a, **k: built.append(a) or pytest.fail("rebuilt"))
+    assert client.post("/analyze", json={"rover": "juno", "accel": 0.2}).status_code == 200
+    assert not built
+
+
 def test_openapi_documents_the_bodies_from_the_cli_options(client):
     spec = client.get("/openapi.json").json()
     schema = spec["paths"]["/analyze"]["post"]["requestBody"]["content"]["application/json"]["schema"]
@@ -183,10 +235,10 @@ def test_every_error_class_is_one_line_json(client, method, url, kwargs, status,
 def test_a_bug_is_a_500_without_details(client, monkeypatch):
     import rover_pin.service.app as module
 
-    def broken(argv):
+    def broken(request, load):
         raise RuntimeError("secret internals")
 
-    monkeypatch.setattr(module, "run_command", broken)
+    monkeypatch.setitem(module.SYNCHRONOUS, "analyze", broken)
     response = client.post("/analyze", json={"rover": "juno"})
     assert response.status_code == 500 and "secret" not in response.text
     assert response.json()["error"]["type"] == "InternalError"

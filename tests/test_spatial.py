@@ -291,7 +291,7 @@ def test_stability_command(cli, tmp_path):
     (["--3d", "--heightmap", "ok.npz", "--x", "40"], "off the terrain"),
     (["--3d", "--steer", "front_left_wheel_joint=10"], "not a steering joint"),
     (["--3d", "--indicators"], "planar-only"),
-    (["--3d", "--drawbar", "100", "--drawbar-height", "0.3"], "--drawbar-height 0.3: is planar-only"),
+    (["--3d", "--drawbar-height", "0.3"], "needs --drawbar"),
     (["--heading", "30"], "needs --3d"),
     (["--3d", "--stiffness", "1,2"], "--stiffness"),
 ])
@@ -456,3 +456,35 @@ def test_the_stability_margin_says_what_it_measures_and_gives_both_planes(cli):
         assert ind["stability_margin_m"] == pytest.approx(
             min(b * np.cos(s) - h * np.sin(s), b_up * np.cos(s) + h * np.sin(s), front, rear), rel=1e-6)
         assert "horizontal" in ind["stability_margin_measured"]
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 30.0])
+def test_3d_drawbar_height_moves_load_as_hand_statics_says(heading_deg):
+    """A drawbar pulling back with F at height h above flat ground, on a rover at rest: the moment balance about
+    the rear contact line (pitch axis, the drawbar along world -x) gives N_front = (m g d_com - h F_x') / L, so
+    raising the point by dh moves dh F' / L of normal load from the front axle to the rear one, where F' is the
+    drawbar's component along the rover's axis, F cos(heading), and L the wheelbase between the contact points.
+    The total normal load stays m g, and the tangential reactions sum to the pull."""
+    pull_N, heading = 200.0, math.radians(heading_deg)
+
+    def axles(height):
+        out = run_cli("analyze", "juno", "--3d", "--heading", str(heading_deg), "--drawbar", str(pull_N),
+                      "--drawbar-height", str(height), "--json")
+        assert out.status == 0, out.stderr
+        data = json.loads(out.stdout)
+        wheels = sorted(data["wheels"], key=lambda w: -w["x_in_chassis_m"])
+        front, rear = wheels[:2], wheels[2:]
+        return data, sum(w["normal_N"] for w in front), np.mean([w["x_in_chassis_m"] for w in front]), \
+            np.mean([w["x_in_chassis_m"] for w in rear])
+
+    low, front_low, x_front, x_rear = axles(0.0)
+    high, front_high, _, _ = axles(0.25)
+    weight_N = low["total_mass_kg"] * 9.81
+    for data in (low, high):
+        assert sum(w["normal_N"] for w in data["wheels"]) == pytest.approx(weight_N, rel=1e-3)
+        forces = np.array([w["force_in_world_N"] for w in data["wheels"]]).sum(axis=0)
+        assert forces[0] == pytest.approx(pull_N, rel=1e-9)  # the ground holds the pull back
+    wheelbase_m = x_front - x_rear
+    expected_N = -0.25 * pull_N * math.cos(heading) / wheelbase_m
+    assert front_high - front_low == pytest.approx(expected_N, rel=2e-3)
+    assert high["external_forces"][0]["force_in_world_N"] == [-pull_N, 0.0, 0.0]

@@ -144,6 +144,7 @@ def _spatial(request, load) -> Analysis:
                            weights=split_weights(rover, alpha=request.alpha, split=request.split))
     payload = result.to_dict()
     payload["indicators"] = indicators_3d(result, rover)
+    payload["external_forces"] = [force.to_dict() for force in loads]
     payload["urdf_sha256"] = rover.digest
     payload["forward_axis"] = rover.forward_axis
     payload["steering_deg"] = {k: math.degrees(v) for k, v in rover.steer_rad.items()}

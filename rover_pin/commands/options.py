@@ -316,8 +316,9 @@ class Command:
         return self.request_type(**values)
 
     def body_fields(self) -> dict[str, Option]:
-        """{body key: option} of the fields a service body may carry."""
-        return {o.key: o for o in self.options if o.in_body}
+        """{body key: option} of the fields a service body may carry: each long flag without its dashes, hyphens
+        as underscores (a deprecated alias too: ``speed_control`` as ``wheel_speed``)."""
+        return {f.lstrip("-").replace("-", "_"): o for o in self.options if o.in_body for f in o.flags}
 
     # --- the service's side: JSON bodies -------------------------------------------------------------------------
 
@@ -384,17 +385,22 @@ class Command:
             if not given and members[0].group_required:
                 raise SchemaError(f"one of {', '.join(name(o) for o in members)} is required")
 
-    def argv_from_body(self, body: dict, positional: list[str]) -> list[str]:
+    def argv_from_body(self, body: dict, positional: list[str], chosen: dict | None = None) -> list[str]:
         """The command line of a JSON body (for a job that runs the command as a process): the command's words,
-        ``positional``, then each field's flag and text. The body is checked first (:meth:`request_from_body`)."""
-        self.request_from_body(body, **{o.dest: "-" for o in self.options if o.positional})
+        ``positional``, each field's flag and text, then the options the caller ``chosen`` itself ({field: text,
+        or True for a flag}: the outputs, which a body never names). The whole is checked first as the command
+        line would check it (:meth:`request_from_body`)."""
+        chosen = dict(chosen or {})
+        placeholders = {o.dest: "-" for o in self.options if o.positional}
+        self.request_from_body(body, **placeholders, **{d: (v if v is True else self.option(d).parse(v))
+                                                        for d, v in chosen.items()})
         argv = self.name.split() + list(positional)
-        for dest, texts in self.body_texts(body).items():
+        for dest, texts in [*self.body_texts(body).items(), *chosen.items()]:
             o = self.option(dest)
             if o.kind == "flag":
                 argv += [o.flag] if texts else []
             else:
-                for text in texts:
+                for text in [texts] if isinstance(texts, str) else texts:
                     argv += [o.flag, text]
         return argv
 
@@ -404,7 +410,10 @@ class Command:
         properties = {}
         if rover:
             properties["rover"] = {"type": "string", "description": "a shipped rover's name or an uploaded rover's id"}
-        for key, o in self.body_fields().items():
+        for o in self.options:
+            if not o.in_body:
+                continue
+            key = o.key
             kind = JSON_TYPES.get(o.kind, "string")
             entry = {"type": kind, **({"items": {"type": "number"}} if kind == "array" else {})}
             if o.choices:

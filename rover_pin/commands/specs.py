@@ -434,7 +434,7 @@ REPORT = Command(
      option("--validate", metavar="DATA.csv", file=True,
             help="add a section comparing --validate-soil with single-wheel testbed data (the CSV of 'rover-pin "
                  "fit')"),
-     option("--validate-soil", default="paper-table1", metavar="SOIL",
+     option("--validate-soil", default="paper-table1", metavar="SOIL", file=True,
             help="the soil of the validation section (a name or TOML, e.g. from 'rover-pin fit'; default "
                  "paper-table1)")))
 

@@ -1,24 +1,29 @@
-"""The HTTP API (FastAPI; OpenAPI docs at /docs) over the CLI's contracts, a job store, and the design page at /.
+"""The HTTP API (FastAPI; OpenAPI docs at /docs) over the commands' contracts, a job store, and the design page at /.
 
 Errors are ``{"error": {"type", "message"}}``: 400 for bad input (the CLI's one-line message), 404 for an unknown
 rover, soil, job or file, 413 for a body over its limit, 422 for a body that does not fit the schema, 401 without
 the token when one is set, and 500 only for rover-pin's own bugs (logged with a traceback, never sent).
+
+The synchronous endpoints call the commands' functions (:mod:`rover_pin.commands`) with the request the body makes
+and a rover from the service's cache, and answer the bytes ``rover-pin COMMAND --json`` prints. Jobs run the
+command line in a worker process (:mod:`.jobs`).
 """
 
 import hashlib
 import logging
 from contextlib import asynccontextmanager
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from starlette.concurrency import run_in_threadpool
 
+from ..commands.messages import cli_message
 from ..errors import RoverPinError
-from .bridge import (SchemaError, _parser, body_schema, body_to_argv, run_command, run_text_command,
-                     subcommand_parser)
+from .bridge import RoverCache, SchemaError, command_spec
 from .jobs import JOB_COMMANDS, Dispatcher
 from .store import Store
 
@@ -26,12 +31,104 @@ LOG = logging.getLogger("rover_pin.service")
 MAX_URDF_BYTES = 2 * 1024 * 1024
 MAX_SOIL_BYTES = 64 * 1024
 PAGE = Path(__file__).with_name("page.html")
+NO_ROVER = ("wheel", "report", "fit", "study juno")
+"""Commands whose body needs no rover."""
+
+
+def _analyze(request, load):
+    from ..commands.analyze import analyze
+
+    return analyze(request, load)
+
+
+def _stability(request, load):
+    from ..commands.stability import stability
+
+    return stability(request, load)
+
+
+def _wheel(request, load):
+    from ..commands.wheel import wheel
+
+    return wheel(request)
+
+
+SYNCHRONOUS = {"analyze": _analyze, "wheel": _wheel, "stability": _stability}
+"""The synchronous endpoints: command -> function(request, load) returning its JSON contract."""
 
 
 class ApiError(Exception):
     def __init__(self, status: int, kind: str, message: str):
         super().__init__(message)
         self.status, self.kind, self.message = status, kind, message
+
+
+def _error(status: int, kind: str, message: str):
+    return JSONResponse({"error": {"type": kind, "message": message}}, status_code=status)
+
+
+@dataclass
+class Inputs:
+    """Turns bodies into requests: rovers and soils resolved from the store or the library, never a server path."""
+
+    store: Store
+    rovers: RoverCache
+
+    def rover_path(self, value) -> str:
+        from ..shipped import SHIPPED_ROVERS, shipped_urdf
+
+        if not isinstance(value, str):
+            raise ApiError(422, "SchemaError", "rover: give a shipped rover's name or an uploaded rover's id")
+        if value in SHIPPED_ROVERS:
+            return str(shipped_urdf(value))
+        record = self.store.rover(value)
+        if record is None:
+            raise ApiError(404, "NotFound", f"unknown rover {value!r}; GET /rovers lists them")
+        return record["path"]
+
+    def soil_value(self, value) -> str:
+        from ..terramechanics import LIBRARY
+
+        if value in LIBRARY:
+            return value
+        record = self.store.soil(value) if isinstance(value, str) else None
+        if record is None:
+            raise ApiError(404, "NotFound", f"unknown soil {value!r}; GET /soils lists them")
+        return record["path"]
+
+    def resolve(self, command: str, body: dict) -> tuple[dict, list[str]]:
+        """(the body with its soils resolved, the positional arguments: the rover's path)."""
+        body = dict(body)
+        positional = []
+        if "rover" in body:
+            positional.append(self.rover_path(body.pop("rover")))
+        elif command.split()[0] not in NO_ROVER and command not in NO_ROVER:
+            raise ApiError(422, "SchemaError", "rover: required (a shipped rover's name or an uploaded rover's id)")
+        if "soil" in body:
+            body["soil"] = self.soil_value(body["soil"])
+        if "soils" in body:  # study alpha's further soils: each from the library or the store, never a server path
+            names = body["soils"].split(",") if isinstance(body["soils"], str) else body["soils"]
+            if not isinstance(names, list):
+                raise ApiError(422, "SchemaError", "soils: a list of soil names or ids")
+            body["soils"] = ",".join(self.soil_value(name) for name in names)
+        return body, positional
+
+    def request(self, command: str, body: dict):
+        """The typed request of ``command`` for a body (SchemaError when it does not fit)."""
+        body, positional = self.resolve(command, body)
+        spec = command_spec(command)
+        given = {"urdf": positional[0]} if positional else {}
+        return spec.request_from_body(body, **given)
+
+
+async def json_body(request: Request) -> dict:
+    try:
+        body = await request.json()
+    except ValueError as e:
+        raise ApiError(422, "SchemaError", f"the body is not JSON ({e})") from e
+    if not isinstance(body, dict):
+        raise ApiError(422, "SchemaError", "the body must be a JSON object")
+    return body
 
 
 def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
@@ -52,87 +149,47 @@ def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
 
     app = FastAPI(title="rover-pin", description="Observative and predictive analysis of wheeled rovers on soft soil: "
                   "the CLI's JSON contracts over HTTP.", lifespan=lifespan)
-    app.state.store, app.state.dispatcher = store, dispatcher
+    inputs = Inputs(store, RoverCache())
+    app.state.store, app.state.dispatcher, app.state.inputs = store, dispatcher, inputs
+    _add_error_handlers(app, token)
+    _add_library_routes(app, store)
+    _add_command_routes(app, inputs)
+    _add_job_routes(app, inputs, dispatcher)
+    return app
 
-    def error(status: int, kind: str, message: str):
-        return JSONResponse({"error": {"type": kind, "message": message}}, status_code=status)
 
+def _add_error_handlers(app: FastAPI, token) -> None:
     @app.middleware("http")
     async def authorise(request: Request, call_next):
         if token and request.headers.get("authorization") != f"Bearer {token}":
-            return error(401, "Unauthorized", "this server needs the header 'Authorization: Bearer TOKEN'")
+            return _error(401, "Unauthorized", "this server needs the header 'Authorization: Bearer TOKEN'")
         return await call_next(request)
 
     @app.exception_handler(ApiError)
     async def api_error(request, exc: ApiError):
-        return error(exc.status, exc.kind, exc.message)
+        return _error(exc.status, exc.kind, exc.message)
 
     @app.exception_handler(SchemaError)
     async def schema_error(request, exc: SchemaError):
-        return error(422, "SchemaError", str(exc))
+        return _error(422, "SchemaError", str(exc))
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(request, exc):
         first = exc.errors()[0] if exc.errors() else {}
-        return error(422, "SchemaError", f"{'.'.join(str(p) for p in first.get('loc', []))}: {first.get('msg', '')}")
+        return _error(422, "SchemaError", f"{'.'.join(str(p) for p in first.get('loc', []))}: {first.get('msg', '')}")
 
     @app.exception_handler(RoverPinError)
     async def input_error(request, exc: RoverPinError):
-        from ..cli._common import cli_message
-
-        return error(400, type(exc).__name__, cli_message(exc))
+        return _error(400, type(exc).__name__, cli_message(exc))
 
     @app.exception_handler(Exception)
     async def bug(request, exc: Exception):
         LOG.exception("rover-pin bug while serving %s %s", request.method, request.url.path)
-        return error(500, "InternalError", "rover-pin failed on this request; the server log has the details")
+        return _error(500, "InternalError", "rover-pin failed on this request; the server log has the details")
 
-    def rover_path(value) -> str:
-        from ..shipped import SHIPPED_ROVERS, shipped_urdf
 
-        if not isinstance(value, str):
-            raise ApiError(422, "SchemaError", "rover: give a shipped rover's name or an uploaded rover's id")
-        if value in SHIPPED_ROVERS:
-            return str(shipped_urdf(value))
-        record = store.rover(value)
-        if record is None:
-            raise ApiError(404, "NotFound", f"unknown rover {value!r}; GET /rovers lists them")
-        return record["path"]
-
-    def soil_value(value) -> str:
-        from ..terramechanics import LIBRARY
-
-        if value in LIBRARY:
-            return value
-        record = store.soil(value) if isinstance(value, str) else None
-        if record is None:
-            raise ApiError(404, "NotFound", f"unknown soil {value!r}; GET /soils lists them")
-        return record["path"]
-
-    def argv_for(command: str, body: dict) -> list[str]:
-        body = dict(body)
-        positional = []
-        if "rover" in body:
-            positional.append(rover_path(body.pop("rover")))
-        elif command.split()[0] not in ("wheel", "report", "fit") and command != "study juno":
-            raise ApiError(422, "SchemaError", "rover: required (a shipped rover's name or an uploaded rover's id)")
-        if "soil" in body:
-            body["soil"] = soil_value(body["soil"])
-        if "soils" in body:  # study alpha's further soils: each from the library or the store, never a server path
-            names = body["soils"].split(",") if isinstance(body["soils"], str) else body["soils"]
-            if not isinstance(names, list):
-                raise ApiError(422, "SchemaError", "soils: a list of soil names or ids")
-            body["soils"] = ",".join(soil_value(name) for name in names)
-        return body_to_argv(command, body, positional)
-
-    async def json_body(request: Request) -> dict:
-        try:
-            body = await request.json()
-        except ValueError as e:
-            raise ApiError(422, "SchemaError", f"the body is not JSON ({e})") from e
-        if not isinstance(body, dict):
-            raise ApiError(422, "SchemaError", "the body must be a JSON object")
-        return body
+def _add_library_routes(app: FastAPI, store: Store) -> None:
+    """The design page, the rovers and the soils."""
 
     @app.get("/", response_class=HTMLResponse)
     def page():
@@ -174,58 +231,90 @@ def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
 
     @app.post("/soils")
     async def add_soil(request: Request):
-        import json
-
-        from ..terramechanics.soil import _toml_loads, soil_from_mapping, soil_to_toml
-
         data = await request.body()
         if len(data) > MAX_SOIL_BYTES:
             raise ApiError(413, "TooLarge", f"the soil is {len(data)} bytes; the limit is {MAX_SOIL_BYTES}")
-        try:
-            text = data.decode("utf-8")
-            mapping = json.loads(text) if "json" in request.headers.get("content-type", "") else _toml_loads(text)
-        except ValueError as e:
-            raise ApiError(400, "SoilError", f"the soil is neither valid JSON nor TOML ({e})") from e
-        table = mapping.get("soil", mapping) if isinstance(mapping, dict) else None
-        if not isinstance(table, dict):
-            raise ApiError(400, "SoilError", "expected a [soil] table or an object of soil fields")
-        soil = soil_from_mapping(table, name=table.get("name", "uploaded"), source="uploaded soil")
+        soil = _parse_soil(data, request.headers.get("content-type", ""))
+        from ..terramechanics.soil import soil_to_toml
+
         record = store.add_soil(soil.name, soil_to_toml(soil))
         return {"id": record["id"], "name": record["name"], "soil": soil.to_dict()}
 
+
+def _parse_soil(data: bytes, content_type: str):
+    import json
+
+    from ..terramechanics.soil import _toml_loads, soil_from_mapping
+
+    try:
+        text = data.decode("utf-8")
+        mapping = json.loads(text) if "json" in content_type else _toml_loads(text)
+    except ValueError as e:
+        raise ApiError(400, "SoilError", f"the soil is neither valid JSON nor TOML ({e})") from e
+    table = mapping.get("soil", mapping) if isinstance(mapping, dict) else None
+    if not isinstance(table, dict):
+        raise ApiError(400, "SoilError", "expected a [soil] table or an object of soil fields")
+    return soil_from_mapping(table, name=table.get("name", "uploaded"), source="uploaded soil")
+
+
+def _add_command_routes(app: FastAPI, inputs: Inputs) -> None:
+    """The synchronous commands: analyze, wheel and stability (their --json contracts), and the scenes of view."""
+    from ..io import dumps
+
     def mirror(command: str):
         async def handler(request: Request):
-            argv = argv_for(command, await json_body(request))
-            return await run_in_threadpool(run_command, argv)  # off the event loop: requests run side by side
+            typed = inputs.request(command, await json_body(request))
+            payload = await run_in_threadpool(SYNCHRONOUS[command], typed, inputs.rovers.load)  # requests side by side
+            return Response(dumps(payload) + "\n", media_type="application/json")
 
         handler.__name__ = f"post_{command}"
-        schema = body_schema(command, rover=command != "wheel")
+        schema = command_spec(command).body_schema(rover=command != "wheel")
         app.post(f"/{command}", summary=f"the '{command} --json' contract, synchronously", openapi_extra={
             "requestBody": {"required": True, "content": {"application/json": {"schema": schema}}}})(handler)
 
-    for command in ("analyze", "wheel", "stability"):
+    for command in SYNCHRONOUS:
         mirror(command)
 
-    @app.post("/view", response_class=HTMLResponse, summary="the Meshcat scene of 'view --html' (a page)")
+    view_schema = {"requestBody": {"required": True, "content": {"application/json": {
+        "schema": command_spec("view").body_schema()}}}}
+
+    @app.post("/view", response_class=HTMLResponse, summary="the Meshcat scene of 'view --html' (a page)",
+              openapi_extra=view_schema)
     async def view(request: Request):
-        import tempfile
+        from ..commands.view import html_page
 
-        argv = argv_for("view", await json_body(request))
-        with tempfile.TemporaryDirectory() as folder:
-            page = Path(folder) / "view.html"
-            await run_in_threadpool(run_text_command, [*argv, "--html", str(page)])  # a second or two, off the loop
-            return page.read_text(encoding="utf-8")
+        typed = inputs.request("view", await json_body(request))
+        return HTMLResponse(await run_in_threadpool(html_page, typed, inputs.rovers.load))  # a second or two
 
-    @app.post("/scene", summary="the scene of 'view' as Meshcat commands (view --commands), for a page showing it")
+    @app.post("/scene", summary="the scene of 'view' as Meshcat commands (view --commands), for a page showing it",
+              openapi_extra=view_schema)
     async def scene(request: Request):
         import json
-        import tempfile
 
-        argv = argv_for("view", await json_body(request))
-        with tempfile.TemporaryDirectory() as folder:
-            target = Path(folder) / "scene.json"
-            await run_in_threadpool(run_text_command, [*argv, "--commands", str(target)])
-            return json.loads(target.read_text(encoding="utf-8"))
+        from ..commands.view import scene_commands
+
+        typed = inputs.request("view", await json_body(request))
+        payload = await run_in_threadpool(scene_commands, typed, inputs.rovers.load)
+        return Response(json.dumps(payload), media_type="application/json")
+
+
+def job_argv(inputs: Inputs, command: str, body: dict) -> list[str]:
+    """The command line a job runs for a body, with the outputs the service chooses (checked before it queues)."""
+    spec = command_spec(command)
+    body, positional = inputs.resolve(command, body)
+    chosen = {"simulate": {"out": "run.npz", "csv": True}, "report": {"out": "report"},
+              "fit": {"out": "soil.toml", "plot": "fit.png"}}.get(command, {"out": "study"})
+    if command == "fit":
+        positional = ["data.csv"]
+    if command.startswith("study") and command != "study juno":  # one cache of finished points for all jobs
+        chosen["cache"] = str(inputs.store.folder / "study-cache")
+    if any(o.dest == "json" for o in spec.options):
+        chosen["json"] = True
+    return spec.argv_from_body(body, positional, chosen)
+
+
+def _add_job_routes(app: FastAPI, inputs: Inputs, dispatcher: Dispatcher) -> None:
+    store = inputs.store
 
     @app.post("/jobs")
     async def add_job(request: Request):
@@ -246,16 +335,7 @@ def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
                 raise ApiError(422, "SchemaError", "data_csv: the measurement CSV's text (the header "
                                "radius_m,width_m,load_N,slip,drawbar_pull_N,sinkage_m,torque_Nm)")
             files["data.csv"] = data
-        argv = argv_for(command, body)
-        if command == "fit":
-            argv = ["fit", "data.csv", *argv[1:], "--out", "soil.toml", "--plot", "fit.png"]
-        argv += {"simulate": ["--out", "run.npz", "--csv"], "report": ["--out", "report"]}.get(
-            command, ["--out", "study"] if command.startswith("study") else [])
-        if command.startswith("study") and command != "study juno":  # one cache of finished points for all jobs
-            argv += ["--cache", str(store.folder / "study-cache")]
-        if any("--json" in a.option_strings for a in subcommand_parser(command)._actions):
-            argv.append("--json")
-        _parser().parse_args(argv)  # a body the CLI would refuse is refused now, not in the worker
+        argv = job_argv(inputs, command, body)  # a body the CLI would refuse is refused now, not in the worker
         return {"id": store.add_job(command, {"argv": argv, "request": body}, files)}
 
     @app.get("/jobs/{job_id}")
@@ -299,8 +379,6 @@ def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
                 or name.endswith(".part") or not (folder / name).is_file()):
             raise ApiError(404, "NotFound", f"job {job_id} has no file {name!r}")
         return FileResponse(folder / name)
-
-    return app
 
 
 @lru_cache(maxsize=1)
