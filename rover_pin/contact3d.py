@@ -151,6 +151,7 @@ def rim_contacts(surface: Surface, centers_in_world_m, axes_in_world, radii_m, n
     for i in range(count):
         surface.check_inside(centers[i, 0], centers[i, 1], f"wheel {names[i]}" if names else f"wheel {i}")
         points[i], u[i], normal = contact_point(surface, centers[i], axes[i], radii[i])
+        surface.check_solid(points[i][0], points[i][1], f"wheel {names[i]}" if names else f"wheel {i}")
         frames[i] = contact_frame(normal, axes[i])
         gaps[i] = surface.signed_distance_m(points[i])
     return RimContacts(points, u, frames, gaps)
@@ -258,7 +259,9 @@ class _RestPose:
         for wheel, axis in zip(self.rover.wheels, _axes_left(self.rover, self.data)):
             center = self.data.oMi[wheel.joint_id].translation
             self.surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
-            out.append(self.surface.signed_distance_m(contact_point(self.surface, center, axis, wheel.radius_m)[0]))
+            point = contact_point(self.surface, center, axis, wheel.radius_m)[0]
+            self.surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+            out.append(self.surface.signed_distance_m(point))
         return np.array(out)
 
 

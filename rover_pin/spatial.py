@@ -30,6 +30,7 @@ from .kkt import KKT, assemble
 from .limits import check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
 from .observative import CONSISTENCY_TOLERANCE, check_values, coupling_rows, split_weights
+from .poses import RigidPoses, rigid, vectorised
 from .terrain3d import Plane, Surface
 
 NORMAL_TOLERANCE = 1e-9
@@ -126,6 +127,37 @@ class SpatialResult:
                 "warnings": [{"code": c, "message": m} for c, m in self.warnings]}
 
 
+def rest_pose(rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: float):
+    """(q, touching per wheel) of a rigid rover at rest (:class:`rover_pin.poses.RigidPoses`, the pose the maps
+    use too), with the chassis and its wheels checked to be on the surface where it is known.
+
+    Raises:
+        TerrainError: The chassis or a wheel is off the terrain, or on a heightmap's holes.
+        TerrainContactError: No three wheels carry the rover with the others above the ground.
+    """
+    poses = RigidPoses(rover, surface)
+    surface.check_inside(x_m, y_m, "the chassis")
+    level = poses.wheels_in_world(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]), poses.start([x_m], [y_m]))
+    for wheel, center in zip(rover.wheels, level[0][0]):
+        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+    found = poses.rest([x_m], [y_m], [yaw_rad])
+    if not found.stands[0]:
+        level = poses.gaps(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]), poses.start([x_m], [y_m]))[0][0]
+        why = ("the rover rolls over here: its centre of mass is over no triangle of three wheels on the ground (too "
+               "steep across or along); move the rover" if found.tips[0] else
+               "no pose puts three wheels on the ground with the others above it (a terrain the rover cannot stand "
+               "on here); move the rover or check the URDF")
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, level)}, why)
+    q = poses.configurations([x_m], [y_m], [yaw_rad], found)[0]
+    centers, axes = poses.wheels_in_world(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]),
+                                          np.array([[found.z_m[0], found.roll_rad[0], found.pitch_rad[0]]]))
+    points = poses.contact_points(centers, axes)[0][0]
+    for wheel, center, point in zip(rover.wheels, centers[0], points):
+        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+    return q, found.stance[0].copy()
+
+
 class SpatialProblem:
     """A 3-D observative problem at one state: settle once, then solve for accelerations, torques or splits.
 
@@ -156,7 +188,9 @@ class SpatialProblem:
         self._inputs = f"x_m = {x_m:g}, y_m = {y_m:g}, yaw_deg = {yaw_deg:g}, speed_m_s = {speed_m_s:g}"
         self.stiffness = self._stiffness(stiffness)
         touching = None
-        if q is None:
+        if q is None and rigid(rover) and vectorised(self.terrain):
+            q, touching = rest_pose(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
+        elif q is None:
             try:
                 q = settle3d(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
             except TerrainContactError:  # not every wheel can touch: the stance the rover really takes

@@ -15,7 +15,8 @@ points of the stance: a lifted wheel supports nothing), both projected along the
 zero when the rover tips. ``stability_margin_in_ground_plane_m`` is the same distance projected along the ground's
 normal (the mean contact normal) instead, in the plane of the ground: the rover's own geometry, whatever the slope.
 On a cross-slope s with the COM at height h above the ground and b across from the downhill edge, the first is
-b cos s - h sin s, the second b. The edge is named by its two wheels.
+b cos s - h sin s, the second b. The edge is named by its two wheels, in the order of a walk round the polygon that is
+counter-clockwise seen from below the ground.
 """
 
 from __future__ import annotations
@@ -56,6 +57,8 @@ def _edge_distance(points, com, direction):
     indices), both projected along ``direction`` onto the plane normal to it; None if the points are collinear."""
     direction = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
     basis = np.linalg.svd(np.eye(3) - np.outer(direction, direction))[0][:, :2]  # the plane normal to direction
+    if np.linalg.det(np.column_stack([basis, direction])) < 0:  # (b1, b2, direction) right-handed: one orientation
+        basis[:, 1] *= -1.0  # (the SVD's signs are arbitrary: a round-off could reverse an edge's name)
     flat_points, flat_com = points @ basis, com @ basis
     hull = _convex_hull(flat_points)
     if len(hull) < 3:

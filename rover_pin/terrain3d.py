@@ -64,6 +64,9 @@ class Surface:
                                f"x in [{x0:.3f}, {x1:.3f}] m and y in [{y0:.3f}, {y1:.3f}] m; move the rover or "
                                "extend the map")
 
+    def check_solid(self, x: float, y: float, what: str) -> None:
+        """Refuse a point whose height the surface does not know (a heightmap's holes); nothing elsewhere."""
+
     def signed_distance_m(self, point) -> float:
         """Height of a point above the surface along the normal [m] (exact for a plane, first order otherwise)."""
         x, y, z = (float(c) for c in point)
@@ -98,6 +101,19 @@ class Plane(Surface):
     def signed_distance_m(self, point) -> float:
         return float(np.asarray(point, dtype=float) @ self.normal(0.0, 0.0))
 
+    def heights(self, x, y) -> np.ndarray:
+        """h at arrays of points [m] (vectorised :meth:`height`)."""
+        return self._tan * np.asarray(x, dtype=float) + 0.0 * np.asarray(y, dtype=float)
+
+    def gradients(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """(h_x, h_y) at arrays of points [-] (vectorised :meth:`gradient`)."""
+        shape = np.broadcast_shapes(np.shape(x), np.shape(y))
+        return np.full(shape, self._tan), np.zeros(shape)
+
+    def signed_distances_m(self, points) -> np.ndarray:
+        """Vectorised :meth:`signed_distance_m` over points (..., 3) [m]."""
+        return np.asarray(points, dtype=float) @ self.normal(0.0, 0.0)
+
 
 class Extruded(Surface):
     """A planar terrain (:mod:`rover_pin.terrain`) z = h(x), extruded along world y."""
@@ -125,12 +141,19 @@ class Extruded(Surface):
 class Heightmap(Surface):
     """A regular grid of heights, interpolated by a bicubic spline.
 
+    Cells without a height (NaN, a DEM's no-data) are **holes**: the spline runs through the nearest measured height
+    there, and a rover whose wheels touch the ground within two cells of a hole (the spline's reach) is refused
+    (:meth:`check_solid`), never placed on invented ground.
+
     Args:
         x_m: (nx,) strictly increasing [m], nx >= 4.
         y_m: (ny,) strictly increasing [m], ny >= 4.
-        z_m: (ny, nx) heights [m], finite.
+        z_m: (ny, nx) heights [m], NaN where unknown.
         source: Where the grid came from (for messages).
     """
+
+    HOLE_REACH_CELLS = 2
+    """How many cells around a hole the bicubic spline's values depend on it."""
 
     def __init__(self, x_m, y_m, z_m, source: str = "heightmap"):
         from scipy.interpolate import RectBivariateSpline
@@ -145,12 +168,51 @@ class Heightmap(Surface):
             raise TerrainError(source, "x_m and y_m must be strictly increasing")
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
             raise TerrainError(source, "x_m and y_m must be finite")
-        if not np.all(np.isfinite(z)):
-            bad = np.argwhere(~np.isfinite(z))[0]
-            raise TerrainError(source, f"the map has holes (NaN or infinite heights), first at x = {x[bad[1]]:.3f} "
-                               f"m, y = {y[bad[0]]:.3f} m; fill them")
+        holes = ~np.isfinite(z)
+        if holes.all():
+            raise TerrainError(source, "the map has no heights (every cell is NaN or no-data)")
+        self.x_m, self.y_m, self.holes = x, y, holes
+        if holes.any():
+            from scipy import ndimage
+
+            nearest = ndimage.distance_transform_edt(holes, return_distances=False, return_indices=True)
+            z = z[tuple(nearest)]
+            reach = 2 * self.HOLE_REACH_CELLS + 1
+            self._near_hole = ndimage.binary_dilation(holes, structure=np.ones((reach, reach), bool))
+        else:
+            self._near_hole = None
         self._spline = RectBivariateSpline(x, y, z.T, kx=3, ky=3)
         self._bounds = ((float(x[0]), float(x[-1])), (float(y[0]), float(y[-1])))
+
+    def near_holes(self, x, y) -> np.ndarray:
+        """Whether the points' heights depend on a hole (bool, the shape of x and y)."""
+        shape = np.broadcast_shapes(np.shape(x), np.shape(y))
+        if self._near_hole is None:
+            return np.zeros(shape, bool)
+        i = np.clip(np.searchsorted(self.x_m, np.asarray(x, dtype=float)), 0, self.x_m.size - 1)
+        j = np.clip(np.searchsorted(self.y_m, np.asarray(y, dtype=float)), 0, self.y_m.size - 1)
+        return self._near_hole[j, i] | self._near_hole[np.maximum(j - 1, 0), np.maximum(i - 1, 0)]
+
+    def check_solid(self, x: float, y: float, what: str) -> None:
+        """Refuse a point whose height the map's holes decide (TerrainError)."""
+        if bool(self.near_holes(x, y)):
+            raise TerrainError(self.source, f"{what} at (x, y) = ({x:.3f}, {y:.3f}) m needs the map's holes (NaN "
+                               "heights within two cells); move the rover or fill them")
+
+    def heights(self, x, y) -> np.ndarray:
+        """h at arrays of points [m] (vectorised :meth:`height`)."""
+        return self._spline.ev(x, y)
+
+    def gradients(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        """(h_x, h_y) at arrays of points [-] (vectorised :meth:`gradient`)."""
+        return self._spline.ev(x, y, dx=1, dy=0), self._spline.ev(x, y, dx=0, dy=1)
+
+    def signed_distances_m(self, points) -> np.ndarray:
+        """Vectorised :meth:`signed_distance_m` over points (..., 3) [m]."""
+        points = np.asarray(points, dtype=float)
+        x, y = points[..., 0], points[..., 1]
+        hx, hy = self.gradients(x, y)
+        return (points[..., 2] - self.heights(x, y)) / np.sqrt(1.0 + hx * hx + hy * hy)
 
     @property
     def name(self):

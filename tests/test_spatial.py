@@ -310,14 +310,29 @@ def test_3d_bad_input(tmp_path, args, fragment):
     assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
-def test_a_twisted_terrain_that_a_rigid_rover_cannot_stand_on(tmp_path):
+def test_a_rigid_four_wheeler_rests_on_three_wheels_of_a_saddle(tmp_path):
+    """On z = 0.4 x y no plane meets all four wheels: the rover rests on three, tilted so that its COM is over their
+    triangle, and the fourth hangs above the ground. Checked by statics: the ground's forces add up to M g (world
+    z) with no horizontal part, every normal load is >= 0, and the lifted wheel carries nothing."""
     x, y = np.linspace(-3, 3, 31), np.linspace(-3, 3, 31)
     np.savez(tmp_path / "twist.npz", x_m=x, y_m=y, z_m=0.4 * np.outer(y, x))
     rover = four_wheeler()
+    result = SpatialProblem(rover, Heightmap.from_file(tmp_path / "twist.npz")).solve()
+    lifted = [w for w in result.wheels if not w.in_contact]
+    assert len(lifted) == 1 and lifted[0].gap_m > 0.01 and lifted[0].normal_N == 0.0
+    assert min(w.normal_N for w in result.wheels) >= 0.0
+    total = np.array([w.force_in_world_N for w in result.wheels]).sum(axis=0)
+    assert total == pytest.approx([0.0, 0.0, rover.total_mass_kg * 9.81], abs=1e-6)
+
+
+def test_a_rigid_rover_that_would_roll_over_is_refused(tmp_path):
+    """Across a 76 deg slope (z = 4 y) the COM is beyond the downhill wheels: no three wheels can hold it."""
     from rover_pin.errors import TerrainContactError
 
-    with pytest.raises(TerrainContactError, match="cannot all"):
-        SpatialProblem(rover, Heightmap.from_file(tmp_path / "twist.npz"))
+    x, y = np.linspace(-3, 3, 31), np.linspace(-3, 3, 31)
+    np.savez(tmp_path / "steep.npz", x_m=x, y_m=y, z_m=4.0 * np.outer(y, np.ones_like(x)))
+    with pytest.raises(TerrainContactError, match="rolls over"):
+        SpatialProblem(four_wheeler(), Heightmap.from_file(tmp_path / "steep.npz"))
 
 
 # --- steady turning ------------------------------------------------------------------------------------------------

@@ -248,8 +248,9 @@ def test_a_rocker_bogie_without_differential_is_explained(tmp_path):
 
 
 def test_library_messages_name_no_cli_flags():
-    """No string in the library (outside cli/, service/ which builds CLI argument lists, and the flags of the
-    programs it runs: Chromium, git) names a --flag; docstrings may."""
+    """No string in the library (outside the two faces, cli/ and service/ which builds job command lines, the
+    commands/ layer below them, which defines the options both faces show and speaks in their names, and the flags
+    of the programs it runs: Chromium, git) names a --flag; docstrings may."""
     import re
 
     import rover_pin
@@ -258,7 +259,7 @@ def test_library_messages_name_no_cli_flags():
     offenders = []
     for path in package.rglob("*.py"):
         relative = path.relative_to(package).as_posix()
-        if relative.startswith(("cli/", "service/")) or relative in ("viz/browser.py", "provenance.py"):
+        if relative.startswith(("cli/", "service/", "commands/")) or relative in ("viz/browser.py", "provenance.py"):
             continue
         tree = ast.parse(path.read_text())
         docstrings = {id(node.value) for node in ast.walk(tree) if isinstance(node, ast.Expr)}

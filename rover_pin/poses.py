@@ -1,0 +1,246 @@
+"""Rest poses of a rigid rover (no passive joint) at many places at once, vectorised over the poses.
+
+A rigid rover's wheel centres, wheel axes and centre of mass are fixed in its chassis frame (the wheels' spin moves
+none of them), so a pose is the chassis origin's (x, y) and yaw, given, and its height z, roll and pitch, sought
+(the rotation is R = Rz(yaw) Ry(pitch) Rx(roll), :func:`rover_pin.contact3d.root_configuration`'s). Each wheel's
+gap is the height of its rim's lowest point above the surface, as :mod:`rover_pin.contact3d` defines it.
+
+**The rest pose** minimises the potential energy M g z_COM subject to every gap >= 0. Its minimum is a vertex of
+the feasible set: three wheels on the ground (or every wheel, where the ground lets them all touch). So the pose is
+found exactly, without an optimiser: Newton puts each triple of wheels on the ground, the triples whose other wheels
+stay above it and whose triangle the COM is over (seen along gravity) are the candidates, and the one with the lowest
+COM is the rest pose; where the ground lets every wheel
+touch (all gaps within the touch tolerance, :func:`rover_pin.contact.touch_tolerances_m`, after Gauss-Newton on all
+of them), the stance is every wheel. No candidate: the rover cannot stand there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+def rigid(rover) -> bool:
+    """Whether :class:`RigidPoses` applies: a 3-D rover of three wheels or more without passive joints."""
+    return bool(rover.spatial) and not rover.passive_joints and len(rover.wheels) >= 3
+
+
+def vectorised(surface) -> bool:
+    """Whether the surface evaluates arrays of points (heights, gradients, signed distances)."""
+    return all(hasattr(surface, name) for name in ("heights", "gradients", "signed_distances_m"))
+
+
+@dataclass(frozen=True)
+class Poses:
+    """Rest poses (arrays over N poses).
+
+    Attributes:
+        z_m, roll_rad, pitch_rad: (N,) the chassis origin's height and its roll and pitch.
+        stance: (N, n_wheels) the wheels on the ground.
+        gaps_m: (N, n_wheels) each wheel's gap [m] (within the touch tolerance for the stance).
+        stands: (N,) a rest pose was found (False: no three wheels can carry the rover there with the others above
+            the ground; the other fields are then NaN).
+        tips: (N,) no rest pose, though three wheels can touch with the others above the ground: the COM is beyond
+            every such triangle, so the rover rolls over.
+    """
+
+    z_m: np.ndarray
+    roll_rad: np.ndarray
+    pitch_rad: np.ndarray
+    stance: np.ndarray
+    gaps_m: np.ndarray
+    stands: np.ndarray
+    tips: np.ndarray
+
+
+class RigidPoses:
+    """The wheels and the COM of a rigid rover in its chassis frame, and its gaps and rest poses on a surface."""
+
+    def __init__(self, rover, surface):
+        import pinocchio as pin
+
+        from .contact import touch_tolerances_m
+        from .contact3d import _axes_left, root_configuration
+
+        if not rigid(rover):
+            raise ValueError("RigidPoses needs a 3-D rover of three wheels or more without passive joints")
+        data = rover.new_data()
+        q = root_configuration(rover, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        pin.forwardKinematics(rover.model, data, q)
+        self.rover, self.surface = rover, surface
+        self.centers_in_chassis_m = np.array([data.oMi[w.joint_id].translation for w in rover.wheels])
+        self.axes_in_chassis = np.array(_axes_left(rover, data))
+        self.radii_m = np.array([w.radius_m for w in rover.wheels])
+        self.com_in_chassis_m = np.array(pin.centerOfMass(rover.model, data, q))
+        self.tolerance_m = touch_tolerances_m(rover)
+
+    @staticmethod
+    def rotations(roll, pitch, yaw) -> np.ndarray:
+        """(N, 3, 3) R = Rz(yaw) Ry(pitch) Rx(roll)."""
+        cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+        out = np.empty(np.shape(roll) + (3, 3))
+        out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+        out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+        out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = -sp, cp * sr, cp * cr
+        return out
+
+    def wheels_in_world(self, x, y, yaw, u):
+        """(centres (N, nw, 3) [m], axes (N, nw, 3)) with u = (z, roll, pitch) (N, 3)."""
+        rotation = self.rotations(u[:, 1], u[:, 2], yaw)
+        origin = np.stack([x, y, u[:, 0]], axis=-1)
+        centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, self.centers_in_chassis_m)
+        axes = np.einsum("nij,wj->nwi", rotation, self.axes_in_chassis)
+        return centers, axes
+
+    def _normals(self, x, y):
+        hx, hy = self.surface.gradients(x, y)
+        m = np.stack([-hx, -hy, np.ones_like(hx)], axis=-1)
+        return m / np.linalg.norm(m, axis=-1, keepdims=True)
+
+    def contact_points(self, centers, axes, normals=None, iterations: int = 30, radii=None):
+        """(points (..., 3) [m], normals (..., 3)): each rim's point closest to the surface and the normal there:
+        :func:`rover_pin.contact3d.contact_point` over arrays (the normal at the rim point, iterated to a fixed
+        point), from ``normals`` when given (a nearby pose's) instead of the normals below the centres."""
+        radii = self.radii_m if radii is None else radii
+
+        def point(n):
+            w = n - np.sum(n * axes, axis=-1, keepdims=True) * axes
+            return centers - radii[..., :, None] * w / np.linalg.norm(w, axis=-1, keepdims=True)
+
+        n = self._normals(centers[..., 0], centers[..., 1]) if normals is None else normals
+        for _ in range(iterations):
+            p = point(n)
+            new = self._normals(p[..., 0], p[..., 1])
+            done = np.max(np.abs(new - n)) < 1e-15
+            n = new
+            if done:
+                break
+        return point(n), n
+
+    def gaps(self, x, y, yaw, u, normals=None):
+        """(gaps (N, nw) [m], contact points (N, nw, 3), normals (N, nw, 3)) at u = (z, roll, pitch) (N, 3)."""
+        centers, axes = self.wheels_in_world(x, y, yaw, u)
+        points, normals = self.contact_points(centers, axes, normals)
+        return self.surface.signed_distances_m(points), points, normals
+
+    def start(self, x, y) -> np.ndarray:
+        """(N, 3): level, at the height where the lowest wheel's rim meets the ground under the origin."""
+        lowest = float(np.max(self.radii_m - self.centers_in_chassis_m[:, 2]))
+        return np.stack([self.surface.heights(x, y) + lowest, np.zeros_like(x), np.zeros_like(x)], axis=-1)
+
+    def _jacobian(self, x, y, yaw, u, points, normals) -> np.ndarray:
+        """(N, k, 3) d gaps / d u at the contact points (k wheels) with their normals: the rim point moves with the
+        chassis (it is the rim's lowest point, so its sliding along the rim changes the gap only at second order),
+        and at the ground a gap changes by n · dP: dP/dz = e_z; dP/d roll = x_chassis × (P - o); dP/d pitch =
+        (Rz(yaw) e_y) × (P - o), R = Rz Ry Rx."""
+        origin = np.stack([x, y, u[:, 0]], axis=-1)[:, None, :]
+        lever = points - origin
+        roll_axis = self.rotations(u[:, 1], u[:, 2], yaw)[:, :, 0][:, None, :]
+        pitch_axis = np.stack([-np.sin(yaw), np.cos(yaw), np.zeros_like(yaw)], axis=-1)[:, None, :]
+        return np.stack([normals[..., 2], np.sum(normals * np.cross(roll_axis, lever), axis=-1),
+                         np.sum(normals * np.cross(pitch_axis, lever), axis=-1)], axis=-1)
+
+    def put_on_ground(self, x, y, yaw, wheels, u=None, iterations: int = 60):
+        """(u (N, 3), gaps (N, nw)): Newton on the gaps of ``wheels`` (minimum-norm least-squares steps with the
+        Jacobian of :meth:`_jacobian`, halved until the residual falls), from :meth:`start`."""
+        u = self.start(x, y) if u is None else np.array(u, dtype=float)
+        gaps, points, normals = self.gaps(x, y, yaw, u)
+        active = np.ones(len(x), bool)
+        for _ in range(iterations):
+            residual = gaps[:, wheels]
+            active &= np.max(np.abs(residual), axis=1) >= 1e-13
+            if not active.any():
+                break
+            idx = np.flatnonzero(active)
+            jac = self._jacobian(x[idx], y[idx], yaw[idx], u[idx], points[idx][:, wheels], normals[idx][:, wheels])
+            step = -np.einsum("nij,nj->ni", np.linalg.pinv(jac), residual[idx])
+            norm = np.linalg.norm(residual[idx], axis=1)
+            improved = np.zeros(idx.size, bool)
+            for _halving in range(30):
+                pending = np.flatnonzero(~improved)
+                trial_u = u[idx[pending]] + step[pending]
+                trial = self.gaps(x[idx[pending]], y[idx[pending]], yaw[idx[pending]], trial_u,
+                                  normals[idx[pending]])
+                better = np.linalg.norm(trial[0][:, wheels], axis=1) < norm[pending]
+                chosen = idx[pending[better]]
+                u[chosen], gaps[chosen], points[chosen], normals[chosen] = (
+                    trial_u[better], trial[0][better], trial[1][better], trial[2][better])
+                improved[pending[better]] = True
+                if improved.all():
+                    break
+                step[pending[~better]] *= 0.5
+            active[idx[~improved]] = False  # no step lowers the residual: converged (or stuck)
+        return u, gaps
+
+    def coms_in_world(self, x, y, yaw, u) -> np.ndarray:
+        """(N, 3) the rover's COM [m]."""
+        rotation = self.rotations(u[:, 1], u[:, 2], yaw)
+        return np.stack([x, y, u[:, 0]], axis=-1) + rotation @ self.com_in_chassis_m
+
+    def _over_triangle(self, x, y, yaw, u, wheels) -> np.ndarray:
+        """(N,) whether the COM is over the triangle of the wheels' contact points, seen along gravity (world -z),
+        its edges included (at the tipping point it is on one): its barycentric coordinates all >= -1e-9."""
+        centers, axes = self.wheels_in_world(x, y, yaw, u)
+        points = self.contact_points(centers[:, wheels], axes[:, wheels], radii=self.radii_m[wheels])[0][..., :2]
+        com = self.coms_in_world(x, y, yaw, u)[:, :2]
+        a, b, c = points[:, 0], points[:, 1], points[:, 2]
+        area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            wa = ((b[:, 0] - com[:, 0]) * (c[:, 1] - com[:, 1]) - (b[:, 1] - com[:, 1]) * (c[:, 0] - com[:, 0])) / area
+            wb = ((c[:, 0] - com[:, 0]) * (a[:, 1] - com[:, 1]) - (c[:, 1] - com[:, 1]) * (a[:, 0] - com[:, 0])) / area
+        wc = 1.0 - wa - wb
+        return (np.abs(area) > 0) & (np.minimum(np.minimum(wa, wb), wc) >= -1e-9)
+
+    def rest(self, x, y, yaw) -> Poses:
+        """The rest poses at chassis origins (x, y) [m] and headings yaw [rad] (arrays of N).
+
+        Each triple of wheels is put on the ground first; where some triple's other wheels come within ten touch
+        tolerances of the ground, every wheel may touch, and Gauss-Newton on all the gaps decides (all within the
+        tolerance: the stance is every wheel)."""
+        x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
+        count, nw = x.size, len(self.radii_m)
+        tolerance, every = self.tolerance_m, np.arange(nw)
+        best_u, best_gaps = np.full((count, 3), np.nan), np.full((count, nw), np.nan)
+        best_stance = np.zeros((count, nw), bool)
+        energy, rolls = np.full(count, np.inf), np.zeros(count, bool)
+        near_all = np.zeros(count, bool) if nw > 3 else np.ones(count, bool)
+        for triple in combinations(range(nw), 3) if nw >= 3 else ():
+            wheels = np.array(triple)
+            others = np.setdiff1d(every, wheels)
+            u, gaps = self.put_on_ground(x, y, yaw, wheels)
+            on = np.all(np.abs(gaps[:, wheels]) <= tolerance[wheels], axis=1)
+            if others.size:
+                above = np.all(gaps[:, others] > tolerance[others], axis=1)
+                near_all |= on & np.all(np.abs(gaps[:, others]) <= 10 * tolerance[others], axis=1)
+            else:
+                above = np.ones(count, bool)
+            height = self.coms_in_world(x, y, yaw, u)[:, 2]
+            touching = on & above & np.isfinite(height)
+            over = touching & self._over_triangle(x, y, yaw, u, wheels)
+            rolls |= touching & ~over
+            better = over & (height < energy)
+            energy[better] = height[better]
+            best_u[better], best_gaps[better] = u[better], gaps[better]
+            best_stance[better] = False
+            best_stance[np.ix_(np.flatnonzero(better), wheels)] = True
+        if nw > 3 and near_all.any():
+            idx = np.flatnonzero(near_all)
+            u, gaps = self.put_on_ground(x[idx], y[idx], yaw[idx], every)
+            touching = np.all(np.abs(gaps) <= tolerance, axis=1)
+            over = np.zeros(idx.size, bool)  # the COM over the support polygon: over some triangle of its wheels
+            for triple in combinations(range(nw), 3):
+                over |= self._over_triangle(x[idx], y[idx], yaw[idx], u, np.array(triple))
+            rolls[idx[touching & ~over]] = True
+            touching &= over
+            chosen = idx[touching]
+            best_u[chosen], best_gaps[chosen], best_stance[chosen] = u[touching], gaps[touching], True
+        stands = np.isfinite(best_u).all(axis=1)
+        return Poses(best_u[:, 0], best_u[:, 1], best_u[:, 2], best_stance, best_gaps, stands, rolls & ~stands)
+
+    def configurations(self, x, y, yaw, poses: Poses) -> np.ndarray:
+        """(N, nq) the Pinocchio configurations of rest poses (other joints neutral)."""
+        from .contact3d import root_configuration
+
+        return np.array([root_configuration(self.rover, a, b, z, r, p, c) for a, b, c, z, r, p in
+                         zip(x, y, yaw, poses.z_m, poses.roll_rad, poses.pitch_rad)])
