@@ -15,7 +15,8 @@ points of the stance: a lifted wheel supports nothing), both projected along the
 zero when the rover tips. ``stability_margin_in_ground_plane_m`` is the same distance projected along the ground's
 normal (the mean contact normal) instead, in the plane of the ground: the rover's own geometry, whatever the slope.
 On a cross-slope s with the COM at height h above the ground and b across from the downhill edge, the first is
-b cos s - h sin s, the second b. The edge is named by its two wheels, in the order of a walk round the polygon that is
+b cos s - h sin s, the second b. ``tip_over_margin_deg`` is the smallest rotation about a support edge that brings
+the COM over it (along the same resultant), atan(b / h) - s there: how much steeper the rover may stand. The edge is named by its two wheels, in the order of a walk round the polygon that is
 counter-clockwise seen from below the ground.
 """
 
@@ -40,11 +41,15 @@ def support_margin(result: SpatialResult, rover) -> dict:
     normal = np.mean([result.contacts.frames_in_world[k][:, 2] for k in stance], axis=0)
     along_resultant = _edge_distance(points, result.com_in_world_m, resultant)
     if along_resultant is None:
-        return {"stability_margin_m": None, "stability_margin_edge": None,
+        return {"stability_margin_m": None, "stability_margin_edge": None, "tip_over_margin_deg": None,
                 "stability_margin_in_ground_plane_m": None,
                 "stability_margin_note": "the contact points are collinear: no support polygon"}
     in_ground = _edge_distance(points, result.com_in_world_m, normal)
-    return {"stability_margin_m": along_resultant[0],
+    from .maps import support_margins
+
+    tip = support_margins(points[None], np.ones((1, len(stance)), bool), result.com_in_world_m[None],
+                          resultant[None] / result.total_mass_kg)[1][0]
+    return {"stability_margin_m": along_resultant[0], "tip_over_margin_deg": float(tip),
             "stability_margin_edge": "-".join(rover.wheels[stance[k]].joint for k in along_resultant[1]),
             "stability_margin_in_ground_plane_m": None if in_ground is None else in_ground[0],
             "stability_margin_measured": "stability_margin_m: in the plane normal to gravity minus the COM's "

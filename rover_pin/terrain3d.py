@@ -171,7 +171,7 @@ class Heightmap(Surface):
         holes = ~np.isfinite(z)
         if holes.all():
             raise TerrainError(source, "the map has no heights (every cell is NaN or no-data)")
-        self.x_m, self.y_m, self.holes = x, y, holes
+        self.x_m, self.y_m, self.z_m, self.holes = x, y, z.copy(), holes
         if holes.any():
             from scipy import ndimage
 
@@ -182,6 +182,7 @@ class Heightmap(Surface):
         else:
             self._near_hole = None
         self._spline = RectBivariateSpline(x, y, z.T, kx=3, ky=3)
+        self._pieces = None  # the spline's bicubic patches, made at the first vectorised evaluation
         self._bounds = ((float(x[0]), float(x[-1])), (float(y[0]), float(y[-1])))
 
     def near_holes(self, x, y) -> np.ndarray:
@@ -199,20 +200,55 @@ class Heightmap(Surface):
             raise TerrainError(self.source, f"{what} at (x, y) = ({x:.3f}, {y:.3f}) m needs the map's holes (NaN "
                                "heights within two cells); move the rover or fill them")
 
+    def evaluate(self, x, y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(h [m], h_x, h_y [-]) at arrays of points, in one pass: the spline is, on each of its knot spans, a
+        bicubic polynomial, whose 16 coefficients are computed once (:meth:`_patches`); equal to scipy's
+        evaluation to round-off."""
+        if self._pieces is None:
+            self._pieces = self._patches()
+        kx, ky, coefficients, (wx, wy) = self._pieces
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        ix = np.clip(np.searchsorted(kx, x, side="right") - 1, 0, kx.size - 2)
+        iy = np.clip(np.searchsorted(ky, y, side="right") - 1, 0, ky.size - 2)
+        sx, sy = (x - kx[ix]) / wx[ix], (y - ky[iy]) / wy[iy]
+        a = coefficients[:, ix * (ky.size - 1) + iy]  # (16, ...): a[4 i + j] multiplies sx^i sy^j
+        along, slope = [], []  # per power of sx: the polynomial in sy and its derivative (Horner)
+        for i in range(4):
+            c0, c1, c2, c3 = a[4 * i], a[4 * i + 1], a[4 * i + 2], a[4 * i + 3]
+            along.append(c0 + sy * (c1 + sy * (c2 + sy * c3)))
+            slope.append(c1 + sy * (2.0 * c2 + 3.0 * sy * c3))
+        h = along[0] + sx * (along[1] + sx * (along[2] + sx * along[3]))
+        hx = (along[1] + sx * (2.0 * along[2] + 3.0 * sx * along[3])) / wx[ix]
+        hy = (slope[0] + sx * (slope[1] + sx * (slope[2] + sx * slope[3]))) / wy[iy]
+        return h, hx, hy
+
+    def _patches(self):
+        """(x knots, y knots, coefficients (16, spans x · spans y), span widths): the spline's polynomial on each
+        knot span, from its values at 4 x 4 points of the span (an exact fit: it is a bicubic there)."""
+        tx, ty = (np.unique(t) for t in self._spline.get_knots())
+        wx, wy = np.diff(tx), np.diff(ty)
+        nodes = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
+        vandermonde_inverse = np.linalg.inv(np.vander(nodes, 4, increasing=True))
+        xs = (tx[:-1, None] + wx[:, None] * nodes[None]).ravel()
+        ys = (ty[:-1, None] + wy[:, None] * nodes[None]).ravel()
+        values = self._spline.ev(np.repeat(xs, ys.size), np.tile(ys, xs.size)).reshape(xs.size, ys.size)
+        values = values.reshape(wx.size, 4, wy.size, 4).transpose(0, 2, 1, 3)  # (sx, sy, 4, 4)
+        coefficients = np.einsum("ia,xyab,jb->xyij", vandermonde_inverse, values, vandermonde_inverse)
+        return tx, ty, np.ascontiguousarray(coefficients.reshape(-1, 16).T), (wx, wy)
+
     def heights(self, x, y) -> np.ndarray:
         """h at arrays of points [m] (vectorised :meth:`height`)."""
-        return self._spline.ev(x, y)
+        return self.evaluate(x, y)[0]
 
     def gradients(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """(h_x, h_y) at arrays of points [-] (vectorised :meth:`gradient`)."""
-        return self._spline.ev(x, y, dx=1, dy=0), self._spline.ev(x, y, dx=0, dy=1)
+        return self.evaluate(x, y)[1:]
 
     def signed_distances_m(self, points) -> np.ndarray:
         """Vectorised :meth:`signed_distance_m` over points (..., 3) [m]."""
         points = np.asarray(points, dtype=float)
-        x, y = points[..., 0], points[..., 1]
-        hx, hy = self.gradients(x, y)
-        return (points[..., 2] - self.heights(x, y)) / np.sqrt(1.0 + hx * hx + hy * hy)
+        h, hx, hy = self.evaluate(points[..., 0], points[..., 1])
+        return (points[..., 2] - h) / np.sqrt(1.0 + hx * hx + hy * hy)
 
     @property
     def name(self):

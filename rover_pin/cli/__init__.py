@@ -27,6 +27,7 @@ def _handlers() -> dict:
     from .analyze3d import _cmd_stability
     from .fit import _cmd_fit, _cmd_validate
     from .glossary import _cmd_glossary
+    from .maps import _cmd_map
     from .rovers import _cmd_rovers
     from .runs import _cmd_plot, _cmd_summary
     from .serve import _cmd_serve
@@ -38,7 +39,8 @@ def _handlers() -> dict:
     return {"analyze": _cmd_analyze, "stability": _cmd_stability, "rovers": _cmd_rovers, "wheel": _cmd_wheel,
             "soils": _cmd_soils, "fit": _cmd_fit, "validate": _cmd_validate, "simulate": _cmd_simulate,
             "summary": _cmd_summary, "plot": _cmd_plot, "study": _cmd_study, "report": _cmd_report,
-            "view": _cmd_view, "playback": _cmd_playback, "serve": _cmd_serve, "glossary": _cmd_glossary}
+            "view": _cmd_view, "playback": _cmd_playback, "map": _cmd_map, "serve": _cmd_serve,
+            "glossary": _cmd_glossary}
 
 
 def get_argument_parser() -> argparse.ArgumentParser:

@@ -105,7 +105,8 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
 TYPE_NAMES = {"float": "finite_float", "positive_float": "positive_float", "positive_int": "positive_int",
               "float_list": "float_list", "wheel_size": "wheel_override", "package_dir": "package_dir",
               "joint_pair": "joint_pair", "coupling": "coupling", "steer": "steer_list", "slip_range": "slip_range",
-              "angle_range": "angle_range", "window": "window_range", "port": "port_number"}
+              "angle_range": "angle_range", "window": "window_range", "port": "port_number",
+              "region": "region"}
 """Value kind -> the name argparse shows for its type (the names the validators had)."""
 
 

@@ -164,6 +164,18 @@ def port_number(text: str) -> int:
     return value
 
 
+def region(text: str):
+    """X0:X1,Y0:Y1 [m] -> ((x0, x1), (y0, y1)) with X0 < X1 and Y0 < Y1."""
+    parts = text.split(",")
+    spans = [p.split(":") for p in parts]
+    if len(parts) != 2 or any(len(s) != 2 for s in spans):
+        raise ValueRefused(f"{text!r} is not X0:X1,Y0:Y1, e.g. 0:500,-200:300")
+    (x0, x1), (y0, y1) = ((finite_float(a), finite_float(b)) for a, b in spans)
+    if not (x0 < x1 and y0 < y1):
+        raise ValueRefused(f"{text!r}: need X0 < X1 and Y0 < Y1")
+    return (x0, x1), (y0, y1)
+
+
 def text_value(text: str) -> str:
     return text
 
@@ -179,7 +191,7 @@ KINDS: dict[str, Callable[[str], Any]] = {
     "int": integer, "positive_int": positive_int, "float_list": float_list, "wheel_size": wheel_override,
     "package_dir": package_dir, "joint_pair": joint_pair, "coupling": coupling, "steer": steer_list,
     "slip_range": slip_range, "angle_range": angle_range, "window": window_range, "port": port_number,
-    "path": path_value,
+    "path": path_value, "region": region,
 }
 """Value kind -> its parser (text -> value, :class:`ValueRefused` on bad text)."""
 

@@ -487,6 +487,43 @@ SERVE = Command(
     epilog="example: rover-pin serve --data ./rover-pin-data   (then open http://127.0.0.1:8800/)",
     formatter="manual")
 
+MAP = Command(
+    "map", "traversability map: the observative indicators at every cell of an elevation model and every heading",
+    "At each cell centre of the DEM (or of --region, every --step) and each heading, the rover rests with its chassis "
+    "origin there, as 'analyze --3d --heightmap DEM --x X --y Y --heading H' rests it, and the reactions the ground "
+    "must supply give: whether it stands, the wheels in contact, the smallest wheel load, the largest drive torque, "
+    "the required friction ratio, the stability margin and the tip-over margin. No soil parameters. A pose is "
+    "traversable where the rover stands with both margins > 0 and, with --mu, the friction ratio within MU. Rigid "
+    "rovers are solved in batches (thousands of poses per second); articulated ones pose by pose.",
+    (*model_options(),
+     option("--heightmap", required=True, metavar="DEM", file=True,
+            help="elevation model: .npz with x_m (nx), y_m (ny), z_m (ny x nx), a CSV x_m,y_m,z_m on a regular grid, "
+                 "or a GeoTIFF/PDS DTM in a projected CRS (needs the 'dem' extra: pip install 'rover-pin[dem]'); "
+                 "NaN and no-data cells are holes"),
+     option("--region", kind="region", metavar="X0:X1,Y0:Y1", help="the part of the DEM to map [m] (default all)"),
+     option("--step", kind="positive_float", metavar="M", help="cell spacing of the map [m] (default the DEM's)"),
+     option("--headings", kind="positive_int", default=8, group="headings", metavar="N",
+            help="N headings evenly over 360 deg, from 0 (default 8)"),
+     option("--heading-list", kind="float_list", group="headings", metavar="A,B,...",
+            help="these headings [deg] instead (yaw of the chassis x axis from world +x about +z)"),
+     option("--accel", kind="float", default=0.0, metavar="M_S2",
+            help="forward acceleration of the COM along the terrain [m/s^2] (default 0: at rest)"),
+     option("--mu", kind="positive_float", metavar="MU",
+            help="friction coefficient of the soil [-]: traversable only where the required friction ratio <= MU"),
+     option("--stiffness", kind="float_list", metavar="k1,k2,...",
+            help="relative contact stiffness per wheel, front to rear (default equal)"),
+     option("--out", metavar="MAP.npz", file=True, help="write the fields, aggregates and provenance (.npz)"),
+     option("--geotiff", metavar="MAP.tif", file=True,
+            help="write one band per field and aggregate, georeferenced as the input GeoTIFF (needs rasterio)"),
+     option("--plot", metavar="FILE", file=True,
+            help="hillshade of the DEM with the best heading's required friction ratio (.png, .svg or .pdf)"),
+     flag("--per-heading", "with --plot: one panel per heading instead of the best heading"),
+     option("--jobs", kind="positive_int", default=1, api=False,
+            help="worker processes sharing the poses (default 1)"),
+     JSON),
+    epilog="example: rover-pin map juno --heightmap site.npz --headings 8 --mu 0.6 --plot map.png --out map.npz",
+    formatter="manual")
+
 GLOSSARY = Command(
     "glossary", "each quantity's canonical name, symbol, unit, sign and frame",
     "One name per quantity: the canonical name of each quantity the contracts report, with its symbol, unit, sign "
@@ -495,7 +532,7 @@ GLOSSARY = Command(
 
 COMMANDS: dict[str, Command] = {c.name: c for c in (
     ANALYZE, STABILITY, ROVERS, WHEEL, SOILS, FIT, VALIDATE, SIMULATE, SUMMARY, PLOT,
-    *(_study(kind) for kind in STUDIES), REPORT, VIEW, PLAYBACK, SERVE, GLOSSARY)}
+    *(_study(kind) for kind in STUDIES), REPORT, VIEW, PLAYBACK, MAP, SERVE, GLOSSARY)}
 """Every command by name ("analyze", "study alpha"), in the order of ``rover-pin --help``."""
 
 

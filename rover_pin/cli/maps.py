@@ -1,0 +1,62 @@
+"""``rover-pin map``: a traversability map over an elevation model (:mod:`rover_pin.commands.map`)."""
+
+from __future__ import annotations
+
+import sys
+
+from ._common import _fmt, _table, report_progress, roles_summary
+
+
+class _Bar:
+    """Progress on stderr (a terminal only, not with --json), and for the service's job runner."""
+
+    def __init__(self, quiet: bool):
+        self.enabled = sys.stderr.isatty() and not quiet
+
+    def __call__(self, done: int, total: int) -> None:
+        report_progress(done / max(total, 1))
+        if self.enabled:
+            bar = "#" * int(30 * done / max(total, 1))
+            print(f"\rmap [{bar:<30s}] {done}/{total} poses", end="", file=sys.stderr, flush=True)
+            if done == total:
+                print(file=sys.stderr)
+
+
+def _cmd_map(args) -> int:
+    from ..commands.map import run
+    from ..io import dumps
+    from ..maps import REASONS
+    from ._build import request_of
+
+    result, payload = run(request_of(args), progress=_Bar(args.json))
+    if args.json:
+        print(dumps(payload))
+        return 0
+    fields = result.fields
+    print(f"{payload['rover']} on {payload['heightmap']}: {payload['nx']} x {payload['ny']} cells, "
+          f"{len(payload['headings_deg'])} headings, {payload['poses']} poses in {payload['seconds']:.1f} s "
+          f"({payload['poses_per_s']:.0f} poses/s, {payload['solver']})\n")
+    rows = []
+    for k, heading in enumerate(result.heading_deg):
+        placed = fields["placed"][k]
+        ratio = fields["max_friction_ratio"][k][placed]
+        rows.append([_fmt(heading, 1), f"{placed.mean():.3f}", f"{fields['traversable'][k].mean():.3f}",
+                     _fmt(float(ratio.min()) if ratio.size else None), _fmt(float(ratio.max()) if ratio.size else None)])
+    print(_table(["heading [deg]", "placed", "traversable", "friction min [-]", "friction max [-]"], rows))
+    reasons = ", ".join(f"{name}: {payload['reasons'][name]}" for name in REASONS.values() if payload["reasons"][name])
+    print(f"\nposes: {reasons}")
+    if payload["worst"]:
+        w = payload["worst"]
+        print(f"largest friction ratio {w['max_friction_ratio']:.3f} at x = {w['x_m']:g} m, y = {w['y_m']:g} m, "
+              f"heading {w['heading_deg']:g} deg")
+    print(roles_summary(result_rover(payload)))
+    for kind, path in payload["files"].items():
+        print(f"wrote {path} ({kind})")
+    return 0
+
+
+def result_rover(payload):
+    class _Roles:
+        joint_roles = payload["joint_roles"]
+
+    return _Roles()

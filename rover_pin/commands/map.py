@@ -1,0 +1,133 @@
+"""``map``: a traversability map of a rover over an elevation model (:mod:`rover_pin.maps`), its JSON summary, and
+its files: the fields as .npz (MATLAB and numpy read it), as GeoTIFF bands, and a figure."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import OptionError
+from .model import load_rover_for, model_options
+
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def headings_of(request) -> np.ndarray:
+    """The headings [deg]: --heading-list, or --headings N evenly over 360 deg from 0."""
+    if request.heading_list:
+        return np.asarray(request.heading_list, dtype=float)
+    return 360.0 * np.arange(request.headings) / request.headings
+
+
+def run(request, load=load_rover_for, progress=None):
+    """(the map, the ``map --json`` contract) of a request; writes --out, --geotiff and --plot when given."""
+    from ..io import check_writable_target
+    from ..maps import FIELDS, grid, read_dem, traversability_map
+    from ..observative import split_weights
+
+    for name in ("out", "geotiff", "plot"):
+        if getattr(request, name):
+            check_writable_target(getattr(request, name))
+    if request.plot and not request.plot.lower().endswith(FIGURE_SUFFIXES):
+        raise OptionError("--plot", request.plot, "must end in .png, .svg or .pdf")
+    if request.per_heading and not request.plot:
+        raise OptionError("--per-heading", True, "needs --plot FILE")
+    dem = read_dem(request.heightmap)
+    if request.geotiff and dem.transform is None:
+        raise OptionError("--geotiff", request.geotiff, "needs a georeferenced input DEM (a GeoTIFF); write --out "
+                          "MAP.npz for an .npz or CSV heightmap")
+    try:
+        x, y = grid(dem, request.region, request.step)
+    except OptionError as e:
+        raise OptionError({"region": "--region", "step_m": "--step"}[e.option], e.value, e.reason) from None
+    rover = load(request, spatial=True)
+    if request.stiffness is not None and len(request.stiffness) != len(rover.wheels):
+        raise OptionError("--stiffness", request.stiffness, f"give {len(rover.wheels)} relative stiffnesses > 0, one "
+                          "per wheel (front to rear)")
+    source = (request.urdf, getattr(request, "com_shift", None), model_options(request, spatial=True))
+    result = traversability_map(rover, dem, x, y, headings_of(request), accel_m_s2=request.accel, mu=request.mu,
+                                weights=split_weights(rover), stiffness=request.stiffness, jobs=request.jobs,
+                                progress=progress, rover_source=source)
+    summary = result.summary()
+    payload = {"rover": rover.name, "heightmap": dem.source, "heightmap_sha256": dem.sha256, **summary,
+               "fields": list(FIELDS), "aggregates": list(result.aggregates), "headings_deg": result.heading_deg.tolist(),
+               "x_m": [float(x[0]), float(x[-1])], "y_m": [float(y[0]), float(y[-1])], "nx": int(x.size),
+               "ny": int(y.size), "step_m": float(x[1] - x[0]) if x.size > 1 else None, "accel_m_s2": request.accel,
+               "mu": request.mu, "seconds": result.seconds, "urdf_sha256": rover.digest,
+               "joint_roles": rover.joint_roles, "files": {}}
+    if request.out:
+        write_npz(request.out, result, payload)
+        payload["files"]["npz"] = str(request.out)
+    if request.geotiff:
+        write_geotiff(request.geotiff, result, dem)
+        payload["files"]["geotiff"] = str(request.geotiff)
+    if request.plot:
+        from ..viz.maps import map_figure
+
+        map_figure(result, dem, request.plot, per_heading=request.per_heading, title=f"{rover.name} on "
+                   f"{dem.heightmap.name}")
+        payload["files"]["plot"] = str(request.plot)
+    return result, payload
+
+
+def map_command(request, load=load_rover_for) -> dict:
+    """The ``map --json`` contract of a request."""
+    return run(request, load)[1]
+
+
+def write_npz(path, result, payload) -> None:
+    """x_m (nx), y_m (ny), heading_deg (nh), each field (nh, ny, nx), each aggregate (ny, nx), and the provenance
+    (``meta_json``: the summary with the rover, the DEM's SHA-256, rover-pin's version and the options)."""
+    import io
+    import json
+
+    from .. import __version__
+    from ..io import atomic_write_bytes, json_safe
+
+    arrays = {"x_m": result.x_m, "y_m": result.y_m, "heading_deg": result.heading_deg,
+              **{k: np.asarray(v) for k, v in result.fields.items()}, **result.aggregates}
+    meta = {**payload, "rover_pin_version": __version__, "reason_codes": {str(k): v for k, v in _reasons().items()}}
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays, meta_json=np.array(json.dumps(json_safe(meta))))
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def _reasons() -> dict:
+    from ..maps import REASONS
+
+    return REASONS
+
+
+def write_geotiff(path, result, dem) -> None:
+    """One band per field (the best heading's, where headings differ: see the band descriptions) and aggregate,
+    float32 with NaN as no-data, in the input DEM's CRS; the map's cells on its own grid (north up)."""
+    from ..errors import InputError
+    from ..io import atomic_write_bytes
+
+    try:
+        import rasterio
+        from rasterio.io import MemoryFile
+        from rasterio.transform import from_origin
+    except ImportError:
+        raise InputError("writing a GeoTIFF needs rasterio; install it with pip install 'rover-pin[dem]'") from None
+    bands, names = [], []
+    best = np.nanargmin(np.where(result.fields["placed"], result.fields["max_friction_ratio"], np.inf), axis=0)
+    for name, values in result.fields.items():
+        values = np.asarray(values, dtype=float)
+        bands.append(np.take_along_axis(values, best[None], axis=0)[0])
+        names.append(f"{name} (best heading)")
+    for name, values in result.aggregates.items():
+        bands.append(np.asarray(values, dtype=float))
+        names.append(name)
+    x, y = result.x_m, result.y_m
+    dx = float(x[1] - x[0]) if x.size > 1 else 1.0
+    dy = float(y[1] - y[0]) if y.size > 1 else 1.0
+    transform = from_origin(float(x[0]) - dx / 2, float(y[-1]) + dy / 2, dx, dy)
+    profile = {"driver": "GTiff", "height": y.size, "width": x.size, "count": len(bands), "dtype": "float32",
+               "crs": rasterio.crs.CRS.from_wkt(dem.crs_wkt) if dem.crs_wkt else None, "transform": transform,
+               "nodata": np.nan}
+    with MemoryFile() as memory:
+        with memory.open(**profile) as target:
+            for k, (band, name) in enumerate(zip(bands, names), start=1):
+                target.write(band[::-1].astype("float32"), k)  # north up: the first row is the largest y
+                target.set_band_description(k, name)
+        atomic_write_bytes(path, memory.read())

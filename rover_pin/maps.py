@@ -1,0 +1,622 @@
+"""Traversability maps: the 3-D observative indicators at every cell of an elevation model and every heading.
+
+**Poses.** At each cell centre (x, y) and heading (the chassis yaw from world +x about +z, :mod:`rover_pin.terrain3d`)
+the chassis origin is placed at (x, y) and the rover rests as ``analyze --3d`` rests it: a rigid rover by
+:class:`rover_pin.poses.RigidPoses`, vectorised; an articulated one pose by pose (:class:`rover_pin.spatial.
+SpatialProblem`). The reactions are those of :class:`~rover_pin.spatial.SpatialProblem` at that pose, with the
+forward acceleration ``accel_m_s2`` and the rover at rest otherwise (speed 0), solved for all poses at once: the
+same KKT system, the same equal-stiffness resolution, the same unilateral stance (a wheel the ground would have to
+pull down lifts). A cell's numbers therefore equal ``analyze --3d --heightmap DEM --x X --y Y --heading H``'s.
+
+**Fields** (arrays (headings, ny, nx)): ``placed`` (the rover stands there), ``reason`` (:data:`REASONS`),
+``wheels_in_contact``, ``min_normal_N`` [N], ``max_drive_torque_Nm`` [N·m] (the largest wheel torque, in magnitude),
+``max_friction_ratio`` [-] (the largest |tangential| / normal over the stance: what the soil must supply),
+``stability_margin_m`` [m] (:func:`rover_pin.stability.support_margin`), ``tip_over_margin_deg`` [deg] (how much
+the rover may tilt about its nearest support edge before its COM passes over it) and ``traversable`` (placed, the
+friction ratio within ``mu`` when it is given, and both margins > 0). Where a pose is not placed every number is NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import OptionError
+
+REASONS = {0: "placed", 1: "off the map", 2: "a hole", 3: "cannot stand", 4: "tips", 5: "wheels would slip"}
+"""Reason codes of a pose: 0 placed; 1 a wheel off the map; 2 a wheel within reach of a hole (no-data); 3 no three
+wheels can carry it with the others above the ground; 4 it rolls over (its COM beyond the support, or a wheel that
+the ground would have to pull down on three wheels); 5 the kinematic specifications contradict each other there
+(wheels coupled by <mimic> that would have to slip, or wheels that cannot roll together: what ``analyze`` refuses
+with a SpecificationError; ``couplings=False`` drops the couplings)."""
+
+FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
+          "stability_margin_m", "tip_over_margin_deg", "traversable")
+
+
+@dataclass(frozen=True)
+class PoseIndicators:
+    """The map's fields over N poses (see the module docstring); arrays (N,)."""
+
+    placed: np.ndarray
+    reason: np.ndarray
+    wheels_in_contact: np.ndarray
+    min_normal_N: np.ndarray
+    max_drive_torque_Nm: np.ndarray
+    max_friction_ratio: np.ndarray
+    stability_margin_m: np.ndarray
+    tip_over_margin_deg: np.ndarray
+    normal_N: np.ndarray = field(repr=False)
+    """(N, n_wheels) each wheel's normal load [N] (0 for a lifted wheel)."""
+
+    def traversable(self, mu: float | None) -> np.ndarray:
+        ok = self.placed & (self.stability_margin_m > 0) & (self.tip_over_margin_deg > 0)
+        return ok & (self.max_friction_ratio <= mu) if mu is not None else ok
+
+
+class RestingReactions:
+    """The observative reactions of a rigid rover at rest at many poses at once (see the module docstring)."""
+
+    def __init__(self, rover, surface, weights=None, stiffness=None):
+        from .observative import coupling_rows, split_weights
+        from .poses import RigidPoses
+
+        self.rover, self.surface = rover, surface
+        self.poses = RigidPoses(rover, surface)
+        nw, nv = len(rover.wheels), rover.model.nv
+        self.weights = split_weights(rover) if weights is None else np.asarray(weights, dtype=float)
+        self.stiffness = np.ones(nw) if stiffness is None else np.asarray(stiffness, dtype=float)
+        self.couplings = coupling_rows(rover)
+        self.selection = np.zeros((nv, nw))
+        for i, wheel in enumerate(rover.wheels):
+            self.selection[wheel.idx_v, i] = wheel.axis_sign
+
+    def _pinocchio_terms(self, q):
+        """Per pose: M (N, nv, nv), gravity's generalized force g (N, nv), Jcom (N, 3, nv), COM (N, 3), chassis
+        rotation (N, 3, 3), wheel joint Jacobians (N, nw, 6, nv) (LOCAL_WORLD_ALIGNED), wheel centres (N, nw, 3)."""
+        import pinocchio as pin
+
+        rover, model = self.rover, self.rover.model
+        data = rover.new_data()
+        count, nv, nw = len(q), model.nv, len(rover.wheels)
+        mass, gravity = np.empty((count, nv, nv)), np.empty((count, nv))
+        jcom, com, rotation = np.empty((count, 3, nv)), np.empty((count, 3)), np.empty((count, 3, 3))
+        jac, centers = np.empty((count, nw, 6, nv)), np.empty((count, nw, 3))
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for k in range(count):
+            m = pin.crba(model, data, q[k])
+            mass[k] = np.triu(m) + np.triu(m, 1).T
+            gravity[k] = pin.computeGeneralizedGravity(model, data, q[k])
+            jcom[k] = pin.jacobianCenterOfMass(model, data, q[k])
+            com[k] = data.com[0]
+            pin.computeJointJacobians(model, data, q[k])
+            rotation[k] = data.oMi[rover.chassis_joint_id].rotation
+            for i, wheel in enumerate(rover.wheels):
+                jac[k, i] = pin.getJointJacobian(model, data, wheel.joint_id, frame)
+                centers[k, i] = data.oMi[wheel.joint_id].translation
+        return mass, gravity, jcom, com, rotation, jac, centers
+
+    def solve(self, x, y, yaw, accel_m_s2: float = 0.0) -> PoseIndicators:
+        """The indicators at chassis origins (x, y) [m] and headings yaw [rad] (arrays (N,))."""
+        from .contact3d import _axes_left  # noqa: F401  (the axes' convention, shared with the poses)
+        from .spatial import NORMAL_TOLERANCE
+
+        x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
+        count, nw = x.size, len(self.rover.wheels)
+        rest = self.poses.rest(x, y, yaw)
+        reason = np.where(rest.stands, 0, np.where(rest.tips, 4, 3))
+        near_holes = getattr(self.surface, "near_holes", None)
+        if near_holes is not None and getattr(self.surface, "_near_hole", None) is not None:
+            standing = np.flatnonzero(rest.stands)
+            u = np.stack([rest.z_m, rest.roll_rad, rest.pitch_rad], axis=-1)[standing]
+            centers, axes = self.poses.wheels_in_world(x[standing], y[standing], yaw[standing], u)
+            points = self.poses.contact_points(centers, axes)[0]
+            reason[standing[near_holes(points[..., 0], points[..., 1]).any(axis=1)]] = 2  # as analyze refuses them
+        out = _empty(count, nw, reason)
+        idx = np.flatnonzero(reason == 0)
+        if not idx.size:
+            return out
+        q = self.poses.configurations(x[idx], y[idx], yaw[idx], _subset(rest, idx))
+        terms = self._pinocchio_terms(q)
+        stance = rest.stance[idx].copy()
+        geometry = self._geometry(terms, yaw[idx])
+        weight_N = self.rover.total_mass_kg * 9.81
+        pending = np.arange(idx.size)
+        solution = {}
+        while pending.size:
+            solved = self._solve_stance(terms, geometry, stance, pending, accel_m_s2)
+            normals = solved["normal_N"]
+            pulled = stance[pending] & (normals < -NORMAL_TOLERANCE * weight_N)
+            lift = pulled.any(axis=1) & (stance[pending].sum(axis=1) > 3)
+            for key, value in solved.items():
+                solution.setdefault(key, np.full((idx.size,) + value.shape[1:], np.nan))[pending[~lift]] = value[~lift]
+            worst = np.argmin(np.where(stance[pending], normals, np.inf), axis=1)
+            stance[pending[lift], worst[lift]] = False
+            pending = pending[lift]
+        return self._indicators(out, idx, stance, solution, geometry, terms, weight_N)
+
+    def _geometry(self, terms, yaw):
+        """Contact points (N, nw, 3) and frames (N, nw, 3, 3), columns (t, l, n), at the poses' configurations."""
+        _, _, _, _, rotation, _, centers = terms
+        axes = np.einsum("nij,wj->nwi", rotation, self.poses.axes_in_chassis)
+        points, normals = self.poses.contact_points(centers, axes)
+        lateral = axes - np.sum(axes * normals, axis=-1, keepdims=True) * normals
+        lateral /= np.linalg.norm(lateral, axis=-1, keepdims=True)
+        frames = np.stack([np.cross(lateral, normals), lateral, normals], axis=-1)
+        return points, frames
+
+    def _solve_stance(self, terms, geometry, stance, rows_of, accel_m_s2) -> dict:
+        """The KKT solve of :class:`~rover_pin.spatial.SpatialProblem` at rest for poses ``rows_of``."""
+        from .kkt import RANK_TOLERANCE
+        from .limits import check_accel
+        from .observative import CONSISTENCY_TOLERANCE
+
+        mass, gravity, jcom, com, rotation, jac, centers = (t[rows_of] for t in terms)
+        points, frames = (g[rows_of] for g in geometry)
+        stance = stance[rows_of]
+        count, nw, nv = len(rows_of), stance.shape[1], mass.shape[1]
+        lever = points - centers
+        ang = jac[:, :, 3:, :]
+        cross = np.stack([lever[..., 1, None] * ang[..., 2, :] - lever[..., 2, None] * ang[..., 1, :],
+                          lever[..., 2, None] * ang[..., 0, :] - lever[..., 0, None] * ang[..., 2, :],
+                          lever[..., 0, None] * ang[..., 1, :] - lever[..., 1, None] * ang[..., 0, :]], axis=2)
+        rows = np.einsum("nwji,nwjv->nwiv", frames, jac[:, :, :3, :] - cross)  # (t, l, n) · J_P per wheel
+        lifted = np.repeat(~stance, 3, axis=1)
+        rows = rows.reshape(count, 3 * nw, nv)
+        rows[lifted] = 0.0
+        couplings = self.couplings
+        c = couplings.shape[0]
+        n = nv + 3 * nw + c
+        scale = 1.0 / np.max(np.diagonal(mass, axis1=1, axis2=2), axis=1)
+        K = np.zeros((count, n, n))
+        K[:, :nv, :nv] = mass * scale[:, None, None]
+        K[:, :nv, nv:nv + 3 * nw] = -np.transpose(rows, (0, 2, 1)) * scale[:, None, None]
+        K[:, :nv, nv + 3 * nw:] = -couplings.T[None] * scale[:, None, None]
+        K[:, nv:nv + 3 * nw, :nv] = rows
+        K[:, nv + 3 * nw:, :nv] = couplings[None]
+        held = nv + np.flatnonzero(np.ones(3 * nw, bool))
+        K[:, held, held] = np.where(lifted, 1.0, K[:, held, held])
+        r0 = np.zeros((count, n))
+        r0[:, :nv] = -gravity * scale[:, None]  # forces - b, b = g(q) at rest
+        torque_rhs = np.zeros((count, n, nw))
+        torque_rhs[:, :nv] = self.selection[None] * scale[:, None, None]
+        solution_map = _solution_maps(K, np.r_[np.zeros(nv), np.repeat(1.0 / self.stiffness, 3), np.zeros(c)],
+                                      RANK_TOLERANCE)
+        x0 = np.einsum("nij,nj->ni", solution_map, r0)
+        response = np.einsum("nij,njk->nik", solution_map, torque_rhs)
+        loaded = np.where(stance, self.weights[None], 0.0)
+        all_in = stance.all(axis=1, keepdims=True) | (np.abs(loaded.sum(axis=1, keepdims=True)) < 1e-12)
+        share = np.where(all_in, self.weights[None], loaded / np.where(all_in, 1.0, loaded.sum(axis=1, keepdims=True)))
+        per_torque = np.einsum("nik,nk->ni", response, share)
+        normal_mean = frames[:, :, :, 2].mean(axis=1)
+        normal_mean /= np.linalg.norm(normal_mean, axis=1, keepdims=True)
+        x_axis = rotation[:, :, 0]
+        forward = x_axis - np.sum(x_axis * normal_mean, axis=1, keepdims=True) * normal_mean
+        forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+        row = np.einsum("ni,niv->nv", forward, jcom)
+        accel0 = np.sum(row * x0[:, :nv], axis=1)
+        gain = np.sum(row * per_torque[:, :nv], axis=1)
+        target = check_accel("accel_m_s2", accel_m_s2)
+        tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
+        cannot_roll = np.abs(gain) <= tiny
+        torque = np.where(cannot_roll, 0.0, (target - accel0) / np.where(cannot_roll, 1.0, gain))
+        solved = x0 + torque[:, None] * per_torque
+        reactions = solved[:, nv:nv + 3 * nw].reshape(count, nw, 3) * stance[..., None]
+        axis_sign = np.array([w.axis_sign for w in self.rover.wheels], dtype=float)
+        accel_com = np.einsum("nij,nj->ni", jcom, solved[:, :nv])
+        rhs = r0 + torque[:, None] * np.einsum("nik,nk->ni", torque_rhs, share)
+        error = np.einsum("nij,nj->ni", K, solved) - rhs
+        residual = np.linalg.norm(error, axis=1) / np.maximum(np.linalg.norm(rhs, axis=1), 1e-300)
+        contradict = (residual > CONSISTENCY_TOLERANCE) | (cannot_roll & (np.abs(target - accel0) > 1e-9))
+        return {"reaction_N": reactions, "normal_N": reactions[:, :, 2],
+                "drive_torque_Nm": axis_sign[None] * share * torque[:, None], "accel_com_m_s2": accel_com,
+                "com_m": com, "contradict": contradict}
+
+    def _indicators(self, out, idx, stance, solution, geometry, terms, weight_N) -> PoseIndicators:
+        from .spatial import NORMAL_TOLERANCE
+
+        reactions, normals = solution["reaction_N"], solution["normal_N"]
+        contradict = solution["contradict"].astype(bool)
+        pulled = (stance & (normals < -NORMAL_TOLERANCE * weight_N)).any(axis=1) | contradict
+        tangential = np.hypot(reactions[:, :, 0], reactions[:, :, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(stance, np.where(normals > 0, tangential / normals, np.inf), -np.inf)
+        gravity = np.asarray(self.rover.model.gravity.linear, dtype=float)
+        resultant = gravity[None] - solution["accel_com_m_s2"]
+        margin, tip = support_margins(geometry[0], stance, solution["com_m"], resultant)
+        placed = ~pulled
+        rows = idx[placed]
+        out.reason[idx[~placed]] = np.where(contradict[~placed], 5, 4)
+        out.placed[rows] = True
+        out.wheels_in_contact[rows] = stance[placed].sum(axis=1)
+        out.min_normal_N[rows] = np.min(np.where(stance, normals, np.inf), axis=1)[placed]
+        out.max_drive_torque_Nm[rows] = np.max(np.abs(solution["drive_torque_Nm"]), axis=1)[placed]
+        out.max_friction_ratio[rows] = np.max(ratio, axis=1)[placed]
+        out.stability_margin_m[rows] = margin[placed]
+        out.tip_over_margin_deg[rows] = tip[placed]
+        out.normal_N[rows] = normals[placed]
+        return out
+
+
+def _subset(rest, idx):
+    from .poses import Poses
+
+    return Poses(*(getattr(rest, f)[idx] for f in ("z_m", "roll_rad", "pitch_rad", "stance", "gaps_m", "stands",
+                                                     "tips")))
+
+
+def _empty(count: int, nw: int, reason) -> PoseIndicators:
+    nan = np.full(count, np.nan)
+    return PoseIndicators(placed=np.zeros(count, bool), reason=np.asarray(reason, dtype=np.int8).copy(),
+                          wheels_in_contact=np.zeros(count, np.int8), min_normal_N=nan.copy(),
+                          max_drive_torque_Nm=nan.copy(), max_friction_ratio=nan.copy(),
+                          stability_margin_m=nan.copy(), tip_over_margin_deg=nan.copy(),
+                          normal_N=np.full((count, nw), np.nan))
+
+
+def _solution_maps(K, weights, rank_tolerance):
+    """P per matrix of K (N, n, n): :class:`rover_pin.kkt.KKT`'s solution map (minimum norm, then the weighted
+    minimum along the null space), grouped by rank deficiency."""
+    U, sv, Vt = np.linalg.svd(K)
+    keep = sv > rank_tolerance * sv[:, :1]
+    inverse = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
+    pinv = np.einsum("nji,nj,nkj->nik", Vt, inverse, U)
+    root = np.sqrt(weights)
+    for deficiency in np.unique((~keep).sum(axis=1)):
+        if deficiency == 0:
+            continue
+        members = np.flatnonzero((~keep).sum(axis=1) == deficiency)
+        null = np.transpose(Vt[members][:, -deficiency:, :], (0, 2, 1))  # (m, n, k): the smallest singular values
+        weighted = root[None, :, None] * null
+        correction = np.einsum("nik,nkj->nij", null, np.linalg.pinv(weighted, rcond=1e-10) * root[None, None, :])
+        pinv[members] -= np.einsum("nij,njk->nik", correction, pinv[members])
+    return pinv
+
+
+def support_margins(points, stance, com, resultant):
+    """(margin [m], tip-over margin [deg]) per pose, arrays (N,): the COM's distance to the nearest edge of the
+    stance's support polygon, both projected along ``resultant`` (gravity minus the COM's acceleration) onto the
+    plane normal to it (> 0 inside), and the smallest rotation about a support edge that brings the COM over it
+    (:func:`rover_pin.stability.tip_over_angles_deg`)."""
+    count, nw = stance.shape
+    direction = resultant / np.linalg.norm(resultant, axis=1, keepdims=True)
+    margin = np.full(count, np.inf)
+    tip = np.full(count, np.inf)
+    for i in range(nw):
+        for j in range(nw):
+            if i == j:
+                continue
+            edge = points[:, j] - points[:, i]
+            # the edge's outward side, in the plane normal to the resultant: others all to its left (inside)
+            normal_in = np.cross(direction, edge)
+            length = np.linalg.norm(normal_in, axis=1)
+            inward = normal_in / np.where(length > 0, length, 1.0)[:, None]
+            side = np.einsum("nwk,nk->nw", points - points[:, i][:, None], inward)
+            others = stance.copy()
+            others[:, [i, j]] = False
+            hull_edge = stance[:, i] & stance[:, j] & (length > 0) & np.all(~others | (side >= -1e-12), axis=1)
+            distance = np.einsum("nk,nk->n", com - points[:, i], inward)
+            margin = np.where(hull_edge, np.minimum(margin, distance), margin)
+            tip = np.where(hull_edge, np.minimum(tip, _tip_angles_deg(points[:, i], points[:, j], com, direction)),
+                           tip)
+    margin[~np.isfinite(margin)] = np.nan
+    tip[~np.isfinite(tip)] = np.nan
+    return margin, tip
+
+
+def _tip_angles_deg(a, b, com, direction):
+    """The rotation [deg] about the edge a-b that brings the COM over it (> 0 while the COM is on the inside): the
+    angle, in the plane normal to the edge, between the edge-to-COM vector and the reverse of ``direction``."""
+    e = (b - a) / np.linalg.norm(b - a, axis=-1, keepdims=True)
+    v = com - a
+    v = v - np.sum(v * e, axis=-1, keepdims=True) * e
+    up = -direction - np.sum(-direction * e, axis=-1, keepdims=True) * e
+    sine = np.sum(np.cross(up, v) * e, axis=-1)
+    cosine = np.sum(up * v, axis=-1)
+    inside = np.sum(np.cross(direction, b - a) * (com - a), axis=-1)
+    return np.degrees(np.arctan2(np.abs(sine), cosine)) * np.sign(inside)
+
+
+# --- the map over a DEM -------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Dem:
+    """An elevation model: the heightmap and, for a GeoTIFF, its georeferencing (CRS as WKT, affine transform of
+    the cell corners, GDAL order), to write the map's bands in the same place."""
+
+    heightmap: object
+    source: str
+    sha256: str
+    crs_wkt: str | None = None
+    transform: tuple | None = None
+
+
+def read_dem(path) -> Dem:
+    """A DEM from ``.npz`` (x_m, y_m, z_m), a CSV x_m,y_m,z_m on a regular grid, or a GeoTIFF / PDS / any raster
+    rasterio reads (the optional ``dem`` extra), in a projected CRS with metres. NaN and no-data cells are holes.
+
+    Raises:
+        TerrainError: A file that is missing, unreadable, not a grid, empty or all holes, or in degrees.
+        InputError: A raster without rasterio installed.
+    """
+    import hashlib
+    from pathlib import Path
+
+    from .errors import TerrainError
+    from .terrain3d import Heightmap
+
+    path = Path(path)
+    if not path.is_file():
+        raise TerrainError(path, "DEM file not found; give an .npz (x_m, y_m, z_m), a CSV x_m,y_m,z_m or a GeoTIFF")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if path.suffix.lower() in (".npz", ".csv", ".txt"):
+        return Dem(Heightmap.from_file(path), str(path), digest)
+    return _read_raster(path, digest)
+
+
+def _read_raster(path, digest: str) -> Dem:
+    from .errors import InputError, TerrainError
+    from .terrain3d import Heightmap
+
+    try:
+        import rasterio
+    except ImportError:
+        raise InputError(f"{path}: reading a raster DEM needs rasterio; install it with "
+                         "pip install 'rover-pin[dem]', or give an .npz or CSV heightmap") from None
+    try:
+        with rasterio.open(path) as source:
+            crs = source.crs
+            if crs is not None and crs.is_geographic:
+                raise TerrainError(path, "is in geographic coordinates (degrees); reproject it to a projected CRS "
+                                   "in metres first (e.g. gdalwarp -t_srs EPSG:32633)")
+            band = source.read(1, masked=True).astype(float)
+            transform = source.transform
+    except TerrainError:
+        raise
+    except Exception as e:  # noqa: BLE001 - rasterio raises many kinds of errors
+        raise TerrainError(path, f"cannot be read as a raster DEM ({type(e).__name__}: {e})") from e
+    z = np.ma.filled(band, np.nan)
+    if transform.b != 0 or transform.d != 0:
+        raise TerrainError(path, "is a rotated raster; warp it to a north-up grid first")
+    ny, nx = z.shape
+    x = transform.c + transform.a * (np.arange(nx) + 0.5)
+    y = transform.f + transform.e * (np.arange(ny) + 0.5)
+    if transform.e < 0:  # north-up rasters list rows from north to south: y increasing for the heightmap
+        y, z = y[::-1], z[::-1]
+    if transform.a < 0:
+        x, z = x[::-1], z[:, ::-1]
+    return Dem(Heightmap(x, y, z, source=str(path)), str(path), digest, crs.to_wkt() if crs is not None else None,
+               tuple(transform)[:6])
+
+
+def grid(dem: Dem, region=None, step_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The cell centres (x (nx,), y (ny,)) [m] of a region ((x0, x1), (y0, y1)) of the DEM (default all of it), at
+    ``step_m`` (default the DEM's own spacing).
+
+    Raises:
+        OptionError: A region off the map or empty, or a step below a tenth of the DEM's spacing.
+    """
+    hm = dem.heightmap
+    spacing = float(min(np.min(np.diff(hm.x_m)), np.min(np.diff(hm.y_m))))
+    (bx0, bx1), (by0, by1) = hm.bounds_m()
+    (x0, x1), (y0, y1) = region if region is not None else ((bx0, bx1), (by0, by1))
+    if not (bx0 <= x0 < x1 <= bx1 and by0 <= y0 < y1 <= by1):
+        raise OptionError("region", (x0, x1, y0, y1), f"must lie within the DEM, x in [{bx0:g}, {bx1:g}] m and y in "
+                          f"[{by0:g}, {by1:g}] m, with X0 < X1 and Y0 < Y1")
+    step = spacing if step_m is None else float(step_m)
+    if not (math.isfinite(step) and step >= spacing / 10):
+        raise OptionError("step_m", step_m, f"must be at least a tenth of the DEM's spacing ({spacing / 10:g} m)")
+    x = np.arange(x0, x1 + 1e-9 * step, step)
+    y = np.arange(y0, y1 + 1e-9 * step, step)
+    return x, y
+
+
+@dataclass(frozen=True)
+class TraversabilityMap:
+    """A map's fields (arrays (headings, ny, nx), :data:`FIELDS`) and aggregates per cell (ny, nx)."""
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    heading_deg: np.ndarray
+    fields: dict
+    aggregates: dict
+    mu: float | None
+    seconds: float
+    solver: str
+
+    @property
+    def poses(self) -> int:
+        return int(self.fields["placed"].size)
+
+    def summary(self) -> dict:
+        """The counts and the worst poses (the ``map --json`` contract's numbers)."""
+        f = self.fields
+        placed, traversable = f["placed"], f["traversable"]
+        ratio = np.where(placed, f["max_friction_ratio"], -np.inf)
+        worst = None
+        if placed.any():
+            k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            worst = {"heading_deg": float(self.heading_deg[k[0]]), "x_m": float(self.x_m[k[2]]),
+                     "y_m": float(self.y_m[k[1]]), "max_friction_ratio": float(ratio[k])}
+        reasons = {name: int(np.sum(f["reason"] == code)) for code, name in REASONS.items()}
+        return {"cells": int(placed[0].size), "poses": self.poses, "placed": int(placed.sum()),
+                "traversable": int(traversable.sum()), "reasons": reasons,
+                "poses_per_s": self.poses / max(self.seconds, 1e-9), "worst": worst, "solver": self.solver}
+
+
+def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: float = 0.0, mu: float | None = None,
+                       weights=None, stiffness=None, jobs: int = 1, progress=None, rover_source=None
+                       ) -> TraversabilityMap:
+    """The map of a rover over ``dem`` at the cell centres x_m × y_m [m] and headings [deg] (see the module
+    docstring). ``progress(done, total)`` is called as poses are solved; ``jobs`` worker processes share them
+    (``rover_source``: (urdf, com_shift_m, options) to rebuild the rover in each)."""
+    import time
+
+    from .poses import rigid
+
+    started = time.perf_counter()
+    x_m, y_m, headings = (np.asarray(a, dtype=float) for a in (x_m, y_m, headings_deg))
+    nh, ny, nx = headings.size, y_m.size, x_m.size
+    H, Y, X = np.meshgrid(np.radians(headings), y_m, x_m, indexing="ij")
+    x, y, yaw = X.ravel(), Y.ravel(), H.ravel()
+    reason = _off_map(rover, dem.heightmap, x, y, yaw)
+    fields = {name: None for name in FIELDS}
+    todo = np.flatnonzero(reason == 0)
+    solver = "batched (rigid rover)" if rigid(rover) else "per pose (articulated rover)"
+    result = _solve_poses(rover, dem, x[todo], y[todo], yaw[todo], accel_m_s2, weights, stiffness, jobs, progress,
+                          rover_source, rigid(rover))
+    full = _empty(x.size, len(rover.wheels), reason)
+    for name in ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm",
+                 "max_friction_ratio", "stability_margin_m", "tip_over_margin_deg"):
+        getattr(full, name)[todo] = getattr(result, name)
+    full.normal_N[todo] = result.normal_N
+    for name in FIELDS:
+        value = full.traversable(mu) if name == "traversable" else getattr(full, name)
+        fields[name] = value.reshape(nh, ny, nx)
+    placed, ratio = fields["placed"], fields["max_friction_ratio"]
+    import warnings
+
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a cell where no heading places the rover: NaN
+        aggregates = {"best_friction_ratio": np.where(placed.any(axis=0), np.nanmin(np.where(placed, ratio, np.nan),
+                                                                                     axis=0), np.nan),
+                      "worst_friction_ratio": np.where(placed.any(axis=0), np.nanmax(np.where(placed, ratio, np.nan),
+                                                                                      axis=0), np.nan),
+                      "traversable_fraction": fields["traversable"].mean(axis=0)}
+    return TraversabilityMap(x_m, y_m, headings, fields, aggregates, mu, time.perf_counter() - started, solver)
+
+
+def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
+    """Reason 1 where a wheel's rim could reach beyond the DEM (its centre within a radius of the edge, level)."""
+    (x0, x1), (y0, y1) = heightmap.bounds_m()
+    out = np.zeros(x.size, np.int8)
+    for wheel in rover.wheels:
+        cx, cy = wheel_xy_in_chassis(rover, wheel)
+        wx = x + np.cos(yaw) * cx - np.sin(yaw) * cy
+        wy = y + np.sin(yaw) * cx + np.cos(yaw) * cy
+        reach = wheel.radius_m + 0.1 * abs(wheel.z_in_chassis_m)  # the tilt moves a centre by about z sin(tilt)
+        inside = (wx - reach >= x0) & (wx + reach <= x1) & (wy - reach >= y0) & (wy + reach <= y1)
+        out[~inside] = 1
+    return out
+
+
+def wheel_xy_in_chassis(rover, wheel) -> tuple[float, float]:
+    return float(wheel.x_in_chassis_m), float(getattr(wheel, "y_in_chassis_m", 0.0))
+
+
+def _solve_poses(rover, dem, x, y, yaw, accel, weights, stiffness, jobs, progress, rover_source, is_rigid):
+    chunk = 4096 if is_rigid else 64
+    pieces = [slice(k, min(k + chunk, x.size)) for k in range(0, x.size, chunk)]
+    if not pieces:
+        return _empty(0, len(rover.wheels), np.zeros(0))
+    solver = _Solver(rover, dem.heightmap, accel, weights, stiffness, is_rigid)
+    if jobs > 1 and len(pieces) > 1 and rover_source is not None:
+        results = _on_workers(jobs, rover_source, dem, accel, weights, stiffness, is_rigid,
+                              [(x[p], y[p], yaw[p]) for p in pieces], progress, x.size)
+    else:
+        results, done = [], 0
+        for p in pieces:
+            results.append(solver(x[p], y[p], yaw[p]))
+            done += p.stop - p.start
+            if progress:
+                progress(done, x.size)
+    return _concatenate(results, len(rover.wheels))
+
+
+class _Solver:
+    """Solves a chunk of poses: batched for a rigid rover, pose by pose otherwise."""
+
+    def __init__(self, rover, heightmap, accel, weights, stiffness, is_rigid):
+        self.rover, self.heightmap, self.accel = rover, heightmap, accel
+        self.weights, self.stiffness, self.is_rigid = weights, stiffness, is_rigid
+        self.batch = RestingReactions(rover, heightmap, weights, stiffness) if is_rigid else None
+
+    def __call__(self, x, y, yaw) -> PoseIndicators:
+        if self.is_rigid:
+            return self.batch.solve(x, y, yaw, self.accel)
+        return self._one_by_one(x, y, yaw)
+
+    def _one_by_one(self, x, y, yaw) -> PoseIndicators:
+        from .errors import SpecificationError, TerrainContactError, TerrainError
+        from .indicators import indicators_3d
+        from .spatial import SpatialProblem
+
+        out = _empty(x.size, len(self.rover.wheels), np.zeros(x.size))
+        for k in range(x.size):
+            try:
+                result = SpatialProblem(self.rover, self.heightmap, x_m=x[k], y_m=y[k], yaw_deg=math.degrees(yaw[k]),
+                                        stiffness=self.stiffness).solve(accel_m_s2=self.accel, weights=self.weights)
+            except TerrainError as e:
+                out.reason[k] = 2 if "holes" in str(e) else 1
+                continue
+            except TerrainContactError as e:
+                out.reason[k] = 4 if "rolls over" in str(e) else 3
+                continue
+            except SpecificationError:
+                out.reason[k] = 5
+                continue
+            normals = np.array([w.normal_N for w in result.wheels])
+            if any(w.in_contact and w.normal_N < 0 for w in result.wheels):
+                out.reason[k] = 4
+                continue
+            ind = indicators_3d(result, self.rover)
+            out.placed[k] = True
+            out.wheels_in_contact[k] = sum(w.in_contact for w in result.wheels)
+            out.min_normal_N[k] = ind["min_normal_N"]
+            out.max_drive_torque_Nm[k] = max(abs(w.drive_torque_Nm) for w in result.wheels)
+            out.max_friction_ratio[k] = ind["max_friction_ratio"]
+            out.stability_margin_m[k] = np.nan if ind["stability_margin_m"] is None else ind["stability_margin_m"]
+            out.tip_over_margin_deg[k] = np.nan if ind.get("tip_over_margin_deg") is None else ind["tip_over_margin_deg"]
+            out.normal_N[k] = normals
+        return out
+
+
+def _concatenate(results, nw) -> PoseIndicators:
+    names = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
+             "stability_margin_m", "tip_over_margin_deg", "normal_N")
+    return PoseIndicators(**{n: np.concatenate([getattr(r, n) for r in results]) for n in names})
+
+
+_WORKER = None
+
+
+def _worker_start(parent_pid, rover_source, dem_arrays, accel, weights, stiffness, is_rigid):
+    global _WORKER
+    from .commands.model import load_rover
+    from .processes import die_with_parent
+    from .terrain3d import Heightmap
+
+    die_with_parent(parent_pid)
+    urdf, shift, options = rover_source
+    rover = load_rover(urdf, shift, **options)
+    _WORKER = _Solver(rover, Heightmap(*dem_arrays), accel, weights, stiffness, is_rigid)
+
+
+def _worker_run(x, y, yaw):
+    return _WORKER(x, y, yaw)
+
+
+def _on_workers(jobs, rover_source, dem, accel, weights, stiffness, is_rigid, chunks, progress, total):
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from .studies.execution import _ended_on_interrupt
+
+    hm = dem.heightmap
+    context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
+    results, done = [None] * len(chunks), 0
+    with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context, initializer=_worker_start,
+                             initargs=(os.getpid(), rover_source, (hm.x_m, hm.y_m, hm.z_m), accel, weights, stiffness,
+                                       is_rigid)) as pool, _ended_on_interrupt(pool):
+        futures = {pool.submit(_worker_run, *chunk): n for n, chunk in enumerate(chunks)}
+        for future in as_completed(futures):
+            n = futures[future]
+            results[n] = future.result()
+            done += chunks[n][0].size
+            if progress:
+                progress(done, total)
+    return results

@@ -1,0 +1,107 @@
+"""The figure of a traversability map: the DEM's hillshade, the required friction ratio over it, the cells where the
+rover cannot go greyed and hatched, a colour bar with its unit, a scale bar in metres and north up."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _hillshade(dem, x, y):
+    from matplotlib.colors import LightSource
+
+    hm = dem.heightmap
+    X, Y = np.meshgrid(x, y)
+    z = hm.heights(X, Y)
+    dx = float(x[1] - x[0]) if x.size > 1 else 1.0
+    dy = float(y[1] - y[0]) if y.size > 1 else 1.0
+    return LightSource(azdeg=315, altdeg=45).hillshade(z[::-1], vert_exag=1.0, dx=dx, dy=dy)[::-1]
+
+
+def _scale_bar(ax, x, y) -> None:
+    span = float(x[-1] - x[0]) if x.size > 1 else 1.0
+    length = 10 ** np.floor(np.log10(max(span / 4, 1e-9)))
+    for factor in (5, 2, 1):
+        if factor * length <= span / 3:
+            length *= factor
+            break
+    x0 = float(x[0]) + 0.05 * span
+    y0 = float(y[0]) + 0.05 * (float(y[-1] - y[0]) if y.size > 1 else 1.0)
+    ax.plot([x0, x0 + length], [y0, y0], color="k", lw=3, solid_capstyle="butt")
+    ax.text(x0 + length / 2, y0, f"{length:g} m\n", ha="center", va="bottom", fontsize=8)
+
+
+def _north(ax) -> None:
+    ax.annotate("N", xy=(0.95, 0.93), xytext=(0.95, 0.80), xycoords="axes fraction", ha="center", fontsize=9,
+                arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.2})
+
+
+def _panel(ax, result, dem, friction, traversable, title, norm, cmap):
+    x, y = result.x_m, result.y_m
+    extent = [x[0] - 0.5 * _step(x), x[-1] + 0.5 * _step(x), y[0] - 0.5 * _step(y), y[-1] + 0.5 * _step(y)]
+    ax.imshow(_hillshade(dem, x, y), cmap="gray", origin="lower", extent=extent, vmin=0, vmax=1)
+    shown = np.ma.masked_where(~traversable, friction)
+    image = ax.imshow(shown, cmap=cmap, norm=norm, origin="lower", extent=extent, alpha=0.75, interpolation="nearest")
+    blocked = np.ma.masked_where(traversable, np.ones_like(friction))
+    ax.imshow(blocked, cmap="Greys", vmin=0, vmax=2.5, origin="lower", extent=extent, alpha=0.6,
+              interpolation="nearest")
+    if (~traversable).any():
+        ax.contourf(x, y, (~traversable).astype(float), levels=[0.5, 1.5], colors="none", hatches=["////"])
+    ax.set_title(title, fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    _scale_bar(ax, x, y)
+    _north(ax)
+    return image
+
+
+def _step(values) -> float:
+    return float(values[1] - values[0]) if len(values) > 1 else 1.0
+
+
+def map_figure(result, dem, path, per_heading: bool = False, title: str = "") -> None:
+    """Write the figure to ``path`` (.png at 200 dpi, .svg or .pdf): the best heading's required friction ratio per
+    cell, or one panel per heading (``per_heading``)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
+
+    from ..io import atomic_write_bytes
+
+    fields = result.fields
+    ratio = np.where(fields["traversable"], fields["max_friction_ratio"], np.nan)
+    finite = ratio[np.isfinite(ratio)]
+    top = float(np.nanpercentile(finite, 99)) if finite.size else 1.0
+    norm, cmap = Normalize(vmin=0.0, vmax=max(top, 1e-6)), "viridis"
+    if per_heading:
+        count = len(result.heading_deg)
+        columns = min(4, count)
+        rows = int(np.ceil(count / columns))
+        fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 3.0 * rows + 0.6), squeeze=False,
+                                 constrained_layout=True)
+        image = None
+        for k, ax in enumerate(axes.ravel()):
+            if k >= count:
+                ax.set_visible(False)
+                continue
+            image = _panel(ax, result, dem, ratio[k], fields["traversable"][k],
+                           f"heading {result.heading_deg[k]:g} deg", norm, cmap)
+        fig.colorbar(image, ax=axes, label="required friction ratio |F_t| / F_n [-]", shrink=0.8)
+    else:
+        best = np.where(fields["traversable"].any(axis=0), np.nanmin(np.where(fields["traversable"], ratio, np.inf),
+                                                                      axis=0), np.nan)
+        fig, ax = plt.subplots(figsize=(6.4, 5.2), constrained_layout=True)
+        image = _panel(ax, result, dem, best, fields["traversable"].any(axis=0),
+                       "required friction ratio at the best heading", norm, cmap)
+        fig.colorbar(image, ax=ax, label="required friction ratio |F_t| / F_n [-]", shrink=0.85)
+    mu = f", mu = {result.mu:g}" if result.mu is not None else ""
+    fig.suptitle(f"{title}{mu}: hatched where the rover cannot go", fontsize=10)
+    suffix = str(path).rsplit(".", 1)[-1].lower()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=suffix, dpi=200)
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())

@@ -1,0 +1,225 @@
+"""Traversability maps (issue 26): every cell of a map is the ``analyze --3d`` answer at that pose; a plane maps
+uniformly to the slope's answer; a cliff and holes are refused with their reasons; bad input is one line; the
+tip-over margin is the hand statics' atan(b / h) - slope."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rover_pin.maps import REASONS
+from tests.conftest import run_cli
+
+RNG_SEED = 20261218
+
+
+def _site(tmp_path, holes=False, cliff=False, name="site.npz"):
+    """A rough synthetic DEM at 0.5 m spacing: two sine swells, a cross-fall, and on request a hole of no-data
+    cells and a 4 m cliff (a step the spline turns into a ramp steeper than 75 deg)."""
+    x, y = np.arange(0.0, 16.0, 0.5), np.arange(0.0, 12.0, 0.5)
+    X, Y = np.meshgrid(x, y)
+    z = 0.25 * np.sin(X / 2.1) + 0.15 * np.cos(Y / 1.7) + 0.04 * X + 0.02 * np.sin(X * Y / 9.0)
+    if holes:
+        z[10:12, 14:16] = np.nan
+    if cliff:
+        z[:, x >= 12.0] += 4.0
+    path = tmp_path / name
+    np.savez(path, x_m=x, y_m=y, z_m=z)
+    return path
+
+
+def _map(path, tmp_path, *args):
+    out = run_cli("map", "juno", "--heightmap", path, "--out", tmp_path / "map.npz", "--json", *args)
+    assert out.status == 0, out.stderr
+    with np.load(tmp_path / "map.npz", allow_pickle=False) as data:
+        fields = {k: data[k] for k in data.files}
+    return json.loads(out.stdout), fields
+
+
+def _analyze(path, x, y, heading):
+    out = run_cli("analyze", "juno", "--3d", "--heightmap", path, "--x", repr(float(x)), "--y", repr(float(y)),
+                  "--heading", repr(float(heading)), "--json")
+    return out
+
+
+def _check_cell(fields, path, k, j, i):
+    heading, x, y = fields["heading_deg"][k], fields["x_m"][i], fields["y_m"][j]
+    out = _analyze(path, x, y, heading)
+    if not fields["placed"][k, j, i]:
+        return out.status  # analyze refuses it too (checked by the caller)
+    assert out.status == 0, out.stderr
+    data = json.loads(out.stdout)
+    ind = data["indicators"]
+    rtol = 1e-6
+    assert fields["wheels_in_contact"][k, j, i] == data["wheels_in_contact"]
+    assert fields["min_normal_N"][k, j, i] == pytest.approx(ind["min_normal_N"], rel=rtol, abs=1e-6)
+    assert fields["max_friction_ratio"][k, j, i] == pytest.approx(ind["max_friction_ratio"], rel=rtol)
+    assert fields["stability_margin_m"][k, j, i] == pytest.approx(ind["stability_margin_m"], rel=rtol, abs=1e-9)
+    assert fields["tip_over_margin_deg"][k, j, i] == pytest.approx(ind["tip_over_margin_deg"], rel=rtol)
+    torque = max(abs(w["drive_torque_Nm"]) for w in data["wheels"])
+    assert fields["max_drive_torque_Nm"][k, j, i] == pytest.approx(torque, rel=rtol, abs=1e-9)
+    return 0
+
+
+@pytest.mark.parametrize("holes", [False, True], ids=["rough", "with-holes"])
+def test_random_cells_equal_analyze_3d_at_the_same_pose(tmp_path, holes):
+    path = _site(tmp_path, holes=holes)
+    summary, fields = _map(path, tmp_path, "--headings", "3", "--step", "1.0")
+    assert summary["poses"] == fields["placed"].size and summary["placed"] == int(fields["placed"].sum())
+    rng = np.random.default_rng(RNG_SEED)
+    placed = np.argwhere(fields["placed"])
+    for k, j, i in placed[rng.choice(len(placed), size=6, replace=False)]:
+        _check_cell(fields, path, k, j, i)
+    if holes:
+        refused = np.argwhere(fields["reason"] == 2)
+        assert len(refused) and summary["reasons"]["a hole"] == len(refused)
+        k, j, i = refused[len(refused) // 2]
+        out = _analyze(path, fields["x_m"][i], fields["y_m"][j], fields["heading_deg"][k])
+        assert out.status == 2 and "holes" in out.stderr
+        assert np.isnan(fields["max_friction_ratio"][k, j, i])
+
+
+def test_a_plane_maps_uniformly_to_the_slope_answer(tmp_path):
+    """z = tan(8 deg) x over the whole DEM: every placed cell at a heading equals 'analyze --3d --slope 8 --heading
+    H' (the same plane through the origin)."""
+    x, y = np.arange(0.0, 10.0, 0.5), np.arange(0.0, 8.0, 0.5)
+    z = math.tan(math.radians(8.0)) * np.meshgrid(x, y)[0]
+    path = tmp_path / "plane.npz"
+    np.savez(path, x_m=x, y_m=y, z_m=z)
+    summary, fields = _map(path, tmp_path, "--heading-list", "0,90,210")
+    placed = fields["placed"]
+    assert placed[:, 4:-4, 4:-4].all() and (fields["reason"][~placed] == 1).all()  # only the edges are off the map
+    for k, heading in enumerate(fields["heading_deg"]):
+        out = run_cli("analyze", "juno", "--3d", "--slope", "8", "--heading", repr(float(heading)), "--json")
+        ind = json.loads(out.stdout)["indicators"]
+        for name in ("min_normal_N", "max_friction_ratio", "stability_margin_m", "tip_over_margin_deg"):
+            values = fields[name][k][placed[k]]
+            assert values == pytest.approx(np.full(values.shape, ind[name]), rel=1e-6, abs=1e-6), name
+    assert summary["traversable"] == int(fields["traversable"].sum())
+
+
+def test_a_cliff_is_not_crossed_and_says_why(tmp_path):
+    """Across the step the rover either cannot be placed (it tips, or no three wheels carry it), with the reason
+    recorded, or it could stand only with a friction ratio no soil supplies: with mu = 1 nothing there is
+    traversable, while the swells beside it are."""
+    path = _site(tmp_path, cliff=True)
+    summary, fields = _map(path, tmp_path, "--headings", "4", "--step", "0.5", "--mu", "1")
+    x = fields["x_m"]
+    across = (x > 11.2) & (x < 12.3)  # the rover's wheelbase straddles the step there
+    inner = fields["placed"][:, 4:-4, across]
+    reasons = fields["reason"][:, 4:-4, across][~inner]
+    assert inner.mean() < 0.2 and set(np.unique(reasons)) <= {3, 4}
+    assert not fields["traversable"][:, 4:-4, across].any()
+    assert np.all(fields["max_friction_ratio"][:, 4:-4, across][inner] > 1.0)
+    assert fields["traversable"][:, 4:-4, x < 10.0].mean() > 0.5
+    assert summary["reasons"]["tips"] + summary["reasons"]["cannot stand"] == int(np.isin(fields["reason"], [3, 4]).sum())
+    assert set(summary["reasons"]) == set(REASONS.values())
+
+
+def test_the_tip_over_margin_is_hand_statics():
+    """A rigid four-wheeler, COM centred at height h above flat ground, half-track b, half-wheelbase L > b: it tips
+    first over a side edge, at atan(b / h); on a cross-slope s (heading 90, left side downhill) atan(b / h) - s;
+    the envelope of 'stability' (gravity responses, an independent computation) gives the same slope."""
+    from rover_pin.indicators import indicators_3d
+    from rover_pin.spatial import SpatialProblem, analyze3d
+    from rover_pin.stability import envelope
+    from rover_pin.terrain3d import Plane
+    from tests.test_spatial import four_wheeler
+
+    rover = four_wheeler(com=(0.0, 0.0, 0.15), front=0.8, rear=-0.8, half_track=0.35, radius=0.12)
+    h = float(SpatialProblem(rover).kin.com_in_world_m[2])
+    flat = indicators_3d(analyze3d(rover, Plane(0.0)), rover)["tip_over_margin_deg"]
+    assert flat == pytest.approx(math.degrees(math.atan(0.35 / h)), rel=1e-9)
+    across = indicators_3d(analyze3d(rover, Plane(10.0), yaw_deg=90.0), rover)["tip_over_margin_deg"]
+    assert across == pytest.approx(math.degrees(math.atan(0.35 / h)) - 10.0, rel=1e-9)
+    limit = envelope(rover, [90.0])["headings"][0]["max_slope_deg"]
+    assert flat == pytest.approx(limit, rel=1e-9)
+
+
+def test_the_map_on_worker_processes_equals_the_map_in_process(tmp_path):
+    path = _site(tmp_path)
+    one, fields_one = _map(path, tmp_path, "--headings", "2", "--step", "1.0")
+    (tmp_path / "map.npz").rename(tmp_path / "one.npz")
+    two, fields_two = _map(path, tmp_path, "--headings", "2", "--step", "0.999999", "--jobs", "2")
+    assert two["poses"] == one["poses"]
+    for name in ("placed", "reason", "min_normal_N", "max_friction_ratio"):
+        assert np.allclose(fields_one[name], fields_two[name], rtol=1e-4, atol=1e-3, equal_nan=True), name
+
+
+def test_the_npz_carries_provenance_and_the_figure_is_drawn(tmp_path):
+    path = _site(tmp_path)
+    out = run_cli("map", "juno", "--heightmap", path, "--headings", "2", "--step", "2", "--mu", "0.5",
+                  "--out", tmp_path / "m.npz", "--plot", tmp_path / "m.svg", "--json")
+    assert out.status == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["files"] == {"npz": str(tmp_path / "m.npz"), "plot": str(tmp_path / "m.svg")}
+    with np.load(tmp_path / "m.npz", allow_pickle=False) as data:
+        meta = json.loads(str(data["meta_json"]))
+        assert data["max_friction_ratio"].shape == (2, data["y_m"].size, data["x_m"].size)
+        assert data["traversable_fraction"].shape == (data["y_m"].size, data["x_m"].size)
+    assert meta["heightmap_sha256"] == summary["heightmap_sha256"] and meta["rover"] == "juno_a"
+    assert meta["mu"] == 0.5 and "rover_pin_version" in meta
+    assert (tmp_path / "m.svg").read_text().lstrip().startswith("<?xml")
+
+
+@pytest.mark.parametrize("extra, fragment", [
+    (["--region", "0:100,0:5"], "--region"),
+    (["--step", "0.01"], "--step"),
+    (["--heading-list", "0,90", "--headings", "3"], "not allowed with"),
+    (["--plot", "map.gif"], "--plot"),
+    (["--per-heading"], "--per-heading"),
+    (["--stiffness", "1,2"], "--stiffness"),
+    (["--geotiff", "m.tif"], "--geotiff"),
+])
+def test_bad_map_options_are_one_line(tmp_path, extra, fragment):
+    path = _site(tmp_path)
+    out = run_cli("map", "juno", "--heightmap", path, *extra)
+    assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1 and fragment in out.stderr, out.stderr
+
+
+@pytest.mark.parametrize("z, fragment", [
+    (np.full((6, 7), np.nan), "no heights"),
+    (np.zeros((7, 6)), "shape"),
+    (np.zeros((2, 2)), "at least 4"),
+])
+def test_bad_dems_are_one_line(tmp_path, z, fragment):
+    path = tmp_path / "bad.npz"
+    np.savez(path, x_m=np.arange(z.shape[1] if z.shape != (7, 6) else 7, dtype=float),
+             y_m=np.arange(z.shape[0] if z.shape != (7, 6) else 6, dtype=float), z_m=z)
+    out = run_cli("map", "juno", "--heightmap", path)
+    assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1 and fragment in out.stderr, out.stderr
+
+
+def test_a_geotiff_round_trips_its_georeferencing(tmp_path):
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import from_origin
+
+    x0, y_top, cell = 500000.0, 4200012.0, 0.5
+    ny, nx = 24, 32
+    z = np.fromfunction(lambda j, i: 0.2 * np.sin(i / 4.0) + 0.1 * np.cos(j / 3.0), (ny, nx))
+    source = tmp_path / "dem.tif"
+    with rasterio.open(source, "w", driver="GTiff", height=ny, width=nx, count=1, dtype="float64",
+                       crs="EPSG:32633", transform=from_origin(x0, y_top, cell, cell), nodata=-9999.0) as dst:
+        dst.write(z, 1)
+    out = run_cli("map", "juno", "--heightmap", source, "--headings", "2", "--step", "1", "--geotiff",
+                  tmp_path / "map.tif", "--json")
+    assert out.status == 0, out.stderr
+    with rasterio.open(tmp_path / "map.tif") as result:
+        assert result.crs.to_epsg() == 32633 and result.count >= 9
+        assert result.transform.a == pytest.approx(1.0) and result.transform.e == pytest.approx(-1.0)
+        west, north = result.transform.c, result.transform.f
+        assert west + 0.5 == pytest.approx(x0 + cell / 2)  # the first cell is centred on the DEM's first centre
+        top_centre = north - 0.5
+        assert y_top - ny * cell < top_centre < y_top and (y_top - cell / 2 - top_centre) % 1.0 == pytest.approx(
+            (ny - 1) * cell % 1.0)
+        names = result.descriptions
+        assert "max_friction_ratio (best heading)" in names and "traversable_fraction" in names
+    geographic = tmp_path / "wgs84.tif"
+    with rasterio.open(geographic, "w", driver="GTiff", height=ny, width=nx, count=1, dtype="float64",
+                       crs="EPSG:4326", transform=from_origin(13.0, 45.0, 1e-5, 1e-5)) as dst:
+        dst.write(z, 1)
+    refused = run_cli("map", "juno", "--heightmap", geographic)
+    assert refused.status == 2 and "reproject" in refused.stderr
