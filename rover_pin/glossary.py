@@ -99,6 +99,9 @@ GLOSSARY = (
     Quantity("stability_margin_m", "", "m", "> 0 inside the support polygon", "horizontal at rest",
              "COM's distance to the nearest support edge, in the plane normal to gravity minus the COM's "
              "acceleration; stability_margin_in_ground_plane_m is the same in the ground's plane"),
+    Quantity("tip_over_margin_deg", "", "deg", "> 0 while the COM is over the support polygon", "about a support edge",
+             "smallest rotation about an edge of the support polygon that brings the COM (along gravity minus its "
+             "acceleration) over it: atan(b / h) - slope for a COM at height h and b from the downhill edge"),
     Quantity("max_slope_deg", "", "deg", ">= 0", "world", "largest slope before a wheel lifts (or slips, given a friction coefficient mu)"),
     Quantity("kkt_residual", "", "-", ">= 0", "", "relative residual ||K x - r|| / ||r|| of the KKT solve"),
     Quantity("lateral_drift_m", "", "m", "> 0 toward the initial left", "world (the start's heading)",

@@ -86,8 +86,7 @@ class RestingReactions:
         jac, centers = np.empty((count, nw, 6, nv)), np.empty((count, nw, 3))
         frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for k in range(count):
-            m = pin.crba(model, data, q[k])
-            mass[k] = np.triu(m) + np.triu(m, 1).T
+            mass[k] = pin.crba(model, data, q[k])  # its upper triangle (crba leaves the lower one unset)
             gravity[k] = pin.computeGeneralizedGravity(model, data, q[k])
             jcom[k] = pin.jacobianCenterOfMass(model, data, q[k])
             com[k] = data.com[0]
@@ -96,6 +95,8 @@ class RestingReactions:
             for i, wheel in enumerate(rover.wheels):
                 jac[k, i] = pin.getJointJacobian(model, data, wheel.joint_id, frame)
                 centers[k, i] = data.oMi[wheel.joint_id].translation
+        upper = np.triu(np.ones((nv, nv), bool))
+        mass = np.where(upper, mass, np.transpose(mass, (0, 2, 1)))
         return mass, gravity, jcom, com, rotation, jac, centers
 
     def solve(self, x, y, yaw, accel_m_s2: float = 0.0) -> PoseIndicators:
@@ -184,8 +185,8 @@ class RestingReactions:
         torque_rhs[:, :nv] = self.selection[None] * scale[:, None, None]
         solution_map = _solution_maps(K, np.r_[np.zeros(nv), np.repeat(1.0 / self.stiffness, 3), np.zeros(c)],
                                       RANK_TOLERANCE)
-        x0 = np.einsum("nij,nj->ni", solution_map, r0)
-        response = np.einsum("nij,njk->nik", solution_map, torque_rhs)
+        x0 = (solution_map @ r0[:, :, None])[:, :, 0]
+        response = solution_map @ torque_rhs
         loaded = np.where(stance, self.weights[None], 0.0)
         all_in = stance.all(axis=1, keepdims=True) | (np.abs(loaded.sum(axis=1, keepdims=True)) < 1e-12)
         share = np.where(all_in, self.weights[None], loaded / np.where(all_in, 1.0, loaded.sum(axis=1, keepdims=True)))
@@ -207,7 +208,7 @@ class RestingReactions:
         axis_sign = np.array([w.axis_sign for w in self.rover.wheels], dtype=float)
         accel_com = np.einsum("nij,nj->ni", jcom, solved[:, :nv])
         rhs = r0 + torque[:, None] * np.einsum("nik,nk->ni", torque_rhs, share)
-        error = np.einsum("nij,nj->ni", K, solved) - rhs
+        error = (K @ solved[:, :, None])[:, :, 0] - rhs
         residual = np.linalg.norm(error, axis=1) / np.maximum(np.linalg.norm(rhs, axis=1), 1e-300)
         contradict = (residual > CONSISTENCY_TOLERANCE) | (cannot_roll & (np.abs(target - accel0) > 1e-9))
         return {"reaction_N": reactions, "normal_N": reactions[:, :, 2],
@@ -262,7 +263,7 @@ def _solution_maps(K, weights, rank_tolerance):
     U, sv, Vt = np.linalg.svd(K)
     keep = sv > rank_tolerance * sv[:, :1]
     inverse = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
-    pinv = np.einsum("nji,nj,nkj->nik", Vt, inverse, U)
+    pinv = (np.transpose(Vt, (0, 2, 1)) * inverse[:, None, :]) @ np.transpose(U, (0, 2, 1))
     root = np.sqrt(weights)
     for deficiency in np.unique((~keep).sum(axis=1)):
         if deficiency == 0:
@@ -270,8 +271,8 @@ def _solution_maps(K, weights, rank_tolerance):
         members = np.flatnonzero((~keep).sum(axis=1) == deficiency)
         null = np.transpose(Vt[members][:, -deficiency:, :], (0, 2, 1))  # (m, n, k): the smallest singular values
         weighted = root[None, :, None] * null
-        correction = np.einsum("nik,nkj->nij", null, np.linalg.pinv(weighted, rcond=1e-10) * root[None, None, :])
-        pinv[members] -= np.einsum("nij,njk->nik", correction, pinv[members])
+        correction = null @ (np.linalg.pinv(weighted, rcond=1e-10) * root[None, None, :])
+        pinv[members] -= correction @ pinv[members]
     return pinv
 
 

@@ -112,7 +112,7 @@ class RigidPoses:
         for _ in range(iterations):
             p = point(n)
             new = self._normals(p[..., 0], p[..., 1])
-            done = np.max(np.abs(new - n)) < 1e-15
+            done = np.max(np.abs(new - n)) < 1e-13  # (1e-15 is below the round-off of some points)
             n = new
             if done:
                 break
