@@ -523,3 +523,38 @@ def test_fd2_capture_nests_in_a_thread_and_serialises_threads():
         t.join(timeout=30)
     assert all(text == name for name, captured in texts.items() for text in captured)
     assert sum(len(v) for v in texts.values()) == 60
+
+
+def test_a_map_job_runs_on_an_uploaded_heightmap(client, tmp_path):
+    import io
+
+    import numpy as np
+
+    x, y = np.arange(0.0, 8.0, 0.5), np.arange(0.0, 6.0, 0.5)
+    z = 0.1 * np.sin(np.meshgrid(x, y)[0])
+    buffer = io.BytesIO()
+    np.savez(buffer, x_m=x, y_m=y, z_m=z)
+    upload = client.post("/heightmaps", content=buffer.getvalue(), headers={"Content-Type": "application/x-npz"})
+    assert upload.status_code == 200, upload.text
+    record = upload.json()
+    assert record["nx"] == x.size and record["ny"] == y.size and record["holes"] == 0
+    again = client.post("/heightmaps", content=buffer.getvalue(), headers={"Content-Type": "application/x-npz"})
+    assert again.json()["id"] == record["id"]  # once per SHA-256
+    assert any(h["id"] == record["id"] for h in client.get("/heightmaps").json())
+    job = client.post("/jobs", json={"command": "map", "rover": "juno", "heightmap": record["id"], "headings": 2,
+                                     "step": 1.0, "mu": 0.6}).json()
+    done = _wait(client, job["id"])
+    assert done["status"] == "done", done
+    assert done["result"]["poses"] == 2 * 6 * 8 and {"map.npz", "map.png"} <= set(done["files"])
+    local = run_cli("map", "juno", "--heightmap", _write(tmp_path / "dem.npz", buffer.getvalue()), "--headings", "2",
+                    "--step", "1.0", "--mu", "0.6", "--json")
+    assert json.loads(local.stdout)["placed"] == done["result"]["placed"]
+    bad = client.post("/heightmaps", content=b"x_m,y_m,z_m\n1,2,3\n", headers={"Content-Type": "text/csv"})
+    assert bad.status_code == 400 and bad.json()["error"]["type"] == "TerrainError"
+    unknown = client.post("/jobs", json={"command": "map", "rover": "juno", "heightmap": "/etc/passwd"})
+    assert unknown.status_code == 404
+
+
+def _write(path, data: bytes):
+    path.write_bytes(data)
+    return path

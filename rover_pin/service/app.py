@@ -30,6 +30,10 @@ from .store import Store
 LOG = logging.getLogger("rover_pin.service")
 MAX_URDF_BYTES = 2 * 1024 * 1024
 MAX_SOIL_BYTES = 64 * 1024
+MAX_HEIGHTMAP_BYTES = 256 * 1024 * 1024
+HEIGHTMAP_TYPES = {"application/x-npz": ".npz", "application/octet-stream": ".npz", "text/csv": ".csv",
+                   "image/tiff": ".tif"}
+"""Content type of an uploaded DEM -> the suffix its reader goes by."""
 PAGE = Path(__file__).with_name("page.html")
 NO_ROVER = ("wheel", "report", "fit", "study juno")
 """Commands whose body needs no rover."""
@@ -96,14 +100,22 @@ class Inputs:
             raise ApiError(404, "NotFound", f"unknown soil {value!r}; GET /soils lists them")
         return record["path"]
 
-    def resolve(self, command: str, body: dict) -> tuple[dict, list[str]]:
-        """(the body with its soils resolved, the positional arguments: the rover's path)."""
+    def resolve(self, command: str, body: dict) -> tuple[dict, list[str], dict]:
+        """(the body with its soils resolved, the positional arguments: the rover's path, {field: the server's file}
+        for the fields the service resolves from its store: a map's heightmap)."""
         body = dict(body)
-        positional = []
+        positional, resolved = [], {}
         if "rover" in body:
             positional.append(self.rover_path(body.pop("rover")))
         elif command.split()[0] not in NO_ROVER and command not in NO_ROVER:
             raise ApiError(422, "SchemaError", "rover: required (a shipped rover's name or an uploaded rover's id)")
+        if "heightmap" in body and command == "map":  # an uploaded DEM's id: the server's file, never a path
+            record = self.store.heightmap(body["heightmap"]) if isinstance(body["heightmap"], str) else None
+            if record is None:
+                raise ApiError(404, "NotFound", f"unknown heightmap {body['heightmap']!r}; POST /heightmaps uploads "
+                               "one and GET /heightmaps lists them")
+            body.pop("heightmap")
+            resolved["heightmap"] = record["path"]
         if "soil" in body:
             body["soil"] = self.soil_value(body["soil"])
         if "soils" in body:  # study alpha's further soils: each from the library or the store, never a server path
@@ -111,14 +123,14 @@ class Inputs:
             if not isinstance(names, list):
                 raise ApiError(422, "SchemaError", "soils: a list of soil names or ids")
             body["soils"] = ",".join(self.soil_value(name) for name in names)
-        return body, positional
+        return body, positional, resolved
 
     def request(self, command: str, body: dict):
         """The typed request of ``command`` for a body (SchemaError when it does not fit)."""
-        body, positional = self.resolve(command, body)
+        body, positional, resolved = self.resolve(command, body)
         spec = command_spec(command)
         given = {"urdf": positional[0]} if positional else {}
-        return spec.request_from_body(body, **given)
+        return spec.request_from_body(body, **given, **resolved)
 
 
 async def json_body(request: Request) -> dict:
@@ -153,6 +165,7 @@ def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
     app.state.store, app.state.dispatcher, app.state.inputs = store, dispatcher, inputs
     _add_error_handlers(app, token)
     _add_library_routes(app, store)
+    _add_heightmap_routes(app, store)
     _add_command_routes(app, inputs)
     _add_job_routes(app, inputs, dispatcher)
     return app
@@ -241,6 +254,38 @@ def _add_library_routes(app: FastAPI, store: Store) -> None:
         return {"id": record["id"], "name": record["name"], "soil": soil.to_dict()}
 
 
+def _add_heightmap_routes(app: FastAPI, store: Store) -> None:
+    """Uploaded elevation models, validated as ``map`` reads them and kept once per SHA-256."""
+
+    @app.post("/heightmaps")
+    async def add_heightmap(request: Request):
+        import tempfile
+
+        from ..maps import read_dem
+
+        kind = request.headers.get("content-type", "").split(";")[0].strip()
+        if kind not in HEIGHTMAP_TYPES:
+            raise ApiError(422, "SchemaError", "send the DEM as the raw body with Content-Type application/x-npz "
+                           "(.npz), text/csv (x_m,y_m,z_m) or image/tiff (GeoTIFF)")
+        data = await request.body()
+        if len(data) > MAX_HEIGHTMAP_BYTES:
+            raise ApiError(413, "TooLarge", f"the DEM is {len(data)} bytes; the limit is {MAX_HEIGHTMAP_BYTES}")
+        suffix = HEIGHTMAP_TYPES[kind]
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / f"upload{suffix}"
+            path.write_bytes(data)
+            dem = await run_in_threadpool(read_dem, path)  # refused here as the command line refuses it
+        hm = dem.heightmap
+        record = store.add_heightmap(request.headers.get("x-name", f"upload{suffix}"), dem.sha256, suffix, data)
+        (x0, x1), (y0, y1) = hm.bounds_m()
+        return {"id": record["id"], "name": record["name"], "sha256": record["sha256"], "nx": int(hm.x_m.size),
+                "ny": int(hm.y_m.size), "x_m": [x0, x1], "y_m": [y0, y1], "holes": int(hm.holes.sum())}
+
+    @app.get("/heightmaps")
+    def heightmaps():
+        return [{"id": r["id"], "name": r["name"], "sha256": r["sha256"]} for r in store.heightmaps()]
+
+
 def _parse_soil(data: bytes, content_type: str):
     import json
 
@@ -301,9 +346,11 @@ def _add_command_routes(app: FastAPI, inputs: Inputs) -> None:
 def job_argv(inputs: Inputs, command: str, body: dict) -> list[str]:
     """The command line a job runs for a body, with the outputs the service chooses (checked before it queues)."""
     spec = command_spec(command)
-    body, positional = inputs.resolve(command, body)
+    body, positional, resolved = inputs.resolve(command, body)
     chosen = {"simulate": {"out": "run.npz", "csv": True}, "report": {"out": "report"},
-              "fit": {"out": "soil.toml", "plot": "fit.png"}}.get(command, {"out": "study"})
+              "fit": {"out": "soil.toml", "plot": "fit.png"},
+              "map": {"out": "map.npz", "plot": "map.png"}}.get(command, {"out": "study"})
+    chosen.update(resolved)
     if command == "fit":
         positional = ["data.csv"]
     if command.startswith("study") and command != "study juno":  # one cache of finished points for all jobs

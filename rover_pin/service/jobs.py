@@ -25,7 +25,7 @@ import time
 from ..processes import child_env, kill_group
 
 LOG = logging.getLogger("rover_pin.service")
-JOB_COMMANDS = ("simulate", "study", "report", "fit")
+JOB_COMMANDS = ("simulate", "study", "report", "fit", "map")
 
 
 class Dispatcher:

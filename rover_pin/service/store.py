@@ -2,6 +2,7 @@
 rovers and soils as files beside it and one folder per job.
 
 Tables: ``rovers(id, name, sha256, wheels, path, created)``, ``soils(id, name, path, created)``,
+``heightmaps(id, name, sha256, path, created)``,
 ``jobs(id, kind, body, status, progress, result, error, created, started, finished, pid, pgid)`` (``pgid``: the
 process group of a running job's process tree). Job status is one of
 queued, running, done, failed, cancelled. After a crash the jobs left ``running`` are marked failed with the reason
@@ -26,6 +27,7 @@ STATUSES = ("queued", "running", "done", "failed", "cancelled")
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS rovers (id TEXT PRIMARY KEY, name TEXT, sha256 TEXT, wheels TEXT, path TEXT, created REAL);
 CREATE TABLE IF NOT EXISTS soils (id TEXT PRIMARY KEY, name TEXT, path TEXT, created REAL);
+CREATE TABLE IF NOT EXISTS heightmaps (id TEXT PRIMARY KEY, name TEXT, sha256 TEXT, path TEXT, created REAL);
 CREATE TABLE IF NOT EXISTS jobs (id TEXT PRIMARY KEY, kind TEXT, body TEXT, status TEXT, progress REAL,
                                  result TEXT, error TEXT, created REAL, started REAL, finished REAL, pid INTEGER,
                                  pgid INTEGER);
@@ -37,7 +39,7 @@ class Store:
 
     def __init__(self, folder):
         self.folder = Path(folder)
-        for sub in ("rovers", "soils", "jobs"):
+        for sub in ("rovers", "soils", "heightmaps", "jobs"):
             (self.folder / sub).mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
         self._db = sqlite3.connect(self.folder / "rover-pin.sqlite", check_same_thread=False, isolation_level=None)
@@ -85,6 +87,27 @@ class Store:
 
     def soil(self, soil_id: str) -> dict | None:
         rows = self._execute("SELECT * FROM soils WHERE id = ?", (soil_id,))
+        return dict(rows[0]) if rows else None
+
+    def add_heightmap(self, name: str, sha256: str, suffix: str, data: bytes) -> dict:
+        """Store an uploaded DEM (already validated) once per SHA-256; returns its record."""
+        found = self._execute("SELECT * FROM heightmaps WHERE sha256 = ?", (sha256,))
+        if found:
+            return dict(found[0])
+        heightmap_id = sha256[:12]
+        path = self.folder / "heightmaps" / f"{heightmap_id}{suffix}"
+        from ..io import atomic_write_bytes
+
+        atomic_write_bytes(path, data)
+        self._execute("INSERT INTO heightmaps VALUES (?, ?, ?, ?, ?)", (heightmap_id, name, sha256, str(path),
+                                                                        time.time()))
+        return {"id": heightmap_id, "name": name, "sha256": sha256, "path": str(path)}
+
+    def heightmaps(self) -> list[dict]:
+        return [dict(row) for row in self._execute("SELECT * FROM heightmaps ORDER BY created")]
+
+    def heightmap(self, heightmap_id: str) -> dict | None:
+        rows = self._execute("SELECT * FROM heightmaps WHERE id = ?", (heightmap_id,))
         return dict(rows[0]) if rows else None
 
     # jobs
