@@ -183,34 +183,43 @@ class RestingReactions:
         r0[:, :nv] = -gravity * scale[:, None]  # forces - b, b = g(q) at rest
         torque_rhs = np.zeros((count, n, nw))
         torque_rhs[:, :nv] = self.selection[None] * scale[:, None, None]
-        solution_map = _solution_maps(K, np.r_[np.zeros(nv), np.repeat(1.0 / self.stiffness, 3), np.zeros(c)],
-                                      RANK_TOLERANCE)
-        x0 = (solution_map @ r0[:, :, None])[:, :, 0]
-        response = solution_map @ torque_rhs
+        weights = np.r_[np.repeat(1.0 / self.stiffness, 3), np.zeros(c)]
+        x0, response = _weighted_solutions(mass, np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))],
+                                                                axis=1), -gravity, self.selection, weights,
+                                           RANK_TOLERANCE)
         loaded = np.where(stance, self.weights[None], 0.0)
         all_in = stance.all(axis=1, keepdims=True) | (np.abs(loaded.sum(axis=1, keepdims=True)) < 1e-12)
         share = np.where(all_in, self.weights[None], loaded / np.where(all_in, 1.0, loaded.sum(axis=1, keepdims=True)))
-        per_torque = np.einsum("nik,nk->ni", response, share)
         normal_mean = frames[:, :, :, 2].mean(axis=1)
         normal_mean /= np.linalg.norm(normal_mean, axis=1, keepdims=True)
         x_axis = rotation[:, :, 0]
         forward = x_axis - np.sum(x_axis * normal_mean, axis=1, keepdims=True) * normal_mean
         forward /= np.linalg.norm(forward, axis=1, keepdims=True)
         row = np.einsum("ni,niv->nv", forward, jcom)
-        accel0 = np.sum(row * x0[:, :nv], axis=1)
-        gain = np.sum(row * per_torque[:, :nv], axis=1)
         target = check_accel("accel_m_s2", accel_m_s2)
         tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
-        cannot_roll = np.abs(gain) <= tiny
-        torque = np.where(cannot_roll, 0.0, (target - accel0) / np.where(cannot_roll, 1.0, gain))
-        solved = x0 + torque[:, None] * per_torque
+        for attempt in range(2):
+            per_torque = np.einsum("nik,nk->ni", response, share)
+            accel0 = np.sum(row * x0[:, :nv], axis=1)
+            gain = np.sum(row * per_torque[:, :nv], axis=1)
+            cannot_roll = np.abs(gain) <= tiny
+            torque = np.where(cannot_roll, 0.0, (target - accel0) / np.where(cannot_roll, 1.0, gain))
+            solved = x0 + torque[:, None] * per_torque
+            rhs = r0 + torque[:, None] * np.einsum("nik,nk->ni", torque_rhs, share)
+            error = (K @ solved[:, :, None])[:, :, 0] - rhs
+            residual = np.linalg.norm(error, axis=1) / np.maximum(np.linalg.norm(rhs, axis=1), 1e-300)
+            doubtful = residual > CONSISTENCY_TOLERANCE
+            if attempt or not doubtful.any():
+                break
+            # ill-conditioned poses (the Delassus matrix squares the condition number): the SVD of K itself, as
+            # rover_pin.kkt solves it, decides whether the specifications contradict each other
+            solution_map = _solution_maps(K[doubtful], np.r_[np.zeros(nv), weights], RANK_TOLERANCE)
+            x0[doubtful] = (solution_map @ r0[doubtful][:, :, None])[:, :, 0]
+            response[doubtful] = solution_map @ torque_rhs[doubtful]
         reactions = solved[:, nv:nv + 3 * nw].reshape(count, nw, 3) * stance[..., None]
         axis_sign = np.array([w.axis_sign for w in self.rover.wheels], dtype=float)
         accel_com = np.einsum("nij,nj->ni", jcom, solved[:, :nv])
-        rhs = r0 + torque[:, None] * np.einsum("nik,nk->ni", torque_rhs, share)
-        error = (K @ solved[:, :, None])[:, :, 0] - rhs
-        residual = np.linalg.norm(error, axis=1) / np.maximum(np.linalg.norm(rhs, axis=1), 1e-300)
-        contradict = (residual > CONSISTENCY_TOLERANCE) | (cannot_roll & (np.abs(target - accel0) > 1e-9))
+        contradict = doubtful | (cannot_roll & (np.abs(target - accel0) > 1e-9))
         return {"reaction_N": reactions, "normal_N": reactions[:, :, 2],
                 "drive_torque_Nm": axis_sign[None] * share * torque[:, None], "accel_com_m_s2": accel_com,
                 "com_m": com, "contradict": contradict}
@@ -255,6 +264,38 @@ def _empty(count: int, nw: int, reason) -> PoseIndicators:
                           max_drive_torque_Nm=nan.copy(), max_friction_ratio=nan.copy(),
                           stability_margin_m=nan.copy(), tip_over_margin_deg=nan.copy(),
                           normal_N=np.full((count, nw), np.nan))
+
+
+def _weighted_solutions(mass, rows, force, selection, weights, rank_tolerance):
+    """(x0 (N, n), response (N, n, nw)) with x = (a, nu): the solutions of M a - B^T nu = force + S tau, B a = 0
+    (the KKT system of :mod:`rover_pin.kkt` at rest) for tau = 0 and per unit wheel torque, with nu the minimum of
+    sum weights nu^2 among those the equations allow (the equal-stiffness resolution: unique where the weighted
+    null space has full rank, so equal to :class:`rover_pin.kkt.KKT`'s). Through the Delassus matrix
+    G = B M^-1 B^T (eigen-decomposed; eigenvalues below ``rank_tolerance`` of the largest count as zero): nu_p =
+    G^+ b, then nu = nu_p + Z y with Z G's null space and y = -(W^1/2 Z)^+ W^1/2 nu_p."""
+    count = mass.shape[0]
+    inverse = np.linalg.inv(mass)
+    bt = np.transpose(rows, (0, 2, 1))
+    delassus = rows @ inverse @ bt
+    delassus = 0.5 * (delassus + np.transpose(delassus, (0, 2, 1)))
+    rhs = np.concatenate([force[:, :, None], np.broadcast_to(selection, (count,) + selection.shape)], axis=2)
+    free = inverse @ rhs  # (N, nv, 1 + nw): M^-1 (force, S e_k)
+    b = -(rows @ free)
+    values, vectors = np.linalg.eigh(delassus)
+    keep = values > rank_tolerance * np.maximum(values[:, -1:], 1e-300)
+    scaled = np.where(keep, 1.0 / np.where(keep, values, 1.0), 0.0)
+    nu = vectors @ (scaled[:, :, None] * (np.transpose(vectors, (0, 2, 1)) @ b))
+    root = np.sqrt(weights)
+    for deficiency in np.unique((~keep).sum(axis=1)):
+        if deficiency == 0:
+            continue
+        members = np.flatnonzero((~keep).sum(axis=1) == deficiency)
+        null = vectors[members][:, :, :deficiency]  # eigh sorts ascending: the null space first
+        correction = np.linalg.pinv(root[None, :, None] * null, rcond=1e-10) @ (root[None, :, None] * nu[members])
+        nu[members] -= null @ correction
+    a = free + inverse @ (bt @ nu)
+    x = np.concatenate([a, nu], axis=1)
+    return x[:, :, 0], x[:, :, 1:]
 
 
 def _solution_maps(K, weights, rank_tolerance):

@@ -154,7 +154,7 @@ class RigidPoses:
                 break
             idx = np.flatnonzero(active)
             jac = self._jacobian(x[idx], y[idx], yaw[idx], u[idx], points[idx][:, wheels], normals[idx][:, wheels])
-            step = -np.einsum("nij,nj->ni", np.linalg.pinv(jac), residual[idx])
+            step = _newton_steps(jac, residual[idx])
             norm = np.linalg.norm(residual[idx], axis=1)
             improved = np.zeros(idx.size, bool)
             for _halving in range(30):
@@ -205,10 +205,13 @@ class RigidPoses:
         best_stance = np.zeros((count, nw), bool)
         energy, rolls = np.full(count, np.inf), np.zeros(count, bool)
         near_all = np.zeros(count, bool) if nw > 3 else np.ones(count, bool)
+        warm = None  # the first triple's pose starts the others (nearby: the same place, tilted a little)
         for triple in combinations(range(nw), 3) if nw >= 3 else ():
             wheels = np.array(triple)
             others = np.setdiff1d(every, wheels)
-            u, gaps = self.put_on_ground(x, y, yaw, wheels)
+            u, gaps = self.put_on_ground(x, y, yaw, wheels, warm)
+            if warm is None:
+                warm = np.where(np.isfinite(u).all(axis=1, keepdims=True), u, self.start(x, y))
             on = np.all(np.abs(gaps[:, wheels]) <= tolerance[wheels], axis=1)
             if others.size:
                 above = np.all(gaps[:, others] > tolerance[others], axis=1)
@@ -244,3 +247,17 @@ class RigidPoses:
 
         return np.array([root_configuration(self.rover, a, b, z, r, p, c) for a, b, c, z, r, p in
                          zip(x, y, yaw, poses.z_m, poses.roll_rad, poses.pitch_rad)])
+
+
+def _newton_steps(jac, residual) -> np.ndarray:
+    """(N, 3) -J^+ r per pose: an LU solve where J is square and regular, the minimum-norm least-squares step
+    (pseudo-inverse) elsewhere."""
+    if jac.shape[1] == jac.shape[2]:
+        regular = np.abs(np.linalg.det(jac)) > 1e-12 * np.prod(np.linalg.norm(jac, axis=2), axis=1)
+        step = np.zeros((jac.shape[0], jac.shape[2]))
+        if regular.any():
+            step[regular] = -np.linalg.solve(jac[regular], residual[regular][:, :, None])[:, :, 0]
+        if (~regular).any():
+            step[~regular] = -np.einsum("nij,nj->ni", np.linalg.pinv(jac[~regular]), residual[~regular])
+        return step
+    return -np.einsum("nij,nj->ni", np.linalg.pinv(jac), residual)
