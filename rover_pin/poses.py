@@ -8,8 +8,9 @@ gap is the height of its rim's lowest point above the surface, as :mod:`rover_pi
 **The rest pose** minimises the potential energy M g z_COM subject to every gap >= 0. Its minimum is a vertex of
 the feasible set: three wheels on the ground (or every wheel, where the ground lets them all touch). So the pose is
 found exactly, without an optimiser: Newton puts each triple of wheels on the ground, the triples whose other wheels
-stay above it and whose triangle the COM is over (seen along gravity) are the candidates, and the one with the lowest
-COM is the rest pose; where the ground lets every wheel
+stay above it (or on it, within the touch tolerance: they join the stance, and Gauss-Newton then shares the round-off
+among all the touching wheels) and whose triangle the COM is over (seen along gravity) are the candidates, and the
+one with the lowest COM is the rest pose; where the ground lets every wheel
 touch (all gaps within the touch tolerance, :func:`rover_pin.contact.touch_tolerances_m`, after Gauss-Newton on all
 of them), the stance is every wheel. No candidate: the rover cannot stand there.
 """
@@ -213,20 +214,21 @@ class RigidPoses:
             if warm is None:
                 warm = np.where(np.isfinite(u).all(axis=1, keepdims=True), u, self.start(x, y))
             on = np.all(np.abs(gaps[:, wheels]) <= tolerance[wheels], axis=1)
-            if others.size:
-                above = np.all(gaps[:, others] > tolerance[others], axis=1)
+            if others.size:  # the others above the ground, or on it within the tolerance (they join the stance)
+                clear = np.all(gaps[:, others] >= -tolerance[others], axis=1)
                 near_all |= on & np.all(np.abs(gaps[:, others]) <= 10 * tolerance[others], axis=1)
             else:
-                above = np.ones(count, bool)
+                clear = np.ones(count, bool)
             height = self.coms_in_world(x, y, yaw, u)[:, 2]
-            touching = on & above & np.isfinite(height)
+            touching = on & clear & np.isfinite(height)
             over = touching & self._over_triangle(x, y, yaw, u, wheels)
             rolls |= touching & ~over
             better = over & (height < energy)
             energy[better] = height[better]
             best_u[better], best_gaps[better] = u[better], gaps[better]
-            best_stance[better] = False
+            best_stance[better] = np.abs(gaps[better]) <= tolerance
             best_stance[np.ix_(np.flatnonzero(better), wheels)] = True
+        self._polish(x, y, yaw, best_u, best_gaps, best_stance)
         if nw > 3 and near_all.any():
             idx = np.flatnonzero(near_all)
             u, gaps = self.put_on_ground(x[idx], y[idx], yaw[idx], every)
@@ -240,6 +242,19 @@ class RigidPoses:
             best_u[chosen], best_gaps[chosen], best_stance[chosen] = u[touching], gaps[touching], True
         stands = np.isfinite(best_u).all(axis=1)
         return Poses(best_u[:, 0], best_u[:, 1], best_u[:, 2], best_stance, best_gaps, stands, rolls & ~stands)
+
+    def _polish(self, x, y, yaw, u, gaps, stance) -> None:
+        """Where more than three wheels (but not all) touch, Gauss-Newton on all of theirs (in place): the pose that
+        shares a CAD export's round-off among them, as the all-wheel settle does."""
+        nw = stance.shape[1]
+        many = np.flatnonzero((stance.sum(axis=1) > 3) & (stance.sum(axis=1) < nw) & np.isfinite(u).all(axis=1))
+        for pattern in np.unique(stance[many], axis=0) if many.size else ():
+            members = many[np.all(stance[many] == pattern, axis=1)]
+            polished, new_gaps = self.put_on_ground(x[members], y[members], yaw[members], np.flatnonzero(pattern),
+                                                    u[members])
+            keep = np.all(np.abs(new_gaps[:, pattern]) <= self.tolerance_m[pattern], axis=1) & np.all(
+                new_gaps[:, ~pattern] > -self.tolerance_m[~pattern], axis=1)
+            u[members[keep]], gaps[members[keep]] = polished[keep], new_gaps[keep]
 
     def configurations(self, x, y, yaw, poses: Poses) -> np.ndarray:
         """(N, nq) the Pinocchio configurations of rest poses (other joints neutral)."""

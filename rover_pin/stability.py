@@ -45,8 +45,6 @@ def support_margin(result: SpatialResult, rover) -> dict:
                 "stability_margin_in_ground_plane_m": None,
                 "stability_margin_note": "the contact points are collinear: no support polygon"}
     in_ground = _edge_distance(points, result.com_in_world_m, normal)
-    from .maps import support_margins
-
     tip = support_margins(points[None], np.ones((1, len(stance)), bool), result.com_in_world_m[None],
                           resultant[None] / result.total_mass_kg)[1][0]
     return {"stability_margin_m": along_resultant[0], "tip_over_margin_deg": float(tip),
@@ -55,6 +53,50 @@ def support_margin(result: SpatialResult, rover) -> dict:
             "stability_margin_measured": "stability_margin_m: in the plane normal to gravity minus the COM's "
                                          "acceleration (horizontal at rest); stability_margin_in_ground_plane_m: in "
                                          "the plane of the ground (normal to the mean contact normal)"}
+
+
+def support_margins(points, stance, com, resultant):
+    """(margin [m], tip-over margin [deg]) per pose, arrays (N,): the COM's distance to the nearest edge of the
+    stance's support polygon, both projected along ``resultant`` (gravity minus the COM's acceleration) onto the
+    plane normal to it (> 0 inside), and the smallest rotation about a support edge that brings the COM over it
+    (:func:`_tip_angles_deg`)."""
+    count, nw = stance.shape
+    direction = resultant / np.linalg.norm(resultant, axis=1, keepdims=True)
+    margin = np.full(count, np.inf)
+    tip = np.full(count, np.inf)
+    for i in range(nw):
+        for j in range(nw):
+            if i == j:
+                continue
+            edge = points[:, j] - points[:, i]
+            # the edge's outward side, in the plane normal to the resultant: others all to its left (inside)
+            normal_in = np.cross(direction, edge)
+            length = np.linalg.norm(normal_in, axis=1)
+            inward = normal_in / np.where(length > 0, length, 1.0)[:, None]
+            side = np.einsum("nwk,nk->nw", points - points[:, i][:, None], inward)
+            others = stance.copy()
+            others[:, [i, j]] = False
+            hull_edge = stance[:, i] & stance[:, j] & (length > 0) & np.all(~others | (side >= -1e-12), axis=1)
+            distance = np.einsum("nk,nk->n", com - points[:, i], inward)
+            margin = np.where(hull_edge, np.minimum(margin, distance), margin)
+            tip = np.where(hull_edge, np.minimum(tip, _tip_angles_deg(points[:, i], points[:, j], com, direction)),
+                           tip)
+    margin[~np.isfinite(margin)] = np.nan
+    tip[~np.isfinite(tip)] = np.nan
+    return margin, tip
+
+
+def _tip_angles_deg(a, b, com, direction):
+    """The rotation [deg] about the edge a-b that brings the COM over it (> 0 while the COM is on the inside): the
+    angle, in the plane normal to the edge, between the edge-to-COM vector and the reverse of ``direction``."""
+    e = (b - a) / np.linalg.norm(b - a, axis=-1, keepdims=True)
+    v = com - a
+    v = v - np.sum(v * e, axis=-1, keepdims=True) * e
+    up = -direction - np.sum(-direction * e, axis=-1, keepdims=True) * e
+    sine = np.sum(np.cross(up, v) * e, axis=-1)
+    cosine = np.sum(up * v, axis=-1)
+    inside = np.sum(np.cross(direction, b - a) * (com - a), axis=-1)
+    return np.degrees(np.arctan2(np.abs(sine), cosine)) * np.sign(inside)
 
 
 def _edge_distance(points, com, direction):
