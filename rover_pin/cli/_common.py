@@ -95,6 +95,7 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
         text = action.help or ""
         default = action.default
         if ("default" in text or default in (None, False, argparse.SUPPRESS) or not action.option_strings
+                or (isinstance(default, (list, dict)) and not default)
                 or isinstance(action, (argparse._StoreTrueAction, argparse._HelpAction, argparse._VersionAction))):
             return text
         shown = ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in default) if isinstance(
