@@ -469,11 +469,18 @@ def test_design_page_follows_the_slope_in_a_real_browser(tmp_path):
             for deg, slope in slopes.items():  # three inputs: the median, not one sample of a shared 2-core machine
                 start = time.perf_counter()
                 driver.execute_script(f"const s = document.getElementById('slope'); s.value = {deg}; "
-                                      "s.dispatchEvent(new Event('input'));")
+                                      "window.sceneMs = null; s.dispatchEvent(new Event('input'));")
                 wait_for(lambda v, slope=slope: v == pytest.approx([w["normal_N"] for w in slope["wheels"]],
                                                                    abs=0.006))
                 assert time.perf_counter() - start < 5.0
                 latencies.append(driver.execute_script("return window.updateMs"))
+                # each input from a settled page: the scene of this input applied (in software rendering, on the
+                # same two cores, it delays the next input's response by ~100-200 ms; the scene's own latency is
+                # asserted below)
+                wait_angle(float(deg))
+                deadline = time.time() + 10
+                while driver.execute_script("return window.sceneMs") is None and time.time() < deadline:
+                    time.sleep(0.05)
             latency = sorted(latencies)[1]
             assert latency < 300, latencies  # input to table, measured by the page itself [ms]
             driver.execute_script("const c = document.getElementById('com'); c.value = 0.1; "
