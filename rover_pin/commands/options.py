@@ -12,6 +12,7 @@ object ``{"JOINT": value}`` as ``JOINT=value`` (repeatable options take a list o
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -301,12 +302,16 @@ class Command:
     options: tuple[Option, ...]
     epilog: str | None = None
     formatter: str = "plain"  # the help layout: plain, manual (defaults shown), defaults (argparse's own)
-    request_type: type = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         dests = [o.dest for o in self.options]
         if len(set(dests)) != len(dests):
             raise ValueError(f"{self.name}: options share a field name")
+
+    @functools.cached_property
+    def request_type(self) -> type:
+        """The request dataclass: one field per option, its Option in the field's metadata (made on first use:
+        the command line's start-up builds every parser but runs one command)."""
         fields = []
         for o in self.options:
             default = o.default_value()
@@ -316,9 +321,8 @@ class Command:
                 spec = field(default=default, metadata={"option": o})
             fields.append((o.dest, Any, spec))
         name = "".join(part.capitalize() for part in self.name.split()) + "Request"
-        object.__setattr__(self, "request_type", dataclasses.make_dataclass(
-            name, fields, namespace={"__doc__": f"The request of '{self.name}': {self.summary}.",
-                                     "command": self.name}))
+        return dataclasses.make_dataclass(name, fields, namespace={
+            "__doc__": f"The request of '{self.name}': {self.summary}.", "command": self.name})
 
     def option(self, dest: str) -> Option:
         return next(o for o in self.options if o.dest == dest)
