@@ -86,23 +86,31 @@ class RigidPoses:
         out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = -sp, cp * sr, cp * cr
         return out
 
-    def wheels_in_world(self, x, y, yaw, u):
-        """(centres (N, nw, 3) [m], axes (N, nw, 3)) with u = (z, roll, pitch) (N, 3)."""
+    def wheels_in_world(self, x, y, yaw, u, wheels=None):
+        """(centres (N, k, 3) [m], axes (N, k, 3)) of the ``wheels`` (default all) with u = (z, roll, pitch)."""
         rotation = self.rotations(u[:, 1], u[:, 2], yaw)
         origin = np.stack([x, y, u[:, 0]], axis=-1)
-        centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, self.centers_in_chassis_m)
-        axes = np.einsum("nij,wj->nwi", rotation, self.axes_in_chassis)
+        chosen = slice(None) if wheels is None else wheels
+        centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, self.centers_in_chassis_m[chosen])
+        axes = np.einsum("nij,wj->nwi", rotation, self.axes_in_chassis[chosen])
         return centers, axes
 
-    def _normals(self, x, y):
-        hx, hy = self.surface.gradients(x, y)
+    def _surface(self, x, y):
+        """(h [m], unit normals (..., 3)) at arrays of points: one pass over a heightmap's spline."""
+        if hasattr(self.surface, "evaluate"):
+            h, hx, hy = self.surface.evaluate(x, y)
+        else:
+            h, (hx, hy) = self.surface.heights(x, y), self.surface.gradients(x, y)
         m = np.stack([-hx, -hy, np.ones_like(hx)], axis=-1)
-        return m / np.linalg.norm(m, axis=-1, keepdims=True)
+        return h, m / np.linalg.norm(m, axis=-1, keepdims=True)
 
-    def contact_points(self, centers, axes, normals=None, iterations: int = 30, radii=None):
-        """(points (..., 3) [m], normals (..., 3)): each rim's point closest to the surface and the normal there:
-        :func:`rover_pin.contact3d.contact_point` over arrays (the normal at the rim point, iterated to a fixed
-        point), from ``normals`` when given (a nearby pose's) instead of the normals below the centres."""
+    def _normals(self, x, y):
+        return self._surface(x, y)[1]
+
+    def _rim(self, centers, axes, normals=None, iterations: int = 30, radii=None):
+        """(points, normals, gaps): :meth:`contact_points` and the points' signed distances to the surface, from
+        the last evaluation of the fixed point (the height there, carried to the final point to first order: the
+        two are within 1e-13 r)."""
         radii = self.radii_m if radii is None else radii
 
         def point(n):
@@ -112,18 +120,33 @@ class RigidPoses:
         n = self._normals(centers[..., 0], centers[..., 1]) if normals is None else normals
         for _ in range(iterations):
             p = point(n)
-            new = self._normals(p[..., 0], p[..., 1])
+            h, new = self._surface(p[..., 0], p[..., 1])
             done = np.max(np.abs(new - n)) < 1e-13  # (1e-15 is below the round-off of some points)
             n = new
             if done:
                 break
-        return point(n), n
+        final = point(n)
+        # the surface at the final point from the last evaluation: h(P) = h(p) + grad h . (P - p), grad h = -n_xy / n_z
+        height = h - (n[..., 0] * (final[..., 0] - p[..., 0]) + n[..., 1] * (final[..., 1] - p[..., 1])) / n[..., 2]
+        if hasattr(self.surface, "evaluate"):
+            gaps = (final[..., 2] - height) * n[..., 2]  # (z - h) / sqrt(1 + |grad h|^2), as signed_distance_m
+        else:
+            gaps = self.surface.signed_distances_m(final)
+        return final, n, gaps
 
-    def gaps(self, x, y, yaw, u, normals=None):
-        """(gaps (N, nw) [m], contact points (N, nw, 3), normals (N, nw, 3)) at u = (z, roll, pitch) (N, 3)."""
-        centers, axes = self.wheels_in_world(x, y, yaw, u)
-        points, normals = self.contact_points(centers, axes, normals)
-        return self.surface.signed_distances_m(points), points, normals
+    def contact_points(self, centers, axes, normals=None, iterations: int = 30, radii=None):
+        """(points (..., 3) [m], normals (..., 3)): each rim's point closest to the surface and the normal there:
+        :func:`rover_pin.contact3d.contact_point` over arrays (the normal at the rim point, iterated to a fixed
+        point), from ``normals`` when given (a nearby pose's) instead of the normals below the centres."""
+        return self._rim(centers, axes, normals, iterations, radii)[:2]
+
+    def gaps(self, x, y, yaw, u, normals=None, wheels=None):
+        """(gaps (N, k) [m], contact points (N, k, 3), normals (N, k, 3)) of the ``wheels`` (default all) at
+        u = (z, roll, pitch) (N, 3)."""
+        centers, axes = self.wheels_in_world(x, y, yaw, u, wheels)
+        radii = None if wheels is None else self.radii_m[wheels]
+        points, normals, gaps = self._rim(centers, axes, normals, radii=radii)
+        return gaps, points, normals
 
     def start(self, x, y) -> np.ndarray:
         """(N, 3): level, at the height where the lowest wheel's rim meets the ground under the origin."""
@@ -144,17 +167,18 @@ class RigidPoses:
 
     def put_on_ground(self, x, y, yaw, wheels, u=None, iterations: int = 60):
         """(u (N, 3), gaps (N, nw)): Newton on the gaps of ``wheels`` (minimum-norm least-squares steps with the
-        Jacobian of :meth:`_jacobian`, halved until the residual falls), from :meth:`start`."""
+        Jacobian of :meth:`_jacobian`, halved until the residual falls), from :meth:`start`; the other wheels'
+        gaps are evaluated once, at the end."""
+        wheels = np.asarray(wheels)
         u = self.start(x, y) if u is None else np.array(u, dtype=float)
-        gaps, points, normals = self.gaps(x, y, yaw, u)
+        residual, points, normals = self.gaps(x, y, yaw, u, wheels=wheels)
         active = np.ones(len(x), bool)
         for _ in range(iterations):
-            residual = gaps[:, wheels]
             active &= np.max(np.abs(residual), axis=1) >= 1e-13
             if not active.any():
                 break
             idx = np.flatnonzero(active)
-            jac = self._jacobian(x[idx], y[idx], yaw[idx], u[idx], points[idx][:, wheels], normals[idx][:, wheels])
+            jac = self._jacobian(x[idx], y[idx], yaw[idx], u[idx], points[idx], normals[idx])
             step = _newton_steps(jac, residual[idx])
             norm = np.linalg.norm(residual[idx], axis=1)
             improved = np.zeros(idx.size, bool)
@@ -162,16 +186,21 @@ class RigidPoses:
                 pending = np.flatnonzero(~improved)
                 trial_u = u[idx[pending]] + step[pending]
                 trial = self.gaps(x[idx[pending]], y[idx[pending]], yaw[idx[pending]], trial_u,
-                                  normals[idx[pending]])
-                better = np.linalg.norm(trial[0][:, wheels], axis=1) < norm[pending]
+                                  normals[idx[pending]], wheels)
+                better = np.linalg.norm(trial[0], axis=1) < norm[pending]
                 chosen = idx[pending[better]]
-                u[chosen], gaps[chosen], points[chosen], normals[chosen] = (
+                u[chosen], residual[chosen], points[chosen], normals[chosen] = (
                     trial_u[better], trial[0][better], trial[1][better], trial[2][better])
                 improved[pending[better]] = True
                 if improved.all():
                     break
                 step[pending[~better]] *= 0.5
             active[idx[~improved]] = False  # no step lowers the residual: converged (or stuck)
+        gaps = np.empty((len(x), len(self.radii_m)))
+        gaps[:, wheels] = residual
+        others = np.setdiff1d(np.arange(len(self.radii_m)), wheels)
+        if others.size:
+            gaps[:, others] = self.gaps(x, y, yaw, u, wheels=others)[0]
         return u, gaps
 
     def coms_in_world(self, x, y, yaw, u) -> np.ndarray:

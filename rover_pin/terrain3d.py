@@ -183,6 +183,7 @@ class Heightmap(Surface):
             self._near_hole = None
         self._spline = RectBivariateSpline(x, y, z.T, kx=3, ky=3)
         self._pieces = None  # the spline's bicubic patches, made at the first vectorised evaluation
+        self._uniform = (None, None)
         self._bounds = ((float(x[0]), float(x[-1])), (float(y[0]), float(y[-1])))
 
     def near_holes(self, x, y) -> np.ndarray:
@@ -206,10 +207,10 @@ class Heightmap(Surface):
         evaluation to round-off."""
         if self._pieces is None:
             self._pieces = self._patches()
+            self._uniform = tuple(_regular(g) for g in (self.x_m, self.y_m))
         kx, ky, coefficients, (wx, wy) = self._pieces
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-        ix = np.clip(np.searchsorted(kx, x, side="right") - 1, 0, kx.size - 2)
-        iy = np.clip(np.searchsorted(ky, y, side="right") - 1, 0, ky.size - 2)
+        ix, iy = self._span(kx, self._uniform[0], x), self._span(ky, self._uniform[1], y)
         sx, sy = (x - kx[ix]) / wx[ix], (y - ky[iy]) / wy[iy]
         a = coefficients[:, ix * (ky.size - 1) + iy]  # (16, ...): a[4 i + j] multiplies sx^i sy^j
         along, slope = [], []  # per power of sx: the polynomial in sy and its derivative (Horner)
@@ -221,6 +222,15 @@ class Heightmap(Surface):
         hx = (along[1] + sx * (2.0 * along[2] + 3.0 * sx * along[3])) / wx[ix]
         hy = (slope[0] + sx * (slope[1] + sx * (slope[2] + sx * slope[3]))) / wy[iy]
         return h, hx, hy
+
+    @staticmethod
+    def _span(knots, uniform, values):
+        """The knot span of each value: by arithmetic on a regular grid (knots at the grid's nodes but the second
+        and the second last, not-a-knot), else by search."""
+        if uniform is not None:
+            origin, step = uniform
+            return np.clip(np.floor((values - origin) / step).astype(np.intp) - 1, 0, knots.size - 2)
+        return np.clip(np.searchsorted(knots, values, side="right") - 1, 0, knots.size - 2)
 
     def _patches(self):
         """(x knots, y knots, coefficients (16, spans x · spans y), span widths): the spline's polynomial on each
@@ -301,3 +311,11 @@ class Heightmap(Surface):
         if np.isnan(z).sum() > np.isnan(rows[:, 2]).sum():
             raise TerrainError(path, "the points are not a regular grid (a pair repeats); give every (x, y) once")
         return cls(xs, ys, z, source=str(path))
+
+
+def _regular(nodes):
+    """(origin, step) of evenly spaced nodes (to 1e-9 of the step), else None."""
+    step = np.diff(nodes)
+    if nodes.size < 4 or np.max(np.abs(step - step.mean())) > 1e-9 * step.mean():
+        return None
+    return float(nodes[0]), float(step.mean())

@@ -68,7 +68,7 @@ def main() -> None:
             except RoverPinError:
                 pass
         per_pose = args.sample / (time.perf_counter() - start)
-        print(f"{'analyze --3d route, one pose at a time':<58s} {per_pose:>12,.0f} poses/s")
+        print(f"{'analyze --3d route, one pose at a time':<58s} {per_pose:>12,.2f} poses/s")
         start = time.perf_counter()
         for cx, cy, heading in cells[: max(args.sample // 4, 5)]:
             try:
@@ -82,7 +82,7 @@ def main() -> None:
             except RoverPinError:
                 pass
         before = max(args.sample // 4, 5) / (time.perf_counter() - start)
-        print(f"{'the route before the batched settle (FD Gauss-Newton, SLSQP)':<58s} {before:>12,.0f} poses/s")
+        print(f"{'the route before the batched settle (FD Gauss-Newton, SLSQP)':<58s} {before:>12,.2f} poses/s")
         gx, gy = grid(dem)
         headings = 360.0 * np.arange(args.headings) / args.headings
         source = ("juno", None, {"spatial": True})
