@@ -9,6 +9,8 @@ from ..errors import OptionError
 from .model import load_rover_for, model_options
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+PARALLEL_POSES = 20_000
+"""Above this many poses a map runs on every core unless --jobs says otherwise."""
 
 
 def headings_of(request) -> np.ndarray:
@@ -44,8 +46,14 @@ def run(request, load=load_rover_for, progress=None):
         raise OptionError("--stiffness", request.stiffness, f"give {len(rover.wheels)} relative stiffnesses > 0, one "
                           "per wheel (front to rear)")
     source = (request.urdf, getattr(request, "com_shift", None), model_options(request, spatial=True))
-    result = traversability_map(rover, dem, x, y, headings_of(request), accel_m_s2=request.accel, mu=request.mu,
-                                weights=split_weights(rover), stiffness=request.stiffness, jobs=request.jobs,
+    headings = headings_of(request)
+    jobs = request.jobs
+    if jobs is None:  # worker processes cost a second or two to start: worth it for large maps only
+        import os
+
+        jobs = (os.cpu_count() or 1) if x.size * y.size * headings.size > PARALLEL_POSES else 1
+    result = traversability_map(rover, dem, x, y, headings, accel_m_s2=request.accel, mu=request.mu,
+                                weights=split_weights(rover), stiffness=request.stiffness, jobs=jobs,
                                 progress=progress, rover_source=source)
     summary = result.summary()
     payload = {"rover": rover.name, "heightmap": dem.source, "heightmap_sha256": dem.sha256, **summary,

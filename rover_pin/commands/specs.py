@@ -518,8 +518,8 @@ MAP = Command(
      option("--plot", metavar="FILE", file=True,
             help="hillshade of the DEM with the best heading's required friction ratio (.png, .svg or .pdf)"),
      flag("--per-heading", "with --plot: one panel per heading instead of the best heading"),
-     option("--jobs", kind="positive_int", default=1, api=False, metavar="N",
-            help="worker processes sharing the poses (default 1)"),
+     option("--jobs", kind="positive_int", api=False, metavar="N",
+            help="worker processes sharing the poses (default: all cores for maps of over 20 000 poses, else 1)"),
      JSON),
     epilog="example: rover-pin map juno --heightmap site.npz --headings 8 --mu 0.6 --plot map.png --out map.npz",
     formatter="manual")
