@@ -74,8 +74,12 @@ def map_figure(result, dem, path, per_heading: bool = False, title: str = "") ->
 
     fields = result.fields
     ratio = np.where(fields["traversable"], fields["max_friction_ratio"], np.nan)
-    finite = ratio[np.isfinite(ratio)]
-    top = float(np.nanpercentile(finite, 99)) if finite.size else 1.0
+    with np.errstate(invalid="ignore"):
+        best = np.where(fields["traversable"].any(axis=0), np.nanmin(np.where(fields["traversable"], ratio, np.inf),
+                                                                      axis=0), np.nan)
+    shown = ratio if per_heading else best
+    finite = shown[np.isfinite(shown)]
+    top = float(np.nanpercentile(finite, 99)) if finite.size else 1.0  # the colours span what is drawn
     norm, cmap = Normalize(vmin=0.0, vmax=max(top, 1e-6)), "viridis"
     if per_heading:
         count = len(result.heading_deg)
@@ -92,8 +96,6 @@ def map_figure(result, dem, path, per_heading: bool = False, title: str = "") ->
                            f"heading {result.heading_deg[k]:g} deg", norm, cmap)
         fig.colorbar(image, ax=axes, label="required friction ratio |F_t| / F_n [-]", shrink=0.8)
     else:
-        best = np.where(fields["traversable"].any(axis=0), np.nanmin(np.where(fields["traversable"], ratio, np.inf),
-                                                                      axis=0), np.nan)
         fig, ax = plt.subplots(figsize=(6.4, 5.2), constrained_layout=True)
         image = _panel(ax, result, dem, best, fields["traversable"].any(axis=0),
                        "required friction ratio at the best heading", norm, cmap)
