@@ -101,7 +101,6 @@ class RestingReactions:
 
     def solve(self, x, y, yaw, accel_m_s2: float = 0.0) -> PoseIndicators:
         """The indicators at chassis origins (x, y) [m] and headings yaw [rad] (arrays (N,))."""
-        from .contact3d import _axes_left  # noqa: F401  (the axes' convention, shared with the poses)
         from .spatial import NORMAL_TOLERANCE
 
         x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
@@ -426,6 +425,8 @@ class TraversabilityMap:
     mu: float | None
     seconds: float
     solver: str
+    workers: int = 0
+    """Worker processes that solved the poses (0: this process)."""
 
     @property
     def poses(self) -> int:
@@ -444,7 +445,8 @@ class TraversabilityMap:
         reasons = {name: int(np.sum(f["reason"] == code)) for code, name in REASONS.items()}
         return {"cells": int(placed[0].size), "poses": self.poses, "placed": int(placed.sum()),
                 "traversable": int(traversable.sum()), "reasons": reasons,
-                "poses_per_s": self.poses / max(self.seconds, 1e-9), "worst": worst, "solver": self.solver}
+                "poses_per_s": self.poses / max(self.seconds, 1e-9), "worst": worst, "solver": self.solver,
+                "workers": self.workers}
 
 
 def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: float = 0.0, mu: float | None = None,
@@ -466,8 +468,8 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
     fields = {name: None for name in FIELDS}
     todo = np.flatnonzero(reason == 0)
     solver = "batched (rigid rover)" if rigid(rover) else "per pose (articulated rover)"
-    result = _solve_poses(rover, dem, x[todo], y[todo], yaw[todo], accel_m_s2, weights, stiffness, jobs, progress,
-                          rover_source, rigid(rover))
+    result, workers = _solve_poses(rover, dem, x[todo], y[todo], yaw[todo], accel_m_s2, weights, stiffness, jobs,
+                                   progress, rover_source, rigid(rover))
     full = _empty(x.size, len(rover.wheels), reason)
     for name in ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm",
                  "max_friction_ratio", "stability_margin_m", "tip_over_margin_deg"):
@@ -486,7 +488,8 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
                       "worst_friction_ratio": np.where(placed.any(axis=0), np.nanmax(np.where(placed, ratio, np.nan),
                                                                                       axis=0), np.nan),
                       "traversable_fraction": fields["traversable"].mean(axis=0)}
-    return TraversabilityMap(x_m, y_m, headings, fields, aggregates, mu, time.perf_counter() - started, solver)
+    return TraversabilityMap(x_m, y_m, headings, fields, aggregates, mu, time.perf_counter() - started, solver,
+                             workers)
 
 
 def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
@@ -494,7 +497,7 @@ def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
     (x0, x1), (y0, y1) = heightmap.bounds_m()
     out = np.zeros(x.size, np.int8)
     for wheel in rover.wheels:
-        cx, cy = wheel_xy_in_chassis(rover, wheel)
+        cx, cy = wheel.x_in_chassis_m, wheel.y_in_chassis_m
         wx = x + np.cos(yaw) * cx - np.sin(yaw) * cy
         wy = y + np.sin(yaw) * cx + np.cos(yaw) * cy
         reach = wheel.radius_m + 0.1 * abs(wheel.z_in_chassis_m)  # the tilt moves a centre by about z sin(tilt)
@@ -503,27 +506,26 @@ def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
     return out
 
 
-def wheel_xy_in_chassis(rover, wheel) -> tuple[float, float]:
-    return float(wheel.x_in_chassis_m), float(getattr(wheel, "y_in_chassis_m", 0.0))
-
-
 def _solve_poses(rover, dem, x, y, yaw, accel, weights, stiffness, jobs, progress, rover_source, is_rigid):
+    """(the indicators of the poses, the worker processes used: 0 when solved in this process)."""
     chunk = 4096 if is_rigid else 64
+    if jobs > 1:  # at least one piece per worker
+        chunk = max(1, min(chunk, math.ceil(x.size / jobs)))
     pieces = [slice(k, min(k + chunk, x.size)) for k in range(0, x.size, chunk)]
     if not pieces:
-        return _empty(0, len(rover.wheels), np.zeros(0))
-    solver = _Solver(rover, dem.heightmap, accel, weights, stiffness, is_rigid)
+        return _empty(0, len(rover.wheels), np.zeros(0)), 0
     if jobs > 1 and len(pieces) > 1 and rover_source is not None:
         results = _on_workers(jobs, rover_source, dem, accel, weights, stiffness, is_rigid,
                               [(x[p], y[p], yaw[p]) for p in pieces], progress, x.size)
-    else:
-        results, done = [], 0
-        for p in pieces:
-            results.append(solver(x[p], y[p], yaw[p]))
-            done += p.stop - p.start
-            if progress:
-                progress(done, x.size)
-    return _concatenate(results, len(rover.wheels))
+        return _concatenate(results, len(rover.wheels)), min(jobs, len(pieces))
+    solver = _Solver(rover, dem.heightmap, accel, weights, stiffness, is_rigid)
+    results, done = [], 0
+    for p in pieces:
+        results.append(solver(x[p], y[p], yaw[p]))
+        done += p.stop - p.start
+        if progress:
+            progress(done, x.size)
+    return _concatenate(results, len(rover.wheels)), 0
 
 
 class _Solver:

@@ -141,12 +141,11 @@ def test_the_tip_over_margin_is_hand_statics():
 
 def test_the_map_on_worker_processes_equals_the_map_in_process(tmp_path):
     path = _site(tmp_path)
-    one, fields_one = _map(path, tmp_path, "--headings", "2", "--step", "1.0")
-    (tmp_path / "map.npz").rename(tmp_path / "one.npz")
-    two, fields_two = _map(path, tmp_path, "--headings", "2", "--step", "0.999999", "--jobs", "2")
-    assert two["poses"] == one["poses"]
-    for name in ("placed", "reason", "min_normal_N", "max_friction_ratio"):
-        assert np.allclose(fields_one[name], fields_two[name], rtol=1e-4, atol=1e-3, equal_nan=True), name
+    one, fields_one = _map(path, tmp_path, "--headings", "2", "--step", "1.0", "--jobs", "1")
+    two, fields_two = _map(path, tmp_path, "--headings", "2", "--step", "1.0", "--jobs", "2")
+    assert one["workers"] == 0 and two["workers"] == 2 and two["poses"] == one["poses"]
+    for name in ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_friction_ratio", "tip_over_margin_deg"):
+        assert np.array_equal(fields_one[name], fields_two[name], equal_nan=True), name
 
 
 def test_the_npz_carries_provenance_and_the_figure_is_drawn(tmp_path):

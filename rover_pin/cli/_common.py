@@ -207,9 +207,10 @@ def _table(headers, rows) -> str:
     return "\n".join(lines)
 
 
-def roles_summary(rover) -> str:
-    """One line: how many joints of each role, with the held ones named and why."""
-    roles = rover.joint_roles
+def roles_summary(rover, roles: dict | None = None) -> str:
+    """One line: how many joints of each role, with the held ones named and why (the rover's, or ``roles`` as a
+    contract's ``joint_roles`` gives them)."""
+    roles = rover.joint_roles if roles is None else roles
     parts = [f"{len(roles[k])} {k}" for k in ("wheels", "steering", "passive", "coupled", "locked") if roles[k]]
     if roles["held"]:
         parts.append(f"{len(roles['held'])} held (" + ", ".join(

@@ -49,14 +49,8 @@ def _cmd_map(args) -> int:
         w = payload["worst"]
         print(f"largest friction ratio {w['max_friction_ratio']:.3f} at x = {w['x_m']:g} m, y = {w['y_m']:g} m, "
               f"heading {w['heading_deg']:g} deg")
-    print(roles_summary(result_rover(payload)))
+    print(roles_summary(None, payload["joint_roles"]))
     for kind, path in payload["files"].items():
         print(f"wrote {path} ({kind})")
     return 0
 
-
-def result_rover(payload):
-    class _Roles:
-        joint_roles = payload["joint_roles"]
-
-    return _Roles()
