@@ -259,7 +259,36 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     if lateral_slip is not None and not isinstance(soil, Soil):
         raise WheelStateError("soil", soil.name, "the lateral terms take one Soil, not soil columns")
     r, b = float(radius_m), float(width_m)
+    z, i, zd, damping, blend, lam, shape = _states(sinkage_m, slip, sinkage_rate_m_s, damping_Ns_m, motion,
+                                                    lateral_slip)
+    if z.size > CHUNK_STATES:  # cache-sized pieces: the (states x nodes) temporaries then stay in cache
+        return _chunked(soil, r, b, z, i, zd, model, damping, rear_angle, blend, lam, bulldozing, lug_height_m, shape)
+    if not isinstance(soil, Soil) and len(soil) != z.size:
+        raise WheelStateError("soil", soil.name, f"holds {len(soil)} states' columns for {z.size} states")
+    skid = i < 0
+    any_skid = bool(skid.any())
+    if any_skid and not skid.all():  # skid states need more nodes: compute the two groups apart
+        parts = [wheel_forces(soil_of_states(soil, m), r, b, z[m], i[m], zd[m], model, damping[m], rear_angle,
+                              check=False, motion=None if blend is None else blend[m],
+                              lateral_slip=None if lam is None else lam[m], bulldozing=bulldozing,
+                              lug_height_m=lug_height_m)
+                 for m in (~skid, skid)]
+        merged = {}
+        for name in _FIELDS + (_LATERAL_FIELDS if lam is not None else ()):
+            out = np.empty(z.size)
+            out[~skid], out[skid] = getattr(parts[0], name), getattr(parts[1], name)
+            merged[name] = out.reshape(shape)
+        return WheelForces(**merged)
     r_shear = r + soil.lug_shear_fraction * float(lug_height_m) if lug_height_m else r
+    angles = _contact_angles(soil, r, r_shear, z, i, model, rear_angle, blend, any_skid)
+    if model == "bekker" and not any_skid and lam is None:  # what a simulation evaluates most
+        return _bekker_states(soil, r, r_shear, b, angles, i, zd, damping, blend, shape)
+    return _general_states(soil, r, r_shear, b, angles, i, zd, damping, blend, lam, bulldozing, model, any_skid,
+                           shape)
+
+
+def _states(sinkage_m, slip, sinkage_rate_m_s, damping_Ns_m, motion, lateral_slip):
+    """(z, i, dz/dt, damping, motion or None, lateral slip or None) as flat arrays of one length, and their shape."""
     z, i, zd = np.asarray(sinkage_m, dtype=float), np.asarray(slip, dtype=float), np.asarray(sinkage_rate_m_s, float)
     if lateral_slip is not None:
         z, i, zd, lateral_slip = np.broadcast_arrays(z, i, zd, np.asarray(lateral_slip, dtype=float))
@@ -279,29 +308,18 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
             blend = np.broadcast_to(blend, shape)
         blend = blend.ravel()
     lam = None if lateral_slip is None else lateral_slip.ravel()
-    if z.size > CHUNK_STATES:  # cache-sized pieces: the (states x nodes) temporaries then stay in cache
-        return _chunked(soil, r, b, z, i, zd, model, damping, rear_angle, blend, lam, bulldozing, lug_height_m, shape)
-    if not isinstance(soil, Soil) and len(soil) != z.size:
-        raise WheelStateError("soil", soil.name, f"holds {len(soil)} states' columns for {z.size} states")
-    skid = i < 0
-    any_skid = bool(skid.any())
-    if any_skid and not skid.all():  # skid states need more nodes: compute the two groups apart
-        parts = [wheel_forces(soil_of_states(soil, m), r, b, z[m], i[m], zd[m], model, damping[m], rear_angle,
-                              check=False, motion=None if blend is None else blend[m],
-                              lateral_slip=None if lam is None else lam[m], bulldozing=bulldozing,
-                              lug_height_m=lug_height_m)
-                 for m in (~skid, skid)]
-        merged = {}
-        for name in _FIELDS + (_LATERAL_FIELDS if lam is not None else ()):
-            out = np.empty(z.size)
-            out[~skid], out[skid] = getattr(parts[0], name), getattr(parts[1], name)
-            merged[name] = out.reshape(shape)
-        return WheelForces(**merged)
+    return z, i, zd, damping, blend, lam, shape
+
+
+def _contact_angles(soil, r, r_shear, z, i, model, rear_angle, blend, any_skid):
+    """(theta_1, theta_2, theta_m [rad], cos theta_1, sin theta_1, rho) of the states: the entry, exit and
+    peak-stress angles of the contact and the speed ratio rho (module docstring), grousers and the blend toward
+    rest included."""
     cos1 = 1.0 - z / r  # in (0, 1] since 0 <= z < r
     theta1 = np.arccos(cos1)
     sin1 = np.sin(theta1)
     rho = speed_ratio(i) if any_skid else 1.0 - i
-    if lug_height_m:  # grousers: rho' = (v / r omega) r / r_s (module docstring)
+    if r_shear != r:  # grousers: rho' = (v / r omega) r / r_s (module docstring)
         rho = rho * (r / r_shear)
     if model == "bekker":
         thetam = np.zeros(z.size)
@@ -314,21 +332,32 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         theta2 = theta2 - (1.0 - blend) * (theta1 + theta2)
         if model == "bekker":
             thetam = np.minimum(thetam, theta2)
-    if model == "bekker" and not any_skid and lam is None:  # what a simulation evaluates most
-        if blend is None:  # nodes theta_1 (1 - u) of the rule graded toward theta_1
-            u, w = graded_rule()
-            rc, ft, fn, tr = _bekker_kernel(soil, r, r_shear, b, theta1, theta1, u, w, cos1, sin1, rho, i)
-        else:  # toward rest: nodes on [theta_2, theta_1], graded toward both ends (as _contact_nodes)
-            ub, wb = _both_ends_rule()
-            rc, ft, fn, tr = _bekker_kernel(soil, r, r_shear, b, theta1, theta1 - theta2, 1.0 - ub, wb, cos1, sin1,
-                                            rho, i, blend)
-        fn += damping * zd
-        if shape == theta1.shape:  # 1-D states as they came (the hot path): no reshapes
-            return WheelForces(theta1, theta2, thetam, rc, ft, fn, tr)
-        return WheelForces(
-            theta1_rad=theta1.reshape(shape), theta2_rad=theta2.reshape(shape), thetam_rad=thetam.reshape(shape),
-            compaction_resistance_N=rc.reshape(shape), traction_N=ft.reshape(shape), normal_N=fn.reshape(shape),
-            resisting_torque_Nm=tr.reshape(shape))
+    return theta1, theta2, thetam, cos1, sin1, rho
+
+
+def _bekker_states(soil, r, r_shear, b, angles, i, zd, damping, blend, shape) -> WheelForces:
+    """Bekker states without skid or lateral slip (the simulations' hot path), through :func:`_bekker_kernel`."""
+    theta1, theta2, thetam, cos1, sin1, rho = angles
+    if blend is None:  # nodes theta_1 (1 - u) of the rule graded toward theta_1
+        u, w = graded_rule()
+        rc, ft, fn, tr = _bekker_kernel(soil, r, r_shear, b, theta1, theta1, u, w, cos1, sin1, rho, i)
+    else:  # toward rest: nodes on [theta_2, theta_1], graded toward both ends (as _contact_nodes)
+        ub, wb = _both_ends_rule()
+        rc, ft, fn, tr = _bekker_kernel(soil, r, r_shear, b, theta1, theta1 - theta2, 1.0 - ub, wb, cos1, sin1,
+                                        rho, i, blend)
+    fn += damping * zd
+    if shape == theta1.shape:  # 1-D states as they came (the hot path): no reshapes
+        return WheelForces(theta1, theta2, thetam, rc, ft, fn, tr)
+    return WheelForces(
+        theta1_rad=theta1.reshape(shape), theta2_rad=theta2.reshape(shape), thetam_rad=thetam.reshape(shape),
+        compaction_resistance_N=rc.reshape(shape), traction_N=ft.reshape(shape), normal_N=fn.reshape(shape),
+        resisting_torque_Nm=tr.reshape(shape))
+
+
+def _general_states(soil, r, r_shear, b, angles, i, zd, damping, blend, lam, bulldozing, model, any_skid,
+                    shape) -> WheelForces:
+    """Any states: the stresses at the contact nodes integrated (Eqs. 7-12), with the lateral terms when ``lam``."""
+    theta1, theta2, thetam, cos1, sin1, rho = angles
     if model == "bekker" and blend is None and not any_skid:  # one interval graded toward theta_1
         u, w = graded_rule()
         theta = theta1[:, None] - theta1[:, None] * u
