@@ -53,15 +53,9 @@ class KKT:
         except np.linalg.LinAlgError as e:
             raise SpecificationError(math.nan, f"the KKT matrix cannot be factored ({e}): an input{given} or the "
                                      "rover's geometry is beyond the range the model can represent") from None
-        keep = sv > RANK_TOLERANCE * sv[0]
-        pinv = (Vt[keep].T / sv[keep]) @ U[:, keep].T
+        pinv, keep = _solution_maps(U[None], sv[None], Vt[None], weights)
+        pinv, keep = pinv[0], keep[0]
         self.null_space = Vt[~keep].T
-        if weights is not None and self.null_space.shape[1]:
-            root = np.sqrt(np.asarray(weights, dtype=float))[:, None]
-            weighted_null = root * self.null_space
-            # x = x_p + N y with y minimising ||W^(1/2) (x_p + N y)||: y = -(W^(1/2) N)^+ W^(1/2) x_p
-            correction = self.null_space @ np.linalg.pinv(weighted_null, rcond=1e-10) @ (root * np.eye(len(root)))
-            pinv = pinv - correction @ pinv
         self.solution_map = pinv
 
     @property
@@ -84,32 +78,75 @@ class KKT:
         return bool(np.linalg.norm(combination @ self.null_space) <= DETERMINACY_TOLERANCE * max(norm, 1e-300))
 
 
-def assemble(mass_matrix, rows, couplings, generalized_force, drift, selection):
-    """The KKT matrix and right-hand sides of an observative problem (see :mod:`rover_pin.observative`).
+def solution_maps(K: np.ndarray, weights=None) -> np.ndarray:
+    """:class:`KKT`'s solution map P of each matrix of a stack K (N, n, n), in one batched SVD (no determinacy
+    analysis, no checks: the caller's matrices are finite)."""
+    U, sv, Vt = np.linalg.svd(K)
+    return _solution_maps(U, sv, Vt, weights)[0]
+
+
+def _solution_maps(U, sv, Vt, weights):
+    """(P (N, n, n), kept singular values (N, n)) from the SVDs of a stack (module docstring): the minimum-norm
+    map, then, with ``weights``, the weighted minimum along each matrix's null space (the matrices grouped by their
+    rank deficiency)."""
+    keep = sv > RANK_TOLERANCE * sv[:, :1]
+    inverse = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
+    pinv = (np.transpose(Vt, (0, 2, 1)) * inverse[:, None, :]) @ np.transpose(U, (0, 2, 1))
+    if weights is None:
+        return pinv, keep
+    root = np.sqrt(np.asarray(weights, dtype=float))
+    deficiency = (~keep).sum(axis=1)
+    for k in np.unique(deficiency):
+        if k == 0:
+            continue
+        members = np.flatnonzero(deficiency == k)
+        null = np.transpose(Vt[members][:, -k:, :], (0, 2, 1))  # (m, n, k): the smallest singular values' vectors
+        # x = x_p + N y with y minimising ||W^(1/2) (x_p + N y)||: y = -(W^(1/2) N)^+ W^(1/2) x_p
+        correction = null @ (np.linalg.pinv(root[None, :, None] * null, rcond=1e-10) * root[None, None, :])
+        pinv[members] -= correction @ pinv[members]
+    return pinv, keep
+
+
+def assemble(mass_matrix, rows, couplings, generalized_force, drift, selection, lifted=None):
+    """The KKT matrix and right-hand sides of an observative problem (see :mod:`rover_pin.observative`), for one
+    state or a stack of them (leading dimensions on ``mass_matrix``, ``rows``, ``generalized_force`` and ``drift``;
+    ``couplings`` and ``selection`` are shared).
 
     Unknowns x = [a (nv); lambda (rows); mu (couplings)]. Equations:
     ``M a - A^T lambda - C^T mu = Q + S tau`` (dynamics; Q = external forces - b, S the drive selection),
     ``A a = -drift``, ``C a = 0``. The dynamics rows are scaled by 1 / max(diag M) [1/kg] for conditioning.
+    ``lifted`` (bool per row of A, or a stack of them): those rows are replaced by lambda_k = 0, a wheel off the
+    ground (its reactions held at zero, the unknowns keeping their layout).
 
     Args:
-        mass_matrix: M (nv, nv). rows: A (m, nv). couplings: C (c, nv). generalized_force: Q (nv,).
-        drift: (m,). selection: S (nv, nw), the generalized force of a unit drive torque on each wheel.
+        mass_matrix: M (..., nv, nv). rows: A (..., m, nv). couplings: C (c, nv). generalized_force: Q (..., nv).
+        drift: (..., m). selection: S (nv, nw), the generalized force of a unit drive torque on each wheel.
 
     Returns:
-        (K (n, n), r0 (n,): the right-hand side without drive torque, torque_rhs (n, nw): per unit wheel torque).
+        (K (..., n, n), r0 (..., n): the right-hand side without drive torque, torque_rhs (..., n, nw): per unit
+        wheel torque).
     """
-    nv, m, c = mass_matrix.shape[0], rows.shape[0], couplings.shape[0]
-    scale = 1.0 / float(np.max(np.diag(mass_matrix)))
+    mass_matrix, rows = np.asarray(mass_matrix, dtype=float), np.asarray(rows, dtype=float)
+    batch = mass_matrix.shape[:-2]
+    nv, m, c = mass_matrix.shape[-1], rows.shape[-2], couplings.shape[0]
+    if lifted is not None:
+        lifted = np.broadcast_to(np.asarray(lifted, bool), batch + (m,))
+        rows = np.where(lifted[..., None], 0.0, rows)
+        drift = np.where(lifted, 0.0, drift)
+    scale = (1.0 / np.max(np.diagonal(mass_matrix, axis1=-2, axis2=-1), axis=-1))[..., None, None]
     n = nv + m + c
-    K = np.zeros((n, n))
-    K[:nv, :nv] = mass_matrix * scale
-    K[:nv, nv:nv + m] = -rows.T * scale
-    K[:nv, nv + m:] = -couplings.T * scale
-    K[nv:nv + m, :nv] = rows
-    K[nv + m:, :nv] = couplings
-    r0 = np.zeros(n)
-    r0[:nv] = generalized_force * scale
-    r0[nv:nv + m] = -drift
-    torque_rhs = np.zeros((n, selection.shape[1]))
-    torque_rhs[:nv] = selection * scale
+    K = np.zeros(batch + (n, n))
+    K[..., :nv, :nv] = mass_matrix * scale
+    K[..., :nv, nv:nv + m] = -np.swapaxes(rows, -1, -2) * scale
+    K[..., :nv, nv + m:] = -couplings.T * scale
+    K[..., nv:nv + m, :nv] = rows
+    K[..., nv + m:, :nv] = couplings
+    if lifted is not None:
+        held = nv + np.arange(m)
+        K[..., held, held] = np.where(lifted, 1.0, K[..., held, held])
+    r0 = np.zeros(batch + (n,))
+    r0[..., :nv] = generalized_force * scale[..., 0]
+    r0[..., nv:nv + m] = -np.asarray(drift, dtype=float)
+    torque_rhs = np.zeros(batch + (n, selection.shape[1]))
+    torque_rhs[..., :nv, :] = selection * scale
     return K, r0, torque_rhs

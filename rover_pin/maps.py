@@ -18,6 +18,7 @@ friction ratio within ``mu`` when it is given, and both margins > 0). Where a po
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -52,8 +53,12 @@ class PoseIndicators:
     """(N, n_wheels) each wheel's normal load [N] (0 for a lifted wheel)."""
 
     def traversable(self, mu: float | None) -> np.ndarray:
+        """Placed, both margins > 0, and with ``mu`` the friction ratio within it."""
         ok = self.placed & (self.stability_margin_m > 0) & (self.tip_over_margin_deg > 0)
         return ok & (self.max_friction_ratio <= mu) if mu is not None else ok
+
+
+_INDICATOR_NAMES = tuple(f.name for f in dataclasses.fields(PoseIndicators))
 
 
 class RestingReactions:
@@ -107,13 +112,11 @@ class RestingReactions:
         count, nw = x.size, len(self.rover.wheels)
         rest = self.poses.rest(x, y, yaw)
         reason = np.where(rest.stands, 0, np.where(rest.tips, 4, 3))
-        near_holes = getattr(self.surface, "near_holes", None)
-        if near_holes is not None and getattr(self.surface, "_near_hole", None) is not None:
+        if getattr(self.surface, "holes", None) is not None and self.surface.holes.any():
             standing = np.flatnonzero(rest.stands)
-            u = np.stack([rest.z_m, rest.roll_rad, rest.pitch_rad], axis=-1)[standing]
-            centers, axes = self.poses.wheels_in_world(x[standing], y[standing], yaw[standing], u)
-            points = self.poses.contact_points(centers, axes)[0]
-            reason[standing[near_holes(points[..., 0], points[..., 1]).any(axis=1)]] = 2  # as analyze refuses them
+            points = rest.contact_points_m[standing]
+            on_holes = self.surface.near_holes(points[..., 0], points[..., 1]).any(axis=1)
+            reason[standing[on_holes]] = 2  # as analyze refuses them
         out = _empty(count, nw, reason)
         idx = np.flatnonzero(reason == 0)
         if not idx.size:
@@ -121,7 +124,7 @@ class RestingReactions:
         q = self.poses.configurations(x[idx], y[idx], yaw[idx], _subset(rest, idx))
         terms = self._pinocchio_terms(q)
         stance = rest.stance[idx].copy()
-        geometry = self._geometry(terms, yaw[idx])
+        geometry = self._geometry(terms)
         weight_N = self.rover.total_mass_kg * 9.81
         pending = np.arange(idx.size)
         solution = {}
@@ -135,9 +138,9 @@ class RestingReactions:
             worst = np.argmin(np.where(stance[pending], normals, np.inf), axis=1)
             stance[pending[lift], worst[lift]] = False
             pending = pending[lift]
-        return self._indicators(out, idx, stance, solution, geometry, terms, weight_N)
+        return self._indicators(out, idx, stance, solution, geometry, weight_N)
 
-    def _geometry(self, terms, yaw):
+    def _geometry(self, terms):
         """Contact points (N, nw, 3) and frames (N, nw, 3, 3), columns (t, l, n), at the poses' configurations."""
         _, _, _, _, rotation, _, centers = terms
         axes = np.einsum("nij,wj->nwi", rotation, self.poses.axes_in_chassis)
@@ -149,7 +152,7 @@ class RestingReactions:
 
     def _solve_stance(self, terms, geometry, stance, rows_of, accel_m_s2) -> dict:
         """The KKT solve of :class:`~rover_pin.spatial.SpatialProblem` at rest for poses ``rows_of``."""
-        from .kkt import RANK_TOLERANCE
+        from .kkt import RANK_TOLERANCE, assemble, solution_maps
         from .limits import check_accel
         from .observative import CONSISTENCY_TOLERANCE
 
@@ -165,23 +168,11 @@ class RestingReactions:
         rows = np.einsum("nwji,nwjv->nwiv", frames, jac[:, :, :3, :] - cross)  # (t, l, n) · J_P per wheel
         lifted = np.repeat(~stance, 3, axis=1)
         rows = rows.reshape(count, 3 * nw, nv)
-        rows[lifted] = 0.0
         couplings = self.couplings
         c = couplings.shape[0]
-        n = nv + 3 * nw + c
-        scale = 1.0 / np.max(np.diagonal(mass, axis1=1, axis2=2), axis=1)
-        K = np.zeros((count, n, n))
-        K[:, :nv, :nv] = mass * scale[:, None, None]
-        K[:, :nv, nv:nv + 3 * nw] = -np.transpose(rows, (0, 2, 1)) * scale[:, None, None]
-        K[:, :nv, nv + 3 * nw:] = -couplings.T[None] * scale[:, None, None]
-        K[:, nv:nv + 3 * nw, :nv] = rows
-        K[:, nv + 3 * nw:, :nv] = couplings[None]
-        held = nv + np.flatnonzero(np.ones(3 * nw, bool))
-        K[:, held, held] = np.where(lifted, 1.0, K[:, held, held])
-        r0 = np.zeros((count, n))
-        r0[:, :nv] = -gravity * scale[:, None]  # forces - b, b = g(q) at rest
-        torque_rhs = np.zeros((count, n, nw))
-        torque_rhs[:, :nv] = self.selection[None] * scale[:, None, None]
+        K, r0, torque_rhs = assemble(mass, rows, couplings, -gravity, np.zeros((count, 3 * nw)), self.selection,
+                                     lifted=lifted)  # at rest: Q = -g(q) (no external load), no drift
+        rows = np.where(lifted[..., None], 0.0, rows)
         weights = np.r_[np.repeat(1.0 / self.stiffness, 3), np.zeros(c)]
         x0, response = _weighted_solutions(mass, np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))],
                                                                 axis=1), -gravity, self.selection, weights,
@@ -212,7 +203,7 @@ class RestingReactions:
                 break
             # ill-conditioned poses (the Delassus matrix squares the condition number): the SVD of K itself, as
             # rover_pin.kkt solves it, decides whether the specifications contradict each other
-            solution_map = _solution_maps(K[doubtful], np.r_[np.zeros(nv), weights], RANK_TOLERANCE)
+            solution_map = solution_maps(K[doubtful], np.r_[np.zeros(nv), weights])
             x0[doubtful] = (solution_map @ r0[doubtful][:, :, None])[:, :, 0]
             response[doubtful] = solution_map @ torque_rhs[doubtful]
         reactions = solved[:, nv:nv + 3 * nw].reshape(count, nw, 3) * stance[..., None]
@@ -223,7 +214,7 @@ class RestingReactions:
                 "drive_torque_Nm": axis_sign[None] * share * torque[:, None], "accel_com_m_s2": accel_com,
                 "com_m": com, "contradict": contradict}
 
-    def _indicators(self, out, idx, stance, solution, geometry, terms, weight_N) -> PoseIndicators:
+    def _indicators(self, out, idx, stance, solution, geometry, weight_N) -> PoseIndicators:
         from .spatial import NORMAL_TOLERANCE
 
         reactions, normals = solution["reaction_N"], solution["normal_N"]
@@ -254,8 +245,7 @@ class RestingReactions:
 def _subset(rest, idx):
     from .poses import Poses
 
-    return Poses(*(getattr(rest, f)[idx] for f in ("z_m", "roll_rad", "pitch_rad", "stance", "gaps_m", "stands",
-                                                     "tips")))
+    return Poses(*(getattr(rest, f.name)[idx] for f in dataclasses.fields(Poses)))
 
 
 def _empty(count: int, nw: int, reason) -> PoseIndicators:
@@ -297,25 +287,6 @@ def _weighted_solutions(mass, rows, force, selection, weights, rank_tolerance):
     a = free + inverse @ (bt @ nu)
     x = np.concatenate([a, nu], axis=1)
     return x[:, :, 0], x[:, :, 1:]
-
-
-def _solution_maps(K, weights, rank_tolerance):
-    """P per matrix of K (N, n, n): :class:`rover_pin.kkt.KKT`'s solution map (minimum norm, then the weighted
-    minimum along the null space), grouped by rank deficiency."""
-    U, sv, Vt = np.linalg.svd(K)
-    keep = sv > rank_tolerance * sv[:, :1]
-    inverse = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
-    pinv = (np.transpose(Vt, (0, 2, 1)) * inverse[:, None, :]) @ np.transpose(U, (0, 2, 1))
-    root = np.sqrt(weights)
-    for deficiency in np.unique((~keep).sum(axis=1)):
-        if deficiency == 0:
-            continue
-        members = np.flatnonzero((~keep).sum(axis=1) == deficiency)
-        null = np.transpose(Vt[members][:, -deficiency:, :], (0, 2, 1))  # (m, n, k): the smallest singular values
-        weighted = root[None, :, None] * null
-        correction = null @ (np.linalg.pinv(weighted, rcond=1e-10) * root[None, None, :])
-        pinv[members] -= correction @ pinv[members]
-    return pinv
 
 
 # --- the map over a DEM -------------------------------------------------------------------------------------------
@@ -471,10 +442,8 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
     result, workers = _solve_poses(rover, dem, x[todo], y[todo], yaw[todo], accel_m_s2, weights, stiffness, jobs,
                                    progress, rover_source, rigid(rover))
     full = _empty(x.size, len(rover.wheels), reason)
-    for name in ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm",
-                 "max_friction_ratio", "stability_margin_m", "tip_over_margin_deg"):
+    for name in _INDICATOR_NAMES:
         getattr(full, name)[todo] = getattr(result, name)
-    full.normal_N[todo] = result.normal_N
     for name in FIELDS:
         value = full.traversable(mu) if name == "traversable" else getattr(full, name)
         fields[name] = value.reshape(nh, ny, nx)
@@ -577,9 +546,7 @@ class _Solver:
 
 
 def _concatenate(results, nw) -> PoseIndicators:
-    names = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
-             "stability_margin_m", "tip_over_margin_deg", "normal_N")
-    return PoseIndicators(**{n: np.concatenate([getattr(r, n) for r in results]) for n in names})
+    return PoseIndicators(**{n: np.concatenate([getattr(r, n) for r in results]) for n in _INDICATOR_NAMES})
 
 
 _WORKER = None

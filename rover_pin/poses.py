@@ -40,6 +40,7 @@ class Poses:
         z_m, roll_rad, pitch_rad: (N,) the chassis origin's height and its roll and pitch.
         stance: (N, n_wheels) the wheels on the ground.
         gaps_m: (N, n_wheels) each wheel's gap [m] (within the touch tolerance for the stance).
+        contact_points_m: (N, n_wheels, 3) each rim's point closest to the surface, world frame [m].
         stands: (N,) a rest pose was found (False: no three wheels can carry the rover there with the others above
             the ground; the other fields are then NaN).
         tips: (N,) no rest pose, though three wheels can touch with the others above the ground: the COM is beyond
@@ -51,6 +52,7 @@ class Poses:
     pitch_rad: np.ndarray
     stance: np.ndarray
     gaps_m: np.ndarray
+    contact_points_m: np.ndarray
     stands: np.ndarray
     tips: np.ndarray
 
@@ -166,7 +168,8 @@ class RigidPoses:
                          np.sum(normals * np.cross(pitch_axis, lever), axis=-1)], axis=-1)
 
     def put_on_ground(self, x, y, yaw, wheels, u=None, iterations: int = 60):
-        """(u (N, 3), gaps (N, nw)): Newton on the gaps of ``wheels`` (minimum-norm least-squares steps with the
+        """(u (N, 3), gaps (N, nw), contact points (N, nw, 3)): Newton on the gaps of ``wheels`` (minimum-norm
+        least-squares steps with the
         Jacobian of :meth:`_jacobian`, halved until the residual falls), from :meth:`start`; the other wheels'
         gaps are evaluated once, at the end."""
         wheels = np.asarray(wheels)
@@ -196,24 +199,22 @@ class RigidPoses:
                     break
                 step[pending[~better]] *= 0.5
             active[idx[~improved]] = False  # no step lowers the residual: converged (or stuck)
-        gaps = np.empty((len(x), len(self.radii_m)))
-        gaps[:, wheels] = residual
+        gaps, rim = np.empty((len(x), len(self.radii_m))), np.empty((len(x), len(self.radii_m), 3))
+        gaps[:, wheels], rim[:, wheels] = residual, points
         others = np.setdiff1d(np.arange(len(self.radii_m)), wheels)
         if others.size:
-            gaps[:, others] = self.gaps(x, y, yaw, u, wheels=others)[0]
-        return u, gaps
+            gaps[:, others], rim[:, others] = self.gaps(x, y, yaw, u, wheels=others)[:2]
+        return u, gaps, rim
 
     def coms_in_world(self, x, y, yaw, u) -> np.ndarray:
         """(N, 3) the rover's COM [m]."""
         rotation = self.rotations(u[:, 1], u[:, 2], yaw)
         return np.stack([x, y, u[:, 0]], axis=-1) + rotation @ self.com_in_chassis_m
 
-    def _over_triangle(self, x, y, yaw, u, wheels) -> np.ndarray:
-        """(N,) whether the COM is over the triangle of the wheels' contact points, seen along gravity (world -z),
-        its edges included (at the tipping point it is on one): its barycentric coordinates all >= -1e-9."""
-        centers, axes = self.wheels_in_world(x, y, yaw, u)
-        points = self.contact_points(centers[:, wheels], axes[:, wheels], radii=self.radii_m[wheels])[0][..., :2]
-        com = self.coms_in_world(x, y, yaw, u)[:, :2]
+    @staticmethod
+    def _over_triangle(points, com) -> np.ndarray:
+        """(N,) whether the COM (N, 2+) is over the triangle of three contact points (N, 3, 2+), seen along gravity
+        (world -z), its edges included (at the tipping point it is on one): its barycentric coordinates all >= -1e-9."""
         a, b, c = points[:, 0], points[:, 1], points[:, 2]
         area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -232,6 +233,7 @@ class RigidPoses:
         count, nw = x.size, len(self.radii_m)
         tolerance, every = self.tolerance_m, np.arange(nw)
         best_u, best_gaps = np.full((count, 3), np.nan), np.full((count, nw), np.nan)
+        best_points = np.full((count, nw, 3), np.nan)
         best_stance = np.zeros((count, nw), bool)
         energy, rolls = np.full(count, np.inf), np.zeros(count, bool)
         near_all = np.zeros(count, bool) if nw > 3 else np.ones(count, bool)
@@ -239,7 +241,7 @@ class RigidPoses:
         for triple in combinations(range(nw), 3) if nw >= 3 else ():
             wheels = np.array(triple)
             others = np.setdiff1d(every, wheels)
-            u, gaps = self.put_on_ground(x, y, yaw, wheels, warm)
+            u, gaps, rim = self.put_on_ground(x, y, yaw, wheels, warm)
             if warm is None:
                 warm = np.where(np.isfinite(u).all(axis=1, keepdims=True), u, self.start(x, y))
             on = np.all(np.abs(gaps[:, wheels]) <= tolerance[wheels], axis=1)
@@ -248,42 +250,47 @@ class RigidPoses:
                 near_all |= on & np.all(np.abs(gaps[:, others]) <= 10 * tolerance[others], axis=1)
             else:
                 clear = np.ones(count, bool)
-            height = self.coms_in_world(x, y, yaw, u)[:, 2]
+            com = self.coms_in_world(x, y, yaw, u)
+            height = com[:, 2]
             touching = on & clear & np.isfinite(height)
-            over = touching & self._over_triangle(x, y, yaw, u, wheels)
+            over = touching & self._over_triangle(rim[:, wheels], com)
             rolls |= touching & ~over
             better = over & (height < energy)
             energy[better] = height[better]
-            best_u[better], best_gaps[better] = u[better], gaps[better]
+            best_u[better], best_gaps[better], best_points[better] = u[better], gaps[better], rim[better]
             best_stance[better] = np.abs(gaps[better]) <= tolerance
             best_stance[np.ix_(np.flatnonzero(better), wheels)] = True
-        self._polish(x, y, yaw, best_u, best_gaps, best_stance)
+        self._polish(x, y, yaw, best_u, best_gaps, best_points, best_stance)
         if nw > 3 and near_all.any():
             idx = np.flatnonzero(near_all)
-            u, gaps = self.put_on_ground(x[idx], y[idx], yaw[idx], every)
+            u, gaps, rim = self.put_on_ground(x[idx], y[idx], yaw[idx], every)
+            com = self.coms_in_world(x[idx], y[idx], yaw[idx], u)
             touching = np.all(np.abs(gaps) <= tolerance, axis=1)
             over = np.zeros(idx.size, bool)  # the COM over the support polygon: over some triangle of its wheels
             for triple in combinations(range(nw), 3):
-                over |= self._over_triangle(x[idx], y[idx], yaw[idx], u, np.array(triple))
+                over |= self._over_triangle(rim[:, list(triple)], com)
             rolls[idx[touching & ~over]] = True
             touching &= over
             chosen = idx[touching]
             best_u[chosen], best_gaps[chosen], best_stance[chosen] = u[touching], gaps[touching], True
+            best_points[chosen] = rim[touching]
         stands = np.isfinite(best_u).all(axis=1)
-        return Poses(best_u[:, 0], best_u[:, 1], best_u[:, 2], best_stance, best_gaps, stands, rolls & ~stands)
+        return Poses(best_u[:, 0], best_u[:, 1], best_u[:, 2], best_stance, best_gaps, best_points, stands,
+                     rolls & ~stands)
 
-    def _polish(self, x, y, yaw, u, gaps, stance) -> None:
+    def _polish(self, x, y, yaw, u, gaps, points, stance) -> None:
         """Where more than three wheels (but not all) touch, Gauss-Newton on all of theirs (in place): the pose that
         shares a CAD export's round-off among them, as the all-wheel settle does."""
         nw = stance.shape[1]
         many = np.flatnonzero((stance.sum(axis=1) > 3) & (stance.sum(axis=1) < nw) & np.isfinite(u).all(axis=1))
         for pattern in np.unique(stance[many], axis=0) if many.size else ():
             members = many[np.all(stance[many] == pattern, axis=1)]
-            polished, new_gaps = self.put_on_ground(x[members], y[members], yaw[members], np.flatnonzero(pattern),
-                                                    u[members])
+            polished, new_gaps, new_points = self.put_on_ground(x[members], y[members], yaw[members],
+                                                                np.flatnonzero(pattern), u[members])
             keep = np.all(np.abs(new_gaps[:, pattern]) <= self.tolerance_m[pattern], axis=1) & np.all(
                 new_gaps[:, ~pattern] > -self.tolerance_m[~pattern], axis=1)
-            u[members[keep]], gaps[members[keep]] = polished[keep], new_gaps[keep]
+            chosen = members[keep]
+            u[chosen], gaps[chosen], points[chosen] = polished[keep], new_gaps[keep], new_points[keep]
 
     def configurations(self, x, y, yaw, poses: Poses) -> np.ndarray:
         """(N, nq) the Pinocchio configurations of rest poses (other joints neutral)."""

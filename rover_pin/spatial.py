@@ -149,10 +149,9 @@ def rest_pose(rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: f
                "on here); move the rover or check the URDF")
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, level)}, why)
     q = poses.configurations([x_m], [y_m], [yaw_rad], found)[0]
-    centers, axes = poses.wheels_in_world(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]),
-                                          np.array([[found.z_m[0], found.roll_rad[0], found.pitch_rad[0]]]))
-    points = poses.contact_points(centers, axes)[0][0]
-    for wheel, center, point in zip(rover.wheels, centers[0], points):
+    centers, _ = poses.wheels_in_world(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]),
+                                       np.array([[found.z_m[0], found.roll_rad[0], found.pitch_rad[0]]]))
+    for wheel, center, point in zip(rover.wheels, centers[0], found.contact_points_m[0]):
         surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
         surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
     return q, found.stance[0].copy()
@@ -224,12 +223,9 @@ class SpatialProblem:
         kin, nv, nw = self.kin, self.nv, self.nw
         self.stance = np.asarray(stance, bool).copy()
         lifted = np.repeat(~self.stance, 3)
-        rows, drift = kin.rows.copy(), kin.drift.copy()
-        rows[lifted], drift[lifted] = 0.0, 0.0
-        K, self.r0, self.torque_rhs = assemble(kin.mass_matrix, rows, self.couplings, self._forces, drift,
-                                               self._selection)
-        held_zero = nv + np.flatnonzero(lifted)
-        K[held_zero, held_zero] = 1.0
+        K, self.r0, self.torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings, self._forces, kin.drift,
+                                               self._selection, lifted=lifted)
+        rows = np.where(lifted[:, None], 0.0, kin.rows)  # the stance's rows (a lifted wheel holds nothing)
         n = K.shape[0]
         weights = np.zeros(n)
         weights[nv:nv + 3 * nw] = np.repeat(1.0 / self.stiffness, 3)

@@ -90,19 +90,14 @@ def write_npz(path, result, payload) -> None:
 
     from .. import __version__
     from ..io import atomic_write_bytes, json_safe
+    from ..maps import REASONS
 
     arrays = {"x_m": result.x_m, "y_m": result.y_m, "heading_deg": result.heading_deg,
               **{k: np.asarray(v) for k, v in result.fields.items()}, **result.aggregates}
-    meta = {**payload, "rover_pin_version": __version__, "reason_codes": {str(k): v for k, v in _reasons().items()}}
+    meta = {**payload, "rover_pin_version": __version__, "reason_codes": {str(k): v for k, v in REASONS.items()}}
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays, meta_json=np.array(json.dumps(json_safe(meta))))
     atomic_write_bytes(path, buffer.getvalue())
-
-
-def _reasons() -> dict:
-    from ..maps import REASONS
-
-    return REASONS
 
 
 def write_geotiff(path, result, dem) -> None:

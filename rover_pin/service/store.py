@@ -20,6 +20,7 @@ import time
 import uuid
 from pathlib import Path
 
+from ..io import atomic_write_bytes
 from ..processes import kill_group
 
 STATUSES = ("queued", "running", "done", "failed", "cancelled")
@@ -96,8 +97,6 @@ class Store:
             return dict(found[0])
         heightmap_id = sha256[:12]
         path = self.folder / "heightmaps" / f"{heightmap_id}{suffix}"
-        from ..io import atomic_write_bytes
-
         atomic_write_bytes(path, data)
         self._execute("INSERT INTO heightmaps VALUES (?, ?, ?, ?, ?)", (heightmap_id, name, sha256, str(path),
                                                                         time.time()))
