@@ -19,6 +19,7 @@ friction ratio within ``mu`` when it is given, and both margins > 0). Where a po
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -79,8 +80,10 @@ class RestingReactions:
             self.selection[wheel.idx_v, i] = wheel.axis_sign
 
     def _pinocchio_terms(self, q):
-        """Per pose: M (N, nv, nv), gravity's generalized force g (N, nv), Jcom (N, 3, nv), COM (N, 3), chassis
-        rotation (N, 3, 3), wheel joint Jacobians (N, nw, 6, nv) (LOCAL_WORLD_ALIGNED), wheel centres (N, nw, 3)."""
+        """Per pose, from Pinocchio at each configuration q (N, nq): M (N, nv, nv), gravity's generalized force
+        g (N, nv), Jcom (N, 3, nv), COM (N, 3), chassis rotation (N, 3, 3), wheel joint Jacobians (N, nw, 6, nv)
+        (LOCAL_WORLD_ALIGNED), wheel centres (N, nw, 3). The reference of :meth:`_rigid_terms`, and the route of a
+        rover whose root is not a free flyer at the origin."""
         import pinocchio as pin
 
         rover, model = self.rover, self.rover.model
@@ -104,6 +107,45 @@ class RestingReactions:
         mass = np.where(upper, mass, np.transpose(mass, (0, 2, 1)))
         return mass, gravity, jcom, com, rotation, jac, centers
 
+    @functools.cached_property
+    def _reference(self):
+        """The terms of :meth:`_pinocchio_terms` with the root at the world origin, unrotated (so the world frame is
+        the root's), or None where the root is not a free flyer placed at its parent's origin."""
+        model = self.rover.model
+        if model.joints[1].shortname() != "JointModelFreeFlyer" or not model.jointPlacements[1].isIdentity():
+            return None
+        from .contact3d import root_configuration
+
+        terms = self._pinocchio_terms(root_configuration(self.rover, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[None])
+        frozen = tuple(t[0] for t in terms)
+        for t in frozen:
+            t.setflags(write=False)
+        return frozen
+
+    def _rigid_terms(self, x, y, z, roll, pitch, yaw):
+        """The terms of :meth:`_pinocchio_terms` at root poses (x, y, z) [m], R = Rz(yaw) Ry(pitch) Rx(roll) (M
+        (nv, nv), shared by all of them), from
+        the reference pose's, without a Pinocchio call per pose: with the root a free flyer, whose velocity
+        Pinocchio expresses in the root frame, and every other joint at its neutral position, nothing in the root
+        frame depends on the root pose. So M = M0; a point p0 of the rover (COM, wheel centre) is o + R p0; the
+        COM Jacobian, whose rows are world directions, is R Jcom0; a LOCAL_WORLD_ALIGNED joint Jacobian is
+        diag(R, R) J0; gravity's generalized force is g = dV/dq = -m Jcom^T g_world, V = -m g_world · COM; the
+        chassis rotation is R Rc0. None where :attr:`_reference` is (another root)."""
+        if self._reference is None:
+            return None
+        mass0, _, jcom0, com0, rotation0, jac0, centers0 = self._reference
+        count = x.size
+        rotation = self.poses.rotations(roll, pitch, yaw)
+        origin = np.stack([x, y, z], axis=-1)
+        jcom = rotation @ jcom0
+        g_world = np.asarray(self.rover.model.gravity.linear, dtype=float)
+        gravity = -self.rover.total_mass_kg * np.einsum("nkv,k->nv", jcom, g_world)
+        jac = np.empty((count,) + jac0.shape)
+        jac[:, :, :3] = np.einsum("nij,wjv->nwiv", rotation, jac0[:, :3])
+        jac[:, :, 3:] = np.einsum("nij,wjv->nwiv", rotation, jac0[:, 3:])
+        centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, centers0)
+        return (mass0, gravity, jcom, origin + rotation @ com0, rotation @ rotation0, jac, centers)
+
     def solve(self, x, y, yaw, accel_m_s2: float = 0.0) -> PoseIndicators:
         """The indicators at chassis origins (x, y) [m] and headings yaw [rad] (arrays (N,))."""
         from .spatial import NORMAL_TOLERANCE
@@ -121,10 +163,11 @@ class RestingReactions:
         idx = np.flatnonzero(reason == 0)
         if not idx.size:
             return out
-        q = self.poses.configurations(x[idx], y[idx], yaw[idx], _subset(rest, idx))
-        terms = self._pinocchio_terms(q)
+        terms = self._rigid_terms(x[idx], y[idx], rest.z_m[idx], rest.roll_rad[idx], rest.pitch_rad[idx], yaw[idx])
+        if terms is None:
+            terms = self._pinocchio_terms(self.poses.configurations(x[idx], y[idx], yaw[idx], _subset(rest, idx)))
         stance = rest.stance[idx].copy()
-        geometry = self._geometry(terms)
+        geometry = self._geometry(terms, rest.contact_normals[idx])
         weight_N = self.rover.total_mass_kg * 9.81
         pending = np.arange(idx.size)
         solution = {}
@@ -140,11 +183,12 @@ class RestingReactions:
             pending = pending[lift]
         return self._indicators(out, idx, stance, solution, geometry, weight_N)
 
-    def _geometry(self, terms):
-        """Contact points (N, nw, 3) and frames (N, nw, 3, 3), columns (t, l, n), at the poses' configurations."""
+    def _geometry(self, terms, normals=None):
+        """Contact points (N, nw, 3) and frames (N, nw, 3, 3), columns (t, l, n), at the poses' configurations
+        (their contact normals iterated from ``normals``, the rest poses')."""
         _, _, _, _, rotation, _, centers = terms
         axes = np.einsum("nij,wj->nwi", rotation, self.poses.axes_in_chassis)
-        points, normals = self.poses.contact_points(centers, axes)
+        points, normals = self.poses.contact_points(centers, axes, normals)
         lateral = axes - np.sum(axes * normals, axis=-1, keepdims=True) * normals
         lateral /= np.linalg.norm(lateral, axis=-1, keepdims=True)
         frames = np.stack([np.cross(lateral, normals), lateral, normals], axis=-1)
@@ -156,7 +200,10 @@ class RestingReactions:
         from .limits import check_accel
         from .observative import CONSISTENCY_TOLERANCE
 
-        mass, gravity, jcom, com, rotation, jac, centers = (t[rows_of] for t in terms)
+        shared_mass = terms[0] if terms[0].ndim == 2 else None  # a rigid rover's M, the same at every pose
+        gravity, jcom, com, rotation, jac, centers = (t[rows_of] for t in terms[1:])
+        mass = (terms[0][rows_of] if shared_mass is None else
+                np.broadcast_to(shared_mass, (len(rows_of),) + shared_mass.shape))
         points, frames = (g[rows_of] for g in geometry)
         stance = stance[rows_of]
         count, nw, nv = len(rows_of), stance.shape[1], mass.shape[1]
@@ -174,9 +221,10 @@ class RestingReactions:
                                      lifted=lifted)  # at rest: Q = -g(q) (no external load), no drift
         rows = np.where(lifted[..., None], 0.0, rows)
         weights = np.r_[np.repeat(1.0 / self.stiffness, 3), np.zeros(c)]
-        x0, response = _weighted_solutions(mass, np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))],
-                                                                axis=1), -gravity, self.selection, weights,
-                                           RANK_TOLERANCE)
+        active = np.concatenate([~lifted, np.ones((count, c), bool)], axis=1)
+        x0, response = _weighted_solutions(shared_mass if shared_mass is not None else mass,
+                                           np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))], axis=1),
+                                           -gravity, self.selection, weights, RANK_TOLERANCE, active)
         loaded = np.where(stance, self.weights[None], 0.0)
         all_in = stance.all(axis=1, keepdims=True) | (np.abs(loaded.sum(axis=1, keepdims=True)) < 1e-12)
         share = np.where(all_in, self.weights[None], loaded / np.where(all_in, 1.0, loaded.sum(axis=1, keepdims=True)))
@@ -257,36 +305,87 @@ def _empty(count: int, nw: int, reason) -> PoseIndicators:
                           normal_N=np.full((count, nw), np.nan))
 
 
-def _weighted_solutions(mass, rows, force, selection, weights, rank_tolerance):
+def _weighted_solutions(mass, rows, force, selection, weights, rank_tolerance, active=None):
     """(x0 (N, n), response (N, n, nw)) with x = (a, nu): the solutions of M a - B^T nu = force + S tau, B a = 0
     (the KKT system of :mod:`rover_pin.kkt` at rest) for tau = 0 and per unit wheel torque, with nu the minimum of
     sum weights nu^2 among those the equations allow (the equal-stiffness resolution: unique where the weighted
     null space has full rank, so equal to :class:`rover_pin.kkt.KKT`'s). Through the Delassus matrix
     G = B M^-1 B^T (eigen-decomposed; eigenvalues below ``rank_tolerance`` of the largest count as zero): nu_p =
-    G^+ b, then nu = nu_p + Z y with Z G's null space and y = -(W^1/2 Z)^+ W^1/2 nu_p."""
-    count = mass.shape[0]
+    G^+ b, then nu = nu_p + Z y with Z G's null space and y = -(W^1/2 Z)^+ W^1/2 nu_p.
+
+    ``mass`` is (N, nv, nv), or (nv, nv) shared by every pose (a rigid rover's). ``active`` (N, rows) marks the
+    rows that may carry a reaction (default all): the others are zero rows (a lifted wheel's), whose nu is 0. The
+    poses are solved in groups of one active pattern, on their active rows only, so G is smaller (the same nu: with
+    W diagonal, zero rows only add their own coordinates to the null space, and the weighted minimum keeps them
+    at 0)."""
+    count, n_rows = rows.shape[0], rows.shape[1]
     inverse = np.linalg.inv(mass)
+    rhs = np.concatenate([np.broadcast_to(force[:, :, None], force.shape + (1,)),
+                          np.broadcast_to(selection, (count,) + selection.shape)], axis=2)
+    free = inverse @ rhs  # (N, nv, 1 + nw): M^-1 (force, S e_k)
+    nu = np.zeros((count, n_rows, rhs.shape[2]))
+    active = np.ones((count, n_rows), bool) if active is None else np.asarray(active, bool)
+    if n_rows <= 62:  # a pattern's code: its rows as the bits of an integer (np.unique over rows is 50x slower)
+        _, first, group = np.unique(active @ (1 << np.arange(n_rows, dtype=np.int64)), return_index=True,
+                                        return_inverse=True)
+        patterns = active[first]
+    else:
+        patterns, group = np.unique(active, axis=0, return_inverse=True)
+    for g, pattern in enumerate(patterns):
+        members = np.flatnonzero(group.ravel() == g)
+        on = np.flatnonzero(pattern)
+        if not on.size:
+            continue
+        b_rows = rows[members][:, on]
+        shared = inverse if inverse.ndim == 2 else inverse[members]
+        nu[np.ix_(members, on)] = _resolved(b_rows, shared, free[members], weights[on], rank_tolerance)
+    bt = np.transpose(rows, (0, 2, 1))
+    a = free + inverse @ (bt @ nu)
+    x = np.concatenate([a, nu], axis=1)
+    return x[:, :, 0], x[:, :, 1:]
+
+
+def _resolved(rows, inverse, free, weights, rank_tolerance):
+    """nu (N, m, k) of :func:`_weighted_solutions` for rows B (N, m, nv) and M^-1 (N, nv, nv) or (nv, nv)."""
     bt = np.transpose(rows, (0, 2, 1))
     delassus = rows @ inverse @ bt
     delassus = 0.5 * (delassus + np.transpose(delassus, (0, 2, 1)))
-    rhs = np.concatenate([force[:, :, None], np.broadcast_to(selection, (count,) + selection.shape)], axis=2)
-    free = inverse @ rhs  # (N, nv, 1 + nw): M^-1 (force, S e_k)
     b = -(rows @ free)
     values, vectors = np.linalg.eigh(delassus)
     keep = values > rank_tolerance * np.maximum(values[:, -1:], 1e-300)
     scaled = np.where(keep, 1.0 / np.where(keep, values, 1.0), 0.0)
     nu = vectors @ (scaled[:, :, None] * (np.transpose(vectors, (0, 2, 1)) @ b))
     root = np.sqrt(weights)
-    for deficiency in np.unique((~keep).sum(axis=1)):
+    deficiencies = (~keep).sum(axis=1)
+    for deficiency in np.unique(deficiencies):
         if deficiency == 0:
             continue
-        members = np.flatnonzero((~keep).sum(axis=1) == deficiency)
+        members = np.flatnonzero(deficiencies == deficiency)
         null = vectors[members][:, :, :deficiency]  # eigh sorts ascending: the null space first
-        correction = np.linalg.pinv(root[None, :, None] * null, rcond=1e-10) @ (root[None, :, None] * nu[members])
-        nu[members] -= null @ correction
-    a = free + inverse @ (bt @ nu)
-    x = np.concatenate([a, nu], axis=1)
-    return x[:, :, 0], x[:, :, 1:]
+        nu[members] -= null @ _least_squares(root[None, :, None] * null, root[None, :, None] * nu[members])
+    return nu
+
+
+def _least_squares(a, b):
+    """(N, d, k): the minimum-norm least-squares solutions of a y = b (a (N, m, d), b (N, m, k)), as
+    ``pinv(a, rcond=1e-10) @ b``. Through the normal equations where a is well conditioned (1 / ||H^-1||_F >
+    1e-8 ||H||_F, H = a^T a: its singular values then lie within 1e-4 of each other, so pinv keeps them all and
+    the two agree), pinv (an SVD, four times the cost) elsewhere."""
+    at = np.transpose(a, (0, 2, 1))
+    h = at @ a
+    out = np.empty((a.shape[0], a.shape[2], b.shape[2]))
+    try:
+        with np.errstate(all="ignore"):
+            inverse = np.linalg.inv(h)
+            regular = np.isfinite(inverse).all(axis=(1, 2)) & (
+                1.0 / np.linalg.norm(inverse, axis=(1, 2)) > 1e-8 * np.linalg.norm(h, axis=(1, 2)))
+    except np.linalg.LinAlgError:  # an exactly singular H in the batch
+        regular = np.zeros(a.shape[0], bool)
+    if regular.any():
+        out[regular] = inverse[regular] @ (at[regular] @ b[regular])
+    if not regular.all():
+        out[~regular] = np.linalg.pinv(a[~regular], rcond=1e-10) @ b[~regular]
+    return out
 
 
 # --- the map over a DEM -------------------------------------------------------------------------------------------

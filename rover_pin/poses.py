@@ -22,6 +22,12 @@ from itertools import combinations
 
 import numpy as np
 
+NEWTON_RIM_TOLERANCE = 1e-9
+"""The normals' fixed-point tolerance of the gaps Newton puts on the ground (:meth:`RigidPoses._rim`): their error
+is below 1e-18 r, far below Newton's 1e-13 m, and the contact points, within 1e-9 r, only decide which wheels
+touch and whether the COM is over them; the reactions' contact geometry is iterated to 1e-13."""
+
+
 def rigid(rover) -> bool:
     """Whether :class:`RigidPoses` applies: a 3-D rover of three wheels or more without passive joints."""
     return bool(rover.spatial) and not rover.passive_joints and len(rover.wheels) >= 3
@@ -41,6 +47,8 @@ class Poses:
         stance: (N, n_wheels) the wheels on the ground.
         gaps_m: (N, n_wheels) each wheel's gap [m] (within the touch tolerance for the stance).
         contact_points_m: (N, n_wheels, 3) each rim's point closest to the surface, world frame [m].
+        contact_normals: (N, n_wheels, 3) the surface's unit upward normals there, world frame (the fixed point
+            of :data:`NEWTON_RIM_TOLERANCE`: a start for the contact geometry's).
         stands: (N,) a rest pose was found (False: no three wheels can carry the rover there with the others above
             the ground; the other fields are then NaN).
         tips: (N,) no rest pose, though three wheels can touch with the others above the ground: the COM is beyond
@@ -53,6 +61,7 @@ class Poses:
     stance: np.ndarray
     gaps_m: np.ndarray
     contact_points_m: np.ndarray
+    contact_normals: np.ndarray
     stands: np.ndarray
     tips: np.ndarray
 
@@ -104,37 +113,47 @@ class RigidPoses:
         else:
             h, (hx, hy) = self.surface.heights(x, y), self.surface.gradients(x, y)
         m = np.stack([-hx, -hy, np.ones_like(hx)], axis=-1)
-        return h, m / np.linalg.norm(m, axis=-1, keepdims=True)
+        return h, m / np.sqrt(1.0 + hx * hx + hy * hy)[..., None]
 
     def _normals(self, x, y):
         return self._surface(x, y)[1]
 
-    def _rim(self, centers, axes, normals=None, iterations: int = 30, radii=None):
+    def _rim(self, centers, axes, normals=None, iterations: int = 30, radii=None, tolerance: float = 1e-13):
         """(points, normals, gaps): :meth:`contact_points` and the points' signed distances to the surface, from
         the last evaluation of the fixed point (the height there, carried to the final point to first order: the
-        two are within 1e-13 r)."""
-        radii = self.radii_m if radii is None else radii
+        two are within 1e-13 r). Each point iterates until its normal moves less than ``tolerance``; the gap is
+        stationary along the rim at the contact point, so a normal off by d changes it by about r d^2 / 2 (1e-9:
+        below 1e-18 r), while the point itself moves by r d."""
+        shape = centers.shape
+        radii = np.broadcast_to(self.radii_m if radii is None else radii, shape[:-1]).reshape(-1)
+        centers, axes = centers.reshape(-1, 3), axes.reshape(-1, 3)
 
-        def point(n):
-            w = n - np.sum(n * axes, axis=-1, keepdims=True) * axes
-            return centers - radii[..., :, None] * w / np.linalg.norm(w, axis=-1, keepdims=True)
+        def point(n, rows=slice(None)):
+            a = axes[rows]
+            w = n - np.sum(n * a, axis=-1, keepdims=True) * a
+            return centers[rows] - radii[rows, None] * w / np.sqrt(np.sum(w * w, axis=-1, keepdims=True))
 
-        n = self._normals(centers[..., 0], centers[..., 1]) if normals is None else normals
-        for _ in range(iterations):
-            p = point(n)
-            h, new = self._surface(p[..., 0], p[..., 1])
-            done = np.max(np.abs(new - n)) < 1e-13  # (1e-15 is below the round-off of some points)
-            n = new
-            if done:
+        n = self._normals(centers[:, 0], centers[:, 1]) if normals is None else normals.reshape(-1, 3).copy()
+        p = point(n)
+        h, new = self._surface(p[:, 0], p[:, 1])
+        pending = np.flatnonzero(np.max(np.abs(new - n), axis=1) >= tolerance)
+        n = new
+        for _ in range(iterations - 1):
+            if not pending.size:
                 break
+            p_now = point(n[pending], pending)
+            h_now, n_now = self._surface(p_now[:, 0], p_now[:, 1])
+            moved = np.max(np.abs(n_now - n[pending]), axis=1)
+            p[pending], h[pending], n[pending] = p_now, h_now, n_now
+            pending = pending[moved >= tolerance]  # (1e-15 is below the round-off of some points)
         final = point(n)
         # the surface at the final point from the last evaluation: h(P) = h(p) + grad h . (P - p), grad h = -n_xy / n_z
-        height = h - (n[..., 0] * (final[..., 0] - p[..., 0]) + n[..., 1] * (final[..., 1] - p[..., 1])) / n[..., 2]
+        height = h - (n[:, 0] * (final[:, 0] - p[:, 0]) + n[:, 1] * (final[:, 1] - p[:, 1])) / n[:, 2]
         if hasattr(self.surface, "evaluate"):
-            gaps = (final[..., 2] - height) * n[..., 2]  # (z - h) / sqrt(1 + |grad h|^2), as signed_distance_m
+            gaps = (final[:, 2] - height) * n[:, 2]  # (z - h) / sqrt(1 + |grad h|^2), as signed_distance_m
         else:
             gaps = self.surface.signed_distances_m(final)
-        return final, n, gaps
+        return final.reshape(shape), n.reshape(shape), gaps.reshape(shape[:-1])
 
     def contact_points(self, centers, axes, normals=None, iterations: int = 30, radii=None):
         """(points (..., 3) [m], normals (..., 3)): each rim's point closest to the surface and the normal there:
@@ -142,12 +161,12 @@ class RigidPoses:
         point), from ``normals`` when given (a nearby pose's) instead of the normals below the centres."""
         return self._rim(centers, axes, normals, iterations, radii)[:2]
 
-    def gaps(self, x, y, yaw, u, normals=None, wheels=None):
+    def gaps(self, x, y, yaw, u, normals=None, wheels=None, tolerance: float = 1e-13):
         """(gaps (N, k) [m], contact points (N, k, 3), normals (N, k, 3)) of the ``wheels`` (default all) at
-        u = (z, roll, pitch) (N, 3)."""
+        u = (z, roll, pitch) (N, 3); ``tolerance`` on the normals' fixed point, as :meth:`_rim`."""
         centers, axes = self.wheels_in_world(x, y, yaw, u, wheels)
         radii = None if wheels is None else self.radii_m[wheels]
-        points, normals, gaps = self._rim(centers, axes, normals, radii=radii)
+        points, normals, gaps = self._rim(centers, axes, normals, radii=radii, tolerance=tolerance)
         return gaps, points, normals
 
     def start(self, x, y) -> np.ndarray:
@@ -167,14 +186,16 @@ class RigidPoses:
         return np.stack([normals[..., 2], np.sum(normals * np.cross(roll_axis, lever), axis=-1),
                          np.sum(normals * np.cross(pitch_axis, lever), axis=-1)], axis=-1)
 
-    def put_on_ground(self, x, y, yaw, wheels, u=None, iterations: int = 60):
-        """(u (N, 3), gaps (N, nw), contact points (N, nw, 3)): Newton on the gaps of ``wheels`` (minimum-norm
-        least-squares steps with the
-        Jacobian of :meth:`_jacobian`, halved until the residual falls), from :meth:`start`; the other wheels'
-        gaps are evaluated once, at the end."""
+    def put_on_ground(self, x, y, yaw, wheels, u=None, iterations: int = 60, normals=None):
+        """(u (N, 3), gaps (N, nw), contact points (N, nw, 3), normals there (N, nw, 3)): Newton on the gaps of
+        ``wheels`` (minimum-norm least-squares steps with the Jacobian of :meth:`_jacobian`, halved until the
+        residual falls), from ``u`` (default :meth:`start`) and the contact normals ``normals`` of a nearby pose
+        (default those below the wheel centres); the other wheels' gaps are evaluated once, at the end."""
         wheels = np.asarray(wheels)
         u = self.start(x, y) if u is None else np.array(u, dtype=float)
-        residual, points, normals = self.gaps(x, y, yaw, u, wheels=wheels)
+        others = np.setdiff1d(np.arange(len(self.radii_m)), wheels)
+        warm = (None, None) if normals is None else (normals[:, wheels], normals[:, others])
+        residual, points, normals = self.gaps(x, y, yaw, u, warm[0], wheels, NEWTON_RIM_TOLERANCE)
         active = np.ones(len(x), bool)
         for _ in range(iterations):
             active &= np.max(np.abs(residual), axis=1) >= 1e-13
@@ -189,7 +210,7 @@ class RigidPoses:
                 pending = np.flatnonzero(~improved)
                 trial_u = u[idx[pending]] + step[pending]
                 trial = self.gaps(x[idx[pending]], y[idx[pending]], yaw[idx[pending]], trial_u,
-                                  normals[idx[pending]], wheels)
+                                  normals[idx[pending]], wheels, NEWTON_RIM_TOLERANCE)
                 better = np.linalg.norm(trial[0], axis=1) < norm[pending]
                 chosen = idx[pending[better]]
                 u[chosen], residual[chosen], points[chosen], normals[chosen] = (
@@ -199,12 +220,13 @@ class RigidPoses:
                     break
                 step[pending[~better]] *= 0.5
             active[idx[~improved]] = False  # no step lowers the residual: converged (or stuck)
-        gaps, rim = np.empty((len(x), len(self.radii_m))), np.empty((len(x), len(self.radii_m), 3))
-        gaps[:, wheels], rim[:, wheels] = residual, points
-        others = np.setdiff1d(np.arange(len(self.radii_m)), wheels)
+        nw = len(self.radii_m)
+        gaps, rim, all_normals = np.empty((len(x), nw)), np.empty((len(x), nw, 3)), np.empty((len(x), nw, 3))
+        gaps[:, wheels], rim[:, wheels], all_normals[:, wheels] = residual, points, normals
         if others.size:
-            gaps[:, others], rim[:, others] = self.gaps(x, y, yaw, u, wheels=others)[:2]
-        return u, gaps, rim
+            gaps[:, others], rim[:, others], all_normals[:, others] = self.gaps(x, y, yaw, u, warm[1], others,
+                                                                                NEWTON_RIM_TOLERANCE)
+        return u, gaps, rim, all_normals
 
     def coms_in_world(self, x, y, yaw, u) -> np.ndarray:
         """(N, 3) the rover's COM [m]."""
@@ -233,17 +255,20 @@ class RigidPoses:
         count, nw = x.size, len(self.radii_m)
         tolerance, every = self.tolerance_m, np.arange(nw)
         best_u, best_gaps = np.full((count, 3), np.nan), np.full((count, nw), np.nan)
-        best_points = np.full((count, nw, 3), np.nan)
+        best_points, best_normals = np.full((count, nw, 3), np.nan), np.full((count, nw, 3), np.nan)
         best_stance = np.zeros((count, nw), bool)
         energy, rolls = np.full(count, np.inf), np.zeros(count, bool)
         near_all = np.zeros(count, bool) if nw > 3 else np.ones(count, bool)
-        warm = None  # the first triple's pose starts the others (nearby: the same place, tilted a little)
+        warm, warm_normals = None, None  # the first triple's pose and contact normals start the others (nearby:
+        # the same place, tilted a little)
         for triple in combinations(range(nw), 3) if nw >= 3 else ():
             wheels = np.array(triple)
             others = np.setdiff1d(every, wheels)
-            u, gaps, rim = self.put_on_ground(x, y, yaw, wheels, warm)
+            u, gaps, rim, normals = self.put_on_ground(x, y, yaw, wheels, warm, normals=warm_normals)
             if warm is None:
-                warm = np.where(np.isfinite(u).all(axis=1, keepdims=True), u, self.start(x, y))
+                found = np.isfinite(u).all(axis=1) & np.isfinite(normals).all(axis=(1, 2))
+                warm = np.where(found[:, None], u, self.start(x, y))
+                warm_normals = np.where(found[:, None, None], normals, np.array([0.0, 0.0, 1.0]))
             on = np.all(np.abs(gaps[:, wheels]) <= tolerance[wheels], axis=1)
             if others.size:  # the others above the ground, or on it within the tolerance (they join the stance)
                 clear = np.all(gaps[:, others] >= -tolerance[others], axis=1)
@@ -258,12 +283,14 @@ class RigidPoses:
             better = over & (height < energy)
             energy[better] = height[better]
             best_u[better], best_gaps[better], best_points[better] = u[better], gaps[better], rim[better]
+            best_normals[better] = normals[better]
             best_stance[better] = np.abs(gaps[better]) <= tolerance
             best_stance[np.ix_(np.flatnonzero(better), wheels)] = True
-        self._polish(x, y, yaw, best_u, best_gaps, best_points, best_stance)
+        self._polish(x, y, yaw, best_u, best_gaps, best_points, best_normals, best_stance)
         if nw > 3 and near_all.any():
             idx = np.flatnonzero(near_all)
-            u, gaps, rim = self.put_on_ground(x[idx], y[idx], yaw[idx], every)
+            u, gaps, rim, normals = self.put_on_ground(x[idx], y[idx], yaw[idx], every, warm[idx],
+                                                       normals=warm_normals[idx])
             com = self.coms_in_world(x[idx], y[idx], yaw[idx], u)
             touching = np.all(np.abs(gaps) <= tolerance, axis=1)
             over = np.zeros(idx.size, bool)  # the COM over the support polygon: over some triangle of its wheels
@@ -273,24 +300,25 @@ class RigidPoses:
             touching &= over
             chosen = idx[touching]
             best_u[chosen], best_gaps[chosen], best_stance[chosen] = u[touching], gaps[touching], True
-            best_points[chosen] = rim[touching]
+            best_points[chosen], best_normals[chosen] = rim[touching], normals[touching]
         stands = np.isfinite(best_u).all(axis=1)
-        return Poses(best_u[:, 0], best_u[:, 1], best_u[:, 2], best_stance, best_gaps, best_points, stands,
-                     rolls & ~stands)
+        return Poses(best_u[:, 0], best_u[:, 1], best_u[:, 2], best_stance, best_gaps, best_points, best_normals,
+                     stands, rolls & ~stands)
 
-    def _polish(self, x, y, yaw, u, gaps, points, stance) -> None:
+    def _polish(self, x, y, yaw, u, gaps, points, normals, stance) -> None:
         """Where more than three wheels (but not all) touch, Gauss-Newton on all of theirs (in place): the pose that
         shares a CAD export's round-off among them, as the all-wheel settle does."""
         nw = stance.shape[1]
         many = np.flatnonzero((stance.sum(axis=1) > 3) & (stance.sum(axis=1) < nw) & np.isfinite(u).all(axis=1))
         for pattern in np.unique(stance[many], axis=0) if many.size else ():
             members = many[np.all(stance[many] == pattern, axis=1)]
-            polished, new_gaps, new_points = self.put_on_ground(x[members], y[members], yaw[members],
-                                                                np.flatnonzero(pattern), u[members])
+            polished, new_gaps, new_points, new_normals = self.put_on_ground(
+                x[members], y[members], yaw[members], np.flatnonzero(pattern), u[members], normals=normals[members])
             keep = np.all(np.abs(new_gaps[:, pattern]) <= self.tolerance_m[pattern], axis=1) & np.all(
                 new_gaps[:, ~pattern] > -self.tolerance_m[~pattern], axis=1)
             chosen = members[keep]
             u[chosen], gaps[chosen], points[chosen] = polished[keep], new_gaps[keep], new_points[keep]
+            normals[chosen] = new_normals[keep]
 
     def configurations(self, x, y, yaw, poses: Poses) -> np.ndarray:
         """(N, nq) the Pinocchio configurations of rest poses (other joints neutral)."""

@@ -212,7 +212,9 @@ class Heightmap(Surface):
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         ix, iy = self._span(kx, self._uniform[0], x), self._span(ky, self._uniform[1], y)
         sx, sy = (x - kx[ix]) / wx[ix], (y - ky[iy]) / wy[iy]
-        a = coefficients[:, ix * (ky.size - 1) + iy]  # (16, ...): a[4 i + j] multiplies sx^i sy^j
+        # each point's 16 coefficients, gathered as one 128-byte row (a column gather costs 16 scattered reads);
+        # a[4 i + j] multiplies sx^i sy^j
+        a = np.moveaxis(np.take(coefficients, ix * (ky.size - 1) + iy, axis=0), -1, 0)
         along, slope = [], []  # per power of sx: the polynomial in sy and its derivative (Horner)
         for i in range(4):
             c0, c1, c2, c3 = a[4 * i], a[4 * i + 1], a[4 * i + 2], a[4 * i + 3]
@@ -233,7 +235,7 @@ class Heightmap(Surface):
         return np.clip(np.searchsorted(knots, values, side="right") - 1, 0, knots.size - 2)
 
     def _patches(self):
-        """(x knots, y knots, coefficients (16, spans x · spans y), span widths): the spline's polynomial on each
+        """(x knots, y knots, coefficients (spans x · spans y, 16), span widths): the spline's polynomial on each
         knot span, from its values at 4 x 4 points of the span (an exact fit: it is a bicubic there)."""
         tx, ty = (np.unique(t) for t in self._spline.get_knots())
         wx, wy = np.diff(tx), np.diff(ty)
@@ -244,7 +246,7 @@ class Heightmap(Surface):
         values = self._spline.ev(np.repeat(xs, ys.size), np.tile(ys, xs.size)).reshape(xs.size, ys.size)
         values = values.reshape(wx.size, 4, wy.size, 4).transpose(0, 2, 1, 3)  # (sx, sy, 4, 4)
         coefficients = np.einsum("ia,xyab,jb->xyij", vandermonde_inverse, values, vandermonde_inverse)
-        return tx, ty, np.ascontiguousarray(coefficients.reshape(-1, 16).T), (wx, wy)
+        return tx, ty, np.ascontiguousarray(coefficients.reshape(-1, 16)), (wx, wy)
 
     def heights(self, x, y) -> np.ndarray:
         """h at arrays of points [m] (vectorised :meth:`height`)."""

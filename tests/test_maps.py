@@ -222,3 +222,50 @@ def test_a_geotiff_round_trips_its_georeferencing(tmp_path):
         dst.write(z, 1)
     refused = run_cli("map", "juno", "--heightmap", geographic)
     assert refused.status == 2 and "reproject" in refused.stderr
+
+
+@pytest.mark.parametrize("which", ["juno", "steered"])
+def test_the_rigid_terms_are_pinocchio_at_every_root_pose(tmp_path, which):
+    """The map's terms at a root pose, derived from one reference pose (M constant in the root frame, points
+    o + R p0, Jacobians rotated, g = -m Jcom^T g_world), equal Pinocchio's crba, generalized gravity, COM Jacobian
+    and joint Jacobians computed at each configuration: Juno (mimic-coupled wheels) and a four-wheeler whose
+    wheels hang below steering joints (locked at neutral, so not the root's children)."""
+    from rover_pin.commands.model import load_rover
+    from rover_pin.maps import RestingReactions
+    from rover_pin.poses import Poses
+    from rover_pin.terrain3d import Plane
+    from tests.rocker_bogie import steered_four_wheeler_urdf
+
+    if which == "steered":
+        path = tmp_path / "steered.urdf"
+        path.write_text(steered_four_wheeler_urdf())
+        which = str(path)
+    rover = load_rover(which, spatial=True)
+    reactions = RestingReactions(rover, Plane(0.0))
+    rng = np.random.default_rng(RNG_SEED)
+    n = 25
+    x, y, z = rng.uniform(-50.0, 50.0, (3, n))
+    roll, pitch = rng.uniform(-0.6, 0.6, (2, n))
+    yaw = rng.uniform(-math.pi, math.pi, n)
+    derived = reactions._rigid_terms(x, y, z, roll, pitch, yaw)
+    nan = np.full((n, len(rover.wheels)), np.nan)
+    poses = Poses(z, roll, pitch, nan, nan, nan, nan, np.ones(n, bool), np.zeros(n, bool))
+    computed = reactions._pinocchio_terms(reactions.poses.configurations(x, y, yaw, poses))
+    names = ("mass", "gravity", "jcom", "com", "rotation", "jacobians", "centres")
+    assert derived[0].shape == computed[0].shape[1:]  # one M for every pose
+    for name, a, b in zip(names, derived, computed):
+        scale = float(np.max(np.abs(b)))
+        np.testing.assert_allclose(np.broadcast_to(a, b.shape), b, rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+def test_the_least_squares_solutions_are_pinv():
+    """The map's least-squares step (normal equations where well conditioned) equals numpy's pinv (rcond 1e-10)
+    on seeded random systems, regular, ill-conditioned and rank-deficient (where it must take the SVD)."""
+    from rover_pin.maps import _least_squares
+
+    rng = np.random.default_rng(RNG_SEED)
+    a = rng.normal(size=(60, 11, 2))
+    a[20:40, :, 1] = a[20:40, :, 0] * (1.0 + 1e-9)  # nearly dependent columns: pinv's cut decides
+    a[40:, :, 1] = 0.0  # rank-deficient
+    b = rng.normal(size=(60, 11, 5))
+    np.testing.assert_allclose(_least_squares(a, b), np.linalg.pinv(a, rcond=1e-10) @ b, rtol=1e-9, atol=1e-9)
