@@ -14,6 +14,11 @@ pull down lifts). A cell's numbers therefore equal ``analyze --3d --heightmap DE
 ``stability_margin_m`` [m] (:func:`rover_pin.stability.support_margin`), ``tip_over_margin_deg`` [deg] (how much
 the rover may tilt about its nearest support edge before its COM passes over it) and ``traversable`` (placed, the
 friction ratio within ``mu`` when it is given, and both margins > 0). Where a pose is not placed every number is NaN.
+
+**The local frame.** The poses are solved in the DEM's local frame (:meth:`rover_pin.terrain3d.Heightmap.
+local_frame`), as ``analyze --3d`` solves them: the indicators do not change under a translation (gravity is
+uniform), and in a UTM grid's own coordinates Newton would stall on round-off (three times slower, with 1e-10 m of
+noise in the gaps).
 """
 
 from __future__ import annotations
@@ -538,8 +543,10 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
     fields = {name: None for name in FIELDS}
     todo = np.flatnonzero(reason == 0)
     solver = "batched (rigid rover)" if rigid(rover) else "per pose (articulated rover)"
-    result, workers = _solve_poses(rover, dem, x[todo], y[todo], yaw[todo], accel_m_s2, weights, stiffness, jobs,
-                                   progress, rover_source, rigid(rover))
+    local = dem.heightmap.local_frame()
+    ox, oy = local.origin_m[:2]
+    result, workers = _solve_poses(rover, local, x[todo] - ox, y[todo] - oy, yaw[todo], accel_m_s2, weights,
+                                   stiffness, jobs, progress, rover_source, rigid(rover))
     full = _empty(x.size, len(rover.wheels), reason)
     for name in _INDICATOR_NAMES:
         getattr(full, name)[todo] = getattr(result, name)
@@ -574,7 +581,7 @@ def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
     return out
 
 
-def _solve_poses(rover, dem, x, y, yaw, accel, weights, stiffness, jobs, progress, rover_source, is_rigid):
+def _solve_poses(rover, heightmap, x, y, yaw, accel, weights, stiffness, jobs, progress, rover_source, is_rigid):
     """(the indicators of the poses, the worker processes used: 0 when solved in this process)."""
     chunk = 4096 if is_rigid else 64
     if jobs > 1:  # at least one piece per worker
@@ -583,10 +590,10 @@ def _solve_poses(rover, dem, x, y, yaw, accel, weights, stiffness, jobs, progres
     if not pieces:
         return _empty(0, len(rover.wheels), np.zeros(0)), 0
     if jobs > 1 and len(pieces) > 1 and rover_source is not None:
-        results = _on_workers(jobs, rover_source, dem, accel, weights, stiffness, is_rigid,
+        results = _on_workers(jobs, rover_source, heightmap, accel, weights, stiffness, is_rigid,
                               [(x[p], y[p], yaw[p]) for p in pieces], progress, x.size)
         return _concatenate(results, len(rover.wheels)), min(jobs, len(pieces))
-    solver = _Solver(rover, dem.heightmap, accel, weights, stiffness, is_rigid)
+    solver = _Solver(rover, heightmap, accel, weights, stiffness, is_rigid)
     results, done = [], 0
     for p in pieces:
         results.append(solver(x[p], y[p], yaw[p]))
@@ -667,19 +674,18 @@ def _worker_run(x, y, yaw):
     return _WORKER(x, y, yaw)
 
 
-def _on_workers(jobs, rover_source, dem, accel, weights, stiffness, is_rigid, chunks, progress, total):
+def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chunks, progress, total):
     import multiprocessing
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from .studies.execution import _ended_on_interrupt
 
-    hm = dem.heightmap
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
     results, done = [None] * len(chunks), 0
     with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context, initializer=_worker_start,
-                             initargs=(os.getpid(), rover_source, (hm.x_m, hm.y_m, hm.z_m), accel, weights, stiffness,
-                                       is_rigid)) as pool, _ended_on_interrupt(pool):
+                             initargs=(os.getpid(), rover_source, (hm.x_m, hm.y_m, hm.z_m, hm.source, hm.origin_m),
+                                       accel, weights, stiffness, is_rigid)) as pool, _ended_on_interrupt(pool):
         futures = {pool.submit(_worker_run, *chunk): n for n, chunk in enumerate(chunks)}
         for future in as_completed(futures):
             n = futures[future]

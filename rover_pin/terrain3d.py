@@ -10,6 +10,10 @@ Frames and signs (defined once here):
       dn/dx = (dm/dx - n (n · dm/dx)) / s, dm/dx = (-h_xx, -h_xy, 0), and likewise for y.
     * A **heightmap** is a regular grid interpolated by a bicubic spline (scipy's RectBivariateSpline, C2), so that
       the normal and its derivative are continuous.
+    * A heightmap's **local frame** (:meth:`Heightmap.local_frame`) is the world frame translated to
+      ``origin_m``, the grid's first node at its median height: the solvers work there, because a projected DEM's
+      coordinates (UTM northings of 10^6 m, elevations of thousands of metres) leave a double about 1e-9 m of
+      resolution, too coarse for the 1e-13 m gaps of the rest poses. Messages still give world coordinates.
 """
 
 from __future__ import annotations
@@ -26,6 +30,12 @@ class Surface:
     """Base class: h(x, y) with its gradient and Hessian; normals and their derivative follow."""
 
     name = "surface"
+    origin_m = np.zeros(3)
+    """Where the surface's frame sits in the world frame [m]: zero but for a heightmap's local frame."""
+
+    def local_frame(self) -> "Surface":
+        """The surface in the frame the solvers work in (see the module docstring): itself, but for a heightmap."""
+        return self
 
     def height(self, x: float, y: float) -> float:
         raise NotImplementedError
@@ -155,10 +165,14 @@ class Heightmap(Surface):
     HOLE_REACH_CELLS = 2
     """How many cells around a hole the bicubic spline's values depend on it."""
 
-    def __init__(self, x_m, y_m, z_m, source: str = "heightmap"):
+    def __init__(self, x_m, y_m, z_m, source: str = "heightmap", origin_m=(0.0, 0.0, 0.0)):
         from scipy.interpolate import RectBivariateSpline
 
         self.source = str(source)
+        self.origin_m = np.array(origin_m, dtype=float)
+        """Where this grid's frame sits in the world frame [m] (see the module docstring; zero but for a local
+        frame)."""
+        self.origin_m.setflags(write=False)
         x, y, z = (np.asarray(a, dtype=float) for a in (x_m, y_m, z_m))
         if x.ndim != 1 or y.ndim != 1 or x.size < 4 or y.size < 4:
             raise TerrainError(source, "a heightmap needs at least 4 x and 4 y values")
@@ -186,6 +200,24 @@ class Heightmap(Surface):
         self._uniform = (None, None)
         self._bounds = ((float(x[0]), float(x[-1])), (float(y[0]), float(y[-1])))
 
+    def local_frame(self) -> "Heightmap":
+        """This heightmap in its local frame (see the module docstring): the grid translated by -``origin``, with
+        ``origin`` = (first x node, first y node, median height) in this heightmap's frame."""
+        shift = np.array([self.x_m[0], self.y_m[0], np.nanmedian(self.z_m)])
+        local = Heightmap(self.x_m - shift[0], self.y_m - shift[1], self.z_m - shift[2], source=self.source,
+                          origin_m=self.origin_m + shift)
+        return local
+
+    def check_inside(self, x: float, y: float, what: str) -> None:
+        if not self.origin_m.any():
+            return super().check_inside(x, y, what)
+        ox, oy, _ = self.origin_m
+        (x0, x1), (y0, y1) = self.bounds_m()
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise TerrainError(self.name, f"{what} at (x, y) = ({x + ox:.3f}, {y + oy:.3f}) m is off the terrain, "
+                               f"which spans x in [{x0 + ox:.3f}, {x1 + ox:.3f}] m and y in [{y0 + oy:.3f}, "
+                               f"{y1 + oy:.3f}] m; move the rover or extend the map")
+
     def near_holes(self, x, y) -> np.ndarray:
         """Whether the points' heights depend on a hole (bool, the shape of x and y)."""
         shape = np.broadcast_shapes(np.shape(x), np.shape(y))
@@ -198,6 +230,7 @@ class Heightmap(Surface):
     def check_solid(self, x: float, y: float, what: str) -> None:
         """Refuse a point whose height the map's holes decide (TerrainError)."""
         if bool(self.near_holes(x, y)):
+            x, y = x + self.origin_m[0], y + self.origin_m[1]
             raise TerrainError(self.source, f"{what} at (x, y) = ({x:.3f}, {y:.3f}) m needs the map's holes (NaN "
                                "heights within two cells); move the rover or fill them")
 

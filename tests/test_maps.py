@@ -269,3 +269,34 @@ def test_the_least_squares_solutions_are_pinv():
     a[40:, :, 1] = 0.0  # rank-deficient
     b = rng.normal(size=(60, 11, 5))
     np.testing.assert_allclose(_least_squares(a, b), np.linalg.pinv(a, rcond=1e-10) @ b, rtol=1e-9, atol=1e-9)
+
+
+def test_a_utm_geotiff_maps_as_analyze_reads_it(tmp_path):
+    """A GeoTIFF in UTM coordinates (northing 4.2e6 m) at 1 500 m elevation, where a double resolves 1e-9 m: the
+    map and ``analyze --3d`` both solve in the DEM's local frame, and random cells agree to 1e-6, positions
+    reported in the world frame; the same ground at the origin gives the same indicators (translation)."""
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import from_origin
+
+    local = _site(tmp_path)
+    with np.load(local) as site:
+        x, y, z = site["x_m"], site["y_m"], site["z_m"]
+    x0, y0, z0 = 612345.25, 4213456.75, 1500.0
+    source = tmp_path / "utm.tif"
+    with rasterio.open(source, "w", driver="GTiff", height=y.size, width=x.size, count=1, dtype="float64",
+                       crs="EPSG:32633", transform=from_origin(x0 - 0.25, y0 + y[-1] + 0.25, 0.5, 0.5)) as dst:
+        dst.write((z + z0)[::-1], 1)
+    summary, fields = _map(source, tmp_path, "--headings", "2", "--step", "1.0")
+    _, at_origin = _map(local, tmp_path, "--headings", "2", "--step", "1.0")
+    np.testing.assert_allclose(fields["x_m"], at_origin["x_m"] + x0, rtol=0, atol=1e-6)
+    assert np.array_equal(fields["placed"], at_origin["placed"])
+    for name in ("min_normal_N", "stability_margin_m", "tip_over_margin_deg"):
+        np.testing.assert_allclose(fields[name], at_origin[name], rtol=1e-9, atol=1e-9, err_msg=name)
+    rng = np.random.default_rng(RNG_SEED)
+    placed = np.argwhere(fields["placed"])
+    for k, j, i in placed[rng.choice(len(placed), size=3, replace=False)]:
+        _check_cell(fields, source, k, j, i)
+    k, j, i = placed[0]
+    out = _analyze(source, fields["x_m"][i], fields["y_m"][j], fields["heading_deg"][k])
+    com = json.loads(out.stdout)["com_in_world_m"]
+    assert abs(com[0] - fields["x_m"][i]) < 1.0 and abs(com[1] - fields["y_m"][j]) < 1.0 and com[2] > z0

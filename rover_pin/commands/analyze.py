@@ -59,7 +59,13 @@ def surface_of(request):
     if len(chosen) > 1:
         raise OptionError(f"--{chosen[0]}/--{chosen[1]}", None, "give one terrain")
     if request.heightmap is not None:
-        return Heightmap.from_file(request.heightmap)
+        from pathlib import Path
+
+        if Path(request.heightmap).suffix.lower() in (".npz", ".csv", ".txt"):
+            return Heightmap.from_file(request.heightmap)
+        from ..maps import read_dem
+
+        return read_dem(request.heightmap).heightmap  # a GeoTIFF, PDS or other raster (the dem extra)
     if request.profile is not None:
         return Extruded(Profile.from_csv(request.profile))
     return Plane(request.slope or 0.0)
@@ -131,8 +137,10 @@ def _spatial(request, load) -> Analysis:
     heading = heading_of(request)
     if request.curvature is not None:
         return _turn(request, rover, surface, heading)
-    pose = dict(x_m=request.x, y_m=request.y, yaw_deg=heading, speed_m_s=request.speed, stiffness=request.stiffness,
-                couplings=not request.ignore_mimic)
+    surface = surface.local_frame()  # solved in the surface's local frame, reported in the world frame
+    origin = surface.origin_m
+    pose = dict(x_m=request.x - origin[0], y_m=request.y - origin[1], yaw_deg=heading, speed_m_s=request.speed,
+                stiffness=request.stiffness, couplings=not request.ignore_mimic)
     loads, rest = [], {}
     if request.drawbar is not None:
         if request.drawbar_height is not None:  # the point is placed on the rest pose, which the load leaves as is
@@ -142,7 +150,7 @@ def _spatial(request, load) -> Analysis:
     problem = SpatialProblem(rover, surface, external_forces=loads, **rest, **pose)
     result = problem.solve(accel_m_s2=request.accel, torque_Nm=request.torque,
                            weights=split_weights(rover, alpha=request.alpha, split=request.split))
-    payload = result.to_dict()
+    payload = _in_world(result.to_dict(), origin)
     payload["indicators"] = indicators_3d(result, rover)
     payload["external_forces"] = [force.to_dict() for force in loads]
     payload["urdf_sha256"] = rover.digest
@@ -152,6 +160,21 @@ def _spatial(request, load) -> Analysis:
     payload["joint_roles"] = rover.joint_roles
     payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
     return Analysis(payload, "3d", rover, result)
+
+
+def _in_world(payload: dict, origin) -> dict:
+    """The 3-D payload's positions moved from the local frame whose origin is ``origin`` [m] to the world frame."""
+    import numpy as np
+
+    if not np.any(origin):
+        return payload
+    payload["com_in_world_m"] = [float(v) for v in np.asarray(payload["com_in_world_m"]) + origin]
+    for wheel in payload["wheels"]:
+        wheel["x_m"] = float(wheel["x_m"] + origin[0])
+        wheel["contact_point_in_world_m"] = [float(v) for v in np.asarray(wheel["contact_point_in_world_m"]) + origin]
+    for axle in payload["axles"]:
+        axle["x_m"] = float(axle["x_m"] + origin[0])
+    return payload
 
 
 def _turn(request, rover, surface, heading) -> Analysis:
