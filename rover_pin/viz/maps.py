@@ -50,6 +50,10 @@ def _panel(ax, result, dem, friction, traversable, title, norm, cmap):
     ax.set_aspect("equal")
     ax.set_xlabel("x (east) [m]")
     ax.set_ylabel("y (north) [m]")
+    ax.ticklabel_format(axis="both", style="plain", useOffset=False)  # UTM coordinates in full, not as 4.0012e6
+    for label in ax.get_xticklabels():
+        label.set_rotation(30)
+        label.set_horizontalalignment("right")
     _scale_bar(ax, x, y)
     _north(ax)
     return image
