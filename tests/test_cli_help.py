@@ -196,3 +196,30 @@ def test_stability_writes_a_figure_only_when_asked(cli, tmp_path, monkeypatch):
     assert json.loads(result.stdout)["figure"] is None and list(tmp_path.iterdir()) == []
     result = cli("stability", "juno", "--headings", "0:90:3", "--plot", "env.svg", "--json")
     assert json.loads(result.stdout)["figure"] == "env.svg" and (tmp_path / "env.svg").stat().st_size > 0
+
+
+def test_no_help_shows_a_stray_default_or_a_doubled_percent():
+    """Every parser's help, as printed: no "(default: None)" or "(default: False)", no option with two defaults,
+    and no "%%" (argparse prints a description's text as written)."""
+    from rover_pin.cli import get_argument_parser
+
+    parser = get_argument_parser()
+    found = []
+    stack = [("rover-pin", parser)]
+    while stack:
+        name, p = stack.pop()
+        text = p.format_help()
+        flat = " ".join(text.split())
+        for bad in ("(default: None)", "(default: False)", "%%"):
+            if bad in flat:
+                found.append(f"{name}: {bad}")
+        formatter = p._get_formatter()
+        for action in p._actions:
+            authored = action.help or ""
+            shown = formatter._get_help_string(action) if action.help else ""
+            if "default" in authored and shown != authored:  # a default appended to help that states one
+                found.append(f"{name} {action.option_strings}: two defaults")
+        if p._subparsers is not None:
+            for action in p._subparsers._group_actions:
+                stack += [(f"{name} {k}", sub) for k, sub in getattr(action, "choices", {}).items()]
+    assert not found, found

@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 
 from ..commands.options import Command
-from ._common import _Formatter, argparse_type, deprecated_alias
+from ._common import _DefaultsFormatter, _Formatter, argparse_type, deprecated_alias
 
-FORMATTERS = {"plain": argparse.HelpFormatter, "manual": _Formatter, "defaults": argparse.ArgumentDefaultsHelpFormatter}
+FORMATTERS = {"plain": argparse.HelpFormatter, "manual": _Formatter, "defaults": _DefaultsFormatter}
 
 def add_command(sub, command: Command, handler, name: str | None = None) -> argparse.ArgumentParser:
     """Add ``command`` to the subparsers ``sub`` (as ``name``, by default its last word), calling ``handler``."""

@@ -103,6 +103,13 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
         return f"{text} (default: {shown.replace('%', '%%')})"
 
 
+class _DefaultsFormatter(argparse.HelpFormatter):
+    """Wrapped help that shows each option's default as :class:`_Formatter` does (not "(default: None)", not a
+    second default where the help states one)."""
+
+    _get_help_string = _Formatter._get_help_string
+
+
 TYPE_NAMES = {"float": "finite_float", "positive_float": "positive_float", "positive_int": "positive_int",
               "float_list": "float_list", "wheel_size": "wheel_override", "package_dir": "package_dir",
               "joint_pair": "joint_pair", "coupling": "coupling", "steer": "steer_list", "slip_range": "slip_range",

@@ -193,7 +193,7 @@ FIT = Command(
     "fit", "identify soil parameters from single-wheel testbed data (DP, sinkage, torque against slip)",
     "Weighted nonlinear least squares (scipy least_squares, physical bounds, a seeded multistart) of the "
     "rigid-wheel model to measured drawbar pull, sinkage and torque. Each quantity's residuals are divided by the "
-    "spread of its measured values. Prints each parameter with its 95 %% interval from the Jacobian, flags those "
+    "spread of its measured values. Prints each parameter with its 95 % interval from the Jacobian, flags those "
     "the data cannot identify, and the RMS error per quantity. The CSV header is radius_m,width_m,load_N,slip,"
     "drawbar_pull_N,sinkage_m,torque_Nm (blank cells: not measured; '#' lines: the source).",
     (positional("data", "measurement CSV", file=True),
