@@ -32,12 +32,15 @@ import numpy as np
 
 from .errors import OptionError
 
-REASONS = {0: "placed", 1: "off the map", 2: "a hole", 3: "cannot stand", 4: "tips", 5: "wheels would slip"}
+REASONS = {0: "placed", 1: "off the map", 2: "a hole", 3: "cannot stand", 4: "tips", 5: "wheels would slip",
+           6: "two contacts"}
 """Reason codes of a pose: 0 placed; 1 a wheel off the map; 2 a wheel within reach of a hole (no-data); 3 no three
 wheels can carry it with the others above the ground; 4 it rolls over (its COM beyond the support, or a wheel that
 the ground would have to pull down on three wheels); 5 the kinematic specifications contradict each other there
 (wheels coupled by <mimic> that would have to slip, or wheels that cannot roll together: what ``analyze`` refuses
-with a SpecificationError; ``couplings=False`` drops the couplings)."""
+with a SpecificationError; ``couplings=False`` drops the couplings); 6 no rest pose, and a wheel's rim would meet
+the ground at two places (the foot of a step or a cliff: :mod:`rover_pin.poses`), where the model's one contact
+per wheel does not hold."""
 
 FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
           "stability_margin_m", "tip_over_margin_deg", "traversable")
@@ -158,7 +161,7 @@ class RestingReactions:
         x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
         count, nw = x.size, len(self.rover.wheels)
         rest = self.poses.rest(x, y, yaw)
-        reason = np.where(rest.stands, 0, np.where(rest.tips, 4, 3))
+        reason = np.where(rest.stands, 0, np.where(rest.tips, 4, np.where(rest.two_contacts, 6, 3)))
         if getattr(self.surface, "holes", None) is not None and self.surface.holes.any():
             standing = np.flatnonzero(rest.stands)
             points = rest.contact_points_m[standing]

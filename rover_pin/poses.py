@@ -13,6 +13,12 @@ among all the touching wheels) and whose triangle the COM is over (seen along gr
 one with the lowest COM is the rest pose; where the ground lets every wheel
 touch (all gaps within the touch tolerance, :func:`rover_pin.contact.touch_tolerances_m`, after Gauss-Newton on all
 of them), the stance is every wheel. No candidate: the rover cannot stand there.
+
+**One contact per wheel.** A wheel's contact point is the fixed point of "the rim's point lowest along the normal
+at the contact". Where the ground curves more sharply than the rim (the foot of a step or a cliff), the rim meets
+the ground at two places, the iteration jumps between them and never settles: that wheel's gap is then NaN, the
+triple is no candidate, and a pose that has no other is flagged ``two_contacts`` (the one-contact model does not
+hold there), not "cannot stand".
 """
 
 from __future__ import annotations
@@ -21,6 +27,18 @@ from dataclasses import dataclass
 from itertools import combinations
 
 import numpy as np
+
+NEWTON_ITERATIONS = 20
+"""Newton's iterations per triple at most. Three to six put a triple on the ground (the rest poses of the map
+benchmark and of a DEM with a cliff are the same with 12 as with 60); a pose still going after 20 wanders where a
+wheel's contact jumps between two places, and used to cost the rest of a map's time there."""
+
+HALVINGS = 16
+"""Newton's step is halved at most this many times (to 1.5e-5 of it) before the pose counts as converged or stuck."""
+
+NEWTON_RIM_ITERATIONS = 10
+"""At most this many iterations of the contact normals per gap evaluation inside Newton (from the last step's
+normals, one to three settle them); the final gaps iterate up to 30."""
 
 NEWTON_RIM_TOLERANCE = 1e-9
 """The normals' fixed-point tolerance of the gaps Newton puts on the ground (:meth:`RigidPoses._rim`): their error
@@ -53,6 +71,8 @@ class Poses:
             the ground; the other fields are then NaN).
         tips: (N,) no rest pose, though three wheels can touch with the others above the ground: the COM is beyond
             every such triangle, so the rover rolls over.
+        two_contacts: (N,) no rest pose, and on some triple a wheel's rim would meet the ground at two places (see
+            the module docstring).
     """
 
     z_m: np.ndarray
@@ -64,6 +84,7 @@ class Poses:
     contact_normals: np.ndarray
     stands: np.ndarray
     tips: np.ndarray
+    two_contacts: np.ndarray
 
 
 class RigidPoses:
@@ -118,12 +139,14 @@ class RigidPoses:
     def _normals(self, x, y):
         return self._surface(x, y)[1]
 
-    def _rim(self, centers, axes, normals=None, iterations: int = 30, radii=None, tolerance: float = 1e-13):
+    def _rim(self, centers, axes, normals=None, iterations: int = 30, radii=None, tolerance: float = 1e-13,
+             unsettled_nan: bool = False):
         """(points, normals, gaps): :meth:`contact_points` and the points' signed distances to the surface, from
         the last evaluation of the fixed point (the height there, carried to the final point to first order: the
         two are within 1e-13 r). Each point iterates until its normal moves less than ``tolerance``; the gap is
         stationary along the rim at the contact point, so a normal off by d changes it by about r d^2 / 2 (1e-9:
-        below 1e-18 r), while the point itself moves by r d."""
+        below 1e-18 r), while the point itself moves by r d. With ``unsettled_nan``, the gap of a point whose
+        iteration has not settled after ``iterations`` is NaN (two contacts: the module docstring)."""
         shape = centers.shape
         radii = np.broadcast_to(self.radii_m if radii is None else radii, shape[:-1]).reshape(-1)
         centers, axes = centers.reshape(-1, 3), axes.reshape(-1, 3)
@@ -147,12 +170,15 @@ class RigidPoses:
             p[pending], h[pending], n[pending] = p_now, h_now, n_now
             pending = pending[moved >= tolerance]  # (1e-15 is below the round-off of some points)
         final = point(n)
+        unsettled = pending  # no fixed point: the rim meets the ground at two places (module docstring)
         # the surface at the final point from the last evaluation: h(P) = h(p) + grad h . (P - p), grad h = -n_xy / n_z
         height = h - (n[:, 0] * (final[:, 0] - p[:, 0]) + n[:, 1] * (final[:, 1] - p[:, 1])) / n[:, 2]
         if hasattr(self.surface, "evaluate"):
             gaps = (final[:, 2] - height) * n[:, 2]  # (z - h) / sqrt(1 + |grad h|^2), as signed_distance_m
         else:
             gaps = self.surface.signed_distances_m(final)
+        if unsettled_nan:
+            gaps[unsettled] = np.nan
         return final.reshape(shape), n.reshape(shape), gaps.reshape(shape[:-1])
 
     def contact_points(self, centers, axes, normals=None, iterations: int = 30, radii=None):
@@ -161,12 +187,14 @@ class RigidPoses:
         point), from ``normals`` when given (a nearby pose's) instead of the normals below the centres."""
         return self._rim(centers, axes, normals, iterations, radii)[:2]
 
-    def gaps(self, x, y, yaw, u, normals=None, wheels=None, tolerance: float = 1e-13):
+    def gaps(self, x, y, yaw, u, normals=None, wheels=None, tolerance: float = 1e-13, iterations: int = 30,
+             unsettled_nan: bool = False):
         """(gaps (N, k) [m], contact points (N, k, 3), normals (N, k, 3)) of the ``wheels`` (default all) at
-        u = (z, roll, pitch) (N, 3); ``tolerance`` on the normals' fixed point, as :meth:`_rim`."""
+        u = (z, roll, pitch) (N, 3); ``tolerance``, ``iterations`` and ``unsettled_nan`` of the normals' fixed
+        point, as :meth:`_rim`."""
         centers, axes = self.wheels_in_world(x, y, yaw, u, wheels)
         radii = None if wheels is None else self.radii_m[wheels]
-        points, normals, gaps = self._rim(centers, axes, normals, radii=radii, tolerance=tolerance)
+        points, normals, gaps = self._rim(centers, axes, normals, iterations, radii, tolerance, unsettled_nan)
         return gaps, points, normals
 
     def start(self, x, y) -> np.ndarray:
@@ -186,16 +214,19 @@ class RigidPoses:
         return np.stack([normals[..., 2], np.sum(normals * np.cross(roll_axis, lever), axis=-1),
                          np.sum(normals * np.cross(pitch_axis, lever), axis=-1)], axis=-1)
 
-    def put_on_ground(self, x, y, yaw, wheels, u=None, iterations: int = 60, normals=None):
+    def put_on_ground(self, x, y, yaw, wheels, u=None, iterations: int = NEWTON_ITERATIONS, normals=None):
         """(u (N, 3), gaps (N, nw), contact points (N, nw, 3), normals there (N, nw, 3)): Newton on the gaps of
         ``wheels`` (minimum-norm least-squares steps with the Jacobian of :meth:`_jacobian`, halved until the
         residual falls), from ``u`` (default :meth:`start`) and the contact normals ``normals`` of a nearby pose
-        (default those below the wheel centres); the other wheels' gaps are evaluated once, at the end."""
+        (default those below the wheel centres). Newton's gaps iterate the contact normals at most
+        :data:`NEWTON_RIM_ITERATIONS` times; at the end every wheel's gap is evaluated to its fixed point, NaN where
+        it has none (two contacts)."""
         wheels = np.asarray(wheels)
         u = self.start(x, y) if u is None else np.array(u, dtype=float)
         others = np.setdiff1d(np.arange(len(self.radii_m)), wheels)
         warm = (None, None) if normals is None else (normals[:, wheels], normals[:, others])
-        residual, points, normals = self.gaps(x, y, yaw, u, warm[0], wheels, NEWTON_RIM_TOLERANCE)
+        residual, points, normals = self.gaps(x, y, yaw, u, warm[0], wheels, NEWTON_RIM_TOLERANCE,
+                                              NEWTON_RIM_ITERATIONS)
         active = np.ones(len(x), bool)
         for _ in range(iterations):
             active &= np.max(np.abs(residual), axis=1) >= 1e-13
@@ -206,11 +237,11 @@ class RigidPoses:
             step = _newton_steps(jac, residual[idx])
             norm = np.linalg.norm(residual[idx], axis=1)
             improved = np.zeros(idx.size, bool)
-            for _halving in range(30):
+            for _halving in range(HALVINGS):
                 pending = np.flatnonzero(~improved)
                 trial_u = u[idx[pending]] + step[pending]
                 trial = self.gaps(x[idx[pending]], y[idx[pending]], yaw[idx[pending]], trial_u,
-                                  normals[idx[pending]], wheels, NEWTON_RIM_TOLERANCE)
+                                  normals[idx[pending]], wheels, NEWTON_RIM_TOLERANCE, NEWTON_RIM_ITERATIONS)
                 better = np.linalg.norm(trial[0], axis=1) < norm[pending]
                 chosen = idx[pending[better]]
                 u[chosen], residual[chosen], points[chosen], normals[chosen] = (
@@ -221,11 +252,12 @@ class RigidPoses:
                 step[pending[~better]] *= 0.5
             active[idx[~improved]] = False  # no step lowers the residual: converged (or stuck)
         nw = len(self.radii_m)
-        gaps, rim, all_normals = np.empty((len(x), nw)), np.empty((len(x), nw, 3)), np.empty((len(x), nw, 3))
-        gaps[:, wheels], rim[:, wheels], all_normals[:, wheels] = residual, points, normals
+        start = np.empty((len(x), nw, 3))
+        start[:, wheels] = normals
         if others.size:
-            gaps[:, others], rim[:, others], all_normals[:, others] = self.gaps(x, y, yaw, u, warm[1], others,
-                                                                                NEWTON_RIM_TOLERANCE)
+            start[:, others] = (self._normals(*self.wheels_in_world(x, y, yaw, u, others)[0][..., :2].transpose(
+                2, 0, 1)) if warm[1] is None else warm[1])
+        gaps, rim, all_normals = self.gaps(x, y, yaw, u, start, None, NEWTON_RIM_TOLERANCE, unsettled_nan=True)
         return u, gaps, rim, all_normals
 
     def coms_in_world(self, x, y, yaw, u) -> np.ndarray:
@@ -257,7 +289,7 @@ class RigidPoses:
         best_u, best_gaps = np.full((count, 3), np.nan), np.full((count, nw), np.nan)
         best_points, best_normals = np.full((count, nw, 3), np.nan), np.full((count, nw, 3), np.nan)
         best_stance = np.zeros((count, nw), bool)
-        energy, rolls = np.full(count, np.inf), np.zeros(count, bool)
+        energy, rolls, unsettled = np.full(count, np.inf), np.zeros(count, bool), np.zeros(count, bool)
         near_all = np.zeros(count, bool) if nw > 3 else np.ones(count, bool)
         warm, warm_normals = None, None  # the first triple's pose and contact normals start the others (nearby:
         # the same place, tilted a little)
@@ -269,6 +301,7 @@ class RigidPoses:
                 found = np.isfinite(u).all(axis=1) & np.isfinite(normals).all(axis=(1, 2))
                 warm = np.where(found[:, None], u, self.start(x, y))
                 warm_normals = np.where(found[:, None, None], normals, np.array([0.0, 0.0, 1.0]))
+            unsettled |= ~np.isfinite(gaps).all(axis=1)
             on = np.all(np.abs(gaps[:, wheels]) <= tolerance[wheels], axis=1)
             if others.size:  # the others above the ground, or on it within the tolerance (they join the stance)
                 clear = np.all(gaps[:, others] >= -tolerance[others], axis=1)
@@ -303,7 +336,7 @@ class RigidPoses:
             best_points[chosen], best_normals[chosen] = rim[touching], normals[touching]
         stands = np.isfinite(best_u).all(axis=1)
         return Poses(best_u[:, 0], best_u[:, 1], best_u[:, 2], best_stance, best_gaps, best_points, best_normals,
-                     stands, rolls & ~stands)
+                     stands, rolls & ~stands, unsettled & ~stands & ~rolls)
 
     def _polish(self, x, y, yaw, u, gaps, points, normals, stance) -> None:
         """Where more than three wheels (but not all) touch, Gauss-Newton on all of theirs (in place): the pose that

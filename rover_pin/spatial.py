@@ -145,6 +145,9 @@ def rest_pose(rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: f
         level = poses.gaps(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]), poses.start([x_m], [y_m]))[0][0]
         why = ("the rover rolls over here: its centre of mass is over no triangle of three wheels on the ground (too "
                "steep across or along); move the rover" if found.tips[0] else
+               "a wheel's rim would meet the ground at two places here (the foot of a step or a cliff, curved more "
+               "sharply than the wheel), where one contact per wheel does not hold; move the rover"
+               if found.two_contacts[0] else
                "no pose puts three wheels on the ground with the others above it (a terrain the rover cannot stand "
                "on here); move the rover or check the URDF")
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, level)}, why)

@@ -111,12 +111,21 @@ def test_a_cliff_is_not_crossed_and_says_why(tmp_path):
     across = (x > 11.2) & (x < 12.3)  # the rover's wheelbase straddles the step there
     inner = fields["placed"][:, 4:-4, across]
     reasons = fields["reason"][:, 4:-4, across][~inner]
-    assert inner.mean() < 0.2 and set(np.unique(reasons)) <= {3, 4}
+    assert inner.mean() < 0.2 and set(np.unique(reasons)) <= {3, 4, 6}
     assert not fields["traversable"][:, 4:-4, across].any()
     assert np.all(fields["max_friction_ratio"][:, 4:-4, across][inner] > 1.0)
     assert fields["traversable"][:, 4:-4, x < 10.0].mean() > 0.5
-    assert summary["reasons"]["tips"] + summary["reasons"]["cannot stand"] == int(np.isin(fields["reason"], [3, 4]).sum())
+    counted = summary["reasons"]["tips"] + summary["reasons"]["cannot stand"] + summary["reasons"]["two contacts"]
+    assert counted == int(np.isin(fields["reason"], [3, 4, 6]).sum())
     assert set(summary["reasons"]) == set(REASONS.values())
+    # the step's foot and the spline's ringing beside it (two cells), curved more sharply than the wheel: a rim
+    # there meets the ground twice, only near the step (half Juno's 0.82 m wheelbase plus its 0.25 m radius plus
+    # two 0.5 m cells), and analyze refuses it so
+    two = np.argwhere(fields["reason"] == 6)
+    assert len(two) and np.all(np.abs(x[two[:, 2]] - 12.0) <= 0.41 + 0.25 + 1.0)
+    k, j, i = two[len(two) // 2]
+    out = _analyze(path, x[i], fields["y_m"][j], fields["heading_deg"][k])
+    assert out.status == 2 and "two places" in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
 def test_the_tip_over_margin_is_hand_statics():
@@ -249,7 +258,7 @@ def test_the_rigid_terms_are_pinocchio_at_every_root_pose(tmp_path, which):
     yaw = rng.uniform(-math.pi, math.pi, n)
     derived = reactions._rigid_terms(x, y, z, roll, pitch, yaw)
     nan = np.full((n, len(rover.wheels)), np.nan)
-    poses = Poses(z, roll, pitch, nan, nan, nan, nan, np.ones(n, bool), np.zeros(n, bool))
+    poses = Poses(z, roll, pitch, nan, nan, nan, nan, np.ones(n, bool), np.zeros(n, bool), np.zeros(n, bool))
     computed = reactions._pinocchio_terms(reactions.poses.configurations(x, y, yaw, poses))
     names = ("mass", "gravity", "jcom", "com", "rotation", "jacobians", "centres")
     assert derived[0].shape == computed[0].shape[1:]  # one M for every pose
@@ -300,3 +309,33 @@ def test_a_utm_geotiff_maps_as_analyze_reads_it(tmp_path):
     out = _analyze(source, fields["x_m"][i], fields["y_m"][j], fields["heading_deg"][k])
     com = json.loads(out.stdout)["com_in_world_m"]
     assert abs(com[0] - fields["x_m"][i]) < 1.0 and abs(com[1] - fields["y_m"][j]) < 1.0 and com[2] > z0
+
+
+def test_map_view_opens_the_best_heading_of_the_nearest_cell(tmp_path):
+    """--view X,Y: the nearest cell, at the heading of the lowest required friction ratio among those that place
+    the rover (checked here against the fields), written as a scene with --view-html; the JSON stays one document
+    on stdout; a point off the map and a cell where the rover stands nowhere are one-line refusals."""
+    path = _site(tmp_path, cliff=True)
+    page = tmp_path / "cell.html"
+    out = run_cli("map", "juno", "--heightmap", path, "--headings", "4", "--step", "1.0", "--out",
+                  tmp_path / "map.npz", "--view", "6.3,5.8", "--view-html", page, "--json")
+    assert out.status == 0, out.stderr
+    summary = json.loads(out.stdout)
+    with np.load(tmp_path / "map.npz") as data:
+        x, y, heading = data["x_m"], data["y_m"], data["heading_deg"]
+        i, j = int(np.argmin(np.abs(x - 6.3))), int(np.argmin(np.abs(y - 5.8)))
+        ratio = np.where(data["placed"][:, j, i], data["max_friction_ratio"][:, j, i], np.inf)
+    cell = summary["view"]
+    assert (cell["x_m"], cell["y_m"]) == (x[i], y[j]) and cell["heading_deg"] == heading[int(np.argmin(ratio))]
+    assert cell["max_friction_ratio"] == pytest.approx(float(ratio.min()), rel=1e-12)
+    assert page.stat().st_size > 1000 and "wrote" in out.stderr
+    off = run_cli("map", "juno", "--heightmap", path, "--headings", "2", "--step", "2.0", "--view", "99,5")
+    assert off.status == 2 and "--view" in off.stderr and len(off.stderr.strip().splitlines()) == 1
+    with np.load(tmp_path / "map.npz") as data:
+        nowhere = np.argwhere(~data["placed"].any(axis=0))
+    assert len(nowhere)  # the cliff
+    j, i = nowhere[len(nowhere) // 2]
+    refused = run_cli("map", "juno", "--heightmap", path, "--headings", "4", "--step", "1.0", "--view",
+                      f"{x[i]},{y[j]}")
+    assert refused.status == 2 and "stands at no heading" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1

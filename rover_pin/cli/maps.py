@@ -31,7 +31,7 @@ def _cmd_map(args) -> int:
     result, payload = run(request_of(args), progress=_Bar(args.json))
     if args.json:
         print(dumps(payload))
-        return 0
+        return _view(args, payload)
     fields = result.fields
     print(f"{payload['rover']} on {payload['heightmap']}: {payload['nx']} x {payload['ny']} cells, "
           f"{len(payload['headings_deg'])} headings, {payload['poses']} poses in {payload['seconds']:.1f} s "
@@ -47,10 +47,31 @@ def _cmd_map(args) -> int:
     print(f"\nposes: {reasons}")
     if payload["worst"]:
         w = payload["worst"]
-        print(f"largest friction ratio {w['max_friction_ratio']:.3f} at x = {w['x_m']:g} m, y = {w['y_m']:g} m, "
+        print(f"largest friction ratio {w['max_friction_ratio']:.3f} at x = {w['x_m']:.10g} m, y = {w['y_m']:.10g} m, "
               f"heading {w['heading_deg']:g} deg")
     print(roles_summary(None, payload["joint_roles"]))
     for kind, path in payload["files"].items():
         print(f"wrote {path} ({kind})")
-    return 0
+    return _view(args, payload)
+
+
+def _view(args, payload) -> int:
+    """--view: the chosen cell's pose in Meshcat, as 'view --3d' shows it."""
+    if "view" not in payload:
+        return 0
+    from ..commands.map import view_request
+    from ..commands.view import scene
+    from ._build import request_of
+    from .viz import _show, print_warnings
+
+    import contextlib
+
+    cell = payload["view"]
+    with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():  # keep JSON alone
+        print(f"viewing the cell x = {cell['x_m']:.10g} m, y = {cell['y_m']:.10g} m at heading {cell['heading_deg']:g} "
+              f"deg (required friction ratio {cell['max_friction_ratio']:.3f}; "
+              f"{'traversable' if cell['traversable'] else 'not traversable'})")
+        build, warnings = scene(view_request(request_of(args), cell))
+        print_warnings(warnings)
+        return _show(build, args.view_html)
 

@@ -33,6 +33,11 @@ def run(request, load=load_rover_for, progress=None):
         raise OptionError("--plot", request.plot, "must end in .png, .svg or .pdf")
     if request.per_heading and not request.plot:
         raise OptionError("--per-heading", True, "needs --plot FILE")
+    view = getattr(request, "view", None)
+    if view is not None and len(view) != 2:
+        raise OptionError("--view", view, "give the cell as X,Y [m]")
+    if getattr(request, "view_html", None) and view is None:
+        raise OptionError("--view-html", request.view_html, "needs --view X,Y")
     dem = read_dem(request.heightmap)
     if request.geotiff and dem.transform is None:
         raise OptionError("--geotiff", request.geotiff, "needs a georeferenced input DEM (a GeoTIFF); write --out "
@@ -41,6 +46,10 @@ def run(request, load=load_rover_for, progress=None):
         x, y = grid(dem, request.region, request.step)
     except OptionError as e:
         raise OptionError({"region": "--region", "step_m": "--step"}[e.option], e.value, e.reason) from None
+    if view is not None and not (x[0] - 0.5 * _step(x) <= view[0] <= x[-1] + 0.5 * _step(x) and
+                                 y[0] - 0.5 * _step(y) <= view[1] <= y[-1] + 0.5 * _step(y)):
+        raise OptionError("--view", view, f"must lie on the map, x in [{x[0]:.10g}, {x[-1]:.10g}] m and y in "
+                          f"[{y[0]:.10g}, {y[-1]:.10g}] m")
     rover = load(request, spatial=True)
     if request.stiffness is not None and len(request.stiffness) != len(rover.wheels):
         raise OptionError("--stiffness", request.stiffness, f"give {len(rover.wheels)} relative stiffnesses > 0, one "
@@ -62,6 +71,8 @@ def run(request, load=load_rover_for, progress=None):
                "ny": int(y.size), "step_m": float(x[1] - x[0]) if x.size > 1 else None, "accel_m_s2": request.accel,
                "mu": request.mu, "seconds": result.seconds, "urdf_sha256": rover.digest,
                "joint_roles": rover.joint_roles, "files": {}}
+    if view is not None:
+        payload["view"] = view_cell(result, *view)
     if request.out:
         write_npz(request.out, result, payload)
         payload["files"]["npz"] = str(request.out)
@@ -75,6 +86,45 @@ def run(request, load=load_rover_for, progress=None):
                    f"{dem.heightmap.name}")
         payload["files"]["plot"] = str(request.plot)
     return result, payload
+
+
+def _step(values) -> float:
+    return float(values[1] - values[0]) if len(values) > 1 else 0.0
+
+
+def view_cell(result, x_m: float, y_m: float) -> dict:
+    """The map's cell nearest (x_m, y_m) [m] and its best heading (the lowest required friction ratio among those
+    that place the rover): {"x_m", "y_m", "heading_deg", "max_friction_ratio", "traversable"}.
+
+    Raises:
+        OptionError: The rover is placed at no heading there (with the reasons).
+    """
+    from ..maps import REASONS
+
+    i, j = int(np.argmin(np.abs(result.x_m - x_m))), int(np.argmin(np.abs(result.y_m - y_m)))
+    placed = result.fields["placed"][:, j, i]
+    cell = {"x_m": float(result.x_m[i]), "y_m": float(result.y_m[j])}
+    if not placed.any():
+        why = sorted({REASONS[int(r)] for r in result.fields["reason"][:, j, i]})
+        raise OptionError("--view", [x_m, y_m], f"the rover stands at no heading at the nearest cell (x = "
+                          f"{cell['x_m']:.10g} m, y = {cell['y_m']:.10g} m): {', '.join(why)}; choose another cell")
+    ratio = np.where(placed, result.fields["max_friction_ratio"][:, j, i], np.inf)
+    k = int(np.argmin(ratio))
+    return {**cell, "heading_deg": float(result.heading_deg[k]), "max_friction_ratio": float(ratio[k]),
+            "traversable": bool(result.fields["traversable"][k, j, i])}
+
+
+def view_request(request, cell: dict):
+    """The 'view --3d' request of a map request's cell (:func:`view_cell`): the same rover and model options, the
+    DEM, the cell's position and heading, the map's acceleration and stiffness."""
+    from .specs import COMMANDS
+
+    command = COMMANDS["view"]
+    shared = {o.dest: getattr(request, o.dest) for o in command.options if hasattr(request, o.dest)}
+    shared.update(three_d=True, heightmap=request.heightmap, x=cell["x_m"], y=cell["y_m"],
+                  heading=cell["heading_deg"], html=request.view_html, commands=None,
+                  accel=request.accel, torque=None)
+    return command.request(**shared)
 
 
 def map_command(request, load=load_rover_for) -> dict:

@@ -449,6 +449,7 @@ VIEW = Command(
      option("--com-shift", kind="float", metavar="M",
             help="move the chassis COM along the chassis (URDF) x axis first [m] (> 0 forward), as analyze does"),
      SLOPE, terrain_profile("terrain height profile CSV x_m,z_m (--profile: deprecated alias)"),
+     option("--x", kind="float", default=0.0, metavar="M", help="abscissa of the chassis [m] (default 0)"),
      option("--html", metavar="FILE", file=True, help="write a self-contained HTML file and exit"),
      option("--commands", metavar="FILE", file=True,
             help="write the scene as Meshcat commands in JSON (no server; for a page that shows the scene already: "
@@ -520,8 +521,14 @@ MAP = Command(
      flag("--per-heading", "with --plot: one panel per heading instead of the best heading"),
      option("--jobs", kind="positive_int", api=False, metavar="N",
             help="worker processes sharing the poses (default: all cores for maps of over 20 000 poses, else 1)"),
+     option("--view", kind="float_list", metavar="X,Y", api=False,
+            help="then show the map's cell nearest (X, Y) [m] in Meshcat at its best heading (the lowest required "
+                 "friction ratio), as 'view --3d' shows it, until Ctrl-C"),
+     option("--view-html", metavar="FILE", file=True, api=False,
+            help="with --view: write that scene to a self-contained HTML file instead, and exit"),
      JSON),
-    epilog="example: rover-pin map juno --heightmap site.npz --headings 8 --mu 0.6 --plot map.png --out map.npz",
+    epilog="example: rover-pin map juno --heightmap site.npz --headings 8 --mu 0.6 --plot map.png --out map.npz\n"
+           "         rover-pin map juno --heightmap site.npz --view 40,25   (then the cell nearest x = 40, y = 25 m)",
     formatter="manual")
 
 GLOSSARY = Command(

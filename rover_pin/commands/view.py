@@ -34,8 +34,10 @@ def _scene_3d(request, load):
         raise OptionError("--curvature", request.curvature, "view shows a rover at rest or moving straight; use "
                           "'analyze --3d --curvature' for a turn")
     rover = load(request, spatial=True, steer=request.steer)
-    surface = surface_of(request)
-    result = SpatialProblem(rover, surface, x_m=getattr(request, "x", 0.0), y_m=request.y, yaw_deg=heading_of(request),
+    surface = surface_of(request).local_frame()  # as analyze --3d solves it (the scene is centred on the rover)
+    origin = surface.origin_m
+    result = SpatialProblem(rover, surface, x_m=(request.x or 0.0) - origin[0],
+                            y_m=(request.y or 0.0) - origin[1], yaw_deg=heading_of(request),
                             stiffness=request.stiffness, couplings=not request.ignore_mimic).solve(
         accel_m_s2=request.accel, torque_Nm=request.torque,
         weights=split_weights(rover, alpha=request.alpha, split=request.split))
