@@ -103,6 +103,12 @@ GLOSSARY = (
              "smallest rotation about an edge of the support polygon that brings the COM (along gravity minus its "
              "acceleration) over it: atan(b / h) - slope for a COM at height h and b from the downhill edge"),
     Quantity("max_slope_deg", "", "deg", ">= 0", "world", "largest slope before a wheel lifts (or slips, given a friction coefficient mu)"),
+    Quantity("wheel_lift_slope_deg", "", "deg", ">= 0", "world",
+             "slope at which the first wheel's normal load reaches zero (equal stiffness); the rover still stands "
+             "on the others"),
+    Quantity("tip_over_slope_deg", "", "deg", ">= wheel_lift_slope_deg", "world",
+             "slope at which the COM, projected along gravity, leaves the support polygon (unilateral contact): "
+             "the rover tips over the edge tip_over_edge; null for rovers with passive joints"),
     Quantity("kkt_residual", "", "-", ">= 0", "", "relative residual ||K x - r|| / ||r|| of the KKT solve"),
     Quantity("lateral_drift_m", "", "m", "> 0 toward the initial left", "world (the start's heading)",
              "COM displacement across the initial heading over the run; travel_m along it"),

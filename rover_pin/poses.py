@@ -274,8 +274,8 @@ class RigidPoses:
         with np.errstate(divide="ignore", invalid="ignore"):
             wa = ((b[:, 0] - com[:, 0]) * (c[:, 1] - com[:, 1]) - (b[:, 1] - com[:, 1]) * (c[:, 0] - com[:, 0])) / area
             wb = ((c[:, 0] - com[:, 0]) * (a[:, 1] - com[:, 1]) - (c[:, 1] - com[:, 1]) * (a[:, 0] - com[:, 0])) / area
-        wc = 1.0 - wa - wb
-        return (np.abs(area) > 0) & (np.minimum(np.minimum(wa, wb), wc) >= -1e-9)
+            wc = 1.0 - wa - wb  # (inf - inf where the triangle is flat: NaN, and not over it)
+            return (np.abs(area) > 0) & (np.minimum(np.minimum(wa, wb), wc) >= -1e-9)
 
     def rest(self, x, y, yaw) -> Poses:
         """The rest poses at chassis origins (x, y) [m] and headings yaw [rad] (arrays of N).

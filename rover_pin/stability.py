@@ -9,6 +9,13 @@ the rover's axes give every reaction at every slope and heading. A wheel lifts w
 with a friction coefficient mu, it slips where |F| = mu N. The envelope is the first of these per heading. Where the model does not determine the normal loads
 (a rigid chassis on four wheels), they are the equal-stiffness ones (:mod:`rover_pin.spatial`), and the output says so.
 
+**Tip-over.** With unilateral contact a lifted wheel is no failure: the rover rests on the others until its COM,
+projected along gravity, leaves the support polygon. For a rover without passive joints, which keeps its flat pose
+on the plane, that happens where the projected COM, c + h tan(s) (-cos phi, sin phi) in the plane (h the COM's
+height above the contact points), crosses an edge of the contact points' convex hull: ``tip_over_slope_deg``, at
+or beyond ``wheel_lift_slope_deg`` (a rigid four-wheeler with its COM centred across lifts its two uphill wheels
+and tips at once, atan(b / h) across the slope; off centre it lifts one wheel first).
+
 **Margin.** The distance [m] from the COM to the nearest edge of the support polygon (the convex hull of the contact
 points of the stance: a lifted wheel supports nothing), both projected along the resultant of gravity and the inertial force -M a_com onto a plane normal to it;
 > 0 inside. At rest that plane is horizontal: ``stability_margin_m`` is a horizontal distance, the one that reaches
@@ -215,7 +222,9 @@ def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffne
 
     Each reaction is linear in gravity (three unit-gravity solves, see the module docstring); the slope where the
     first wheel's normal load (or its grip margin mu N - |F|) reaches zero is bracketed on a 0.25 deg scan of
-    [0, 89.75] deg and refined by Brent's method.
+    [0, 89.75] deg and refined by Brent's method. ``max_slope_deg`` is the first of these; ``wheel_lift_slope_deg``
+    the first lift alone; for a rover without passive joints ``tip_over_slope_deg`` is where it tips over
+    (:class:`_Support`, the same scan), with the support edge it tips over (``tip_over_edge``).
     """
     if mu is not None:
         from .limits import FRICTION_COEFFICIENT, check_interval
@@ -227,6 +236,7 @@ def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffne
 
     headings_deg = [check_heading("headings_deg", h) for h in headings_deg]
     responses = gravity_responses(rover, weights, stiffness)
+    support = None if rover.passive_joints else _Support(responses["problem"], rover)
     grid = np.radians(np.arange(0.0, 89.76, 0.25))
     out = []
     for heading in headings_deg:
@@ -246,10 +256,85 @@ def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffne
                 limit = 0.0 if k == 0 else brentq(margin, grid[k - 1], grid[k], xtol=1e-13)
                 if limit < best[0]:
                     best = (limit, kind, rover.wheels[i].joint)
-        out.append({"heading_deg": float(heading), "max_slope_deg": math.degrees(best[0]), "limit": best[1],
-                    "limiting_wheel": best[2]})
+        lift = _first_zero(lambda s, psi=psi: _margins(responses, psi, s, None)[0], grid)
+        row = {"heading_deg": float(heading), "max_slope_deg": math.degrees(best[0]), "limit": best[1],
+               "limiting_wheel": best[2],
+               "wheel_lift_slope_deg": None if lift is None else math.degrees(lift[0]),
+               "tip_over_slope_deg": None, "tip_over_edge": None}
+        if support is not None:
+            tip = _first_zero(lambda s, psi=psi: support.margins(psi, s)[:, None], grid)
+            if tip is not None:
+                row["tip_over_slope_deg"] = math.degrees(tip[0])
+                row["tip_over_edge"] = support.edge_name(psi, tip[0])
+        out.append(row)
     return {"rover": rover.name, "mu": mu, "headings": out, "normal_loads_determinate":
-            responses["normal_determinate"], "resolution": None if responses["normal_determinate"] else RESOLUTION}
+            responses["normal_determinate"], "resolution": None if responses["normal_determinate"] else RESOLUTION,
+            "tip_over_note": TIP_OVER_NOTE if support is not None else (
+                "no tip-over slope: the rover has passive joints, whose mechanism may move once a wheel lifts, so "
+                "the flat pose's support polygon does not hold beyond wheel_lift_slope_deg")}
+
+
+TIP_OVER_NOTE = ("tip_over_slope_deg: the slope where the COM, projected along gravity, leaves the support polygon "
+                 "of the contact points (unilateral contact: the rover rests on the wheels that can still push, "
+                 "lifting the others); wheel_lift_slope_deg, before it, is where the first wheel's normal load "
+                 "reaches zero (equal stiffness), today's max_slope_deg when no wheel slips first")
+
+
+def _first_zero(values, grid):
+    """(s, index) of the first zero of ``values(s)`` (arrays (slopes, k)) along the slope scan, refined by Brent's
+    method in the first bracket where any column falls to <= 0; None if none does. 0 where it starts at or below."""
+    from scipy.optimize import brentq
+
+    scan = values(grid)
+    first = None
+    for i in range(scan.shape[1]):
+        below = np.flatnonzero(scan[:, i] <= 0.0)
+        if not below.size:
+            continue
+        k = int(below[0])
+        limit = 0.0 if k == 0 else brentq(lambda s, i=i: float(np.atleast_2d(values(np.array([s])))[0, i]),
+                                          grid[k - 1], grid[k], xtol=1e-13)
+        if first is None or limit < first[0]:
+            first = (limit, i)
+    return first
+
+
+class _Support:
+    """The support polygon of a rigid rover standing on a plane, in its flat pose (it keeps that pose relative to
+    the plane): the convex hull of the contact points, the COM at height h above them. On a slope s at heading psi,
+    gravity projects the COM onto the plane at c + h tan(s) (-cos phi, sin phi) (the downhill direction in the rover's
+    frame, phi as :func:`_in_plane_angle`); the rover tips where that point leaves the hull."""
+
+    def __init__(self, problem, rover):
+        points = np.asarray(problem.kin.contact_points_in_world_m, dtype=float)
+        com = np.asarray(problem.kin.com_in_world_m, dtype=float)
+        self.height_m = float(com[2] - points[:, 2].mean())
+        self.com_xy = com[:2]
+        hull = _convex_hull(points[:, :2])
+        self.edges = [(hull[k], hull[(k + 1) % len(hull)]) for k in range(len(hull))]
+        self.points = points[:, :2]
+        self.joints = [w.joint for w in rover.wheels]
+
+    def _distances(self, heading_rad, slope_rad):
+        """(slopes, edges): the projected COM's distance inside each hull edge [m] (> 0 inside)."""
+        slope = np.atleast_1d(np.asarray(slope_rad, dtype=float))
+        phi = _in_plane_angle(heading_rad, slope)
+        shift = self.height_m * np.tan(slope)
+        c = self.com_xy[None] + shift[:, None] * np.stack([-np.cos(phi), np.sin(phi)], axis=-1)
+        out = []
+        for i, j in self.edges:
+            edge = self.points[j] - self.points[i]
+            inward = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)  # counter-clockwise hull: left inside
+            out.append((c - self.points[i]) @ inward)
+        return np.stack(out, axis=-1)
+
+    def margins(self, heading_rad, slope_rad):
+        """(slopes,) the projected COM's distance to the nearest hull edge [m]."""
+        return self._distances(heading_rad, slope_rad).min(axis=-1)
+
+    def edge_name(self, heading_rad, slope_rad) -> str:
+        i, j = self.edges[int(np.argmin(self._distances(heading_rad, slope_rad)[0]))]
+        return f"{self.joints[i]}-{self.joints[j]}"
 
 
 def envelope_figure(result: dict, paths) -> None:
@@ -261,11 +346,17 @@ def envelope_figure(result: dict, paths) -> None:
     ax = fig.add_subplot(projection="polar")
     headings = np.radians([h["heading_deg"] for h in result["headings"]])
     slopes = np.array([h["max_slope_deg"] for h in result["headings"]])
-    ax.plot(np.append(headings, headings[:1]), np.append(slopes, slopes[:1]), "-", color="0.2", lw=1.2)
+    ax.plot(np.append(headings, headings[:1]), np.append(slopes, slopes[:1]), "-", color="0.2", lw=1.2,
+            label="first wheel lift or slip")
     for limit, marker, color in (("wheel-lift", "o", "C0"), ("friction", "s", "C3")):
         mask = np.array([h["limit"] == limit for h in result["headings"]])
         if mask.any():
             ax.plot(headings[mask], slopes[mask], marker, color=color, ms=4, label=limit)
+    tip = np.array([np.nan if h.get("tip_over_slope_deg") is None else h["tip_over_slope_deg"]
+                    for h in result["headings"]])
+    if np.isfinite(tip).any():
+        ax.plot(np.append(headings, headings[:1]), np.append(tip, tip[:1]), "--", color="C2", lw=1.2,
+                label="tip-over (unilateral contact)")
     ax.set_theta_zero_location("N")
     ax.set_title(f"{result['rover']}: largest static slope [deg] against heading"
                  + (f" (mu = {result['mu']:g})" if result["mu"] is not None else ""), fontsize=10)

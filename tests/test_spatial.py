@@ -503,3 +503,39 @@ def test_3d_drawbar_height_moves_load_as_hand_statics_says(heading_deg):
     expected_N = -0.25 * pull_N * math.cos(heading) / wheelbase_m
     assert front_high - front_low == pytest.approx(expected_N, rel=2e-3)
     assert high["external_forces"][0]["force_in_world_N"] == [-pull_N, 0.0, 0.0]
+
+
+def test_tip_over_is_hand_statics_and_comes_after_the_first_wheel_lift():
+    """A rigid four-wheeler whose chassis COM is 0.1 m forward and 0.08 m left of centre (so the rover's is
+    30 / 38 of that: four 2 kg wheels, symmetric), at height h above the ground (hand: chassis 30 kg at 0.15 m above
+    its origin, wheels at -0.05 m, the origin r + 0.05 m up), half track b = 0.35 m, axles at +-0.4 m. Across the
+    slope with its left side downhill (heading 90) it tips over the left edge at atan((b - e) / h), the right side
+    downhill (270) at atan((b + e) / h); uphill (0) over the rear edge at atan((0.4 + x) / h). Under equal stiffness
+    (loads linear in position) the lighter diagonal's uphill wheel lifts first, well before. Independently, the
+    unilateral analysis stands 0.1 deg below the tip-over slope with a tip-over margin of 0.1 deg and non-negative
+    loads, and rolls over 0.1 deg beyond it."""
+    from rover_pin.errors import TerrainContactError
+    from rover_pin.indicators import indicators_3d
+    from rover_pin.stability import envelope
+
+    e, b, r = 0.08, 0.35, 0.12
+    rover = four_wheeler(com=(0.1, e, 0.15), front=0.4, rear=-0.4, half_track=b, radius=r)
+    origin_height = r + 0.05
+    h = origin_height + (30.0 * 0.15 + 4 * 2.0 * -0.05) / 38.0
+    e_com, x_com = 30.0 * e / 38.0, 30.0 * 0.1 / 38.0  # the wheels are symmetric: the chassis's offsets, weighted
+    result = envelope(rover, [0.0, 90.0, 270.0])
+    rows = {row["heading_deg"]: row for row in result["headings"]}
+    expected = {90.0: math.atan((b - e_com) / h), 270.0: math.atan((b + e_com) / h),
+                0.0: math.atan((0.4 + x_com) / h)}
+    for heading, angle in expected.items():
+        assert rows[heading]["tip_over_slope_deg"] == pytest.approx(math.degrees(angle), abs=1e-9)
+        assert rows[heading]["wheel_lift_slope_deg"] <= rows[heading]["tip_over_slope_deg"] + 1e-9
+    assert rows[90.0]["tip_over_edge"] in ("fl_wheel_joint-rl_wheel_joint", "rl_wheel_joint-fl_wheel_joint")
+    assert rows[90.0]["wheel_lift_slope_deg"] < rows[90.0]["tip_over_slope_deg"] - 1.0  # off centre: lifts first
+    assert rows[90.0]["max_slope_deg"] == rows[90.0]["wheel_lift_slope_deg"]  # no mu: today's number, kept
+    tip = rows[90.0]["tip_over_slope_deg"]
+    below = analyze3d(rover, Plane(tip - 0.1), yaw_deg=90.0)
+    assert indicators_3d(below, rover)["tip_over_margin_deg"] == pytest.approx(0.1, abs=1e-6)
+    assert min(below.normal_N()) >= -1e-9 and sum(w.in_contact for w in below.wheels) == 3
+    with pytest.raises(TerrainContactError, match="rolls over"):
+        analyze3d(rover, Plane(tip + 0.1), yaw_deg=90.0)

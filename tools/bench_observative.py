@@ -59,7 +59,9 @@ def main():
     error = np.max(np.abs(out["tangential_N"] - np.stack(closed["tangential_N"], axis=1)))
     print(f"max |KKT - closed form| tangential over the batch: {error:.2e} N")
     batch_3d = bench_3d(rng)
+    stance_3d = bench_stance(rng)
     print(f"evaluations_3d_per_s {batch_3d:.0f}")
+    print(f"evaluations_3d_three_wheel_stance_per_s {stance_3d:.0f}")
     print(f"evaluations_per_s {batch:.0f}")
 
 
@@ -84,6 +86,41 @@ def bench_3d(rng) -> float:
     batch = rate(f"3-D SpatialProblem.solve_batch(), {n} at once, 6 wheels", n, time.perf_counter() - start)
     check = problem.solve(accel_m_s2=float(accels[7]), weights=shares[7])
     print(f"batch against single 3-D solve: {np.max(np.abs(out['normal_N'][7] - check.normal_N())):.2e} N")
+    return batch
+
+
+def bench_stance(rng) -> float:
+    """Unilateral contact: Juno on a 12 cm mound under its front-left wheel rests on three wheels (the fourth
+    lifted). The settle per new pose (SpatialProblem(): the exact rigid rest pose, terms, SVD), the batched rest
+    poses of the maps (RigidPoses.rest over 4 096 poses), and batched solves at that stance."""
+    from rover_pin.poses import RigidPoses
+    from rover_pin.spatial import SpatialProblem
+    from rover_pin.terrain3d import Heightmap
+
+    x = np.arange(-3.0, 3.0001, 0.05)
+    X, Y = np.meshgrid(x, x)
+    mound = Heightmap(x, x, 0.12 * np.exp(-((X - 0.40) ** 2 + (Y - 0.70) ** 2) / (2 * 0.3**2)), source="mound")
+    rover = load_rover("juno", spatial=True)
+    offsets = rng.uniform(-0.05, 0.05, (20, 2))
+    start = time.perf_counter()
+    problems = [SpatialProblem(rover, mound, x_m=float(dx), y_m=float(dy)) for dx, dy in offsets]
+    rate("3-D settle per new pose on a mound (rigid rest pose, terms, SVD)", 20, time.perf_counter() - start)
+    poses = RigidPoses(rover, mound)
+    px, py = rng.uniform(-0.5, 0.5, (2, 4096))
+    start = time.perf_counter()
+    found = poses.rest(px, py, rng.uniform(-0.3, 0.3, 4096))
+    rate(f"3-D batched rest poses on the mound, 4096 at once ({found.stands.mean():.0%} stand)", 4096,
+         time.perf_counter() - start)
+    problem = problems[0]
+    stance = [w.joint for w, on in zip(rover.wheels, problem.settled_stance) if on]
+    n = 100_000
+    accels, shares = rng.uniform(-0.5, 0.5, n), rng.dirichlet(np.ones(4), n)
+    start = time.perf_counter()
+    out = problem.solve_batch("accel", accels, shares)
+    batch = rate(f"3-D solve_batch() on {len(stance)} wheels (one lifted), {n} at once", n,
+                 time.perf_counter() - start)
+    check = problem.solve(accel_m_s2=float(accels[7]), weights=shares[7])
+    print(f"batch against single 3-D solve at that stance: {np.max(np.abs(out['normal_N'][7] - check.normal_N())):.2e} N")
     return batch
 
 

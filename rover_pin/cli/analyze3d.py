@@ -61,10 +61,13 @@ def _cmd_stability(args) -> int:
     if args.json:
         print(dumps(result))
         return 0
-    rows = [[_fmt(h["heading_deg"], 1), _fmt(h["max_slope_deg"], 2), h["limit"], h["limiting_wheel"]]
+    rows = [[_fmt(h["heading_deg"], 1), _fmt(h["max_slope_deg"], 2), h["limit"], h["limiting_wheel"],
+             _fmt(h["wheel_lift_slope_deg"], 2), _fmt(h["tip_over_slope_deg"], 2), h["tip_over_edge"] or "-"]
             for h in result["headings"]]
     print(f"{rover.name}: static stability envelope" + (f", mu = {args.mu:g}" if args.mu else "") + "\n")
-    print(_table(["heading [deg]", "max slope [deg]", "limit", "limiting wheel"], rows))
+    print(_table(["heading [deg]", "max slope [deg]", "limit", "limiting wheel", "wheel lift [deg]",
+                  "tip-over [deg]", "tip-over edge"], rows))
+    print(f"\nnote: {result['tip_over_note']}")
     if result["resolution"]:
         print(f"\nnote: the rigid model does not determine the normal loads; they are resolved by {result['resolution']}.")
     print(f"\n{roles_summary(rover)}")

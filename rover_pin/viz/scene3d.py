@@ -1,7 +1,9 @@
 """Meshcat scene of a 3-D observative result: the terrain surface (plane or heightmap), the rover in its settled
 pose, and the three reaction components of every wheel as arrows (longitudinal blue, lateral orange, normal green),
 with a legend giving the scale in N. Scene paths: ``world/rover/<link>``, ``world/terrain``,
-``world/contacts/<joint>``, ``world/forces/<joint>/{longitudinal,lateral,normal}``, ``legend``.
+``world/contacts/<joint>`` (red where the wheel touches, grey where it is lifted), ``world/gaps/<joint>`` (a lifted
+wheel's gap, down to the ground along its normal), ``world/forces/<joint>/{longitudinal,lateral,normal}``,
+``legend`` (which names the lifted wheels and their gaps).
 """
 
 from __future__ import annotations
@@ -60,12 +62,19 @@ def build_view_3d(vis, rover, surface, result) -> None:
     frames = result.contacts.frames_in_world
     largest = max(max(abs(w.longitudinal_N), abs(w.lateral_N), abs(w.normal_N)) for w in result.wheels) or 1.0
     scale = ARROW_M / largest
+    lifted = []
     for k, wheel in enumerate(result.wheels):
         point = np.asarray(wheel.contact_point_in_world_m)
         contact = np.eye(4)
         contact[:3, 3] = point
-        world["contacts"][wheel.joint].set_object(g.Sphere(0.02), g.MeshLambertMaterial(color=0xD32F2F))
+        colour = 0xD32F2F if wheel.in_contact else 0x9E9E9E  # a lifted wheel's rim point: grey, its gap drawn
+        world["contacts"][wheel.joint].set_object(g.Sphere(0.02), g.MeshLambertMaterial(color=colour))
         world["contacts"][wheel.joint].set_transform(contact)
+        if not wheel.in_contact:
+            below = point - wheel.gap_m * frames[k][:, 2]  # the ground along its normal
+            world["gaps"][wheel.joint].set_object(g.Line(g.PointsGeometry(np.column_stack([point, below])),
+                                                         g.LineBasicMaterial(color=0x424242, linewidth=3)))
+            lifted.append(f"{wheel.joint}: lifted, gap {wheel.gap_m * 1e3:.0f} mm")
         for column, name in enumerate(("longitudinal", "lateral", "normal")):
             value = getattr(wheel, f"{name}_N")
             node = world["forces"][wheel.joint][name]
@@ -74,7 +83,8 @@ def build_view_3d(vis, rover, surface, result) -> None:
             node.set_transform(arrow_transform_3d(point, direction, abs(value) * scale))
     add_legend(vis, [f"{result.rover}: 3-D observative reactions", f"{result.terrain}, heading "
                      f"{result.heading_deg:.3g} deg", f"arrow {ARROW_M} m = {largest:.0f} N",
-                     "blue long., orange lateral, green normal"], position=(0.0, -1.2, 1.2), width_m=0.9)
+                     "blue long., orange lateral, green normal",
+                     *(lifted or ["every wheel touches (red points)"])], position=(0.0, -1.2, 1.2), width_m=0.9)
     camera = np.eye(4)
     vis["/Cameras/default"].set_transform(camera)
     vis["/Cameras/default/rotated/<object>"].set_property("position", [2.2, 1.6, 3.2])
