@@ -300,7 +300,8 @@ class SpatialProblem:
         Returns:
             dict of arrays: "longitudinal_N", "lateral_N", "normal_N" (N, nw), "total_torque_Nm" and "accel_m_s2"
             (N,), "joint_accelerations" (N, nv). All with the settled stance: no wheel lifts per member (bilateral
-            at the touching wheels, unlike :meth:`solve`).
+            at the touching wheels, unlike :meth:`solve`); a wheel lifted in that stance takes no share of the
+            torque, the split renormalised over the others, as in :meth:`solve`.
         """
         if mode not in ("accel", "torque"):
             raise OptionError("mode", mode, "must be 'accel' or 'torque'")
@@ -312,6 +313,10 @@ class SpatialProblem:
         if not np.array_equal(self.stance, self.settled_stance):  # a solve() may have lifted a wheel
             self._set_stance(self.settled_stance)
         nv, nw = self.nv, self.nw
+        if not self.stance.all():  # a lifted wheel takes no share of the drive torque, as in solve()
+            loaded = weights * self.stance
+            total = loaded.sum(axis=1, keepdims=True)
+            weights = np.where(np.abs(total) < 1e-12, weights, loaded / np.where(np.abs(total) < 1e-12, 1.0, total))
         per_torque = weights @ self.response.T  # (N, n)
         row, bias = self.forward @ self.kin.com_jacobian, self._forward_bias()
         accel0 = float(row @ self.x0[:nv]) + bias

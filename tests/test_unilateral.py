@@ -134,3 +134,58 @@ def test_random_rough_ground_balances_with_non_negative_normals(tmp_path, seed):
     from scipy.spatial import Delaunay
 
     assert Delaunay(stance).find_simplex(com[:2]) >= 0
+
+
+def test_view_shows_the_lifted_wheel_and_its_gap(tmp_path):
+    """Juno with a 12 cm mound under its front-right wheel rests on three wheels; view --3d draws the lifted one's
+    gap (a bar of the analysis's gap_m, along the ground's normal) and not a gap for the wheels that touch."""
+    import json
+
+    import numpy as np
+
+    from tests.conftest import run_cli
+
+    x = np.arange(-3.0, 3.0001, 0.05)
+    X, Y = np.meshgrid(x, x)
+    terrain = tmp_path / "mound.npz"
+    np.savez(terrain, x_m=x, y_m=x, z_m=0.12 * np.exp(-((X - 0.40) ** 2 + (Y + 0.70) ** 2) / (2 * 0.3**2)))
+    analysis = run_cli("analyze", "juno", "--3d", "--heightmap", terrain, "--json")
+    assert analysis.status == 0, analysis.stderr
+    wheels = json.loads(analysis.stdout)["wheels"]
+    lifted = [w for w in wheels if not w["in_contact"]]
+    assert len(lifted) == 1 and lifted[0]["gap_m"] > 0.05
+    scene = run_cli("view", "juno", "--3d", "--heightmap", terrain, "--commands", tmp_path / "scene.json")
+    assert scene.status == 0, scene.stderr
+    commands = json.loads((tmp_path / "scene.json").read_text())["commands"]
+    gaps = {c["path"].rsplit("/", 1)[-1]: c for c in commands if "/gaps/" in c.get("path", "")}
+    assert set(gaps) == {lifted[0]["joint"]}
+    transforms = [c for c in commands if c.get("path", "").endswith("/gaps/" + lifted[0]["joint"])
+                  and c.get("type") == "set_transform"]
+    assert transforms
+    matrix = np.array(transforms[-1]["matrix"]).reshape(4, 4).T  # Meshcat sends column-major
+    assert np.linalg.norm(matrix[:3, 2]) == pytest.approx(lifted[0]["gap_m"], rel=1e-9)
+
+
+def test_batched_solves_at_a_three_wheel_stance_equal_single_solves():
+    """solve_batch at a stance with a lifted wheel gives the lifted wheel no share of the torque, as solve() does
+    (it used to pass the given split on, 1.5 N off on Juno on a mound); seeded random splits and accelerations."""
+    import numpy as np
+
+    from rover_pin.model import load_rover
+    from rover_pin.spatial import SpatialProblem
+    from rover_pin.terrain3d import Heightmap
+
+    x = np.arange(-3.0, 3.0001, 0.05)
+    X, Y = np.meshgrid(x, x)
+    mound = Heightmap(x, x, 0.12 * np.exp(-((X - 0.40) ** 2 + (Y + 0.70) ** 2) / (2 * 0.3**2)))
+    problem = SpatialProblem(load_rover("juno", spatial=True), mound)
+    assert problem.settled_stance.sum() == 3
+    rng = np.random.default_rng(20261218)
+    accels, shares = rng.uniform(-0.3, 0.3, 12), rng.dirichlet(np.ones(4), 12)
+    batch = problem.solve_batch("accel", accels, shares)
+    for k in range(12):
+        single = problem.solve(accel_m_s2=float(accels[k]), weights=shares[k])
+        if not np.array_equal([w.in_contact for w in single.wheels], problem.settled_stance):
+            continue  # solve() lifted another wheel there: the batch keeps the settled stance by contract
+        np.testing.assert_allclose(batch["normal_N"][k], single.normal_N(), rtol=0, atol=1e-9)
+        assert batch["total_torque_Nm"][k] == pytest.approx(single.total_torque_Nm, rel=1e-12, abs=1e-9)

@@ -1,4 +1,4 @@
-"""Make the README's three-wheel stance figure: Juno on a small heightmap with a 12 cm mound under its front-left
+"""Make the README's three-wheel stance figure: Juno on a small heightmap with a 12 cm mound under its front-right
 wheel, shown by 'rover-pin view --3d' (the rover rests on three wheels; the fourth is lifted, drawn grey with its
 gap, and named with the gap in the legend), rendered in headless Chromium and saved as docs/stance.png. Needs
 chromium, chromedriver and selenium.
@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +22,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def mound(path: Path) -> None:
-    """A flat 6 m x 6 m patch at 5 cm spacing with a 12 cm Gaussian mound (sigma 0.3 m) under Juno's front-left
-    wheel (x = 0.40 m, y = 0.70 m with the chassis origin at 0, heading 0)."""
+    """A flat 6 m x 6 m patch at 5 cm spacing with a 12 cm Gaussian mound (sigma 0.3 m) under Juno's front-right
+    wheel (x = 0.40 m, y = -0.70 m with the chassis origin at 0, heading 0): the camera's side."""
     x = np.arange(-3.0, 3.0001, 0.05)
     X, Y = np.meshgrid(x, x)
-    z = 0.12 * np.exp(-((X - 0.40) ** 2 + (Y - 0.70) ** 2) / (2 * 0.3**2))
+    z = 0.12 * np.exp(-((X - 0.40) ** 2 + (Y + 0.70) ** 2) / (2 * 0.3**2))
     np.savez(path, x_m=x, y_m=x, z_m=z)
 
 
@@ -41,6 +42,10 @@ def main(out: Path) -> None:
         driver = open_page(page.resolve().as_uri(), settle_s=4.0)
         try:
             driver.set_window_size(1200, 900)
+            # closer than view's default camera, from the lifted wheel's side (Meshcat's camera frame is y up)
+            driver.execute_script("viewer.handle_command({type: 'set_property', path: "
+                                  "'/Cameras/default/rotated/<object>', property: 'position', value: [0.6, 0.7, 3.0]})")
+            time.sleep(1.0)
             png = driver.get_screenshot_as_png()
         finally:
             driver.quit()

@@ -2,7 +2,7 @@
 pose, and the three reaction components of every wheel as arrows (longitudinal blue, lateral orange, normal green),
 with a legend giving the scale in N. Scene paths: ``world/rover/<link>``, ``world/terrain``,
 ``world/contacts/<joint>`` (red where the wheel touches, grey where it is lifted), ``world/gaps/<joint>`` (a lifted
-wheel's gap, down to the ground along its normal), ``world/forces/<joint>/{longitudinal,lateral,normal}``,
+wheel's gap: a grey bar from the ground up to the rim, along the ground's normal), ``world/forces/<joint>/{longitudinal,lateral,normal}``,
 ``legend`` (which names the lifted wheels and their gaps).
 """
 
@@ -70,10 +70,12 @@ def build_view_3d(vis, rover, surface, result) -> None:
         colour = 0xD32F2F if wheel.in_contact else 0x9E9E9E  # a lifted wheel's rim point: grey, its gap drawn
         world["contacts"][wheel.joint].set_object(g.Sphere(0.02), g.MeshLambertMaterial(color=colour))
         world["contacts"][wheel.joint].set_transform(contact)
-        if not wheel.in_contact:
-            below = point - wheel.gap_m * frames[k][:, 2]  # the ground along its normal
-            world["gaps"][wheel.joint].set_object(g.Line(g.PointsGeometry(np.column_stack([point, below])),
-                                                         g.LineBasicMaterial(color=0x424242, linewidth=3)))
+        if not wheel.in_contact:  # the gap: a 2 cm grey bar from the ground, along its normal, up to the rim
+            below = point - wheel.gap_m * frames[k][:, 2]
+            bar = np.eye(4)
+            bar[2, 3] = 0.5  # the unit box from z = 0 to 1, then scaled to the gap
+            world["gaps"][wheel.joint].set_object(g.Box([0.02, 0.02, 1.0]), g.MeshLambertMaterial(color=0x616161))
+            world["gaps"][wheel.joint].set_transform(arrow_transform_3d(below, frames[k][:, 2], wheel.gap_m) @ bar)
             lifted.append(f"{wheel.joint}: lifted, gap {wheel.gap_m * 1e3:.0f} mm")
         for column, name in enumerate(("longitudinal", "lateral", "normal")):
             value = getattr(wheel, f"{name}_N")
