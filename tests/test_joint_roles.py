@@ -93,9 +93,14 @@ def test_joints_with_transmissions_are_held_and_say_why(walker, three_d):
 
 
 def test_free_makes_a_held_joint_passive_and_the_mast_then_swings(walker):
-    data = _json("analyze", walker, "--free", "mast_joint")
+    """A freed mast swings (no wheel below it holds it): refused by default, in one line naming it and the fix;
+    with --allow-moving the first instant is reported, flagged."""
+    refused = run_cli("analyze", walker, "--free", "mast_joint")
+    assert refused.status == 2 and len(refused.stderr.strip().splitlines()) == 1
+    assert "mast_joint" in refused.stderr and "--hold" in refused.stderr and "--allow-moving" in refused.stderr
+    data = _json("analyze", walker, "--free", "mast_joint", "--allow-moving")
     assert "mast_joint" in [p["joint"] for p in data["joint_roles"]["passive"]]
-    assert "passive-joint-moves" in [w["code"] for w in data["warnings"]]  # no wheel below it holds it
+    assert "passive-joint-moves" in [w["code"] for w in data["warnings"]]
 
 
 def test_a_held_angle_equals_the_joint_written_fixed_at_that_angle(walker, tmp_path):
@@ -158,7 +163,7 @@ def test_differential_equals_the_mimic_written_in_the_urdf(tmp_path, mirrored, t
     if mirrored:
         assert 'multiplier="1"' in mimic.read_text() and "-1.0" in free.read_text()
     extra = ["--accel", "0.25", "--slope", "7", *(["--3d", "--heading", "20"] if three_d else [])]
-    loose = _json("analyze", free, *extra)
+    loose = _json("analyze", free, "--allow-moving", *extra)
     assert "pitch-not-held" in [w["code"] for w in loose["warnings"]] or "not-held" in [
         w["code"] for w in loose["warnings"]]
     coupled = _json("analyze", free, "--differential", "left_rocker_joint,right_rocker_joint", *extra)

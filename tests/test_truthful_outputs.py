@@ -369,17 +369,23 @@ def test_no_value_is_null_and_zero_has_no_sign(cli, tmp_path):
 
 def test_a_rocker_bogie_without_differential_is_flagged_on_flat_ground_in_the_plane_and_in_3d(cli, tmp_path):
     """The same rank test in both models: without a differential the rockers let the chassis pitch, even on flat
-    ground where symmetry leaves the first-instant pitch acceleration at zero; its COM shift is then no result."""
+    ground where symmetry leaves the first-instant pitch acceleration at zero. analyze refuses it by default (a
+    mechanism that cannot stand is refused, not tabulated); with --allow-moving it is flagged and its COM shift is
+    no result."""
     from tests.rocker_bogie import rocker_bogie_urdf
 
     free = tmp_path / "free.urdf"
     free.write_text(rocker_bogie_urdf(differential=False))
     held = tmp_path / "held.urdf"
     held.write_text(rocker_bogie_urdf(differential=True))
-    planar = json.loads(cli("analyze", free, "--json").stdout)
+    for extra in ([], ["--3d"]):  # refused by default: it cannot stand, so its reactions are no result
+        refused = cli("analyze", free, *extra)
+        assert refused.status == 2 and len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+        assert "chassis pitch" in refused.stderr and "--differential" in refused.stderr
+    planar = json.loads(cli("analyze", free, "--json", "--allow-moving").stdout)
     assert "pitch-not-held" in [w["code"] for w in planar["warnings"]]
     assert planar["indicators"]["com_shift_equal_loads_m"] is None
-    spatial = json.loads(cli("analyze", free, "--3d", "--json").stdout)
+    spatial = json.loads(cli("analyze", free, "--3d", "--json", "--allow-moving").stdout)
     assert "not-held" in [w["code"] for w in spatial["warnings"]]
     with_differential = json.loads(cli("analyze", held, "--json").stdout)
     assert [w["code"] for w in with_differential["warnings"]] == []

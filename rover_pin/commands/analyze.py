@@ -106,6 +106,7 @@ def _planar(request, load) -> Analysis:
         loads.append(drawbar_force(rover, request.drawbar, request.drawbar_height, q, terrain))
     problem = ObservativeProblem(rover, terrain, speed_m_s=request.speed, x_m=request.x, q=q,
                                  couplings=not request.ignore_mimic, external_forces=loads)
+    refuse_moving(request, problem)
     weights = split_weights(rover, alpha=request.alpha, split=request.split)
     result = problem.solve(accel_m_s2=request.accel, torque_Nm=request.torque, weights=weights)
     ind = indicators(problem, result, full=request.indicators)
@@ -148,6 +149,7 @@ def _spatial(request, load) -> Analysis:
             rest = dict(q=at_rest.kin.q, stance=at_rest.settled_stance)
         loads.append(drawbar_force(rover, request.drawbar, request.drawbar_height, rest.get("q"), surface))
     problem = SpatialProblem(rover, surface, external_forces=loads, **rest, **pose)
+    refuse_moving(request, problem)
     result = problem.solve(accel_m_s2=request.accel, torque_Nm=request.torque,
                            weights=split_weights(rover, alpha=request.alpha, split=request.split))
     payload = _in_world(result.to_dict(), origin)
@@ -160,6 +162,20 @@ def _spatial(request, load) -> Analysis:
     payload["joint_roles"] = rover.joint_roles
     payload["warnings"] = [{"code": w["code"], "message": cli_terms(w["message"])} for w in payload["warnings"]]
     return Analysis(payload, "3d", rover, result)
+
+
+MOVING_HINT = ("hold them (hold_joints), couple two rockers (differential=(LEFT, RIGHT)) or lock the passive joints "
+               "(lock_passive=True); allow_moving=True reports the first instant of the motion instead")
+
+
+def refuse_moving(request, problem) -> None:
+    """Refuse a rover whose mechanism can move (MechanismError naming the joints the wheels do not hold), unless
+    the request allows it: its reactions would be those of a motion's first instant, not of a standing rover."""
+    from ..errors import MechanismError
+
+    free = problem.unheld_joints()
+    if free and not getattr(request, "allow_moving", False):
+        raise MechanismError(free, MOVING_HINT)
 
 
 def _in_world(payload: dict, origin) -> dict:

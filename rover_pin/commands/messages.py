@@ -25,7 +25,7 @@ API_HINTS = {
     "couplings=False": "--ignore-mimic", "lock_passive=True": "--lock-passive",
     "differential=(LEFT, RIGHT)": "--differential LEFT,RIGHT", "hold_joints": "--hold", "free_joints": "--free",
     "wheels={JOINT: RADIUS_M}": "--wheel JOINT=RADIUS[,WIDTH]", "wheels={JOINT: (RADIUS_M, WIDTH_M)}":
-    "--wheel JOINT=RADIUS,WIDTH", "forward axis": "forward axis (--forward)",
+    "--wheel JOINT=RADIUS,WIDTH", "forward axis": "forward axis (--forward)", "allow_moving=True": "--allow-moving",
 }
 """Hints in library messages, written in API terms, and how the CLI says them."""
 
