@@ -88,6 +88,22 @@ class TerrainContactError(InputError):
         super().__init__(f"the wheels cannot all touch the terrain (gaps {worst}); {hint}")
 
 
+class SlidingError(InputError):
+    """No reactions within the friction cones balance the rover: it slides.
+
+    Attributes:
+        mu: The friction coefficient [-].
+        ratios: Mapping wheel joint -> the friction ratio |tangential| / normal it would need at least [-], for
+            the wheels beyond mu in the reactions closest to the cones.
+    """
+
+    def __init__(self, mu: float, ratios: dict):
+        self.mu, self.ratios = float(mu), dict(ratios)
+        wheels = ", ".join(f"{k} (needs {v:.3g})" for k, v in self.ratios.items())
+        super().__init__(f"the rover slides: no reactions within the friction cones (mu = {self.mu:g}) hold it here; "
+                         f"{wheels}: a gentler slope or acceleration, or a soil with more friction")
+
+
 class TerrainError(InputError):
     """A terrain description (slope, profile file) is invalid.
 

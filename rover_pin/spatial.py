@@ -19,7 +19,7 @@ component the rigid model does not determine is flagged; determined ones do not 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -90,6 +90,10 @@ class SpatialResult:
     q: np.ndarray
     contacts: Contacts3D = field(repr=False)
     warnings: tuple = ()
+    mu: float | None = None
+    """The friction coefficient the reactions were kept within (None: no friction cones)."""
+    at_friction_limit: tuple = ()
+    """With ``mu``: the wheels whose reactions sit on their cone (|tangential| = mu normal)."""
 
     def normal_N(self) -> np.ndarray:
         return np.array([w.normal_N for w in self.wheels])
@@ -124,6 +128,7 @@ class SpatialResult:
                                                   if w.in_contact), default=0.0)),
                 "wheels_in_contact": sum(w.in_contact for w in self.wheels),
                 "stance": [w.joint for w in self.wheels if w.in_contact],
+                "mu": self.mu, "at_friction_limit": list(self.at_friction_limit),
                 "warnings": [{"code": c, "message": m} for c, m in self.warnings]}
 
 
@@ -232,6 +237,7 @@ class SpatialProblem:
         n = K.shape[0]
         weights = np.zeros(n)
         weights[nv:nv + 3 * nw] = np.repeat(1.0 / self.stiffness, 3)
+        self.kkt_weights = weights  # the resolution's: sum |lambda_i|^2 / k_i
         self.kkt = KKT(K, weights, inputs=self._inputs)
         self.x0 = self.kkt.solve(self.r0)
         self.response = self.kkt.solve(self.torque_rhs)
@@ -329,12 +335,17 @@ class SpatialProblem:
                 "total_torque_Nm": torque, "accel_m_s2": accel0 + torque * gain, "joint_accelerations": x[:, :nv]}
 
     def solve(self, accel_m_s2: float | None = None, torque_Nm: float | None = None, weights=None,
-              check: bool = True) -> SpatialResult:
+              check: bool = True, mu: float | None = None) -> SpatialResult:
         """Solve for the forward COM acceleration ``accel_m_s2`` [m/s^2] (default 0) or the total torque.
 
         Unilateral contact: a wheel of the stance whose normal load comes out negative would have to be pulled
         down; it lifts instead (zero reaction), and the rest is solved again, the most negative first, until every
-        normal load is >= 0. Where every wheel touches with positive loads this is the bilateral answer."""
+        normal load is >= 0. Where every wheel touches with positive loads this is the bilateral answer.
+
+        Friction (``mu``): the reactions must also lie in every stance wheel's cone, sqrt(long^2 + lat^2) <= mu
+        normal. Where the equal-stiffness reactions do, nothing changes; elsewhere the rigid model's undetermined
+        components (its null space) are chosen as the minimum of the same stiffness-weighted norm within the cones
+        (:meth:`_in_cones`), and where no choice is within them the rover slides (SlidingError)."""
         if accel_m_s2 is not None and torque_Nm is not None:
             raise OptionError("accel_m_s2/torque_Nm", (accel_m_s2, torque_Nm), "give one of them, not both")
         if not np.array_equal(self.stance, self.settled_stance):
@@ -349,12 +360,12 @@ class SpatialProblem:
             normals = np.array([w.normal_N for w in result.wheels])
             pulled = self.stance & (normals < -NORMAL_TOLERANCE * self.rover.total_mass_kg * 9.81)
             if not pulled.any() or self.stance.sum() <= 3:
-                return result
+                return result if mu is None else self._solve_stance(accel_m_s2, torque_Nm, share, check, mu)
             stance = self.stance.copy()
             stance[int(np.argmin(np.where(self.stance, normals, np.inf)))] = False
             self._set_stance(stance)
 
-    def _solve_stance(self, accel_m_s2, torque_Nm, weights, check: bool) -> SpatialResult:
+    def _solve_stance(self, accel_m_s2, torque_Nm, weights, check: bool, mu: float | None = None) -> SpatialResult:
         per_torque = self.response @ weights
         row, bias = self.forward @ self.kin.com_jacobian, self._forward_bias()
         accel0 = float(row @ self.x0[:self.nv]) + bias
@@ -377,8 +388,79 @@ class SpatialProblem:
         if check and residual > CONSISTENCY_TOLERANCE:
             raise SpecificationError(residual, "the kinematic specifications contradict each other (the wheels "
                                      "cannot all roll without slip here); drop the couplings (couplings=False)")
+        limited = ()
+        if mu is not None:
+            x, limited = self._in_cones(x, mu)
         accel = float(row @ x[:self.nv]) + bias
-        return self._result(mode, x, torque, weights, accel, residual, cannot_roll)
+        result = self._result(mode, x, torque, weights, accel, residual, cannot_roll)
+        return result if mu is None else replace(result, mu=float(mu), at_friction_limit=limited)
+
+    def _in_cones(self, x: np.ndarray, mu: float):
+        """(x, the wheels at their cone's limit): ``x`` moved along the KKT's null space (which changes no equation:
+        only the reactions the rigid model leaves open) to the minimum of sum |lambda_i|^2 / k_i with every stance
+        wheel inside its friction cone, mu n - sqrt(t^2 + l^2) >= 0. Two SLSQP solves over the null-space
+        coordinates y (a few): the largest smallest cone margin first (it says whether any choice is within the
+        cones, and gives a start inside them), then the weighted minimum from there. The cones are convex, so the
+        minimum found is the minimum.
+
+        Raises:
+            SlidingError: No choice is within every cone.
+        """
+        from scipy.optimize import minimize
+
+        from .errors import SlidingError
+        from .limits import FRICTION_COEFFICIENT, check_interval
+
+        mu = check_interval("mu", mu, (1e-6, FRICTION_COEFFICIENT), "", "a soil's friction coefficient")
+        nv, weight_N = self.nv, self.rover.total_mass_kg * 9.81
+        stance = np.flatnonzero(self.stance)
+        rows = nv + 3 * stance[:, None] + np.arange(3)  # (s, 3): long, lat, normal of each stance wheel
+        null = self.kkt.null_space
+        smooth = (1e-9 * weight_N) ** 2  # keeps the cone's gradient defined at its apex
+
+        def margins(y):
+            lam = (x + null @ y)[rows]
+            return mu * lam[:, 2] - np.sqrt(lam[:, 0] ** 2 + lam[:, 1] ** 2 + smooth)
+
+        def margins_jac(y):
+            lam = (x + null @ y)[rows]
+            size = np.sqrt(lam[:, 0] ** 2 + lam[:, 1] ** 2 + smooth)
+            d = np.stack([-lam[:, 0] / size, -lam[:, 1] / size, np.full(len(stance), mu)], axis=1)  # (s, 3)
+            return np.einsum("sc,scy->sy", d, null[rows])
+
+        tolerance = 1e-9 * weight_N
+        k = null.shape[1]
+        if margins(np.zeros(k)).min() >= -tolerance:
+            return x, self._at_limit(margins(np.zeros(k)), stance, weight_N)
+        if k:
+            scale = weight_N  # y in newtons: the problem's scale
+            first = minimize(lambda z: -z[-1] / scale, np.r_[np.zeros(k), margins(np.zeros(k)).min()],
+                             jac=lambda z: np.r_[np.zeros(k), -1.0 / scale], method="SLSQP",
+                             constraints=[{"type": "ineq", "fun": lambda z: (margins(z[:-1]) - z[-1]) / scale,
+                                           "jac": lambda z: np.c_[margins_jac(z[:-1]), -np.ones(len(stance))] / scale}],
+                             options={"maxiter": 200, "ftol": 1e-14})
+            y = first.x[:-1]
+        else:
+            y = np.zeros(0)
+        if margins(y).min() < -tolerance:
+            lam = (x + null @ y)[rows]
+            need = np.hypot(lam[:, 0], lam[:, 1]) / np.maximum(lam[:, 2], 1e-300)
+            beyond = margins(y) < -tolerance
+            raise SlidingError(mu, {self.rover.wheels[stance[i]].joint: float(need[i])
+                                    for i in np.flatnonzero(beyond)})
+        weights = self.kkt_weights
+        second = minimize(lambda v: float(np.sum(weights * (x + null @ v) ** 2)) / weight_N**2, y,
+                          jac=lambda v: 2.0 * null.T @ (weights * (x + null @ v)) / weight_N**2, method="SLSQP",
+                          constraints=[{"type": "ineq", "fun": lambda v: margins(v) / weight_N,
+                                        "jac": lambda v: margins_jac(v) / weight_N}],
+                          options={"maxiter": 200, "ftol": 1e-15})
+        if second.success and margins(second.x).min() >= -tolerance:
+            y = second.x
+        moved = x + null @ y
+        return moved, self._at_limit(margins(y), stance, weight_N)
+
+    def _at_limit(self, margins, stance, weight_N) -> tuple:
+        return tuple(self.rover.wheels[stance[i]].joint for i in np.flatnonzero(margins <= 1e-6 * weight_N))
 
     def _result(self, mode, x, torque, weights, accel, residual, cannot_roll: bool = False) -> SpatialResult:
         nv = self.nv

@@ -189,3 +189,64 @@ def test_batched_solves_at_a_three_wheel_stance_equal_single_solves():
             continue  # solve() lifted another wheel there: the batch keeps the settled stance by contract
         np.testing.assert_allclose(batch["normal_N"][k], single.normal_N(), rtol=0, atol=1e-9)
         assert batch["total_torque_Nm"][k] == pytest.approx(single.total_torque_Nm, rel=1e-12, abs=1e-9)
+
+
+@pytest.mark.parametrize("slope, heading", [(15.0, 90.0), (20.0, 60.0), (12.0, 200.0)])
+def test_friction_cones_hold_the_reactions_or_the_rover_slides(slope, heading):
+    """Friction cones (mu): at rest on a plane, sum |t_i| >= |sum t_i| = W sin s and sum n_i = W cos s, so some wheel
+    needs at least tan s: below it the rover slides, at every heading. Above the equal-stiffness ratios nothing
+    changes. In between, every wheel is within its cone with one at the limit, the ground's wrench still balances
+    the weight (hand statics), and no move along the rigid model's null space that stays within the cones lowers
+    the stiffness-weighted norm (the cones are convex: the minimum found is the minimum)."""
+    import math
+
+    import numpy as np
+
+    from rover_pin.errors import SlidingError
+    from rover_pin.model import load_rover
+    from rover_pin.spatial import SpatialProblem
+    from rover_pin.terrain3d import Plane
+    from tests.test_spatial import wrench_residuals
+
+    rover = load_rover("juno", spatial=True)
+    problem = SpatialProblem(rover, Plane(slope), yaw_deg=heading)
+    free = problem.solve()
+    ratios = np.array([w.friction_ratio for w in free.wheels])
+    tan_s = math.tan(math.radians(slope))
+    with pytest.raises(SlidingError, match="slides"):
+        problem.solve(mu=0.99 * tan_s)
+    same = problem.solve(mu=1.01 * ratios.max())
+    np.testing.assert_allclose(same.normal_N(), free.normal_N(), rtol=0, atol=1e-9)
+    assert same.at_friction_limit == ()
+    mu = 0.5 * (ratios.max() + max(tan_s, np.sort(ratios)[-2]))
+    held = problem.solve(mu=mu)  # between the two largest ratios (or tan s): the null space makes room
+    limited = np.array([w.friction_ratio for w in held.wheels])
+    assert np.all(limited <= mu * (1 + 1e-9)) and len(held.at_friction_limit) >= 1
+    force, moment = wrench_residuals(held, rover)
+    assert force < 1e-9 and moment < 1e-9
+    nv, weights, null = problem.nv, problem.kkt_weights, problem.kkt.null_space
+    x = np.r_[np.zeros(nv), np.ravel([[w.longitudinal_N, w.lateral_N, w.normal_N] for w in held.wheels])]
+    x = np.r_[x, np.zeros(weights.size - x.size)]
+    rng = np.random.default_rng(20261218)
+    best = float(np.sum(weights * x**2))
+    for _ in range(200):
+        trial = x + null @ rng.normal(size=null.shape[1]) * rng.uniform(1e-3, 10.0)
+        lam = trial[nv:nv + 3 * len(held.wheels)].reshape(-1, 3)
+        inside = np.all(np.hypot(lam[:, 0], lam[:, 1]) <= mu * lam[:, 2])
+        if inside:
+            assert float(np.sum(weights * trial**2)) >= best * (1 - 1e-9)
+
+
+def test_mu_is_3d_only_and_a_slide_is_one_line():
+    from tests.conftest import run_cli
+
+    planar = run_cli("analyze", "juno", "--mu", "0.3")
+    assert planar.status == 2 and "--mu" in planar.stderr and "--3d" in planar.stderr
+    slides = run_cli("analyze", "juno", "--3d", "--slope", "15", "--heading", "90", "--mu", "0.25")
+    assert slides.status == 2 and len(slides.stderr.strip().splitlines()) == 1 and "slides" in slides.stderr
+    held = run_cli("analyze", "juno", "--3d", "--slope", "15", "--heading", "90", "--mu", "0.3", "--json")
+    import json
+
+    data = json.loads(held.stdout)
+    assert data["mu"] == 0.3 and data["at_friction_limit"]
+    assert max(w["friction_ratio"] for w in data["wheels"] if w["in_contact"]) <= 0.3 * (1 + 1e-9)

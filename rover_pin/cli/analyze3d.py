@@ -39,6 +39,11 @@ def report_3d(payload: dict) -> str:
         parts += ["", f"note: the rigid model leaves {payload['rank_deficiency']} reaction direction(s) undetermined; "
                       f"those marked n are resolved by {payload['resolution']} (relative stiffness "
                       f"{', '.join(_fmt(w['relative_stiffness'], 2) for w in payload['wheels'])})."]
+    if payload.get("mu") is not None:
+        limit = ", ".join(payload["at_friction_limit"]) or "none"
+        parts += ["", f"friction cones (mu = {_fmt(payload['mu'], 3)}): every reaction within them; at the limit: "
+                      f"{limit} (the undetermined components chosen within the cones, nearest the equal-stiffness "
+                      "ones)"]
     ind = payload["indicators"]
     parts += ["", f"smallest normal load            {_fmt(ind['min_normal_N'], 2)} N ({ind['min_normal_joint']})",
               f"largest friction ratio          {_fmt(ind['max_friction_ratio'])} ({ind['max_friction_ratio_joint']})"]

@@ -14,7 +14,7 @@ from ..errors import OptionError
 from .messages import cli_terms
 from .model import load_rover_for, model_notes
 
-THREE_D_ONLY = ("heading", "y", "yaw", "heightmap", "steer", "stiffness", "curvature")
+THREE_D_ONLY = ("heading", "y", "yaw", "heightmap", "steer", "stiffness", "curvature", "mu")
 PLANAR_ONLY = ("indicators",)
 
 
@@ -133,6 +133,8 @@ def _spatial(request, load) -> Analysis:
 
     if request.curvature is not None and request.com_shift:
         raise OptionError("--com-shift", request.com_shift, "is not available with --curvature yet")
+    if request.curvature is not None and getattr(request, "mu", None) is not None:
+        raise OptionError("--mu", request.mu, "is not available with --curvature yet")
     rover = load(request, spatial=True, steer=request.steer)
     surface = surface_of(request)
     heading = heading_of(request)
@@ -151,7 +153,8 @@ def _spatial(request, load) -> Analysis:
     problem = SpatialProblem(rover, surface, external_forces=loads, **rest, **pose)
     refuse_moving(request, problem)
     result = problem.solve(accel_m_s2=request.accel, torque_Nm=request.torque,
-                           weights=split_weights(rover, alpha=request.alpha, split=request.split))
+                           weights=split_weights(rover, alpha=request.alpha, split=request.split),
+                           mu=getattr(request, "mu", None))
     payload = _in_world(result.to_dict(), origin)
     payload["indicators"] = indicators_3d(result, rover)
     payload["external_forces"] = [force.to_dict() for force in loads]

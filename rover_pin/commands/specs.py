@@ -113,6 +113,10 @@ ANALYZE = Command(
             help="move the chassis COM along the chassis (URDF) x axis first [m] (> 0 forward): a payload placed "
                  "elsewhere, as 'study com' does"),
      flag("--indicators", "also list every indicator in the table"),
+     option("--mu", kind="positive_float", metavar="MU",
+            help="with --3d: friction coefficient of the soil [-]; the reactions must lie in every wheel's friction "
+                 "cone (|tangential| <= MU normal): the undetermined components are chosen within the cones, and "
+                 "where no choice is, the rover slides (refused, naming the wheels)"),
      flag("--allow-moving", "report a rover whose mechanism can move (the chassis or a passive joint the wheels do "
           "not hold) instead of refusing it: the reactions are then those of the motion's first instant, flagged"),
      *options_3d(), JSON))
