@@ -539,3 +539,39 @@ def test_tip_over_is_hand_statics_and_comes_after_the_first_wheel_lift():
     assert min(below.normal_N()) >= -1e-9 and sum(w.in_contact for w in below.wheels) == 3
     with pytest.raises(TerrainContactError, match="rolls over"):
         analyze3d(rover, Plane(tip + 0.1), yaw_deg=90.0)
+
+
+def test_soil_compliance_presses_a_rigid_rover_in_compatibly():
+    """--soil: the four normal loads of a rigid four-wheeler on flat ground are not fixed by statics (one twist
+    mode); with each wheel's secant pressure-sinkage stiffness they must be those of a rigid body pressed into the
+    soil: its wheel sinkages lie on a plane, z_FL - z_FR - z_RL + z_RR = 0 for the rectangle of wheels (compatibility,
+    derived here, not by the code). The loads still balance the weight (sum N = m g), differ from the equal-stiffness
+    ones (Bekker's sinkage is not linear in the load), and each sinkage carries its load on the soil."""
+    from rover_pin.commands.analyze import analyze
+    from rover_pin.commands.specs import COMMANDS
+    from rover_pin.terramechanics import load_soil, wheel_forces
+
+    rover = four_wheeler(com=(0.12, 0.08, 0.15))
+    request = COMMANDS["analyze"].request(urdf="four", three_d=True, soil="dry-sand")
+    soil = analyze(request, load=lambda _request, **_options: rover)
+    equal = analyze(COMMANDS["analyze"].request(urdf="four", three_d=True), load=lambda _request, **_options: rover)
+    z = {w["joint"][:2]: w["static_sinkage_m"] for w in soil["wheels"]}
+    normals = {w["joint"][:2]: w["normal_N"] for w in soil["wheels"]}
+    assert abs(z["fl"] - z["fr"] - z["rl"] + z["rr"]) <= 1e-8 * max(z.values())
+    assert sum(normals.values()) == pytest.approx(rover.total_mass_kg * G, rel=1e-9)
+    moved = max(abs(a["normal_N"] - b["normal_N"]) for a, b in zip(soil["wheels"], equal["wheels"]))
+    assert moved > 0.5  # N: the twist mode moved
+    sand = load_soil("dry-sand")
+    for wheel, entry in zip(rover.wheels, soil["wheels"]):
+        carried = float(wheel_forces(sand, wheel.radius_m, wheel.width_m, entry["static_sinkage_m"], 0.0).normal_N)
+        assert carried == pytest.approx(entry["normal_N"], rel=1e-9)
+    assert soil["resolution"].startswith("soil compliance") and soil["soil_compliance"]["iterations"] < 60
+
+
+def test_soil_is_3d_only_and_not_with_stiffness(cli):
+    planar = cli("analyze", "juno", "--soil", "dry-sand")
+    assert planar.status == 2 and "--soil" in planar.stderr and "--3d" in planar.stderr
+    both = cli("analyze", "juno", "--3d", "--soil", "dry-sand", "--stiffness", "1,1,2,2")
+    assert both.status == 2 and "--stiffness" in both.stderr and len(both.stderr.strip().splitlines()) == 1
+    table = cli("analyze", "juno", "--3d", "--slope", "10", "--soil", "dry-sand")
+    assert table.status == 0, table.stderr

@@ -39,6 +39,12 @@ def report_3d(payload: dict) -> str:
         parts += ["", f"note: the rigid model leaves {payload['rank_deficiency']} reaction direction(s) undetermined; "
                       f"those marked n are resolved by {payload['resolution']} (relative stiffness "
                       f"{', '.join(_fmt(w['relative_stiffness'], 2) for w in payload['wheels'])})."]
+    if payload.get("soil_compliance"):
+        soil = payload["soil_compliance"]
+        sinkages = ", ".join(f"{w['joint']} {_fmt(None if w['static_sinkage_m'] is None else 1e3 * w['static_sinkage_m'], 2)}"
+                             for w in payload["wheels"])
+        parts += ["", f"soil compliance on {soil['soil']} ({soil['iterations']} iterations): static sinkage [mm] "
+                      f"{sinkages}"]
     if payload.get("mu") is not None:
         limit = ", ".join(payload["at_friction_limit"]) or "none"
         parts += ["", f"friction cones (mu = {_fmt(payload['mu'], 3)}): every reaction within them; at the limit: "

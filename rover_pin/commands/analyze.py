@@ -14,7 +14,7 @@ from ..errors import OptionError
 from .messages import cli_terms
 from .model import load_rover_for, model_notes
 
-THREE_D_ONLY = ("heading", "y", "yaw", "heightmap", "steer", "stiffness", "curvature", "mu")
+THREE_D_ONLY = ("heading", "y", "yaw", "heightmap", "steer", "stiffness", "curvature", "mu", "soil")
 PLANAR_ONLY = ("indicators",)
 
 
@@ -152,10 +152,26 @@ def _spatial(request, load) -> Analysis:
         loads.append(drawbar_force(rover, request.drawbar, request.drawbar_height, rest.get("q"), surface))
     problem = SpatialProblem(rover, surface, external_forces=loads, **rest, **pose)
     refuse_moving(request, problem)
-    result = problem.solve(accel_m_s2=request.accel, torque_Nm=request.torque,
-                           weights=split_weights(rover, alpha=request.alpha, split=request.split),
-                           mu=getattr(request, "mu", None))
+
+    def solve(problem):
+        return problem.solve(accel_m_s2=request.accel, torque_Nm=request.torque,
+                             weights=split_weights(rover, alpha=request.alpha, split=request.split),
+                             mu=getattr(request, "mu", None))
+
+    compliance = None
+    if getattr(request, "soil", None) is not None:
+        if request.stiffness is not None:
+            raise OptionError("--soil", request.soil, "sets the contact stiffness itself; give --soil or --stiffness")
+        problem, result, compliance = soil_compliance(rover, surface, problem, solve, request.soil,
+                                                      external_forces=loads, **pose)
+    else:
+        result = solve(problem)
     payload = _in_world(result.to_dict(), origin)
+    if compliance is not None:
+        payload["soil_compliance"] = compliance
+        payload["resolution"] = compliance["resolution"]
+        for wheel, z in zip(payload["wheels"], compliance["static_sinkage_m"]):
+            wheel["static_sinkage_m"] = z
     payload["indicators"] = indicators_3d(result, rover)
     payload["external_forces"] = [force.to_dict() for force in loads]
     payload["urdf_sha256"] = rover.digest
@@ -179,6 +195,64 @@ def refuse_moving(request, problem) -> None:
     free = problem.unheld_joints()
     if free and not getattr(request, "allow_moving", False):
         raise MechanismError(free, MOVING_HINT)
+
+
+SOIL_RESOLUTION = ("soil compliance: among the reactions the rigid model allows, the minimum of sum_i |lambda_i|^2 / "
+                   "k_i with k_i each wheel's secant pressure-sinkage stiffness N_i / z_i on the soil (the static "
+                   "sinkage z_i under its normal load N_i, the predictive model's relation), found by fixed-point "
+                   "iteration: at the fixed point the wheels' sinkages are those of a rigid rover pressed into the "
+                   "soil (a flat rectangle of wheels: z_FL - z_FR - z_RL + z_RR = 0); the tangential components are "
+                   "weighted alike, an approximation")
+
+
+def soil_compliance(rover, surface, problem, solve, soil_name, tolerance: float = 1e-10, iterations: int = 60,
+                    **pose):
+    """(problem, result, report): the reactions resolved by the wheels' static pressure-sinkage stiffness on a
+    soil instead of equal stiffness (:data:`SOIL_RESOLUTION`). The rest pose and stance stay ``problem``'s (the
+    rigid model's; the sinkages are small against the wheels); ``solve(problem)`` solves one problem.
+
+    Raises:
+        OptionError: A wheel without a width (the pressure-sinkage relation needs it).
+        SimulationError: The iteration does not settle.
+    """
+    import numpy as np
+
+    from ..errors import SimulationError
+    from ..spatial import SpatialProblem
+    from ..terramechanics import load_soil
+    from ..terramechanics.problems import static_sinkage
+
+    soil = load_soil(soil_name)
+    missing = [w.joint for w in rover.wheels if not np.isfinite(w.width_m) or w.width_m <= 0]
+    if missing:
+        raise OptionError("--soil", soil_name, f"needs every wheel's width; {', '.join(missing)} have none "
+                          "(wheels={JOINT: (RADIUS_M, WIDTH_M)})")
+    q, stance = problem.kin.q, problem.settled_stance
+    stiffness, count = np.ones(len(rover.wheels)), 0
+    while True:
+        count += 1
+        result = solve(problem)
+        sinkage = [None] * len(rover.wheels)
+        secant = np.ones(len(rover.wheels))
+        for i, (wheel, reaction) in enumerate(zip(rover.wheels, result.wheels)):
+            if reaction.in_contact and reaction.normal_N > 0:
+                sinkage[i] = static_sinkage(soil, wheel.radius_m, wheel.width_m, reaction.normal_N)
+                secant[i] = reaction.normal_N / sinkage[i]
+        carrying = np.array([z is not None for z in sinkage])
+        secant = secant / (secant[carrying].mean() if carrying.any() else 1.0)
+        secant[~carrying] = 1.0
+        change = float(np.max(np.abs(secant / stiffness - 1.0)))
+        stiffness = secant
+        if change <= tolerance:
+            break
+        if count >= iterations:
+            raise SimulationError(f"the soil-compliance iteration on {soil.name} did not settle in {iterations} "
+                                  f"iterations (last change {change:.2g}); use equal stiffness (no soil)")
+        problem = SpatialProblem(rover, surface, q=q, stance=stance, **{**pose, "stiffness": stiffness})
+    return problem, result, {"soil": soil.name, "iterations": count, "resolution": SOIL_RESOLUTION,
+                             "static_sinkage_m": sinkage, "relative_stiffness": stiffness.tolist(),
+                             "note": "the bridge between the observative model (the reactions the ground must "
+                                     "supply) and the predictive one (the soil that supplies them)"}
 
 
 def _in_world(payload: dict, origin) -> dict:

@@ -117,6 +117,10 @@ ANALYZE = Command(
             help="with --3d: friction coefficient of the soil [-]; the reactions must lie in every wheel's friction "
                  "cone (|tangential| <= MU normal): the undetermined components are chosen within the cones, and "
                  "where no choice is, the rover slides (refused, naming the wheels)"),
+     option("--soil", metavar="SOIL",
+            help="with --3d: resolve what the rigid model leaves open by each wheel's static pressure-sinkage "
+                 "stiffness on this soil (a library name or TOML) instead of equal stiffness, and report each "
+                 "wheel's static sinkage [m]"),
      flag("--allow-moving", "report a rover whose mechanism can move (the chassis or a passive joint the wheels do "
           "not hold) instead of refusing it: the reactions are then those of the motion's first instant, flagged"),
      *options_3d(), JSON))
