@@ -21,6 +21,8 @@ reactions do not depend on wheel speed. Rows are stacked as ``[tangential rows o
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -186,6 +188,93 @@ a few nanometres (six wheels that miss a common plane by 10 nm); what remains af
 def touch_tolerances_m(rover: Rover) -> np.ndarray:
     """Per wheel, the gap [m] within which it touches the terrain: :data:`TOUCH_TOLERANCE` of its radius."""
     return TOUCH_TOLERANCE * np.array([w.radius_m for w in rover.wheels])
+
+
+def settle_unilateral(rover: Rover, terrain: Terrain, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(q, stance): the rest pose of a rigid planar rover (no passive joint) where not every wheel can touch.
+
+    Its pose is the chassis root's height and pitch at the abscissa ``x_m`` [m]; the rest pose minimises the
+    potential energy (the COM's height) subject to every gap >= 0, at a vertex: two wheels on the ground, with the
+    others above it and the COM (along gravity, -z) between their contact points. Newton with the exact Jacobian
+    n_i · dC_i/du (:func:`settle`'s) puts each pair of wheels on the ground; wheels within the touch tolerance
+    join the stance. The lowest COM among the candidates wins.
+
+    Raises:
+        TerrainContactError: The rover has passive joints (not built: the planar settle of an articulated rover
+            needs every wheel down), or no pair of wheels carries it with the others above the ground.
+    """
+    import pinocchio as pin
+
+    from .limits import check_position
+
+    model, data = rover.model, rover.new_data()
+    radii = np.array([w.radius_m for w in rover.wheels])
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    tolerance = touch_tolerances_m(rover)
+
+    def gaps_and_jacobian(q):
+        pin.computeJointJacobians(model, data, q)
+        under = wheel_terrain(terrain, wheel_centers_in_world_m(rover, data))
+        jac = np.array([(under.normals_in_world[i] @ pin.getJointJacobian(model, data, w.joint_id, lwa)[[0, 2]])
+                        [[1, 2]] for i, w in enumerate(rover.wheels)])
+        return under.distances_m - radii, jac, under.feet_x_m
+
+    if rover.passive_joints:
+        raise TerrainContactError({}, "an articulated planar rover rests with every wheel down here or not at all "
+                                  "(its unilateral settle is 3-D only: spatial=True)")
+    start = rover.q_neutral.copy()
+    start[0] = check_position("x_m", x_m)
+    start[1] = float(terrain.height(x_m)) + max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
+    best, best_height, best_gaps = None, math.inf, None
+    for i in range(len(rover.wheels)):
+        for j in range(i + 1, len(rover.wheels)):
+            try:
+                q, gaps, feet = _pair_on_ground(gaps_and_jacobian, start, i, j, model)
+            except TerrainError:  # an iterate where a wheel finds no single ground point: no candidate
+                continue
+            on = np.abs(gaps[[i, j]]) <= tolerance[[i, j]]
+            if not (on.all() and np.all(gaps >= -tolerance)):
+                continue
+            com = pin.centerOfMass(model, data, q)
+            low, high = sorted((feet[i], feet[j]))
+            if not (low - 1e-12 <= com[0] <= high + 1e-12) or high - low < 1e-9:
+                continue  # the COM beyond the pair: it would roll over them
+            if com[2] < best_height:
+                best, best_height, best_gaps = q, float(com[2]), gaps
+    if best is None:
+        try:
+            gaps = gaps_and_jacobian(start)[0]
+        except TerrainError:
+            gaps = np.full(len(rover.wheels), np.nan)
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, gaps)},
+                                  "no two wheels carry the rover here with the others above the ground, its COM "
+                                  "between them; move the rover")
+    return best, np.abs(best_gaps) <= tolerance
+
+
+def _pair_on_ground(gaps_and_jacobian, start, i: int, j: int, model):
+    """(q, gaps, feet x): Newton on the root's height and pitch until wheels i and j touch (halved steps)."""
+    import pinocchio as pin
+
+    q = start.copy()
+    gaps, jac, feet = gaps_and_jacobian(q)
+    for _ in range(60):
+        pair = gaps[[i, j]]
+        if np.max(np.abs(pair)) < 1e-13:
+            break
+        step = np.linalg.lstsq(jac[[i, j]], -pair, rcond=None)[0]
+        for _halving in range(30):
+            dv = np.zeros(model.nv)
+            dv[[1, 2]] = step  # the root's height and pitch, as settle moves them
+            trial = pin.integrate(model, q, dv)
+            trial_gaps, trial_jac, trial_feet = gaps_and_jacobian(trial)
+            if np.linalg.norm(trial_gaps[[i, j]]) < np.linalg.norm(pair):
+                break
+            step = 0.5 * step
+        else:
+            break
+        q, gaps, jac, feet = trial, trial_gaps, trial_jac, trial_feet
+    return q, gaps, feet
 
 
 def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float | None = None) -> np.ndarray:

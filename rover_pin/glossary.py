@@ -104,7 +104,7 @@ GLOSSARY = (
              "acceleration) over it: atan(b / h) - slope for a COM at height h and b from the downhill edge"),
     Quantity("max_slope_deg", "", "deg", ">= 0", "world", "largest slope before a wheel lifts (or slips, given a friction coefficient mu)"),
     Quantity("static_sinkage_m", "z_i", "m", ">= 0 into the soil", "wheel contact (n)",
-             "analyze --3d --soil: a wheel's sinkage at rest under its normal load on the soil (the secant "
+             "a wheel's sinkage at rest under its normal load on a soil (3-D analysis with a soil; the secant "
              "stiffness N_i / z_i resolves what the rigid model leaves open)"),
     Quantity("wheel_lift_slope_deg", "", "deg", ">= 0", "world",
              "slope at which the first wheel's normal load reaches zero (equal stiffness); the rover still stands "

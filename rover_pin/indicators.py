@@ -26,7 +26,7 @@ from .observative import ObservativeProblem, ObservativeResult
 
 def friction_and_load(result: ObservativeResult) -> dict:
     """Friction-ratio and normal-load indicators of one result."""
-    ratios = [w.friction_ratio for w in result.wheels]
+    ratios = [w.friction_ratio if w.in_contact else -math.inf for w in result.wheels]  # a lifted wheel needs none
     worst = int(np.argmax(ratios))
     loads = np.array([a.normal_N for a in result.axles])
     determinate = all(a.normal_determinate for a in result.axles)
@@ -37,6 +37,7 @@ def friction_and_load(result: ObservativeResult) -> dict:
         "normal_load_ratio": float(loads.min() / loads.max()) if determinate and loads.max() > 0 else None,
         "front_rear_normal_difference_N": float(loads[0] - loads[-1]) if determinate else None,
         "axle_loads_determinate": determinate,
+        "lifted_wheels": [w.joint for w in result.wheels if not w.in_contact],
     }
 
 
@@ -62,8 +63,10 @@ def com_shift_equal_loads(problem: ObservativeProblem, result: ObservativeResult
     The axle loads are affine in the shift when the configuration is held (moment balance is linear in the COM
     position), so two solves give the exact answer; a third checks it.
     """
-    if len(result.axles) < 2 or not all(a.normal_determinate for a in result.axles) or problem.unheld_joints():
-        # undetermined loads, or a mechanism that can move (its loads are a first instant's, not a stance's)
+    if (len(result.axles) < 2 or not all(a.normal_determinate for a in result.axles) or problem.unheld_joints()
+            or not problem.stance.all()):
+        # undetermined loads, a mechanism that can move (its loads are a first instant's, not a stance's), or a
+        # lifted wheel (an axle carrying nothing: no shift equalises the loads of a stance that changes with it)
         return {"com_shift_equal_loads_m": None, "total_com_shift_equal_loads_m": None}
     base = np.array([a.normal_N for a in result.axles])
     step = 0.01

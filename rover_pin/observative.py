@@ -34,8 +34,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact import ContactKinematics, contact_kinematics, settle
-from .errors import OptionError, SpecificationError, SplitError
+from .contact import ContactKinematics, contact_kinematics, settle, settle_unilateral
+from .errors import OptionError, SpecificationError, SplitError, TerrainContactError, TerrainError
 from .model import Rover, axles
 from .terrain import Slope, Terrain
 
@@ -60,6 +60,8 @@ class WheelReaction:
         tangential_determinate: Whether the tangential reaction is determined by the model.
         normal_determinate: Whether the normal reaction is determined by the model.
         contact_angle_rad: Terrain angle at the contact [rad], > 0 uphill.
+        in_contact: Whether the wheel is in the rover's stance (a lifted wheel carries nothing).
+        gap_m: The lifted wheel's gap to the terrain [m] (0 in contact).
     """
 
     joint: str
@@ -72,6 +74,8 @@ class WheelReaction:
     tangential_determinate: bool
     normal_determinate: bool
     contact_angle_rad: float
+    in_contact: bool = True
+    gap_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -171,9 +175,11 @@ class ObservativeResult:
                 {"joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m, "tangential_N": w.tangential_N,
                  "normal_N": w.normal_N, "friction_ratio": w.friction_ratio, "drive_torque_Nm": w.drive_torque_Nm,
                  "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
-                 "contact_angle_rad": w.contact_angle_rad}
+                 "contact_angle_rad": w.contact_angle_rad, "in_contact": w.in_contact, "gap_m": w.gap_m}
                 for w in self.wheels
             ],
+            "wheels_in_contact": sum(w.in_contact for w in self.wheels),
+            "stance": [w.joint for w in self.wheels if w.in_contact],
             "axles": [
                 {"x_m": a.x_m, "joints": list(a.joints), "tangential_N": a.tangential_N, "normal_N": a.normal_N,
                  "tangential_determinate": a.tangential_determinate, "normal_determinate": a.normal_determinate}
@@ -183,7 +189,8 @@ class ObservativeResult:
             "chassis_pitch_accel_rad_s2": self.chassis_pitch_accel_rad_s2,
             "kkt_residual": self.kkt_residual,
             "rank_deficiency": self.rank_deficiency,
-            "geometry_mismatch_m": float(np.max(np.abs(self.kinematics.gaps_m))),
+            "geometry_mismatch_m": float(max((abs(g) for g, w in zip(self.kinematics.gaps_m, self.wheels)
+                                              if w.in_contact), default=0.0)),
             "external_forces": [f.to_dict() for f in self.external_forces],
             "warnings": [{"code": code, "message": message} for code, message in self.warnings],
         }
@@ -272,11 +279,24 @@ class ObservativeProblem:
     """
 
     def __init__(self, rover: Rover, terrain: Terrain | None = None, speed_m_s: float = 0.0, x_m: float = 0.0,
-                 q=None, couplings: bool = True, external_forces=()):
+                 q=None, couplings: bool = True, external_forces=(), stance=None):
         self.rover = rover
         self.terrain = Slope(0.0) if terrain is None else terrain
         self.speed_m_s = check_speed("speed_m_s", speed_m_s)
-        q = settle(rover, self.terrain, check_position("x_m", x_m)) if q is None else np.asarray(q, dtype=float)
+        if q is None:
+            try:
+                q = settle(rover, self.terrain, check_position("x_m", x_m))
+            except (TerrainContactError, TerrainError) as first:  # not every wheel can touch (a wheel over a dip
+                # finds no single ground point on the way): the stance a rigid rover really takes
+                if rover.passive_joints or self.speed_m_s != 0.0:
+                    raise
+                try:
+                    q, stance = settle_unilateral(rover, self.terrain, x_m)
+                except (TerrainContactError, TerrainError):
+                    raise first from None
+        q = np.asarray(q, dtype=float)
+        self.stance = np.ones(len(rover.wheels), bool) if stance is None else np.asarray(stance, bool).copy()
+        """The wheels that touch the terrain (all, unless the settle had to lift some: unilateral contact)."""
         kin = contact_kinematics(rover, self.terrain, q)
         self.couplings = coupling_rows(rover) if couplings else np.zeros((0, rover.model.nv))
         if self.speed_m_s != 0.0:
@@ -305,9 +325,10 @@ class ObservativeProblem:
         from .loads import generalized_forces
 
         self.external_forces = tuple(external_forces)
+        lifted = None if self.stance.all() else np.r_[~self.stance, ~self.stance]  # rows: tangential, normal
         K, r0, torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings,
                                      generalized_forces(rover, kin.q, self.external_forces) - kin.nonlinear_effects,
-                                     kin.drift, self.selection)
+                                     kin.drift, self.selection, lifted=lifted)
         inputs = f"x_m = {float(kin.q[0]):g}, speed_m_s = {self.speed_m_s:g}"  # the chassis root's x, as settled
         self.kkt = KKT(K, inputs=inputs)  # the minimum-norm solution (see rover_pin.kkt)
         self.null_space = self.kkt.null_space  # (n_unknowns, k): directions that change no equation
@@ -319,10 +340,21 @@ class ObservativeProblem:
         # Motions the wheels and couplings allow at zero forward speed: a joint with a component here is not held by
         # the contacts (a rover on one axle pitches, an unloaded rocker swings). Its acceleration is then a real
         # motion of the mechanism; otherwise it is the motion the terrain imposes (curvature), not a tip.
-        held = np.vstack([kin.rows, self.couplings, kin.forward_row[None, :]])
+        rows = kin.rows if lifted is None else np.where(lifted[:, None], 0.0, kin.rows)  # a lifted wheel holds nothing
+        held = np.vstack([rows, self.couplings, kin.forward_row[None, :]])
         _, sv_held, vt_held = np.linalg.svd(held)
         rank = int(np.sum(sv_held > RANK_TOLERANCE * max(sv_held[0], 1e-300)))
         self.unheld_motions = vt_held[rank:].T  # (nv, k)
+
+    def shares(self, weights) -> np.ndarray:
+        """The torque split (..., n_wheels) over the stance: a lifted wheel takes no share of the drive torque (it
+        would only spin up), the others' renormalised to the same total."""
+        weights = np.asarray(weights, dtype=float)
+        if self.stance.all():
+            return weights
+        loaded = weights * self.stance
+        total = loaded.sum(axis=-1, keepdims=True)
+        return np.where(np.abs(total) < 1e-12, weights, loaded / np.where(np.abs(total) < 1e-12, 1.0, total))
 
     def solve_batch(self, mode: str, values, weights) -> dict:
         """Solve N problems at once (vectorised; one SVD per state was done at construction).
@@ -346,6 +378,7 @@ class ObservativeProblem:
         weights = np.broadcast_to(weights, (count, self.nw))
         check_values(mode, values)
         nv, nw, nc = self.nv, self.nw, self.nc
+        weights = self.shares(weights)
         per_torque = weights @ self.response.T  # (N, n): solution change per unit total torque
         row, drift_b = self.kin.forward_row, self.kin.forward_drift
         accel0 = row @ self.x0[:nv] + drift_b
@@ -459,15 +492,20 @@ class ObservativeProblem:
         normal = out["normal_N"][0]
         total = float(out["total_torque_Nm"][0])
         kin = self.kin
+        shares = self.shares(weights)
         wheels = []
         for i, wheel in enumerate(self.rover.wheels):
+            on = bool(self.stance[i])
             ratio = abs(tangential[i]) / normal[i] if normal[i] > 0 else math.inf
             wheels.append(WheelReaction(
                 joint=wheel.joint, x_m=float(kin.contact_points_in_world[i, 0]), radius_m=wheel.radius_m,
-                tangential_N=float(tangential[i]), normal_N=float(normal[i]), friction_ratio=float(ratio),
-                drive_torque_Nm=float(wheel.axis_sign * weights[i] * total),
-                tangential_determinate=determinate(unit(nv + i)), normal_determinate=determinate(unit(nv + nw + i)),
-                contact_angle_rad=float(self.contact_angles_rad[i])))
+                tangential_N=float(tangential[i]) if on else 0.0, normal_N=float(normal[i]) if on else 0.0,
+                friction_ratio=float(ratio) if on else math.inf,
+                drive_torque_Nm=float(wheel.axis_sign * shares[i] * total),
+                tangential_determinate=on and determinate(unit(nv + i)),
+                normal_determinate=on and determinate(unit(nv + nw + i)),
+                contact_angle_rad=float(self.contact_angles_rad[i]), in_contact=on,
+                gap_m=0.0 if on else float(max(kin.gaps_m[i], 0.0))))
         axle_list = []
         for group in self.axle_groups:
             comb_t, comb_n = np.zeros(n_unknowns), np.zeros(n_unknowns)

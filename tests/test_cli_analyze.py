@@ -90,10 +90,6 @@ XXE = """<?xml version="1.0"?>
 
 
 def _bad_files(tmp_path):
-    lifted = build_urdf(RoverSpec("lifted", 20.0, (1.2, 0.3, 0.1), [
-        WheelSpec("front_wheel_joint", (0.5, 0.0, -0.1), 0.15, 0.1, 2.0),
-        WheelSpec("middle_wheel_joint", (0.0, 0.0, 0.05), 0.15, 0.1, 2.0),
-        WheelSpec("rear_wheel_joint", (-0.5, 0.0, -0.1), 0.15, 0.1, 2.0)]))
     cases = {
         "not_xml.urdf": "this is not XML",
         "not_urdf.urdf": "<?xml version='1.0'?><sdf version='1.6'><model name='m'/></sdf>",
@@ -104,7 +100,6 @@ def _bad_files(tmp_path):
         "negative_inertia.urdf": _wheel_rover(I_b=-1.0),
         "zero_wheel_inertia.urdf": _wheel_rover(I_2=0.0),
         "zero_radius.urdf": _wheel_rover(r=0.0),
-        "lifted_wheel.urdf": lifted,
         "bomb.urdf": BOMB,
         "xxe.urdf": XXE,
     }
@@ -124,7 +119,6 @@ BAD_FILE_MESSAGES = {
     "negative_inertia.urdf": "inertia",
     "zero_wheel_inertia.urdf": "inertia",
     "zero_radius.urdf": "radius",
-    "lifted_wheel.urdf": "cannot all touch the terrain",
     "bomb.urdf": "DTD or entity",
     "xxe.urdf": "DTD or entity",
 }
@@ -238,3 +232,26 @@ def _root_link_mass_kg(rover: str) -> float:
     children = {j.find("child").get("link") for j in tree.iter("joint")}
     root = next(link for link in tree.iter("link") if link.get("name") not in children)
     return float(root.find("inertial/mass").get("value"))
+
+
+def test_a_wheel_mounted_higher_lifts_and_the_rover_stands_on_the_others(cli, tmp_path):
+    """A rigid planar three-wheeler whose middle wheel is mounted 15 cm higher (it used to be refused as 'cannot
+    all touch'): unilateral contact puts it on its front and rear wheels, the middle one lifted 15 cm with no load.
+    Symmetric masses (chassis centred, wheels at +-0.5 m and 0): by hand, each support carries half the weight."""
+    lifted = build_urdf(RoverSpec("lifted", 20.0, (1.2, 0.3, 0.1), [
+        WheelSpec("front_wheel_joint", (0.5, 0.0, -0.1), 0.15, 0.1, 2.0),
+        WheelSpec("middle_wheel_joint", (0.0, 0.0, 0.05), 0.15, 0.1, 2.0),
+        WheelSpec("rear_wheel_joint", (-0.5, 0.0, -0.1), 0.15, 0.1, 2.0)]))
+    path = tmp_path / "lifted.urdf"
+    path.write_text(lifted)
+    out = cli("analyze", path, "--json")
+    assert out.status == 0, out.stderr
+    data = json.loads(out.stdout)
+    wheels = {w["joint"]: w for w in data["wheels"]}
+    assert data["stance"] == ["front_wheel_joint", "rear_wheel_joint"]
+    assert wheels["middle_wheel_joint"]["normal_N"] == 0.0
+    assert wheels["middle_wheel_joint"]["gap_m"] == pytest.approx(0.15, rel=1e-9)
+    weight = (20.0 + 3 * 2.0) * 9.81
+    assert wheels["front_wheel_joint"]["normal_N"] == pytest.approx(weight / 2, rel=1e-9)
+    assert wheels["rear_wheel_joint"]["normal_N"] == pytest.approx(weight / 2, rel=1e-9)
+    assert data["indicators"]["lifted_wheels"] == ["middle_wheel_joint"]

@@ -250,3 +250,48 @@ def test_mu_is_3d_only_and_a_slide_is_one_line():
     data = json.loads(held.stdout)
     assert data["mu"] == 0.3 and data["at_friction_limit"]
     assert max(w["friction_ratio"] for w in data["wheels"] if w["in_contact"]) <= 0.3 * (1 + 1e-9)
+
+
+def test_a_rigid_planar_rover_over_a_dip_rests_on_two_axles_by_hand_statics(tmp_path):
+    """Planar unilateral contact: a rigid CAD six-wheeler whose middle axle hangs over a 3 mm dip (sigma 8 cm: its
+    radius of curvature, 2 m, is above the wheel's, and at the outer axles it is flat to 1e-4 rad) rests on its front
+    and rear axles, the middle one lifted with zero load and no drive torque. Two supports are statically
+    determinate: N_front + N_rear = m g and the moments about the rear contact, N_front (x_f - x_r) =
+    m g (x_com - x_r), with the COM from Pinocchio at the rest pose."""
+    import json
+
+    import numpy as np
+    import pinocchio as pin
+
+    from rover_pin.model import load_rover
+    from tests.conftest import run_cli
+    from tests.test_urdf_reading import _cad_six_wheeler
+
+    urdf = tmp_path / "six.urdf"
+    urdf.write_text(_cad_six_wheeler(1e-8))
+    x = np.arange(-3.0, 3.0001, 0.01)
+    profile = tmp_path / "dip.csv"
+    profile.write_text("x_m,z_m\n" + "\n".join(f"{a:.17g},{-0.003 * np.exp(-(a - 0.0041) ** 2 / (2 * 0.08**2)):.17g}"
+                                               for a in x) + "\n")
+    out = run_cli("analyze", urdf, "--terrain-profile", profile, "--json")
+    assert out.status == 0, out.stderr
+    data = json.loads(out.stdout)
+    by_joint = {w["joint"]: w for w in data["wheels"]}
+    assert data["wheels_in_contact"] == 4 and set(data["stance"]) == {"wheel_l0_joint", "wheel_r0_joint",
+                                                                       "wheel_l2_joint", "wheel_r2_joint"}
+    for name in ("wheel_l1_joint", "wheel_r1_joint"):
+        assert not by_joint[name]["in_contact"] and by_joint[name]["normal_N"] == 0.0
+        assert by_joint[name]["drive_torque_Nm"] == 0.0 and 0.0015 < by_joint[name]["gap_m"] < 0.0035
+    rover = load_rover(urdf)
+    mass = rover.total_mass_kg
+    from rover_pin.observative import ObservativeProblem
+    from rover_pin.terrain import Profile
+
+    problem = ObservativeProblem(rover, Profile.from_csv(profile))
+    q = problem.kin.q
+    com_x = float(pin.centerOfMass(rover.model, rover.new_data(), q)[0])
+    front = by_joint["wheel_l0_joint"]["normal_N"] + by_joint["wheel_r0_joint"]["normal_N"]
+    rear = by_joint["wheel_l2_joint"]["normal_N"] + by_joint["wheel_r2_joint"]["normal_N"]
+    x_f, x_r = by_joint["wheel_l0_joint"]["x_m"], by_joint["wheel_l2_joint"]["x_m"]
+    assert front + rear == pytest.approx(mass * 9.81, rel=1e-7)  # the ground there tilts by 8e-5 rad: 1 / cos
+    assert front * (x_f - x_r) == pytest.approx(mass * 9.81 * (com_x - x_r), rel=1e-4)

@@ -241,11 +241,8 @@ def test_wheels_that_miss_a_plane_by_nanometres_analyse_and_say_so(tmp_path, thr
     assert sum(w["normal_N"] for w in data["wheels"]) == pytest.approx(mass * 9.81, rel=1e-9)
     assert 1e-10 < data["geometry_mismatch_m"] < 1e-8  # what is left of the 10 nm, reported
     path.write_text(_cad_six_wheeler(1e-3))  # 1 mm: a rigid rover that cannot stand on all six
-    if not three_d:  # the planar model has bilateral contact only: refused
-        refused = run_cli("analyze", path)
-        assert refused.status == 2 and "cannot all" in refused.stderr
-        return
-    lifted = json.loads(run_cli("analyze", path, "--3d", "--json").stdout)  # 3-D: it rests on the other five
+    lifted = json.loads(run_cli("analyze", path, *(["--3d"] if three_d else []), "--json").stdout)
+    # it rests on the other five, in the plane (unilateral contact of a rigid planar rover) as in 3-D
     by_joint = {w["joint"]: w for w in lifted["wheels"]}
     assert lifted["wheels_in_contact"] == 5 and "wheel_l1_joint" not in lifted["stance"]
     assert not by_joint["wheel_l1_joint"]["in_contact"] and by_joint["wheel_l1_joint"]["normal_N"] == 0.0

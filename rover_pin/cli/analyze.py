@@ -18,7 +18,8 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
     head = (f"{result.rover} on {terrain_name}: acceleration {_g(result.accel_m_s2)} m/s^2 ({given}), total drive "
             f"torque {_g(result.total_torque_Nm, scale=weight_torque)} N·m, speed {_g(result.speed_m_s, 3)} m/s")
     wheel_rows = [[w.joint, _fmt(w.x_m), _fmt(w.radius_m), _fmt(w.tangential_N, 2), _fmt(w.normal_N, 2),
-                   _fmt(w.friction_ratio), _fmt(w.drive_torque_Nm), det(w.tangential_determinate, w.normal_determinate)]
+                   _fmt(w.friction_ratio) if w.in_contact else f"lifted ({w.gap_m * 1e3:.3g} mm)",
+                   _fmt(w.drive_torque_Nm), det(w.tangential_determinate, w.normal_determinate)]
                   for w in result.wheels]
     parts = [head, "", _table(["wheel (front to rear)", "x [m]", "r [m]", "tangential [N]", "normal [N]",
                                "friction |t|/n", "drive torque [N·m]", "determinate"], wheel_rows)]
