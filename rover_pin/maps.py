@@ -206,7 +206,7 @@ class RestingReactions:
         """The KKT solve of :class:`~rover_pin.spatial.SpatialProblem` at rest for poses ``rows_of``."""
         from .kkt import RANK_TOLERANCE, assemble, solution_maps
         from .limits import check_accel
-        from .observative import CONSISTENCY_TOLERANCE
+        from .observative import CONSISTENCY_TOLERANCE, stance_shares
 
         shared_mass = terms[0] if terms[0].ndim == 2 else None  # a rigid rover's M, the same at every pose
         gravity, jcom, com, rotation, jac, centers = (t[rows_of] for t in terms[1:])
@@ -233,9 +233,7 @@ class RestingReactions:
         x0, response = _weighted_solutions(shared_mass if shared_mass is not None else mass,
                                            np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))], axis=1),
                                            -gravity, self.selection, weights, RANK_TOLERANCE, active)
-        loaded = np.where(stance, self.weights[None], 0.0)
-        all_in = stance.all(axis=1, keepdims=True) | (np.abs(loaded.sum(axis=1, keepdims=True)) < 1e-12)
-        share = np.where(all_in, self.weights[None], loaded / np.where(all_in, 1.0, loaded.sum(axis=1, keepdims=True)))
+        share = np.broadcast_to(stance_shares(np.broadcast_to(self.weights, stance.shape), stance), stance.shape)
         normal_mean = frames[:, :, :, 2].mean(axis=1)
         normal_mean /= np.linalg.norm(normal_mean, axis=1, keepdims=True)
         x_axis = rotation[:, :, 0]

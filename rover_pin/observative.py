@@ -243,6 +243,19 @@ def split_weights(rover: Rover, alpha: float | None = None, split=None) -> np.nd
     return per_wheel / total
 
 
+def stance_shares(weights, stance) -> np.ndarray:
+    """The torque split (..., n_wheels) over a stance (bool per wheel): a lifted wheel takes no share of the drive
+    torque (it would only spin up), the others' shares renormalised to the same total (the split as given where
+    the stance has no share at all, or every wheel touches). Planar and 3-D."""
+    weights = np.asarray(weights, dtype=float)
+    stance = np.asarray(stance, bool)
+    if stance.all():
+        return weights
+    loaded = weights * stance
+    total = loaded.sum(axis=-1, keepdims=True)
+    return np.where(np.abs(total) < 1e-12, weights, loaded / np.where(np.abs(total) < 1e-12, 1.0, total))
+
+
 def coupling_rows(rover: Rover) -> np.ndarray:
     """Rows C of the mimic couplings, C v = v_follower - multiplier · v_leader = 0; (n_couplings, nv)."""
     rows = np.zeros((len(rover.couplings), rover.model.nv))
@@ -347,14 +360,8 @@ class ObservativeProblem:
         self.unheld_motions = vt_held[rank:].T  # (nv, k)
 
     def shares(self, weights) -> np.ndarray:
-        """The torque split (..., n_wheels) over the stance: a lifted wheel takes no share of the drive torque (it
-        would only spin up), the others' renormalised to the same total."""
-        weights = np.asarray(weights, dtype=float)
-        if self.stance.all():
-            return weights
-        loaded = weights * self.stance
-        total = loaded.sum(axis=-1, keepdims=True)
-        return np.where(np.abs(total) < 1e-12, weights, loaded / np.where(np.abs(total) < 1e-12, 1.0, total))
+        """The torque split over the stance (:func:`stance_shares`)."""
+        return stance_shares(weights, self.stance)
 
     def solve_batch(self, mode: str, values, weights) -> dict:
         """Solve N problems at once (vectorised; one SVD per state was done at construction).

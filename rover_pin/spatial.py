@@ -29,7 +29,7 @@ from .errors import OptionError, SpecificationError, TerrainContactError
 from .kkt import KKT, assemble
 from .limits import check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
-from .observative import CONSISTENCY_TOLERANCE, check_values, coupling_rows, split_weights
+from .observative import CONSISTENCY_TOLERANCE, check_values, coupling_rows, split_weights, stance_shares
 from .poses import RigidPoses, rigid, vectorised
 from .terrain3d import Plane, Surface
 
@@ -319,10 +319,7 @@ class SpatialProblem:
         if not np.array_equal(self.stance, self.settled_stance):  # a solve() may have lifted a wheel
             self._set_stance(self.settled_stance)
         nv, nw = self.nv, self.nw
-        if not self.stance.all():  # a lifted wheel takes no share of the drive torque, as in solve()
-            loaded = weights * self.stance
-            total = loaded.sum(axis=1, keepdims=True)
-            weights = np.where(np.abs(total) < 1e-12, weights, loaded / np.where(np.abs(total) < 1e-12, 1.0, total))
+        weights = stance_shares(weights, self.stance)  # a lifted wheel takes no share of the torque, as in solve()
         per_torque = weights @ self.response.T  # (N, n)
         row, bias = self.forward @ self.kin.com_jacobian, self._forward_bias()
         accel0 = float(row @ self.x0[:nv]) + bias
@@ -354,8 +351,7 @@ class SpatialProblem:
         while True:
             # a lifted wheel takes no share of the drive torque (it would only spin up): the split is that of the
             # stance's wheels
-            loaded = np.where(self.stance, weights, 0.0)
-            share = weights if self.stance.all() or abs(loaded.sum()) < 1e-12 else loaded / loaded.sum()
+            share = stance_shares(weights, self.stance)
             result = self._solve_stance(accel_m_s2, torque_Nm, share, check)
             normals = np.array([w.normal_N for w in result.wheels])
             pulled = self.stance & (normals < -NORMAL_TOLERANCE * self.rover.total_mass_kg * 9.81)
