@@ -208,17 +208,8 @@ def settle_unilateral(rover: Rover, terrain: Terrain, x_m: float = 0.0) -> tuple
     from .limits import check_position
 
     model, data = rover.model, rover.new_data()
-    radii = np.array([w.radius_m for w in rover.wheels])
-    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     tolerance = touch_tolerances_m(rover)
-
-    def gaps_and_jacobian(q):
-        pin.computeJointJacobians(model, data, q)
-        under = wheel_terrain(terrain, wheel_centers_in_world_m(rover, data))
-        jac = np.array([(under.normals_in_world[i] @ pin.getJointJacobian(model, data, w.joint_id, lwa)[[0, 2]])
-                        [[1, 2]] for i, w in enumerate(rover.wheels)])
-        return under.distances_m - radii, jac, under.feet_x_m
-
+    gaps_and_jacobian = _gap_evaluator(rover, terrain, data, [1, 2])
     if rover.passive_joints:
         raise TerrainContactError({}, "an articulated planar rover rests with every wheel down here or not at all "
                                   "(its unilateral settle is 3-D only: spatial=True)")
@@ -229,7 +220,7 @@ def settle_unilateral(rover: Rover, terrain: Terrain, x_m: float = 0.0) -> tuple
     for i in range(len(rover.wheels)):
         for j in range(i + 1, len(rover.wheels)):
             try:
-                q, gaps, feet = _pair_on_ground(gaps_and_jacobian, start, i, j, model)
+                q, gaps, feet = _gauss_newton(gaps_and_jacobian, start, model, [1, 2], [i, j])
             except TerrainError:  # an iterate where a wheel finds no single ground point: no candidate
                 continue
             on = np.abs(gaps[[i, j]]) <= tolerance[[i, j]]
@@ -252,28 +243,49 @@ def settle_unilateral(rover: Rover, terrain: Terrain, x_m: float = 0.0) -> tuple
     return best, np.abs(best_gaps) <= tolerance
 
 
-def _pair_on_ground(gaps_and_jacobian, start, i: int, j: int, model):
-    """(q, gaps, feet x): Newton on the root's height and pitch until wheels i and j touch (halved steps)."""
+def _gap_evaluator(rover: Rover, terrain: Terrain, data, free):
+    """q -> (gaps [m], d gaps / d v over the velocities ``free`` (n_wheels, len(free)), the feet's x [m]): each
+    wheel's distance to the terrain minus its radius, with the exact Jacobian n_i · dC_i/dv (the distance changes
+    along the normal at the foot)."""
     import pinocchio as pin
 
-    q = start.copy()
-    gaps, jac, feet = gaps_and_jacobian(q)
+    model = rover.model
+    radii = np.array([w.radius_m for w in rover.wheels])
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+    def evaluate(q):
+        pin.computeJointJacobians(model, data, q)  # runs forward kinematics too
+        under = wheel_terrain(terrain, wheel_centers_in_world_m(rover, data))
+        jac = np.array([(under.normals_in_world[i] @ pin.getJointJacobian(model, data, w.joint_id, lwa)[[0, 2]])
+                        [free] for i, w in enumerate(rover.wheels)])
+        return under.distances_m - radii, jac, under.feet_x_m
+
+    return evaluate
+
+
+def _gauss_newton(evaluate, q, model, free, wheels=slice(None)):
+    """(q, gaps, feet x): Gauss-Newton on the gaps of ``wheels`` (default all) over the velocities ``free``, with
+    minimum-norm steps halved until the gaps shrink (far from contact on a curved profile), from ``q``."""
+    import pinocchio as pin
+
+    gaps, jac, feet = evaluate(q)
     for _ in range(60):
-        pair = gaps[[i, j]]
-        if np.max(np.abs(pair)) < 1e-13:
+        if np.max(np.abs(gaps[wheels])) < 1e-13:
             break
-        step = np.linalg.lstsq(jac[[i, j]], -pair, rcond=None)[0]
+        step = np.linalg.lstsq(jac[wheels], -gaps[wheels], rcond=None)[0]
         for _halving in range(30):
             dv = np.zeros(model.nv)
-            dv[[1, 2]] = step  # the root's height and pitch, as settle moves them
+            dv[free] = step
             trial = pin.integrate(model, q, dv)
-            trial_gaps, trial_jac, trial_feet = gaps_and_jacobian(trial)
-            if np.linalg.norm(trial_gaps[[i, j]]) < np.linalg.norm(pair):
+            trial_gaps, trial_jac, trial_feet = evaluate(trial)
+            if np.linalg.norm(trial_gaps[wheels]) < np.linalg.norm(gaps[wheels]):
                 break
             step = 0.5 * step
         else:
             break
         q, gaps, jac, feet = trial, trial_gaps, trial_jac, trial_feet
+        if np.max(np.abs(step)) < 1e-15:
+            break
     return q, gaps, feet
 
 
@@ -287,8 +299,6 @@ def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float 
     Raises:
         TerrainContactError: The wheels cannot all touch the terrain.
     """
-    import pinocchio as pin
-
     from .limits import check_position
 
     model, data = rover.model, rover.new_data()
@@ -296,34 +306,7 @@ def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float 
     q[0] = check_position("x_m", x_m)
     q[1] = float(terrain.height(x_m)) + max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
     free = [1, 2] + [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
-    radii = np.array([w.radius_m for w in rover.wheels])
-    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-    def gaps_and_jacobian(q):
-        pin.computeJointJacobians(model, data, q)  # runs forward kinematics too
-        under = wheel_terrain(terrain, wheel_centers_in_world_m(rover, data))
-        jac = np.array([(under.normals_in_world[i] @ pin.getJointJacobian(model, data, w.joint_id, lwa)[[0, 2]])
-                        [free] for i, w in enumerate(rover.wheels)])
-        return under.distances_m - radii, jac
-
-    gaps, jac = gaps_and_jacobian(q)
-    for _ in range(60):
-        if np.max(np.abs(gaps)) < 1e-13:
-            break
-        step = np.linalg.lstsq(jac, -gaps, rcond=None)[0]
-        for _halving in range(30):  # backtrack until the gaps shrink (far from contact on a curved profile)
-            dv = np.zeros(model.nv)
-            dv[free] = step
-            trial = pin.integrate(model, q, dv)
-            trial_gaps, trial_jac = gaps_and_jacobian(trial)
-            if np.linalg.norm(trial_gaps) < np.linalg.norm(gaps):
-                break
-            step = 0.5 * step
-        else:
-            break
-        q, gaps, jac = trial, trial_gaps, trial_jac
-        if np.max(np.abs(step)) < 1e-15:
-            break
+    q, gaps, _ = _gauss_newton(_gap_evaluator(rover, terrain, data, free), q, model, free)
     limit = touch_tolerances_m(rover) if tolerance_m is None else tolerance_m
     if not np.all(np.isfinite(gaps)) or np.any(np.abs(gaps) > limit):
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, gaps)})

@@ -233,7 +233,7 @@ class RestingReactions:
         x0, response = _weighted_solutions(shared_mass if shared_mass is not None else mass,
                                            np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))], axis=1),
                                            -gravity, self.selection, weights, RANK_TOLERANCE, active)
-        share = np.broadcast_to(stance_shares(np.broadcast_to(self.weights, stance.shape), stance), stance.shape)
+        share = stance_shares(np.broadcast_to(self.weights, stance.shape), stance)
         normal_mean = frames[:, :, :, 2].mean(axis=1)
         normal_mean /= np.linalg.norm(normal_mean, axis=1, keepdims=True)
         x_axis = rotation[:, :, 0]

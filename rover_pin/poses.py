@@ -254,9 +254,11 @@ class RigidPoses:
         nw = len(self.radii_m)
         start = np.empty((len(x), nw, 3))
         start[:, wheels] = normals
-        if others.size:
-            start[:, others] = (self._normals(*self.wheels_in_world(x, y, yaw, u, others)[0][..., :2].transpose(
-                2, 0, 1)) if warm[1] is None else warm[1])
+        if others.size and warm[1] is not None:
+            start[:, others] = warm[1]
+        elif others.size:  # the normals below their centres
+            centers = self.wheels_in_world(x, y, yaw, u, others)[0]
+            start[:, others] = self._normals(centers[..., 0], centers[..., 1])
         gaps, rim, all_normals = self.gaps(x, y, yaw, u, start, None, NEWTON_RIM_TOLERANCE, unsettled_nan=True)
         return u, gaps, rim, all_normals
 

@@ -426,11 +426,12 @@ class SpatialProblem:
 
         tolerance = 1e-9 * weight_N
         k = null.shape[1]
-        if margins(np.zeros(k)).min() >= -tolerance:
-            return x, self._at_limit(margins(np.zeros(k)), stance, weight_N)
+        at_equal_stiffness = margins(np.zeros(k))
+        if at_equal_stiffness.min() >= -tolerance:
+            return x, self._at_limit(at_equal_stiffness, stance, weight_N)
         if k:
             scale = weight_N  # y in newtons: the problem's scale
-            first = minimize(lambda z: -z[-1] / scale, np.r_[np.zeros(k), margins(np.zeros(k)).min()],
+            first = minimize(lambda z: -z[-1] / scale, np.r_[np.zeros(k), at_equal_stiffness.min()],
                              jac=lambda z: np.r_[np.zeros(k), -1.0 / scale], method="SLSQP",
                              constraints=[{"type": "ineq", "fun": lambda z: (margins(z[:-1]) - z[-1]) / scale,
                                            "jac": lambda z: np.c_[margins_jac(z[:-1]), -np.ones(len(stance))] / scale}],

@@ -230,8 +230,6 @@ def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffne
         from .limits import FRICTION_COEFFICIENT, check_interval
 
         mu = check_interval("mu", mu, (1e-6, FRICTION_COEFFICIENT), "", "a soil's friction coefficient")
-    from scipy.optimize import brentq
-
     from .limits import check_heading
 
     headings_deg = [check_heading("headings_deg", h) for h in headings_deg]
@@ -241,22 +239,12 @@ def envelope(rover, headings_deg, mu: float | None = None, weights=None, stiffne
     out = []
     for heading in headings_deg:
         psi = math.radians(heading)
-        normal, grip = _margins(responses, psi, grid, mu)  # (slopes, wheels), the whole scan at once
-        best = (math.pi / 2, "wheel-lift", None)
-        for kind, values, pick in (("wheel-lift", normal, 0), ("friction", grip, 1)):
-            for i in range(len(rover.wheels)):
-                below = np.flatnonzero(values[:, i] <= 0.0)
-                if not below.size:
-                    continue
-                k = int(below[0])
-
-                def margin(s, i=i, pick=pick, psi=psi):
-                    return _margins(responses, psi, s, mu)[pick][i]
-
-                limit = 0.0 if k == 0 else brentq(margin, grid[k - 1], grid[k], xtol=1e-13)
-                if limit < best[0]:
-                    best = (limit, kind, rover.wheels[i].joint)
         lift = _first_zero(lambda s, psi=psi: _margins(responses, psi, s, None)[0], grid)
+        slip = None if mu is None else _first_zero(lambda s, psi=psi: _margins(responses, psi, s, mu)[1], grid)
+        best = (math.pi / 2, "wheel-lift", None)
+        for kind, first in (("wheel-lift", lift), ("friction", slip)):
+            if first is not None and first[0] < best[0]:
+                best = (first[0], kind, rover.wheels[first[1]].joint)
         row = {"heading_deg": float(heading), "max_slope_deg": math.degrees(best[0]), "limit": best[1],
                "limiting_wheel": best[2],
                "wheel_lift_slope_deg": None if lift is None else math.degrees(lift[0]),

@@ -68,11 +68,13 @@ class Surface:
         return out
 
     def check_inside(self, x: float, y: float, what: str) -> None:
+        """Refuse a point off the surface's extent (TerrainError), said in world coordinates (:attr:`origin_m`)."""
         (x0, x1), (y0, y1) = self.bounds_m()
         if not (x0 <= x <= x1 and y0 <= y <= y1):
-            raise TerrainError(self.name, f"{what} at (x, y) = ({x:.3f}, {y:.3f}) m is off the terrain, which spans "
-                               f"x in [{x0:.3f}, {x1:.3f}] m and y in [{y0:.3f}, {y1:.3f}] m; move the rover or "
-                               "extend the map")
+            ox, oy = self.origin_m[:2]
+            raise TerrainError(self.name, f"{what} at (x, y) = ({x + ox:.3f}, {y + oy:.3f}) m is off the terrain, "
+                               f"which spans x in [{x0 + ox:.3f}, {x1 + ox:.3f}] m and y in [{y0 + oy:.3f}, "
+                               f"{y1 + oy:.3f}] m; move the rover or extend the map")
 
     def check_solid(self, x: float, y: float, what: str) -> None:
         """Refuse a point whose height the surface does not know (a heightmap's holes); nothing elsewhere."""
@@ -207,16 +209,6 @@ class Heightmap(Surface):
         local = Heightmap(self.x_m - shift[0], self.y_m - shift[1], self.z_m - shift[2], source=self.source,
                           origin_m=self.origin_m + shift)
         return local
-
-    def check_inside(self, x: float, y: float, what: str) -> None:
-        if not self.origin_m.any():
-            return super().check_inside(x, y, what)
-        ox, oy, _ = self.origin_m
-        (x0, x1), (y0, y1) = self.bounds_m()
-        if not (x0 <= x <= x1 and y0 <= y <= y1):
-            raise TerrainError(self.name, f"{what} at (x, y) = ({x + ox:.3f}, {y + oy:.3f}) m is off the terrain, "
-                               f"which spans x in [{x0 + ox:.3f}, {x1 + ox:.3f}] m and y in [{y0 + oy:.3f}, "
-                               f"{y1 + oy:.3f}] m; move the rover or extend the map")
 
     def near_holes(self, x, y) -> np.ndarray:
         """Whether the points' heights depend on a hole (bool, the shape of x and y)."""
