@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -132,6 +133,9 @@ def test_view_returns_the_meshcat_scene(client):
     page = client.post("/view", json={"rover": "juno", "accel": 0.2})
     assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
     assert "<script" in page.text and len(page.text) > 10_000
+    # the legend is a screen-space overlay of the page, with the scene's scale, not a card in the scene
+    assert '<div id="rover-pin-legend" style="position: fixed' in page.text
+    assert "accel 0.2 m/s²" in page.text
     bad = client.post("/view", json={"rover": "juno", "html": "/tmp/x.html"})
     assert bad.status_code == 422
 
@@ -142,6 +146,30 @@ def _node_matrix(commands, path_end):
 
     found = [c for c in commands if c["type"] == "set_transform" and c["path"].endswith(path_end)]
     return np.array(found[-1]["matrix"]).reshape(4, 4).T
+
+
+def test_the_scene_legend_gives_the_arrows_scale(client):
+    """POST /scene answers the legend for the page's overlay (no legend card among the scene's commands), and the
+    scale it states ("arrow L m = F N") is the one drawn: each normal arrow's length over L equals its reaction over
+    F, for the planar and the 3-D scene; F is the largest reaction of analyze's answer."""
+    import re
+
+    import numpy as np
+
+    for body, argv in (({"rover": "rocker_bogie", "accel": 0.3, "slope": 8}, ["--slope", "8"]),
+                       ({"rover": "rocker_bogie", "accel": 0.3, "slope": 8, "3d": True, "heading": 90},
+                        ["--slope", "8", "--3d", "--heading", "90"])):
+        answer = client.post("/scene", json=body).json()
+        assert not any(c["path"].endswith("/legend") for c in answer["commands"])
+        scale = next(re.fullmatch(r"arrow ([0-9.]+) m = ([0-9]+) N", line) for line in answer["legend"]
+                     if line.startswith("arrow "))
+        arrow_m, force_N = float(scale[1]), float(scale[2])
+        wheels = _cli_json("analyze", "rocker_bogie", "--accel", "0.3", *argv)["wheels"]
+        components = ("longitudinal_N", "lateral_N", "normal_N") if "3d" in body else ("tangential_N", "normal_N")
+        assert force_N == pytest.approx(max(abs(w[c]) for w in wheels for c in components), abs=0.5)
+        for wheel in wheels:
+            length = np.linalg.norm(_node_matrix(answer["commands"], f"/forces/{wheel['joint']}/normal")[:3, 2])
+            assert length / arrow_m == pytest.approx(wheel["normal_N"] / force_N, rel=0.01)
 
 
 def test_scene_commands_follow_the_reactions(client):
@@ -166,6 +194,7 @@ def test_scene_commands_follow_the_reactions(client):
         np.testing.assert_allclose(np.array(lengths) / max(lengths), loads / loads.max(), rtol=1e-9)
     three_d = client.post("/scene", json={"rover": "juno", "3d": True, "slope": 10, "heading": 90})
     assert three_d.status_code == 200 and three_d.json()["commands"]
+    assert "heading 90 deg" in three_d.json()["legend"][1]
     assert client.post("/scene", json={"rover": "juno", "commands": "/tmp/x.json"}).status_code == 422
 
 
@@ -183,6 +212,41 @@ def test_rovers_upload_list_and_use(client):
     assert sum(w["normal_N"] for w in ours["wheels"]) == pytest.approx(ours["total_mass_kg"] * 9.81, rel=1e-9)
     again = client.post("/rovers", content=data, headers={"Content-Type": "application/xml"}).json()
     assert again["id"] == record["id"]  # stored once per SHA-256
+
+
+def test_rover_records_give_their_axles(client):
+    """The design page splits the torque by alpha only on two-axle rovers: each record lists its axles, front to
+    rear, by the wheels' positions in its URDF (the rocker-bogie's three, Juno's two, an uploaded rover's own)."""
+    listed = {r["id"]: r for r in client.get("/rovers").json()}
+    assert listed["juno"]["axles"] == [["front_left_wheel_joint", "front_right_wheel_joint"],
+                                       ["rear_left_wheel_joint", "rear_right_wheel_joint"]]
+    assert [len(a) for a in listed["rocker_bogie"]["axles"]] == [2, 2, 2]
+    assert [a[0].split("_")[1] for a in listed["rocker_bogie"]["axles"]] == ["front", "middle", "rear"]
+    assert client.get("/rovers/rocker_bogie").json()["axles"] == listed["rocker_bogie"]["axles"]
+    record = client.post("/rovers", content=URDF.read_bytes(), headers={"Content-Type": "application/xml"}).json()
+    assert record["axles"] == [["front_wheel_joint"], ["rear_wheel_joint"]]
+
+
+def test_stability_figure_downloads_from_the_url_it_returns(client, tmp_path, monkeypatch):
+    """POST /stability with figure draws the envelope into the service's store (never its working folder) and
+    answers the URL to download it; without figure the answer is the CLI's and no file is written."""
+    monkeypatch.chdir(tmp_path)
+    body = {"rover": "juno", "headings": "0:90:4", "mu": 0.5}
+    plain = client.post("/stability", json=body).json()
+    assert plain["figure"] is None and "figure_url" not in plain
+    for kind, magic in (("png", b"\x89PNG"), ("svg", b"<?xml"), ("pdf", b"%PDF")):
+        answer = client.post("/stability", json={**body, "figure": kind})
+        assert answer.status_code == 200, answer.text
+        payload = answer.json()
+        assert {k: v for k, v in payload.items() if k not in ("figure", "figure_url")} == \
+            {k: v for k, v in plain.items() if k != "figure"}
+        assert payload["figure_url"] == f"/figures/{payload['figure']}" and "/" not in payload["figure"]
+        figure = client.get(payload["figure_url"])
+        assert figure.status_code == 200 and figure.content.startswith(magic)
+    assert list(tmp_path.iterdir()) == []  # nothing in the server's working folder
+    assert client.post("/stability", json={**body, "figure": "gif"}).status_code == 422
+    assert client.get("/figures/../rover-pin.sqlite").status_code == 404
+    assert client.get("/figures/none.png").status_code == 404
 
 
 def test_soils_upload_in_toml_and_json(client):
@@ -253,6 +317,9 @@ def test_jobs_run_serve_files_cancel_and_retry(client, tmp_path):
         _cli_json("simulate", URDF, "--soil", "paper-table1", "--duration", "3", "--out",
                   tmp_path / "run.npz")["accel_mean_m_s2"], rel=1e-9)
     assert {"run.npz", "run.csv", "result.json"} <= set(done["files"])
+    assert len(done["file_urls"]) == len(done["files"])  # each file downloads from the URL the job returns
+    for url in done["file_urls"]:
+        assert client.get(url).status_code == 200, url
     csv = client.get(f"/jobs/{job['id']}/files/run.csv")
     assert csv.status_code == 200 and csv.text.startswith("t_s,x_m,z_m,pitch_rad")
     assert client.get(f"/jobs/{job['id']}/files/stdout.json.part").status_code == 404
@@ -495,6 +562,106 @@ def test_design_page_follows_the_slope_in_a_real_browser(tmp_path):
                 scene_latencies.append(driver.execute_script("return window.sceneMs"))
             scene_ms = sorted(scene_latencies)[1]
             assert scene_ms < 300, scene_latencies  # input to scene, measured by the page itself [ms]
+        finally:
+            driver.quit()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+
+
+def test_design_page_on_a_three_axle_rover_and_a_3d_heading_in_a_real_browser(tmp_path):
+    """The design page on the rocker-bogie: no alpha (it needs two axles) but an equal split per axle, results
+    cleared when the rover changes, the 3-D table (longitudinal, lateral, normal, friction ratio) equal to the CLI's,
+    the model and heading in the summary, a scale for every mark, an error in place of the results, the scene framing
+    the rover with its legend as an overlay, and an emptied alpha that sends no alpha."""
+    from tests.test_viz import _browser_or_skip
+
+    _browser_or_skip()
+    expected = {  # before the browser starts: this process does not compete with the page for the two cores
+        "plane": _cli_json("analyze", "rocker_bogie", "--accel", "0.3", "--split", "1,1,1"),
+        "3d": _cli_json("analyze", "rocker_bogie", "--accel", "0.3", "--split", "1,1,1", "--3d", "--heading", "90"),
+        "juno": _cli_json("analyze", "juno", "--accel", "0.3", "--3d", "--heading", "90")}
+    proc, url = _serve(tmp_path / "data", 0)
+    try:
+        from rover_pin.viz.browser import chrome_driver, projected_box
+
+        driver = chrome_driver()
+        js = driver.execute_script
+
+        def column(name):
+            return js(f"return Array.from(document.querySelectorAll('#wheels td.{name}'))"
+                      ".map(td => Number(td.textContent))")
+
+        def wait_for(check, what, timeout=30):
+            deadline = time.time() + timeout
+            while time.time() < deadline:
+                if check():
+                    return
+                time.sleep(0.1)
+            error = js("return $('error').textContent")
+            raise AssertionError(f"{what}: table {column('normal')}, error {error!r}")
+
+        def table_is(result, *names):
+            return lambda: all(column(n.removesuffix("_N")) == pytest.approx([w[n] for w in result["wheels"]],
+                                                                            abs=0.006) for n in names)
+
+        try:
+            driver.get(url + "/")
+            wait_for(lambda: len(column("normal")) == 4, "juno's table")
+            js("const r = $('rover'); r.value = 'rocker_bogie'; r.dispatchEvent(new Event('change'));")
+            assert column("normal") == [] and js("return $('summary').textContent") == ""  # Juno's rows gone at once
+            wait_for(table_is(expected["plane"], "tangential_N", "normal_N"), "the rocker-bogie's planar table")
+            assert js("return $('alpha').disabled") and js("return $('split').value") == "1,1,1"
+            assert js("return window.lastRequest") == {"rover": "rocker_bogie", "slope": 0, "accel": 0.3,
+                                                        "split": [1, 1, 1]}
+            assert "3 axles" in js("return $('split-note').textContent")
+            js("const c = $('three-d'); c.checked = true; c.dispatchEvent(new Event('change'));")
+            wait_for(table_is(expected["3d"], "longitudinal_N", "lateral_N", "normal_N"), "the 3-D table")
+            ratios = column("ratio")
+            assert ratios == pytest.approx([w["friction_ratio"] for w in expected["3d"]["wheels"]], abs=6e-5)
+            for w, ratio in zip(expected["3d"]["wheels"], ratios):  # the ratio's stated definition, from the columns
+                assert ratio == pytest.approx(math.hypot(w["longitudinal_N"], w["lateral_N"]) / w["normal_N"],
+                                              abs=6e-5)
+            assert "√(longitudinal² + lateral²) / normal" in js("return $('ratio-note').textContent")
+            summary = js("return $('summary').textContent")
+            assert "3-D model" in summary and "heading 90°" in summary
+            headers = js("return Array.from(document.querySelectorAll('#wheels th')).map(th => th.textContent)")
+            assert {"longitudinal [N]", "lateral [N]", "normal [N]", "friction ratio [-]"} <= set(headers)
+            # every mark has its scale: the loads' ticks on the left, the ratios' (and mu's) on the right
+            assert len(js("return document.querySelectorAll('#chart .load-tick')")) == 3
+            assert len(js("return document.querySelectorAll('#chart .ratio-tick')")) == 3
+            # the scene: loaded for this rover in 3-D, the rover framed, the legend an overlay on the screen
+            deadline = time.time() + 60
+            while time.time() < deadline and not js(
+                    "const w = $('view').contentWindow; return $('view').style.display === 'block' && !!(w && "
+                    "w.viewer) && !!w.document.getElementById('rover-pin-legend') && "
+                    "w.document.getElementById('rover-pin-legend').textContent.includes('heading 90');"):
+                time.sleep(0.2)
+            driver.switch_to.frame(driver.find_element("id", "view"))
+            try:
+                legend = js("const b = document.getElementById('rover-pin-legend').getBoundingClientRect(); "
+                            "return [b.left, b.top, getComputedStyle(document.getElementById('rover-pin-legend'))"
+                            ".position];")
+                assert legend == [8, 8, "fixed"]
+                assert "legend" not in (js("const n = viewer.scene_tree.find(['meshcat']); "
+                                           "return Object.keys(n.children);") or [])
+                time.sleep(1.0)
+                x_min, x_max, y_min, y_max = projected_box(driver, "world", "rover")
+                assert -1 < x_min < x_max < 1 and -1 < y_min < y_max < 1
+                assert (x_max - x_min) / 2 >= 0.25, (x_min, x_max)  # a quarter of the view's width at least
+            finally:
+                driver.switch_to.default_content()
+            # an error replaces the results rather than sitting beside stale ones
+            js("const s = $('split'); s.value = '1,2'; s.dispatchEvent(new Event('input'));")
+            wait_for(lambda: "ratios" in js("return $('error').textContent"), "the split error")
+            assert column("normal") == [] and js("return $('summary').textContent") == ""
+            # back to Juno: alpha again (the rocker-bogie's default split dropped); an emptied alpha sends none
+            js("const s = $('split'); s.value = '1,1,1'; s.dispatchEvent(new Event('input'));")
+            js("const r = $('rover'); r.value = 'juno'; r.dispatchEvent(new Event('change'));")
+            assert not js("return $('alpha').disabled") and js("return $('split').value") == ""
+            js("const a = $('alpha'); a.value = ''; a.dispatchEvent(new Event('input'));")
+            wait_for(table_is(expected["juno"], "longitudinal_N", "lateral_N", "normal_N"), "juno's 3-D table")
+            assert "alpha" not in js("return window.lastRequest") and "split" not in js("return window.lastRequest")
         finally:
             driver.quit()
     finally:

@@ -126,6 +126,16 @@ def test_view_3d_html_in_a_real_browser(tmp_path):
                                "rear_right_wheel_joint"}
         for joint in forces:
             assert set(scene_children(driver, "world", "forces", joint)) == {"longitudinal", "lateral", "normal"}
+        # the legend: an overlay fixed on the screen (it reads at any zoom), not a card in the scene
+        assert "legend" not in scene_children(driver)
+        legend = driver.execute_script("const b = document.getElementById('rover-pin-legend'); const r = "
+                                       "b.getBoundingClientRect(); return [b.innerText, getComputedStyle(b).position,"
+                                       " r.left, r.top, r.width > 150];")
+        assert legend[1:] == ["fixed", 8, 8, True] and "heading 90 deg" in legend[0] and "arrow " in legend[0]
+        # the camera frames the rover: inside the canvas, a quarter of its width at least
+        x_min, x_max, y_min, y_max = projected_box(driver, "world", "rover")
+        assert -1 < x_min < x_max < 1 and -1 < y_min < y_max < 1
+        assert (x_max - x_min) / 2 >= 0.25, (x_min, x_max)
         _check_canvas(driver, "view3d.png")
     finally:
         driver.quit()

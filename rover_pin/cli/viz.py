@@ -36,34 +36,32 @@ def print_warnings(warnings) -> None:
 
 
 def _show(build, html, commands=None) -> int:
-    """Build a Meshcat scene, then export it to ``html`` (and stop the server) or serve it until Ctrl-C; or write
-    its commands to ``commands`` (no server)."""
-    from ..viz.playback import close_visualizer, export_html, open_visualizer, serve_until_interrupted
+    """Show a scene builder (:func:`..commands.view.scene`): export it to ``html`` (its legend an overlay), write
+    its commands to ``commands`` (no server), or serve it until Ctrl-C (its legend a card in the scene)."""
+    from ..io import atomic_write_text
+    from ..viz.playback import close_visualizer, open_visualizer, serve_until_interrupted
 
     if commands:
         import json
 
-        from ..io import atomic_write_text
-        from ..viz.commands import scene_commands
+        from ..commands.view import record_scene
 
-        recorded = scene_commands(build)
-        atomic_write_text(commands, json.dumps({"commands": recorded}))
-        print(f"wrote {commands} ({len(recorded)} commands)")
+        recorded = record_scene(build)
+        atomic_write_text(commands, json.dumps(recorded))
+        print(f"wrote {commands} ({len(recorded['commands'])} commands)")
         return 0
+    if html:
+        from ..commands.view import scene_html
 
-    vis = open_visualizer(quiet=bool(html))
+        atomic_write_text(html, scene_html(build))
+        print(f"wrote {html}")
+        return 0
+    vis = open_visualizer()
     try:
-        note = build(vis)
-        if html:
-            export_html(vis, html)
-            print(f"wrote {html}" + (f" ({note})" if note else ""))
-            return 0
+        build(vis)
     except BaseException:
         close_visualizer(vis)
         raise
-    finally:
-        if html:
-            close_visualizer(vis)
     return serve_until_interrupted(vis)
 
 
@@ -101,9 +99,29 @@ def _cmd_playback(args) -> int:
         warn_missing_meshes(rover)
         surface = (Heightmap.from_file(terrain_spec["heightmap"]) if terrain_spec.get("heightmap")
                    else Plane(terrain_spec.get("slope_deg") or 0.0))
-        return _show(lambda vis: f"{build_playback_3d(vis, rover, surface, run, speed=args.speed)} frames",
-                     args.html)
+        return _show_animation(lambda vis: build_playback_3d(vis, rover, surface, run, speed=args.speed), args.html)
     rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover), package_dirs=dict(args.package_dir))
     warn_missing_meshes(rover)
     terrain = make_terrain(terrain_spec.get("slope_deg"), terrain_spec.get("profile"))
-    return _show(lambda vis: f"{build_playback(vis, rover, terrain, run, speed=args.speed)} frames", args.html)
+    return _show_animation(lambda vis: build_playback(vis, rover, terrain, run, speed=args.speed), args.html)
+
+
+def _show_animation(build, html) -> int:
+    """Build a run's animation (``build(vis)`` returns its frame count), then export it to ``html`` or serve it
+    until Ctrl-C."""
+    from ..viz.playback import close_visualizer, export_html, open_visualizer, serve_until_interrupted
+
+    vis = open_visualizer(quiet=bool(html))
+    try:
+        frames = build(vis)
+        if html:
+            export_html(vis, html)
+            print(f"wrote {html} ({frames} frames)")
+            return 0
+    except BaseException:
+        close_visualizer(vis)
+        raise
+    finally:
+        if html:
+            close_visualizer(vis)
+    return serve_until_interrupted(vis)

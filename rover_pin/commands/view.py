@@ -9,8 +9,9 @@ from .model import load_rover_for
 
 
 def scene(request, load=load_rover_for):
-    """(build, warnings): ``build(vis)`` draws the scene on a Meshcat visualizer and returns a note (or ""), and
-    the warnings say what the scene lacks (meshes not found)."""
+    """(build, warnings): ``build(vis, card=True)`` draws the scene on a Meshcat visualizer and returns the
+    legend's lines (drawn in the scene as a card when ``card``; a page shows them as an overlay), and the warnings
+    say what the scene lacks (meshes not found)."""
     check_3d_options(request)
     if request.three_d:
         return _scene_3d(request, load)
@@ -22,7 +23,7 @@ def scene(request, load=load_rover_for):
     terrain = make_terrain(request.slope, request.profile)
     result = analyze(rover, terrain, accel_m_s2=request.accel, torque_Nm=request.torque, alpha=request.alpha,
                      split=request.split, couplings=not request.ignore_mimic)
-    return (lambda vis: build_view(vis, rover, terrain, result) or ""), missing_meshes(rover)
+    return (lambda vis, card=True: build_view(vis, rover, terrain, result, card)), missing_meshes(rover)
 
 
 def _scene_3d(request, load):
@@ -41,7 +42,7 @@ def _scene_3d(request, load):
                             stiffness=request.stiffness, couplings=not request.ignore_mimic).solve(
         accel_m_s2=request.accel, torque_Nm=request.torque,
         weights=split_weights(rover, alpha=request.alpha, split=request.split))
-    return (lambda vis: build_view_3d(vis, rover, surface, result) or ""), missing_meshes(rover)
+    return (lambda vis, card=True: build_view_3d(vis, rover, surface, result, card)), missing_meshes(rover)
 
 
 def missing_meshes(rover) -> list[str]:
@@ -57,27 +58,36 @@ def missing_meshes(rover) -> list[str]:
 
 
 def scene_commands(request, load=load_rover_for) -> dict:
-    """The scene as Meshcat commands, ``{"commands": [...]}`` (what ``view --commands FILE`` writes)."""
+    """The scene as Meshcat commands and its legend, ``{"commands": [...], "legend": [lines]}`` (what ``view
+    --commands FILE`` writes); the legend is left to the page (an overlay), not drawn in the scene."""
+    build, _ = scene(request, load)
+    return record_scene(build)
+
+
+def record_scene(build) -> dict:
+    """``{"commands", "legend"}`` of a scene builder (:func:`scene`), recorded without a Meshcat server."""
     from ..viz.commands import scene_commands as record
 
-    build, _ = scene(request, load)
-    return {"commands": record(build)}
+    legend = []
+    commands = record(lambda vis: legend.extend(build(vis, card=False)))
+    return {"commands": commands, "legend": legend}
 
 
 def html_page(request, load=load_rover_for) -> str:
-    """The scene as a self-contained HTML page (what ``view --html FILE`` writes); a Meshcat server runs meanwhile."""
-    import tempfile
-    from pathlib import Path
-
-    from ..viz.playback import close_visualizer, export_html, open_visualizer
-
+    """The scene as a self-contained HTML page with its legend as a screen-space overlay (what ``view --html
+    FILE`` writes); a Meshcat server runs meanwhile."""
     build, _ = scene(request, load)
+    return scene_html(build)
+
+
+def scene_html(build) -> str:
+    """The self-contained page of a scene builder (:func:`scene`): Meshcat's static HTML and the legend overlay."""
+    from ..viz.playback import close_visualizer, open_visualizer
+    from ..viz.scene import legend_overlay
+
     vis = open_visualizer(quiet=True)
     try:
-        build(vis)
-        with tempfile.TemporaryDirectory() as folder:
-            page = Path(folder) / "view.html"
-            export_html(vis, page)
-            return page.read_text(encoding="utf-8")
+        lines = build(vis, card=False)
+        return legend_overlay(vis.static_html(), lines)
     finally:
         close_visualizer(vis)

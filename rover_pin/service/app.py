@@ -11,6 +11,7 @@ command line in a worker process (:mod:`.jobs`).
 
 import hashlib
 import logging
+import threading
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from functools import lru_cache
@@ -318,7 +319,35 @@ def _add_command_routes(app: FastAPI, inputs: Inputs) -> None:
             "requestBody": {"required": True, "content": {"application/json": {"schema": schema}}}})(handler)
 
     for command in SYNCHRONOUS:
-        mirror(command)
+        if command != "stability":
+            mirror(command)
+
+    stability_schema = command_spec("stability").body_schema()
+    stability_schema = {**stability_schema, "properties": {**stability_schema.get("properties", {}), "figure": {
+        "type": "string", "enum": list(FIGURE_TYPES), "description": "draw the envelope's figure in this format: "
+        "the answer's figure_url downloads it (GET /figures/NAME); without it, no figure"}}}
+
+    @app.post("/stability", summary="the 'stability --json' contract, synchronously; with figure, its figure to "
+              "download", openapi_extra={"requestBody": {"required": True, "content": {"application/json": {
+                  "schema": stability_schema}}}})
+    async def post_stability(request: Request):
+        body = await json_body(request)
+        kind = body.pop("figure", None)
+        if kind is not None and kind not in FIGURE_TYPES:
+            raise ApiError(422, "SchemaError", f"figure: one of {', '.join(FIGURE_TYPES)}")
+        typed = inputs.request("stability", body)
+        payload = await run_in_threadpool(SYNCHRONOUS["stability"], typed, inputs.rovers.load)
+        if kind is not None:
+            name = await run_in_threadpool(_stability_figure, inputs.store, payload, kind)
+            payload = {**payload, "figure": name, "figure_url": f"/figures/{name}"}
+        return Response(dumps(payload) + "\n", media_type="application/json")
+
+    @app.get("/figures/{name}")
+    def figure(name: str):
+        path = inputs.store.folder / "figures" / name
+        if "/" in name or name.startswith(".") or not path.is_file():
+            raise ApiError(404, "NotFound", f"no figure {name!r}; POST /stability with figure draws one")
+        return FileResponse(path, media_type=FIGURE_TYPES[path.suffix.lstrip(".")])
 
     view_schema = {"requestBody": {"required": True, "content": {"application/json": {
         "schema": command_spec("view").body_schema()}}}}
@@ -341,6 +370,26 @@ def _add_command_routes(app: FastAPI, inputs: Inputs) -> None:
         typed = inputs.request("view", await json_body(request))
         payload = await run_in_threadpool(scene_commands, typed, inputs.rovers.load)
         return Response(json.dumps(payload), media_type="application/json")
+
+
+_FIGURE_LOCK = threading.Lock()
+FIGURE_TYPES = {"png": "image/png", "svg": "image/svg+xml", "pdf": "application/pdf"}
+"""The figure formats the service draws -> their media types."""
+
+
+def _stability_figure(store: Store, payload: dict, kind: str) -> str:
+    """Draw a stability envelope's figure into the store's figures folder, once per answer; returns its file name
+    (named by the SHA-256 of the answer, so that the same request downloads the same file)."""
+    from ..io import dumps
+    from ..stability import envelope_figure
+
+    name = f"stability-{hashlib.sha256(dumps(payload).encode()).hexdigest()[:16]}.{kind}"
+    path = store.folder / "figures" / name
+    with _FIGURE_LOCK:  # pyplot's state is shared by the threads that serve requests
+        if not path.is_file():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            envelope_figure(payload, [path])
+    return name
 
 
 def job_argv(inputs: Inputs, command: str, body: dict) -> list[str]:
@@ -399,7 +448,7 @@ def _add_job_routes(app: FastAPI, inputs: Inputs, dispatcher: Dispatcher) -> Non
                 "worker_pid": job["pid"] if job["status"] == "running" else None,
                 "worker_pgid": job.get("pgid") if job["status"] == "running" else None,
                 "warnings": warnings, "result": job["result"] if job["status"] == "done" else None,
-                "error": job["error"], "files": files}
+                "error": job["error"], "files": files, "file_urls": [f"/jobs/{job_id}/files/{f}" for f in files]}
 
     @app.delete("/jobs/{job_id}")
     def cancel_job(job_id: str):
@@ -439,10 +488,26 @@ def _shipped() -> dict:
         path = shipped_urdf(name)
         rover = load_rover(path)
         out[name] = {"id": name, "name": name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-                     "wheels": [w.joint for w in rover.wheels], "shipped": True}
+                     "wheels": [w.joint for w in rover.wheels], "axles": _axle_joints(rover), "shipped": True}
     return out
 
 
+def _axle_joints(rover) -> list[list[str]]:
+    """The rover's axles, front to rear, as their wheels' joint names (what a split per axle is given for)."""
+    from ..model import axles
+
+    return [[rover.wheels[k].joint for k in group] for group in axles(rover)]
+
+
+@lru_cache(maxsize=256)
+def _uploaded_axles(path: str, sha256: str) -> list[list[str]]:
+    """The axles of an uploaded rover (its URDF never changes under its SHA-256: read once)."""
+    from ..model import load_rover
+
+    return _axle_joints(load_rover(path))
+
+
 def _public(records: list[dict]) -> list[dict]:
-    """Rover records without their server paths."""
-    return [{"id": r["id"], "name": r["name"], "sha256": r["sha256"], "wheels": r["wheels"]} for r in records]
+    """Rover records without their server paths, with their axles (front to rear)."""
+    return [{"id": r["id"], "name": r["name"], "sha256": r["sha256"], "wheels": r["wheels"],
+             "axles": _uploaded_axles(r["path"], r["sha256"])} for r in records]

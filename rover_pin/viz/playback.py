@@ -70,8 +70,10 @@ def _contact_geometry(rover, terrain, q):
     return under.contact_points_in_world_m(radii), under.tangents_in_world, under.normals_in_world
 
 
-def build_view(vis, rover, terrain, result) -> None:
-    """The rover at rest on the terrain with its contact points and observative reaction arrows."""
+def build_view(vis, rover, terrain, result, card: bool = True) -> list[str]:
+    """The rover at rest on the terrain with its contact points and observative reaction arrows, seen from the side
+    at :func:`_camera_distance`. Returns the legend's lines, drawn as a card in the scene when ``card`` (a page
+    shows them as an overlay instead: :func:`.scene.legend_overlay`)."""
     import meshcat.geometry as g
 
     x = float(result.q[0])
@@ -92,11 +94,15 @@ def build_view(vis, rover, terrain, result) -> None:
             sign = 1.0 if value >= 0 else -1.0
             transform, scale_vec = arrow_transform(points[k], sign * direction, abs(value) * scale)
             _place(node, transform, scale_vec)
-    add_legend(vis, [f"{result.rover}: observative reactions", f"accel {result.accel_m_s2:.3g} m/s^2, "
-                     f"slope {result.slope_deg:.3g} deg", f"arrow {ARROW_M} m = {largest:.0f} N",
-                     "blue: tangential, green: normal"], position=(x - 0.6 * _camera_distance(rover), 0.0, 0.95),
-               width_m=0.8)
-    side_camera(vis.root, (0.0, 0.3), _camera_distance(rover))
+    lines = [f"{result.rover}: observative reactions (planar)", f"accel {result.accel_m_s2:.3g} m/s², "
+             f"slope {result.slope_deg:.3g} deg", f"arrow {ARROW_M} m = {largest:.0f} N",
+             "blue: tangential, green: normal"]
+    if card:
+        add_legend(vis, lines, position=(x - 0.6 * _camera_distance(rover), 0.0, 0.95), width_m=0.8)
+        side_camera(vis.root, (0.0, 0.3), _camera_distance(rover))
+    else:  # a page's overlay legend leaves the whole view to the rover: closer
+        side_camera(vis.root, (0.0, 0.3), _camera_distance(rover, VIEW_FRAMING))
+    return lines
 
 
 def _translation(point_xz) -> np.ndarray:
@@ -209,12 +215,20 @@ def _place(node, transform, scale_vec) -> None:
         node.set_transform(transform @ np.diag([*scale_vec, 1.0]))
 
 
-def _camera_distance(rover) -> float:
-    """A side view that frames the rover: 1.6 times its length, at least 1 m [m] (the rover then spans about a
-    quarter of the view's width)."""
+PLAYBACK_FRAMING = (1.6, 1.0)
+"""The side view's camera distance with a legend card in the scene (playback, the live view): (times the rover's
+length, at least [m]); the rover spans about a quarter of the view's width."""
+VIEW_FRAMING = (1.2, 0.7)
+"""The side view's camera distance on a page with an overlay legend: the rover spans a third to a half of the
+view's width (its wheelbase frames it; a body far larger than its wheelbase takes more)."""
+
+
+def _camera_distance(rover, framing=PLAYBACK_FRAMING) -> float:
+    """A side view's camera distance that frames the rover [m]: ``framing[0]`` times its length (wheelbase plus a
+    wheel diameter), at least ``framing[1]``."""
     xs = [w.x_in_chassis_m for w in rover.wheels]
     radius = max(w.radius_m for w in rover.wheels)
-    return max(1.0, 1.6 * (max(xs) - min(xs) + 2 * radius))
+    return max(framing[1], framing[0] * (max(xs) - min(xs) + 2 * radius))
 
 
 class _World:

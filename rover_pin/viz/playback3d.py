@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 from .playback import animate
 from .scene import add_arrow, add_legend, add_rover, link_transforms
-from .scene3d import COLORS, add_surface, arrow_transform_3d
+from .scene3d import CAMERA_DIRECTION, COLORS, add_surface, arrow_transform_3d, camera_distance_3d_m, frame_camera_3d
 
 ARROW_M = 0.6
 """Length of the largest force's arrow [m]."""
@@ -34,12 +34,9 @@ def _contact_frames(rover, surface, q, data):
     return rim.points_in_world_m, rim.frames_in_world
 
 
-CAMERA_DIRECTION = np.array([0.6, -0.9, 0.5])
-"""From the rover toward the 3-D playback's camera (world frame; Meshcat's rotated frame holds it as x, z, -y)."""
-
-
 def _legend_placement_3d(distance_m: float) -> dict:
-    """The legend up and to the left of the rover in the camera's view, facing it, a third of the view wide."""
+    """The legend up and to the left of the rover in the camera's view, facing it, a third of the view wide
+    (``distance_m``: the camera's distance over the norm of :data:`.scene3d.CAMERA_DIRECTION`)."""
     from .scene import facing_rotation
 
     rotation = facing_rotation(CAMERA_DIRECTION)
@@ -64,10 +61,7 @@ def build_playback_3d(vis, rover, surface, run, speed: float = 1.0, fps: float =
 
     world = vis["world"]
     world.set_transform(follow(0))
-    xs = [w.x_in_chassis_m for w in rover.wheels]
-    ys = [w.y_in_chassis_m for w in rover.wheels]
-    size = max(max(xs) - min(xs), max(ys) - min(ys)) + 2 * max(w.radius_m for w in rover.wheels)
-    distance = max(1.5, 1.4 * size)
+    distance = camera_distance_3d_m(rover)
     links = add_rover(world, rover)
     span = float(np.max(path.max(axis=0)[:2] - path.min(axis=0)[:2]))
     add_surface(world["terrain"], surface, middle[:2], half_size_m=max(2.5, 0.5 * span + 1.5))
@@ -81,7 +75,7 @@ def build_playback_3d(vis, rover, surface, run, speed: float = 1.0, fps: float =
             add_arrow(world["forces"][wheel.joint][name], COLORS[name])
     add_legend(vis, [f"{run.rover} on {run.soil.get('name', '')} (3-D run)", f"arrow {ARROW_M} m = {largest:.0f} N",
                      "blue Ft - Rc, orange Fy, green Fn", "purple: path of the COM"],
-               **_legend_placement_3d(distance))
+               **_legend_placement_3d(distance / float(np.linalg.norm(CAMERA_DIRECTION))))
     data = rover.new_data()
 
     def apply(target, k):
@@ -99,7 +93,5 @@ def build_playback_3d(vis, rover, surface, run, speed: float = 1.0, fps: float =
                     arrow_transform_3d(points[w], direction, abs(value) * scale))
 
     apply(world, 0)
-    vis["/Cameras/default"].set_transform(np.eye(4))
-    camera = CAMERA_DIRECTION * distance  # world (x, y, z) -> Meshcat's rotated frame (x, z, -y)
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [camera[0], camera[2], -camera[1]])
+    frame_camera_3d(vis, rover)
     return animate(vis, run, follow, apply, fps, speed)

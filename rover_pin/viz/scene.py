@@ -4,6 +4,10 @@ Meshcat is z-up like REP 103, so world coordinates go in unchanged. Scene paths 
 ``rover/<link>`` (one node per link, with its visual shapes as children), ``terrain``, ``contacts/<joint>``,
 ``forces/<joint>/tangential`` and ``.../normal`` (arrows of unit length along +z, scaled by the force),
 ``slip/<joint>/<band>`` (slip shown by colour), and ``legend``.
+
+The legend is a card in the scene for the live viewer (``view`` with its Meshcat server), and a screen-space
+overlay for a page (``view --html``, ``POST /view``, the design page): :func:`legend_overlay` adds it to the exported
+HTML as a box fixed at the page's top left, which reads at any zoom and never turns with the camera.
 """
 
 from __future__ import annotations
@@ -195,6 +199,31 @@ def add_legend(vis, lines, position=(0.0, 0.0, 1.0), width_m=1.2, facing=(0.0, -
     transform[:3, :3] = facing_rotation(facing)
     transform[:3, 3] = position
     vis["legend"].set_transform(transform)
+
+
+LEGEND_ID = "rover-pin-legend"
+"""The id of the legend overlay's element in an exported page (the design page writes into it)."""
+
+
+def legend_overlay(page_html: str, lines) -> str:
+    """The exported Meshcat page with ``lines`` as a screen-space legend: an HTML box fixed at the top left, in
+    the page's own font, over the canvas (clicks pass through it to the orbit controls)."""
+    import html
+
+    box = (f'<div id="{LEGEND_ID}" style="position: fixed; left: 8px; top: 8px; z-index: 10; padding: 6px 10px; '
+           'background: rgba(255, 255, 255, 0.9); border: 1px solid #999; font: 13px/1.4 sans-serif; '
+           'color: #222; pointer-events: none; white-space: pre">' + "\n".join(html.escape(line) for line in lines)
+           + "</div>")
+    at = page_html.rfind("</body>")
+    return page_html[:at] + box + page_html[at:] if at >= 0 else page_html + box
+
+
+def rover_extent_m(rover: Rover) -> float:
+    """The rover's size for framing a view [m]: the larger of its wheelbase and its track (wheel centres, chassis
+    frame), plus one wheel diameter."""
+    xs = [w.x_in_chassis_m for w in rover.wheels]
+    ys = [w.y_in_chassis_m for w in rover.wheels]
+    return max(max(xs) - min(xs), max(ys) - min(ys)) + 2 * max(w.radius_m for w in rover.wheels)
 
 
 def facing_rotation(facing) -> np.ndarray:

@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scene import add_arrow, add_legend, add_rover, link_transforms, set_rover
+from .scene import add_arrow, add_legend, add_rover, link_transforms, rover_extent_m, set_rover
 
-ARROW_M = 0.9
-"""Length of the largest reaction's arrow [m]."""
 COLORS = {"longitudinal": 0x1565C0, "lateral": 0xEF6C00, "normal": 0x2E7D32}
 
 
@@ -47,13 +45,16 @@ def add_surface(node, surface, center_xy, half_size_m: float = 2.5, samples: int
                     g.MeshLambertMaterial(color=0xC8A46E, reflectivity=0.1))
 
 
-def build_view_3d(vis, rover, surface, result) -> None:
-    """The rover in its settled pose on the surface, with its contact points and reaction arrows."""
+def build_view_3d(vis, rover, surface, result, card: bool = True) -> list[str]:
+    """The rover in its settled pose on the surface, with its contact points and reaction arrows, framed by the
+    camera of :func:`frame_camera_3d`. Returns the legend's lines, drawn as a card in the scene when ``card`` (a
+    page shows them as an overlay instead: :func:`.scene.legend_overlay`)."""
     import meshcat.geometry as g
 
     center = result.q[:3]
+    ground = np.mean([w.contact_point_in_world_m for w in result.wheels], axis=0)
     offset = np.eye(4)
-    offset[:3, 3] = -center
+    offset[:3, 3] = -0.5 * (center + ground)  # midway between the chassis and its contacts: wheels and body in view
     world = vis["world"]
     world.set_transform(offset)  # Meshcat's orbit controls look at the origin: put the rover there
     links = add_rover(world, rover)
@@ -61,7 +62,8 @@ def build_view_3d(vis, rover, surface, result) -> None:
     add_surface(world["terrain"], surface, center[:2])
     frames = result.contacts.frames_in_world
     largest = max(max(abs(w.longitudinal_N), abs(w.lateral_N), abs(w.normal_N)) for w in result.wheels) or 1.0
-    scale = ARROW_M / largest
+    arrow_m = round(VIEW_ARROW_SIZES * rover_extent_m(rover), 2)
+    scale = arrow_m / largest
     lifted = []
     for k, wheel in enumerate(result.wheels):
         point = np.asarray(wheel.contact_point_in_world_m)
@@ -83,10 +85,42 @@ def build_view_3d(vis, rover, surface, result) -> None:
             add_arrow(node, COLORS[name])
             direction = frames[k][:, column] * (1.0 if value >= 0 else -1.0)
             node.set_transform(arrow_transform_3d(point, direction, abs(value) * scale))
-    add_legend(vis, [f"{result.rover}: 3-D observative reactions", f"{result.terrain}, heading "
-                     f"{result.heading_deg:.3g} deg", f"arrow {ARROW_M} m = {largest:.0f} N",
-                     "blue long., orange lateral, green normal",
-                     *(lifted or ["every wheel touches (red points)"])], position=(0.0, -1.2, 1.2), width_m=0.9)
-    camera = np.eye(4)
-    vis["/Cameras/default"].set_transform(camera)
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [2.2, 1.6, 3.2])
+    lines = [f"{result.rover}: 3-D observative reactions", f"{result.terrain}, heading {result.heading_deg:.3g} deg",
+             f"arrow {arrow_m:g} m = {largest:.0f} N", "blue long., orange lateral, green normal",
+             *(lifted or ["every wheel touches (red points)"])]
+    if card:
+        add_legend(vis, lines, position=(0.0, -1.2, 1.2), width_m=0.9)
+    frame_camera_3d(vis, rover, VIEW_FRAMING)
+    return lines
+
+
+CAMERA_DIRECTION = np.array([0.6, -0.9, 0.5])
+"""From the rover toward the 3-D views' camera, a unit vector once normalised (world frame, REP 103: ahead-right
+and above of a rover heading +x). Meshcat's rotated camera frame holds a world (x, y, z) as (x, z, -y)."""
+
+
+VIEW_FRAMING = (1.2, 1.0)
+"""The 3-D view's camera distance: (times the rover's size, at least [m]); the rover spans about a third of the
+view's width, its arrows (:data:`VIEW_ARROW_SIZES` of its size) in view."""
+PLAYBACK_FRAMING = (1.67, 1.8)
+"""The 3-D playback's camera distance, farther than the view's: the legend card and the path share the view."""
+VIEW_ARROW_SIZES = 0.6
+"""The 3-D view's largest reaction arrow, in rover sizes (:func:`.scene.rover_extent_m`)."""
+
+
+def camera_distance_3d_m(rover, framing=PLAYBACK_FRAMING) -> float:
+    """How far a 3-D scene's camera sits from the rover [m]: ``framing[0]`` times its size
+    (:func:`.scene.rover_extent_m`), at least ``framing[1]``."""
+    from .scene import rover_extent_m
+
+    return max(framing[1], framing[0] * rover_extent_m(rover))
+
+
+def frame_camera_3d(vis, rover, framing=PLAYBACK_FRAMING) -> float:
+    """Put the camera at :func:`camera_distance_3d_m` along :data:`CAMERA_DIRECTION` from Meshcat's origin (where
+    the rover is placed; the orbit controls look there). Returns the distance [m]."""
+    distance = camera_distance_3d_m(rover, framing)
+    camera = CAMERA_DIRECTION / np.linalg.norm(CAMERA_DIRECTION) * distance
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [camera[0], camera[2], -camera[1]])
+    return distance
