@@ -25,7 +25,7 @@ def main(out: Path) -> None:
         try:
             driver = chrome_driver()
             try:
-                driver.set_window_size(1250, 1500)
+                driver.set_window_size(1250, 1800)
                 for _ in range(100):
                     try:
                         driver.get(url)
