@@ -145,6 +145,20 @@ def test_the_cli_fits_the_grousered_data_with_the_lug_model_and_lists_its_candid
     table = cli("fit", str(DATA / "wang2016_kls1_smooth.csv"), "--starts", "1", "--slip-sinkage", "none")
     assert "candidate models" in table.stdout and "CV score" in table.stdout
     assert table.stdout.startswith("fit verdict: poor (")
+    # the count it states: every measured value (DP, sinkage, torque per point) less the free parameters
+    import re
+
+    smooth = read_measurements(DATA / "wang2016_kls1_smooth.csv")
+    counted = re.search(r"\((\d+) points: (\d+) measured values for (\d+) free parameters, (\d+) residual",
+                        table.stdout)
+    points, values, free, residual = map(int, counted.groups())
+    measured = sum(int(np.isfinite(values).sum()) for values in smooth.measured.values())
+    assert (points, values, residual) == (len(smooth), measured, measured - free)
+    assert "grousers from the data" not in table.stdout  # smooth wheels: no lug line
+    from rover_pin.cli.fit import _lug_line
+
+    assert _lug_line(read_measurements(DATA / "wang2016_kls1_grousered.csv")) == [
+        "grousers from the data (the model's lugs): 10 mm high, 16 lugs"]
 
 
 def test_the_verdict_weighs_the_errors_against_the_measured_spread():

@@ -152,6 +152,15 @@ def _candidates_report(payload: dict) -> list[str]:
             f"{selection['how']}", "", _table(headers, rows), ""]
 
 
+def _lug_line(data) -> list[str]:
+    """One line naming the grousers the data give (the fit's wheels carry them), or none for smooth wheels."""
+    wheels = sorted({(h, int(n)) for h, n in zip(data.lug_height_m.tolist(), data.lug_count.tolist()) if h > 0})
+    if not wheels:
+        return []
+    return ["grousers from the data (the model's lugs): " + ", ".join(f"{1e3 * h:g} mm high, {n} lugs"
+                                                                      for h, n in wheels)]
+
+
 def _fit_report(payload: dict, data) -> str:
     rows = []
     for p in payload["parameters"]:
@@ -159,9 +168,12 @@ def _fit_report(payload: dict, data) -> str:
         rows.append([p["name"], p["field"], _g(p["value"]), interval])
     lines = [f"fit verdict: {payload['verdict']}" + (f" ({'; '.join(payload['reasons'])})" if payload["reasons"]
                                                       else " (every quantity within 0.3 of its measured spread)"), ""]
-    lines += _candidates_report(payload) + [f"fit of the {payload['model']} model to {data.path} ({len(payload['points'])} points, "
-             f"{payload['dof']} degrees of freedom, best of {payload['starts']} starts)", "",
-             _table(["parameter", "soil field", "value", "95 % interval"], rows), ""]
+    free = len(payload["parameters"])
+    lines += _candidates_report(payload) + [
+        f"fit of the {payload['model']} model to {data.path} ({len(payload['points'])} points: "
+        f"{payload['dof'] + free} measured values for {free} free parameters, {payload['dof']} residual degrees of "
+        f"freedom; best of {payload['starts']} starts)", *_lug_line(data), "",
+        _table(["parameter", "soil field", "value", "95 % interval"], rows), ""]
     lines.append("RMS error: " + ", ".join(f"{QUANTITY_LABELS[q][0]} {_fmt(v * QUANTITY_LABELS[q][2], 3)} "
                                            f"{QUANTITY_LABELS[q][1]}" for q, v in payload["rms"].items()
                                            if v is not None))
