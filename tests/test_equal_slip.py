@@ -66,7 +66,10 @@ def test_the_sum_is_symmetric_and_its_shape_depends_on_the_slip(study):
     assert sums[(0.0, 0.05)] < sums[(0.04, 0.05)] < sums[(0.08, 0.05)]
     assert sums[(0.0, 0.4)] > sums[(0.04, 0.4)] > sums[(0.08, 0.4)]
     assert result["peak_per_slip"]["0.4"]["com_x_m"] == 0.0
+    assert result["peak_per_slip"]["0.4"]["tied_com_x_m"] == [0.0]
     assert result["peak_per_slip"]["0.05"]["at_range_edge"]
+    # at low slip the two ends tie by that symmetry: the study names both, not whichever rounding favours
+    assert result["peak_per_slip"]["0.05"]["tied_com_x_m"] == [-0.08, 0.08]
 
 
 def test_study_com_equal_slip_cli(cli, tmp_path):
@@ -83,5 +86,6 @@ def test_study_com_equal_slip_cli(cli, tmp_path):
         assert (out / f"com.{suffix}").stat().st_size > 0
     table = cli("study", "com", "rover2d", "--condition", "equal-slip", "--values", "-0.05:0.05:3", "--out", out)
     assert "sum DP at i = 0.05 [N]" in table.stdout and "equal normal loads at" in table.stdout
+    assert "i = 0.05: the sum peaks equally at -0.0500 and +0.0500 m" in table.stdout
     bad = cli("study", "com", "rover2d", "--condition", "equal-slip", "--slips", "0,0.2", "--out", out)
     assert bad.status == 2 and "--slips" in bad.stderr

@@ -141,6 +141,12 @@ def _equal_slip_report(study: dict, out) -> str:
         lines.append(f"equal normal loads at a chassis COM shift of {equal:+.4f} m")
     for slip, peak in study["peak_per_slip"].items():
         edge = " (at the edge of the range: the peak may lie beyond it)" if peak["at_range_edge"] else ""
+        tied = peak.get("tied_com_x_m", [peak["com_x_m"]])
+        if len(tied) > 1:  # e.g. a symmetric rover's mirrored load distributions
+            where = " and ".join(f"{x:+.4f}" for x in tied)
+            lines.append(f"  i = {slip}: the sum peaks equally at {where} m, {peak['drawbar_pull_sum_N']:.2f} N "
+                         f"(no single best shift){edge}")
+            continue
         lines.append(f"  i = {slip}: the sum peaks at {peak['com_x_m']:+.4f} m, {peak['drawbar_pull_sum_N']:.2f} N, "
                      f"front load share {peak['front_load_share']:.3f}{edge}")
     for p in study["points"]:

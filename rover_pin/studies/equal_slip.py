@@ -66,6 +66,10 @@ def equal_slip_point(urdf: str, soil, shift_m: float, slips, model: str = "bekke
     return points
 
 
+PEAK_TIE_REL = 1e-9
+"""Sums of DP within this fraction of the peak's (of 1 N at least) tie with it: the study names every tied shift."""
+
+
 def equal_slip_study(urdf: str, soil, shifts, slips, rover_name: str, model: str = "bekker", progress=None) -> dict:
     """The study's JSON contract: points over shifts x slips, and the peak of the DP sum per slip."""
     rover = rover_from_urdf_bytes(urdf.encode("utf-8"), source="study URDF")
@@ -82,8 +86,12 @@ def equal_slip_study(urdf: str, soil, shifts, slips, rover_name: str, model: str
         if good:
             best = max(good, key=lambda p: p["drawbar_pull_sum_N"])
             at_edge = best["com_x_m"] in (min(shifts), max(shifts))
+            # shifts whose sum equals the peak's to rounding (a symmetric rover's mirrored loads): no single peak
+            tied = sorted(p["com_x_m"] for p in good if abs(p["drawbar_pull_sum_N"] - best["drawbar_pull_sum_N"])
+                          <= PEAK_TIE_REL * max(1.0, abs(best["drawbar_pull_sum_N"])))
             peaks[f"{slip:g}"] = {"com_x_m": best["com_x_m"], "drawbar_pull_sum_N": best["drawbar_pull_sum_N"],
-                                  "front_load_share": best["front_load_share"], "at_range_edge": at_edge}
+                                  "front_load_share": best["front_load_share"], "at_range_edge": at_edge,
+                                  "tied_com_x_m": tied}
     return {"study": "com", "condition": "equal-slip", "rover": rover_name, "soil": soil.name, "model": model,
             "slips": [float(s) for s in slips], "points": points, "peak_per_slip": peaks}
 
