@@ -583,7 +583,7 @@ def test_design_page_on_a_three_axle_rover_and_a_3d_heading_in_a_real_browser(tm
         "juno": _cli_json("analyze", "juno", "--accel", "0.3", "--3d", "--heading", "90")}
     proc, url = _serve(tmp_path / "data", 0)
     try:
-        from rover_pin.viz.browser import chrome_driver, projected_box
+        from rover_pin.viz.browser import chrome_driver, legend_overlap_px, projected_box
 
         driver = chrome_driver()
         js = driver.execute_script
@@ -649,6 +649,7 @@ def test_design_page_on_a_three_axle_rover_and_a_3d_heading_in_a_real_browser(tm
                 x_min, x_max, y_min, y_max = projected_box(driver, "world", "rover")
                 assert -1 < x_min < x_max < 1 and -1 < y_min < y_max < 1
                 assert (x_max - x_min) / 2 >= 0.25, (x_min, x_max)  # a quarter of the view's width at least
+                assert legend_overlap_px(driver, "world", "rover") == 0.0  # the legend leaves the rover clear
             finally:
                 driver.switch_to.default_content()
             # an error replaces the results rather than sitting beside stale ones

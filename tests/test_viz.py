@@ -16,8 +16,8 @@ import time
 import numpy as np
 import pytest
 
-from rover_pin.viz.browser import (animation_info, chromium_paths, open_page, projected_box, scene_children,
-                                  screenshot_stats, seek)
+from rover_pin.viz.browser import (animation_info, chromium_paths, legend_overlap_px, open_page, projected_box,
+                                  scene_children, screenshot_stats, seek)
 from tests.conftest import ROOT, URDF_DIR
 
 ARTIFACTS = ROOT / "test-artifacts"
@@ -136,6 +136,7 @@ def test_view_3d_html_in_a_real_browser(tmp_path):
         x_min, x_max, y_min, y_max = projected_box(driver, "world", "rover")
         assert -1 < x_min < x_max < 1 and -1 < y_min < y_max < 1
         assert (x_max - x_min) / 2 >= 0.25, (x_min, x_max)
+        assert legend_overlap_px(driver, "world", "rover") == 0.0  # the legend leaves the rover clear
         _check_canvas(driver, "view3d.png")
     finally:
         driver.quit()
@@ -177,12 +178,15 @@ def test_playback_bad_input(cli, run_file, tmp_path):
 
 
 def _assert_framed(driver, times) -> None:
-    """At each time [s] the rover's projected bounding box is inside the canvas and spans 10 % of its width."""
+    """At each time [s] the rover's projected bounding box is inside the canvas and spans 10 % of its width, and
+    the page's legend is an overlay on the screen that leaves the rover clear."""
+    assert "legend" not in scene_children(driver)  # not a card in the scene, drawn in perspective
     for t in times:
         seek(driver, t)
         x_min, x_max, y_min, y_max = projected_box(driver, "world", "rover")
         assert -1 < x_min < x_max < 1 and -1 < y_min < y_max < 1, (t, x_min, x_max, y_min, y_max)
         assert (x_max - x_min) / 2 >= 0.10, (t, x_max - x_min)
+        assert legend_overlap_px(driver, "world", "rover") == 0.0, t
 
 
 def test_playback_3d_keeps_the_rover_framed(tmp_path):

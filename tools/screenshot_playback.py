@@ -1,5 +1,6 @@
 """Make the README's playback screenshot: simulate rover2d (the paper's manoeuvre), export the playback HTML,
-render it in headless Chromium at t = 7 s, and save docs/playback.png. Needs chromium, chromedriver, selenium.
+render it in headless Chromium at t = 7 s, and save docs/playback.png (refused if the legend overlay covers the
+rover). Needs chromium, chromedriver, selenium.
 
 Usage: python tools/screenshot_playback.py [OUT.png]
 """
@@ -10,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 from rover_pin.io import atomic_write_bytes
-from rover_pin.viz.browser import open_page, screenshot_stats, seek
+from rover_pin.viz.browser import legend_overlap_px, open_page, screenshot_stats, seek
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -25,6 +26,9 @@ def main(out: Path) -> None:
         driver = open_page(page.resolve().as_uri())
         try:
             seek(driver, 7.0)
+            overlap = legend_overlap_px(driver, "world", "rover")
+            if overlap:
+                raise SystemExit(f"the legend covers {overlap:.0f} px^2 of the rover: not saved")
             png = driver.get_screenshot_as_png()
         finally:
             driver.quit()

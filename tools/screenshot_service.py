@@ -1,5 +1,6 @@
 """Make the README's screenshot of the design page: start 'rover-pin serve' on a temporary store, load the page in
-headless Chromium (Juno at 0.3 m/s^2 on a 10 deg slope, with its Meshcat scene), and save docs/service.png. Needs chromium, chromedriver,
+headless Chromium (Juno at 0.3 m/s^2 on a 10 deg slope, with its Meshcat scene), and save docs/service.png (refused
+if the scene's legend overlay covers the rover). Needs chromium, chromedriver,
 selenium and the serve extra.
 
 Usage: python tools/screenshot_service.py [OUT.png]
@@ -12,7 +13,7 @@ import time
 from pathlib import Path
 
 from rover_pin.io import atomic_write_bytes
-from rover_pin.viz.browser import chrome_driver, screenshot_stats
+from rover_pin.viz.browser import chrome_driver, legend_overlap_px, screenshot_stats
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -41,6 +42,11 @@ def main(out: Path) -> None:
                         break
                     time.sleep(0.2)
                 time.sleep(1.0)
+                driver.switch_to.frame(driver.find_element("id", "view"))
+                overlap = legend_overlap_px(driver, "world", "rover")
+                driver.switch_to.default_content()
+                if overlap:
+                    raise SystemExit(f"the scene's legend covers {overlap:.0f} px^2 of the rover: not saved")
                 png = driver.get_screenshot_as_png()
             finally:
                 driver.quit()

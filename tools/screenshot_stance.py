@@ -1,7 +1,7 @@
 """Make the README's three-wheel stance figure: Juno on a small heightmap with a 12 cm mound under its front-right
 wheel, shown by 'rover-pin view --3d' (the rover rests on three wheels; the fourth is lifted, drawn grey with its
-gap, and named with the gap in the legend), rendered in headless Chromium and saved as docs/stance.png. Needs
-chromium, chromedriver and selenium.
+gap, and named with the gap in the legend), rendered in headless Chromium and saved as docs/stance.png, refused
+if the legend overlay covers the rover. Needs chromium, chromedriver and selenium.
 
 Usage: python tools/screenshot_stance.py [OUT.png]
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from rover_pin.io import atomic_write_bytes
-from rover_pin.viz.browser import open_page, screenshot_stats
+from rover_pin.viz.browser import legend_overlap_px, open_page, screenshot_stats
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -42,10 +42,10 @@ def main(out: Path) -> None:
         driver = open_page(page.resolve().as_uri(), settle_s=4.0)
         try:
             driver.set_window_size(1200, 900)
-            # closer than view's default camera, from the lifted wheel's side (Meshcat's camera frame is y up)
-            driver.execute_script("viewer.handle_command({type: 'set_property', path: "
-                                  "'/Cameras/default/rotated/<object>', property: 'position', value: [0.6, 0.7, 3.0]})")
-            time.sleep(1.0)
+            time.sleep(1.0)  # view's own camera: it frames the rover from its right (the lifted wheel's) side
+            overlap = legend_overlap_px(driver, "world", "rover")
+            if overlap:
+                raise SystemExit(f"the legend covers {overlap:.0f} px^2 of the rover: not saved")
             png = driver.get_screenshot_as_png()
         finally:
             driver.quit()

@@ -99,23 +99,27 @@ def _cmd_playback(args) -> int:
         warn_missing_meshes(rover)
         surface = (Heightmap.from_file(terrain_spec["heightmap"]) if terrain_spec.get("heightmap")
                    else Plane(terrain_spec.get("slope_deg") or 0.0))
-        return _show_animation(lambda vis: build_playback_3d(vis, rover, surface, run, speed=args.speed), args.html)
+        return _show_animation(lambda vis, card: build_playback_3d(vis, rover, surface, run, speed=args.speed,
+                                                                   card=card), args.html)
     rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover), package_dirs=dict(args.package_dir))
     warn_missing_meshes(rover)
     terrain = make_terrain(terrain_spec.get("slope_deg"), terrain_spec.get("profile"))
-    return _show_animation(lambda vis: build_playback(vis, rover, terrain, run, speed=args.speed), args.html)
+    return _show_animation(lambda vis, card: build_playback(vis, rover, terrain, run, speed=args.speed, card=card),
+                           args.html)
 
 
 def _show_animation(build, html) -> int:
-    """Build a run's animation (``build(vis)`` returns its frame count), then export it to ``html`` or serve it
-    until Ctrl-C."""
-    from ..viz.playback import close_visualizer, export_html, open_visualizer, serve_until_interrupted
+    """Build a run's animation (``build(vis, card)`` returns its frame count and legend), then export it to ``html``
+    (the legend an overlay) or serve it until Ctrl-C (the legend a card in the scene)."""
+    from ..io import atomic_write_text
+    from ..viz.playback import close_visualizer, open_visualizer, serve_until_interrupted
+    from ..viz.scene import legend_overlay
 
     vis = open_visualizer(quiet=bool(html))
     try:
-        frames = build(vis)
+        frames, lines = build(vis, card=not html)
         if html:
-            export_html(vis, html)
+            atomic_write_text(html, legend_overlay(vis.static_html(), lines))
             print(f"wrote {html} ({frames} frames)")
             return 0
     except BaseException:

@@ -99,3 +99,29 @@ def projected_box(driver, *path) -> list[float] | None:
     """[x_min, x_max, y_min, y_max] of a scene node's geometry projected by the viewer's camera, in normalised
     device coordinates (the canvas spans -1..1 both ways); None without the node or its geometry."""
     return driver.execute_script(_BOX, ["meshcat", *path])
+
+
+_LEGEND_AND_CANVAS = """
+var b = document.getElementById(arguments[0]);
+var c = viewer.renderer ? viewer.renderer.domElement.getBoundingClientRect()
+                        : {left: 0, top: 0, width: window.innerWidth, height: window.innerHeight};
+if (!b) { return null; }
+var r = b.getBoundingClientRect();
+return [[r.left, r.right, r.top, r.bottom], [c.left, c.top, c.width, c.height]];
+"""
+
+
+def legend_overlap_px(driver, *path) -> float | None:
+    """The area [px^2] where a page's legend overlay (:data:`.scene.LEGEND_ID`) covers the bounding box of a scene
+    node's geometry projected on the canvas (``path`` below the 'meshcat' root: ``"world", "rover"``); 0 when the
+    legend leaves it clear, None without the overlay or the node."""
+    from .scene import LEGEND_ID
+
+    found = driver.execute_script(_LEGEND_AND_CANVAS, LEGEND_ID)
+    box = projected_box(driver, *path)
+    if found is None or box is None:
+        return None
+    (left, right, top, bottom), (c_left, c_top, width, height) = found
+    x0, x1 = (c_left + (box[0] + 1) / 2 * width, c_left + (box[1] + 1) / 2 * width)
+    y0, y1 = (c_top + (1 - box[3]) / 2 * height, c_top + (1 - box[2]) / 2 * height)  # NDC y is up, pixels down
+    return max(0.0, min(right, x1) - max(left, x0)) * max(0.0, min(bottom, y1) - max(top, y0))

@@ -111,13 +111,15 @@ def _translation(point_xz) -> np.ndarray:
     return transform
 
 
-def build_playback(vis, rover, terrain, run, speed: float = 1.0, fps: float = 25.0) -> int:
+def build_playback(vis, rover, terrain, run, speed: float = 1.0, fps: float = 25.0,
+                   card: bool = True) -> tuple[int, list[str]]:
     """The run as a Meshcat animation (time slider): links, force arrows, slip by colour, the rover kept in view.
 
     The camera stays where Meshcat's orbit controls put it (looking at the origin), and the ``world`` node moves
     under it with the chassis: at every frame it is offset by minus the chassis position, so the rover stays framed
     at the size of :func:`_camera_distance` however far it travels, and the terrain slides past. The legend hangs
-    on the root, fixed in view. Returns the number of animation frames.
+    on the root, fixed in view (with ``card``; a page shows it as an overlay instead). Returns (the number of
+    animation frames, the legend's lines).
     """
     import meshcat.geometry as g
 
@@ -138,10 +140,12 @@ def build_playback(vis, rover, terrain, run, speed: float = 1.0, fps: float = 25
         for band, color in enumerate(SLIP_COLORS):
             vis["slip"][wheel.joint][str(band)].set_object(g.Box([0.06, 0.02, 0.06]),
                                                            g.MeshLambertMaterial(color=color))
-    distance = _camera_distance(rover)
-    add_legend(root, [f"{run.rover} on {run.soil.get('name', '')}", f"arrow {ARROW_M} m = {largest:.0f} N",
-                      "blue: Ft - Rc, green: Fn", "slip: green < 0.05 < olive < 0.1 < amber",
-                      "       < 0.2 < orange < 0.4 < red"], **legend_placement(distance))
+    distance = _camera_distance(rover, PLAYBACK_FRAMING if card else VIEW_FRAMING)  # an overlay frees the view
+    lines = [f"{run.rover} on {run.soil.get('name', '')}", f"arrow {ARROW_M} m = {largest:.0f} N",
+             "blue: Ft - Rc, green: Fn", "slip: green < 0.05 < olive < 0.1 < amber",
+             "       < 0.2 < orange < 0.4 < red"]
+    if card:
+        add_legend(root, lines, **legend_placement(distance))
     z_ref = float(run.q[0, 1])
 
     def follow(k) -> np.ndarray:
@@ -172,7 +176,7 @@ def build_playback(vis, rover, terrain, run, speed: float = 1.0, fps: float = 25
     apply(vis, 0)  # the static scene is the run's first state (what shows before the animation plays)
     root["world"].set_transform(follow(0))
     side_camera(root, (0.0, 0.3), distance)
-    return animate(root, run, follow, apply, fps, speed)
+    return animate(root, run, follow, apply, fps, speed), lines
 
 
 def animate(root, run, follow, apply, fps: float, speed: float) -> int:
@@ -266,11 +270,3 @@ def serve_until_interrupted(vis) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
         close_visualizer(vis)
-
-
-def export_html(vis, path) -> None:
-    from ..io import atomic_write_text
-
-    atomic_write_text(path, vis.static_html())
-
-

@@ -14,7 +14,8 @@ import numpy as np
 from ..errors import InputError
 from .playback import animate
 from .scene import add_arrow, add_legend, add_rover, link_transforms
-from .scene3d import CAMERA_DIRECTION, COLORS, add_surface, arrow_transform_3d, camera_distance_3d_m, frame_camera_3d
+from .scene3d import (CAMERA_DIRECTION, COLORS, PLAYBACK_FRAMING, VIEW_FRAMING, add_surface, arrow_transform_3d,
+                      camera_distance_3d_m, frame_camera_3d)
 
 ARROW_M = 0.6
 """Length of the largest force's arrow [m]."""
@@ -45,8 +46,10 @@ def _legend_placement_3d(distance_m: float) -> dict:
             "facing": tuple(CAMERA_DIRECTION)}
 
 
-def build_playback_3d(vis, rover, surface, run, speed: float = 1.0, fps: float = 25.0) -> int:
-    """The 3-D run as a Meshcat animation; returns the number of frames."""
+def build_playback_3d(vis, rover, surface, run, speed: float = 1.0, fps: float = 25.0,
+                      card: bool = True) -> tuple[int, list[str]]:
+    """The 3-D run as a Meshcat animation, its legend a card in the scene with ``card`` (a page shows it as an
+    overlay instead); returns (the number of frames, the legend's lines)."""
     import meshcat.geometry as g
 
     if not run.t.size:
@@ -73,9 +76,10 @@ def build_playback_3d(vis, rover, surface, run, speed: float = 1.0, fps: float =
     for wheel in rover.wheels:
         for name in ("longitudinal", "lateral", "normal"):
             add_arrow(world["forces"][wheel.joint][name], COLORS[name])
-    add_legend(vis, [f"{run.rover} on {run.soil.get('name', '')} (3-D run)", f"arrow {ARROW_M} m = {largest:.0f} N",
-                     "blue Ft - Rc, orange Fy, green Fn", "purple: path of the COM"],
-               **_legend_placement_3d(distance / float(np.linalg.norm(CAMERA_DIRECTION))))
+    lines = [f"{run.rover} on {run.soil.get('name', '')} (3-D run)", f"arrow {ARROW_M} m = {largest:.0f} N",
+             "blue Ft - Rc, orange Fy, green Fn", "purple: path of the COM"]
+    if card:
+        add_legend(vis, lines, **_legend_placement_3d(distance / float(np.linalg.norm(CAMERA_DIRECTION))))
     data = rover.new_data()
 
     def apply(target, k):
@@ -93,5 +97,5 @@ def build_playback_3d(vis, rover, surface, run, speed: float = 1.0, fps: float =
                     arrow_transform_3d(points[w], direction, abs(value) * scale))
 
     apply(world, 0)
-    frame_camera_3d(vis, rover)
-    return animate(vis, run, follow, apply, fps, speed)
+    frame_camera_3d(vis, rover, PLAYBACK_FRAMING if card else VIEW_FRAMING)  # an overlay frees the view
+    return animate(vis, run, follow, apply, fps, speed), lines
