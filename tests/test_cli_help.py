@@ -128,9 +128,9 @@ def _in_a_terminal(argv, cwd) -> str:
 
 
 def test_long_commands_show_progress_on_a_terminal_only(tmp_path, cli):
-    args = ["study", "com", "rover2d", "--condition", "equal-slip", "--values", "-0.05:0.05:3"]
+    args = ["study", "com", "rover2d", "--condition", "equal-slip", "--values", "-0.05:0.05:2", "--slips", "0.2"]
     shown = _in_a_terminal([*args, "--out", tmp_path / "a"], tmp_path)
-    assert "study com [" in shown and "3/3" in shown
+    assert "study com [" in shown and "2/2" in shown
     quiet = _in_a_terminal([*args, "--out", tmp_path / "b", "--json"], tmp_path)
     assert "study com [" not in quiet and quiet.lstrip().startswith("{")
     piped = cli(*args, "--out", tmp_path / "c")  # not a terminal: no progress

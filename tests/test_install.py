@@ -67,14 +67,11 @@ def test_unknown_rover_name_lists_the_shipped_ones():
     assert "rover2d, juno, juno_b" in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
-def test_study_juno_and_report_run_from_an_empty_folder(tmp_path):
+def test_study_juno_runs_from_an_empty_folder(tmp_path):
     study = run_cli_subprocess("study", "juno", "--json", "--out", "juno", cwd=tmp_path)
     assert study.status == 0, study.stderr
     configs = {c["name"]: c for c in json.loads(study.stdout)["configurations"]}
     assert configs["A"]["normal_difference_N"] == pytest.approx(1571.6, abs=0.05)
     assert configs["B"]["normal_difference_N"] == pytest.approx(-812.3, abs=0.05)
     assert (tmp_path / "juno" / "juno.json").is_file()
-    report = run_cli_subprocess("report", "--out", "r", "--duration", "4", "--jobs", "2", cwd=tmp_path, timeout=600)
-    assert report.status == 0, report.stderr
-    page = (tmp_path / "r" / "report.html").read_text()
-    assert "<img" in page and "rover2d" in page
+    # the report runs from an empty folder in tests/test_studies.py::test_report_writes_a_self_contained_html

@@ -234,20 +234,25 @@ def test_montecarlo_report_says_when_every_sample_is_flagged():
     (["alpha", URDF_DIR / "rover2d.urdf", "--values", "0:1:2", "--scheduler", "tcp://127.0.0.1:9"],
      "cannot reach the Dask scheduler"),
 ])
-def test_study_bad_input(cli, tmp_path, args, fragment):
+def test_study_bad_input(cli, tmp_path, args, fragment, monkeypatch):
+    import rover_pin.studies.execution as execution
+
+    monkeypatch.setattr(execution, "SCHEDULER_TIMEOUT_S", 1.0)  # a refused scheduler: 1 s is as good as 10
     result = cli("study", *args, "--out", tmp_path / "out", "--duration", "3")
     assert result.status == 2, (result.stdout, result.stderr)
     assert fragment in result.stderr and len(result.stderr.strip().splitlines()) == 1
 
 
 def test_report_writes_a_self_contained_html(cli, tmp_path):
-    from tests.conftest import ROOT
+    from tests.conftest import ROOT, run_cli_subprocess
 
     data = ROOT / "tests" / "data" / "wang2016_kls1_smooth.csv"
-    result = cli("report", "--out", tmp_path / "report", "--duration", "4", "--jobs", "2", "--validate", str(data),
-                 "--validate-soil", "lunar-nominal")
+    # from an empty folder, as a user runs it (the installed package's data only)
+    result = run_cli_subprocess("report", "--out", tmp_path / "report", "--duration", "4", "--jobs", "2",
+                                "--validate", str(data), "--validate-soil", "lunar-nominal", timeout=600)
     assert result.status == 0, result.stderr
     text = (tmp_path / "report" / "report.html").read_text()
+    assert "<img" in text and "rover2d" in text
     for fragment in ("Torque split alpha", "rank correlation", "Juno", "Errata", "Assumptions",
                      "data:image/png;base64,", "Validation: lunar-nominal against testbed data", "Wang and Han 2016",
                      "drawbar_pull_N"):

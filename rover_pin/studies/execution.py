@@ -237,13 +237,18 @@ def _on_dask(scheduler: str, tasks: list, todo: list, jobs: int | None, runner, 
     return results
 
 
+SCHEDULER_TIMEOUT_S = 10.0
+"""How long a study waits for its Dask scheduler to answer [s] before it says it cannot reach it (distributed
+retries a refused connection until then)."""
+
+
 def _dask_client(address: str):
     try:
         from distributed import Client
     except ImportError as e:
         raise OptionError("scheduler", address, "needs dask.distributed: pip install 'rover-pin[dask]'") from e
     try:
-        return Client(address, timeout=10)
+        return Client(address, timeout=SCHEDULER_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as e:
         raise InputError(f"cannot reach the Dask scheduler at {address} ({type(e).__name__}); start one with "
                          "'dask scheduler' or check the address") from e
