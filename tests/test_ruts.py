@@ -232,3 +232,109 @@ def test_wheel_reports_the_rut_it_found():
     assert record["rut_depth_m"] == pytest.approx(surface, rel=1e-12)
     assert record["sinkage_m"] > record["rut_depth_m"]
     assert record["compaction_resistance_N"] > 0 and record["prior_pass_N"] == 500.0
+
+
+@pytest.fixture(scope="module")
+def juno_runs(tmp_path_factory):
+    """Juno A pulling 290 N at a steady wheel speed, with and without multi-pass: 25 s, so that the rear wheels
+    (0.83 m behind) are deep in the front wheels' ruts over the summary window 15-25 s."""
+    from tests.conftest import run_cli
+
+    folder = tmp_path_factory.mktemp("multipass")
+    out = {}
+    for name, extra in (("multi", ["--multi-pass"]), ("virgin", [])):
+        done = run_cli("simulate", "juno", "--soil", "dry-sand", "--wheel-speed", "0.5", "--drawbar", "290",
+                       "--duration", "25", "--window", "15:25", "--out", folder / f"{name}.npz", "--json", *extra)
+        assert done.status == 0, done.stderr
+        out[name] = (json.loads(done.stdout), folder / f"{name}.npz")
+    return out
+
+
+def test_a_multi_pass_run_puts_the_rear_wheels_in_the_front_wheels_ruts(juno_runs):
+    """The rut the run finds under each rear wheel is the front wheel's pass, derived here by hand: z_p its sinkage,
+    sigma_p = (k_c / b + k_phi) z_p^n (Bekker's peak, at the bottom), the rebound sigma_p / K_e. Each wheel's mean
+    DP is the steady single-wheel state at its mean load and slip in that rut (the drawbar's 290 N between them), and
+    the followers meet less compaction resistance than on virgin soil."""
+    summary, _ = juno_runs["multi"]
+    soil = LIBRARY["dry-sand"]
+    wheels = {w["joint"]: w for w in summary["wheels"]}
+    assert sum(w["drawbar_pull_mean_N"] for w in summary["wheels"]) == pytest.approx(290.0, rel=2e-3)
+    virgin = {w["joint"]: w for w in juno_runs["virgin"][0]["wheels"]}
+    assert all(w["rut_depth_mean_m"] is None for w in virgin.values())
+    for side in ("left", "right"):
+        front, rear = wheels[f"front_{side}_wheel_joint"], wheels[f"rear_{side}_wheel_joint"]
+        assert front["rut_depth_mean_m"] == 0.0
+        z_p = front["sinkage_mean_m"]
+        sigma_p = (soil.kc_N_m_n1 / B + soil.kphi_N_m_n2) * z_p ** soil.n  # Juno: r 0.25 m, b 0.20 m
+        z_s = z_p - min(sigma_p / soil.reload_modulus_Pa_m, z_p)
+        assert rear["rut_depth_mean_m"] == pytest.approx(z_s, rel=2e-3)
+        assert rear["sinkage_mean_m"] > rear["rut_depth_mean_m"]  # it rolls in the rut, below its surface
+        theta1 = math.acos(1 - z_p / R)  # the front wheel's exit shear, Bekker (theta_2 = 0)
+        j_p = R * theta1 - (1 - front["slip_mean"]) * R * math.sin(theta1)
+        rut = Rut(z_p, sigma_p, j_p)
+        for wheel, in_rut in ((front, None), (rear, rut)):
+            steady = Wheel(soil, R, B).at_load(wheel["normal_mean_N"], wheel["slip_mean"], in_rut)
+            assert wheel["drawbar_pull_mean_N"] == pytest.approx(float(steady.forces.drawbar_pull_N), rel=0.02,
+                                                                 abs=0.5)
+        assert rear["compaction_resistance_mean_N"] < virgin[rear["joint"]]["compaction_resistance_mean_N"]
+    # the rear wheels pull most of the drawbar: the whole rover slips less (the study's finding, now in a run)
+    assert wheels["rear_left_wheel_joint"]["drawbar_pull_mean_N"] > 0.9 * 145.0
+    assert summary["wheels"][0]["slip_mean"] < 0.5 * juno_runs["virgin"][0]["wheels"][0]["slip_mean"]
+
+
+def test_a_multi_pass_run_enters_the_ruts_smoothly_and_records_them(juno_runs):
+    """Until a rear wheel passes its front wheel's start it rolls on virgin soil; it then enters the rut over one
+    wheel radius of travel (the onset of rover_pin.predictive.multipass, written out here); the run file keeps the
+    series, and the summary window of a run without multi-pass gives none."""
+    from rover_pin.predictive.runfile import load_run
+    from rover_pin.shipped import shipped_urdf
+    from rover_pin.model import load_rover
+
+    run = load_run(juno_runs["multi"][1])
+    assert load_run(juno_runs["virgin"][1]).rut_depth_m is None
+    rover = load_rover(shipped_urdf("juno"))
+    joints = [w.joint for w in rover.wheels]
+    front, rear = joints.index("front_left_wheel_joint"), joints.index("rear_left_wheel_joint")
+    spacing = rover.wheels[front].x_in_chassis_m - rover.wheels[rear].x_in_chassis_m
+    travelled = run.q[:, 0] - run.q[0, 0]  # flat ground: the wheel centres move with the chassis along x
+    s = np.clip((travelled - spacing) / R, 0.0, 1.0)
+    onset = s * s * (3 - 2 * s)
+    ruts = run.rut_depth_m[:, rear]
+    assert np.all(ruts[travelled < spacing - 1e-3] == 0.0) and np.all(run.rut_depth_m[:, front] == 0.0)
+    deep = onset > 0.999
+    assert deep.sum() > 100
+    # within the onset the rut grows with w, the front pass's rut scaled (the depth and pressure are scaled alike)
+    partial = (onset > 0.05) & (onset < 0.95)
+    assert partial.any()
+    full = float(np.median(ruts[deep]))
+    assert np.all(np.diff(ruts[partial]) > -1e-6)
+    assert ruts[partial] == pytest.approx(onset[partial] * full, rel=0.05, abs=5e-4)
+
+
+def test_a_rocker_bogie_chains_its_ruts_and_the_3d_model_agrees_with_the_plane(tmp_path):
+    """The middle wheel runs in the front wheel's rut, the rear wheel in the rut the front and middle wheels left
+    together (the deeper of the two passes, by hand as above); on flat ground heading 0 the 3-D model finds the same
+    ruts and forces as the planar one."""
+    from tests.conftest import run_cli
+
+    soil = LIBRARY["dry-sand"]
+    runs = {}
+    for name, extra in (("plane", []), ("3d", ["--3d"])):
+        done = run_cli("simulate", "rocker_bogie", *extra, "--soil", "dry-sand", "--wheel-speed", "3", "--duration",
+                       "6", "--window", "4.5:6", "--multi-pass", "--out", tmp_path / f"{name}.npz", "--json")
+        assert done.status == 0, done.stderr
+        runs[name] = {w["joint"]: w for w in json.loads(done.stdout)["wheels"]}
+    plane = runs["plane"]
+    b = 0.1  # the shipped rocker-bogie's wheels: r 0.1 m, b 0.1 m
+    for side in ("left", "right"):
+        front, middle, rear = (plane[f"{side}_{p}_wheel_joint"] for p in ("front", "middle", "rear"))
+        assert front["rut_depth_mean_m"] == 0.0
+        for ahead, behind in ((front, middle), (middle, rear)):
+            z_p = max(ahead["sinkage_mean_m"], front["sinkage_mean_m"])  # the deepest pass so far
+            sigma_p = (soil.kc_N_m_n1 / b + soil.kphi_N_m_n2) * z_p ** soil.n
+            expected = z_p - min(sigma_p / soil.reload_modulus_Pa_m, z_p)
+            assert behind["rut_depth_mean_m"] == pytest.approx(expected, rel=5e-3)
+            assert behind["sinkage_mean_m"] > behind["rut_depth_mean_m"]
+    for joint, wheel in runs["3d"].items():
+        for key in ("rut_depth_mean_m", "sinkage_mean_m", "normal_mean_N", "drawbar_pull_mean_N"):
+            assert wheel[key] == pytest.approx(plane[joint][key], rel=1e-4, abs=1e-4), (joint, key)

@@ -93,12 +93,14 @@ def _cmd_simulate(args) -> int:
                             bulldozing=not args.no_bulldozing)
         model = PredictiveModel3D(rover, terrain, soil, drive, model=args.model, damping_ratio=args.damping_ratio,
                                   bulldozing=not args.no_bulldozing, yaw_deg=args.heading or 0.0, steering=steering,
-                                  lugs=_lugs(args))
+                                  lugs=_lugs(args), multi_pass=args.multi_pass)
         if steering is not None:
             terrain_dict["steering_profile"] = model.steering.to_dict()
     else:
         model = PredictiveModel(rover, terrain, soil, drive, model=args.model, damping_ratio=args.damping_ratio,
-                                lugs=_lugs(args))
+                                lugs=_lugs(args), multi_pass=args.multi_pass)
+    terrain_dict["multi_pass"] = {"tracks": [[model.rover.wheels[k].joint for k in track] for track in model.tracks],
+                                  "reload_modulus_Pa_m": soil.reload_modulus_Pa_m} if args.multi_pass else None
     terrain_dict["lugs"] = {joint: {"lug_height_m": h, "lug_count": n} for joint, (h, n) in model.lugs.items()}
     progress = _Progress(f"simulating {duration:g} s", quiet=args.json)
     run = run_simulation(model, duration, x_m=args.x, rate_hz=args.rate, rtol=args.rtol, progress=progress,
@@ -198,6 +200,10 @@ def _simulation_report(summary: dict, out) -> str:
                              "observative n [N]"], rows))
         if summary.get("drawbar_load_N"):
             lines.append(f"both carry the drawbar load of {summary['drawbar_load_N']:g} N at the chassis origin")
+        if any(w.get("rut_depth_mean_m") for w in summary["wheels"]):  # multi-pass: the followers' ruts
+            lines.append("multi-pass, in the window: " + "; ".join(
+                f"{w['joint']} in a rut {w['rut_depth_mean_m'] * 1e3:.1f} mm deep (R_c "
+                f"{w['compaction_resistance_mean_N']:.1f} N)" for w in summary["wheels"] if w["rut_depth_mean_m"]))
     if "lateral_drift_m" in summary:
         lines.append(_spatial_report(summary))
     for warning in summary.get("warnings", []):

@@ -285,6 +285,9 @@ SIMULATE = Command(
             help="grousers: lug height beyond the rim [m] and count, on every wheel (0.01,16) or on one wheel "
                  "(JOINT=0.01,16; repeatable, a joint's own entry wins); the soil shears at r + lambda h "
                  "(the soil's lug_shear_fraction)"),
+     flag("--multi-pass", "run the wheels that follow others in the same track (Juno's rear wheels, a "
+          "rocker-bogie's middle and rear ones) in the ruts of the wheels ahead (the soil's reload_modulus_Pa_m); "
+          "default: every wheel on virgin soil, the paper's model"),
      option("--damping-ratio", kind="float", default=1.0, metavar="ZETA",
             help="damping ratio of each wheel's vertical soil mode [-] (c_z; default 1, near-critical)"),
      option("--duration", kind="float", metavar="S",

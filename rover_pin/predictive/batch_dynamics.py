@@ -95,6 +95,9 @@ class BatchModel:
                                   "a batch takes planar models with a torque or speed drive")
             if isinstance(m.drive, SpeedDrive) != self.speed:
                 raise OptionError("models", type(m.drive).__name__, "the members of a batch share one kind of drive")
+            if getattr(m, "multi_pass", False):
+                raise OptionError("models", m.rover.name, "a batch runs every wheel on virgin soil (no multi-pass); "
+                                  "run multi-pass models one at a time")
             if m.rover is not first.rover or m.terrain is not first.terrain or m.model != first.model:
                 raise OptionError("models", m.rover.name, "every member of a batch shares one rover, terrain and model")
         self.pin, self.models, self.first = pin, models, first

@@ -85,6 +85,9 @@ class WheelSoilState:
     slide_speed_m_s: np.ndarray | None = None
     """|r omega - v_t| [m/s]: how fast each rim slides over the ground (0 in pure rolling; Thueer's rolling
     violation), where the single-run model computes it."""
+    rut_depth_m: np.ndarray | None = None
+    """z_s [m]: the rut surface under each wheel, below the undisturbed one (0 on virgin soil), with multi-pass
+    (:mod:`.multipass`); None without."""
 
 
 class PredictiveModel:
@@ -102,10 +105,12 @@ class PredictiveModel:
             subclass's :meth:`prescribed_velocity` fills: the 3-D model's steering).
         lugs: Grousers, {wheel joint: (lug height [m], lug count)}, or (height, count) for every wheel; None (the
             default) is every wheel smooth. The soil shears at r + lambda h (:mod:`rover_pin.terramechanics.wheel`).
+        multi_pass: Run the wheels that follow others in the same track in their ruts (:mod:`.multipass`); False
+            (the default, the paper's model) runs every wheel on virgin soil.
     """
 
     def __init__(self, rover: Rover, terrain: Terrain, soil: Soil, drive, model: str = "bekker",
-                 damping_ratio: float = 1.0, scheduled_v=(), lugs=None):
+                 damping_ratio: float = 1.0, scheduled_v=(), lugs=None, multi_pass: bool = False):
         import pinocchio as pin
 
         self.pin = pin
@@ -133,6 +138,14 @@ class PredictiveModel:
         for k, w in enumerate(rover.wheels):
             groups.setdefault((w.radius_m, w.width_m, float(self.lug_heights_m[k])), []).append(k)
         self.groups = {key: np.array(members) for key, members in groups.items()}
+        from .multipass import leaders, rover_tracks
+
+        self.multi_pass = bool(multi_pass)
+        self.tracks = rover_tracks(rover) if self.multi_pass else []
+        self.leaders = leaders(self.tracks, len(rover.wheels))
+        self.start_centers_m = None
+        """The wheel centres where the run starts (world frame) [m], set by :meth:`settle` with multi-pass: a
+        follower enters its leader's rut once past the leader's start (:mod:`.multipass`)."""
         # Reduced velocities v = G u + g(t).
         prescribed = (list(self.wheel_v) if isinstance(drive, SpeedDrive) else []) + [int(k) for k in scheduled_v]
         followers = {c.idx_v_follower: c for c in rover.couplings}
@@ -177,11 +190,40 @@ class PredictiveModel:
         vel = np.array([(mo.linear[0], mo.linear[2], mo.angular[1]) for mo in motions])  # (n, [v_x, v_z, omega_y])
         v_t = vel[:, 0] * tangents[:, 0] + vel[:, 1] * tangents[:, 1]
         v_n = vel[:, 0] * normals[:, 0] + vel[:, 1] * normals[:, 1]
+        rut, in_rut = self._ruts(self.radii - under.distances_m, v_t, self.radii * vel[:, 2],
+                                 lambda start: centers[:, 0] - start[:, 0])  # along +x, the travel in the plane
         sinkage, rate, slip, blend, ft, rc, fn, tr = planar_soil_forces(
             self.soil, self.radii, self.groups, self.damping_Ns_m, self.radii - under.distances_m, v_t, v_n,
-            vel[:, 2], self.model)
+            vel[:, 2], self.model, rut=rut, in_rut=in_rut)
         return WheelSoilState(sinkage, rate, slip, blend, ft, rc, fn, tr, tangents, normals, centers,
-                              np.abs(self.radii * vel[:, 2] - v_t))
+                              np.abs(self.radii * vel[:, 2] - v_t), self._rut_surface(rut))
+
+    def _ruts(self, sinkage_m, forward_speed_m_s, rim_speed_m_s, past):
+        """(the rut under every wheel or None, the wheels in one) at this instant (:mod:`.multipass`).
+        ``past(start)`` [m]: how far each wheel centre is beyond the points ``start`` (wheels, 3) along the
+        travel."""
+        if not self.multi_pass or self.start_centers_m is None or not (self.leaders >= 0).any():
+            return None, None
+        from .multipass import onset_weight, wheel_ruts
+
+        ahead = self.leaders >= 0
+        weight = np.where(ahead, onset_weight(past(self.start_centers_m[np.maximum(self.leaders, 0)]), self.radii),
+                          0.0)
+        if not weight.any():
+            return None, None
+        slip = slip_from_speeds(forward_speed_m_s, rim_speed_m_s, REST_SPEED_M_S)
+        return wheel_ruts(self.soil, self.model, self.tracks, self.radii, self.widths, self.lug_heights_m,
+                          np.minimum(sinkage_m, self.radii * (1.0 - 1e-6)), slip, weight)
+
+    def _rut_surface(self, rut):
+        """Each wheel's rut surface depth [m] for the state (0 on virgin soil), or None without multi-pass."""
+        if not self.multi_pass:
+            return None
+        if rut is None:
+            return np.zeros(len(self.radii))
+        from .multipass import rut_surface_depth_m
+
+        return rut_surface_depth_m(self.soil, rut)
 
     def _external_forces(self, state: WheelSoilState):
         """Soil wrenches at the wheel centres, in each wheel joint's local frame, plus the drawbar on the chassis."""
@@ -313,7 +355,17 @@ class PredictiveModel:
         def residual(x):
             return balances @ self.acceleration(0.0, configuration(x), zero_u)[0]
 
-        return self._refine_at_rest(configuration, residual, moves.shape[1])
+        self.start_centers_m = None  # at rest every wheel stands on virgin soil
+        q = self._refine_at_rest(configuration, residual, moves.shape[1])
+        if self.multi_pass:
+            self.start_centers_m = self.wheel_centers_m(q)
+        return q
+
+    def wheel_centers_m(self, q) -> np.ndarray:
+        """(wheels, 3) the wheel centres in the world frame at q [m] (its own Data)."""
+        d = self.event_data
+        self.pin.forwardKinematics(self.rover.model, d, q)
+        return np.array([d.oMi[j].translation for j in self.wheel_joint_ids])
 
     def rigid_rest(self, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """The rover resting on rigid ground at x_m [m] (checked to be held by its wheels), and the wheels' static
@@ -413,7 +465,7 @@ def wheel_lugs(rover, lugs) -> dict:
 
 
 def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_speed_m_s, normal_speed_m_s,
-                       spin_rad_s, model: str):
+                       spin_rad_s, model: str, rut=None, in_rut=None):
     """The soil forces on every wheel of B rovers (arrays (B, wheels); of one rover, (wheels,)), signs as
     :class:`WheelSoilState`.
 
@@ -427,6 +479,8 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
         forward_speed_m_s: (B, wheels) t · v_C [m/s]; ``normal_speed_m_s`` n · v_C [m/s] (> 0 rising).
         spin_rad_s: (B, wheels) omega_y [rad/s] about world +y (> 0 rolling forward).
         model: "bekker" or "wong-reece".
+        rut: One rover's multi-pass memory (:mod:`.multipass`): a :class:`~rover_pin.terramechanics.Rut` over its
+            wheels, applied to the wheels ``in_rut`` (wheels,); None: every wheel on virgin soil.
 
     Returns:
         (sinkage [m], sinkage rate [m/s], slip, rest blend s, F_t, R_c, F_n [N], T_r [N·m]), each (B, wheels).
@@ -455,13 +509,16 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
         else:
             ft, rc, fn, tr = _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping_Ns_m, blend,
                                              model)
+        if rut is not None:  # the followers in their ruts, in place of their virgin-soil forces
+            _rut_forces(soil, groups, contact & in_rut, moving, sinkage, slip, rate, damping_Ns_m, blend, model, rut,
+                        (ft, rc, fn, tr))
         return slip, ft * d, rc, fn, tr * d
 
     if not near.any():  # every wheel well away from its switch: one direction, as the paper's model
         slip, ft, rc, fn, tr = forces(direction)
         return _after(v_t, sinkage, rate, slip, blend, ft, rc, fn, tr)
     _, weight, _ = travel_direction(u)
-    if one and len(groups) == 1 and contact.all() and isinstance(soil, Soil):  # both directions in one kernel call
+    if one and len(groups) == 1 and contact.all() and isinstance(soil, Soil) and rut is None:  # both in one call
         slip = slip_from_speeds(direction * v_t, direction * rim, REST_SPEED_M_S)
         other = slip_from_speeds(-direction * v_t, -direction * rim, REST_SPEED_M_S)
         ((r, b, h),) = groups
@@ -511,25 +568,41 @@ def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping,
     return ft, rc, fn, tr
 
 
+def _rut_forces(soil, groups, selected, moving, sinkage, slip, rate, damping, blend, model, rut, out) -> None:
+    """Overwrite ``out`` = (F_t, R_c, F_n, T_r) of one rover's ``selected`` wheels with their forces in their ruts
+    (:func:`_contact_forces` with the rut), one call per wheel size and lugs."""
+    for (r, b, h), columns in groups.items():
+        at = columns[selected[columns]]
+        if not at.size:
+            continue
+        forces = _contact_forces(soil, r, b, sinkage[at], slip[at], rate[at], damping[at],
+                                 None if moving else blend[at], model, h, rut=rut.take(at))
+        for target, value in zip(out, forces):
+            target[at] = value
+
+
 def _selected(at) -> int:
     """How many states an index (an index array, or a (rows, columns) pair) selects."""
     return at.size if isinstance(at, np.ndarray) else at[0].size
 
 
-def _contact_forces(soil, r, b, z, i, zd, c, blend, model, lug_height_m: float = 0.0):
+def _contact_forces(soil, r, b, z, i, zd, c, blend, model, lug_height_m: float = 0.0, rut=None):
     """(F_t, R_c, F_n, T_r) of wheels in contact: the paper's model, or (``blend`` given) F_t, F_n, T_r of the
     contact blended toward rest and R_c of the travelling contact (Bekker: :mod:`~rover_pin.terramechanics.rest_contact`
-    in one pass; Wong-Reece: one call of the full model on both, the blended states then the travelling ones)."""
+    in one pass; Wong-Reece, grousers and ruts: one call of the full model on both, the blended states then the
+    travelling ones). ``rut``: the wheels' ruts (multi-pass), None on virgin soil."""
     if blend is None:
-        f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False, lug_height_m=lug_height_m)
+        f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False, lug_height_m=lug_height_m,
+                         rut=rut)
         return f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm
-    if model == "bekker" and not lug_height_m:  # driving and skid in one pass (rest_contact)
+    if model == "bekker" and not lug_height_m and rut is None:  # driving and skid in one pass (rest_contact)
         return blended_bekker_forces(soil, r, b, z, i, zd, c, blend)
     n = z.size
     both = soil if isinstance(soil, Soil) else soil_of_states(soil, np.tile(np.arange(n), 2))
+    twice = None if rut is None else rut.take(np.tile(np.arange(n), 2))
     f = wheel_forces(both, r, b, np.tile(z, 2), np.tile(i, 2), np.tile(zd, 2), model=model,
                      damping_Ns_m=np.tile(c, 2), check=False, motion=np.concatenate([blend, np.ones(n)]),
-                     lug_height_m=lug_height_m)
+                     lug_height_m=lug_height_m, rut=twice)
     return f.traction_N[:n], f.compaction_resistance_N[n:], f.normal_N[:n], f.resisting_torque_Nm[:n]
 
 

@@ -63,6 +63,8 @@ class WheelSoilState3D:
     moments_in_world_Nm: np.ndarray
     slide_speed_m_s: np.ndarray | None = None
     """sqrt((r omega - v_t)^2 + v_l^2) [m/s]: how fast each rim slides over the ground (0 in pure rolling)."""
+    rut_depth_m: np.ndarray | None = None
+    """z_s [m]: the rut surface under each wheel (0 on virgin soil), with multi-pass; None without."""
 
 
 class PredictiveModel3D(PredictiveModel):
@@ -82,7 +84,7 @@ class PredictiveModel3D(PredictiveModel):
     spatial = True
 
     def __init__(self, rover, surface, soil, drive, model: str = "bekker", damping_ratio: float = 1.0,
-                 bulldozing: bool = True, yaw_deg: float = 0.0, steering=None, lugs=None):
+                 bulldozing: bool = True, yaw_deg: float = 0.0, steering=None, lugs=None, multi_pass: bool = False):
         if not rover.spatial:
             raise OptionError("spatial", False, "the 3-D simulation needs a rover loaded with spatial=True")
         from ..limits import check_heading
@@ -97,7 +99,7 @@ class PredictiveModel3D(PredictiveModel):
         self._steering_q = [] if steering is None else [  # (idx_q, nq) per profile joint, looked up once
             (m.joints[m.getJointId(name)].idx_q, m.joints[m.getJointId(name)].nq) for name in steering.joints]
         super().__init__(rover, surface, soil, drive, model=model, damping_ratio=damping_ratio,
-                         scheduled_v=self.steering_v, lugs=lugs)
+                         scheduled_v=self.steering_v, lugs=lugs, multi_pass=multi_pass)
         self.surface, self.bulldozing, self.yaw_deg = surface, bool(bulldozing), float(yaw_deg)
         self.axes_local = wheel_axes_in_chassis(rover)
         self.joint_ids = [w.joint_id for w in rover.wheels]
@@ -143,6 +145,8 @@ class PredictiveModel3D(PredictiveModel):
         contact = sinkage > 0
         moving = bool((blend == 1.0).all())
         np.minimum(sinkage, self.radii * (1.0 - 1e-6), out=sinkage)  # a trial state may sink to the axle
+        heading = self.start_heading
+        rut, in_rut = self._ruts(sinkage, v_t, rim_speed, lambda start: (centers - start)[:, :2] @ heading)
 
         def forces(d):
             """(slip, the forces of every wheel travelling in direction d, the direction-odd ones mirrored back)."""
@@ -150,7 +154,12 @@ class PredictiveModel3D(PredictiveModel):
             out = {k: np.zeros(n) for k in ("ft", "rc", "fn", "tr", "fy", "fb", "mt", "mn")}
             for (r, b, h), members in self.groups.items():
                 idx = members if contact[members].all() else members[contact[members]]
-                if len(idx):
+                if len(idx) and rut is not None and in_rut[idx].any():  # followers in their ruts, apart
+                    for part, part_rut in ((idx[~in_rut[idx]], None), (idx[in_rut[idx]], rut)):
+                        if len(part):
+                            self._group_forces(out, part, r, b, sinkage, slip, rate, blend, lam, moving, h,
+                                               None if part_rut is None else part_rut.take(part))
+                elif len(idx):
                     self._group_forces(out, idx, r, b, sinkage, slip, rate, blend, lam, moving, h)
             for key in ("ft", "tr", "mn"):
                 out[key] = out[key] * d
@@ -171,20 +180,32 @@ class PredictiveModel3D(PredictiveModel):
         moments = (-tr[:, None] * axes + out["mt"][:, None] * t_dir + (blend * out["mn"])[:, None] * n_dir)
         return WheelSoilState3D(sinkage, rate, slip, slip_angle_rad(v_t, v_l), blend, ft, rc, out["fy"], out["fb"], fn,
                                 tr, frames, centers, rim.points_in_world_m, forces, moments,
-                                np.hypot(rim_speed - v_t, v_l))
+                                np.hypot(rim_speed - v_t, v_l), self._rut_surface(rut))
 
-    def _group_forces(self, out, idx, r, b, sinkage, slip, rate, blend, lam, moving, lug_height_m=0.0) -> None:
+    @property
+    def start_heading(self) -> np.ndarray:
+        """The unit horizontal direction of the travel at the start (world x, y): the chassis x axis when the run
+        settled (multi-pass measures the followers' travel along it)."""
+        heading = getattr(self, "_start_heading", None)
+        if heading is None:
+            yaw = math.radians(self.yaw_deg)
+            heading = np.array([math.cos(yaw), math.sin(yaw)])
+        return heading
+
+    def _group_forces(self, out, idx, r, b, sinkage, slip, rate, blend, lam, moving, lug_height_m=0.0,
+                      rut=None) -> None:
         common = dict(model=self.model, check=False, bulldozing=self.bulldozing, lug_height_m=lug_height_m)
         if moving:
             f = wheel_forces(self.soil, r, b, sinkage[idx], slip[idx], rate[idx], damping_Ns_m=self.damping_Ns_m[idx],
-                             lateral_slip=lam[idx], **common)
+                             lateral_slip=lam[idx], rut=rut, **common)
             out["rc"][idx] = f.compaction_resistance_N
         else:  # the blended contact, and (second half) the travelling contact for R_c, in one call
             both = lambda a: np.concatenate([a, a])  # noqa: E731
             half = len(idx)
             f = wheel_forces(self.soil, r, b, both(sinkage[idx]), both(slip[idx]), both(rate[idx]),
                              damping_Ns_m=both(self.damping_Ns_m[idx]), lateral_slip=both(lam[idx]),
-                             motion=np.concatenate([blend[idx], np.ones(half)]), **common)
+                             motion=np.concatenate([blend[idx], np.ones(half)]),
+                             rut=None if rut is None else rut.take(np.tile(np.arange(half), 2)), **common)
             out["rc"][idx] = f.compaction_resistance_N[half:]
             f = _first(f, half)
         out["ft"][idx], out["fn"][idx], out["tr"][idx] = f.traction_N, f.normal_N, f.resisting_torque_Nm
@@ -277,7 +298,17 @@ class PredictiveModel3D(PredictiveModel):
 
     def settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
         """At rest in the static sinkage (see :meth:`_settle`); with a steering profile, the rover with its steering
-        held at the profile's starting angles settles, and its configuration carries over joint by joint."""
+        held at the profile's starting angles settles, and its configuration carries over joint by joint. With
+        multi-pass it records where the wheels start (:mod:`.multipass`)."""
+        self.start_centers_m = None  # at rest every wheel stands on virgin soil
+        q = self._settle_steered(x_m, y_m)
+        if self.multi_pass:
+            self.start_centers_m = self.wheel_centers_m(q)
+            self.pin.forwardKinematics(self.rover.model, self.event_data, q)
+            self._start_heading = self._horizontal_heading(self.event_data.oMi[1].rotation)[:2]
+        return q
+
+    def _settle_steered(self, x_m: float, y_m: float) -> np.ndarray:
         if self.steering is None:
             return self._settle(x_m, y_m)
         held = self.rover.with_steering(self.steering.angles_at(0.0))

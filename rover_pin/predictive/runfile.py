@@ -36,8 +36,9 @@ def save_run(run: Run, path, summary: dict | None = None) -> None:
     arrays = {name: getattr(run, name) for name in SERIES}
     if run.spatial:
         arrays.update({name: getattr(run, name) for name in SPATIAL_SERIES})
-    if run.slide_speed_m_s is not None:
-        arrays["slide_speed_m_s"] = run.slide_speed_m_s
+    for name in ("slide_speed_m_s", "rut_depth_m"):  # optional series
+        if getattr(run, name) is not None:
+            arrays[name] = getattr(run, name)
     buffer = io.BytesIO()
     np.savez_compressed(buffer, meta=np.array(json.dumps(meta)), urdf=np.array(run.urdf_text), t=run.t, q=run.q,
                         v=run.v, forward_speed_m_s=run.forward_speed_m_s, drawbar_pull_N=run.drawbar_pull_N,
@@ -73,8 +74,9 @@ def load_run(path) -> Run:
             arrays = {name: data[name] for name in ("t", "q", "v", "forward_speed_m_s", *SERIES)}
             if meta.get("spatial"):
                 arrays.update({name: data[name] for name in SPATIAL_SERIES})
-            if "slide_speed_m_s" in data.files:  # runs written before it have none
-                arrays["slide_speed_m_s"] = data["slide_speed_m_s"]
+            for name in ("slide_speed_m_s", "rut_depth_m"):  # runs written before them, or without multi-pass
+                if name in data.files:
+                    arrays[name] = data[name]
             urdf = str(data["urdf"])
     except RunFileError:
         raise

@@ -98,6 +98,9 @@ class Run:
     slide_speed_m_s: np.ndarray | None = None
     """(samples, wheels) [m/s]: how fast each rim slides over the ground, sqrt((r omega - v_t)^2 + v_l^2) (v_l = 0
     in the plane); None in runs that do not record it (batched runs, older run files)."""
+    rut_depth_m: np.ndarray | None = None
+    """(samples, wheels) [m]: the rut surface under each wheel, below the undisturbed one (0 on virgin soil), in
+    multi-pass runs; None otherwise."""
     coordinates: list = field(default_factory=list)
     """The q and v layout, one entry per joint (:func:`.runtable.coordinate_layout`); empty in older run files."""
     summary_inputs: dict = field(default_factory=dict)
@@ -119,7 +122,8 @@ def _sample(model: PredictiveModel, q_ref, times, ys):
 
     nv = model.nv
     names = PLANAR_SERIES + (SPATIAL_SERIES if model.spatial else ())
-    rows = {k: [] for k in names + ("slide_speed_m_s",)}
+    optional = ("slide_speed_m_s", "rut_depth_m")  # recorded where the model computes them
+    rows = {k: [] for k in names + optional}
     for t, y in zip(times, ys):
         q = model.configuration(q_ref, y[:nv], t)
         a, state, v = model.acceleration(t, q, y[nv:])
@@ -129,14 +133,16 @@ def _sample(model: PredictiveModel, q_ref, times, ys):
             rows[key].append(getattr(state, key))  # R_c as applied: it opposes the travel (see dynamics)
         rows["drive_torque_Nm"].append(model.motor_torques(t, q, v, a, state))
         rows["forward_speed_m_s"].append(model.forward_speed(q, v))
-        rows["slide_speed_m_s"].append(state.slide_speed_m_s)
+        for key in optional:
+            rows[key].append(getattr(state, key, None))
         if model.spatial:
             rows["lateral_N"].append(state.lateral_N)
             rows["slip_angle_deg"].append(np.degrees(state.slip_angle_rad))
             rows["com_in_world_m"].append(pin.centerOfMass(model.rover.model, model.data, q).copy())
-    out = {k: np.array(vals) for k, vals in rows.items() if k != "slide_speed_m_s"}
-    if rows["slide_speed_m_s"] and all(s is not None for s in rows["slide_speed_m_s"]):
-        out["slide_speed_m_s"] = np.array(rows["slide_speed_m_s"])
+    out = {k: np.array(vals) for k, vals in rows.items() if k not in optional}
+    for key in optional:
+        if rows[key] and all(s is not None for s in rows[key]):
+            out[key] = np.array(rows[key])
     return out
 
 
@@ -184,7 +190,7 @@ def _make_run(model: PredictiveModel, meta: dict, series: dict, wall: float, fai
     spatial = {key: series[key] for key in SPATIAL_SERIES} if model.spatial else {}
     run = Run(**meta, **{key: series[key] for key in PLANAR_SERIES}, t=series["t"], integration_wall_s=wall,
               rhs_calls=model.rhs_calls, partial=bool(failure), failure=failure, spatial=model.spatial,
-              slide_speed_m_s=series.get("slide_speed_m_s"), **spatial)
+              slide_speed_m_s=series.get("slide_speed_m_s"), rut_depth_m=series.get("rut_depth_m"), **spatial)
     return replace(run, summary_inputs=summary_inputs(model, run))
 
 

@@ -124,8 +124,12 @@ def summarize(run, model: PredictiveModel | None, window_s=None, observative: bo
     from scipy.integrate import trapezoid
 
     slide = getattr(run, "slide_speed_m_s", None)
+    ruts = getattr(run, "rut_depth_m", None)
     for k, wheel in enumerate(out["wheels"]):  # Thueer et al.'s slip distance, over the whole run
         wheel["slip_distance_m"] = None if slide is None else float(trapezoid(slide[:, k], run.t))
+        wheel["compaction_resistance_mean_N"] = float(run.compaction_resistance_N[inside, k].mean())
+        # multi-pass: the rut surface it found, below the undisturbed one (null: every wheel on virgin soil)
+        wheel["rut_depth_mean_m"] = None if ruts is None else float(ruts[inside, k].mean())
     duration = float(run.t[-1] - run.t[0])
     out["rolling_violation_mean_m_s"] = (None if slide is None or duration <= 0 else
                                          float(np.mean(trapezoid(slide, run.t, axis=0)) / duration))
