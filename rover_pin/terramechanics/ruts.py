@@ -101,15 +101,24 @@ def virgin_depth(pressure_Pa, modulus, exponent, fraction):
 
 def rut_stress(zeta_m, delta_m, slope_Pa_m, zstar_m, modulus, exponent, fraction):
     """sigma [Pa] at local depths zeta' [m] below the rut surface (states x nodes; the per-state terms as columns),
-    the two branches of the module docstring."""
-    elastic = slope_Pa_m * zeta_m
-    virgin = zeta_m - delta_m
-    virgin += zstar_m
-    np.maximum(virgin, 0.0, out=virgin)
-    virgin *= fraction
-    np.power(virgin, exponent, out=virgin)
-    virgin *= modulus
-    return np.where(zeta_m <= delta_m, elastic, virgin)
+    the two branches of the module docstring (the virgin branch's power taken only where it applies)."""
+    sigma = slope_Pa_m * zeta_m
+    virgin = zeta_m > delta_m
+    if not virgin.any():
+        return sigma
+    shape = zeta_m.shape
+
+    def at(x):
+        return np.broadcast_to(np.asarray(x, float), shape)[virgin]
+
+    depth = zeta_m[virgin] - at(delta_m)
+    depth += at(zstar_m)
+    np.maximum(depth, 0.0, out=depth)
+    depth *= at(fraction)
+    np.power(depth, at(exponent), out=depth)
+    depth *= at(modulus)
+    sigma[virgin] = depth
+    return sigma
 
 
 def kink_angle(radius_m: float, theta_f, delta_m):

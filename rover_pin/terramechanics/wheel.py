@@ -434,7 +434,7 @@ def _general_states(soil, r, r_shear, b, angles, i, zd, damping, blend, lam, bul
     j *= _col(-r_shear / soil.K_m)
     if blend is not None:
         j *= blend[:, None]
-    if any_skid or prior_shear is not None:  # skid: j may be negative somewhere; tau keeps the sign of j
+    if any_skid or (prior_shear is not None and np.any(prior_shear < 0)):  # j may be negative: tau keeps its sign
         shear = -np.sign(j)  # the sign of the shear displacement itself
         np.abs(j, out=j)
         np.expm1(j * -1.0, out=j)
@@ -664,8 +664,10 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False, ki
     The interval ending at theta_1 is graded toward theta_1 (sigma ~ (theta_1 - theta)^n, and the shear layer of
     width ~K); for Wong-Reece the rear region is graded toward theta_2 (the same singularity). In skid every interval
     is graded toward both ends, since the shear has a layer on both sides of each root of j. ``kinks`` (N, k; NaN:
-    none) are more breakpoints (a rut's stress kinks, :func:`_rut_states`); every interval is then graded toward
-    both ends.
+    none) are more breakpoints (a rut's stress kinks, :func:`_rut_states`). Driving in a rut, each front interval
+    is graded toward its upper end and each rear interval toward its lower end: the stress can only be singular
+    there, at the rut's entry and at the kink once the rut vanishes (its virgin branch then starts from zero). In
+    skid and toward rest every interval is graded toward both ends.
     """
     u, w = graded_rule()
     if both_ends and model == "bekker" and kinks is None:  # regularised toward rest: sigma is singular at theta_2 = -theta_1 too
@@ -680,15 +682,22 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False, ki
         roots = roots[:, ~np.isnan(roots).all(axis=0)]  # a slot no state has a root in adds only empty intervals
         fill = thetam[:, None] if model == "wong-reece" else theta2[:, None]
         inner = np.where(np.isnan(roots), fill, roots)
+    rear_kinks = 0
     if kinks is not None:
+        kinks = kinks[:, ~np.isnan(kinks).all(axis=0)]  # a kink no state has (the rear image) adds empty intervals
         fill = thetam[:, None] if model == "wong-reece" else theta2[:, None]
         inner = np.column_stack([inner, np.where(np.isnan(kinks), fill, kinks)])
+        if model == "wong-reece":  # rut kinks behind theta_m: the images of the front ones (_rut_states)
+            rear_kinks = int(np.sum(np.nanmax(np.where(np.isnan(kinks), -np.inf, kinks - thetam[:, None]), axis=0)
+                                    <= 0.0))
     if model == "wong-reece":
         points = np.sort(np.column_stack([theta2, inner, thetam, theta1]), axis=1)
     else:
         points = np.sort(np.column_stack([theta2, inner, theta1]), axis=1)
     last = points.shape[1] - 2
-    skid = bool(np.any(rho > 1.0)) or kinks is not None
+    skid = bool(np.any(rho > 1.0)) or (kinks is not None and both_ends)
+    # driving in a rut: intervals from this one up are in front of theta_m, graded toward their upper ends
+    front_from = last if kinks is None else (1 + rear_kinks if model == "wong-reece" else 0)
     # In skid, tau has an exponential layer of width ~K on both sides of each shear root: grade toward both ends.
     ub, wb = _skid_rule()
     size = ub.size if skid else u.size
@@ -702,7 +711,7 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False, ki
             np.multiply(span, ub, out=nodes[at])
             nodes[at] += lo
             np.multiply(span, wb, out=weights[at])
-        elif k == last:  # ends at theta_1: graded toward the upper end
+        elif k >= front_from:  # ends at theta_1 (or, in a rut, at a kink ahead of theta_m): toward the upper end
             np.multiply(span, -u, out=nodes[at])
             nodes[at] += hi
             np.multiply(span, w, out=weights[at])
