@@ -106,19 +106,21 @@ def rut_stress(zeta_m, delta_m, slope_Pa_m, zstar_m, modulus, exponent, fraction
     virgin = zeta_m > delta_m
     if not virgin.any():
         return sigma
-    shape = zeta_m.shape
-
-    def at(x):
-        return np.broadcast_to(np.asarray(x, float), shape)[virgin]
-
-    depth = zeta_m[virgin] - at(delta_m)
-    depth += at(zstar_m)
+    depth = zeta_m - delta_m
+    depth += zstar_m
     np.maximum(depth, 0.0, out=depth)
-    depth *= at(fraction)
-    np.power(depth, at(exponent), out=depth)
-    depth *= at(modulus)
-    sigma[virgin] = depth
+    depth *= _uniform(fraction)
+    np.power(depth, _uniform(exponent), out=sigma, where=virgin)
+    np.multiply(sigma, _uniform(modulus), out=sigma, where=virgin)
     return sigma
+
+
+def _uniform(column):
+    """A per-state column as one number when every state shares it (a scalar power is the faster one)."""
+    values = np.asarray(column, float)
+    if values.ndim and values.size and values.min() == values.max():
+        return float(values.flat[0])
+    return values
 
 
 def kink_angle(radius_m: float, theta_f, delta_m):
