@@ -87,13 +87,13 @@ class BatchModel:
         import pinocchio as pin
 
         first = models[0]
-        self.speed = isinstance(first.drive, SpeedDrive)
+        self.speed = first.drive.prescribes_wheel_speeds
         for m in models:
             if m.spatial or not isinstance(m.drive, (TorqueDrive, SpeedDrive)) or (
                     set(m.prescribed.tolist()) != (set(m.wheel_v.tolist()) if self.speed else set())):
                 raise OptionError("models", type(m).__name__,
                                   "a batch takes planar models with a torque or speed drive")
-            if isinstance(m.drive, SpeedDrive) != self.speed:
+            if m.drive.prescribes_wheel_speeds != self.speed:
                 raise OptionError("models", type(m.drive).__name__, "the members of a batch share one kind of drive")
             if getattr(m, "multi_pass", False):
                 raise OptionError("models", m.rover.name, "a batch runs every wheel on virgin soil (no multi-pass); "

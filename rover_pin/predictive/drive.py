@@ -3,6 +3,16 @@
 The total drive torque T(t) [N·m] (forward-rolling sense) is split over the wheels by weights summing to 1
 (Eq. 26 for alpha). A speed-controlled drive prescribes every wheel's angular velocity instead; the motor torques are
 then the constraint torques that realise it.
+
+Every drive answers the same questions, so that the dynamics ask rather than test its type:
+
+* ``prescribes_wheel_speeds``: whether the wheels' velocities are prescribed (rows of g(t) in the dynamics);
+* ``wheel_velocities(t)``: (omega [rad/s], its rate [rad/s^2]) per wheel or for every wheel, or None when not
+  prescribed;
+* ``wheel_torques_Nm(t)``: the torque imposed on each wheel [N·m] (forward sense; 0 when the speeds are prescribed:
+  the motors' torques are then what the constraint needs);
+* ``drawbar_N``: a horizontal load pulling the chassis backward [N] (0 when none);
+* ``knots_s``: the times where the drive has a kink [s], where the integrator starts a new chunk.
 """
 
 from __future__ import annotations
@@ -33,6 +43,17 @@ class TorqueDrive:
     weights: np.ndarray
     plateau_s: tuple | None = None
     kind: str = "torque"
+
+    prescribes_wheel_speeds = False
+    drawbar_N = 0.0
+
+    def wheel_velocities(self, t: float):
+        """None: a torque drive leaves the wheels' velocities free."""
+        return None
+
+    @property
+    def knots_s(self) -> list:
+        return list(self.times_s)
 
     def wheel_torques_Nm(self, t: float) -> np.ndarray:
         """Forward-sense torque per wheel at time t [N·m]."""
@@ -118,9 +139,23 @@ class SpeedDrive:
             check_wheel_speed("wheel_omegas_rad_s", omega)
         check_force("drawbar_N", self.drawbar_N)
 
+    prescribes_wheel_speeds = True
+
     @property
     def plateau_s(self):
         return (self.start_s + self.ramp_s, math.inf)
+
+    @property
+    def knots_s(self) -> list:
+        return [self.start_s, self.start_s + self.ramp_s]
+
+    def wheel_velocities(self, t: float):
+        """(omega [rad/s], rate [rad/s^2]) of the wheels at t: :meth:`omega`."""
+        return self.omega(t)
+
+    def wheel_torques_Nm(self, t: float) -> float:
+        """0: no torque is imposed; the motors give what the prescribed speed needs."""
+        return 0.0
 
     def omega(self, t: float) -> tuple[float, float]:
         """Prescribed wheel speed [rad/s] and its rate [rad/s^2] at t (a C1 cubic ramp)."""

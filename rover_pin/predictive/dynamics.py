@@ -32,7 +32,6 @@ from ..terramechanics.wheel import rest_blend, slip_from_speeds
 from ..terramechanics.rest_contact import blended_bekker_forces
 from ..contact import wheel_centers_in_world_m, wheel_terrain
 from ..terrain import Terrain
-from .drive import SpeedDrive, TorqueDrive
 
 REST_SPEED_M_S = 2e-2
 """Regularisation speed v_eps of the slip and of the rest blend [m/s]."""
@@ -147,7 +146,7 @@ class PredictiveModel:
         """The wheel centres where the run starts (world frame) [m], set by :meth:`settle` with multi-pass: a
         follower enters its leader's rut once past the leader's start (:mod:`.multipass`)."""
         # Reduced velocities v = G u + g(t).
-        prescribed = (list(self.wheel_v) if isinstance(drive, SpeedDrive) else []) + [int(k) for k in scheduled_v]
+        prescribed = (list(self.wheel_v) if drive.prescribes_wheel_speeds else []) + [int(k) for k in scheduled_v]
         followers = {c.idx_v_follower: c for c in rover.couplings}
         independent = [k for k in range(m.nv) if k not in prescribed and k not in followers]
         G = np.zeros((m.nv, len(independent)))
@@ -173,8 +172,9 @@ class PredictiveModel:
     def prescribed_velocity(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """g(t) and dg/dt: the prescribed wheel joint velocities (speed drive), zero elsewhere."""
         g, gd = np.zeros(self.nv), np.zeros(self.nv)
-        if isinstance(self.drive, SpeedDrive):
-            omega, rate = self.drive.omega(t)
+        rates = self.drive.wheel_velocities(t)
+        if rates is not None:
+            omega, rate = rates
             g[self.wheel_v] = omega * self.axis_signs
             gd[self.wheel_v] = rate * self.axis_signs
         return g, gd
@@ -236,7 +236,7 @@ class PredictiveModel:
         angular = -state.resisting_torque_Nm[:, None] * rotations[:, 1]
         for k, j in enumerate(self.wheel_joint_ids):
             self.fext[j] = pin.Force(linear[k], angular[k])
-        if isinstance(self.drive, SpeedDrive) and self.drive.drawbar_N:
+        if self.drive.drawbar_N:
             rotation = d.oMi[1].rotation
             self.fext[1] = pin.Force(rotation.T @ np.array([-self.drive.drawbar_N, 0.0, 0.0]), np.zeros(3))
         return self.fext
@@ -244,8 +244,7 @@ class PredictiveModel:
     def drive_torques(self, t: float) -> np.ndarray:
         """Generalized drive forces tau (nv) at t for a torque drive (zero for a speed drive)."""
         tau = np.zeros(self.nv)
-        if isinstance(self.drive, TorqueDrive):
-            tau[self.wheel_v] = self.axis_signs * self.drive.wheel_torques_Nm(t)
+        tau[self.wheel_v] = self.axis_signs * self.drive.wheel_torques_Nm(t)
         return tau
 
     spatial = False
@@ -314,7 +313,7 @@ class PredictiveModel:
 
         ``state`` is the soil state at (q, v), as :meth:`acceleration` returned it.
         """
-        if isinstance(self.drive, TorqueDrive):
+        if not self.drive.prescribes_wheel_speeds:
             return self.axis_signs * self.drive.wheel_torques_Nm(t)
         pin, m, d = self.pin, self.rover.model, self.data
         fext = self._external_forces(state)

@@ -31,7 +31,6 @@ from ..errors import MechanismError, OptionError
 from ..terramechanics import wheel_forces
 from ..terramechanics.lateral import lateral_slip_ratio, slip_angle_rad
 from ..terramechanics.wheel import rest_blend, slip_from_speeds
-from .drive import SpeedDrive
 from .dynamics import REST_SPEED_M_S, SWITCH_BAND_M_S, PredictiveModel, travel_direction
 
 
@@ -219,7 +218,7 @@ class PredictiveModel3D(PredictiveModel):
             rotation_t = d.oMi[jid].rotation.T
             self.fext[jid] = pin.Force(rotation_t @ state.forces_in_world_N[k],
                                        rotation_t @ state.moments_in_world_Nm[k])
-        if isinstance(self.drive, SpeedDrive) and self.drive.drawbar_N:
+        if self.drive.drawbar_N:
             rotation = d.oMi[1].rotation
             back = -self._horizontal_heading(rotation)
             self.fext[1] = pin.Force(rotation.T @ (self.drive.drawbar_N * back), np.zeros(3))

@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import OptionError, SimulationError
-from .drive import SpeedDrive
 from .dynamics import PredictiveModel
 from .runtable import coordinate_layout
 from .summary import summarize  # noqa: F401 - re-exported: run files and studies summarise through here
@@ -343,6 +342,4 @@ def _chunk_samples(model, q_ref, sol, inside, failure):
 
 
 def _drive_knots(drive):
-    if isinstance(drive, SpeedDrive):
-        return [drive.start_s, drive.start_s + drive.ramp_s]
-    return list(drive.times_s)
+    return drive.knots_s

@@ -19,7 +19,6 @@ import math
 import numpy as np
 
 from .dynamics import REST_SPEED_M_S, PredictiveModel, summary_window
-from .drive import SpeedDrive
 
 STALL_SPEED_M_S = 0.01
 """Mean forward speed [m/s] below which a run counts as stalled."""
@@ -57,11 +56,11 @@ def summary_inputs(model: PredictiveModel, run) -> dict:
     wheel speed [rad/s] (None for torque drives), whether it turns in place, the wheel axis signs, and for 3-D runs
     the initial forward and left directions in the world frame and the steering profile."""
     drive = model.drive
-    speed = isinstance(drive, SpeedDrive)
+    speed = drive.prescribes_wheel_speeds
     plateau = drive.plateau_s
     out = {"plateau_s": None if plateau is None else [float(plateau[0]),
                                                       None if math.isinf(plateau[1]) else float(plateau[1])],
-           "drawbar_N": float(drive.drawbar_N) if speed else 0.0,
+           "drawbar_N": float(drive.drawbar_N),
            "speed_omega_rad_s": float(drive.omega_rad_s) if speed else None,
            "turning_in_place": _turning_in_place(drive), "axis_signs": [float(s) for s in model.axis_signs]}
     if run.spatial and run.q.shape[0]:
@@ -75,7 +74,7 @@ def summary_inputs(model: PredictiveModel, run) -> dict:
 
 def _turning_in_place(drive) -> bool:
     """A skid-steer drive whose wheel speeds average zero."""
-    return (isinstance(drive, SpeedDrive) and drive.wheel_omegas_rad_s is not None
+    return (getattr(drive, "wheel_omegas_rad_s", None) is not None
             and abs(drive.omega_rad_s) <= 1e-12 * max(abs(w) for w in drive.wheel_omegas_rad_s))
 
 
@@ -187,7 +186,7 @@ def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
     yaw = heading_deg(run)[middle]
     rover = model.observative_rover(q)  # with a steering profile: the steering held at the middle's angles
     loads = []
-    if isinstance(model.drive, SpeedDrive) and model.drive.drawbar_N:
+    if model.drive.drawbar_N:
         from ..loads import ExternalForce
 
         rotation = model.pin.Quaternion(q[3:7]).toRotationMatrix()
@@ -243,7 +242,7 @@ def _observative(run, model: PredictiveModel, inside, accel: float) -> dict:
     from ..observative import ObservativeProblem
 
     loads = []
-    if isinstance(model.drive, SpeedDrive) and model.drive.drawbar_N:
+    if model.drive.drawbar_N:
         loads.append(drawbar_force(model.rover, model.drive.drawbar_N))  # at the chassis origin, as simulated
     try:
         problem = ObservativeProblem(model.rover, model.terrain, x_m=float(run.q[inside][0, 0]),
