@@ -680,13 +680,13 @@ def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chu
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from .studies.execution import _ended_on_interrupt
+    from .studies.execution import ended_on_interrupt
 
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
     results, done = [None] * len(chunks), 0
     with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context, initializer=_worker_start,
                              initargs=(os.getpid(), rover_source, (hm.x_m, hm.y_m, hm.z_m, hm.source, hm.origin_m),
-                                       accel, weights, stiffness, is_rigid)) as pool, _ended_on_interrupt(pool):
+                                       accel, weights, stiffness, is_rigid)) as pool, ended_on_interrupt(pool):
         futures = {pool.submit(_worker_run, *chunk): n for n, chunk in enumerate(chunks)}
         for future in as_completed(futures):
             n = futures[future]

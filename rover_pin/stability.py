@@ -327,9 +327,9 @@ class _Support:
 
 def envelope_figure(result: dict, paths) -> None:
     """Polar figure: heading (angle, 0 = facing uphill, counter-clockwise) against the largest slope [deg]."""
-    from .studies.figures import _figure, _save
+    from .viz.style import pyplot, save_figure
 
-    plt = _figure()
+    plt = pyplot()
     fig = plt.figure(figsize=(5.6, 5.6))
     ax = fig.add_subplot(projection="polar")
     headings = np.radians([h["heading_deg"] for h in result["headings"]])
@@ -349,4 +349,4 @@ def envelope_figure(result: dict, paths) -> None:
     ax.set_title(f"{result['rover']}: largest static slope [deg] against heading"
                  + (f" (mu = {result['mu']:g})" if result["mu"] is not None else ""), fontsize=10)
     ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=8, frameon=False)
-    _save(fig, plt, paths)
+    save_figure(fig, paths)

@@ -96,3 +96,34 @@ def test_the_service_does_not_import_the_command_line():
 def test_argparse_lives_only_under_cli():
     users = [_module_name(p) for p in sorted(PACKAGE.rglob("*.py")) if "argparse" in _imports(p)]
     assert users and all(m.startswith("rover_pin.cli") for m in users), users
+
+
+def _private_imports(path: Path) -> list[tuple[str, str]]:
+    """(module, name) of every private name (one leading underscore) ``path`` imports from a rover_pin module."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                stem = ".".join(base[:len(base) - node.level + 1] + ([node.module] if node.module else []))
+            else:
+                stem = node.module or ""
+            if stem.startswith("rover_pin"):
+                out += [(stem, a.name) for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+    return out
+
+
+def test_no_private_name_crosses_a_package():
+    """A helper shared beyond its own package is public (issue 24: _figure, _save, _drive_knots and _make_run were
+    imported across the layers). Within a package (the command line's _common, the kernels of terramechanics)
+    private helpers stay private."""
+    crossing = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        here = _module_name(path)
+        home = here if path.name == "__init__.py" else here.rsplit(".", 1)[0]
+        for module, name in _private_imports(path):
+            if module.rsplit(".", 1)[0] != home and module != home:
+                crossing.append(f"{here} imports {module}.{name}")
+    assert not crossing, crossing

@@ -32,8 +32,8 @@ from .batch_rest import settle_batch
 from .dynamics import PredictiveModel
 from .rosenbrock import ROS34PW2, w_step
 from ..terrain import Slope
-from .simulate import (MAX_RHS_CALLS_PER_SIMULATED_S, SINK_LIMIT, TIP_LIMIT_RAD, Run, _drive_knots, _empty,
-                       _failure, _make_run, run_meta)
+from .simulate import (MAX_RHS_CALLS_PER_SIMULATED_S, SINK_LIMIT, TIP_LIMIT_RAD, Run, empty_series,
+                       first_failure, make_run, run_meta)
 
 FIRST_STEP_S = 1e-3
 MAX_STEP_S = 0.5
@@ -92,11 +92,11 @@ def run_models(models: list[PredictiveModel], duration_s: float, x_m: float = 0.
     for b, m in enumerate(models):
         meta = run_meta(m, **{f"{key}_dict": metas[b].get(key) for key in ("soil", "terrain", "drive")})
         if b in failures:
-            runs.append(_make_run(m, meta, _empty(m), 0.0, failures[b]))
+            runs.append(make_run(m, meta, empty_series(m), 0.0, failures[b]))
             continue
         series, failure = stepper.series(b)
         m.rhs_calls = int(stepper.calls[b])  # the member's right-hand sides, as a single run counts them
-        run = _make_run(m, meta, series, wall, failure)
+        run = make_run(m, meta, series, wall, failure)
         run.extras["batch"] = {"members": len(models), "wall_s": wall * len(models), "steps": int(stepper.steps[b]),
                                "rejected": int(stepper.rejected[b])}
         runs.append(run)
@@ -115,7 +115,7 @@ class _Stepper:
         self.nv, ny = first.nv, first.nv + len(first.independent)
         samples = np.arange(0.0, duration_s + 0.5 / rate_hz, 1.0 / rate_hz)
         self.samples = samples[samples <= duration_s + 1e-12]
-        anchors = {float(k) for m in self.batch.models for k in _drive_knots(m.drive) if 0.0 < k < duration_s}
+        anchors = {float(k) for m in self.batch.models for k in m.drive.knots_s if 0.0 < k < duration_s}
         self.stops = np.array(sorted(anchors | set(np.arange(chunk_s, duration_s, chunk_s).tolist()) | {duration_s}))
         self.q_ref = np.array([q_ref[b] for b in running])
         self.y, self.t, self.h = np.zeros((size, ny)), np.zeros(size), np.full(size, FIRST_STEP_S)
@@ -254,7 +254,7 @@ class _Stepper:
                 continue
             b, t = self.index[row], float(ts[k])
             one = {"q": ev.q[k][None], "v": ev.v[k][None], "sinkage_m": ev.state.sinkage_m[k][None]}
-            _, reason, wheel = _failure(self.models[b], one, [t])  # the single run's check names the reason
+            _, reason, wheel = first_failure(self.models[b], one, [t])  # the single run's check names the reason
             self._fail(row, SimulationError(reason, t, wheel).args[0])
             keep[(rows == row) & (np.arange(rows.size) > k)] = False
         if not keep.any():
@@ -265,7 +265,7 @@ class _Stepper:
         self.assembled = None
 
     def _failing(self, ev) -> np.ndarray:
-        """Per evaluated state: does it fail the single run's checks (:func:`.simulate._failure`: a wheel sunk to
+        """Per evaluated state: does it fail the single run's checks (:func:`.simulate.first_failure`: a wheel sunk to
         SINK_LIMIT of its radius, the chassis tilted beyond TIP_LIMIT_RAD, non-finite values)?"""
         first = self.batch.first
         finite = np.isfinite(ev.q).all(axis=1) & np.isfinite(ev.v).all(axis=1)
@@ -288,7 +288,7 @@ class _Stepper:
     def series(self, b) -> tuple[dict, str]:
         """The member's samples as run_simulation's series, and its failure message ('' if none)."""
         if not self.blocks:
-            return _empty(self.models[b]), self.failure[b]
+            return empty_series(self.models[b]), self.failure[b]
         if self.assembled is None:  # every block at once, split by member (a stable sort keeps time order)
             members = np.concatenate([block[0] for block in self.blocks])
             order = np.argsort(members, kind="stable")
@@ -297,7 +297,7 @@ class _Stepper:
             self.assembled = {"starts": starts, "columns": columns}
         lo, hi = self.assembled["starts"][b], self.assembled["starts"][b + 1]
         if hi == lo:
-            return _empty(self.models[b]), self.failure[b]
+            return empty_series(self.models[b]), self.failure[b]
         # (copies: each run owns its arrays, and the batch's columns can go once every member has its series)
         return {name: column[lo:hi].copy() for name, column in zip(NAMES, self.assembled["columns"])}, self.failure[b]
 

@@ -145,7 +145,7 @@ def _sample(model: PredictiveModel, q_ref, times, ys):
     return out
 
 
-def _failure(model: PredictiveModel, samples: dict, times) -> tuple[int, str, str | None] | None:
+def first_failure(model: PredictiveModel, samples: dict, times) -> tuple[int, str, str | None] | None:
     """First failing sample (index, reason, wheel) or None."""
     radii = model.radii
     for k in range(len(times)):
@@ -170,7 +170,8 @@ def _tipped(model, samples, k):
     return k, f"the rover tipped over ({what} {math.degrees(model.tilt_rad(samples['q'][k])):.0f} deg)", None
 
 
-def _empty(model: PredictiveModel) -> dict:
+def empty_series(model: PredictiveModel) -> dict:
+    """A run's series with no samples (a run that failed before its first step)."""
     rover = model.rover
     nw = len(rover.wheels)
     out = {key: np.zeros((0, nw)) for key in PLANAR_SERIES}
@@ -181,7 +182,7 @@ def _empty(model: PredictiveModel) -> dict:
     return out
 
 
-def _make_run(model: PredictiveModel, meta: dict, series: dict, wall: float, failure: str) -> Run:
+def make_run(model: PredictiveModel, meta: dict, series: dict, wall: float, failure: str) -> Run:
     from dataclasses import replace
 
     from .summary import summary_inputs
@@ -229,14 +230,14 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
     try:
         q_ref = model.settle(x_m, y_m) if model.spatial else model.settle(x_m)
     except SimulationError as e:
-        return _make_run(model, meta, _empty(model), 0.0, str(e))
+        return make_run(model, meta, empty_series(model), 0.0, str(e))
     chunk_s = chunk_s or (5.0 if model.spatial else 15.0)
     times_all = np.arange(0.0, duration_s + 0.5 / rate_hz, 1.0 / rate_hz)
     times_all = times_all[times_all <= duration_s + 1e-12]
     # Chunk boundaries at the drive's kinks (the trapezoid's corners, the speed ramp), so that no step straddles
     # one, and at least every chunk_s.
     steering = getattr(model, "steering", None)
-    knots = {float(k) for k in [*_drive_knots(model.drive), *(() if steering is None else steering.times_s)]
+    knots = {float(k) for k in [*model.drive.knots_s, *(() if steering is None else steering.times_s)]
              if 0.0 < k < duration_s}
     knots |= set(np.arange(chunk_s, duration_s, chunk_s).tolist())
     budget = 20_000 + MAX_RHS_CALLS_PER_SIMULATED_S * duration_s  # normal runs need 100-300 per simulated second
@@ -261,8 +262,8 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
         if progress is not None:
             progress(t1 / duration_s)
     series = ({k: np.concatenate([c[k] for c in collected]) for k in collected[0] if all(k in c for c in collected)}
-              if collected else _empty(model))
-    return _make_run(model, meta, series, wall, failure)
+              if collected else empty_series(model))
+    return make_run(model, meta, series, wall, failure)
 
 
 def soil_jacobian(model: PredictiveModel):
@@ -329,7 +330,7 @@ def _chunk_samples(model, q_ref, sol, inside, failure):
     if not inside.size:
         return None, inside, failure
     samples = _sample(model, q_ref, inside, [sol.sol(t) for t in inside])
-    bad = _failure(model, samples, inside)
+    bad = first_failure(model, samples, inside)
     if bad is None and sol.status == 1:  # a terminal event fired: the last sample is the event state
         k = len(inside) - 1
         bad = _sunk(model, samples, k) if len(sol.t_events[0]) else _tipped(model, samples, k)
@@ -339,7 +340,3 @@ def _chunk_samples(model, q_ref, sol, inside, failure):
         samples = {key: val[:k + 1] for key, val in samples.items()}
         inside = inside[:k + 1]
     return samples, inside, failure
-
-
-def _drive_knots(drive):
-    return drive.knots_s

@@ -290,11 +290,11 @@ def _add_heightmap_routes(app: FastAPI, store: Store) -> None:
 def _parse_soil(data: bytes, content_type: str):
     import json
 
-    from ..terramechanics.soil import _toml_loads, soil_from_mapping
+    from ..terramechanics.soil import toml_loads, soil_from_mapping
 
     try:
         text = data.decode("utf-8")
-        mapping = json.loads(text) if "json" in content_type else _toml_loads(text)
+        mapping = json.loads(text) if "json" in content_type else toml_loads(text)
     except ValueError as e:
         raise ApiError(400, "SoilError", f"the soil is neither valid JSON nor TOML ({e})") from e
     table = mapping.get("soil", mapping) if isinstance(mapping, dict) else None

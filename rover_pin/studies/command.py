@@ -66,10 +66,10 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
 
         ranges = {k: list(v) for k, v in DEFAULT_RANGES.items()}
         if soil_ranges:
-            from ..terramechanics.soil import _toml_loads
+            from ..terramechanics.soil import toml_loads
 
             try:
-                ranges = _toml_loads(Path(soil_ranges).read_text()).get("ranges", {})
+                ranges = toml_loads(Path(soil_ranges).read_text()).get("ranges", {})
             except (OSError, ValueError) as e:
                 raise OptionError("soil_ranges", str(soil_ranges), f"cannot read it ({e})") from e
         tasks = paper.montecarlo_tasks(text, soil_obj, ranges, samples, seed, duration)

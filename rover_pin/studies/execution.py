@@ -113,7 +113,7 @@ def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finis
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
     queue = context.Queue()
     with ProcessPoolExecutor(max_workers=min(jobs, len(batches)), mp_context=context, initializer=_worker_start,
-                             initargs=(queue, os.getpid())) as pool, _ended_on_interrupt(pool):
+                             initargs=(queue, os.getpid())) as pool, ended_on_interrupt(pool):
         futures = {pool.submit(_run_reported, [tasks[k] for k in batch], runner, n): n for n, batch in
                    enumerate(batches)}
         pending, ended = set(futures), set()
@@ -135,7 +135,7 @@ def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finis
 
 
 @contextlib.contextmanager
-def _ended_on_interrupt(pool):
+def ended_on_interrupt(pool):
     """On Ctrl-C, SIGTERM or an error, kill the pool's workers at once: the pool's own exit would wait for the
     running batches (minutes) to finish."""
     try:

@@ -159,12 +159,3 @@ def juno_figure(study: dict, paths) -> None:
         fig.suptitle(f"Juno A and B on {study['soil']} ({study['condition']})")
         fig.tight_layout()
     save_figure(fig, paths)
-
-
-def _figure():
-    """matplotlib.pyplot on Agg (kept for the modules that draw their own figures)."""
-    return pyplot()
-
-
-def _save(fig, plt, paths) -> None:
-    save_figure(fig, paths)

@@ -199,7 +199,7 @@ def soil_to_toml(soil: Soil) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _toml_loads(text: str) -> dict:
+def toml_loads(text: str) -> dict:
     try:
         import tomllib
     except ModuleNotFoundError:  # Python 3.10
@@ -239,7 +239,7 @@ def load_soil(name_or_file) -> Soil:
         if not path.is_file():
             raise SoilError(text, "soil file not found")
         try:
-            data = _toml_loads(path.read_text(encoding="utf-8"))
+            data = toml_loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError) as e:
             raise SoilError(text, f"cannot read the file: {e}") from e
         except ValueError as e:  # tomllib.TOMLDecodeError is a ValueError
