@@ -500,15 +500,15 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     def forces(d):
         """(slip, F_t, R_c, F_n, T_r) with every wheel travelling in direction d (F_t, T_r mirrored back)."""
         slip = slip_from_speeds(d * v_t, d * rim, REST_SPEED_M_S)
-        if one and len(groups) == 1 and contact.all() and isinstance(soil, Soil):
+        if rut is None and one and len(groups) == 1 and contact.all() and isinstance(soil, Soil):
             # one rover, one wheel size, every wheel in contact (a single run's hot path): the whole arrays
             ((r, b, h),) = groups
             ft, rc, fn, tr = _contact_forces(soil, r, b, sinkage, slip, rate, damping_Ns_m,
                                              None if moving else blend, model, h)
-        else:
-            ft, rc, fn, tr = _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping_Ns_m, blend,
-                                             model)
-        if rut is not None:  # the followers in their ruts, in place of their virgin-soil forces
+        else:  # with multi-pass: the wheels on virgin soil here, the followers in their ruts below
+            ft, rc, fn, tr = _grouped_forces(soil, groups, contact if rut is None else contact & ~in_rut, moving,
+                                             sinkage, slip, rate, damping_Ns_m, blend, model)
+        if rut is not None:
             _rut_forces(soil, groups, contact & in_rut, moving, sinkage, slip, rate, damping_Ns_m, blend, model, rut,
                         (ft, rc, fn, tr))
         return slip, ft * d, rc, fn, tr * d
@@ -568,7 +568,7 @@ def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping,
 
 
 def _rut_forces(soil, groups, selected, moving, sinkage, slip, rate, damping, blend, model, rut, out) -> None:
-    """Overwrite ``out`` = (F_t, R_c, F_n, T_r) of one rover's ``selected`` wheels with their forces in their ruts
+    """Write into ``out`` = (F_t, R_c, F_n, T_r) the forces of one rover's ``selected`` wheels in their ruts
     (:func:`_contact_forces` with the rut), one call per wheel size and lugs."""
     for (r, b, h), columns in groups.items():
         at = columns[selected[columns]]

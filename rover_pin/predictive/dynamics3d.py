@@ -100,6 +100,7 @@ class PredictiveModel3D(PredictiveModel):
         super().__init__(rover, surface, soil, drive, model=model, damping_ratio=damping_ratio,
                          scheduled_v=self.steering_v, lugs=lugs, multi_pass=multi_pass)
         self.surface, self.bulldozing, self.yaw_deg = surface, bool(bulldozing), float(yaw_deg)
+        self._start_heading = None  # set by settle with multi-pass
         self.axes_local = wheel_axes_in_chassis(rover)
         self.joint_ids = [w.joint_id for w in rover.wheels]
         self.names = [w.joint for w in rover.wheels]
@@ -185,7 +186,7 @@ class PredictiveModel3D(PredictiveModel):
     def start_heading(self) -> np.ndarray:
         """The unit horizontal direction of the travel at the start (world x, y): the chassis x axis when the run
         settled (multi-pass measures the followers' travel along it)."""
-        heading = getattr(self, "_start_heading", None)
+        heading = self._start_heading
         if heading is None:
             yaw = math.radians(self.yaw_deg)
             heading = np.array([math.cos(yaw), math.sin(yaw)])
