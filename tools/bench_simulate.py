@@ -37,8 +37,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def quad_wheel_forces(soil, r, b, sinkage_m, slip, sinkage_rate_m_s=0.0, model="bekker", damping_Ns_m=0.0,
-                      rear_angle=None, check=True, motion=None):
-    """Bekker forces by adaptive quadrature, one state at a time (the reference's force model)."""
+                      rear_angle=None, check=True, motion=None, lug_height_m=0.0, rut=None):
+    """Bekker forces by adaptive quadrature, one state at a time (the reference's force model: smooth wheels on
+    virgin soil, which is what the benchmark's runs are)."""
+    if lug_height_m or rut is not None:
+        raise ValueError("the quad reference models smooth wheels on virgin soil only")
     z, i, zd = (np.atleast_1d(np.asarray(a, float)) for a in (sinkage_m, slip, sinkage_rate_m_s))
     s = np.ones_like(z) if motion is None else np.atleast_1d(np.asarray(motion, float))
     c = np.broadcast_to(np.asarray(damping_Ns_m, float), z.shape)
