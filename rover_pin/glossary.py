@@ -81,7 +81,8 @@ GLOSSARY = (
              "yaw of the chassis x axis about world z"),
     Quantity("x_m", "x", "m", "> 0 forward", "world (planar: along the terrain's x)",
              "abscissa: of the chassis root, or a wheel's contact point (3-D: world x; see x_in_chassis_m)"),
-    Quantity("x_in_chassis_m", "", "m", "> 0 forward", "chassis", "a wheel's contact point along the chassis x axis"),
+    Quantity("x_in_chassis_m", "", "m", "> 0 forward", "chassis",
+             "a wheel's contact point along the chassis x axis (an axle's: its wheels' mean)"),
     Quantity("y_in_chassis_m", "", "m", "> 0 left", "chassis", "a wheel's contact point along the chassis y axis"),
     Quantity("gap_m", "", "m", ">= 0; 0 when in contact", "wheel contact (n)",
              "a lifted wheel's rim height above the terrain (3-D, unilateral contact); in_contact says whether the "

@@ -122,7 +122,7 @@ class SpatialResult:
                 "total_torque_Nm": self.total_torque_Nm, "slope_deg": self.slope_deg, "heading_deg": self.heading_deg,
                 "speed_m_s": self.speed_m_s, "terrain": self.terrain, "total_mass_kg": self.total_mass_kg,
                 "com_in_world_m": list(self.com_in_world_m), "gravity_in_world_m_s2": list(self.gravity_in_world_m_s2),
-                "wheels": wheels, "axles": list(self.axles), "kkt_residual": self.kkt_residual,
+                "wheels": wheels, "axles": _axles_in_chassis(self.axles, wheels), "kkt_residual": self.kkt_residual,
                 "rank_deficiency": self.rank_deficiency, "resolution": RESOLUTION if self.rank_deficiency else None,
                 "geometry_mismatch_m": float(max((abs(g) for g, w in zip(self.contacts.gaps_m, self.wheels)
                                                   if w.in_contact), default=0.0)),
@@ -130,6 +130,13 @@ class SpatialResult:
                 "stance": [w.joint for w in self.wheels if w.in_contact],
                 "mu": self.mu, "at_friction_limit": list(self.at_friction_limit),
                 "warnings": [{"code": c, "message": m} for c, m in self.warnings]}
+
+
+def _axles_in_chassis(axles, wheels) -> list[dict]:
+    """The axle records with ``x_in_chassis_m`` [m]: the mean chassis-frame x of their wheels' contact points (the
+    records' ``x_m`` is world x, which at heading 90 is the same for every axle)."""
+    x = {w["joint"]: w["x_in_chassis_m"] for w in wheels}
+    return [{**a, "x_in_chassis_m": float(np.mean([x[j] for j in a["joints"]]))} for a in axles]
 
 
 def rest_pose(rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: float):

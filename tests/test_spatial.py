@@ -575,3 +575,22 @@ def test_soil_is_3d_only_and_not_with_stiffness(cli):
     assert both.status == 2 and "--stiffness" in both.stderr and len(both.stderr.strip().splitlines()) == 1
     table = cli("analyze", "juno", "--3d", "--slope", "10", "--soil", "dry-sand")
     assert table.status == 0, table.stderr
+
+
+def test_3d_axles_give_their_chassis_x_at_any_heading():
+    """The axles' x_m is world x, which at heading 90 is the same for every axle; x_in_chassis_m is the mean
+    chassis x of their wheels' contact points: on a cross-slope, directly below the wheel centres (the slope runs
+    along the chassis y), so the URDF's axle positions."""
+    from rover_pin.model import load_rover
+    from rover_pin.shipped import shipped_urdf
+
+    rover = load_rover(shipped_urdf("rocker_bogie"), spatial=True)
+    centres = {w.joint: w.x_in_chassis_m for w in rover.wheels}
+    out = run_cli("analyze", "rocker_bogie", "--3d", "--slope", "10", "--heading", "90", "--json")
+    assert out.status == 0, out.stderr
+    axles = json.loads(out.stdout)["axles"]
+    assert [len(a["joints"]) for a in axles] == [2, 2, 2]
+    assert np.ptp([a["x_m"] for a in axles]) < 1e-9  # world x: one value at heading 90
+    for axle in axles:
+        assert axle["x_in_chassis_m"] == pytest.approx(np.mean([centres[j] for j in axle["joints"]]), abs=1e-9)
+    assert axles[0]["x_in_chassis_m"] > axles[1]["x_in_chassis_m"] > axles[2]["x_in_chassis_m"]  # front to rear
