@@ -248,6 +248,22 @@ class PredictiveModel:
         return tau
 
     spatial = False
+    run_series: tuple = ()
+    """The run's series beyond the planar ones (the 3-D model's lateral forces, slip angles and COM path)."""
+    tilt_label = "pitch"
+    """What :meth:`tilt_rad` measures, in a tip-over message."""
+    chunk_s = 15.0
+    """The longest chunk a run integrates before it re-anchors its configuration [s]."""
+    integrator = "LSODA"
+    """scipy's integrator for this model's runs (:func:`.simulate.run_simulation`)."""
+
+    def extra_samples(self, q, state) -> dict:
+        """{series: value} of :attr:`run_series` at one sample (none in the plane)."""
+        return {}
+
+    def empty_extra_series(self) -> dict:
+        """:attr:`run_series` with no samples."""
+        return {}
 
     def terrain_tangent(self, q) -> np.ndarray:
         """Unit tangent (x, z) of the terrain under the chassis root: the rover's forward direction."""
@@ -338,12 +354,15 @@ class PredictiveModel:
                                  "<mimic joint=\"LEFT_ROCKER\" multiplier=\"-1\"/>) or lock the passive joints "
                                  "(lock_passive=True)")
 
-    def settle(self, x_m: float = 0.0) -> np.ndarray:
-        """Configuration at rest in static equilibrium on the soil (no drop), and the wheels' damping c_z.
+    def settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
+        """Configuration at rest in static equilibrium on the soil (no drop), and the wheels' damping c_z; ``y_m``
+        must be 0 (the plane has no y; the 3-D model takes one).
 
         The observative static loads give each wheel's static sinkage at rest; a least-squares refinement then
         zeroes the root's and passive joints' accelerations with the full soil model (:meth:`rest_start`).
         """
+        if y_m:
+            raise OptionError("y_m", y_m, "a planar model has no y; use the 3-D model for a position across")
         pin, m = self.pin, self.rover.model
         q0, moves, balances = self.rest_start(x_m)
         zero_u = np.zeros(len(self.independent))

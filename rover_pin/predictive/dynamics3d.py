@@ -81,6 +81,19 @@ class PredictiveModel3D(PredictiveModel):
     """
 
     spatial = True
+    run_series = ("lateral_N", "slip_angle_deg", "com_in_world_m")
+    tilt_label = "tilt"
+    chunk_s = 5.0
+    integrator = "BDF"  # the lateral soil mode keeps a 3-D run stiff throughout (run_simulation)
+
+    def extra_samples(self, q, state) -> dict:
+        """The lateral force [N] and slip angle [deg] per wheel and the COM [m] (world) at one sample."""
+        return {"lateral_N": state.lateral_N, "slip_angle_deg": np.degrees(state.slip_angle_rad),
+                "com_in_world_m": self.pin.centerOfMass(self.rover.model, self.data, q).copy()}
+
+    def empty_extra_series(self) -> dict:
+        n = len(self.rover.wheels)
+        return {"lateral_N": np.zeros((0, n)), "slip_angle_deg": np.zeros((0, n)), "com_in_world_m": np.zeros((0, 3))}
 
     def __init__(self, rover, surface, soil, drive, model: str = "bekker", damping_ratio: float = 1.0,
                  bulldozing: bool = True, yaw_deg: float = 0.0, steering=None, lugs=None, multi_pass: bool = False):

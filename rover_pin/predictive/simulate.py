@@ -112,15 +112,12 @@ class Run:
 
 PLANAR_SERIES = ("q", "v", "sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N",
                  "resisting_torque_Nm", "drive_torque_Nm", "forward_speed_m_s")
-SPATIAL_SERIES = ("lateral_N", "slip_angle_deg", "com_in_world_m")
 
 
 def _sample(model: PredictiveModel, q_ref, times, ys):
     """Per-sample configuration, velocity and wheel quantities (recomputed from the accepted states)."""
-    import pinocchio as pin
-
     nv = model.nv
-    names = PLANAR_SERIES + (SPATIAL_SERIES if model.spatial else ())
+    names = PLANAR_SERIES + model.run_series
     optional = ("slide_speed_m_s", "rut_depth_m")  # recorded where the model computes them
     rows = {k: [] for k in names + optional}
     for t, y in zip(times, ys):
@@ -134,10 +131,8 @@ def _sample(model: PredictiveModel, q_ref, times, ys):
         rows["forward_speed_m_s"].append(model.forward_speed(q, v))
         for key in optional:
             rows[key].append(getattr(state, key, None))
-        if model.spatial:
-            rows["lateral_N"].append(state.lateral_N)
-            rows["slip_angle_deg"].append(np.degrees(state.slip_angle_rad))
-            rows["com_in_world_m"].append(pin.centerOfMass(model.rover.model, model.data, q).copy())
+        for key, value in model.extra_samples(q, state).items():
+            rows[key].append(value)
     out = {k: np.array(vals) for k, vals in rows.items() if k not in optional}
     for key in optional:
         if rows[key] and all(s is not None for s in rows[key]):
@@ -166,8 +161,7 @@ def _sunk(model, samples, k):
 
 
 def _tipped(model, samples, k):
-    what = "tilt" if model.spatial else "pitch"
-    return k, f"the rover tipped over ({what} {math.degrees(model.tilt_rad(samples['q'][k])):.0f} deg)", None
+    return k, f"the rover tipped over ({model.tilt_label} {math.degrees(model.tilt_rad(samples['q'][k])):.0f} deg)", None
 
 
 def empty_series(model: PredictiveModel) -> dict:
@@ -176,9 +170,7 @@ def empty_series(model: PredictiveModel) -> dict:
     nw = len(rover.wheels)
     out = {key: np.zeros((0, nw)) for key in PLANAR_SERIES}
     out.update(q=np.zeros((0, rover.model.nq)), v=np.zeros((0, rover.model.nv)), forward_speed_m_s=np.zeros(0),
-               t=np.zeros(0))
-    if model.spatial:
-        out.update(lateral_N=np.zeros((0, nw)), slip_angle_deg=np.zeros((0, nw)), com_in_world_m=np.zeros((0, 3)))
+               t=np.zeros(0), **model.empty_extra_series())
     return out
 
 
@@ -187,7 +179,7 @@ def make_run(model: PredictiveModel, meta: dict, series: dict, wall: float, fail
 
     from .summary import summary_inputs
 
-    spatial = {key: series[key] for key in SPATIAL_SERIES} if model.spatial else {}
+    spatial = {key: series[key] for key in model.run_series}
     run = Run(**meta, **{key: series[key] for key in PLANAR_SERIES}, t=series["t"], integration_wall_s=wall,
               rhs_calls=model.rhs_calls, partial=bool(failure), failure=failure, spatial=model.spatial,
               slide_speed_m_s=series.get("slide_speed_m_s"), rut_depth_m=series.get("rut_depth_m"), **spatial)
@@ -228,10 +220,10 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
     meta = run_meta(model, soil_dict, terrain_dict, drive_dict)
     model.rhs_calls = 0
     try:
-        q_ref = model.settle(x_m, y_m) if model.spatial else model.settle(x_m)
+        q_ref = model.settle(x_m, y_m)
     except SimulationError as e:
         return make_run(model, meta, empty_series(model), 0.0, str(e))
-    chunk_s = chunk_s or (5.0 if model.spatial else 15.0)
+    chunk_s = chunk_s or model.chunk_s
     times_all = np.arange(0.0, duration_s + 0.5 / rate_hz, 1.0 / rate_hz)
     times_all = times_all[times_all <= duration_s + 1e-12]
     # Chunk boundaries at the drive's kinks (the trapezoid's corners, the speed ramp), so that no step straddles
@@ -242,7 +234,7 @@ def run_simulation(model: PredictiveModel, duration_s: float, x_m: float = 0.0, 
     knots |= set(np.arange(chunk_s, duration_s, chunk_s).tolist())
     budget = 20_000 + MAX_RHS_CALLS_PER_SIMULATED_S * duration_s  # normal runs need 100-300 per simulated second
     settings = dict(rtol=rtol, atol=atol, max_step=max_step_s, budget=budget,
-                    method=method or ("BDF" if model.spatial else "LSODA"), jac=soil_jacobian(model))
+                    method=method or model.integrator, jac=soil_jacobian(model))
     y = np.zeros(model.nv + len(model.independent))
     collected, wall, failure, t0 = [], 0.0, "", 0.0
     for t1 in sorted(knots | {duration_s}):
@@ -274,11 +266,9 @@ def soil_jacobian(model: PredictiveModel):
     from ..errors import OptionError
     from .batch_dynamics import BatchModel
 
-    if model.spatial:
-        return None
     try:
         batch, rows = BatchModel([model]), np.arange(1)
-    except OptionError:  # a drive or schedule the batch model does not take: LSODA's finite differences
+    except OptionError:  # a 3-D model, a drive or a schedule the batch model does not take: finite differences
         return None
 
     def jac(t, y, q_ref):
