@@ -278,7 +278,8 @@ def test_a_multi_pass_run_puts_the_rear_wheels_in_the_front_wheels_ruts(juno_run
                                                                  abs=0.5)
         assert rear["compaction_resistance_mean_N"] < virgin[rear["joint"]]["compaction_resistance_mean_N"]
     # the rear wheels pull most of the drawbar: the whole rover slips less (the study's finding, now in a run)
-    assert wheels["rear_left_wheel_joint"]["drawbar_pull_mean_N"] > 0.9 * 145.0
+    rears = sum(w["drawbar_pull_mean_N"] for w in summary["wheels"] if w["joint"].startswith("rear_"))
+    assert rears > 0.9 * 290.0  # the two rear wheels pull over 90 % of the drawbar
     assert summary["wheels"][0]["slip_mean"] < 0.5 * juno_runs["virgin"][0]["wheels"][0]["slip_mean"]
 
 

@@ -93,7 +93,7 @@ class PredictiveModel3D(PredictiveModel):
 
     def empty_extra_series(self) -> dict:
         n = len(self.rover.wheels)
-        return {"lateral_N": np.zeros((0, n)), "slip_angle_deg": np.zeros((0, n)), "com_in_world_m": np.zeros((0, 3))}
+        return {key: np.zeros((0, 3 if key == "com_in_world_m" else n)) for key in self.run_series}
 
     def __init__(self, rover, surface, soil, drive, model: str = "bekker", damping_ratio: float = 1.0,
                  bulldozing: bool = True, yaw_deg: float = 0.0, steering=None, lugs=None, multi_pass: bool = False):

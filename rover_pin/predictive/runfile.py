@@ -17,12 +17,14 @@ import numpy as np
 
 from ..errors import RunFileError  # noqa: F401 - re-exported for callers of this module
 from ..io import atomic_write_bytes, atomic_write_text
-from .simulate import Run
+from .dynamics3d import PredictiveModel3D
+from .simulate import OPTIONAL_SERIES, Run
 
 FORMAT_VERSION = 1
 SERIES = ("sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N", "resisting_torque_Nm",
           "drive_torque_Nm")
-SPATIAL_SERIES = ("lateral_N", "slip_angle_deg", "com_in_world_m")
+SPATIAL_SERIES = PredictiveModel3D.run_series
+"""The 3-D runs' further series (defined once, by the model that records them)."""
 
 
 def save_run(run: Run, path, summary: dict | None = None) -> None:
@@ -36,7 +38,7 @@ def save_run(run: Run, path, summary: dict | None = None) -> None:
     arrays = {name: getattr(run, name) for name in SERIES}
     if run.spatial:
         arrays.update({name: getattr(run, name) for name in SPATIAL_SERIES})
-    for name in ("slide_speed_m_s", "rut_depth_m"):  # optional series
+    for name in OPTIONAL_SERIES:
         if getattr(run, name) is not None:
             arrays[name] = getattr(run, name)
     buffer = io.BytesIO()
@@ -74,7 +76,7 @@ def load_run(path) -> Run:
             arrays = {name: data[name] for name in ("t", "q", "v", "forward_speed_m_s", *SERIES)}
             if meta.get("spatial"):
                 arrays.update({name: data[name] for name in SPATIAL_SERIES})
-            for name in ("slide_speed_m_s", "rut_depth_m"):  # runs written before them, or without multi-pass
+            for name in OPTIONAL_SERIES:  # runs written before them, or without them
                 if name in data.files:
                     arrays[name] = data[name]
             urdf = str(data["urdf"])

@@ -112,13 +112,15 @@ class Run:
 
 PLANAR_SERIES = ("q", "v", "sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N",
                  "resisting_torque_Nm", "drive_torque_Nm", "forward_speed_m_s")
+OPTIONAL_SERIES = ("slide_speed_m_s", "rut_depth_m")
+"""Series recorded where the model computes them (None in a run without them: batched runs, no multi-pass)."""
 
 
 def _sample(model: PredictiveModel, q_ref, times, ys):
     """Per-sample configuration, velocity and wheel quantities (recomputed from the accepted states)."""
     nv = model.nv
     names = PLANAR_SERIES + model.run_series
-    optional = ("slide_speed_m_s", "rut_depth_m")  # recorded where the model computes them
+    optional = OPTIONAL_SERIES
     rows = {k: [] for k in names + optional}
     for t, y in zip(times, ys):
         q = model.configuration(q_ref, y[:nv], t)
