@@ -16,6 +16,7 @@ from scipy.optimize import brentq
 
 from rover_pin.terramechanics import LIBRARY, Rut, Wheel, points_in_tracks, static_sinkage, wheel_forces
 from rover_pin.terramechanics.ruts import rebound, tracks
+from rover_pin.terramechanics.soil_columns import soil_columns
 
 R, B = 0.25, 0.20
 
@@ -82,6 +83,64 @@ def test_the_rut_integrals_equal_adaptive_quad(seed):
         z, slip = z_p + R * rng.uniform(0.0, 0.15), rng.uniform(0.0, 0.8)
         np.testing.assert_allclose(kernel(soil, z, slip, rut, model), written_out(soil, z, slip, rut, model),
                                    rtol=1e-6, atol=1e-9)
+
+
+def written_out_lugged(soil, z, slip, rut: Rut, lug_height_m):
+    """(R_c, F_t, F_n, T_r) by adaptive quad of the reloading law written out with grousers (the shear on the
+    radius r_s = r + lambda h, slip defined on the rim) and the soil's slip-sinkage terms (Lyasko's compressed
+    fraction s(i), Ding's exponent n(i)), Bekker form, driving."""
+    k = soil.modulus(B)
+    n = soil.n + soil.n1 * slip if soil.slip_sinkage == "ding" else soil.n
+    s = (1 - 0.5 * slip) / (1 + slip) if soil.slip_sinkage == "lyasko" else 1.0
+    r_s = R + soil.lug_shear_fraction * lug_height_m
+    delta = min(rut.pressure_Pa / soil.reload_modulus_Pa_m, rut.depth_m)
+    slope = rut.pressure_Pa / delta
+    surface = rut.depth_m - delta
+    zstar = (rut.pressure_Pa / k) ** (1 / n) / s  # the virgin depth of the rut's pressure at this slip
+    th1 = math.acos(1 - max(z - surface, 0.0) / R)
+
+    def sigma(th):
+        zeta = R * (math.cos(th) - math.cos(th1))
+        if zeta <= 0:
+            return 0.0
+        return slope * zeta if zeta <= delta else k * (s * (zeta - delta + zstar)) ** n
+
+    def tau(th):
+        j = r_s * (th1 - th) - (1 - slip) * R * (math.sin(th1) - math.sin(th)) + float(rut.shear_m)
+        return (soil.c_Pa + sigma(th) * math.tan(math.radians(soil.phi_deg))) * (1 - math.exp(-j / soil.K_m))
+
+    kink = math.acos(min(math.cos(th1) + delta / R, 1.0))
+    options = dict(epsabs=0.0, epsrel=1e-12, limit=500, points=[kink] if 0 < kink < th1 else None)
+    rc = R * B * quad(lambda t: sigma(t) * math.sin(t), 0.0, th1, **options)[0]
+    ft = r_s * B * quad(lambda t: tau(t) * math.cos(t), 0.0, th1, **options)[0]
+    fn = (R * B * quad(lambda t: sigma(t) * math.cos(t), 0.0, th1, **options)[0]
+          + r_s * B * quad(lambda t: tau(t) * math.sin(t), 0.0, th1, **options)[0])
+    tr = r_s * r_s * B * quad(tau, 0.0, th1, **options)[0]
+    return np.array([rc, ft, fn, tr])
+
+
+@pytest.mark.parametrize("slip_sinkage", ["none", "lyasko", "ding"])
+def test_a_large_batch_in_ruts_equals_adaptive_quad_state_by_state(slip_sinkage):
+    """9,000 states at once, one soil each (the batch goes through in blocks and pieces), on grousered wheels in
+    ruts from barely pressed to fully loaded: 16 of its states, drawn at random, against the integrals written out
+    state by state."""
+    rng = np.random.default_rng({"none": 11, "lyasko": 12, "ding": 13}[slip_sinkage])
+    count, lugs = 9000, 0.012
+    names = ["dry-sand", "paper-table1", "lete-sand", "lunar-nominal", "sandy-loam-lll-15"]
+    soils = [LIBRARY[str(rng.choice(names))].with_values(
+        reload_modulus_Pa_m=float(10 ** rng.uniform(6.5, 9.0)), slip_sinkage=slip_sinkage,
+        n1=0.3 if slip_sinkage == "ding" else 0.0) for _ in range(count)]
+    columns = soil_columns(soils)
+    depth = R * rng.uniform(0.02, 0.3, count)
+    pressure = columns.modulus(B) * depth**columns.n * 10 ** rng.uniform(-4.0, 0.0, count)
+    shear = np.where(rng.uniform(size=count) < 0.5, 0.0, rng.uniform(0.0, 0.03, count))
+    z = np.maximum(depth + R * rng.uniform(-0.02, 0.15, count), 0.0)
+    slip = rng.uniform(0.0, 0.9, count)
+    f = wheel_forces(columns, R, B, z, slip, lug_height_m=lugs, rut=Rut(depth, pressure, shear))
+    ours = np.stack([f.compaction_resistance_N, f.traction_N, f.normal_N, f.resisting_torque_Nm], axis=1)
+    for k in rng.choice(count, 16, replace=False):
+        expected = written_out_lugged(soils[k], z[k], slip[k], Rut(depth[k], pressure[k], shear[k]), lugs)
+        np.testing.assert_allclose(ours[k], expected, rtol=1e-6, atol=1e-9 * max(1.0, abs(expected[2])))
 
 
 def test_a_light_follower_sinks_by_the_elastic_reload_alone():

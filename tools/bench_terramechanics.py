@@ -1,8 +1,10 @@
 """Benchmark the vectorised wheel forces on one core, beside scipy.integrate.quad.
 
 Wheel states are drawn over 0 < z < 0.9 r on the paper's soil (Table 1). Prints each path's rate (grousers and
-multi-pass ruts too) and the largest relative difference to quad; the last line is the default model's rate (Bekker, driving slips 0..1, the states a
-simulation evaluates): ``wheel_states_per_s N``.
+multi-pass ruts too) and the largest relative difference to quad; the last line is the default model's rate (Bekker,
+driving slips 0..1, the states a simulation evaluates), then the rate of grousered wheels in ruts (the multi-pass
+path) and quad's, all measured in this run: ``wheel_states_per_s N multi_pass_grousers_states_per_s M
+quad_states_per_s Q``.
 """
 
 import os
@@ -63,8 +65,8 @@ def main():
                                                                             lug_height_m=0.01), n)
     depth = z * rng.uniform(0.5, 0.9, n)  # ruts of leading wheels, at their virgin peak stress
     rut = Rut(depth, soil.modulus(b) * depth**soil.n, rng.uniform(0.0, 0.02, n))
-    timed("rover-pin bekker in a rut (multi-pass) with grousers, 100k",
-          lambda: wheel_forces(soil, r, b, z, slip, lug_height_m=0.01, rut=rut), n, repeat=3)
+    multi_pass = timed("rover-pin bekker in a rut (multi-pass) with grousers, 100k",
+                       lambda: wheel_forces(soil, r, b, z, slip, lug_height_m=0.01, rut=rut), n)
 
     m = 40
     start = time.perf_counter()
@@ -75,7 +77,8 @@ def main():
     ours = np.stack([f.compaction_resistance_N, f.traction_N, f.normal_N, f.resisting_torque_Nm], axis=1)
     error = np.max(np.abs(ours - np.array(refs)) / np.abs(np.array(refs)))
     print(f"largest relative difference to quad over {m} states: {error:.1e}; speed-up {bekker / quad_rate:,.0f}x")
-    print(f"wheel_states_per_s {bekker:.0f}")
+    print(f"wheel_states_per_s {bekker:.0f} multi_pass_grousers_states_per_s {multi_pass:.0f} "
+          f"quad_states_per_s {quad_rate:.0f}")
 
 
 if __name__ == "__main__":

@@ -123,10 +123,11 @@ def _uniform(column):
     return values
 
 
-def kink_angle(radius_m: float, theta_f, delta_m):
+def kink_angle(radius_m: float, theta_f, delta_m, cos_f=None):
     """theta_k [rad]: where the follower's local depth below the rut, r (cos theta - cos theta_f), reaches delta
-    (the elastic branch is [theta_k, theta_f]); NaN where the whole contact is elastic."""
-    cos_k = np.cos(theta_f) + np.asarray(delta_m, float) / radius_m
+    (the elastic branch is [theta_k, theta_f]); NaN where the whole contact is elastic. ``cos_f``: cos theta_f, when
+    the caller has it."""
+    cos_k = (np.cos(theta_f) if cos_f is None else cos_f) + np.asarray(delta_m, float) / radius_m
     with np.errstate(invalid="ignore"):
         return np.where(cos_k < 1.0, np.arccos(np.minimum(cos_k, 1.0)), np.nan)
 

@@ -78,12 +78,12 @@ SERIES_MIN_STATES = 32
 
 
 @lru_cache(maxsize=4)
-def _series_coefficients(panels: int = 7, order: int = 8, ratio: float = 0.18):
+def _series_coefficients(panels: int = 7, order: int = 8, ratio: float = 0.18, about_end: bool = False):
     """(C, S), each (SERIES_TERMS, nodes): cos(theta_1 v_k) = sum_p theta_1^(2p) C[p, k] and
     sin(theta_1 v_k) = theta_1 sum_p theta_1^(2p) S[p, k], with v = 1 - u the nodes of :func:`graded_rule` as
-    fractions of theta_1: C[p, k] = (-1)^p v_k^(2p) / (2p)!, S[p, k] = (-1)^p v_k^(2p+1) / (2p+1)!."""
+    fractions of theta_1 (``about_end``: v = u): C[p, k] = (-1)^p v_k^(2p) / (2p)!, S[p, k] = (-1)^p v_k^(2p+1) / (2p+1)!."""
     u, _ = graded_rule(panels, order, ratio)
-    v = 1.0 - u
+    v = u if about_end else 1.0 - u
     p = np.arange(SERIES_TERMS)[:, None]
     sign = (-1.0) ** p
     cos_coef = sign * v ** (2 * p) / np.array([float(math.factorial(2 * k)) for k in range(SERIES_TERMS)])[:, None]
@@ -91,20 +91,16 @@ def _series_coefficients(panels: int = 7, order: int = 8, ratio: float = 0.18):
     return cos_coef, sin_coef
 
 
-def _trig_series(theta1):
-    """cos and sin of the common rule's nodes theta_1 (1 - u_k), (states, nodes), without a transcendental call per
-    node: a power series in theta_1^2 whose coefficients hold the nodes (:func:`_series_coefficients`), evaluated
-    as two matrix products. numpy's cos costs about 5 ns a value here; the products cost a tenth of that."""
+def _trig_series(theta1, about_end: bool = False, rule=(7, 8, 0.18)):
+    """cos and sin of the nodes theta_1 (1 - u_k) (``about_end``: theta_1 u_k) of :func:`graded_rule` ``(*rule)``,
+    (states, nodes), without a transcendental call per node: a power series in theta_1^2 whose coefficients hold the
+    nodes (:func:`_series_coefficients`), evaluated as two matrix products. numpy's cos costs about 5 ns a value
+    here; the products cost a tenth of that."""
     if theta1.size < SERIES_MIN_STATES:  # a few states: two numpy calls beat the series' seven
-        u, _ = graded_rule()
-        nodes = np.multiply.outer(theta1, 1.0 - u)
+        u, _ = graded_rule(*rule)
+        nodes = np.multiply.outer(theta1, u if about_end else 1.0 - u)
         return np.cos(nodes), np.sin(nodes)
-    cos_coef, sin_coef = _series_coefficients()
-    powers = np.cumprod(np.broadcast_to((theta1 * theta1)[:, None], (theta1.size, SERIES_TERMS)), axis=1)
-    powers = np.hstack([np.ones((theta1.size, 1)), powers[:, :-1]])  # theta_1^(2p), p = 0 .. terms - 1
-    cos_t = powers @ cos_coef
-    powers *= theta1[:, None]
-    return cos_t, powers @ sin_coef
+    return _series(_series_powers(theta1), rule, about_end)
 
 
 @lru_cache(maxsize=1)
@@ -270,11 +266,14 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     if rut is not None and not (np.shape(rut.depth_m) == np.shape(rut.pressure_Pa) == (z.size,)):
         rut = ruts.Rut(*(np.broadcast_to(np.asarray(a, float), shape).ravel()
                          for a in (rut.depth_m, rut.pressure_Pa, rut.shear_m)))
+    if not isinstance(soil, Soil) and len(soil) != z.size:
+        raise WheelStateError("soil", soil.name, f"holds {len(soil)} states' columns for {z.size} states")
+    if _bekker_rut_fast(model, blend, lam, i, rut):
+        r_shear = r + soil.lug_shear_fraction * float(lug_height_m) if lug_height_m else r
+        return _bekker_rut_forces(soil, r, r_shear, b, z, i, zd, damping, rut, shape)
     if z.size > CHUNK_STATES:  # cache-sized pieces: the (states x nodes) temporaries then stay in cache
         return _chunked(soil, r, b, z, i, zd, model, damping, rear_angle, blend, lam, bulldozing, lug_height_m, shape,
                         rut)
-    if not isinstance(soil, Soil) and len(soil) != z.size:
-        raise WheelStateError("soil", soil.name, f"holds {len(soil)} states' columns for {z.size} states")
     skid = i < 0
     any_skid = bool(skid.any())
     if any_skid and not skid.all():  # skid states need more nodes: compute the two groups apart
@@ -383,11 +382,188 @@ def _rut_states(soil, r, r_shear, b, z, i, zd, damping, blend, lam, bulldozing, 
                          np.nan)
     else:  # toward rest the contact is symmetric: the kink at -theta_k too
         image = np.where(np.isfinite(front) & (theta2 < -front), -front, np.nan)
-    terms = (delta[:, None], slope[:, None], zstar[:, None], modulus[:, None], exponent[:, None], fraction[:, None])
     shear = np.broadcast_to(np.asarray(rut.shear_m, float), z.shape)
+    terms = (delta[:, None], slope[:, None], zstar[:, None], modulus[:, None], exponent[:, None], fraction[:, None])
     return _general_states(soil, r, r_shear, b, angles, i, zd, damping, blend, lam, bulldozing, model, any_skid,
                            shape, rut_terms=terms, kinks=np.column_stack([front, image]),
                            prior_shear=shear / r_shear if np.any(shear) else None)
+
+
+RUT_ELASTIC_RULE = (1, 12, 1.0)
+"""The rule of a rut's elastic branch [theta_k, theta_f] in :func:`_bekker_rut_forces`: plain 12-point Gauss.
+sigma = K_eff r (cos theta - cos theta_f) is analytic there and so is the shear factor (its layer of width ~K
+starts at theta_f). Against the same integrals on a 216-node graded rule, over 600 random states (every library
+soil, K_e 1e6-3e9 Pa/m, r 0.05-0.5 m, ruts 1e-4 r to r / 2 at 1e-6 to 1 of their virgin pressure, grousers and
+prior shear), the largest relative error is 1.9e-8 with 10 or 12 points, 2.0e-7 with 8 and 2.2e-5 with 6."""
+
+RUT_VIRGIN_RULE = (6, 8, 0.16)
+"""The rule of a rut's virgin branch [0, theta_k] (:func:`_bekker_rut_forces`), graded toward theta_k, where
+sigma = k (s (zeta - delta + z*))^n is singular as the rut vanishes (z* -> 0): 6 panels of 8 points (48 nodes).
+On the states of :data:`RUT_ELASTIC_RULE` (3,000 more, two seeds) its largest relative error is 8.8e-8, against
+3.6e-8 for the 56 nodes of :func:`graded_rule`'s default (which is 10 % slower) and 1.4e-7 at the ratio 0.15."""
+
+
+def _bekker_rut_fast(model, blend, lam, slip, rut) -> bool:
+    """Whether :func:`_bekker_rut_forces` takes the states: Bekker, driving (no skid), no blend toward rest, no
+    lateral slip, and a rut whose prior shear is >= 0 (a multi-pass simulation's hot path)."""
+    return (rut is not None and model == "bekker" and blend is None and lam is None and bool(np.all(slip >= 0))
+            and not np.any(np.asarray(rut.shear_m) < 0))
+
+
+def _bekker_rut_forces(soil, r, r_shear, b, z, i, zd, damping, rut, shape) -> WheelForces:
+    """Bekker states driving in a rut (:func:`_bekker_rut_fast`): the integrals of :func:`_rut_states` over its two
+    intervals, the virgin branch [0, theta_k] (:data:`RUT_VIRGIN_RULE`) and the elastic branch [theta_k, theta_f]
+    (:data:`RUT_ELASTIC_RULE`; theta_k = 0 where the whole contact is elastic), in fewer passes over the
+    (states x nodes) arrays, block by block (:data:`RUT_BLOCK_STATES`, :func:`_bekker_rut_block`)."""
+    n = z.size
+    out = np.empty((7, n))
+    for start in range(0, n, RUT_BLOCK_STATES):
+        piece = slice(start, start + RUT_BLOCK_STATES)
+        whole = start == 0 and n <= RUT_BLOCK_STATES
+        _bekker_rut_block(soil if whole else soil_of_states(soil, piece), r,
+                          r_shear if np.ndim(r_shear) == 0 else r_shear[piece], b, z[piece], i[piece], zd[piece],
+                          damping[piece], rut if whole else rut.take(piece), out[:, piece])
+    return WheelForces(*(row.reshape(shape) for row in out))
+
+
+RUT_BLOCK_STATES = 4096
+"""States per block of :func:`_bekker_rut_forces`: the per-state arrays of a block (32 kB each) stay in cache."""
+
+
+def _bekker_rut_block(soil, r, r_shear, b, z, i, zd, damping, rut, out) -> None:
+    """One block of :func:`_bekker_rut_forces`, written into ``out`` (7, N): the rows of :class:`WheelForces`
+    (theta_1, theta_2, theta_m, R_c, F_t, F_n, T_r).
+
+    Everything per state (the rut's terms, the angles, the kink, the powers of the series of :func:`_trig_series`)
+    is computed once for the block; only the node arrays are formed piece by piece (:data:`CHUNK_STATES`,
+    :data:`ELASTIC_CHUNK_STATES`). The nodes themselves are never formed: the virgin branch's cos and sin come from
+    the series of theta_k, the elastic branch's by the angle addition from theta_f, and the weights factor out of
+    the sums as in :func:`_bekker_kernel`. The per-state factors of the stresses (the moduli k and K_eff r) multiply
+    the sums, not the arrays."""
+    exponent, fraction, modulus, delta, slope, surface, zstar = _rut_terms(soil, b, i, rut)
+    theta1, theta2, thetam, cos1, sin1, rho = _contact_angles(soil, r, r_shear, np.maximum(z - surface, 0.0), i,
+                                                              "bekker", None, None, False)
+    kink = ruts.kink_angle(r, theta1, delta, cos_f=cos1)
+    k = np.where(kink > 0.0, kink, 0.0)  # NaN (all elastic): an empty virgin branch
+    upper = theta1 - k
+    n = theta1.size
+    gain = np.broadcast_to(-r_shear / np.asarray(soil.K_m, float), (n,))  # exponent of the shear factor per j / r_s
+    # the shear factor's exponent gain j / r_s = gain [(theta_f - theta) - rho (sin theta_f - sin theta) + j_p / r_s];
+    # theta_f - theta = span u (elastic) or (theta_f - theta_k) + theta_k u (virgin)
+    shear = np.broadcast_to(np.asarray(rut.shear_m, float), (n,))
+    constant = gain * (shear / r_shear - rho * sin1)
+    sine_gain = gain * rho
+    elastic = (gain * upper, sine_gain, constant, slope * r, cos1, sin1, upper)
+    virgin = (gain * k, sine_gain, constant + gain * upper, r * fraction, fraction * (zstar - delta - r * cos1),
+              modulus, k)
+    powers_elastic, powers_virgin = _series_powers(upper), _series_powers(k)
+    power = ruts._uniform(exponent)
+    cohesion = np.broadcast_to(np.asarray(soil.c_Pa, float), (n,))
+    tan_phi = np.broadcast_to(np.tan(np.radians(np.asarray(soil.phi_deg, float))), (n,))
+    sums = np.zeros((5, n))
+    any_virgin = k > 0.0
+    work = np.empty(5 * max(ELASTIC_CHUNK_STATES * RUT_ELASTIC_RULE[0] * RUT_ELASTIC_RULE[1],
+                            CHUNK_STATES * RUT_VIRGIN_RULE[0] * RUT_VIRGIN_RULE[1]))  # reused by every piece
+    for start in range(0, n, ELASTIC_CHUNK_STATES):  # 12 nodes: pieces of more states for as much memory
+        piece = slice(start, start + ELASTIC_CHUNK_STATES)
+        _elastic_sums(powers_elastic[:, piece], [a[piece] for a in elastic], (tan_phi[piece, None],
+                      cohesion[piece, None]), sums[:, piece], work)
+    for start in range(0, n, CHUNK_STATES):
+        piece = slice(start, start + CHUNK_STATES)
+        if any_virgin[piece].any():
+            _virgin_sums(powers_virgin[:, piece], [a[piece] for a in virgin], power if np.ndim(power) == 0 else
+                         power[piece, None], (tan_phi[piece, None], cohesion[piece, None]), sums[:, piece], work)
+    out[0], out[1], out[2] = theta1, theta2, thetam
+    np.multiply(sums[0], r * b, out=out[3])
+    np.multiply(sums[1], r_shear * b, out=out[4])
+    np.multiply(sums[2], r * b, out=out[5])
+    out[5] += sums[3] * (r_shear * b)
+    out[5] += damping * zd
+    np.multiply(sums[4], r_shear * r_shear * b, out=out[6])
+
+
+def _series_powers(angle):
+    """(SERIES_TERMS + 1, N): angle^(2p) for p = 0 .. SERIES_TERMS - 1 (the cosine series' powers, rows 0 ..),
+    and in the last row the angle itself (the sine series' powers are the rows times it)."""
+    powers = np.empty((SERIES_TERMS + 1, angle.size))
+    powers[0] = 1.0
+    np.multiply(angle, angle, out=powers[1])
+    for p in range(2, SERIES_TERMS):  # row by row: numpy's cumprod down the rows is 50 times slower
+        np.multiply(powers[p - 1], powers[1], out=powers[p])
+    powers[SERIES_TERMS] = angle
+    return powers
+
+
+def _series(powers, rule, about_end):
+    """cos and sin (N, m) of the nodes of :func:`_trig_series` from the angles' :func:`_series_powers`."""
+    cos_coef, sin_coef = _series_coefficients(*rule, about_end=about_end)
+    even = powers[:SERIES_TERMS].T
+    return even @ cos_coef, (even @ sin_coef) * powers[SERIES_TERMS][:, None]
+
+
+ELASTIC_CHUNK_STATES = 1024
+"""States per piece of a rut's elastic branch in :func:`_bekker_rut_forces` (12 nodes: (states x nodes) arrays
+of 98 kB, as the 56-node pieces of :data:`CHUNK_STATES`)."""
+
+
+def _elastic_sums(powers, terms, shear_terms, sums, work):
+    """Add the elastic branch's five sums of :func:`_shear_sums` to ``sums`` (5, N) for the states of ``terms``
+    (columns of :func:`_bekker_rut_forces`): nodes theta_f - span u, sigma = K_eff r max(cos theta - cos theta_f,
+    0), cos and sin by the angle addition from theta_f."""
+    node_gain, sine_gain, constant, stiffness, cos1, sin1, span = terms
+    u, w = graded_rule(*RUT_ELASTIC_RULE)
+    c_u, s_u = _series(powers, RUT_ELASTIC_RULE, True)  # cos, sin of span u
+    cos_t = c_u * cos1[:, None]
+    cos_t += s_u * sin1[:, None]
+    sin_t = c_u
+    sin_t *= sin1[:, None]
+    s_u *= cos1[:, None]
+    sin_t -= s_u
+    pressure = cos_t - cos1[:, None]  # sigma / (K_eff r)
+    np.maximum(pressure, 0.0, out=pressure)
+    _shear_sums(pressure, stiffness, cos_t, sin_t, np.multiply.outer(node_gain, u), sine_gain, constant, shear_terms,
+                w, span, sums, work)
+
+
+def _virgin_sums(powers, terms, exponent, shear_terms, sums, work):
+    """Add the virgin branch's five sums to ``sums`` (5, N): nodes theta_k (1 - u), sigma = k (s (zeta - delta +
+    z*))^n = k max(s r cos theta + s (z* - delta - r cos theta_f), 0)^n."""
+    node_gain, sine_gain, constant, scale, offset, modulus, span = terms
+    u, w = graded_rule(*RUT_VIRGIN_RULE)
+    cos_t, sin_t = _series(powers, RUT_VIRGIN_RULE, False)
+    pressure = cos_t * scale[:, None]  # sigma / k
+    pressure += offset[:, None]
+    np.maximum(pressure, 0.0, out=pressure)
+    np.power(pressure, exponent, out=pressure)
+    _shear_sums(pressure, modulus, cos_t, sin_t, np.multiply.outer(node_gain, u), sine_gain, constant, shear_terms,
+                w, span, sums, work)
+
+
+def _shear_sums(pressure, factor, cos_t, sin_t, e, slope, constant, shear_terms, w, span, sums, work):
+    """Add one interval's (sum sigma sin, sum tau cos, sum sigma cos, sum tau sin, sum tau) [Pa·rad] to ``sums``
+    (5, N). sigma = ``factor`` (N,) x ``pressure`` (N, m); ``e`` (N, m) enters holding gain theta_k u (the part of
+    the shear factor's exponent that varies over the rule, :func:`_bekker_rut_forces`) and becomes
+    exp(e + slope sin theta + constant) - 1; tau = (c + sigma tan phi)(1 - exp(-j / K)); the rule's weights ``w``
+    scaled by ``span`` (N,). The five integrands are written into ``work`` (a flat buffer of at least 5 N m) and
+    summed by one matrix product."""
+    tan_phi, cohesion = shear_terms
+    e += slope[:, None] * sin_t
+    e += constant[:, None]
+    np.expm1(e, out=e)
+    terms = work[:5 * pressure.size].reshape(5, *pressure.shape)
+    np.multiply(pressure, sin_t, out=terms[0])
+    np.multiply(pressure, cos_t, out=terms[2])
+    tau = terms[4]
+    np.multiply(pressure, factor[:, None] * -tan_phi, out=tau)  # tau = -(c + sigma tan phi) e
+    tau -= cohesion
+    tau *= e
+    np.multiply(tau, cos_t, out=terms[1])
+    np.multiply(tau, sin_t, out=terms[3])
+    total = (terms.reshape(-1, w.size) @ w).reshape(5, -1)
+    total[0] *= factor
+    total[2] *= factor
+    total *= span
+    sums += total
 
 
 def _rut_terms(soil, b, slip, rut):
