@@ -15,9 +15,12 @@ _API = {
     "ObservativeProblem": ("rover_pin.observative", "ObservativeProblem"),
     "ObservativeResult": ("rover_pin.observative", "ObservativeResult"),
     "split_weights": ("rover_pin.observative", "split_weights"),
+    "Surface": ("rover_pin.terrain", "Surface"),
+    "Plane": ("rover_pin.terrain", "Plane"),
     "Slope": ("rover_pin.terrain", "Slope"),
     "Flat": ("rover_pin.terrain", "Flat"),
     "Profile": ("rover_pin.terrain", "Profile"),
+    "Heightmap": ("rover_pin.terrain", "Heightmap"),
     "indicators": ("rover_pin.indicators", "indicators"),
 }
 

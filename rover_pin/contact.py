@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import TerrainContactError, TerrainError
 from .model import Rover
-from .terrain import Slope, Terrain
+from .terrain import Plane, Surface
 
 
 @dataclass(frozen=True)
@@ -62,11 +62,11 @@ def wheel_centers_in_world_m(rover: Rover, data) -> np.ndarray:
     return np.array([data.oMi[w.joint_id].translation for w in rover.wheels])[:, [0, 2]]
 
 
-def wheel_terrain(terrain: Terrain, centers_in_world_m) -> WheelTerrain:
+def wheel_terrain(terrain: Surface, centers_in_world_m) -> WheelTerrain:
     """The terrain under each wheel centre: the one place where wheel-to-terrain geometry is computed."""
     centers = np.asarray(centers_in_world_m, dtype=float)
     n = centers.shape[0]
-    if isinstance(terrain, Slope):  # one tangent and normal for every wheel
+    if isinstance(terrain, Plane):  # one tangent and normal for every wheel
         t, nrm, _ = terrain.frame_at(0.0)
         along = centers @ t
         frames = np.empty((2, n, 2))  # the same frame under every wheel
@@ -117,7 +117,7 @@ class ContactKinematics:
     reference_tangent_in_world: np.ndarray
 
 
-def contact_kinematics(rover: Rover, terrain: Terrain, q, v=None, data=None) -> ContactKinematics:
+def contact_kinematics(rover: Rover, terrain: Surface, q, v=None, data=None) -> ContactKinematics:
     """Pinocchio terms (M, b, Jacobians, drift) and the wheels' contact rows at (q, v).
 
     ``data`` is the caller's own Pinocchio Data (a fresh one by default); every quantity is computed here from q
@@ -169,7 +169,7 @@ def contact_kinematics(rover: Rover, terrain: Terrain, q, v=None, data=None) -> 
                              reference_tangent_in_world=t_ref)
 
 
-def wheel_gaps_m(rover: Rover, terrain: Terrain, q, data=None) -> np.ndarray:
+def wheel_gaps_m(rover: Rover, terrain: Surface, q, data=None) -> np.ndarray:
     """Distance from each wheel's rim to the terrain [m] at configuration q (negative = penetration)."""
     import pinocchio as pin
 
@@ -190,7 +190,7 @@ def touch_tolerances_m(rover: Rover) -> np.ndarray:
     return TOUCH_TOLERANCE * np.array([w.radius_m for w in rover.wheels])
 
 
-def settle_unilateral(rover: Rover, terrain: Terrain, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def settle_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(q, stance): the rest pose of a rigid planar rover (no passive joint) where not every wheel can touch.
 
     Its pose is the chassis root's height and pitch at the abscissa ``x_m`` [m]; the rest pose minimises the
@@ -243,7 +243,7 @@ def settle_unilateral(rover: Rover, terrain: Terrain, x_m: float = 0.0) -> tuple
     return best, np.abs(best_gaps) <= tolerance
 
 
-def _gap_evaluator(rover: Rover, terrain: Terrain, data, free):
+def _gap_evaluator(rover: Rover, terrain: Surface, data, free):
     """q -> (gaps [m], d gaps / d v over the velocities ``free`` (n_wheels, len(free)), the feet's x [m]): each
     wheel's distance to the terrain minus its radius, with the exact Jacobian n_i · dC_i/dv (the distance changes
     along the normal at the foot)."""
@@ -289,7 +289,7 @@ def _gauss_newton(evaluate, q, model, free, wheels=slice(None)):
     return q, gaps, feet
 
 
-def settle(rover: Rover, terrain: Terrain, x_m: float = 0.0, tolerance_m: float | None = None) -> np.ndarray:
+def settle(rover: Rover, terrain: Surface, x_m: float = 0.0, tolerance_m: float | None = None) -> np.ndarray:
     """Configuration with every wheel touching the terrain, the chassis root at abscissa ``x_m`` [m].
 
     Solves for the root height and pitch and the passive joint angles by Gauss-Newton on the wheels' gaps, with the

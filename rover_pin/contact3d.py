@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import TerrainContactError
 from .model import Rover
-from .terrain3d import Surface
+from .terrain import Surface
 
 
 @dataclass(frozen=True)
@@ -129,7 +129,7 @@ def cross_rows(a, b) -> np.ndarray:
 
 def rim_contacts(surface: Surface, centers_in_world_m, axes_in_world, radii_m, names=None) -> RimContacts:
     """Contact point, frame and gap of every wheel (the module docstring's geometry); vectorised on a plane."""
-    from .terrain3d import Plane
+    from .terrain import Plane
 
     centers, axes = np.asarray(centers_in_world_m, float), np.asarray(axes_in_world, float)
     radii = np.asarray(radii_m, float)

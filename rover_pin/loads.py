@@ -83,7 +83,7 @@ def drawbar_force(rover, pull_N: float, height_above_ground_m: float | None = No
 
     By default it acts at the chassis frame's origin, as in the predictive simulation. With
     ``height_above_ground_m`` [m] it acts at that height above the terrain, vertically below or above the chassis
-    origin at configuration ``q`` on ``terrain`` (a planar terrain or a 3-D surface).
+    origin at configuration ``q`` on ``terrain`` (a :class:`~rover_pin.terrain.Surface`).
     """
     import pinocchio as pin
 
@@ -100,12 +100,7 @@ def drawbar_force(rover, pull_N: float, height_above_ground_m: float | None = No
     pin.forwardKinematics(rover.model, data, q)
     chassis = data.oMi[rover.chassis_joint_id]
     x, y = float(chassis.translation[0]), float(chassis.translation[1])
-    point = np.array([x, y, _ground_height_m(terrain, x, y) + float(height_above_ground_m)])
+    point = np.array([x, y, float(terrain.height(x, y)) + float(height_above_ground_m)])
     return ExternalForce(rover.chassis_link, tuple(float(c) for c in chassis.actInv(point)), force)
 
 
-def _ground_height_m(terrain, x_m: float, y_m: float) -> float:
-    """The terrain's height [m] below the point (x, y): a 3-D surface's z(x, y), a planar terrain's z(x)."""
-    from .terrain3d import Surface
-
-    return float(terrain.height(x_m, y_m) if isinstance(terrain, Surface) else terrain.height(x_m))

@@ -1,6 +1,6 @@
 """Traversability maps: the 3-D observative indicators at every cell of an elevation model and every heading.
 
-**Poses.** At each cell centre (x, y) and heading (the chassis yaw from world +x about +z, :mod:`rover_pin.terrain3d`)
+**Poses.** At each cell centre (x, y) and heading (the chassis yaw from world +x about +z, :mod:`rover_pin.terrain`)
 the chassis origin is placed at (x, y) and the rover rests as ``analyze --3d`` rests it: a rigid rover by
 :class:`rover_pin.poses.RigidPoses`, vectorised; an articulated one pose by pose (:class:`rover_pin.spatial.
 SpatialProblem`). The reactions are those of :class:`~rover_pin.spatial.SpatialProblem` at that pose, with the
@@ -15,7 +15,7 @@ pull down lifts). A cell's numbers therefore equal ``analyze --3d --heightmap DE
 the rover may tilt about its nearest support edge before its COM passes over it) and ``traversable`` (placed, the
 friction ratio within ``mu`` when it is given, and both margins > 0). Where a pose is not placed every number is NaN.
 
-**The local frame.** The poses are solved in the DEM's local frame (:meth:`rover_pin.terrain3d.Heightmap.
+**The local frame.** The poses are solved in the DEM's local frame (:meth:`rover_pin.terrain.Heightmap.
 local_frame`), as ``analyze --3d`` solves them: the indicators do not change under a translation (gravity is
 uniform), and in a UTM grid's own coordinates Newton would stall on round-off (three times slower, with 1e-10 m of
 noise in the gaps).
@@ -421,7 +421,7 @@ def read_dem(path) -> Dem:
     from pathlib import Path
 
     from .errors import TerrainError
-    from .terrain3d import Heightmap
+    from .terrain import Heightmap
 
     path = Path(path)
     if not path.is_file():
@@ -434,7 +434,7 @@ def read_dem(path) -> Dem:
 
 def _read_raster(path, digest: str) -> Dem:
     from .errors import InputError, TerrainError
-    from .terrain3d import Heightmap
+    from .terrain import Heightmap
 
     try:
         import rasterio
@@ -663,7 +663,7 @@ def _worker_start(parent_pid, rover_source, dem_arrays, accel, weights, stiffnes
     global _WORKER
     from .commands.model import load_rover
     from .processes import die_with_parent
-    from .terrain3d import Heightmap
+    from .terrain import Heightmap
 
     die_with_parent(parent_pid)
     urdf, shift, options = rover_source

@@ -37,7 +37,7 @@ import numpy as np
 from .contact import ContactKinematics, contact_kinematics, settle, settle_unilateral
 from .errors import OptionError, SpecificationError, SplitError, TerrainContactError, TerrainError
 from .model import Rover, axles
-from .terrain import Slope, Terrain
+from .terrain import Plane, Surface
 
 from .limits import ACCEL_M_S2, TORQUE_NM, check_accel, check_position, check_speed, check_torque
 from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
@@ -59,7 +59,7 @@ class WheelReaction:
         drive_torque_Nm: Drive torque about the wheel joint's URDF axis [N·m].
         tangential_determinate: Whether the tangential reaction is determined by the model.
         normal_determinate: Whether the normal reaction is determined by the model.
-        contact_angle_rad: Terrain angle at the contact [rad], > 0 uphill.
+        contact_angle_rad: Surface angle at the contact [rad], > 0 uphill.
         in_contact: Whether the wheel is in the rover's stance (a lifted wheel carries nothing).
         gap_m: The lifted wheel's gap to the terrain [m] (0 in contact).
     """
@@ -108,7 +108,7 @@ class ObservativeResult:
         mode: "accel" (Eq. 18) or "torque" (Eq. 13).
         accel_m_s2: Forward acceleration of the COM along the terrain [m/s^2] (given or resulting).
         total_torque_Nm: Total drive torque in the forward-rolling sense [N·m] (resulting or given).
-        slope_deg: Terrain slope [deg] (> 0 uphill), or the mean contact angle on a profile.
+        slope_deg: Surface slope [deg] (> 0 uphill), or the mean contact angle on a profile.
         speed_m_s: Forward speed of the COM [m/s].
         wheels: Reactions per wheel, front to rear.
         axles: Totals per axle, front to rear.
@@ -291,10 +291,10 @@ class ObservativeProblem:
             terrain; the terrain's reactions then carry them too.
     """
 
-    def __init__(self, rover: Rover, terrain: Terrain | None = None, speed_m_s: float = 0.0, x_m: float = 0.0,
+    def __init__(self, rover: Rover, terrain: Surface | None = None, speed_m_s: float = 0.0, x_m: float = 0.0,
                  q=None, couplings: bool = True, external_forces=(), stance=None):
         self.rover = rover
-        self.terrain = Slope(0.0) if terrain is None else terrain
+        self.terrain = Plane(0.0) if terrain is None else terrain
         self.speed_m_s = check_speed("speed_m_s", speed_m_s)
         if q is None:
             try:
@@ -533,7 +533,7 @@ class ObservativeProblem:
             warnings=tuple(self._warnings(out, weights)))
 
 
-def analyze(rover: Rover, terrain: Terrain | None = None, *, accel_m_s2: float | None = None,
+def analyze(rover: Rover, terrain: Surface | None = None, *, accel_m_s2: float | None = None,
             torque_Nm: float | None = None, alpha: float | None = None, split=None, speed_m_s: float = 0.0,
             x_m: float = 0.0, couplings: bool = True) -> ObservativeResult:
     """Observative reactions of a rover on a terrain (flat by default).

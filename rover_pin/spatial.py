@@ -31,7 +31,7 @@ from .limits import check_accel, check_heading, check_position, check_speed, che
 from .model import Rover, axles
 from .observative import CONSISTENCY_TOLERANCE, check_values, coupling_rows, split_weights, stance_shares
 from .poses import RigidPoses, rigid, vectorised
-from .terrain3d import Plane, Surface
+from .terrain import Plane, Surface
 
 NORMAL_TOLERANCE = 1e-9
 """A stance wheel's normal load below -this fraction of the rover's weight lifts it (unilateral contact) [-]."""
@@ -177,7 +177,7 @@ class SpatialProblem:
 
     Args:
         rover: A rover loaded with ``spatial=True``.
-        terrain: A :class:`~rover_pin.terrain3d.Surface` (default flat ground).
+        terrain: A :class:`~rover_pin.terrain.Surface` (default flat ground).
         x_m, y_m: Chassis origin [m]; yaw_deg: its heading (yaw from world +x about +z) [deg].
         speed_m_s: Forward speed [m/s] along the rolling motion the wheels allow.
         stiffness: Relative contact stiffness per wheel (front to rear), default equal.

@@ -1,6 +1,6 @@
 """Static stability in 3-D: the support-polygon margin of a result, and the envelope of slopes over headings.
 
-**Envelope.** A rover standing on a plane of slope s at heading psi (:mod:`rover_pin.terrain3d`) keeps its pose
+**Envelope.** A rover standing on a plane of slope s at heading psi (:mod:`rover_pin.terrain`) keeps its pose
 relative to the plane, so its KKT matrix is that of flat ground; only gravity turns. In the rover's frame gravity is
 g (-sin s cos phi, sin s sin phi, -cos s), with phi the rover's angle in the plane from the uphill direction (the
 heading psi is the chassis x axis's yaw about world z, so tan phi = tan psi cos s), and every reaction is linear in

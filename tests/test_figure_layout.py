@@ -84,7 +84,7 @@ def spatial_run():
     from rover_pin.predictive.drive import SpeedDrive
     from rover_pin.predictive.dynamics3d import PredictiveModel3D
     from rover_pin.predictive.simulate import run_simulation, summarize
-    from rover_pin.terrain3d import Plane
+    from rover_pin.terrain import Plane
     from rover_pin.terramechanics import load_soil
 
     model = PredictiveModel3D(load_rover(URDF_DIR / "juno.urdf", spatial=True), Plane(10.0), load_soil("dry-sand"),

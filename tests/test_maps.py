@@ -135,7 +135,7 @@ def test_the_tip_over_margin_is_hand_statics():
     from rover_pin.indicators import indicators_3d
     from rover_pin.spatial import SpatialProblem, analyze3d
     from rover_pin.stability import envelope
-    from rover_pin.terrain3d import Plane
+    from rover_pin.terrain import Plane
     from tests.test_spatial import four_wheeler
 
     rover = four_wheeler(com=(0.0, 0.0, 0.15), front=0.8, rear=-0.8, half_track=0.35, radius=0.12)
@@ -242,7 +242,7 @@ def test_the_rigid_terms_are_pinocchio_at_every_root_pose(tmp_path, which):
     from rover_pin.commands.model import load_rover
     from rover_pin.maps import RestingReactions
     from rover_pin.poses import Poses
-    from rover_pin.terrain3d import Plane
+    from rover_pin.terrain import Plane
     from tests.rocker_bogie import steered_four_wheeler_urdf
 
     if which == "steered":

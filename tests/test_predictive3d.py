@@ -15,7 +15,7 @@ from rover_pin.predictive.dynamics3d import PredictiveModel3D
 from rover_pin.predictive.runfile import load_run, save_run
 from rover_pin.predictive.simulate import run_simulation, summarize
 from rover_pin.terrain import Slope
-from rover_pin.terrain3d import Plane
+from rover_pin.terrain import Plane
 from rover_pin.terramechanics import load_soil
 from tests.conftest import URDF_DIR
 

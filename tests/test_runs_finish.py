@@ -18,7 +18,7 @@ from rover_pin.predictive.drive import SpeedDrive
 from rover_pin.predictive.dynamics import REST_SPEED_M_S, SWITCH_SPEED_M_S, planar_soil_forces, travel_direction
 from rover_pin.predictive.dynamics3d import PredictiveModel3D
 from rover_pin.predictive.simulate import run_simulation, summarize
-from rover_pin.terrain3d import Plane
+from rover_pin.terrain import Plane
 from rover_pin.terramechanics import load_soil
 from tests.conftest import URDF_DIR
 

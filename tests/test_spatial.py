@@ -16,7 +16,7 @@ from rover_pin.model import load_rover, rover_from_urdf_bytes
 from rover_pin.observative import analyze
 from rover_pin.spatial import SpatialProblem, analyze3d
 from rover_pin.terrain import Profile
-from rover_pin.terrain3d import Extruded, Heightmap, Plane
+from rover_pin.terrain import Extruded, Heightmap, Plane
 from rover_pin.urdf_build import RoverSpec, WheelSpec, build_urdf
 from tests.conftest import run_cli
 from tests.rocker_bogie import rocker_bogie_urdf

@@ -22,7 +22,7 @@ from rover_pin.predictive.drive import SpeedDrive, SteeringProfile, steering_pro
 from rover_pin.predictive.dynamics3d import PredictiveModel3D
 from rover_pin.predictive.simulate import run_simulation, summarize
 from rover_pin.predictive.summary import heading_deg
-from rover_pin.terrain3d import Plane
+from rover_pin.terrain import Plane
 from rover_pin.terramechanics import load_soil
 from rover_pin.turning import steering_for_curvature
 from tests.rocker_bogie import steered_four_wheeler_urdf

@@ -173,7 +173,7 @@ def test_batched_solves_at_a_three_wheel_stance_equal_single_solves():
 
     from rover_pin.model import load_rover
     from rover_pin.spatial import SpatialProblem
-    from rover_pin.terrain3d import Heightmap
+    from rover_pin.terrain import Heightmap
 
     x = np.arange(-3.0, 3.0001, 0.05)
     X, Y = np.meshgrid(x, x)
@@ -205,7 +205,7 @@ def test_friction_cones_hold_the_reactions_or_the_rover_slides(slope, heading):
     from rover_pin.errors import SlidingError
     from rover_pin.model import load_rover
     from rover_pin.spatial import SpatialProblem
-    from rover_pin.terrain3d import Plane
+    from rover_pin.terrain import Plane
     from tests.test_spatial import wrench_residuals
 
     rover = load_rover("juno", spatial=True)

@@ -68,7 +68,7 @@ def main():
 def bench_3d(rng) -> float:
     """The 3-D analysis on the shipped six-wheel rocker-bogie: states (settle, SVD) and batched solves."""
     from rover_pin.spatial import SpatialProblem
-    from rover_pin.terrain3d import Plane
+    from rover_pin.terrain import Plane
 
     rover = load_rover("rocker_bogie", spatial=True)
     start = time.perf_counter()
@@ -95,7 +95,7 @@ def bench_stance(rng) -> float:
     poses of the maps (RigidPoses.rest over 4 096 poses), and batched solves at that stance."""
     from rover_pin.poses import RigidPoses
     from rover_pin.spatial import SpatialProblem
-    from rover_pin.terrain3d import Heightmap
+    from rover_pin.terrain import Heightmap
 
     x = np.arange(-3.0, 3.0001, 0.05)
     X, Y = np.meshgrid(x, x)

@@ -96,7 +96,7 @@ def simulate(duration_s, reference=False):
 def simulate_3d(method=None):
     from rover_pin.predictive.drive import SpeedDrive
     from rover_pin.predictive.dynamics3d import PredictiveModel3D
-    from rover_pin.terrain3d import Plane
+    from rover_pin.terrain import Plane
 
     rover = load_rover(ROOT / "urdf" / "juno.urdf", spatial=True)
     model = PredictiveModel3D(rover, Plane(10.0), load_soil("dry-sand"), SpeedDrive(0.5), yaw_deg=90.0)

@@ -152,7 +152,7 @@ def _check_3d(args) -> None:
 
 
 def _surface(args):
-    from ..terrain3d import Heightmap, Plane
+    from ..terrain import Heightmap, Plane
 
     if args.heightmap is not None:
         return Heightmap.from_file(args.heightmap)

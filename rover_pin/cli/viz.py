@@ -89,7 +89,7 @@ def _cmd_playback(args) -> int:
     if run.spatial:
         import math
 
-        from ..terrain3d import Heightmap, Plane
+        from ..terrain import Heightmap, Plane
         from ..viz.playback3d import build_playback_3d
 
         steer = {k: math.radians(v) for k, v in terrain_spec.get("steering_deg", {}).items()}

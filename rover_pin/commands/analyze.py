@@ -52,8 +52,7 @@ def check_3d_options(request) -> None:
 
 def surface_of(request):
     """The 3-D surface a request names: --heightmap, an extruded --terrain-profile, or the plane of --slope."""
-    from ..terrain import Profile
-    from ..terrain3d import Extruded, Heightmap, Plane
+    from ..terrain import Extruded, Heightmap, Plane, Profile
 
     chosen = [name for name in ("slope", "profile", "heightmap") if getattr(request, name, None) is not None]
     if len(chosen) > 1:

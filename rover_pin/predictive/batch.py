@@ -31,7 +31,7 @@ from .batch_dynamics import BatchModel
 from .batch_rest import settle_batch
 from .dynamics import PredictiveModel
 from .rosenbrock import ROS34PW2, w_step
-from ..terrain import Slope
+from ..terrain import Plane
 from .simulate import (MAX_RHS_CALLS_PER_SIMULATED_S, SINK_LIMIT, TIP_LIMIT_RAD, Run, empty_series,
                        first_failure, make_run, run_meta)
 
@@ -277,7 +277,7 @@ class _Stepper:
         """COM velocity along the terrain tangent under the chassis root [m/s], per evaluated state."""
         first = self.batch.first
         vcom = np.einsum("bin,bn->bi", ev.com_jacobian, ev.v)[:, [0, 2]]
-        if isinstance(first.terrain, Slope):
+        if isinstance(first.terrain, Plane):
             return vcom @ first.terrain.frame_at(0.0)[0]
         return np.array([first.terrain_tangent(q) @ w for q, w in zip(ev.q, vcom)])
 

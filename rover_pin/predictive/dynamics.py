@@ -31,7 +31,7 @@ from ..terramechanics.soil_columns import soil_of_states
 from ..terramechanics.wheel import rest_blend, slip_from_speeds
 from ..terramechanics.rest_contact import blended_bekker_forces
 from ..contact import wheel_centers_in_world_m, wheel_terrain
-from ..terrain import Terrain
+from ..terrain import Surface
 
 REST_SPEED_M_S = 2e-2
 """Regularisation speed v_eps of the slip and of the rest blend [m/s]."""
@@ -108,7 +108,7 @@ class PredictiveModel:
             (the default, the paper's model) runs every wheel on virgin soil.
     """
 
-    def __init__(self, rover: Rover, terrain: Terrain, soil: Soil, drive, model: str = "bekker",
+    def __init__(self, rover: Rover, terrain: Surface, soil: Soil, drive, model: str = "bekker",
                  damping_ratio: float = 1.0, scheduled_v=(), lugs=None, multi_pass: bool = False):
         import pinocchio as pin
 

@@ -67,13 +67,13 @@ class WheelSoilState3D:
 
 
 class PredictiveModel3D(PredictiveModel):
-    """The 3-D predictive model: a rover loaded with ``spatial=True`` on a :class:`~rover_pin.terrain3d.Surface`.
+    """The 3-D predictive model: a rover loaded with ``spatial=True`` on a :class:`~rover_pin.terrain.Surface`.
 
     Args:
         rover, surface, soil, drive, model, damping_ratio: as :class:`~rover_pin.predictive.dynamics.PredictiveModel`.
         bulldozing: Include the side-wall bulldozing force in the lateral force.
         yaw_deg: Initial heading of the chassis x axis from world +x about +z [deg] (on a slope, 90 traverses with
-            the left side downhill; see :mod:`rover_pin.terrain3d`).
+            the left side downhill; see :mod:`rover_pin.terrain`).
         steering: A :class:`~rover_pin.predictive.drive.SteeringProfile` for a rover loaded with
             ``hold_steering=False``: its steering joints are prescribed joints of the model (rows of g(t), like
             speed-driven wheels), so their rates and accelerations enter the dynamics exactly. None holds the

@@ -55,11 +55,11 @@ def _point_model(task: dict, rover, terrain=None):
     from ..observative import split_weights
     from ..predictive.drive import SpeedDrive, trapezoid
     from ..predictive.dynamics import PredictiveModel
-    from ..terrain import Slope
+    from ..terrain import Plane
     from ..terramechanics import soil_from_mapping
 
     soil = soil_from_mapping(dict(task["soil"]), task["soil"].get("name", "soil"), "study")
-    terrain = terrain or Slope(task.get("slope_deg", 0.0))
+    terrain = terrain or Plane(task.get("slope_deg", 0.0))
     drive_spec = task["drive"]
     if drive_spec["kind"] == "speed":
         drive = SpeedDrive(drive_spec["omega_rad_s"], drive_spec.get("drawbar_N", 0.0))
@@ -112,7 +112,7 @@ def run_points_batched(tasks: list, progress=None) -> list:
     ``progress``, if given, is called with the fraction of these points done [0, 1] (a batch's part by the simulated
     time of its members, :func:`rover_pin.predictive.batch.run_models`)."""
     from ..predictive.batch import run_models
-    from ..terrain import Slope
+    from ..terrain import Plane
 
     results: list = [None] * len(tasks)
     groups: dict = {}
@@ -139,7 +139,7 @@ def run_points_batched(tasks: list, progress=None) -> list:
                 results[k] = {**tasks[k]["param"], "failed": True, "reason": str(e)}
             done += len(members)
             continue
-        terrain, models, ready = Slope(key[1]), [], []
+        terrain, models, ready = Plane(key[1]), [], []
         for k in members:
             try:
                 models.append(_point_model(tasks[k], rover, terrain))

@@ -1,7 +1,7 @@
 """The cross-slope traverse study: the 3-D predictive drift of a rover traversing slopes of increasing steepness,
 beside the 3-D observative indicators at the same motion.
 
-Per cross-slope (the rover heading 90 deg: its left side downhill, see :mod:`rover_pin.terrain3d`), a speed-controlled
+Per cross-slope (the rover heading 90 deg: its left side downhill, see :mod:`rover_pin.terrain`), a speed-controlled
 3-D run gives the drift per metre travelled in the summary window (> 0 downhill), the heading error (the yaw change
 over the run, > 0 counter-clockwise from above), and each wheel's mean slip, slip angle and sinkage. The observative
 model at the window's mean motion gives the normal loads, the **downhill load share** (the downhill wheels' share of
@@ -29,7 +29,7 @@ def traverse_point(urdf_text: str, soil, cross_slope_deg: float, speed_control_r
     from ..predictive.drive import SpeedDrive
     from ..predictive.dynamics3d import PredictiveModel3D
     from ..predictive.simulate import run_simulation, summarize
-    from ..terrain3d import Plane
+    from ..terrain import Plane
 
     point = {"cross_slope_deg": float(cross_slope_deg)}
     try:

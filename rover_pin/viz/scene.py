@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model import Rover
-from ..terrain import Slope, Terrain
+from ..terrain import Plane, Surface
 
 SLIP_BANDS = (0.05, 0.1, 0.2, 0.4, 1.01)
 SLIP_COLORS = (0x2E7D32, 0x9E9D24, 0xF9A825, 0xEF6C00, 0xC62828)
@@ -123,12 +123,12 @@ def set_rover(vis, transforms: dict, links) -> None:
             vis["rover"][link].set_transform(transforms[link])
 
 
-def add_terrain(vis, terrain: Terrain, x_lo: float, x_hi: float, width_m: float = 2.0) -> None:
+def add_terrain(vis, terrain: Surface, x_lo: float, x_hi: float, width_m: float = 2.0) -> None:
     """The ground between x_lo and x_hi [m]: a slab for a slope, a ribbon mesh for a profile."""
     import meshcat.geometry as g
 
     material = g.MeshLambertMaterial(color=0xC8A46E, reflectivity=0.1)
-    if isinstance(terrain, Slope):
+    if isinstance(terrain, Plane):
         theta = math.radians(terrain.slope_deg)
         length = (x_hi - x_lo) / math.cos(theta)
         vis["terrain"].set_object(g.Box([length, width_m, 0.02]), material)
