@@ -225,7 +225,7 @@ def root_configuration(rover: Rover, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad
     return q
 
 
-class _RestPose:
+class RestPose:
     """The unknowns of a rest pose, u = (chassis height [m], roll, pitch [rad], passive joint angles [rad] from
     neutral), with the chassis origin's x, y [m] and yaw [rad] given: the configuration they give and the wheels'
     gaps [m] there (contact-point heights above the surface)."""
@@ -257,12 +257,68 @@ class _RestPose:
         pin.forwardKinematics(self.rover.model, self.data, self.configuration(u))
         out = []
         for wheel, axis in zip(self.rover.wheels, _axes_left(self.rover, self.data)):
-            center = self.data.oMi[wheel.joint_id].translation
-            self.surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
-            point = contact_point(self.surface, center, axis, wheel.radius_m)[0]
-            self.surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
-            out.append(self.surface.signed_distance_m(point))
+            out.append(self._rim_point(wheel, axis)[3])
         return np.array(out)
+
+    def _rim_point(self, wheel, axis):
+        """(P, u, n, gap) of one wheel after forward kinematics on ``self.data`` (refusing a point off the map)."""
+        center = self.data.oMi[wheel.joint_id].translation
+        self.surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+        point, direction, normal = contact_point(self.surface, center, axis, wheel.radius_m)
+        self.surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+        return point, direction, normal, self.surface.signed_distance_m(point)
+
+    def velocity_of_unknowns(self, u) -> np.ndarray:
+        """dv/du (nv, nu): the generalized velocity of a unit rate of each unknown. The free-flyer's v is the
+        chassis twist in its own frame: a height rate moves the origin along world z, (R^T e_z, 0); roll and pitch
+        rates turn it by the rpy Jacobian in the local frame with the origin fixed; a passive angle is its joint's
+        velocity."""
+        import pinocchio as pin
+
+        out = np.zeros((self.rover.model.nv, u.size))
+        rpy = np.array([u[1], u[2], self.yaw_rad])
+        out[:3, 0] = pin.rpy.rpyToMatrix(rpy)[2]  # R^T e_z: the third row of R
+        out[3:6, 1:3] = pin.rpy.computeRpyJacobian(rpy, pin.ReferenceFrame.LOCAL)[:, :2]
+        for k, index in enumerate(self.passive):
+            out[index, 3 + k] = 1.0
+        return out
+
+    def gaps_and_jacobian(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """(gaps [m], d gaps / du): the exact Jacobian of the rim contact points P(q) (module docstring: dP/dt from
+        the wheel centre's velocity and the turning axis, the contact point sliding along the rim), chained with the
+        surface's distance gradient and :meth:`velocity_of_unknowns`. Pinocchio's joint Jacobians, no differences."""
+        import pinocchio as pin
+
+        model, data = self.rover.model, self.data
+        pin.computeJointJacobians(model, data, self.configuration(u))  # runs forward kinematics too
+        rates = self.velocity_of_unknowns(u)
+        gaps, jacobian = np.zeros(len(self.rover.wheels)), np.zeros((len(self.rover.wheels), u.size))
+        for i, (wheel, axis) in enumerate(zip(self.rover.wheels, _axes_left(self.rover, data))):
+            point, direction, normal, gaps[i] = self._rim_point(wheel, axis)
+            joint = pin.getJointJacobian(model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ rates
+            point_rate = _rim_point_rate(self.surface, point, direction, normal, axis, wheel.radius_m, joint[:3],
+                                         joint[3:])
+            jacobian[i] = self.surface.signed_distance_gradient(point) @ point_rate
+        return gaps, jacobian
+
+    def com_height_and_gradient(self, u) -> tuple[float, np.ndarray]:
+        """(z of the COM [m], its gradient over u) from Pinocchio's COM Jacobian."""
+        import pinocchio as pin
+
+        jcom = pin.jacobianCenterOfMass(self.rover.model, self.data, self.configuration(u))
+        return float(self.data.com[0][2]), jcom[2] @ self.velocity_of_unknowns(u)
+
+
+def _rim_point_rate(surface, p, u, n, a, radius, center_rate, omega_rate) -> np.ndarray:
+    """dP/dx (3, k) of the rim contact point for k columns of centre velocity v_C and angular velocity omega
+    (module docstring): (I + r G Pa N) dP = v_C - r G w_a, w_a = -(n · da) a - (n·a) da, da = omega x a."""
+    w = n - (n @ a) * a
+    g = (np.eye(3) - np.outer(u, u)) / np.linalg.norm(w)
+    a_rate = np.cross(omega_rate.T, a).T  # (3, k): omega x a per column
+    w_from_axis = -np.outer(a, n @ a_rate) - (n @ a) * a_rate
+    project = np.eye(3) - np.outer(a, a)
+    shape = surface.normal_derivative(p[0], p[1])
+    return np.linalg.solve(np.eye(3) + radius * g @ project @ shape, center_rate - radius * g @ w_from_axis)
 
 
 def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0,
@@ -270,7 +326,8 @@ def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
     """Configuration with every wheel touching the surface; the chassis origin at (x, y) [m], its yaw given.
 
     Gauss-Newton on the wheels' gaps (contact-point heights above the surface) over the chassis height, roll and
-    pitch and the passive joints, with finite-difference Jacobians and minimum-norm steps.
+    pitch and the passive joints, with the exact Jacobian (:meth:`RestPose.gaps_and_jacobian`) and minimum-norm
+    steps.
 
     Raises:
         TerrainContactError: The wheels cannot all touch the surface.
@@ -278,25 +335,22 @@ def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
     from .limits import check_position
 
     x_m, y_m = check_position("x_m", x_m), check_position("y_m", y_m)
-    pose = _RestPose(rover, surface, x_m, y_m, yaw_rad)
-    configuration, gaps, unknowns = pose.configuration, pose.gaps, pose.start()
-    residual = gaps(unknowns)
+    pose = RestPose(rover, surface, x_m, y_m, yaw_rad)
+    unknowns = pose.start()
+    residual, jac = pose.gaps_and_jacobian(unknowns)
     for _ in range(60):
         if np.max(np.abs(residual)) < 1e-13:
             break
-        step_size = 1e-7
-        jac = np.column_stack([(gaps(unknowns + step_size * e) - gaps(unknowns - step_size * e)) / (2 * step_size)
-                               for e in np.eye(unknowns.size)])
         step = np.linalg.lstsq(jac, -residual, rcond=None)[0]
         for _halving in range(30):
             trial = unknowns + step
-            trial_residual = gaps(trial)
+            trial_residual, trial_jac = pose.gaps_and_jacobian(trial)
             if np.linalg.norm(trial_residual) < np.linalg.norm(residual):
                 break
             step = 0.5 * step
         else:
             break
-        unknowns, residual = trial, trial_residual
+        unknowns, residual, jac = trial, trial_residual, trial_jac
     from .contact import touch_tolerances_m
 
     limit = touch_tolerances_m(rover) if tolerance_m is None else tolerance_m
@@ -304,7 +358,7 @@ def settle3d(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, residual)},
                                   "the rover's wheels cannot all reach the terrain here (a passive joint at its "
                                   "limit, or a terrain no wheel can touch); move the rover or check the URDF")
-    return configuration(unknowns)
+    return pose.configuration(unknowns)
 
 
 def settle3d_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
@@ -313,34 +367,43 @@ def settle3d_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: f
 
     The pose minimises the potential energy M g z_COM over the chassis height, roll and pitch and the passive
     joints, subject to non-penetration (every wheel's gap >= 0), with the chassis origin at (x, y) and its yaw
-    held (scipy's SLSQP, finite-difference gradients). A rigid four-wheeler on twisted ground then rests on three
-    wheels and lifts the fourth. The wheels that touch (gap within :func:`rover_pin.contact.touch_tolerances_m`)
-    are then put exactly on the surface by Gauss-Newton on their gaps alone, as :func:`settle3d` does for all.
+    held (scipy's SLSQP, with the exact gradients of the COM height and the gaps: Pinocchio's COM and joint
+    Jacobians). A rigid four-wheeler on twisted ground then rests on three wheels and lifts the fourth. The wheels
+    that touch (gap within :func:`rover_pin.contact.touch_tolerances_m`) are then put exactly on the surface by
+    Gauss-Newton on their gaps alone, as :func:`settle3d` does for all.
 
     Raises:
         TerrainContactError: No pose puts at least three wheels on the ground with the others above it.
     """
-    import pinocchio as pin
     from scipy.optimize import minimize
 
     from .contact import touch_tolerances_m
 
-    pose = _RestPose(rover, surface, x_m, y_m, yaw_rad)
-    configuration, gaps = pose.configuration, pose.gaps
-    mass_g = rover.total_mass_kg * 9.81
+    pose = RestPose(rover, surface, x_m, y_m, yaw_rad)
+    last = {}
 
-    def energy(u):
-        return mass_g * float(pin.centerOfMass(rover.model, pose.data, configuration(u))[2])
+    def gaps_and_jacobian(u):  # SLSQP asks for the constraint and its Jacobian at the same u, one after the other
+        key = u.tobytes()
+        if key not in last:
+            last.clear()
+            last[key] = pose.gaps_and_jacobian(u)
+        return last[key]
 
     radii = np.array([w.radius_m for w in rover.wheels])
     start = pose.start()
-    start[0] -= min(0.0, float(np.min(gaps(start)))) - 0.01 * float(np.max(radii))  # every wheel above the ground
+    start[0] -= min(0.0, float(np.min(pose.gaps(start)))) - 0.01 * float(np.max(radii))  # every wheel above ground
     scale = float(np.max(radii))
-    found = minimize(lambda u: energy(u) / (mass_g * scale), start, method="SLSQP",
-                     constraints=[{"type": "ineq", "fun": lambda u: gaps(u) / scale}],
+
+    def energy(u):  # M g z_COM / (M g scale) and its gradient
+        height, gradient = pose.com_height_and_gradient(u)
+        return height / scale, gradient / scale
+
+    found = minimize(energy, start, jac=True, method="SLSQP",
+                     constraints=[{"type": "ineq", "fun": lambda u: gaps_and_jacobian(u)[0] / scale,
+                                   "jac": lambda u: gaps_and_jacobian(u)[1] / scale}],
                      options={"ftol": 1e-14, "maxiter": 300})
     u = found.x
-    final = gaps(u)
+    final, jac = pose.gaps_and_jacobian(u)
     touching = final <= np.maximum(1e-4 * radii, 1e-7)
     if not np.all(np.isfinite(final)) or np.min(final) < -1e-4 * scale or touching.sum() < 3:
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, final)},
@@ -350,17 +413,14 @@ def settle3d_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: f
         residual = final[touching]
         if np.max(np.abs(residual)) < 1e-13:
             break
-        step_size = 1e-7
-        jac = np.column_stack([(gaps(u + step_size * e)[touching] - gaps(u - step_size * e)[touching])
-                               / (2 * step_size) for e in np.eye(u.size)])
-        trial = u + np.linalg.lstsq(jac, -residual, rcond=None)[0]
-        trial_gaps = gaps(trial)
+        trial = u + np.linalg.lstsq(jac[touching], -residual, rcond=None)[0]
+        trial_gaps, trial_jac = pose.gaps_and_jacobian(trial)
         if np.linalg.norm(trial_gaps[touching]) >= np.linalg.norm(residual):
             break
-        u, final = trial, trial_gaps
+        u, final, jac = trial, trial_gaps, trial_jac
     limit = touch_tolerances_m(rover)
     if np.any(np.abs(final[touching]) > limit[touching]) or np.any(final[~touching] <= 0.0):
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, final)},
                                   "the rover's stance did not settle (a passive joint with no rest here); move "
                                   "the rover or check the URDF")
-    return configuration(u), final
+    return pose.configuration(u), final

@@ -24,15 +24,30 @@ import numpy as np
 from .observative import ObservativeProblem, ObservativeResult
 
 
+TIE_RTOL = 1e-9
+"""Wheels whose indicator is within this fraction of the extreme share it: mirror-image wheels (left and right of a
+symmetric rover on an extruded profile) are equal to rounding, and rounding must not pick the one named."""
+
+
+def extreme(wheels, values, largest: bool) -> tuple[float, str, list[str]]:
+    """(extreme value, the first wheel in the rover's order that reaches it, every wheel that does, to
+    :data:`TIE_RTOL`)."""
+    values = [float(v) for v in values]
+    best = max(values) if largest else min(values)
+    tied = [w.joint for w, v in zip(wheels, values) if abs(v - best) <= TIE_RTOL * abs(best)]
+    return best, tied[0], tied
+
+
 def friction_and_load(result: ObservativeResult) -> dict:
     """Friction-ratio and normal-load indicators of one result."""
     ratios = [w.friction_ratio if w.in_contact else -math.inf for w in result.wheels]  # a lifted wheel needs none
-    worst = int(np.argmax(ratios))
+    worst, worst_joint, worst_joints = extreme(result.wheels, ratios, largest=True)
     loads = np.array([a.normal_N for a in result.axles])
     determinate = all(a.normal_determinate for a in result.axles)
     return {
-        "max_friction_ratio": float(ratios[worst]),
-        "max_friction_ratio_joint": result.wheels[worst].joint,
+        "max_friction_ratio": worst,
+        "max_friction_ratio_joint": worst_joint,
+        "max_friction_ratio_joints": worst_joints,
         "normal_load_spread_N": float(loads.max() - loads.min()) if determinate else None,
         "normal_load_ratio": float(loads.min() / loads.max()) if determinate and loads.max() > 0 else None,
         "front_rear_normal_difference_N": float(loads[0] - loads[-1]) if determinate else None,
@@ -214,11 +229,11 @@ def indicators_3d(result, rover) -> dict:
 
     # over the stance: a lifted wheel carries nothing and needs no friction (it is listed in lifted_wheels)
     stance = [w for w in result.wheels if w.in_contact]
-    low = min(stance, key=lambda w: w.normal_N)
-    high = max(stance, key=lambda w: w.friction_ratio)
+    low, low_joint, low_joints = extreme(stance, [w.normal_N for w in stance], largest=False)
+    high, high_joint, high_joints = extreme(stance, [w.friction_ratio for w in stance], largest=True)
     axle_loads = [a["normal_N"] for a in result.axles]
-    return {"max_friction_ratio": high.friction_ratio, "max_friction_ratio_joint": high.joint,
-            "min_normal_N": low.normal_N, "min_normal_joint": low.joint,
+    return {"max_friction_ratio": high, "max_friction_ratio_joint": high_joint, "max_friction_ratio_joints": high_joints,
+            "min_normal_N": low, "min_normal_joint": low_joint, "min_normal_joints": low_joints,
             "lifted_wheels": [w.joint for w in result.wheels if not w.in_contact],
             "normal_load_spread_N": max(axle_loads) - min(axle_loads),
             "com_shift_equal_loads_m": None, "total_com_shift_equal_loads_m": None,

@@ -99,6 +99,16 @@ class Surface:
         x, y, z = (float(c) for c in point)
         return (z - self.height(x, y)) * float(self.normal(x, y)[2])
 
+    def signed_distance_gradient(self, point) -> np.ndarray:
+        """d(:meth:`signed_distance_m`)/dP [-], (3,): for d = (z - h) n_z with n_z = (1 + h_x^2 + h_y^2)^(-1/2),
+        it is n + (z - h) (dn_z/dx, dn_z/dy, 0), dn_z/dx = -n_z^3 (h_x h_xx + h_y h_xy) and likewise for y."""
+        x, y, z = (float(c) for c in point)
+        hx, hy = self.gradient(x, y)
+        hxx, hxy, hyy = self.hessian(x, y)
+        nz = 1.0 / math.sqrt(1.0 + hx * hx + hy * hy)
+        above = (z - float(self.height(x, y))) * nz**3
+        return np.array([-hx * nz - above * (hx * hxx + hy * hxy), -hy * nz - above * (hx * hxy + hy * hyy), nz])
+
     # The x-z section (y = 0), for the planar root (module docstring).
 
     def dheight(self, x_m):
@@ -197,6 +207,9 @@ class Plane(Surface):
 
     def signed_distance_m(self, point) -> float:
         return float(np.asarray(point, dtype=float) @ self.normal(0.0, 0.0))
+
+    def signed_distance_gradient(self, point) -> np.ndarray:
+        return self.normal(0.0, 0.0)
 
     def heights(self, x, y) -> np.ndarray:
         """h at arrays of points [m] (vectorised :meth:`height`)."""

@@ -76,22 +76,36 @@ def substitute(argv, files: dict) -> list[str]:
     return [files.get(a, a) for a in argv]
 
 
-def differences(expected, actual, rtol: float, atol: float = 1e-12, path: str = "") -> list[str]:
-    """Where two JSON values differ: numbers beyond rtol·|expected| + atol, anything else that is not equal."""
+def load_scale_N(recorded) -> float:
+    """The largest wheel normal load of a recorded answer [N] (0 if it has no wheels)."""
+    wheels = recorded.get("wheels") if isinstance(recorded, dict) else None
+    return max((abs(w["normal_N"]) for w in wheels or [] if isinstance(w.get("normal_N"), float)), default=0.0)
+
+
+def differences(expected, actual, rtol: float, atol: float = 1e-12, path: str = "",
+                force_atol_N: float | None = None) -> list[str]:
+    """Where two JSON values differ: numbers beyond rtol·|expected| + atol, anything else that is not equal.
+
+    ``force_atol_N`` replaces atol for the forces (fields whose name ends in ``_N``): a component that is zero by
+    symmetry (the lateral reactions of a symmetric rover on an extruded profile) is rounding of the settle, so it is
+    compared with the loads' scale, not with its own size."""
     if isinstance(expected, dict) and isinstance(actual, dict):
         out = [f"{path}.{k}: missing" for k in expected if k not in actual]
         for k in expected:
             if k in actual:
-                out += differences(expected[k], actual[k], rtol, atol, f"{path}.{k}")
+                out += differences(expected[k], actual[k], rtol, atol, f"{path}.{k}", force_atol_N)
         return out
     if isinstance(expected, list) and isinstance(actual, list):
         if len(expected) != len(actual):
             return [f"{path}: {len(expected)} items, now {len(actual)}"]
         return [d for i, (e, a) in enumerate(zip(expected, actual)) for d in
-                differences(e, a, rtol, atol, f"{path}[{i}]")]
+                differences(e, a, rtol, atol, f"{path}[{i}]", force_atol_N)]
     numbers = (int, float)
     if (isinstance(expected, numbers) and isinstance(actual, numbers) and not isinstance(expected, bool)
             and not isinstance(actual, bool)):
+        field = path.rsplit(".", 1)[-1].split("[", 1)[0]
+        if force_atol_N is not None and field.endswith("_N"):
+            atol = force_atol_N
         if math.isclose(expected, actual, rel_tol=rtol, abs_tol=atol):
             return []
         return [f"{path}: {expected!r}, now {actual!r}"]

@@ -2,6 +2,15 @@
 and 3-D ones to 1e-10 (relative, with 1e-12 N absolute for reactions that are zero). ``tools/gen_golden.py``
 recorded them on 3179b97; the cases are in ``tests/golden_cases.py``.
 
+Two amendments, both where rounding, not physics, made the record:
+* A 3-D force that is zero by symmetry is compared with 1e-10 of the largest normal load, not with 1e-12 N. The
+  settle with finite-difference Jacobians left Juno's lateral reactions on an extruded profile at 4e-10 N (of 1338 N
+  loads); the exact Jacobian leaves 1e-10 N, of the other sign.
+* Where mirror-image wheels tie (to 1e-9) for the largest friction ratio or the smallest load, the indicator names
+  the first of them in the rover's wheel order (and lists them all); the record had named whichever rounding made
+  larger. Four records were amended so, from their own per-wheel numbers (rear_right -> rear_left on Juno,
+  right_front -> left_front on the rocker-bogie).
+
 This is a regression fence, not a physics check: the physics is checked against hand statics, closed forms and
 finite differences elsewhere. It makes sure that moving the code moved no number.
 """
@@ -13,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from .golden_cases import TOLERANCE, cases, differences, substitute, write_terrain_files
+from .golden_cases import TOLERANCE, cases, differences, load_scale_N, substitute, write_terrain_files
 
 GOLDEN = json.loads((Path(__file__).parent / "data" / "golden.json").read_text(encoding="utf-8"))
 
@@ -31,7 +40,9 @@ def test_every_case_has_a_recorded_answer():
 def test_the_numbers_are_those_recorded_before_the_redesign(cli, terrain_files, name, kind, argv):
     out = cli(*substitute(argv, terrain_files), "--json")
     assert out.status == 0, out.stderr
-    found = differences(GOLDEN[name]["json"], json.loads(out.stdout), rtol=TOLERANCE[kind])
+    recorded = GOLDEN[name]["json"]
+    force_atol_N = TOLERANCE[kind] * load_scale_N(recorded) if kind == "spatial" else None
+    found = differences(recorded, json.loads(out.stdout), rtol=TOLERANCE[kind], force_atol_N=force_atol_N)
     assert not found, f"{name}: " + "; ".join(found[:10])
 
 

@@ -19,7 +19,7 @@ from rover_pin.terrain import Profile
 from rover_pin.terrain import Extruded, Heightmap, Plane
 from rover_pin.urdf_build import RoverSpec, WheelSpec, build_urdf
 from tests.conftest import run_cli
-from tests.rocker_bogie import rocker_bogie_urdf
+from tests.rocker_bogie import rocker_bogie_urdf, wheel_stl
 
 G = 9.81
 
@@ -216,6 +216,25 @@ def test_extruded_profile_reproduces_the_planar_profile_analysis(rover2d):
     assert spatial.total_torque_Nm == pytest.approx(planar.total_torque_Nm, rel=1e-8)
 
 
+def test_mirror_wheels_tie_and_the_indicators_name_both():
+    """Juno is left-right symmetric, so on an extruded profile at heading 0 each left wheel carries what its right
+    twin does and no lateral force. The indicators must list both twins and name the first, whatever rounding
+    left; and the lateral reactions are zero to rounding of the loads."""
+    from rover_pin.indicators import indicators_3d
+
+    x = np.linspace(-3.0, 4.0, 351)
+    rover = load_rover("juno", spatial=True)
+    result = analyze3d(rover, Extruded(Profile(x, 0.08 * np.sin(1.1 * x))), x_m=0.4)
+    loads = {w.joint: w.normal_N for w in result.wheels}
+    for left in ("front_left_wheel_joint", "rear_left_wheel_joint"):
+        assert loads[left] == pytest.approx(loads[left.replace("left", "right")], rel=1e-12)
+    assert max(abs(w.lateral_N) for w in result.wheels) < 1e-10 * max(loads.values())
+    ind = indicators_3d(result, rover)
+    assert ind["max_friction_ratio_joints"] == ["rear_left_wheel_joint", "rear_right_wheel_joint"]
+    assert ind["max_friction_ratio_joint"] == "rear_left_wheel_joint"
+    assert len(ind["min_normal_joints"]) == 2 and ind["min_normal_joint"] == ind["min_normal_joints"][0]
+
+
 # --- drift terms by finite differences ---------------------------------------------------------------------------
 
 
@@ -250,6 +269,32 @@ def test_drift_terms_by_finite_differences(tmp_path, surface):
         errors = [np.max(np.abs((g(h) - g(-h)) / (2 * h) - predicted)) for h in (1e-3, 5e-4)]
         assert errors[-1] < 1e-4 * max(1.0, np.max(np.abs(predicted))), rover.wheels[i].joint
         assert errors[1] < errors[0] / 3.0  # second order: halving h divides the error by about 4
+
+
+@pytest.mark.parametrize("surface", [Plane(9.0), bumpy_map(3), Extruded(Profile.from_function(
+    lambda x: 0.06 * np.sin(2.0 * x), -3.0, 3.0))], ids=["plane", "heightmap", "extruded"])
+def test_the_settle_jacobian_is_the_central_difference_of_the_gaps(tmp_path, surface):
+    """The rest pose's Gauss-Newton and SLSQP use the exact gap Jacobian (the rim point's rate chained with the
+    surface's distance gradient and the free-flyer's rpy rates). Away from contact (gaps of centimetres, random
+    roll, pitch and rocker angles of a CAD export along +y: rotated frames, mesh wheels), it must equal the central
+    difference of the gaps, whose error is O(h^2) ~ 1e-10 here; so must the COM height's gradient."""
+    from rover_pin.contact3d import RestPose
+
+    wheel_stl(tmp_path / "wheel.stl")
+    (tmp_path / "cad.urdf").write_text(rocker_bogie_urdf(cad=True, forward="+y"))
+    rover = load_rover(tmp_path / "cad.urdf", spatial=True, forward="+y")
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        pose = RestPose(rover, surface, *rng.uniform(-0.5, 0.5, 2), rng.uniform(-math.pi, math.pi))
+        u = pose.start() + rng.normal(0.0, 0.05, pose.start().size)
+        gaps, jacobian = pose.gaps_and_jacobian(u)
+        assert gaps == pytest.approx(pose.gaps(u), abs=1e-15)
+        h = 1e-5
+        steps = np.eye(u.size) * h
+        central = np.column_stack([(pose.gaps(u + e) - pose.gaps(u - e)) / (2 * h) for e in steps])
+        np.testing.assert_allclose(jacobian, central, rtol=0, atol=1e-8)
+        height = [pose.com_height_and_gradient(u + e)[0] - pose.com_height_and_gradient(u - e)[0] for e in steps]
+        np.testing.assert_allclose(pose.com_height_and_gradient(u)[1], np.array(height) / (2 * h), rtol=0, atol=1e-8)
 
 
 # --- the command line and bad input --------------------------------------------------------------------------------

@@ -2,7 +2,8 @@
 
 In the same run, as references, it times the per-pose routes through the Python API on a sample of cells: the
 ``analyze --3d`` route (``SpatialProblem`` and the 3-D indicators, one pose at a time, its settle as the map's) and
-the route before the batched settle (Gauss-Newton with finite differences, then SLSQP where not every wheel touches).
+the route before the batched settle (Gauss-Newton, then SLSQP where not every wheel touches; both now with the
+exact gap Jacobian).
 The last line is ``map_poses_per_s N``.
 
     python tools/bench_map.py [--size 256] [--headings 8] [--jobs 2]

@@ -37,7 +37,7 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
     for _code, message in result.warnings:
         parts += ["", f"warning: {cli_terms(message)}."]
     ind = indicators_dict
-    lines = [f"max friction ratio            {_fmt(ind['max_friction_ratio'])} ({ind['max_friction_ratio_joint']})",
+    lines = [f"max friction ratio            {_fmt(ind['max_friction_ratio'])} ({', '.join(ind['max_friction_ratio_joints'])})",
              f"normal load spread (axles)    {_fmt(ind['normal_load_spread_N'], 2)} N",
              f"COM shift for equal loads     {_fmt(ind['com_shift_equal_loads_m'], 4)} m of the chassis COM "
              f"({_fmt(ind['total_com_shift_equal_loads_m'], 4)} m of the rover COM), > 0 forward"]

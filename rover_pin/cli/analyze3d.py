@@ -51,8 +51,8 @@ def report_3d(payload: dict) -> str:
                       f"{limit} (the undetermined components chosen within the cones, nearest the equal-stiffness "
                       "ones)"]
     ind = payload["indicators"]
-    parts += ["", f"smallest normal load            {_fmt(ind['min_normal_N'], 2)} N ({ind['min_normal_joint']})",
-              f"largest friction ratio          {_fmt(ind['max_friction_ratio'])} ({ind['max_friction_ratio_joint']})"]
+    parts += ["", f"smallest normal load            {_fmt(ind['min_normal_N'], 2)} N ({', '.join(ind['min_normal_joints'])})",
+              f"largest friction ratio          {_fmt(ind['max_friction_ratio'])} ({', '.join(ind['max_friction_ratio_joints'])})"]
     if ind.get("stability_margin_m") is not None:
         parts.append(f"static stability margin         {_fmt(ind['stability_margin_m'], 3)} m to the support edge "
                      f"{ind['stability_margin_edge']} (horizontal, along gravity and inertia; "
