@@ -1,4 +1,9 @@
-"""Rolling contact of wheels on a terrain: contact points, constraint rows and their drift terms.
+"""Rolling contact of wheels on a surface, for both root joints: contact points, constraint rows and their drift
+terms, and the rest poses. The root joint is chosen in three places only: :func:`contacts`, :func:`settle` and
+:func:`settle_unilateral` (rows (t, n) per wheel on the planar root, (t, l, n) on the free-flyer root).
+
+**The planar root** (PX · PZ · RY, the paper's model: the rover in the plane y = 0 on the surface's x-z section,
+:mod:`rover_pin.terrain`).
 
 For a wheel of radius r with centre C (world frame) on a terrain, the **contact point** P is the point of the rim
 closest to the terrain along the local terrain normal: P = C - r n, where n is the terrain normal at the foot of the
@@ -17,17 +22,36 @@ Differentiating in time with the foot moving along the terrain at ds/dt = (t · 
 
 so the drift terms contain the terrain-curvature term but no centripetal term of the rim: on flat ground, the
 reactions do not depend on wheel speed. Rows are stacked as ``[tangential rows of all wheels; normal rows]``.
+
+**The free-flyer root** (3-D).
+
+For a wheel of radius r, centre C and unit axis a (pointing to the rover's left), on a surface of normal n:
+
+* the **contact point** is the rim point closest to the surface, P = C - r u with u = normalize(n - (n·a) a), the
+  normal taken at P (a fixed point; for a plane it is the normal everywhere);
+* the **contact frame**: normal n (out of the ground), lateral l = normalize(a - (a·n) n) (toward the rover's left),
+  longitudinal t = l x n (the rolling direction, forward);
+* the constraints: the wheel's material point at P does not move, v_P = v_C + omega x (P - C) = J_P v = 0, with
+  J_P = J_lin - [P - C]_x J_ang; the rows are t·J_P (no longitudinal slip), l·J_P (no lateral slip), n·J_P (no
+  penetration), stacked per wheel as (longitudinal, lateral, normal).
+
+**Drift.** Differentiating g = E^T J_P v with the *geometric* point P(q) (it slides along the rim, so no rim-centripetal
+term enters), and v_P = 0 on the constraint (which removes dE/dt):
+``d/dt g = E^T J_P a + E^T [a_C,bias + alpha_bias x (P - C) + omega x (dP/dt - v_C)]``, where the biases are the
+classical accelerations at a = 0, dP/dt - v_C = -r du/dt, and du/dt follows from w = n - (n·a) a,
+dw/dt = (I - a a^T) dn/dt - (n · da/dt) a - (n·a) da/dt, da/dt = omega x a, dn/dt = (dn/dP) dP/dt,
+du/dt = (I - u u^T) dw/dt / |w|: a 3x3 linear solve for dP/dt. On a profile extruded along y this is exactly the planar
+root's drift above (tests check it, and check every drift by finite differences).
 """
 
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import TerrainContactError, TerrainError
+from .errors import OptionError, TerrainContactError, TerrainError
 from .model import Rover
 from .terrain import Plane, Surface
 
@@ -190,13 +214,13 @@ def touch_tolerances_m(rover: Rover) -> np.ndarray:
     return TOUCH_TOLERANCE * np.array([w.radius_m for w in rover.wheels])
 
 
-def settle_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(q, stance): the rest pose of a rigid planar rover (no passive joint) where not every wheel can touch.
+def _settle_planar_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(q, gaps [m] per wheel): the rest pose of a rigid planar rover (no passive joint) where not every wheel can touch.
 
     Its pose is the chassis root's height and pitch at the abscissa ``x_m`` [m]; the rest pose minimises the
     potential energy (the COM's height) subject to every gap >= 0, at a vertex: two wheels on the ground, with the
     others above it and the COM (along gravity, -z) between their contact points. Newton with the exact Jacobian
-    n_i · dC_i/du (:func:`settle`'s) puts each pair of wheels on the ground; wheels within the touch tolerance
+    n_i · dC_i/du (:func:`_settle_planar`'s) puts each pair of wheels on the ground; wheels within the touch tolerance
     join the stance. The lowest COM among the candidates wins.
 
     Raises:
@@ -240,7 +264,7 @@ def settle_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) -> tuple
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, gaps)},
                                   "no two wheels carry the rover here with the others above the ground, its COM "
                                   "between them; move the rover")
-    return best, np.abs(best_gaps) <= tolerance
+    return best, best_gaps
 
 
 def _gap_evaluator(rover: Rover, terrain: Surface, data, free):
@@ -289,7 +313,7 @@ def _gauss_newton(evaluate, q, model, free, wheels=slice(None)):
     return q, gaps, feet
 
 
-def settle(rover: Rover, terrain: Surface, x_m: float = 0.0, tolerance_m: float | None = None) -> np.ndarray:
+def _settle_planar(rover: Rover, terrain: Surface, x_m: float = 0.0, tolerance_m: float | None = None) -> np.ndarray:
     """Configuration with every wheel touching the terrain, the chassis root at abscissa ``x_m`` [m].
 
     Solves for the root height and pitch and the passive joint angles by Gauss-Newton on the wheels' gaps, with the
@@ -311,3 +335,445 @@ def settle(rover: Rover, terrain: Surface, x_m: float = 0.0, tolerance_m: float 
     if not np.all(np.isfinite(gaps)) or np.any(np.abs(gaps) > limit):
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, gaps)})
     return q
+
+
+
+
+@dataclass(frozen=True)
+class Contacts3D:
+    """Contact geometry and constraint terms of all wheels at one state (q, v); world frame.
+
+    Attributes:
+        q, v: Configuration and velocity.
+        mass_matrix: M(q) (nv, nv); nonlinear_effects: b(q, v) (nv,) (gravity included).
+        rows: (3 n, nv) constraint rows, per wheel (longitudinal, lateral, normal).
+        drift: (3 n,) drift terms [m/s^2]: rows a + drift = 0 on the constraint.
+        contact_points_in_world_m: (n, 3). frames_in_world: (n, 3, 3), columns (t, l, n).
+        centers_in_world_m: (n, 3) wheel centres. gaps_m: (n,) contact-point height above the surface [m].
+        com_in_world_m: (3,) rover COM [m]. com_jacobian: (3, nv). com_drift: (3,) COM bias acceleration.
+        chassis_rotation: (3, 3) chassis frame in the world frame.
+        com_velocity_in_world_m_s: (3,) COM velocity. chassis_angular_velocity_in_world: (3,) [rad/s].
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    mass_matrix: np.ndarray
+    nonlinear_effects: np.ndarray
+    rows: np.ndarray
+    drift: np.ndarray
+    contact_points_in_world_m: np.ndarray
+    frames_in_world: np.ndarray
+    centers_in_world_m: np.ndarray
+    gaps_m: np.ndarray
+    com_in_world_m: np.ndarray
+    com_jacobian: np.ndarray
+    com_drift: np.ndarray
+    chassis_rotation: np.ndarray
+    com_velocity_in_world_m_s: np.ndarray
+    chassis_angular_velocity_in_world: np.ndarray
+
+
+def wheel_axes_in_world(rover: Rover, data) -> list[np.ndarray]:
+    """Each wheel's unit axis in the world frame, oriented to the rover's left (axis_sign · URDF axis)."""
+    axes = []
+    for wheel in rover.wheels:
+        joint = rover.description.joint(wheel.joint)
+        axes.append(wheel.axis_sign * (data.oMi[wheel.joint_id].rotation @ joint.axis))
+    return axes
+
+
+def contact_point(surface: Surface, center, axis, radius: float, iterations: int = 30):
+    """(P, u, n): the rim point closest to the surface, the unit direction from C to it reversed, the normal at P."""
+    n = surface.normal(center[0], center[1])
+    for _ in range(iterations):
+        w = n - (n @ axis) * axis
+        u = w / np.linalg.norm(w)
+        point = center - radius * u
+        new = surface.normal(point[0], point[1])
+        if np.linalg.norm(new - n) < 1e-14:
+            n = new
+            break
+        n = new
+    w = n - (n @ axis) * axis
+    u = w / np.linalg.norm(w)
+    return center - radius * u, u, n
+
+
+def contact_frame(n: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Columns (t, l, n): longitudinal, lateral (left), normal."""
+    lateral = axis - (axis @ n) * n
+    lateral /= np.linalg.norm(lateral)
+    return np.column_stack([np.cross(lateral, n), lateral, n])
+
+
+def wheel_axes_in_chassis(rover: Rover) -> np.ndarray:
+    """(n, 3) each wheel's unit axis toward the rover's left in its joint frame (axis_sign · URDF axis)."""
+    return np.array([w.axis_sign * rover.description.joint(w.joint).axis for w in rover.wheels], dtype=float)
+
+
+@dataclass(frozen=True)
+class RimContacts:
+    """Where each wheel's rim meets the surface (world frame; arrays over the wheels).
+
+    Attributes:
+        points_in_world_m: (n, 3) contact points P = C - r u [m]. directions_in_world: (n, 3) u.
+        frames_in_world: (n, 3, 3), columns (t, l, n). gaps_m: (n,) height of P above the surface [m] (< 0: the rim
+        is below the surface by the sinkage -gap).
+    """
+
+    points_in_world_m: np.ndarray
+    directions_in_world: np.ndarray
+    frames_in_world: np.ndarray
+    gaps_m: np.ndarray
+
+
+def cross_rows(a, b) -> np.ndarray:
+    """Row-wise cross products of (n, 3) arrays (numpy's cross costs tens of microseconds in a hot loop)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def rim_contacts(surface: Surface, centers_in_world_m, axes_in_world, radii_m, names=None) -> RimContacts:
+    """Contact point, frame and gap of every wheel (the module docstring's geometry); vectorised on a plane."""
+    centers, axes = np.asarray(centers_in_world_m, float), np.asarray(axes_in_world, float)
+    radii = np.asarray(radii_m, float)
+    if isinstance(surface, Plane):
+        n = surface.normal(0.0, 0.0)
+        along = (axes @ n)[:, None]
+        w = n[None, :] - along * axes
+        u = w / np.sqrt((w * w).sum(1))[:, None]
+        points = centers - radii[:, None] * u
+        lateral = axes - along * n[None, :]
+        lateral /= np.sqrt((lateral * lateral).sum(1))[:, None]
+        frames = np.empty((len(radii), 3, 3))
+        frames[:, :, 0] = cross_rows(lateral, n[None, :])
+        frames[:, :, 1] = lateral
+        frames[:, :, 2] = n
+        return RimContacts(points, u, frames, points @ n)
+    count = len(radii)
+    points, u, frames, gaps = np.zeros((count, 3)), np.zeros((count, 3)), np.zeros((count, 3, 3)), np.zeros(count)
+    for i in range(count):
+        surface.check_inside(centers[i, 0], centers[i, 1], f"wheel {names[i]}" if names else f"wheel {i}")
+        points[i], u[i], normal = contact_point(surface, centers[i], axes[i], radii[i])
+        surface.check_solid(points[i][0], points[i][1], f"wheel {names[i]}" if names else f"wheel {i}")
+        frames[i] = contact_frame(normal, axes[i])
+        gaps[i] = surface.signed_distance_m(points[i])
+    return RimContacts(points, u, frames, gaps)
+
+
+def free_flyer_contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> Contacts3D:
+    """Pinocchio terms and the three rows per wheel at (q, v) (see the module docstring)."""
+    import pinocchio as pin
+
+    model = rover.model
+    data = rover.new_data() if data is None else data
+    q = np.asarray(q, dtype=float)
+    v = np.zeros(model.nv) if v is None else np.asarray(v, dtype=float)
+    pin.computeAllTerms(model, data, q, v)
+    mass = np.triu(data.M) + np.triu(data.M, 1).T
+    nle, jcom, com = data.nle.copy(), data.Jcom.copy(), data.com[0].copy()
+    chassis = data.oMi[rover.chassis_joint_id].rotation.copy()
+    jacobians = [pin.getJointJacobian(model, data, w.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).copy()
+                 for w in rover.wheels]
+    axes = wheel_axes_in_world(rover, data)
+    centers = np.array([data.oMi[w.joint_id].translation for w in rover.wheels])
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.centerOfMass(model, data, q, v, np.zeros(model.nv))
+    com_drift, com_velocity = data.acom[0].copy(), data.vcom[0].copy()
+    chassis_omega = pin.getVelocity(model, data, rover.chassis_joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).angular
+    n_w = len(rover.wheels)
+    rows, drift = np.zeros((3 * n_w, model.nv)), np.zeros(3 * n_w)
+    points, frames, gaps = np.zeros((n_w, 3)), np.zeros((n_w, 3, 3)), np.zeros(n_w)
+    rim = rim_contacts(surface, centers, np.array(axes), [w.radius_m for w in rover.wheels],
+                       [w.joint for w in rover.wheels])
+    for i, wheel in enumerate(rover.wheels):
+        r, a, c = wheel.radius_m, axes[i], centers[i]
+        p, u, frame = rim.points_in_world_m[i], rim.directions_in_world[i], rim.frames_in_world[i]
+        n = frame[:, 2]
+        jac = jacobians[i]
+        lever = p - c
+        j_point = jac[:3] - np.cross(lever, jac[3:].T).T
+        rows[3 * i:3 * i + 3] = frame.T @ j_point
+        bias = pin.getClassicalAcceleration(model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        motion = pin.getVelocity(model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        omega, v_c = motion.angular, motion.linear
+        rim_motion = -r * _u_rate(surface, p, u, n, a, omega, v_c, r)  # dP/dt - v_C
+        drift[3 * i:3 * i + 3] = frame.T @ (bias.linear + np.cross(bias.angular, lever) + np.cross(omega, rim_motion))
+        points[i], frames[i], gaps[i] = p, frame, rim.gaps_m[i]
+    return Contacts3D(q=q, v=v, mass_matrix=mass, nonlinear_effects=nle, rows=rows, drift=drift,
+                      contact_points_in_world_m=points, frames_in_world=frames, centers_in_world_m=centers,
+                      gaps_m=gaps, com_in_world_m=com, com_jacobian=jcom, com_drift=com_drift,
+                      chassis_rotation=chassis, com_velocity_in_world_m_s=com_velocity,
+                      chassis_angular_velocity_in_world=chassis_omega.copy())
+
+
+def _u_rate(surface, p, u, n, a, omega, v_c, r) -> np.ndarray:
+    """du/dt of the contact direction (see the module docstring): solve (I + r G Pa N) dP/dt = v_C - r G w_a."""
+    w = n - (n @ a) * a
+    g = (np.eye(3) - np.outer(u, u)) / np.linalg.norm(w)
+    a_rate = np.cross(omega, a)
+    w_from_axis = -(n @ a_rate) * a - (n @ a) * a_rate
+    shape = surface.normal_derivative(p[0], p[1])
+    project = np.eye(3) - np.outer(a, a)
+    p_rate = np.linalg.solve(np.eye(3) + r * g @ project @ shape, v_c - r * g @ w_from_axis)
+    return g @ (project @ shape @ p_rate + w_from_axis)
+
+
+def root_configuration(rover: Rover, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad, q_joints=None) -> np.ndarray:
+    """q with the chassis frame at (x, y, z) [m] and fixed-axis roll, pitch, yaw [rad]; other joints neutral."""
+    import pinocchio as pin
+
+    q = rover.q_neutral.copy() if q_joints is None else np.array(q_joints, dtype=float)
+    q[:3] = (x_m, y_m, z_m)
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(roll_rad, pitch_rad, yaw_rad)).coeffs()
+    return q
+
+
+class RestPose:
+    """The unknowns of a rest pose, u = (chassis height [m], roll, pitch [rad], passive joint angles [rad] from
+    neutral), with the chassis origin's x, y [m] and yaw [rad] given: the configuration they give and the wheels'
+    gaps [m] there (contact-point heights above the surface)."""
+
+    def __init__(self, rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: float):
+        model = rover.model
+        surface.check_inside(x_m, y_m, "the chassis")
+        self.rover, self.surface, self.x_m, self.y_m, self.yaw_rad = rover, surface, x_m, y_m, yaw_rad
+        self.data = rover.new_data()
+        self.passive = [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
+
+    def start(self) -> np.ndarray:
+        """The chassis at the height where its lowest wheel's rim meets the ground under its origin, level."""
+        u = np.zeros(3 + len(self.passive))
+        u[0] = self.surface.height(self.x_m, self.y_m) + max(w.radius_m - w.z_in_chassis_m for w in self.rover.wheels)
+        return u
+
+    def configuration(self, u) -> np.ndarray:
+        import pinocchio as pin
+
+        dv = np.zeros(self.rover.model.nv)
+        dv[self.passive] = u[3:]  # joint angles from neutral (continuous joints are (cos, sin) in q)
+        return pin.integrate(self.rover.model, root_configuration(self.rover, self.x_m, self.y_m, u[0], u[1], u[2],
+                                                                  self.yaw_rad), dv)
+
+    def gaps(self, u) -> np.ndarray:
+        import pinocchio as pin
+
+        pin.forwardKinematics(self.rover.model, self.data, self.configuration(u))
+        out = []
+        for wheel, axis in zip(self.rover.wheels, wheel_axes_in_world(self.rover, self.data)):
+            out.append(self._rim_point(wheel, axis)[3])
+        return np.array(out)
+
+    def _rim_point(self, wheel, axis):
+        """(P, u, n, gap) of one wheel after forward kinematics on ``self.data`` (refusing a point off the map)."""
+        center = self.data.oMi[wheel.joint_id].translation
+        self.surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+        point, direction, normal = contact_point(self.surface, center, axis, wheel.radius_m)
+        self.surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+        return point, direction, normal, self.surface.signed_distance_m(point)
+
+    def velocity_of_unknowns(self, u) -> np.ndarray:
+        """dv/du (nv, nu): the generalized velocity of a unit rate of each unknown. The free-flyer's v is the
+        chassis twist in its own frame: a height rate moves the origin along world z, (R^T e_z, 0); roll and pitch
+        rates turn it by the rpy Jacobian in the local frame with the origin fixed; a passive angle is its joint's
+        velocity."""
+        import pinocchio as pin
+
+        out = np.zeros((self.rover.model.nv, u.size))
+        rpy = np.array([u[1], u[2], self.yaw_rad])
+        out[:3, 0] = pin.rpy.rpyToMatrix(rpy)[2]  # R^T e_z: the third row of R
+        out[3:6, 1:3] = pin.rpy.computeRpyJacobian(rpy, pin.ReferenceFrame.LOCAL)[:, :2]
+        for k, index in enumerate(self.passive):
+            out[index, 3 + k] = 1.0
+        return out
+
+    def gaps_and_jacobian(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """(gaps [m], d gaps / du): the exact Jacobian of the rim contact points P(q) (module docstring: dP/dt from
+        the wheel centre's velocity and the turning axis, the contact point sliding along the rim), chained with the
+        surface's distance gradient and :meth:`velocity_of_unknowns`. Pinocchio's joint Jacobians, no differences."""
+        import pinocchio as pin
+
+        model, data = self.rover.model, self.data
+        pin.computeJointJacobians(model, data, self.configuration(u))  # runs forward kinematics too
+        rates = self.velocity_of_unknowns(u)
+        gaps, jacobian = np.zeros(len(self.rover.wheels)), np.zeros((len(self.rover.wheels), u.size))
+        for i, (wheel, axis) in enumerate(zip(self.rover.wheels, wheel_axes_in_world(self.rover, data))):
+            point, direction, normal, gaps[i] = self._rim_point(wheel, axis)
+            joint = pin.getJointJacobian(model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED) @ rates
+            point_rate = _rim_point_rate(self.surface, point, direction, normal, axis, wheel.radius_m, joint[:3],
+                                         joint[3:])
+            jacobian[i] = self.surface.signed_distance_gradient(point) @ point_rate
+        return gaps, jacobian
+
+    def com_height_and_gradient(self, u) -> tuple[float, np.ndarray]:
+        """(z of the COM [m], its gradient over u) from Pinocchio's COM Jacobian."""
+        import pinocchio as pin
+
+        jcom = pin.jacobianCenterOfMass(self.rover.model, self.data, self.configuration(u))
+        return float(self.data.com[0][2]), jcom[2] @ self.velocity_of_unknowns(u)
+
+
+def _rim_point_rate(surface, p, u, n, a, radius, center_rate, omega_rate) -> np.ndarray:
+    """dP/dx (3, k) of the rim contact point for k columns of centre velocity v_C and angular velocity omega
+    (module docstring): (I + r G Pa N) dP = v_C - r G w_a, w_a = -(n · da) a - (n·a) da, da = omega x a."""
+    w = n - (n @ a) * a
+    g = (np.eye(3) - np.outer(u, u)) / np.linalg.norm(w)
+    a_rate = np.cross(omega_rate.T, a).T  # (3, k): omega x a per column
+    w_from_axis = -np.outer(a, n @ a_rate) - (n @ a) * a_rate
+    project = np.eye(3) - np.outer(a, a)
+    shape = surface.normal_derivative(p[0], p[1])
+    return np.linalg.solve(np.eye(3) + radius * g @ project @ shape, center_rate - radius * g @ w_from_axis)
+
+
+def _settle_free_flyer(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0,
+                       tolerance_m: float | None = None) -> np.ndarray:
+    """Configuration with every wheel touching the surface; the chassis origin at (x, y) [m], its yaw given.
+
+    Gauss-Newton on the wheels' gaps (contact-point heights above the surface) over the chassis height, roll and
+    pitch and the passive joints, with the exact Jacobian (:meth:`RestPose.gaps_and_jacobian`) and minimum-norm
+    steps.
+
+    Raises:
+        TerrainContactError: The wheels cannot all touch the surface.
+    """
+    from .limits import check_position
+
+    x_m, y_m = check_position("x_m", x_m), check_position("y_m", y_m)
+    pose = RestPose(rover, surface, x_m, y_m, yaw_rad)
+    unknowns = pose.start()
+    residual, jac = pose.gaps_and_jacobian(unknowns)
+    for _ in range(60):
+        if np.max(np.abs(residual)) < 1e-13:
+            break
+        step = np.linalg.lstsq(jac, -residual, rcond=None)[0]
+        for _halving in range(30):
+            trial = unknowns + step
+            trial_residual, trial_jac = pose.gaps_and_jacobian(trial)
+            if np.linalg.norm(trial_residual) < np.linalg.norm(residual):
+                break
+            step = 0.5 * step
+        else:
+            break
+        unknowns, residual, jac = trial, trial_residual, trial_jac
+    limit = touch_tolerances_m(rover) if tolerance_m is None else tolerance_m
+    if not np.all(np.isfinite(residual)) or np.any(np.abs(residual) > limit):
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, residual)},
+                                  "the rover's wheels cannot all reach the terrain here (a passive joint at its "
+                                  "limit, or a terrain no wheel can touch); move the rover or check the URDF")
+    return pose.configuration(unknowns)
+
+
+def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
+                                  yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The rest pose of a rover that need not touch with every wheel: (q, gaps [m] per wheel).
+
+    The pose minimises the potential energy M g z_COM over the chassis height, roll and pitch and the passive
+    joints, subject to non-penetration (every wheel's gap >= 0), with the chassis origin at (x, y) and its yaw
+    held (scipy's SLSQP, with the exact gradients of the COM height and the gaps: Pinocchio's COM and joint
+    Jacobians). A rigid four-wheeler on twisted ground then rests on three wheels and lifts the fourth. The wheels
+    that touch (gap within :func:`touch_tolerances_m`) are then put exactly on the surface by
+    Gauss-Newton on their gaps alone, as :func:`_settle_free_flyer` does for all.
+
+    Raises:
+        TerrainContactError: No pose puts at least three wheels on the ground with the others above it.
+    """
+    from scipy.optimize import minimize
+
+    pose = RestPose(rover, surface, x_m, y_m, yaw_rad)
+    last = {}
+
+    def gaps_and_jacobian(u):  # SLSQP asks for the constraint and its Jacobian at the same u, one after the other
+        key = u.tobytes()
+        if key not in last:
+            last.clear()
+            last[key] = pose.gaps_and_jacobian(u)
+        return last[key]
+
+    radii = np.array([w.radius_m for w in rover.wheels])
+    start = pose.start()
+    start[0] -= min(0.0, float(np.min(pose.gaps(start)))) - 0.01 * float(np.max(radii))  # every wheel above ground
+    scale = float(np.max(radii))
+
+    def energy(u):  # M g z_COM / (M g scale) and its gradient
+        height, gradient = pose.com_height_and_gradient(u)
+        return height / scale, gradient / scale
+
+    found = minimize(energy, start, jac=True, method="SLSQP",
+                     constraints=[{"type": "ineq", "fun": lambda u: gaps_and_jacobian(u)[0] / scale,
+                                   "jac": lambda u: gaps_and_jacobian(u)[1] / scale}],
+                     options={"ftol": 1e-14, "maxiter": 300})
+    u = found.x
+    final, jac = pose.gaps_and_jacobian(u)
+    touching = final <= np.maximum(1e-4 * radii, 1e-7)
+    if not np.all(np.isfinite(final)) or np.min(final) < -1e-4 * scale or touching.sum() < 3:
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, final)},
+                                  "no pose puts three wheels on the ground with the others above it (a terrain "
+                                  "the rover cannot stand on here); move the rover or check the URDF")
+    for _ in range(30):  # the touching wheels exactly on the surface (minimum-norm Gauss-Newton steps)
+        residual = final[touching]
+        if np.max(np.abs(residual)) < 1e-13:
+            break
+        trial = u + np.linalg.lstsq(jac[touching], -residual, rcond=None)[0]
+        trial_gaps, trial_jac = pose.gaps_and_jacobian(trial)
+        if np.linalg.norm(trial_gaps[touching]) >= np.linalg.norm(residual):
+            break
+        u, final, jac = trial, trial_gaps, trial_jac
+    limit = touch_tolerances_m(rover)
+    if np.any(np.abs(final[touching]) > limit[touching]) or np.any(final[~touching] <= 0.0):
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, final)},
+                                  "the rover's stance did not settle (a passive joint with no rest here); move "
+                                  "the rover or check the URDF")
+    return pose.configuration(u), final
+
+
+# --- the two roots: where the root joint is chosen -----------------------------------------------------------------
+
+
+def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> ContactKinematics | Contacts3D:
+    """The wheels' constraint rows and drift at (q, v): (t, n) per wheel for a planar rover
+    (:func:`contact_kinematics`), (t, l, n) for a spatial one (:func:`free_flyer_contacts`)."""
+    if rover.spatial:
+        return free_flyer_contacts(rover, surface, q, v, data)
+    return contact_kinematics(rover, surface, q, v, data)
+
+
+def _check_in_plane(rover: Rover, y_m: float, yaw_rad: float) -> None:
+    if not rover.spatial and (y_m or yaw_rad):
+        name, value = ("y_m", y_m) if y_m else ("yaw_rad", yaw_rad)
+        raise OptionError(name, value, "a planar rover stands in the plane y = 0 heading along +x; load it with "
+                          "spatial=True for a position across or a heading")
+
+
+def settle(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0,
+           tolerance_m: float | None = None) -> np.ndarray:
+    """Configuration with every wheel touching the surface, the chassis origin at (x, y) [m] with yaw [rad] (a
+    planar rover takes x only): Gauss-Newton on the wheels' gaps with their exact Jacobian and minimum-norm steps.
+
+    Raises:
+        OptionError: A y or a yaw for a planar rover.
+        TerrainContactError: The wheels cannot all touch the surface (gaps beyond ``tolerance_m``, by default
+            :func:`touch_tolerances_m`).
+    """
+    _check_in_plane(rover, y_m, yaw_rad)
+    if rover.spatial:
+        return _settle_free_flyer(rover, surface, x_m, y_m, yaw_rad, tolerance_m)
+    return _settle_planar(rover, surface, x_m, tolerance_m)
+
+
+def settle_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
+                      yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(q, gaps [m] per wheel): the rest pose of a rover that need not touch with every wheel, its lowest COM with
+    every gap >= 0; the wheels within :func:`touch_tolerances_m` touch. Planar: a rigid rover on two wheels
+    (:func:`_settle_planar_unilateral`); spatial: SLSQP on the energy (:func:`_settle_free_flyer_unilateral`).
+
+    Raises:
+        OptionError: A y or a yaw for a planar rover.
+        TerrainContactError: No stance carries the rover here.
+    """
+    _check_in_plane(rover, y_m, yaw_rad)
+    if rover.spatial:
+        return _settle_free_flyer_unilateral(rover, surface, x_m, y_m, yaw_rad)
+    return _settle_planar_unilateral(rover, surface, x_m)

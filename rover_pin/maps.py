@@ -122,7 +122,7 @@ class RestingReactions:
         model = self.rover.model
         if model.joints[1].shortname() != "JointModelFreeFlyer" or not model.jointPlacements[1].isIdentity():
             return None
-        from .contact3d import root_configuration
+        from .contact import root_configuration
 
         terms = self._pinocchio_terms(root_configuration(self.rover, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[None])
         frozen = tuple(t[0] for t in terms)

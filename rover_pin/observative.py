@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact import ContactKinematics, contact_kinematics, settle, settle_unilateral
+from .contact import ContactKinematics, contact_kinematics, settle, settle_unilateral, touch_tolerances_m
 from .errors import OptionError, SpecificationError, SplitError, TerrainContactError, TerrainError
 from .model import Rover, axles
 from .terrain import Plane, Surface
@@ -304,7 +304,8 @@ class ObservativeProblem:
                 if rover.passive_joints or self.speed_m_s != 0.0:
                     raise
                 try:
-                    q, stance = settle_unilateral(rover, self.terrain, x_m)
+                    q, gaps = settle_unilateral(rover, self.terrain, x_m)
+                    stance = np.abs(gaps) <= touch_tolerances_m(rover)
                 except (TerrainContactError, TerrainError):
                     raise first from None
         q = np.asarray(q, dtype=float)

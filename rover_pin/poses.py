@@ -2,8 +2,8 @@
 
 A rigid rover's wheel centres, wheel axes and centre of mass are fixed in its chassis frame (the wheels' spin moves
 none of them), so a pose is the chassis origin's (x, y) and yaw, given, and its height z, roll and pitch, sought
-(the rotation is R = Rz(yaw) Ry(pitch) Rx(roll), :func:`rover_pin.contact3d.root_configuration`'s). Each wheel's
-gap is the height of its rim's lowest point above the surface, as :mod:`rover_pin.contact3d` defines it.
+(the rotation is R = Rz(yaw) Ry(pitch) Rx(roll), :func:`rover_pin.contact.root_configuration`'s). Each wheel's
+gap is the height of its rim's lowest point above the surface, as :mod:`rover_pin.contact` defines it.
 
 **The rest pose** minimises the potential energy M g z_COM subject to every gap >= 0. Its minimum is a vertex of
 the feasible set: three wheels on the ground (or every wheel, where the ground lets them all touch). So the pose is
@@ -94,7 +94,7 @@ class RigidPoses:
         import pinocchio as pin
 
         from .contact import touch_tolerances_m
-        from .contact3d import _axes_left, root_configuration
+        from .contact import root_configuration, wheel_axes_in_world
 
         if not rigid(rover):
             raise ValueError("RigidPoses needs a 3-D rover of three wheels or more without passive joints")
@@ -103,7 +103,7 @@ class RigidPoses:
         pin.forwardKinematics(rover.model, data, q)
         self.rover, self.surface = rover, surface
         self.centers_in_chassis_m = np.array([data.oMi[w.joint_id].translation for w in rover.wheels])
-        self.axes_in_chassis = np.array(_axes_left(rover, data))
+        self.axes_in_chassis = np.array(wheel_axes_in_world(rover, data))
         self.radii_m = np.array([w.radius_m for w in rover.wheels])
         self.com_in_chassis_m = np.array(pin.centerOfMass(rover.model, data, q))
         self.tolerance_m = touch_tolerances_m(rover)
@@ -183,7 +183,7 @@ class RigidPoses:
 
     def contact_points(self, centers, axes, normals=None, iterations: int = 30, radii=None):
         """(points (..., 3) [m], normals (..., 3)): each rim's point closest to the surface and the normal there:
-        :func:`rover_pin.contact3d.contact_point` over arrays (the normal at the rim point, iterated to a fixed
+        :func:`rover_pin.contact.contact_point` over arrays (the normal at the rim point, iterated to a fixed
         point), from ``normals`` when given (a nearby pose's) instead of the normals below the centres."""
         return self._rim(centers, axes, normals, iterations, radii)[:2]
 
@@ -357,7 +357,7 @@ class RigidPoses:
 
     def configurations(self, x, y, yaw, poses: Poses) -> np.ndarray:
         """(N, nq) the Pinocchio configurations of rest poses (other joints neutral)."""
-        from .contact3d import root_configuration
+        from .contact import root_configuration
 
         return np.array([root_configuration(self.rover, a, b, z, r, p, c) for a, b, c, z, r, p in
                          zip(x, y, yaw, poses.z_m, poses.roll_rad, poses.pitch_rad)])

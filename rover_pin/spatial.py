@@ -1,14 +1,14 @@
 """3-D observative analysis: the reactions that keep every wheel rolling without longitudinal or lateral slip and
 without penetration, on a plane or a heightmap, for a rover with a free-flyer root.
 
-The KKT system is the planar one (:mod:`rover_pin.observative`) with three rows per wheel (:mod:`rover_pin.contact3d`):
+The KKT system is the planar one (:mod:`rover_pin.observative`) with three rows per wheel (:mod:`rover_pin.contact`):
 unknowns x = [a (nv); lambda (3 per wheel: longitudinal, lateral, normal); mu (couplings)], and
 ``M a - A^T lambda - C^T mu = -b + Q_ext + S w T``, ``A a = -drift``, ``C a = 0``, plus, in accel mode, the COM
 acceleration along the rover's forward direction in the terrain plane.
 
 **Signs.** ``longitudinal_N`` > 0 pushes the wheel forward along its rolling direction t, ``lateral_N`` > 0 pushes it
 toward the rover's left along l, ``normal_N`` > 0 pushes it out of the ground along n (frames in
-:mod:`rover_pin.contact3d`); ``force_in_world_N`` = t long + l lat + n normal is the ground's force on the wheel.
+:mod:`rover_pin.contact`); ``force_in_world_N`` = t long + l lat + n normal is the ground's force on the wheel.
 
 **Indeterminacy.** A rigid chassis on four wheels is statically indeterminate. Among all reactions the rigid model
 allows, rover-pin returns the one of least elastic energy for contacts of relative stiffness k_i (equal by default):
@@ -23,8 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .contact import touch_tolerances_m
-from .contact3d import Contacts3D, contacts, settle3d, settle3d_unilateral
+from .contact import Contacts3D, contacts, settle, settle_unilateral, touch_tolerances_m
 from .errors import OptionError, SpecificationError, TerrainContactError
 from .kkt import KKT, assemble
 from .limits import check_accel, check_heading, check_position, check_speed, check_torque
@@ -206,9 +205,9 @@ class SpatialProblem:
             q, touching = rest_pose(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
         elif q is None:
             try:
-                q = settle3d(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
+                q = settle(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
             except TerrainContactError:  # not every wheel can touch: the stance the rover really takes
-                q, gaps = settle3d_unilateral(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
+                q, gaps = settle_unilateral(rover, self.terrain, x_m, y_m, math.radians(yaw_deg))
                 touching = np.abs(gaps) <= touch_tolerances_m(rover)
         else:
             q = np.asarray(q, float)

@@ -8,7 +8,7 @@ Unsteered wheels on several axles cannot all roll about one centre (a skid-steer
 The wheel centres at zero steering are used (a steering axis through the wheel centre, the usual layout).
 
 **Reactions.** At forward speed V the chassis turns at yaw rate V K; the drift terms of the rolling constraints
-(:mod:`rover_pin.contact3d`) then carry the centripetal accelerations, so the lateral reactions sum to the
+(:mod:`rover_pin.contact`) then carry the centripetal accelerations, so the lateral reactions sum to the
 centripetal force M V^2 K (toward the centre) and the normal loads shift to the outer wheels. The result is compared
 with the same rover at rest: ``load_transfer_N`` = normal in the turn - normal at rest.
 """

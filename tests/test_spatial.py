@@ -235,6 +235,35 @@ def test_mirror_wheels_tie_and_the_indicators_name_both():
     assert len(ind["min_normal_joints"]) == 2 and ind["min_normal_joint"] == ind["min_normal_joints"][0]
 
 
+@pytest.mark.parametrize("name", ["juno", "rocker_bogie"])
+def test_one_settle_for_both_roots_agrees_on_an_extruded_profile(name):
+    """``settle`` chooses the root joint: the planar rover's (x, z, pitch) from the exact 1-D closest point and the
+    spatial rover's free-flyer pose from the rim contact points must be the same pose on a profile extruded along y
+    (every passive joint too); the planar root refuses a y or a heading."""
+    import pinocchio as pin
+
+    from rover_pin.contact import settle
+    from rover_pin.errors import OptionError
+
+    x = np.linspace(-3.0, 4.0, 351)
+    profile = Profile(x, 0.06 * np.sin(1.4 * x) + 0.02 * x)
+    planar, spatial = load_rover(name), load_rover(name, spatial=True)
+    q_planar = settle(planar, profile, 0.3)
+    q_spatial = settle(spatial, Extruded(profile), 0.3)
+    rpy = pin.rpy.matrixToRpy(pin.Quaternion(q_spatial[3:7]).toRotationMatrix())
+    assert q_spatial[[0, 2]] == pytest.approx(q_planar[[0, 1]], abs=1e-12)
+    assert q_spatial[1] == pytest.approx(0.0, abs=1e-12) and rpy[[0, 2]] == pytest.approx([0.0, 0.0], abs=1e-12)
+    assert rpy[1] == pytest.approx(q_planar[2], abs=1e-12)
+    for joint in planar.passive_joints:
+        i, j = planar.model.getJointId(joint), spatial.model.getJointId(joint)
+        assert q_spatial[spatial.model.joints[j].idx_q] == pytest.approx(q_planar[planar.model.joints[i].idx_q],
+                                                                         abs=1e-11)
+    with pytest.raises(OptionError, match="y_m"):
+        settle(planar, profile, 0.3, y_m=0.1)
+    with pytest.raises(OptionError, match="yaw_rad"):
+        settle(planar, profile, 0.3, yaw_rad=0.2)
+
+
 # --- drift terms by finite differences ---------------------------------------------------------------------------
 
 
@@ -245,7 +274,7 @@ def test_drift_terms_by_finite_differences(tmp_path, surface):
     ground no motion keeps all six wheels from slipping at once, so each wheel is checked on its own.)"""
     import pinocchio as pin
 
-    from rover_pin.contact3d import contacts
+    from rover_pin.contact import contacts
 
     (tmp_path / "rb.urdf").write_text(rocker_bogie_urdf())
     rover = load_rover(tmp_path / "rb.urdf", spatial=True)
@@ -278,7 +307,7 @@ def test_the_settle_jacobian_is_the_central_difference_of_the_gaps(tmp_path, sur
     surface's distance gradient and the free-flyer's rpy rates). Away from contact (gaps of centimetres, random
     roll, pitch and rocker angles of a CAD export along +y: rotated frames, mesh wheels), it must equal the central
     difference of the gaps, whose error is O(h^2) ~ 1e-10 here; so must the COM height's gradient."""
-    from rover_pin.contact3d import RestPose
+    from rover_pin.contact import RestPose
 
     wheel_stl(tmp_path / "wheel.stl")
     (tmp_path / "cad.urdf").write_text(rocker_bogie_urdf(cad=True, forward="+y"))

@@ -39,7 +39,7 @@ def synthetic_dem(size: int, spacing_m: float) -> tuple[np.ndarray, np.ndarray, 
 
 def main() -> None:
     from rover_pin.commands.model import load_rover
-    from rover_pin.contact3d import settle3d, settle3d_unilateral
+    from rover_pin.contact import settle, settle_unilateral
     from rover_pin.errors import RoverPinError, TerrainContactError
     from rover_pin.indicators import indicators_3d
     from rover_pin.maps import grid, read_dem, traversability_map
@@ -74,16 +74,16 @@ def main() -> None:
         for cx, cy, heading in cells[: max(args.sample // 4, 5)]:
             try:
                 try:
-                    q = settle3d(rover, hm, cx, cy, math.radians(heading))
+                    q = settle(rover, hm, cx, cy, math.radians(heading))
                     stance = None
                 except TerrainContactError:
-                    q, gaps = settle3d_unilateral(rover, hm, cx, cy, math.radians(heading))
+                    q, gaps = settle_unilateral(rover, hm, cx, cy, math.radians(heading))
                     stance = np.abs(gaps) <= 1e-6 * np.array([w.radius_m for w in rover.wheels])
                 SpatialProblem(rover, hm, x_m=cx, y_m=cy, yaw_deg=heading, q=q, stance=stance).solve()
             except RoverPinError:
                 pass
         before = max(args.sample // 4, 5) / (time.perf_counter() - start)
-        print(f"{'the route before the batched settle (FD Gauss-Newton, SLSQP)':<58s} {before:>12,.2f} poses/s")
+        print(f"{'the route before the batched settle (Gauss-Newton, SLSQP)':<58s} {before:>12,.2f} poses/s")
         gx, gy = grid(dem)
         headings = 360.0 * np.arange(args.headings) / args.headings
         source = ("juno", None, {"spatial": True})

@@ -1,7 +1,7 @@
 """3-D forward dynamics on soft soil: the free-flyer rover (Pinocchio's ABA, or reduced coordinates), each wheel's
 soil wrench from the longitudinal, lateral and normal terramechanics, on a plane or a heightmap.
 
-Per wheel, from the rim contact of :func:`rover_pin.contact3d.rim_contacts` (contact frame t forward, l left, n out
+Per wheel, from the rim contact of :func:`rover_pin.contact.rim_contacts` (contact frame t forward, l left, n out
 of the ground; P the rim's lowest point, C the wheel centre, a the wheel axis toward the rover's left):
 
 * sinkage z = -gap(P) [m] (the rim's depth below the surface); sinkage rate dz/dt = -n · v_C [m/s];
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..contact3d import cross_rows, rim_contacts, wheel_axes_in_chassis
+from ..contact import cross_rows, rim_contacts, wheel_axes_in_chassis
 from ..errors import MechanismError, OptionError
 from ..terramechanics import wheel_forces
 from ..terramechanics.lateral import lateral_slip_ratio, slip_angle_rad

@@ -24,7 +24,7 @@ ARROW_M = 0.6
 def _contact_frames(rover, surface, q, data):
     import pinocchio as pin
 
-    from ..contact3d import rim_contacts, wheel_axes_in_chassis
+    from ..contact import rim_contacts, wheel_axes_in_chassis
 
     pin.forwardKinematics(rover.model, data, q)
     ids = [w.joint_id for w in rover.wheels]
