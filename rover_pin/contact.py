@@ -608,6 +608,12 @@ class RestPose:
             jacobian[i] = self.surface.signed_distance_gradient(point) @ point_rate
         return gaps, jacobian
 
+    def com_height(self, u) -> float:
+        """z of the COM [m]."""
+        import pinocchio as pin
+
+        return float(pin.centerOfMass(self.rover.model, self.data, self.configuration(u))[2])
+
     def com_height_and_gradient(self, u) -> tuple[float, np.ndarray]:
         """(z of the COM [m], its gradient over u) from Pinocchio's COM Jacobian."""
         import pinocchio as pin
@@ -649,15 +655,16 @@ def _settle_free_flyer(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: fl
         if np.max(np.abs(residual)) < 1e-13:
             break
         step = np.linalg.lstsq(jac, -residual, rcond=None)[0]
-        for _halving in range(30):
+        for _halving in range(30):  # the gaps alone while halving; the Jacobian once a step is taken
             trial = unknowns + step
-            trial_residual, trial_jac = pose.gaps_and_jacobian(trial)
+            trial_residual = pose.gaps(trial)
             if np.linalg.norm(trial_residual) < np.linalg.norm(residual):
                 break
             step = 0.5 * step
         else:
             break
-        unknowns, residual, jac = trial, trial_residual, trial_jac
+        unknowns = trial
+        residual, jac = pose.gaps_and_jacobian(unknowns)
     limit = touch_tolerances_m(rover) if tolerance_m is None else tolerance_m
     if not np.all(np.isfinite(residual)) or np.any(np.abs(residual) > limit):
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, residual)},
@@ -697,12 +704,13 @@ def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0
     start[0] -= min(0.0, float(np.min(pose.gaps(start)))) - 0.01 * float(np.max(radii))  # every wheel above ground
     scale = float(np.max(radii))
 
-    def energy(u):  # M g z_COM / (M g scale) and its gradient
-        height, gradient = pose.com_height_and_gradient(u)
-        return height / scale, gradient / scale
+    def gaps(u):  # the line search asks for values alone: no Jacobian unless one is cached at u
+        known = last.get(u.tobytes())
+        return pose.gaps(u) if known is None else known[0]
 
-    found = minimize(energy, start, jac=True, method="SLSQP",
-                     constraints=[{"type": "ineq", "fun": lambda u: gaps_and_jacobian(u)[0] / scale,
+    found = minimize(lambda u: pose.com_height(u) / scale, start, method="SLSQP",  # M g z_COM / (M g scale)
+                     jac=lambda u: pose.com_height_and_gradient(u)[1] / scale,
+                     constraints=[{"type": "ineq", "fun": lambda u: gaps(u) / scale,
                                    "jac": lambda u: gaps_and_jacobian(u)[1] / scale}],
                      options={"ftol": 1e-14, "maxiter": 300})
     u = found.x
