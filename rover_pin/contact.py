@@ -105,16 +105,31 @@ def wheel_terrain(terrain: Surface, centers_in_world_m) -> WheelTerrain:
 
 
 @dataclass(frozen=True)
-class ContactKinematics:
-    """Contact geometry and constraint terms of all wheels at one state (q, v).
+class ConstraintTerms:
+    """What every root's contact rows give the KKT solve at one state (q, v): the Pinocchio terms and the rows.
 
     Attributes:
-        q: Configuration.
-        v: Velocity.
-        mass_matrix: M(q), nv x nv [kg, kg·m, kg·m^2].
-        nonlinear_effects: b(q, v) = Coriolis, centrifugal and gravity generalized forces, nv [N, N·m].
+        q: Configuration. v: Velocity.
+        mass_matrix: M(q), (nv, nv) [kg, kg·m, kg·m^2].
+        nonlinear_effects: b(q, v) = Coriolis, centrifugal and gravity generalized forces, (nv,) [N, N·m].
+        rows: Constraint rows A, (k n_wheels, nv): k = 2 on the planar root, 3 on the free-flyer root.
+        drift: A_dot v terms, (k n_wheels,) [m/s^2], same order: A a + drift = 0 holds on the constraint.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    mass_matrix: np.ndarray
+    nonlinear_effects: np.ndarray
+    rows: np.ndarray
+    drift: np.ndarray
+
+
+@dataclass(frozen=True)
+class ContactKinematics(ConstraintTerms):
+    """The planar root's terms (:class:`ConstraintTerms`) and contact geometry of all wheels at one state (q, v).
+
+    Attributes:
         rows: Constraint rows A, (2 n_wheels) x nv; tangential rows first, then normal rows.
-        drift: A_dot v terms, 2 n_wheels [m/s^2], same order: A a + drift = 0 holds on the constraint.
         contact_points_in_world: (n_wheels, 2) contact points P (x, z) [m].
         tangents_in_world: (n_wheels, 2) unit tangents t (x, z).
         normals_in_world: (n_wheels, 2) unit normals n (x, z), out of the ground.
@@ -125,12 +140,6 @@ class ContactKinematics:
         reference_tangent_in_world: Unit reference tangent (x, z): mean of the wheels' tangents.
     """
 
-    q: np.ndarray
-    v: np.ndarray
-    mass_matrix: np.ndarray
-    nonlinear_effects: np.ndarray
-    rows: np.ndarray
-    drift: np.ndarray
     contact_points_in_world: np.ndarray
     tangents_in_world: np.ndarray
     normals_in_world: np.ndarray
@@ -340,12 +349,11 @@ def _settle_planar(rover: Rover, terrain: Surface, x_m: float = 0.0, tolerance_m
 
 
 @dataclass(frozen=True)
-class Contacts3D:
-    """Contact geometry and constraint terms of all wheels at one state (q, v); world frame.
+class Contacts3D(ConstraintTerms):
+    """The free-flyer root's terms (:class:`ConstraintTerms`) and contact geometry of all wheels at one state
+    (q, v); world frame.
 
     Attributes:
-        q, v: Configuration and velocity.
-        mass_matrix: M(q) (nv, nv); nonlinear_effects: b(q, v) (nv,) (gravity included).
         rows: (3 n, nv) constraint rows, per wheel (longitudinal, lateral, normal).
         drift: (3 n,) drift terms [m/s^2]: rows a + drift = 0 on the constraint.
         contact_points_in_world_m: (n, 3). frames_in_world: (n, 3, 3), columns (t, l, n).
@@ -355,12 +363,6 @@ class Contacts3D:
         com_velocity_in_world_m_s: (3,) COM velocity. chassis_angular_velocity_in_world: (3,) [rad/s].
     """
 
-    q: np.ndarray
-    v: np.ndarray
-    mass_matrix: np.ndarray
-    nonlinear_effects: np.ndarray
-    rows: np.ndarray
-    drift: np.ndarray
     contact_points_in_world_m: np.ndarray
     frames_in_world: np.ndarray
     centers_in_world_m: np.ndarray
@@ -740,7 +742,7 @@ def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0
 # --- the two roots: where the root joint is chosen -----------------------------------------------------------------
 
 
-def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> ContactKinematics | Contacts3D:
+def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> ConstraintTerms:
     """The wheels' constraint rows and drift at (q, v): (t, n) per wheel for a planar rover
     (:func:`contact_kinematics`), (t, l, n) for a spatial one (:func:`free_flyer_contacts`)."""
     if rover.spatial:
