@@ -502,7 +502,7 @@ def free_flyer_contacts(rover: Rover, surface: Surface, q, v=None, data=None) ->
         bias = pin.getClassicalAcceleration(model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         motion = pin.getVelocity(model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         omega, v_c = motion.angular, motion.linear
-        rim_motion = -r * _u_rate(surface, p, u, n, a, omega, v_c, r)  # dP/dt - v_C
+        rim_motion = _rim_point_rate(surface, p, u, n, a, r, v_c[:, None], omega[:, None])[:, 0] - v_c  # dP/dt - v_C
         drift[3 * i:3 * i + 3] = frame.T @ (bias.linear + np.cross(bias.angular, lever) + np.cross(omega, rim_motion))
         points[i], frames[i], gaps[i] = p, frame, rim.gaps_m[i]
     return Contacts3D(q=q, v=v, mass_matrix=mass, nonlinear_effects=nle, rows=rows, drift=drift,
@@ -512,16 +512,18 @@ def free_flyer_contacts(rover: Rover, surface: Surface, q, v=None, data=None) ->
                       chassis_angular_velocity_in_world=chassis_omega.copy())
 
 
-def _u_rate(surface, p, u, n, a, omega, v_c, r) -> np.ndarray:
-    """du/dt of the contact direction (see the module docstring): solve (I + r G Pa N) dP/dt = v_C - r G w_a."""
+def _rim_point_rate(surface, p, u, n, a, radius, center_rate, omega_rate) -> np.ndarray:
+    """dP/dt (3, k) [m/s] of the geometric rim contact point for k columns of wheel-centre velocity v_C [m/s] and
+    angular velocity omega [rad/s], world frame (module docstring's drift): with G = (I - u u^T) / |w| and
+    Pa = I - a a^T, (I + r G Pa N) dP/dt = v_C - r G w_a, w_a = -(n · da) a - (n·a) da, da = omega x a. The drift
+    takes one column (its dP/dt - v_C = -r du/dt); the settle's Jacobian one column per unknown."""
     w = n - (n @ a) * a
     g = (np.eye(3) - np.outer(u, u)) / np.linalg.norm(w)
-    a_rate = np.cross(omega, a)
-    w_from_axis = -(n @ a_rate) * a - (n @ a) * a_rate
-    shape = surface.normal_derivative(p[0], p[1])
+    a_rate = np.cross(omega_rate.T, a).T  # (3, k): omega x a per column
+    w_from_axis = -np.outer(a, n @ a_rate) - (n @ a) * a_rate
     project = np.eye(3) - np.outer(a, a)
-    p_rate = np.linalg.solve(np.eye(3) + r * g @ project @ shape, v_c - r * g @ w_from_axis)
-    return g @ (project @ shape @ p_rate + w_from_axis)
+    shape = surface.normal_derivative(p[0], p[1])
+    return np.linalg.solve(np.eye(3) + radius * g @ project @ shape, center_rate - radius * g @ w_from_axis)
 
 
 def root_configuration(rover: Rover, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad, q_joints=None) -> np.ndarray:
@@ -622,18 +624,6 @@ class RestPose:
 
         jcom = pin.jacobianCenterOfMass(self.rover.model, self.data, self.configuration(u))
         return float(self.data.com[0][2]), jcom[2] @ self.velocity_of_unknowns(u)
-
-
-def _rim_point_rate(surface, p, u, n, a, radius, center_rate, omega_rate) -> np.ndarray:
-    """dP/dx (3, k) of the rim contact point for k columns of centre velocity v_C and angular velocity omega
-    (module docstring): (I + r G Pa N) dP = v_C - r G w_a, w_a = -(n · da) a - (n·a) da, da = omega x a."""
-    w = n - (n @ a) * a
-    g = (np.eye(3) - np.outer(u, u)) / np.linalg.norm(w)
-    a_rate = np.cross(omega_rate.T, a).T  # (3, k): omega x a per column
-    w_from_axis = -np.outer(a, n @ a_rate) - (n @ a) * a_rate
-    project = np.eye(3) - np.outer(a, a)
-    shape = surface.normal_derivative(p[0], p[1])
-    return np.linalg.solve(np.eye(3) + radius * g @ project @ shape, center_rate - radius * g @ w_from_axis)
 
 
 def _settle_free_flyer(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0,

@@ -175,8 +175,8 @@ class Plane(Surface):
         if not math.isfinite(slope_deg) or abs(slope_deg) >= 89.0:
             raise TerrainError("slope", f"slope {slope_deg} deg must be finite and within (-89, 89) deg")
         self.slope_deg = float(slope_deg)
-        self._tan = math.tan(math.radians(slope_deg))
         theta = math.radians(self.slope_deg)
+        self._tan = math.tan(theta)
         self._tangent = np.array([math.cos(theta), math.sin(theta)])  # of the x-z section
         self._normal = np.array([-math.sin(theta), math.cos(theta)])
 
@@ -338,7 +338,6 @@ class Profile(Surface):
         if data.shape[1] != 2:
             raise TerrainError(path, f"has {data.shape[1]} columns; expected x_m,z_m")
         return cls(data[:, 0], data[:, 1], source=str(path))
-
 
 
 def Extruded(profile: Profile) -> Profile:  # noqa: N802 - reads as a terrain type
