@@ -112,8 +112,14 @@ class ConstraintTerms:
         q: Configuration. v: Velocity.
         mass_matrix: M(q), (nv, nv) [kg, kg·m, kg·m^2].
         nonlinear_effects: b(q, v) = Coriolis, centrifugal and gravity generalized forces, (nv,) [N, N·m].
-        rows: Constraint rows A, (k n_wheels, nv): k = 2 on the planar root, 3 on the free-flyer root.
+        rows: Constraint rows A, (k n_wheels, nv): k = 2 on the planar root, 3 on the free-flyer root
+            (:attr:`reaction_rows` says which row is which).
         drift: A_dot v terms, (k n_wheels,) [m/s^2], same order: A a + drift = 0 holds on the constraint.
+        forward_row: The COM's velocity along the rover's forward direction in the contact plane, as a row (nv,)
+            [-]: the reference tangent on the planar root, the chassis x axis in the mean contact plane on the
+            free-flyer root.
+        forward_drift: Its bias acceleration d/dt(f · v_com) - f_row · a [m/s^2].
+        gaps_m: (n_wheels,) distance from the rim to the terrain [m] (0 in contact, > 0 in the air).
     """
 
     q: np.ndarray
@@ -122,6 +128,23 @@ class ConstraintTerms:
     nonlinear_effects: np.ndarray
     rows: np.ndarray
     drift: np.ndarray
+    forward_row: np.ndarray
+    forward_drift: float
+    gaps_m: np.ndarray
+
+    @property
+    def components(self) -> int:
+        """Reaction components per wheel: 2 (t, n) on the planar root, 3 (t, l, n) on the free-flyer root."""
+        return self.rows.shape[0] // self.gaps_m.size
+
+    @property
+    def reaction_rows(self) -> np.ndarray:
+        """(n_wheels, components) int: the row of :attr:`rows` (and the reaction unknown) of each wheel's component,
+        tangential first and normal last."""
+        n, c = self.gaps_m.size, self.components
+        if c == 2:  # the planar rows: every wheel's tangential row, then every wheel's normal row
+            return np.arange(n)[:, None] + n * np.arange(2)
+        return 3 * np.arange(n)[:, None] + np.arange(3)
 
 
 @dataclass(frozen=True)
@@ -134,20 +157,27 @@ class ContactKinematics(ConstraintTerms):
         tangents_in_world: (n_wheels, 2) unit tangents t (x, z).
         normals_in_world: (n_wheels, 2) unit normals n (x, z), out of the ground.
         curvatures_per_m: (n_wheels,) terrain curvature at the contact [1/m].
-        gaps_m: (n_wheels,) distance from the rim to the terrain [m] (0 in contact, > 0 in the air).
-        forward_row: COM velocity along the reference tangent as a row (1 x nv) [-].
-        forward_drift: Its drift term [m/s^2].
-        reference_tangent_in_world: Unit reference tangent (x, z): mean of the wheels' tangents.
+        reference_tangent_in_world: Unit reference tangent (x, z): mean of the wheels' tangents (the forward
+            direction of :attr:`forward_row`).
     """
 
     contact_points_in_world: np.ndarray
     tangents_in_world: np.ndarray
     normals_in_world: np.ndarray
     curvatures_per_m: np.ndarray
-    gaps_m: np.ndarray
-    forward_row: np.ndarray
-    forward_drift: float
     reference_tangent_in_world: np.ndarray
+
+    @property
+    def contact_points_in_world_m(self) -> np.ndarray:
+        """(n_wheels, 3) contact points [m] in the world frame (y = 0: the plane of motion)."""
+        return np.insert(self.contact_points_in_world, 1, 0.0, axis=1)
+
+    @property
+    def frames_in_world(self) -> np.ndarray:
+        """(n_wheels, 3, 2) the contact frames' columns (t, n) in the world frame, as the free-flyer root's (t, l, n)
+        without l: the ground's force on a wheel is frames @ (tangential, normal)."""
+        return np.stack([np.insert(self.tangents_in_world, 1, 0.0, axis=1),
+                         np.insert(self.normals_in_world, 1, 0.0, axis=1)], axis=2)
 
 
 def contact_kinematics(rover: Rover, terrain: Surface, q, v=None, data=None) -> ContactKinematics:
@@ -361,6 +391,11 @@ class Contacts3D(ConstraintTerms):
         com_in_world_m: (3,) rover COM [m]. com_jacobian: (3, nv). com_drift: (3,) COM bias acceleration.
         chassis_rotation: (3, 3) chassis frame in the world frame.
         com_velocity_in_world_m_s: (3,) COM velocity. chassis_angular_velocity_in_world: (3,) [rad/s].
+        forward_in_world: (3,) the rover's forward direction f: the chassis x axis in the mean contact plane (unit);
+            :attr:`forward_row` is f · J_com and :attr:`forward_drift` the velocity part of d/dt (f · v_com): f
+            turns with the chassis's yaw about the mean ground normal n (df/dt = (omega · n) n x f), so a steady
+            turn, whose COM speed along f is constant, has f · a_com = -((omega · n) n x f) · v_com. Pitching over
+            bumps does not turn the heading: as on the planar root, the acceleration there is along the terrain.
     """
 
     contact_points_in_world_m: np.ndarray
@@ -373,6 +408,7 @@ class Contacts3D(ConstraintTerms):
     chassis_rotation: np.ndarray
     com_velocity_in_world_m_s: np.ndarray
     chassis_angular_velocity_in_world: np.ndarray
+    forward_in_world: np.ndarray
 
 
 def wheel_axes_in_world(rover: Rover, data) -> list[np.ndarray]:
@@ -505,11 +541,17 @@ def free_flyer_contacts(rover: Rover, surface: Surface, q, v=None, data=None) ->
         rim_motion = _rim_point_rate(surface, p, u, n, a, r, v_c[:, None], omega[:, None])[:, 0] - v_c  # dP/dt - v_C
         drift[3 * i:3 * i + 3] = frame.T @ (bias.linear + np.cross(bias.angular, lever) + np.cross(omega, rim_motion))
         points[i], frames[i], gaps[i] = p, frame, rim.gaps_m[i]
+    normal = frames[:, :, 2].mean(axis=0)
+    normal /= np.linalg.norm(normal)
+    forward = chassis[:, 0] - (chassis[:, 0] @ normal) * normal
+    forward /= np.linalg.norm(forward)
+    turning = float(chassis_omega @ normal) * np.cross(normal, forward) @ com_velocity
     return Contacts3D(q=q, v=v, mass_matrix=mass, nonlinear_effects=nle, rows=rows, drift=drift,
+                      forward_row=forward @ jcom, forward_drift=float(forward @ com_drift + turning), gaps_m=gaps,
                       contact_points_in_world_m=points, frames_in_world=frames, centers_in_world_m=centers,
-                      gaps_m=gaps, com_in_world_m=com, com_jacobian=jcom, com_drift=com_drift,
+                      com_in_world_m=com, com_jacobian=jcom, com_drift=com_drift,
                       chassis_rotation=chassis, com_velocity_in_world_m_s=com_velocity,
-                      chassis_angular_velocity_in_world=chassis_omega.copy())
+                      chassis_angular_velocity_in_world=chassis_omega.copy(), forward_in_world=forward)
 
 
 def _rim_point_rate(surface, p, u, n, a, radius, center_rate, omega_rate) -> np.ndarray:
@@ -740,7 +782,7 @@ def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> Constraint
     return contact_kinematics(rover, surface, q, v, data)
 
 
-def _check_in_plane(rover: Rover, y_m: float, yaw_rad: float) -> None:
+def check_in_plane(rover: Rover, y_m: float, yaw_rad: float) -> None:
     if not rover.spatial and (y_m or yaw_rad):
         name, value = ("y_m", y_m) if y_m else ("yaw_rad", yaw_rad)
         raise OptionError(name, value, "a planar rover stands in the plane y = 0 heading along +x; load it with "
@@ -757,7 +799,7 @@ def settle(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, y
         TerrainContactError: The wheels cannot all touch the surface (gaps beyond ``tolerance_m``, by default
             :func:`touch_tolerances_m`).
     """
-    _check_in_plane(rover, y_m, yaw_rad)
+    check_in_plane(rover, y_m, yaw_rad)
     if rover.spatial:
         return _settle_free_flyer(rover, surface, x_m, y_m, yaw_rad, tolerance_m)
     return _settle_planar(rover, surface, x_m, tolerance_m)
@@ -773,7 +815,7 @@ def settle_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: flo
         OptionError: A y or a yaw for a planar rover.
         TerrainContactError: No stance carries the rover here.
     """
-    _check_in_plane(rover, y_m, yaw_rad)
+    check_in_plane(rover, y_m, yaw_rad)
     if rover.spatial:
         return _settle_free_flyer_unilateral(rover, surface, x_m, y_m, yaw_rad)
     return _settle_planar_unilateral(rover, surface, x_m)

@@ -231,7 +231,7 @@ def indicators_3d(result, rover) -> dict:
     stance = [w for w in result.wheels if w.in_contact]
     low, low_joint, low_joints = extreme(stance, [w.normal_N for w in stance], largest=False)
     high, high_joint, high_joints = extreme(stance, [w.friction_ratio for w in stance], largest=True)
-    axle_loads = [a["normal_N"] for a in result.axles]
+    axle_loads = [a.normal_N for a in result.axles]
     return {"max_friction_ratio": high, "max_friction_ratio_joint": high_joint, "max_friction_ratio_joints": high_joints,
             "min_normal_N": low, "min_normal_joint": low_joint, "min_normal_joints": low_joints,
             "lifted_wheels": [w.joint for w in result.wheels if not w.in_contact],

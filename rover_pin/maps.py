@@ -2,8 +2,8 @@
 
 **Poses.** At each cell centre (x, y) and heading (the chassis yaw from world +x about +z, :mod:`rover_pin.terrain`)
 the chassis origin is placed at (x, y) and the rover rests as ``analyze --3d`` rests it: a rigid rover by
-:class:`rover_pin.poses.RigidPoses`, vectorised; an articulated one pose by pose (:class:`rover_pin.spatial.
-SpatialProblem`). The reactions are those of :class:`~rover_pin.spatial.SpatialProblem` at that pose, with the
+:class:`rover_pin.poses.RigidPoses`, vectorised; an articulated one pose by pose (:class:`rover_pin.observative.
+ObservativeProblem`). The reactions are those of :class:`~rover_pin.observative.ObservativeProblem` at that pose, with the
 forward acceleration ``accel_m_s2`` and the rover at rest otherwise (speed 0), solved for all poses at once: the
 same KKT system, the same equal-stiffness resolution, the same unilateral stance (a wheel the ground would have to
 pull down lifts). A cell's numbers therefore equal ``analyze --3d --heightmap DEM --x X --y Y --heading H``'s.
@@ -156,7 +156,7 @@ class RestingReactions:
 
     def solve(self, x, y, yaw, accel_m_s2: float = 0.0) -> PoseIndicators:
         """The indicators at chassis origins (x, y) [m] and headings yaw [rad] (arrays (N,))."""
-        from .spatial import NORMAL_TOLERANCE
+        from .observative import NORMAL_TOLERANCE
 
         x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
         count, nw = x.size, len(self.rover.wheels)
@@ -203,7 +203,7 @@ class RestingReactions:
         return points, frames
 
     def _solve_stance(self, terms, geometry, stance, rows_of, accel_m_s2) -> dict:
-        """The KKT solve of :class:`~rover_pin.spatial.SpatialProblem` at rest for poses ``rows_of``."""
+        """The KKT solve of :class:`~rover_pin.observative.ObservativeProblem` at rest for poses ``rows_of``."""
         from .kkt import RANK_TOLERANCE, assemble, solution_maps
         from .limits import check_accel
         from .observative import CONSISTENCY_TOLERANCE, stance_shares
@@ -269,7 +269,7 @@ class RestingReactions:
                 "com_m": com, "contradict": contradict}
 
     def _indicators(self, out, idx, stance, solution, geometry, weight_N) -> PoseIndicators:
-        from .spatial import NORMAL_TOLERANCE
+        from .observative import NORMAL_TOLERANCE
 
         reactions, normals = solution["reaction_N"], solution["normal_N"]
         contradict = solution["contradict"].astype(bool)
@@ -620,12 +620,12 @@ class _Solver:
     def _one_by_one(self, x, y, yaw) -> PoseIndicators:
         from .errors import SpecificationError, TerrainContactError, TerrainError
         from .indicators import indicators_3d
-        from .spatial import SpatialProblem
+        from .observative import ObservativeProblem
 
         out = _empty(x.size, len(self.rover.wheels), np.zeros(x.size))
         for k in range(x.size):
             try:
-                result = SpatialProblem(self.rover, self.heightmap, x_m=x[k], y_m=y[k], yaw_deg=math.degrees(yaw[k]),
+                result = ObservativeProblem(self.rover, self.heightmap, x_m=x[k], y_m=y[k], yaw_deg=math.degrees(yaw[k]),
                                         stiffness=self.stiffness).solve(accel_m_s2=self.accel, weights=self.weights)
             except TerrainError as e:
                 out.reason[k] = 2 if "holes" in str(e) else 1

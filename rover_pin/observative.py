@@ -1,4 +1,5 @@
-"""Observative analysis: the terrain reactions that keep every wheel rolling without slip or penetration.
+"""Observative analysis: the terrain reactions that keep every wheel rolling without slip or penetration, on either
+root joint: the paper's planar root (PX · PZ · RY, two reaction components per wheel) or a free-flyer root (three).
 
 Two problems (paper, Section 3):
 
@@ -7,65 +8,80 @@ Two problems (paper, Section 3):
 * **torque** (Eq. 13): the total drive torque T [N·m] is given and distributed by the split. The unknowns are the
   joint accelerations and the reactions; the acceleration follows.
 
-The KKT system solved here, with unknowns x = [a (nv); lambda_t; lambda_n; mu (couplings); T (accel mode only)]:
+The KKT system solved here (:mod:`rover_pin.kkt`), with unknowns x = [a (nv); lambda (c per wheel, in the order of
+the contact rows, :attr:`rover_pin.contact.ConstraintTerms.reaction_rows`); mu (couplings)]:
 
     M a - A^T lambda - C^T mu - S^T w T = -b + Q_ext  (dynamics; b = Coriolis + gravity; Q_ext = sum J_P^T f of the
                                                       external loads, see :mod:`rover_pin.loads`)
-    A a = -drift                                      (no slip, no penetration)
+    A a = -drift                                      (no slip, no penetration; :func:`rover_pin.contact.contacts`)
     C a = 0                                           (mimic couplings)
-    B a = accel - drift_B                             (accel mode: the required motion)
+    f_row a = accel - f_drift                         (accel mode: the required motion along the forward direction)
 
-**Signs of the multipliers** (the result's fields): ``lambda_t`` [N] is the ground's force on the wheel along the
-contact tangent t, > 0 when the ground pushes the wheel forward along the terrain; ``lambda_n`` [N] is along the
-normal n, > 0 when the ground pushes the wheel away from the terrain; ``mu`` [N·m] is the coupling torque on a
-follower joint about its axis (-multiplier · mu acts on the leader). ``T`` [N·m] is the total drive torque in the
-forward-rolling sense; each wheel receives ``drive_torque = axis_sign * w_i * T`` about its URDF joint axis, with
-sum(w) = 1.
+**Signs of the multipliers** (the result's fields): ``tangential_N`` [N] is the ground's force on the wheel along the
+contact tangent t (the rolling direction), > 0 when the ground pushes the wheel forward; ``lateral_N`` (free-flyer
+root only; None on the planar root) along l, > 0 toward the rover's left; ``normal_N`` along the normal n, > 0 when
+the ground pushes the wheel out of the ground (frames in :mod:`rover_pin.contact`); ``force_in_world_N`` =
+t tangential + l lateral + n normal. ``mu`` [N·m] is the coupling torque on a follower joint about its axis
+(-multiplier · mu acts on the leader). ``T`` [N·m] is the total drive torque in the forward-rolling sense; each wheel
+receives ``drive_torque = axis_sign * w_i * T`` about its URDF joint axis, with sum(w) = 1.
 
-The system is solved by SVD. When it is rank deficient (coupled wheels, left/right pairs in the plane, three or more
-axles on one rigid chassis), the minimum-norm solution is returned and each reaction is flagged determinate only if
-it is the same in every solution; linear combinations (per-axle totals) are flagged the same way.
+**Indeterminacy.** The system may be rank deficient (coupled wheels, left/right pairs in the plane, a rigid chassis on
+four wheels in 3-D). Each reaction is flagged determinate only if it is the same in every solution; linear
+combinations (per-axle totals) are flagged the same way. Among the solutions, the planar root returns the minimum-norm
+one (the paper's model); the free-flyer root the one of least elastic energy for contacts of relative stiffness k_i
+(equal by default), the minimum of sum_i |lambda_i|^2 / k_i over every component (:data:`RESOLUTION`). Determined
+reactions do not depend on that choice. The root joint is chosen once, in :data:`ROOTS`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
-from .contact import ContactKinematics, contact_kinematics, settle, settle_unilateral, touch_tolerances_m
+from .contact import ConstraintTerms, check_in_plane, contacts, settle, settle_unilateral, touch_tolerances_m
 from .errors import OptionError, SpecificationError, SplitError, TerrainContactError, TerrainError
+from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
+from .limits import ACCEL_M_S2, TORQUE_NM, check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
+from .poses import rest_pose, rigid, vectorised
 from .terrain import Plane, Surface
 
-from .limits import ACCEL_M_S2, TORQUE_NM, check_accel, check_position, check_speed, check_torque
-from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
 CONSISTENCY_TOLERANCE = 1e-7
 """Largest relative KKT residual accepted; above it the specifications contradict each other [-]."""
+NORMAL_TOLERANCE = 1e-9
+"""A stance wheel's normal load below -this fraction of the rover's weight lifts it (unilateral contact) [-]."""
+RESOLUTION = ("equal contact stiffness: among the reactions the rigid model allows, the minimum of sum_i "
+              "|lambda_i|^2 / k_i over the longitudinal, lateral and normal components of every wheel")
 
 
 @dataclass(frozen=True)
 class WheelReaction:
-    """Reaction at one wheel's contact point (see the module docstring for the signs).
+    """Reaction at one wheel's contact point (signs in the module docstring), on either root.
 
     Attributes:
         joint: Wheel joint name.
-        x_m: Contact point x in the world frame [m].
         radius_m: Wheel radius [m].
-        tangential_N: Ground force along the terrain tangent [N], > 0 pushing the wheel forward.
-        normal_N: Ground force along the terrain normal [N], > 0 pushing the wheel out of the ground.
-        friction_ratio: Required friction |tangential| / normal [-]; inf if normal <= 0 (the wheel would lift).
+        tangential_N: Ground force along the contact tangent t [N], > 0 pushing the wheel forward.
+        normal_N: Ground force along the terrain normal n [N], > 0 pushing the wheel out of the ground.
+        friction_ratio: Required friction sqrt(tangential^2 + lateral^2) / normal [-]; inf where normal <= 0 (the
+            wheel would lift) or the wheel is lifted.
         drive_torque_Nm: Drive torque about the wheel joint's URDF axis [N·m].
         tangential_determinate: Whether the tangential reaction is determined by the model.
         normal_determinate: Whether the normal reaction is determined by the model.
-        contact_angle_rad: Surface angle at the contact [rad], > 0 uphill.
+        contact_point_in_world_m: The contact point (x, y, z) in the world frame [m] (y = 0 on the planar root).
+        force_in_world_N: The ground's force on the wheel (x, y, z) in the world frame [N].
         in_contact: Whether the wheel is in the rover's stance (a lifted wheel carries nothing).
         gap_m: The lifted wheel's gap to the terrain [m] (0 in contact).
+        lateral_N: Ground force along l [N], > 0 toward the rover's left; None on the planar root.
+        lateral_determinate: Whether it is determined; None on the planar root.
+        contact_angle_rad: Surface angle at the contact [rad], > 0 uphill (planar root; None on the free-flyer).
+        stiffness: The contact's relative stiffness of the resolution (None: the minimum-norm resolution).
     """
 
     joint: str
-    x_m: float
     radius_m: float
     tangential_N: float
     normal_N: float
@@ -73,9 +89,31 @@ class WheelReaction:
     drive_torque_Nm: float
     tangential_determinate: bool
     normal_determinate: bool
-    contact_angle_rad: float
+    contact_point_in_world_m: tuple
+    force_in_world_N: tuple
     in_contact: bool = True
     gap_m: float = 0.0
+    lateral_N: float | None = None
+    lateral_determinate: bool | None = None
+    contact_angle_rad: float | None = None
+    stiffness: float | None = None
+
+    @property
+    def x_m(self) -> float:
+        """Contact point x in the world frame [m]."""
+        return self.contact_point_in_world_m[0]
+
+    @property
+    def longitudinal_N(self) -> float:
+        """The tangential reaction [N] (the 3-D contract's name for it: along the rolling direction)."""
+        return self.tangential_N
+
+    @property
+    def longitudinal_determinate(self) -> bool:
+        return self.tangential_determinate
+
+
+SpatialWheelReaction = WheelReaction  # the name before the two roots shared one type
 
 
 @dataclass(frozen=True)
@@ -98,30 +136,47 @@ class AxleReaction:
     tangential_determinate: bool
     normal_determinate: bool
 
+    def __getitem__(self, key: str):
+        """``axle["normal_N"]``: the record read as the dict the 3-D result gave before the roots shared one type."""
+        return self.to_dict()[key]
+
+    def to_dict(self) -> dict:
+        return {"x_m": self.x_m, "joints": list(self.joints), "tangential_N": self.tangential_N,
+                "normal_N": self.normal_N, "tangential_determinate": self.tangential_determinate,
+                "normal_determinate": self.normal_determinate}
+
 
 @dataclass(frozen=True, eq=False)
 class ObservativeResult:
-    """Frozen result of an observative solve.
+    """Frozen result of an observative solve, on either root; :meth:`to_dict` gives the JSON contract of
+    ``rover-pin analyze --json`` (planar root) or ``analyze --3d --json`` (free-flyer root).
 
     Attributes:
         rover: Rover name.
         mode: "accel" (Eq. 18) or "torque" (Eq. 13).
         accel_m_s2: Forward acceleration of the COM along the terrain [m/s^2] (given or resulting).
         total_torque_Nm: Total drive torque in the forward-rolling sense [N·m] (resulting or given).
-        slope_deg: Surface slope [deg] (> 0 uphill), or the mean contact angle on a profile.
+        slope_deg: Surface slope [deg] (> 0 uphill): the mean contact angle on the planar root; on the free-flyer
+            root a plane's slope, or the forward direction's elevation on other surfaces.
         speed_m_s: Forward speed of the COM [m/s].
-        wheels: Reactions per wheel, front to rear.
-        axles: Totals per axle, front to rear.
+        wheels: :class:`WheelReaction` per wheel, front to rear.
+        axles: :class:`AxleReaction` per axle, front to rear.
         coupling_torques_Nm: Multipliers of the mimic couplings [N·m].
         joint_accelerations: a = dv/dt (nv).
         kkt_residual: Relative residual ||K x - r|| / ||r|| of the KKT solve [-].
         rank_deficiency: Dimension of the KKT null space (0 when everything is determined).
-        weights: Torque split w per wheel (sum 1).
-        q: Configuration.
-        v: Velocity.
-        kinematics: The contact kinematics used.
+        weights: Torque split w per wheel (sum 1), as given (a lifted wheel's share goes to the others).
+        q: Configuration. v: Velocity.
+        kinematics: The contact rows and geometry used (:class:`rover_pin.contact.ConstraintTerms`).
         external_forces: The external loads besides gravity and the terrain (:mod:`rover_pin.loads`).
         warnings: (code, message) pairs: what the caller should know about this result (see :meth:`to_dict`).
+        heading_deg: The chassis heading (yaw from world +x about +z) [deg] (0 on the planar root).
+        terrain: The surface's name.
+        total_mass_kg: The rover's mass [kg].
+        com_in_world_m: (3,) its COM in the world frame [m] (None on the planar root).
+        gravity_in_world_m_s2: (3,) gravity in the world frame [m/s^2].
+        mu: The friction coefficient the reactions were kept within (None: no friction cones).
+        at_friction_limit: With ``mu``: the wheels whose reactions sit on their cone (|tangential| = mu normal).
     """
 
     rover: str
@@ -139,14 +194,26 @@ class ObservativeResult:
     weights: np.ndarray
     q: np.ndarray
     v: np.ndarray
-    kinematics: ContactKinematics = field(repr=False)
+    kinematics: ConstraintTerms = field(repr=False)
     external_forces: tuple = ()
     warnings: tuple = ()
+    heading_deg: float = 0.0
+    terrain: str = ""
+    total_mass_kg: float = 0.0
+    com_in_world_m: np.ndarray | None = None
+    gravity_in_world_m_s2: np.ndarray | None = None
+    mu: float | None = None
+    at_friction_limit: tuple = ()
+
+    @property
+    def contacts(self) -> ConstraintTerms:
+        """The contact rows and geometry (:attr:`kinematics`)."""
+        return self.kinematics
 
     @property
     def chassis_pitch_accel_rad_s2(self) -> float:
-        """Pitch acceleration of the chassis [rad/s^2], > 0 nose down; nonzero when the wheels cannot hold the pitch
-        (a single axle, or free passive joints)."""
+        """Pitch acceleration of the chassis [rad/s^2], > 0 nose down, on the planar root; nonzero when the wheels
+        cannot hold the pitch (a single axle, or free passive joints)."""
         return float(self.joint_accelerations[2])
 
     def passive_joint_accelerations(self, rover: Rover) -> dict:
@@ -162,38 +229,85 @@ class ObservativeResult:
         """Normal reactions per wheel [N]."""
         return np.array([w.normal_N for w in self.wheels])
 
+    def forces_in_world_N(self) -> np.ndarray:
+        """(n_wheels, 3) the ground's forces on the wheels in the world frame [N]."""
+        return np.array([w.force_in_world_N for w in self.wheels])
+
+    def geometry_mismatch_m(self) -> float:
+        """The largest gap of a stance wheel [m]: how far the contacts are from touching (round-off of the settle,
+        or a configuration given that does not touch)."""
+        return float(max((abs(g) for g, w in zip(self.kinematics.gaps_m, self.wheels) if w.in_contact), default=0.0))
+
     def to_dict(self) -> dict:
-        """The JSON contract of ``rover-pin analyze --json`` (without indicators)."""
-        return {
-            "rover": self.rover,
-            "mode": self.mode,
-            "accel_m_s2": self.accel_m_s2,
-            "total_torque_Nm": self.total_torque_Nm,
-            "slope_deg": self.slope_deg,
-            "speed_m_s": self.speed_m_s,
-            "wheels": [
-                {"joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m, "tangential_N": w.tangential_N,
-                 "normal_N": w.normal_N, "friction_ratio": w.friction_ratio, "drive_torque_Nm": w.drive_torque_Nm,
-                 "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
-                 "contact_angle_rad": w.contact_angle_rad, "in_contact": w.in_contact, "gap_m": w.gap_m}
-                for w in self.wheels
-            ],
-            "wheels_in_contact": sum(w.in_contact for w in self.wheels),
-            "stance": [w.joint for w in self.wheels if w.in_contact],
-            "axles": [
-                {"x_m": a.x_m, "joints": list(a.joints), "tangential_N": a.tangential_N, "normal_N": a.normal_N,
-                 "tangential_determinate": a.tangential_determinate, "normal_determinate": a.normal_determinate}
-                for a in self.axles
-            ],
-            "coupling_torques_Nm": list(self.coupling_torques_Nm),
-            "chassis_pitch_accel_rad_s2": self.chassis_pitch_accel_rad_s2,
-            "kkt_residual": self.kkt_residual,
-            "rank_deficiency": self.rank_deficiency,
-            "geometry_mismatch_m": float(max((abs(g) for g, w in zip(self.kinematics.gaps_m, self.wheels)
-                                              if w.in_contact), default=0.0)),
-            "external_forces": [f.to_dict() for f in self.external_forces],
-            "warnings": [{"code": code, "message": message} for code, message in self.warnings],
-        }
+        """The JSON contract of ``rover-pin analyze --json`` (without indicators), per root: ``analyze --json`` on
+        the planar root, ``analyze --3d --json`` on the free-flyer root."""
+        return ROOTS[self.kinematics.components == 3].contract(self)
+
+
+SpatialResult = ObservativeResult  # the name before the two roots shared one type
+
+
+def _planar_contract(result: ObservativeResult) -> dict:
+    """``analyze --json``: the planar root's contract."""
+    return {
+        "rover": result.rover,
+        "mode": result.mode,
+        "accel_m_s2": result.accel_m_s2,
+        "total_torque_Nm": result.total_torque_Nm,
+        "slope_deg": result.slope_deg,
+        "speed_m_s": result.speed_m_s,
+        "wheels": [
+            {"joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m, "tangential_N": w.tangential_N,
+             "normal_N": w.normal_N, "friction_ratio": w.friction_ratio, "drive_torque_Nm": w.drive_torque_Nm,
+             "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
+             "contact_angle_rad": w.contact_angle_rad, "in_contact": w.in_contact, "gap_m": w.gap_m}
+            for w in result.wheels
+        ],
+        "wheels_in_contact": sum(w.in_contact for w in result.wheels),
+        "stance": [w.joint for w in result.wheels if w.in_contact],
+        "axles": [a.to_dict() for a in result.axles],
+        "coupling_torques_Nm": list(result.coupling_torques_Nm),
+        "chassis_pitch_accel_rad_s2": result.chassis_pitch_accel_rad_s2,
+        "kkt_residual": result.kkt_residual,
+        "rank_deficiency": result.rank_deficiency,
+        "geometry_mismatch_m": result.geometry_mismatch_m(),
+        "external_forces": [f.to_dict() for f in result.external_forces],
+        "warnings": [{"code": code, "message": message} for code, message in result.warnings],
+    }
+
+
+def _spatial_contract(result: ObservativeResult) -> dict:
+    """``analyze --3d --json``: the free-flyer root's contract."""
+    import pinocchio as pin
+
+    chassis = pin.XYZQUATToSE3(result.q[:7])  # the free-flyer root joint's frame is the chassis frame
+    wheels = []
+    for w in result.wheels:
+        in_chassis = chassis.actInv(np.asarray(w.contact_point_in_world_m, dtype=float))
+        wheels.append({
+            "joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m,
+            "x_in_chassis_m": float(in_chassis[0]), "y_in_chassis_m": float(in_chassis[1]),
+            "tangential_N": w.tangential_N, "normal_N": w.normal_N, "friction_ratio": w.friction_ratio,
+            "drive_torque_Nm": w.drive_torque_Nm, "tangential_determinate": w.tangential_determinate,
+            "normal_determinate": w.normal_determinate, "longitudinal_N": w.tangential_N,
+            "lateral_N": w.lateral_N, "contact_point_in_world_m": list(w.contact_point_in_world_m),
+            "force_in_world_N": list(w.force_in_world_N), "longitudinal_determinate": w.tangential_determinate,
+            "lateral_determinate": w.lateral_determinate, "relative_stiffness": w.stiffness,
+            "in_contact": w.in_contact, "gap_m": w.gap_m})
+    x = {w["joint"]: w["x_in_chassis_m"] for w in wheels}  # world x is the same for every axle at heading 90
+    axle_list = [{**a.to_dict(), "x_in_chassis_m": float(np.mean([x[j] for j in a.joints]))} for a in result.axles]
+    return {"rover": result.rover, "model": "3d", "mode": result.mode, "accel_m_s2": result.accel_m_s2,
+            "total_torque_Nm": result.total_torque_Nm, "slope_deg": result.slope_deg,
+            "heading_deg": result.heading_deg, "speed_m_s": result.speed_m_s, "terrain": result.terrain,
+            "total_mass_kg": result.total_mass_kg, "com_in_world_m": list(result.com_in_world_m),
+            "gravity_in_world_m_s2": list(result.gravity_in_world_m_s2), "wheels": wheels, "axles": axle_list,
+            "kkt_residual": result.kkt_residual, "rank_deficiency": result.rank_deficiency,
+            "resolution": RESOLUTION if result.rank_deficiency else None,
+            "geometry_mismatch_m": result.geometry_mismatch_m(),
+            "wheels_in_contact": sum(w.in_contact for w in result.wheels),
+            "stance": [w.joint for w in result.wheels if w.in_contact],
+            "mu": result.mu, "at_friction_limit": list(result.at_friction_limit),
+            "warnings": [{"code": c, "message": m} for c, m in result.warnings]}
 
 
 def split_weights(rover: Rover, alpha: float | None = None, split=None) -> np.ndarray:
@@ -276,96 +390,114 @@ def check_values(mode: str, values) -> None:
 
 
 class ObservativeProblem:
-    """An observative problem at one state: settle once, then solve for many accelerations, torques or splits.
+    """An observative problem at one state, on either root: settle once, then solve for many accelerations, torques
+    or splits.
 
     Args:
-        rover: The rover.
-        terrain: The terrain (default flat).
-        speed_m_s: Forward speed of the COM along the terrain [m/s].
-        x_m: Abscissa of the chassis root [m].
-        q: A configuration to use instead of settling (the wheels must touch the terrain).
+        rover: The rover (its root joint, planar or free-flyer, chooses the :class:`Root`).
+        terrain: A :class:`~rover_pin.terrain.Surface` (default flat ground).
+        speed_m_s: Forward speed of the COM along the terrain [m/s] (along the rolling motion the wheels allow).
+        x_m: Chassis root abscissa [m]. y_m, yaw_deg: its ordinate [m] and heading (yaw from world +x about +z)
+            [deg], free-flyer root only.
+        q: A configuration to use instead of settling (the stance's wheels must touch the terrain).
         couplings: Impose the URDF's <mimic> couplings (default). Without them, coupled wheels are driven
             independently by the split; use this where coupled wheels cannot all roll without slip (a coupled
             rigid pair at different contact angles on a curved profile).
         external_forces: :class:`~rover_pin.loads.ExternalForce` loads (a drawbar, ...) besides gravity and the
             terrain; the terrain's reactions then carry them too.
+        stance: With ``q``, the wheels that touch the terrain there (bool per wheel; default all), as another
+            problem's ``settled_stance`` gives them.
+        stiffness: Relative contact stiffness per wheel (front to rear) of the resolution of an indeterminate
+            problem; default equal on the free-flyer root, the minimum-norm solution on the planar root.
     """
 
     def __init__(self, rover: Rover, terrain: Surface | None = None, speed_m_s: float = 0.0, x_m: float = 0.0,
-                 q=None, couplings: bool = True, external_forces=(), stance=None):
-        self.rover = rover
-        self.terrain = Plane(0.0) if terrain is None else terrain
-        self.speed_m_s = check_speed("speed_m_s", speed_m_s)
+                 q=None, couplings: bool = True, external_forces=(), stance=None, *, y_m: float = 0.0,
+                 yaw_deg: float = 0.0, stiffness=None):
+        from .loads import generalized_forces
+
+        x_m, y_m = check_position("x_m", x_m), check_position("y_m", y_m)
+        self.yaw_deg, self.speed_m_s = check_heading("yaw_deg", yaw_deg), check_speed("speed_m_s", speed_m_s)
+        check_in_plane(rover, y_m, math.radians(self.yaw_deg))
+        self.rover, self.terrain = rover, Plane(0.0) if terrain is None else terrain
+        self.root = ROOTS[bool(rover.spatial)]
+        nw = len(rover.wheels)
+        self.stiffness = _stiffness(stiffness, nw, self.root.equal_stiffness)
         if q is None:
-            try:
-                q = settle(rover, self.terrain, check_position("x_m", x_m))
-            except (TerrainContactError, TerrainError) as first:  # not every wheel can touch (a wheel over a dip
-                # finds no single ground point on the way): the stance a rigid rover really takes
-                if rover.passive_joints or self.speed_m_s != 0.0:
-                    raise
-                try:
-                    q, gaps = settle_unilateral(rover, self.terrain, x_m)
-                    stance = np.abs(gaps) <= touch_tolerances_m(rover)
-                except (TerrainContactError, TerrainError):
-                    raise first from None
+            q, stance = self.root.rest(rover, self.terrain, x_m, y_m, math.radians(self.yaw_deg), self.speed_m_s)
         q = np.asarray(q, dtype=float)
-        self.stance = np.ones(len(rover.wheels), bool) if stance is None else np.asarray(stance, bool).copy()
-        """The wheels that touch the terrain (all, unless the settle had to lift some: unilateral contact)."""
-        kin = contact_kinematics(rover, self.terrain, q)
+        self.settled_stance = np.ones(nw, bool) if stance is None else np.asarray(stance, bool).copy()
+        """The wheels that touch the terrain at rest (all, unless the settle had to lift some)."""
         self.couplings = coupling_rows(rover) if couplings else np.zeros((0, rover.model.nv))
+        kin = contacts(rover, self.terrain, q)
         if self.speed_m_s != 0.0:
-            lhs = np.vstack([kin.rows, self.couplings, kin.forward_row[None, :]])
-            rhs = np.zeros(lhs.shape[0])
-            rhs[-1] = self.speed_m_s
-            v = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
-            mismatch = float(np.linalg.norm(lhs @ v - rhs)) / abs(self.speed_m_s)
-            if mismatch > CONSISTENCY_TOLERANCE:
-                raise SpecificationError(mismatch, self._contradiction())
-            kin = contact_kinematics(rover, self.terrain, q, v)
+            kin = contacts(rover, self.terrain, q, self._velocity(kin))
         self.kin = kin
-        nv, nw, nc = rover.model.nv, len(rover.wheels), self.couplings.shape[0]
+        nv, nc = rover.model.nv, self.couplings.shape[0]
         self.nv, self.nw, self.nc = nv, nw, nc
         self.selection = np.zeros((nv, nw))  # S^T with axis signs: generalized force of a forward drive torque
         for i, wheel in enumerate(rover.wheels):
             self.selection[wheel.idx_v, i] = wheel.axis_sign
         self.axle_groups = axles(rover)
-        angles = np.arctan2(kin.tangents_in_world[:, 1], kin.tangents_in_world[:, 0])
-        self.contact_angles_rad = angles
-        self.slope_deg = float(np.degrees(np.arctan2(kin.reference_tangent_in_world[1],
-                                                     kin.reference_tangent_in_world[0])))
-        # The torque-given KKT matrix K (Eq. 13) does not depend on the split or the torque: they enter the
-        # right-hand side only, through tau = S w T. One SVD per state gives the minimum-norm solution
-        # x = x0 + T (P S) w for every (w, T); in accel mode T follows from the scalar motion row B a = accel - drift_B.
-        from .loads import generalized_forces
-
+        tangents = getattr(kin, "tangents_in_world", None)
+        self.contact_angles_rad = None if tangents is None else np.arctan2(tangents[:, 1], tangents[:, 0])
+        self.slope_deg = self.root.slope_deg(kin, self.terrain)
         self.external_forces = tuple(external_forces)
-        lifted = None if self.stance.all() else np.r_[~self.stance, ~self.stance]  # rows: tangential, normal
-        K, r0, torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings,
-                                     generalized_forces(rover, kin.q, self.external_forces) - kin.nonlinear_effects,
-                                     kin.drift, self.selection, lifted=lifted)
-        inputs = f"x_m = {float(kin.q[0]):g}, speed_m_s = {self.speed_m_s:g}"  # the chassis root's x, as settled
-        self.kkt = KKT(K, inputs=inputs)  # the minimum-norm solution (see rover_pin.kkt)
+        self._forces = generalized_forces(rover, kin.q, self.external_forces) - kin.nonlinear_effects
+        self._inputs = self.root.inputs(kin.q, self.yaw_deg, self.speed_m_s)
+        self._set_stance(self.settled_stance)
+
+    def _set_stance(self, stance) -> None:
+        """Build the KKT system with the wheels of ``stance`` (bool per wheel) in contact: a lifted wheel's reaction
+        components are held at zero (rows lambda = 0 in place of its contact rows), so the unknowns keep their
+        layout. The torque-given matrix K (Eq. 13) does not depend on the split or the torque: they enter the
+        right-hand side only, through tau = S w T. One SVD per stance gives the chosen solution x = x0 + T (P S) w
+        for every (w, T); in accel mode T follows from the scalar motion row."""
+        kin, nv = self.kin, self.nv
+        self.stance = np.asarray(stance, bool).copy()
+        lifted = np.zeros(kin.rows.shape[0], bool)
+        lifted[kin.reaction_rows[~self.stance].ravel()] = True
+        K, self.r0, self.torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings, self._forces, kin.drift,
+                                               self.selection, lifted=None if self.stance.all() else lifted)
+        self.kkt_weights = None
+        if self.stiffness is not None:  # the resolution's: sum |lambda_i|^2 / k_i
+            self.kkt_weights = np.zeros(K.shape[0])
+            self.kkt_weights[nv + kin.reaction_rows] = 1.0 / self.stiffness[:, None]
+        self.kkt = KKT(K, self.kkt_weights, inputs=self._inputs)  # the chosen solution (see rover_pin.kkt)
         self.null_space = self.kkt.null_space  # (n_unknowns, k): directions that change no equation
-        self.x0 = self.kkt.solve(r0)  # solution with zero drive torque
-        self.response = self.kkt.solve(torque_rhs)  # change of the solution per unit drive torque on each wheel
-        self._error0 = self.kkt.error(self.x0, r0)  # nonzero only if the system is inconsistent
-        self._error_response = self.kkt.error(self.response, torque_rhs)
-        self._r0, self._torque_rhs = r0, torque_rhs
+        self.x0 = self.kkt.solve(self.r0)  # solution with zero drive torque
+        self.response = self.kkt.solve(self.torque_rhs)  # change of the solution per unit drive torque on each wheel
+        self._error0 = self.kkt.error(self.x0, self.r0)  # nonzero only if the system is inconsistent
+        self._error_response = self.kkt.error(self.response, self.torque_rhs)
+        self.__dict__.pop("_grams", None)  # the residuals' Gram matrices (:meth:`_residuals`) of the last stance
         # Motions the wheels and couplings allow at zero forward speed: a joint with a component here is not held by
-        # the contacts (a rover on one axle pitches, an unloaded rocker swings). Its acceleration is then a real
-        # motion of the mechanism; otherwise it is the motion the terrain imposes (curvature), not a tip.
-        rows = kin.rows if lifted is None else np.where(lifted[:, None], 0.0, kin.rows)  # a lifted wheel holds nothing
-        held = np.vstack([rows, self.couplings, kin.forward_row[None, :]])
-        _, sv_held, vt_held = np.linalg.svd(held)
-        rank = int(np.sum(sv_held > RANK_TOLERANCE * max(sv_held[0], 1e-300)))
-        self.unheld_motions = vt_held[rank:].T  # (nv, k)
+        # the contacts (a rover on one axle pitches, one on a single track of wheels rolls over, an unloaded rocker
+        # swings). Its acceleration is then a real motion of the mechanism; otherwise it is the motion the terrain
+        # imposes (curvature), not a tip.
+        rows = np.where(lifted[:, None], 0.0, kin.rows)  # a lifted wheel holds nothing
+        _, sv, vt = np.linalg.svd(np.vstack([rows, self.couplings, kin.forward_row[None, :]]))
+        self.unheld_motions = vt[int(np.sum(sv > RANK_TOLERANCE * max(sv[0], 1e-300))):].T  # (nv, k)
+
+    def _velocity(self, kin: ConstraintTerms) -> np.ndarray:
+        """The joint velocities of the forward speed: the wheels roll, the couplings hold, the COM moves at
+        ``speed_m_s`` along the forward direction."""
+        lhs = np.vstack([kin.rows, self.couplings, kin.forward_row[None, :]])
+        rhs = np.zeros(lhs.shape[0])
+        rhs[-1] = self.speed_m_s
+        v = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
+        mismatch = float(np.linalg.norm(lhs @ v - rhs)) / abs(self.speed_m_s)
+        if mismatch > CONSISTENCY_TOLERANCE:
+            raise SpecificationError(mismatch, self._contradiction())
+        return v
 
     def shares(self, weights) -> np.ndarray:
         """The torque split over the stance (:func:`stance_shares`)."""
         return stance_shares(weights, self.stance)
 
     def solve_batch(self, mode: str, values, weights) -> dict:
-        """Solve N problems at once (vectorised; one SVD per state was done at construction).
+        """Solve N problems at once (vectorised; one SVD per state was done at construction), with the settled
+        stance: no wheel lifts per member (bilateral at the touching wheels, unlike :meth:`solve`); a wheel lifted
+        in that stance takes no share of the torque, the split renormalised over the others, as in :meth:`solve`.
 
         Args:
             mode: "accel" or "torque".
@@ -373,25 +505,30 @@ class ObservativeProblem:
             weights: (N, n_wheels) or (n_wheels,) splits summing to 1.
 
         Returns:
-            dict of arrays: "tangential_N" (N, nw), "normal_N" (N, nw), "total_torque_Nm" (N,), "accel_m_s2" (N,),
-            "joint_accelerations" (N, nv), "coupling_torques_Nm" (N, nc), "kkt_residual" (N,) and
-            "rank_deficiency" (int, the same for every split).
+            dict of arrays: "tangential_N" (also "longitudinal_N"), "lateral_N" (None on the planar root) and
+            "normal_N" (N, nw); "total_torque_Nm" (N,; NaN where no torque changes the acceleration), "accel_m_s2"
+            (N,), "joint_accelerations" (N, nv), "coupling_torques_Nm" (N, nc), "kkt_residual" (N,),
+            "rank_deficiency" (int, the same for every split) and "unknowns" (N, n), the whole KKT solution.
         """
         if mode not in ("accel", "torque"):
             raise OptionError("mode", mode, "must be 'accel' or 'torque'")
         values = np.atleast_1d(np.asarray(values, dtype=float))
         weights = np.atleast_2d(np.asarray(weights, dtype=float))
         count = max(values.size, weights.shape[0])
-        values = np.broadcast_to(values, (count,))
-        weights = np.broadcast_to(weights, (count, self.nw))
+        values, weights = np.broadcast_to(values, (count,)), np.broadcast_to(weights, (count, self.nw))
         check_values(mode, values)
+        if not np.array_equal(self.stance, self.settled_stance):  # a solve() may have lifted a wheel
+            self._set_stance(self.settled_stance)
+        return self._batch(mode, values, self.shares(weights))
+
+    def _batch(self, mode: str, values: np.ndarray, shares: np.ndarray) -> dict:
+        """:meth:`solve_batch` at the current stance, for checked values and the stance's shares."""
         nv, nw, nc = self.nv, self.nw, self.nc
-        weights = self.shares(weights)
-        per_torque = weights @ self.response.T  # (N, n): solution change per unit total torque
-        row, drift_b = self.kin.forward_row, self.kin.forward_drift
-        accel0 = row @ self.x0[:nv] + drift_b
+        per_torque = shares @ self.response.T  # (N, n): solution change per unit total torque
+        row, drift = self.kin.forward_row, self.kin.forward_drift
+        accel0 = row @ self.x0[:nv] + drift
+        gain = per_torque[:, :nv] @ row  # acceleration per unit total torque
         if mode == "accel":
-            gain = per_torque[:, :nv] @ row  # acceleration per unit total torque
             # A rolling rover accelerates by about 1 / (r M) [m/s^2] per N·m; far below that, no torque can move it.
             tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -399,24 +536,53 @@ class ObservativeProblem:
             accel = values
         else:
             torque = values
-            accel = accel0 + torque * (per_torque[:, :nv] @ row)
+            accel = accel0 + torque * gain
         x = self.x0 + torque[:, None] * per_torque
-        error = self._error0 + torque[:, None] * (weights @ self._error_response.T)
-        scale = np.linalg.norm(self._r0 + torque[:, None] * (weights @ self._torque_rhs.T), axis=1)
+        c = self.kin.components
+        block = x[:, nv:nv + c * nw]  # the reactions, as views (N, nw, c) in the rows' order
+        reactions = block.reshape(-1, nw, 3) if c == 3 else block.reshape(-1, 2, nw).transpose(0, 2, 1)
         return {
             "joint_accelerations": x[:, :nv],
-            "tangential_N": x[:, nv:nv + nw],
-            "normal_N": x[:, nv + nw:nv + 2 * nw],
-            "coupling_torques_Nm": x[:, nv + 2 * nw:nv + 2 * nw + nc],
-            "kkt_residual": np.linalg.norm(error, axis=1) / np.maximum(scale, 1e-300),
+            "tangential_N": reactions[:, :, 0],
+            "longitudinal_N": reactions[:, :, 0],
+            "lateral_N": reactions[:, :, 1] if c == 3 else None,
+            "normal_N": reactions[:, :, -1],
+            "coupling_torques_Nm": x[:, nv + c * nw:nv + c * nw + nc],
+            "kkt_residual": self._residuals(torque, shares),
             "rank_deficiency": int(self.null_space.shape[1]),
             "total_torque_Nm": torque,
             "accel_m_s2": accel,
+            "unknowns": x,
         }
 
+    def _residuals(self, torque: np.ndarray, shares: np.ndarray) -> np.ndarray:
+        """(N,) relative residuals ||K x - r|| / ||r|| of x = x0 + T P S w, without forming them: K x - r and r are
+        affine in T w (e0 + T E w, r0 + T R w), so their squared norms are quadratic forms in (1, T w) of the
+        stance's Gram matrices, O(nw^2) per member instead of O(n nw)."""
+        if not hasattr(self, "_grams"):  # [G_error | G_rhs], each (1 + nw, 1 + nw)
+            self._grams = np.hstack([np.block([[a @ a, (a @ b)[None, :]], [(b.T @ a)[:, None], b.T @ b]])
+                                     for a, b in ((self._error0, self._error_response), (self.r0, self.torque_rhs))])
+        z = np.empty((torque.size, 1 + self.nw))  # (1, T w) per member
+        z[:, 0] = 1.0
+        np.multiply(torque[:, None], shares, out=z[:, 1:])
+        forms, k = z @ self._grams, z.shape[1]
+        error = np.maximum(np.einsum("ij,ij->i", forms[:, :k], z), 0.0)  # |K x - r|^2
+        rhs = np.maximum(np.einsum("ij,ij->i", forms[:, k:], z), 1e-300)  # |r|^2
+        return np.sqrt(error / rhs)
+
     def solve(self, accel_m_s2: float | None = None, torque_Nm: float | None = None, weights=None,
-              check: bool = True) -> ObservativeResult:
+              check: bool = True, mu: float | None = None) -> ObservativeResult:
         """Solve one problem: give ``accel_m_s2`` (Eq. 18) or ``torque_Nm`` (Eq. 13); default accel 0.
+
+        Unilateral contact (free-flyer root, :attr:`Root.lifts_pulled_wheels`): a wheel of the stance whose normal
+        load comes out negative would have to be pulled down; it lifts instead (zero reaction), and the rest is
+        solved again, the most negative first, until every normal load is >= 0. Where every wheel touches with
+        positive loads this is the bilateral answer.
+
+        Friction (``mu``): the reactions must also lie in every stance wheel's cone, |tangential| <= mu normal.
+        Where the chosen reactions do, nothing changes; elsewhere the rigid model's undetermined components (its
+        null space) are chosen as the minimum of the same norm within the cones (:meth:`_in_cones`), and where no
+        choice is within them the rover slides (SlidingError).
 
         Raises:
             SpecificationError: The kinematic specifications contradict each other.
@@ -427,55 +593,61 @@ class ObservativeProblem:
             mode, value = "torque", check_torque("torque_Nm", torque_Nm)
         else:
             mode, value = "accel", check_accel("accel_m_s2", 0.0 if accel_m_s2 is None else accel_m_s2)
+        if not np.array_equal(self.stance, self.settled_stance):
+            self._set_stance(self.settled_stance)
         weights = split_weights(self.rover) if weights is None else np.asarray(weights, dtype=float)
-        out = self.solve_batch(mode, [value], weights[None, :])
-        if not np.isfinite(out["total_torque_Nm"][0]):
-            raise SpecificationError(float("inf"), "no drive torque changes the acceleration: "
-                                     + self._contradiction())
+        while True:
+            # a lifted wheel takes no share of the drive torque (it would only spin up): the split is that of the
+            # stance's wheels
+            shares = self.shares(weights)
+            out, cannot_roll = self._solve_one(mode, value, shares, check)
+            normals = out["normal_N"][0]
+            pulled = self.stance & (normals < -NORMAL_TOLERANCE * self.rover.total_mass_kg * 9.81)
+            if not self.root.lifts_pulled_wheels or not pulled.any() or self.stance.sum() <= 3:
+                return self._result(mode, out, weights, shares, cannot_roll, mu)
+            stance = self.stance.copy()
+            stance[int(np.argmin(np.where(self.stance, normals, np.inf)))] = False
+            self._set_stance(stance)
+
+    def _solve_one(self, mode: str, value: float, shares: np.ndarray, check: bool) -> tuple[dict, bool]:
+        """(:meth:`_batch` of one problem, whether no torque moves the rover): a rover that cannot roll stands on its
+        brakes (accel mode, acceleration 0 only; the torque is not determined and shown as zero)."""
+        out = self._batch(mode, np.array([value]), shares[None, :])
+        cannot_roll = not np.isfinite(out["total_torque_Nm"][0])
+        if cannot_roll:
+            out = self._batch("torque", np.zeros(1), shares[None, :])
+            if abs(value - out["accel_m_s2"][0]) > 1e-9:
+                raise SpecificationError(math.inf, "no drive torque changes the forward acceleration: "
+                                         f"{self._contradiction()}; only a standing rover (acceleration 0) can be "
+                                         "analysed")
         residual = float(out["kkt_residual"][0])
         if check and residual > CONSISTENCY_TOLERANCE:
             raise SpecificationError(residual, self._contradiction())
-        return self._result(mode, out, weights)
+        return out, cannot_roll
 
     def joint_is_held(self, idx_v: int) -> bool:
         """Whether the contacts and couplings fix velocity ``idx_v`` once the forward speed is given."""
         return bool(np.linalg.norm(self.unheld_motions[idx_v]) <= 1e-9)
 
     def unheld_joints(self) -> list[str]:
-        """"chassis pitch" and the passive joints that the contacts and couplings do not hold (the mechanism can
-        move there), as :meth:`.spatial.SpatialProblem.unheld_joints` in 3-D."""
-        names = ["chassis pitch"] if not self.joint_is_held(2) else []
+        """The chassis rotations ("chassis pitch" on the planar root; "chassis roll/pitch/yaw", about its own axes,
+        on the free-flyer root) and the passive joints that the contacts and couplings do not hold (the mechanism
+        can move there)."""
+        names = [f"chassis {axis}" for axis, k in self.root.rotations if not self.joint_is_held(k)]
         return names + [name for name in self.rover.passive_joints if not self.joint_is_held(self._idx_v(name))]
 
-    def _warnings(self, out: dict, weights: np.ndarray):
-        """(code, message) pairs: a chassis pitch or passive joints the wheels do not hold, a split with no effect."""
-        # The rank test of the contacts and couplings (as in 3-D), not the acceleration: a mechanism that can move
-        # is reported on flat ground too, where symmetry may leave its first-instant acceleration at zero.
-        accel = out["joint_accelerations"][0]
-        free = self.unheld_joints()
-        if "chassis pitch" in free:
-            yield ("pitch-not-held", f"the wheels do not hold the chassis pitch (pitch acceleration {accel[2]:.3g} "
-                   "rad/s^2, > 0 nose down): fewer than two axles or a free passive joint; the rover would tip, and "
-                   "the reactions are those of that motion's first instant, not of a standing rover")
-        moving = [name for name in free if name != "chassis pitch"]
-        if moving:
-            names = ", ".join(moving[:6]) + (f" and {len(moving) - 6} more" if len(moving) > 6 else "")
-            yield ("passive-joint-moves", f"the wheels do not hold the passive joints {names}: the mechanism can "
-                   "move (rockers without a differential: differential=(LEFT, RIGHT)); lock them "
-                   "(lock_passive=True) if they are not rockers or bogies")
+    def split_has_no_effect(self, weights: np.ndarray) -> bool:
+        """Whether a split other than the equal one changes no determined quantity: it changes the accelerations and
+        reactions only along the null space (the undetermined shares of coupled wheels)."""
         equal = np.full(self.nw, 1.0 / self.nw)
-        if self.nc and np.max(np.abs(weights - equal)) > 1e-12:
-            # The split has no effect when it changes the accelerations and reactions only along the null space
-            # (the undetermined shares of the coupled wheels), i.e. no determined quantity.
-            rows = slice(0, self.nv + 2 * self.nw)
-            change = self.response[rows] @ (weights - equal)
-            null = self.null_space[rows]
-            if null.shape[1]:
-                change = change - null @ np.linalg.lstsq(null, change, rcond=None)[0]
-            if np.linalg.norm(change) <= 1e-9 * max(np.linalg.norm(self.response[rows] @ equal), 1e-300):
-                pairs = ", ".join(f"{c.follower} mimics {c.leader}" for c in self.rover.couplings)
-                yield ("split-no-effect", f"the torque split changes no reaction: the wheels are coupled by <mimic> "
-                       f"({pairs}), so a torque on one drives the others; only the total per coupled group counts")
+        if not self.nc or np.max(np.abs(weights - equal)) <= 1e-12:
+            return False
+        rows = slice(0, self.nv + self.kin.components * self.nw)
+        change = self.response[rows] @ (weights - equal)
+        null = self.null_space[rows]
+        if null.shape[1]:
+            change = change - null @ np.linalg.lstsq(null, change, rcond=None)[0]
+        return bool(np.linalg.norm(change) <= 1e-9 * max(np.linalg.norm(self.response[rows] @ equal), 1e-300))
 
     def _idx_v(self, joint: str) -> int:
         return self.rover.model.joints[self.rover.model.getJointId(joint)].idx_v
@@ -484,65 +656,288 @@ class ObservativeProblem:
         if self.couplings.shape[0]:
             return ("the wheels coupled by <mimic> cannot all roll without slip here (different radii, or different "
                     "contact angles on a curved profile); drop the couplings (couplings=False)")
-        return "the kinematic specifications contradict each other (the wheels cannot all roll without slip)"
+        return ("the kinematic specifications contradict each other (the wheels cannot all roll without slip: steered "
+                "wheels without a common centre of rotation)")
 
-    def _result(self, mode: str, out: dict, weights: np.ndarray) -> ObservativeResult:
-        nv, nw = self.nv, self.nw
-        n_unknowns = self.null_space.shape[0]
+    def _in_cones(self, x: np.ndarray, mu: float):
+        """(x, the wheels at their cone's limit): ``x`` moved along the KKT's null space (which changes no equation:
+        only the reactions the rigid model leaves open) to the minimum of sum |lambda_i|^2 / k_i with every stance
+        wheel inside its friction cone, mu n - sqrt(t^2 + l^2) >= 0. Two SLSQP solves over the null-space
+        coordinates y (a few): the largest smallest cone margin first (it says whether any choice is within the
+        cones, and gives a start inside them), then the weighted minimum from there. The cones are convex, so the
+        minimum found is the minimum.
+
+        Raises:
+            SlidingError: No choice is within every cone.
+        """
+        from scipy.optimize import minimize
+
+        from .errors import SlidingError
+        from .limits import FRICTION_COEFFICIENT, check_interval
+
+        mu = check_interval("mu", mu, (1e-6, FRICTION_COEFFICIENT), "", "a soil's friction coefficient")
+        nv, weight_N = self.nv, self.rover.total_mass_kg * 9.81
+        stance = np.flatnonzero(self.stance)
+        rows = nv + self.kin.reaction_rows[stance]  # (s, c): tangential (, lateral), normal of each stance wheel
+        null = self.kkt.null_space
+        smooth = (1e-9 * weight_N) ** 2  # keeps the cone's gradient defined at its apex
+
+        def margins(y):
+            lam = (x + null @ y)[rows]
+            return mu * lam[:, -1] - np.sqrt(np.sum(lam[:, :-1] ** 2, axis=1) + smooth)
+
+        def margins_jac(y):
+            lam = (x + null @ y)[rows]
+            size = np.sqrt(np.sum(lam[:, :-1] ** 2, axis=1) + smooth)
+            d = np.c_[-lam[:, :-1] / size[:, None], np.full(len(stance), mu)]  # (s, c)
+            return np.einsum("sc,scy->sy", d, null[rows])
+
+        tolerance = 1e-9 * weight_N
+        k = null.shape[1]
+        at_equal_stiffness = margins(np.zeros(k))
+        if at_equal_stiffness.min() >= -tolerance:
+            return x, self._at_limit(at_equal_stiffness, stance, weight_N)
+        if k:
+            scale = weight_N  # y in newtons: the problem's scale
+            first = minimize(lambda z: -z[-1] / scale, np.r_[np.zeros(k), at_equal_stiffness.min()],
+                             jac=lambda z: np.r_[np.zeros(k), -1.0 / scale], method="SLSQP",
+                             constraints=[{"type": "ineq", "fun": lambda z: (margins(z[:-1]) - z[-1]) / scale,
+                                           "jac": lambda z: np.c_[margins_jac(z[:-1]), -np.ones(len(stance))] / scale}],
+                             options={"maxiter": 200, "ftol": 1e-14})
+            y = first.x[:-1]
+        else:
+            y = np.zeros(0)
+        if margins(y).min() < -tolerance:
+            lam = (x + null @ y)[rows]
+            need = np.linalg.norm(lam[:, :-1], axis=1) / np.maximum(lam[:, -1], 1e-300)
+            beyond = margins(y) < -tolerance
+            raise SlidingError(mu, {self.rover.wheels[stance[i]].joint: float(need[i])
+                                    for i in np.flatnonzero(beyond)})
+        weights = np.ones(x.size) if self.kkt_weights is None else self.kkt_weights  # the resolution's norm
+        second = minimize(lambda v: float(np.sum(weights * (x + null @ v) ** 2)) / weight_N**2, y,
+                          jac=lambda v: 2.0 * null.T @ (weights * (x + null @ v)) / weight_N**2, method="SLSQP",
+                          constraints=[{"type": "ineq", "fun": lambda v: margins(v) / weight_N,
+                                        "jac": lambda v: margins_jac(v) / weight_N}],
+                          options={"maxiter": 200, "ftol": 1e-15})
+        if second.success and margins(second.x).min() >= -tolerance:
+            y = second.x
+        moved = x + null @ y
+        return moved, self._at_limit(margins(y), stance, weight_N)
+
+    def _at_limit(self, margins, stance, weight_N) -> tuple:
+        return tuple(self.rover.wheels[stance[i]].joint for i in np.flatnonzero(margins <= 1e-6 * weight_N))
+
+    def _result(self, mode: str, out: dict, weights: np.ndarray, shares: np.ndarray, cannot_roll: bool,
+                mu: float | None) -> ObservativeResult:
+        nv, nw, nc, kin = self.nv, self.nw, self.nc, self.kin
+        x = out["unknowns"][0]
+        limited = ()
+        if mu is not None:
+            x, limited = self._in_cones(x, mu)
+        accel = float(out["accel_m_s2"][0]) if mu is None else float(kin.forward_row @ x[:nv] + kin.forward_drift)
+        torque = float(out["total_torque_Nm"][0])
+        rows, c = kin.reaction_rows, kin.components
         determinate = self.kkt.determinate
-
-        def unit(index: int) -> np.ndarray:
-            e = np.zeros(n_unknowns)
-            e[index] = 1.0
-            return e
-
-        tangential = out["tangential_N"][0]
-        normal = out["normal_N"][0]
-        total = float(out["total_torque_Nm"][0])
-        kin = self.kin
-        shares = self.shares(weights)
+        unit = np.eye(x.size)
+        points, frames = kin.contact_points_in_world_m, kin.frames_in_world
         wheels = []
         for i, wheel in enumerate(self.rover.wheels):
             on = bool(self.stance[i])
-            ratio = abs(tangential[i]) / normal[i] if normal[i] > 0 else math.inf
+            lam = x[nv + rows[i]] if on else np.zeros(c)  # a lifted wheel: exactly none
+            # a lifted wheel's zero reactions are no reactions of a contact: marked not determinate
+            flags = [on and determinate(unit[nv + rows[i, k]]) for k in range(c)]
+            tangential, normal = float(lam[0]), float(lam[-1])
+            lateral = float(lam[1]) if c == 3 else None
             wheels.append(WheelReaction(
-                joint=wheel.joint, x_m=float(kin.contact_points_in_world[i, 0]), radius_m=wheel.radius_m,
-                tangential_N=float(tangential[i]) if on else 0.0, normal_N=float(normal[i]) if on else 0.0,
-                friction_ratio=float(ratio) if on else math.inf,
-                drive_torque_Nm=float(wheel.axis_sign * shares[i] * total),
-                tangential_determinate=on and determinate(unit(nv + i)),
-                normal_determinate=on and determinate(unit(nv + nw + i)),
-                contact_angle_rad=float(self.contact_angles_rad[i]), in_contact=on,
-                gap_m=0.0 if on else float(max(kin.gaps_m[i], 0.0))))
+                joint=wheel.joint, radius_m=wheel.radius_m, tangential_N=tangential, normal_N=normal,
+                friction_ratio=math.hypot(tangential, lateral or 0.0) / normal if normal > 0 else math.inf,
+                drive_torque_Nm=float(wheel.axis_sign * shares[i] * torque), tangential_determinate=flags[0],
+                normal_determinate=flags[-1], contact_point_in_world_m=tuple(points[i].tolist()),
+                force_in_world_N=tuple((frames[i] @ lam).tolist()), in_contact=on,
+                gap_m=0.0 if on else float(max(kin.gaps_m[i], 0.0)), lateral_N=lateral,
+                lateral_determinate=flags[1] if c == 3 else None,
+                contact_angle_rad=None if self.contact_angles_rad is None else float(self.contact_angles_rad[i]),
+                stiffness=None if self.stiffness is None else float(self.stiffness[i])))
         axle_list = []
         for group in self.axle_groups:
-            comb_t, comb_n = np.zeros(n_unknowns), np.zeros(n_unknowns)
-            comb_t[[nv + i for i in group]] = 1.0
-            comb_n[[nv + nw + i for i in group]] = 1.0
+            tangential, normal = np.zeros(x.size), np.zeros(x.size)
+            tangential[nv + rows[group, 0]] = 1.0
+            normal[nv + rows[group, -1]] = 1.0
             axle_list.append(AxleReaction(
-                x_m=float(np.mean(kin.contact_points_in_world[group, 0])),
-                joints=tuple(self.rover.wheels[i].joint for i in group),
-                tangential_N=float(tangential[group].sum()), normal_N=float(normal[group].sum()),
-                tangential_determinate=determinate(comb_t), normal_determinate=determinate(comb_n)))
+                x_m=float(np.mean(points[group, 0])), joints=tuple(self.rover.wheels[i].joint for i in group),
+                tangential_N=float(x[nv + rows[group, 0]].sum()), normal_N=float(x[nv + rows[group, -1]].sum()),
+                tangential_determinate=determinate(tangential), normal_determinate=determinate(normal)))
         return ObservativeResult(
-            rover=self.rover.name, mode=mode, accel_m_s2=float(out["accel_m_s2"][0]), total_torque_Nm=total,
-            slope_deg=self.slope_deg, speed_m_s=self.speed_m_s, wheels=tuple(wheels), axles=tuple(axle_list),
-            coupling_torques_Nm=tuple(float(c) for c in out["coupling_torques_Nm"][0]),
-            joint_accelerations=out["joint_accelerations"][0].copy(), kkt_residual=float(out["kkt_residual"][0]),
-            rank_deficiency=int(out["rank_deficiency"]), weights=np.array(weights, dtype=float),
-            q=kin.q.copy(), v=kin.v.copy(), kinematics=kin, external_forces=self.external_forces,
-            warnings=tuple(self._warnings(out, weights)))
+            rover=self.rover.name, mode=mode, accel_m_s2=accel, total_torque_Nm=torque, slope_deg=self.slope_deg,
+            speed_m_s=self.speed_m_s, wheels=tuple(wheels), axles=tuple(axle_list),
+            coupling_torques_Nm=tuple(float(v) for v in x[nv + c * nw:nv + c * nw + nc]),
+            joint_accelerations=x[:nv].copy(), kkt_residual=float(out["kkt_residual"][0]),
+            rank_deficiency=int(out["rank_deficiency"]), weights=np.array(weights, dtype=float), q=kin.q.copy(),
+            v=kin.v.copy(), kinematics=kin, external_forces=self.external_forces,
+            warnings=tuple(self.root.warnings(self, x, weights, cannot_roll)), heading_deg=self.yaw_deg,
+            terrain=self.terrain.name, total_mass_kg=self.rover.total_mass_kg,
+            com_in_world_m=None if getattr(kin, "com_in_world_m", None) is None else kin.com_in_world_m.copy(),
+            gravity_in_world_m_s2=np.array(self.rover.model.gravity.linear),
+            mu=None if mu is None else float(mu), at_friction_limit=limited)
+
+# --- the two roots: what differs between them, chosen once ------------------------------------------------------
+
+
+def _rest_planar(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad: float, speed_m_s: float):
+    """(q, stance or None) on the planar root: every wheel on the profile (:func:`rover_pin.contact.settle`), or,
+    where not every wheel can touch (a wheel over a dip finds no single ground point on the way), the stance a rigid
+    rover at rest really takes (:func:`rover_pin.contact.settle_unilateral`)."""
+    try:
+        return settle(rover, terrain, x_m), None
+    except (TerrainContactError, TerrainError) as first:
+        if rover.passive_joints or speed_m_s != 0.0:
+            raise
+        try:
+            q, gaps = settle_unilateral(rover, terrain, x_m)
+        except (TerrainContactError, TerrainError):
+            raise first from None
+        return q, np.abs(gaps) <= touch_tolerances_m(rover)
+
+
+def _rest_free_flyer(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad: float, speed_m_s: float):
+    """(q, stance or None) on the free-flyer root: a rigid rover's exact rest pose (:func:`rover_pin.poses.rest_pose`)
+    where the surface is vectorised, else every wheel on the ground, or the stance the rover really takes."""
+    if rigid(rover) and vectorised(terrain):
+        return rest_pose(rover, terrain, x_m, y_m, yaw_rad)
+    try:
+        return settle(rover, terrain, x_m, y_m, yaw_rad), None
+    except TerrainContactError:
+        q, gaps = settle_unilateral(rover, terrain, x_m, y_m, yaw_rad)
+        return q, np.abs(gaps) <= touch_tolerances_m(rover)
+
+
+def _planar_slope_deg(kin, terrain: Surface) -> float:
+    """The mean contact angle: the reference tangent's [deg]."""
+    return float(np.degrees(np.arctan2(kin.reference_tangent_in_world[1], kin.reference_tangent_in_world[0])))
+
+
+def _spatial_slope_deg(kin, terrain: Surface) -> float:
+    """A plane's slope, else the forward direction's elevation [deg]."""
+    slope = getattr(terrain, "slope_deg", None)
+    return float(np.degrees(np.arcsin(np.clip(kin.forward_in_world[2], -1, 1)))) if slope is None else slope
+
+
+def _planar_inputs(q, yaw_deg: float, speed_m_s: float) -> str:
+    return f"x_m = {float(q[0]):g}, speed_m_s = {speed_m_s:g}"  # the chassis root's x, as settled
+
+
+def _spatial_inputs(q, yaw_deg: float, speed_m_s: float) -> str:
+    return f"x_m = {float(q[0]):g}, y_m = {float(q[1]):g}, yaw_deg = {yaw_deg:g}, speed_m_s = {speed_m_s:g}"
+
+
+@dataclass(frozen=True)
+class Root:
+    """What the observative analysis does differently on one root joint; everything else is shared.
+
+    Attributes:
+        name: "planar" or "free-flyer".
+        rest: (rover, terrain, x, y, yaw, speed) -> (q, stance or None): the settled pose.
+        equal_stiffness: Whether the resolution of an indeterminate problem is the equal-stiffness one by default
+            (free-flyer, :data:`RESOLUTION`); else the minimum-norm solution (the paper's planar model).
+        lifts_pulled_wheels: Whether :meth:`ObservativeProblem.solve` lifts a wheel the terrain would have to pull
+            down (unilateral contact); the planar root reports the pull (negative normal, friction ratio inf).
+        rotations: (name, velocity index) of the chassis rotations, for :meth:`ObservativeProblem.unheld_joints`.
+        slope_deg: (kinematics, terrain) -> the result's slope [deg].
+        inputs: (q, yaw_deg, speed) -> the inputs named in a KKT failure's message.
+        contract: result -> its JSON contract.
+        warnings: (problem, x, cannot_roll) -> (code, message) pairs.
+    """
+
+    name: str
+    rest: Callable
+    equal_stiffness: bool
+    lifts_pulled_wheels: bool
+    rotations: tuple
+    slope_deg: Callable
+    inputs: Callable
+    contract: Callable
+    warnings: Callable
+
+
+def _planar_warnings(problem: ObservativeProblem, x: np.ndarray, weights: np.ndarray, cannot_roll: bool):
+    """A chassis pitch or passive joints the wheels do not hold, a split with no effect, a rover that cannot roll."""
+    # The rank test of the contacts and couplings (as in 3-D), not the acceleration: a mechanism that can move is
+    # reported on flat ground too, where symmetry may leave its first-instant acceleration at zero.
+    free = problem.unheld_joints()
+    if "chassis pitch" in free:
+        yield ("pitch-not-held", f"the wheels do not hold the chassis pitch (pitch acceleration {x[2]:.3g} "
+               "rad/s^2, > 0 nose down): fewer than two axles or a free passive joint; the rover would tip, and "
+               "the reactions are those of that motion's first instant, not of a standing rover")
+    moving = [name for name in free if name != "chassis pitch"]
+    if moving:
+        names = ", ".join(moving[:6]) + (f" and {len(moving) - 6} more" if len(moving) > 6 else "")
+        yield ("passive-joint-moves", f"the wheels do not hold the passive joints {names}: the mechanism can "
+               "move (rockers without a differential: differential=(LEFT, RIGHT)); lock them "
+               "(lock_passive=True) if they are not rockers or bogies")
+    if problem.split_has_no_effect(weights):
+        pairs = ", ".join(f"{c.follower} mimics {c.leader}" for c in problem.rover.couplings)
+        yield ("split-no-effect", f"the torque split changes no reaction: the wheels are coupled by <mimic> "
+               f"({pairs}), so a torque on one drives the others; only the total per coupled group counts")
+    if cannot_roll:
+        yield _CANNOT_ROLL
+
+
+def _spatial_warnings(problem: ObservativeProblem, x: np.ndarray, weights: np.ndarray, cannot_roll: bool):
+    """Rotations or passive joints the wheels do not hold, a rover that cannot roll, a wheel pulled down."""
+    free = problem.unheld_joints()
+    if free:
+        yield ("not-held", f"the wheels do not hold {', '.join(free)}: the rover would roll over or its "
+               "mechanism would move (one track of wheels, or a free passive joint); the reactions are those of "
+               "that motion's first instant, not of a standing rover")
+    if cannot_roll:
+        yield _CANNOT_ROLL
+    normal = x[problem.nv + problem.kin.reaction_rows[:, -1]]
+    lifted = [w.joint for w, on, n in zip(problem.rover.wheels, problem.stance, normal) if on and n < 0.0]
+    if lifted:
+        yield ("wheel-lift", f"the terrain would have to pull {', '.join(lifted)} down (normal load <= 0): the "
+               "wheel lifts and the rigid-contact answer does not hold")
+
+
+_CANNOT_ROLL = ("cannot-roll", "the wheels cannot roll together (no common centre of rotation), so the rover stands "
+                "on its brakes: the drive torque is not determined and is shown as zero")
+
+ROOTS = {
+    False: Root("planar", _rest_planar, equal_stiffness=False, lifts_pulled_wheels=False,
+                rotations=(("pitch", 2),), slope_deg=_planar_slope_deg, inputs=_planar_inputs,
+                contract=_planar_contract, warnings=_planar_warnings),
+    True: Root("free-flyer", _rest_free_flyer, equal_stiffness=True, lifts_pulled_wheels=True,
+               rotations=(("roll", 3), ("pitch", 4), ("yaw", 5)), slope_deg=_spatial_slope_deg,
+               inputs=_spatial_inputs, contract=_spatial_contract, warnings=_spatial_warnings),
+}
+"""The two roots by ``rover.spatial``: the one place the observative analysis chooses between them."""
+
+
+
+
+def _stiffness(stiffness, n: int, equal_by_default: bool) -> np.ndarray | None:
+    """The relative contact stiffnesses (n,) of the resolution, or None for the minimum-norm one."""
+    if stiffness is None:
+        return np.ones(n) if equal_by_default else None
+    values = np.asarray([float(k) for k in stiffness])
+    if values.size != n or not np.all(np.isfinite(values)) or np.any(values <= 0):
+        raise OptionError("stiffness", list(stiffness), f"give {n} relative stiffnesses > 0, one per wheel "
+                          "(front to rear)")
+    return values
 
 
 def analyze(rover: Rover, terrain: Surface | None = None, *, accel_m_s2: float | None = None,
-            torque_Nm: float | None = None, alpha: float | None = None, split=None, speed_m_s: float = 0.0,
-            x_m: float = 0.0, couplings: bool = True) -> ObservativeResult:
-    """Observative reactions of a rover on a terrain (flat by default).
+            torque_Nm: float | None = None, alpha: float | None = None, split=None, **problem) -> ObservativeResult:
+    """Observative reactions of a rover on a terrain (flat by default), on its root joint.
 
     Give ``accel_m_s2`` (required motion, Eq. 18; the default with 0) or ``torque_Nm`` (total drive torque,
     Eq. 13). The split is ``alpha`` (T_rear = alpha · T_front) or ``split`` (ratios per wheel or per axle);
-    the default is equal torque on every wheel.
+    the default is equal torque on every wheel. ``problem``: the arguments of :class:`ObservativeProblem` (speed_m_s,
+    x_m, y_m, yaw_deg, couplings, stiffness, ...).
     """
-    problem = ObservativeProblem(rover, terrain, speed_m_s=speed_m_s, x_m=x_m, couplings=couplings)
+    solver = ObservativeProblem(rover, terrain, **problem)
     weights = split_weights(rover, alpha=alpha, split=split)
-    return problem.solve(accel_m_s2=accel_m_s2, torque_Nm=torque_Nm, weights=weights)
+    return solver.solve(accel_m_s2=accel_m_s2, torque_Nm=torque_Nm, weights=weights)
+
+
+SpatialProblem = ObservativeProblem  # the names before the two roots shared one problem
+analyze3d = analyze

@@ -363,6 +363,41 @@ class RigidPoses:
                          zip(x, y, yaw, poses.z_m, poses.roll_rad, poses.pitch_rad)])
 
 
+def rest_pose(rover, surface, x_m: float, y_m: float, yaw_rad: float):
+    """(q, touching per wheel) of a rigid rover at rest (:class:`rover_pin.poses.RigidPoses`, the pose the maps
+    use too), with the chassis and its wheels checked to be on the surface where it is known.
+
+    Raises:
+        TerrainError: The chassis or a wheel is off the terrain, or on a heightmap's holes.
+        TerrainContactError: No three wheels carry the rover with the others above the ground.
+    """
+    from .errors import TerrainContactError
+
+    poses = RigidPoses(rover, surface)
+    surface.check_inside(x_m, y_m, "the chassis")
+    level = poses.wheels_in_world(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]), poses.start([x_m], [y_m]))
+    for wheel, center in zip(rover.wheels, level[0][0]):
+        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+    found = poses.rest([x_m], [y_m], [yaw_rad])
+    if not found.stands[0]:
+        level = poses.gaps(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]), poses.start([x_m], [y_m]))[0][0]
+        why = ("the rover rolls over here: its centre of mass is over no triangle of three wheels on the ground (too "
+               "steep across or along); move the rover" if found.tips[0] else
+               "a wheel's rim would meet the ground at two places here (the foot of a step or a cliff, curved more "
+               "sharply than the wheel), where one contact per wheel does not hold; move the rover"
+               if found.two_contacts[0] else
+               "no pose puts three wheels on the ground with the others above it (a terrain the rover cannot stand "
+               "on here); move the rover or check the URDF")
+        raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, level)}, why)
+    q = poses.configurations([x_m], [y_m], [yaw_rad], found)[0]
+    centers, _ = poses.wheels_in_world(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]),
+                                       np.array([[found.z_m[0], found.roll_rad[0], found.pitch_rad[0]]]))
+    for wheel, center, point in zip(rover.wheels, centers[0], found.contact_points_m[0]):
+        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+    return q, found.stance[0].copy()
+
+
 def _newton_steps(jac, residual) -> np.ndarray:
     """(N, 3) -J^+ r per pose: an LU solve where J is square and regular, the minimum-norm least-squares step
     (pseudo-inverse) elsewhere."""

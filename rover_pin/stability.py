@@ -7,7 +7,7 @@ heading psi is the chassis x axis's yaw about world z, so tan phi = tan psi cos 
 it (at rest, with the forward acceleration held at zero by the drive torque): three solves with unit gravity along
 the rover's axes give every reaction at every slope and heading. A wheel lifts where its normal load reaches zero;
 with a friction coefficient mu, it slips where |F| = mu N. The envelope is the first of these per heading. Where the model does not determine the normal loads
-(a rigid chassis on four wheels), they are the equal-stiffness ones (:mod:`rover_pin.spatial`), and the output says so.
+(a rigid chassis on four wheels), they are the equal-stiffness ones (:mod:`rover_pin.observative`), and the output says so.
 
 **Tip-over.** With unilateral contact a lifted wheel is no failure: the rover rests on the others until its COM,
 projected along gravity, leaves the support polygon. For a rover without passive joints, which keeps its flat pose
@@ -34,12 +34,12 @@ import math
 import numpy as np
 
 from .kkt import assemble
-from .spatial import RESOLUTION, SpatialProblem, SpatialResult
+from .observative import RESOLUTION, ObservativeProblem, ObservativeResult
 
 G = 9.81
 
 
-def support_margin(result: SpatialResult, rover) -> dict:
+def support_margin(result: ObservativeResult, rover) -> dict:
     """The COM's distance to the support polygon's nearest edge [m] (see the module docstring)."""
     stance = [k for k, w in enumerate(result.wheels) if w.in_contact]  # a lifted wheel supports nothing
     points = np.array([result.wheels[k].contact_point_in_world_m for k in stance])
@@ -128,7 +128,7 @@ def _edge_distance(points, com, direction):
     return best
 
 
-def _com_acceleration(result: SpatialResult) -> np.ndarray:
+def _com_acceleration(result: ObservativeResult) -> np.ndarray:
     kin = result.contacts
     return kin.com_jacobian @ result.joint_accelerations + kin.com_drift
 
@@ -164,7 +164,7 @@ def gravity_responses(rover, weights=None, stiffness=None) -> dict:
 
     from .errors import MechanismError
 
-    problem = SpatialProblem(rover, stiffness=stiffness)
+    problem = ObservativeProblem(rover, stiffness=stiffness)
     free = problem.unheld_joints()
     if free:
         raise MechanismError(free, "it tips or folds on any slope, so it has no static stability envelope (a rover "
@@ -175,7 +175,7 @@ def gravity_responses(rover, weights=None, stiffness=None) -> dict:
     data = model.createData()
     q, nv, nw = problem.kin.q, problem.nv, problem.nw
     per_torque = problem.response @ weights
-    row = problem.forward @ problem.kin.com_jacobian
+    row = problem.kin.forward_row
     columns = []
     for axis in np.eye(3):
         model.gravity = pin.Motion(axis, np.zeros(3))

@@ -59,7 +59,7 @@ def steady_turn(rover_path, curvature_per_m: float, speed_m_s: float, terrain=No
                 **problem) -> dict:
     """The reactions of a steady turn, beside the rover at rest with the same steering (the JSON contract)."""
     from .model import load_rover
-    from .spatial import SpatialProblem
+    from .observative import ObservativeProblem
 
     options = dict(load_options or {})
     plain = load_rover(rover_path, spatial=True, **options)
@@ -67,8 +67,8 @@ def steady_turn(rover_path, curvature_per_m: float, speed_m_s: float, terrain=No
     rover = load_rover(rover_path, spatial=True, steer=angles, **options)
     if not (math.isfinite(speed_m_s) and speed_m_s != 0.0):
         raise OptionError("speed_m_s", speed_m_s, "a turn needs a nonzero forward speed [m/s]")
-    moving = SpatialProblem(rover, terrain, speed_m_s=speed_m_s, **problem).solve(accel_m_s2=0.0)
-    resting = SpatialProblem(rover, terrain, **problem).solve(accel_m_s2=0.0)
+    moving = ObservativeProblem(rover, terrain, speed_m_s=speed_m_s, **problem).solve(accel_m_s2=0.0)
+    resting = ObservativeProblem(rover, terrain, **problem).solve(accel_m_s2=0.0)
     out = moving.to_dict()
     out["turn"] = {"curvature_per_m": curvature_per_m, "radius_m": 1.0 / curvature_per_m, "speed_m_s": speed_m_s,
                    "yaw_rate_rad_s": speed_m_s * curvature_per_m,

@@ -133,7 +133,7 @@ def test_the_tip_over_margin_is_hand_statics():
     first over a side edge, at atan(b / h); on a cross-slope s (heading 90, left side downhill) atan(b / h) - s;
     the envelope of 'stability' (gravity responses, an independent computation) gives the same slope."""
     from rover_pin.indicators import indicators_3d
-    from rover_pin.spatial import SpatialProblem, analyze3d
+    from rover_pin.observative import SpatialProblem, analyze3d
     from rover_pin.stability import envelope
     from rover_pin.terrain import Plane
     from tests.test_spatial import four_wheeler

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from rover_pin.model import load_rover, rover_from_urdf_bytes
 from rover_pin.observative import analyze
-from rover_pin.spatial import SpatialProblem, analyze3d
+from rover_pin.observative import SpatialProblem, analyze3d
 from rover_pin.terrain import Profile
 from rover_pin.terrain import Extruded, Heightmap, Plane
 from rover_pin.urdf_build import RoverSpec, WheelSpec, build_urdf
@@ -668,3 +668,49 @@ def test_3d_axles_give_their_chassis_x_at_any_heading():
     for axle in axles:
         assert axle["x_in_chassis_m"] == pytest.approx(np.mean([centres[j] for j in axle["joints"]]), abs=1e-9)
     assert axles[0]["x_in_chassis_m"] > axles[1]["x_in_chassis_m"] > axles[2]["x_in_chassis_m"]  # front to rear
+
+
+@pytest.mark.parametrize("spatial", [False, True], ids=["planar-root", "free-flyer-root"])
+def test_either_roots_ground_forces_give_the_com_the_acceleration_pinocchio_finds(spatial):
+    """One ObservativeProblem and one WheelReaction for both roots. Newton, independently of the KKT rows: the
+    wheels' ``force_in_world_N`` summed, plus the weight, equals the rate of the linear momentum that Pinocchio's
+    centroidal algorithm computes from the solved (q, v, a), moving on a bumpy profile with a split; the planar
+    root's forces have no y component and no lateral reaction (None, not 0)."""
+    import pinocchio as pin
+
+    rover = load_rover("juno", spatial=spatial)
+    x = np.linspace(-3.0, 3.0, 601)
+    profile = Profile(x, 0.04 * np.sin(2 * np.pi * x / 1.7) + 0.02 * np.cos(2 * np.pi * x / 0.9))
+    problem = SpatialProblem(rover, profile, speed_m_s=0.8, x_m=0.3, couplings=False)
+    result = problem.solve(accel_m_s2=0.3, weights=[0.1, 0.2, 0.3, 0.4])
+    rate = pin.computeCentroidalMomentumTimeVariation(rover.model, rover.new_data(), result.q, result.v,
+                                                      result.joint_accelerations).linear
+    weight_N = rover.total_mass_kg * G
+    total = result.forces_in_world_N().sum(axis=0) + rover.total_mass_kg * np.array(rover.model.gravity.linear)
+    np.testing.assert_allclose(total, rate, rtol=0, atol=1e-9 * weight_N)
+    assert abs(float(np.asarray(rate) @ [1, 0, 0])) > 0.1 * rover.total_mass_kg * 0.3  # it does accelerate
+    assert all((w.lateral_N is None) is not spatial for w in result.wheels)
+    if not spatial:
+        assert np.all(result.forces_in_world_N()[:, 1] == 0.0)
+
+
+def test_friction_cones_on_the_planar_root_by_the_coupled_totals():
+    """The cones, |t| <= mu n, are the free-flyer's, shared. Juno's <mimic> couplings leave each wheel's tangential
+    share open and fix only the total: T = sum t_i, N = sum n_i. So by hand the least friction that holds the rover is
+    mu* = |T| / N: any mu above it is met by choosing the shares (totals and normal loads unchanged), any below it
+    slides."""
+    from rover_pin.errors import SlidingError
+    from rover_pin.observative import ObservativeProblem
+
+    problem = ObservativeProblem(load_rover("juno"), Plane(12.0))
+    free = problem.solve(accel_m_s2=0.4)
+    assert not any(w.tangential_determinate for w in free.wheels)
+    least = abs(free.tangential_N().sum()) / free.normal_N().sum()
+    assert max(w.friction_ratio for w in free.wheels) > 1.05 * least  # the minimum norm is outside the cone
+    held = problem.solve(accel_m_s2=0.4, mu=1.01 * least)
+    assert max(w.friction_ratio for w in held.wheels) <= 1.01 * least * (1 + 1e-6)
+    assert held.tangential_N().sum() == pytest.approx(free.tangential_N().sum(), rel=1e-9)
+    np.testing.assert_allclose(held.normal_N(), free.normal_N(), rtol=1e-9)
+    assert held.total_torque_Nm == pytest.approx(free.total_torque_Nm, rel=1e-9)
+    with pytest.raises(SlidingError):
+        problem.solve(accel_m_s2=0.4, mu=0.99 * least)

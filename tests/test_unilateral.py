@@ -172,7 +172,7 @@ def test_batched_solves_at_a_three_wheel_stance_equal_single_solves():
     import numpy as np
 
     from rover_pin.model import load_rover
-    from rover_pin.spatial import SpatialProblem
+    from rover_pin.observative import SpatialProblem
     from rover_pin.terrain import Heightmap
 
     x = np.arange(-3.0, 3.0001, 0.05)
@@ -204,7 +204,7 @@ def test_friction_cones_hold_the_reactions_or_the_rover_slides(slope, heading):
 
     from rover_pin.errors import SlidingError
     from rover_pin.model import load_rover
-    from rover_pin.spatial import SpatialProblem
+    from rover_pin.observative import SpatialProblem
     from rover_pin.terrain import Plane
     from tests.test_spatial import wrench_residuals
 

@@ -1,7 +1,7 @@
 """Benchmark ``rover-pin map``: Juno over a synthetic 256 x 256 DEM at 5 m spacing, 8 headings (524 288 poses).
 
 In the same run, as references, it times the per-pose routes through the Python API on a sample of cells: the
-``analyze --3d`` route (``SpatialProblem`` and the 3-D indicators, one pose at a time, its settle as the map's) and
+``analyze --3d`` route (``ObservativeProblem`` and the 3-D indicators, one pose at a time, its settle as the map's) and
 the route before the batched settle (Gauss-Newton, then SLSQP where not every wheel touches; both now with the
 exact gap Jacobian).
 The last line is ``map_poses_per_s N``.
@@ -43,7 +43,7 @@ def main() -> None:
     from rover_pin.errors import RoverPinError, TerrainContactError
     from rover_pin.indicators import indicators_3d
     from rover_pin.maps import grid, read_dem, traversability_map
-    from rover_pin.spatial import SpatialProblem
+    from rover_pin.observative import ObservativeProblem
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=256)
@@ -64,7 +64,7 @@ def main() -> None:
         start = time.perf_counter()
         for cx, cy, heading in cells:
             try:
-                result = SpatialProblem(rover, hm, x_m=cx, y_m=cy, yaw_deg=heading).solve()
+                result = ObservativeProblem(rover, hm, x_m=cx, y_m=cy, yaw_deg=heading).solve()
                 indicators_3d(result, rover)
             except RoverPinError:
                 pass
@@ -79,7 +79,7 @@ def main() -> None:
                 except TerrainContactError:
                     q, gaps = settle_unilateral(rover, hm, cx, cy, math.radians(heading))
                     stance = np.abs(gaps) <= 1e-6 * np.array([w.radius_m for w in rover.wheels])
-                SpatialProblem(rover, hm, x_m=cx, y_m=cy, yaw_deg=heading, q=q, stance=stance).solve()
+                ObservativeProblem(rover, hm, x_m=cx, y_m=cy, yaw_deg=heading, q=q, stance=stance).solve()
             except RoverPinError:
                 pass
         before = max(args.sample // 4, 5) / (time.perf_counter() - start)

@@ -67,23 +67,23 @@ def main():
 
 def bench_3d(rng) -> float:
     """The 3-D analysis on the shipped six-wheel rocker-bogie: states (settle, SVD) and batched solves."""
-    from rover_pin.spatial import SpatialProblem
+    from rover_pin.observative import ObservativeProblem
     from rover_pin.terrain import Plane
 
     rover = load_rover("rocker_bogie", spatial=True)
     start = time.perf_counter()
-    problems = [SpatialProblem(rover, Plane(rng.uniform(-15, 15)), yaw_deg=rng.uniform(0, 360)) for _ in range(20)]
-    rate("3-D SpatialProblem() per state (settle, terms, SVD), 6 wheels", 20, time.perf_counter() - start)
+    problems = [ObservativeProblem(rover, Plane(rng.uniform(-15, 15)), yaw_deg=rng.uniform(0, 360)) for _ in range(20)]
+    rate("3-D ObservativeProblem() per state (settle, terms, SVD), 6 wheels", 20, time.perf_counter() - start)
     problem = problems[0]
     start = time.perf_counter()
     for accel in rng.uniform(-1, 1, 500):
         problem.solve(accel_m_s2=float(accel))
-    rate("3-D SpatialProblem.solve(), one call each", 500, time.perf_counter() - start)
+    rate("3-D ObservativeProblem.solve(), one call each", 500, time.perf_counter() - start)
     n = 100_000
     accels, shares = rng.uniform(-1, 1, n), rng.dirichlet(np.ones(6), n)
     start = time.perf_counter()
     out = problem.solve_batch("accel", accels, shares)
-    batch = rate(f"3-D SpatialProblem.solve_batch(), {n} at once, 6 wheels", n, time.perf_counter() - start)
+    batch = rate(f"3-D ObservativeProblem.solve_batch(), {n} at once, 6 wheels", n, time.perf_counter() - start)
     check = problem.solve(accel_m_s2=float(accels[7]), weights=shares[7])
     print(f"batch against single 3-D solve: {np.max(np.abs(out['normal_N'][7] - check.normal_N())):.2e} N")
     return batch
@@ -91,10 +91,10 @@ def bench_3d(rng) -> float:
 
 def bench_stance(rng) -> float:
     """Unilateral contact: Juno on a 12 cm mound under its front-left wheel rests on three wheels (the fourth
-    lifted). The settle per new pose (SpatialProblem(): the exact rigid rest pose, terms, SVD), the batched rest
+    lifted). The settle per new pose (ObservativeProblem(): the exact rigid rest pose, terms, SVD), the batched rest
     poses of the maps (RigidPoses.rest over 4 096 poses), and batched solves at that stance."""
     from rover_pin.poses import RigidPoses
-    from rover_pin.spatial import SpatialProblem
+    from rover_pin.observative import ObservativeProblem
     from rover_pin.terrain import Heightmap
 
     x = np.arange(-3.0, 3.0001, 0.05)
@@ -103,7 +103,7 @@ def bench_stance(rng) -> float:
     rover = load_rover("juno", spatial=True)
     offsets = rng.uniform(-0.05, 0.05, (20, 2))
     start = time.perf_counter()
-    problems = [SpatialProblem(rover, mound, x_m=float(dx), y_m=float(dy)) for dx, dy in offsets]
+    problems = [ObservativeProblem(rover, mound, x_m=float(dx), y_m=float(dy)) for dx, dy in offsets]
     rate("3-D settle per new pose on a mound (rigid rest pose, terms, SVD)", 20, time.perf_counter() - start)
     poses = RigidPoses(rover, mound)
     px, py = rng.uniform(-0.5, 0.5, (2, 4096))

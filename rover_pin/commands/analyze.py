@@ -128,7 +128,7 @@ def _spatial(request, load) -> Analysis:
     from ..indicators import indicators_3d
     from ..loads import drawbar_force
     from ..observative import split_weights
-    from ..spatial import SpatialProblem
+    from ..observative import ObservativeProblem
 
     if request.curvature is not None and request.com_shift:
         raise OptionError("--com-shift", request.com_shift, "is not available with --curvature yet")
@@ -146,10 +146,10 @@ def _spatial(request, load) -> Analysis:
     loads, rest = [], {}
     if request.drawbar is not None:
         if request.drawbar_height is not None:  # the point is placed on the rest pose, which the load leaves as is
-            at_rest = SpatialProblem(rover, surface, **pose)
+            at_rest = ObservativeProblem(rover, surface, **pose)
             rest = dict(q=at_rest.kin.q, stance=at_rest.settled_stance)
         loads.append(drawbar_force(rover, request.drawbar, request.drawbar_height, rest.get("q"), surface))
-    problem = SpatialProblem(rover, surface, external_forces=loads, **rest, **pose)
+    problem = ObservativeProblem(rover, surface, external_forces=loads, **rest, **pose)
     refuse_moving(request, problem)
 
     def solve(problem):
@@ -217,7 +217,7 @@ def soil_compliance(rover, surface, problem, solve, soil_name, tolerance: float 
     import numpy as np
 
     from ..errors import SimulationError
-    from ..spatial import SpatialProblem
+    from ..observative import ObservativeProblem
     from ..terramechanics import load_soil
     from ..terramechanics.problems import static_sinkage
 
@@ -247,7 +247,7 @@ def soil_compliance(rover, surface, problem, solve, soil_name, tolerance: float 
         if count >= iterations:
             raise SimulationError(f"the soil-compliance iteration on {soil.name} did not settle in {iterations} "
                                   f"iterations (last change {change:.2g}); use equal stiffness (no soil)")
-        problem = SpatialProblem(rover, surface, q=q, stance=stance, **{**pose, "stiffness": stiffness})
+        problem = ObservativeProblem(rover, surface, q=q, stance=stance, **{**pose, "stiffness": stiffness})
     return problem, result, {"soil": soil.name, "iterations": count, "resolution": SOIL_RESOLUTION,
                              "static_sinkage_m": sinkage, "relative_stiffness": stiffness.tolist(),
                              "note": "the bridge between the observative model (the reactions the ground must "

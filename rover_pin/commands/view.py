@@ -28,7 +28,7 @@ def scene(request, load=load_rover_for):
 
 def _scene_3d(request, load):
     from ..observative import split_weights
-    from ..spatial import SpatialProblem
+    from ..observative import ObservativeProblem
     from ..viz.scene3d import build_view_3d
 
     if request.curvature is not None:
@@ -37,7 +37,7 @@ def _scene_3d(request, load):
     rover = load(request, spatial=True, steer=request.steer)
     surface = surface_of(request).local_frame()  # as analyze --3d solves it (the scene is centred on the rover)
     origin = surface.origin_m
-    result = SpatialProblem(rover, surface, x_m=(request.x or 0.0) - origin[0],
+    result = ObservativeProblem(rover, surface, x_m=(request.x or 0.0) - origin[0],
                             y_m=(request.y or 0.0) - origin[1], yaw_deg=heading_of(request),
                             stiffness=request.stiffness, couplings=not request.ignore_mimic).solve(
         accel_m_s2=request.accel, torque_Nm=request.torque,

@@ -352,10 +352,10 @@ class PredictiveModel3D(PredictiveModel):
         unbraked wheels roll on a slope, and at rest the lateral shear is zero, so the rover starts to creep
         sideways on a cross-slope until the lateral shear holds it (a few mm/s at most; see the README).
         """
-        from ..spatial import SpatialProblem
+        from ..observative import ObservativeProblem
 
         pin, m = self.pin, self.rover.model
-        problem = SpatialProblem(self.rover, self.surface, x_m=x_m, y_m=y_m, yaw_deg=self.yaw_deg,
+        problem = ObservativeProblem(self.rover, self.surface, x_m=x_m, y_m=y_m, yaw_deg=self.yaw_deg,
                                  couplings=bool(self.rover.couplings))
         free_motion = problem.unheld_joints()
         if free_motion:

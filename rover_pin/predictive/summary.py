@@ -179,7 +179,7 @@ def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
     """The 3-D observative reactions at the window's mean motion: the rover settled rigidly where it is in the
     middle of the window, with its heading there, moving at the window's mean speed and acceleration."""
     from ..errors import RoverPinError, SpecificationError
-    from ..spatial import SpatialProblem
+    from ..observative import ObservativeProblem
 
     middle = np.flatnonzero(inside)[inside.sum() // 2]
     q = run.q[middle]
@@ -194,10 +194,10 @@ def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
                                    tuple(-model.drive.drawbar_N * model._horizontal_heading(rotation))))
     try:
         try:
-            problem = SpatialProblem(rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
+            problem = ObservativeProblem(rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
                                      speed_m_s=speed, couplings=bool(rover.couplings), external_forces=loads)
         except RoverPinError:  # the wheels cannot all roll without slip at this motion (skid-steer): stand still
-            problem = SpatialProblem(rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
+            problem = ObservativeProblem(rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
                                      couplings=bool(rover.couplings), external_forces=loads)
         weights = _observative_weights(run, model, inside)
         notes = []
