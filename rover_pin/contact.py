@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -774,16 +775,39 @@ def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0
 # --- the two roots: where the root joint is chosen -----------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class ContactRoot:
+    """One root joint's contact functions (:data:`CONTACT_ROOTS`): the rows, the settle and the unilateral settle
+    with one signature on both roots, and whether the rover stays in the plane y = 0 heading along +x."""
+
+    name: str
+    contacts: Callable  # (rover, surface, q, v, data) -> ConstraintTerms
+    settle: Callable  # (rover, surface, x_m, y_m, yaw_rad, tolerance_m) -> q
+    settle_unilateral: Callable  # (rover, surface, x_m, y_m, yaw_rad) -> (q, gaps [m])
+    in_plane: bool
+
+
+CONTACT_ROOTS = {
+    False: ContactRoot("planar", contact_kinematics,
+                       lambda rover, surface, x_m, y_m, yaw_rad, tolerance_m: _settle_planar(rover, surface, x_m,
+                                                                                          tolerance_m),
+                       lambda rover, surface, x_m, y_m, yaw_rad: _settle_planar_unilateral(rover, surface, x_m),
+                       in_plane=True),
+    True: ContactRoot("free-flyer", free_flyer_contacts, _settle_free_flyer, _settle_free_flyer_unilateral,
+                      in_plane=False),
+}
+"""The two roots by ``rover.spatial``: the one place the contact layer chooses between them."""
+
+
 def contacts(rover: Rover, surface: Surface, q, v=None, data=None) -> ConstraintTerms:
     """The wheels' constraint rows and drift at (q, v): (t, n) per wheel for a planar rover
     (:func:`contact_kinematics`), (t, l, n) for a spatial one (:func:`free_flyer_contacts`)."""
-    if rover.spatial:
-        return free_flyer_contacts(rover, surface, q, v, data)
-    return contact_kinematics(rover, surface, q, v, data)
+    return CONTACT_ROOTS[bool(rover.spatial)].contacts(rover, surface, q, v, data)
 
 
 def check_in_plane(rover: Rover, y_m: float, yaw_rad: float) -> None:
-    if not rover.spatial and (y_m or yaw_rad):
+    """Refuse a y or a heading for a rover on the planar root."""
+    if CONTACT_ROOTS[bool(rover.spatial)].in_plane and (y_m or yaw_rad):
         name, value = ("y_m", y_m) if y_m else ("yaw_rad", yaw_rad)
         raise OptionError(name, value, "a planar rover stands in the plane y = 0 heading along +x; load it with "
                           "spatial=True for a position across or a heading")
@@ -800,9 +824,7 @@ def settle(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0, y
             :func:`touch_tolerances_m`).
     """
     check_in_plane(rover, y_m, yaw_rad)
-    if rover.spatial:
-        return _settle_free_flyer(rover, surface, x_m, y_m, yaw_rad, tolerance_m)
-    return _settle_planar(rover, surface, x_m, tolerance_m)
+    return CONTACT_ROOTS[bool(rover.spatial)].settle(rover, surface, x_m, y_m, yaw_rad, tolerance_m)
 
 
 def settle_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
@@ -816,6 +838,4 @@ def settle_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: flo
         TerrainContactError: No stance carries the rover here.
     """
     check_in_plane(rover, y_m, yaw_rad)
-    if rover.spatial:
-        return _settle_free_flyer_unilateral(rover, surface, x_m, y_m, yaw_rad)
-    return _settle_planar_unilateral(rover, surface, x_m)
+    return CONTACT_ROOTS[bool(rover.spatial)].settle_unilateral(rover, surface, x_m, y_m, yaw_rad)

@@ -524,10 +524,9 @@ class ObservativeProblem:
     def _batch(self, mode: str, values: np.ndarray, shares: np.ndarray) -> dict:
         """:meth:`solve_batch` at the current stance, for checked values and the stance's shares."""
         nv, nw, nc = self.nv, self.nw, self.nc
-        per_torque = shares @ self.response.T  # (N, n): solution change per unit total torque
         row, drift = self.kin.forward_row, self.kin.forward_drift
         accel0 = row @ self.x0[:nv] + drift
-        gain = per_torque[:, :nv] @ row  # acceleration per unit total torque
+        gain = shares @ (row @ self.response[:nv])  # acceleration per unit total torque
         if mode == "accel":
             # A rolling rover accelerates by about 1 / (r M) [m/s^2] per N·m; far below that, no torque can move it.
             tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
@@ -537,7 +536,9 @@ class ObservativeProblem:
         else:
             torque = values
             accel = accel0 + torque * gain
-        x = self.x0 + torque[:, None] * per_torque
+        scaled = torque[:, None] * shares  # T w: the drive torque on each wheel [N·m]
+        x = scaled @ self.response.T
+        x += self.x0
         c = self.kin.components
         block = x[:, nv:nv + c * nw]  # the reactions, as views (N, nw, c) in the rows' order
         reactions = block.reshape(-1, nw, 3) if c == 3 else block.reshape(-1, 2, nw).transpose(0, 2, 1)
@@ -548,23 +549,23 @@ class ObservativeProblem:
             "lateral_N": reactions[:, :, 1] if c == 3 else None,
             "normal_N": reactions[:, :, -1],
             "coupling_torques_Nm": x[:, nv + c * nw:nv + c * nw + nc],
-            "kkt_residual": self._residuals(torque, shares),
+            "kkt_residual": self._residuals(scaled),
             "rank_deficiency": int(self.null_space.shape[1]),
             "total_torque_Nm": torque,
             "accel_m_s2": accel,
             "unknowns": x,
         }
 
-    def _residuals(self, torque: np.ndarray, shares: np.ndarray) -> np.ndarray:
-        """(N,) relative residuals ||K x - r|| / ||r|| of x = x0 + T P S w, without forming them: K x - r and r are
-        affine in T w (e0 + T E w, r0 + T R w), so their squared norms are quadratic forms in (1, T w) of the
-        stance's Gram matrices, O(nw^2) per member instead of O(n nw)."""
+    def _residuals(self, scaled: np.ndarray) -> np.ndarray:
+        """(N,) relative residuals ||K x - r|| / ||r|| of x = x0 + P S (T w) (``scaled`` = T w), without forming
+        them: K x - r and r are affine in T w (e0 + T E w, r0 + T R w), so their squared norms are quadratic forms in
+        (1, T w) of the stance's Gram matrices, O(nw^2) per member instead of O(n nw)."""
         if not hasattr(self, "_grams"):  # [G_error | G_rhs], each (1 + nw, 1 + nw)
             self._grams = np.hstack([np.block([[a @ a, (a @ b)[None, :]], [(b.T @ a)[:, None], b.T @ b]])
                                      for a, b in ((self._error0, self._error_response), (self.r0, self.torque_rhs))])
-        z = np.empty((torque.size, 1 + self.nw))  # (1, T w) per member
+        z = np.empty((scaled.shape[0], 1 + self.nw))  # (1, T w) per member
         z[:, 0] = 1.0
-        np.multiply(torque[:, None], shares, out=z[:, 1:])
+        z[:, 1:] = scaled
         forms, k = z @ self._grams, z.shape[1]
         error = np.maximum(np.einsum("ij,ij->i", forms[:, :k], z), 0.0)  # |K x - r|^2
         rhs = np.maximum(np.einsum("ij,ij->i", forms[:, k:], z), 1e-300)  # |r|^2

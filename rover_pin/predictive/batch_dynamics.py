@@ -43,7 +43,6 @@ import numpy as np
 from ..contact import wheel_terrain
 from ..errors import OptionError
 from ..terramechanics.soil_columns import soil_columns, soil_of_states
-from .drive import SpeedDrive, TorqueDrive
 from .dynamics import PredictiveModel, WheelSoilState, planar_soil_forces
 
 SOIL_STEPS = (1e-7, 1e-6, float("nan"), 1e-5)
@@ -89,7 +88,7 @@ class BatchModel:
         first = models[0]
         self.speed = first.drive.prescribes_wheel_speeds
         for m in models:
-            if m.spatial or not isinstance(m.drive, (TorqueDrive, SpeedDrive)) or (
+            if m.spatial or not getattr(m.drive, "batches", False) or (
                     set(m.prescribed.tolist()) != (set(m.wheel_v.tolist()) if self.speed else set())):
                 raise OptionError("models", type(m).__name__,
                                   "a batch takes planar models with a torque or speed drive")

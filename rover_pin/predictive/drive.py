@@ -12,7 +12,9 @@ Every drive answers the same questions, so that the dynamics ask rather than tes
 * ``wheel_torques_Nm(t)``: the torque imposed on each wheel [N·m] (forward sense; 0 when the speeds are prescribed:
   the motors' torques are then what the constraint needs);
 * ``drawbar_N``: a horizontal load pulling the chassis backward [N] (0 when none);
-* ``knots_s``: the times where the drive has a kink [s], where the integrator starts a new chunk.
+* ``knots_s``: the times where the drive has a kink [s], where the integrator starts a new chunk;
+* ``batches``: whether the lockstep batch (:mod:`.batch_dynamics`) can run it: its torques, or its speeds' ramp,
+  are what the batch evaluates for every member at once.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ class TorqueDrive:
 
     prescribes_wheel_speeds = False
     drawbar_N = 0.0
+    batches = True
 
     def wheel_velocities(self, t: float):
         """None: a torque drive leaves the wheels' velocities free."""
@@ -140,6 +143,7 @@ class SpeedDrive:
         check_force("drawbar_N", self.drawbar_N)
 
     prescribes_wheel_speeds = True
+    batches = True
 
     @property
     def plateau_s(self):

@@ -519,7 +519,7 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     def forces(d):
         """(slip, F_t, R_c, F_n, T_r) with every wheel travelling in direction d (F_t, T_r mirrored back)."""
         slip = slip_from_speeds(d * v_t, d * rim, REST_SPEED_M_S)
-        if rut is None and one and len(groups) == 1 and contact.all() and isinstance(soil, Soil):
+        if rut is None and one and len(groups) == 1 and contact.all() and not soil.per_state:
             # one rover, one wheel size, every wheel in contact (a single run's hot path): the whole arrays
             ((r, b, h),) = groups
             ft, rc, fn, tr = _contact_forces(soil, r, b, sinkage, slip, rate, damping_Ns_m,
@@ -536,7 +536,7 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
         slip, ft, rc, fn, tr = forces(direction)
         return _after(v_t, sinkage, rate, slip, blend, ft, rc, fn, tr)
     _, weight, _ = travel_direction(u)
-    if one and len(groups) == 1 and contact.all() and isinstance(soil, Soil) and rut is None:  # both in one call
+    if one and len(groups) == 1 and contact.all() and not soil.per_state and rut is None:  # both in one call
         slip = slip_from_speeds(direction * v_t, direction * rim, REST_SPEED_M_S)
         other = slip_from_speeds(-direction * v_t, -direction * rim, REST_SPEED_M_S)
         ((r, b, h),) = groups
@@ -575,7 +575,7 @@ def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping,
         for plain in (bool(moving),) if one else (True, False):
             if one:  # one rover: its wheels in contact
                 at = columns if contact[columns].all() else columns[contact[columns]]
-                here = soil if isinstance(soil, Soil) else soil_of_states(soil, np.zeros(at.size, dtype=int))
+                here = soil_of_states(soil, np.zeros(at.size, dtype=int))
             else:
                 rows, cols = np.nonzero(contact[:, columns] & (moving if plain else ~moving)[:, None])
                 at, here = (rows, columns[cols]), soil_of_states(soil, rows)
@@ -616,7 +616,7 @@ def _contact_forces(soil, r, b, z, i, zd, c, blend, model, lug_height_m: float =
     if model == "bekker" and not lug_height_m and rut is None:  # driving and skid in one pass (rest_contact)
         return blended_bekker_forces(soil, r, b, z, i, zd, c, blend)
     n = z.size
-    both = soil if isinstance(soil, Soil) else soil_of_states(soil, np.tile(np.arange(n), 2))
+    both = soil_of_states(soil, np.tile(np.arange(n), 2))
     twice = None if rut is None else rut.take(np.tile(np.arange(n), 2))
     f = wheel_forces(both, r, b, np.tile(z, 2), np.tile(i, 2), np.tile(zd, 2), model=model,
                      damping_Ns_m=np.tile(c, 2), check=False, motion=np.concatenate([blend, np.ones(n)]),

@@ -17,14 +17,14 @@ import numpy as np
 
 from ..errors import RunFileError  # noqa: F401 - re-exported for callers of this module
 from ..io import atomic_write_bytes, atomic_write_text
-from .dynamics3d import PredictiveModel3D
 from .simulate import OPTIONAL_SERIES, Run
 
 FORMAT_VERSION = 1
 SERIES = ("sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N", "resisting_torque_Nm",
           "drive_torque_Nm")
-SPATIAL_SERIES = PredictiveModel3D.run_series
-"""The 3-D runs' further series (defined once, by the model that records them)."""
+SPATIAL_SERIES = ("lateral_N", "slip_angle_deg", "com_in_world_m")
+"""The 3-D runs' further series (:attr:`.dynamics3d.PredictiveModel3D.run_series`; a test checks they agree). A run
+file holds the series its run recorded, and a run read back has those it holds (None for the others)."""
 
 
 def save_run(run: Run, path, summary: dict | None = None) -> None:
@@ -36,9 +36,7 @@ def save_run(run: Run, path, summary: dict | None = None) -> None:
             "failure": run.failure, "summary": summary or {}, "spatial": run.spatial, "coordinates": run.coordinates,
             "summary_inputs": run.summary_inputs, "provenance": _provenance()}
     arrays = {name: getattr(run, name) for name in SERIES}
-    if run.spatial:
-        arrays.update({name: getattr(run, name) for name in SPATIAL_SERIES})
-    for name in OPTIONAL_SERIES:
+    for name in SPATIAL_SERIES + OPTIONAL_SERIES:
         if getattr(run, name) is not None:
             arrays[name] = getattr(run, name)
     buffer = io.BytesIO()
@@ -74,9 +72,7 @@ def load_run(path) -> Run:
                 raise RunFileError(path, f"has format version {meta.get('format_version')}; this rover-pin reads "
                                    f"version {FORMAT_VERSION}: re-run 'rover-pin simulate' to refresh it")
             arrays = {name: data[name] for name in ("t", "q", "v", "forward_speed_m_s", *SERIES)}
-            if meta.get("spatial"):
-                arrays.update({name: data[name] for name in SPATIAL_SERIES})
-            for name in OPTIONAL_SERIES:  # runs written before them, or without them
+            for name in SPATIAL_SERIES + OPTIONAL_SERIES:  # runs without them (planar, or written before them)
                 if name in data.files:
                     arrays[name] = data[name]
             urdf = str(data["urdf"])

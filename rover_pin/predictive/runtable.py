@@ -103,14 +103,15 @@ def run_columns(run) -> tuple[list[str], np.ndarray]:
     """(column names, (samples, columns) array) of a run (module docstring)."""
     names, columns = _joint_columns(run)
     names, columns = ["t_s"] + names + ["forward_speed_m_s"], [run.t] + columns + [run.forward_speed_m_s]
-    per_wheel = WHEEL_COLUMNS + (SPATIAL_WHEEL_COLUMNS if run.spatial else ()) + CANONICAL_WHEEL_COLUMNS + (
-        (("lateral_N", "lateral_N"),) if run.spatial else ())
-    for attribute, suffix in per_wheel:
+    per_wheel = WHEEL_COLUMNS + SPATIAL_WHEEL_COLUMNS + CANONICAL_WHEEL_COLUMNS + (("lateral_N", "lateral_N"),)
+    for attribute, suffix in per_wheel:  # the series the run holds (a planar run has no lateral ones)
         values = getattr(run, attribute)
+        if values is None:
+            continue
         for k, joint in enumerate(run.wheel_joints):
             names.append(f"{joint}_{suffix}")
             columns.append(values[:, k])
-    if run.spatial:
+    if run.com_in_world_m is not None:
         names += ["com_x_m", "com_y_m", "com_z_m"]
         columns += [run.com_in_world_m[:, k] for k in range(3)]
     table = np.column_stack(columns) if run.t.size else np.zeros((0, len(names)))

@@ -137,7 +137,7 @@ def summarize(run, model: PredictiveModel | None, window_s=None, observative: bo
         out["warnings"] = [w for w in out["warnings"] if w["code"] not in ("stalled", "low-speed")]
     out["predictive_tangential_sum_N"] = float(sum(w["tangential_mean_N"] for w in out["wheels"]))
     out["observative"] = []
-    if run.spatial:
+    if run.lateral_N is not None:  # a 3-D run: its drift, yaw and lateral forces
         out.update(_spatial_motion(run, inputs, inside))
         for k, wheel in enumerate(out["wheels"]):
             wheel["lateral_mean_N"] = float(run.lateral_N[inside, k].mean())

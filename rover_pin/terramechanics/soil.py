@@ -119,6 +119,14 @@ class Soil:
         """K_y [m]: the lateral shear modulus, K_m unless K_y_m is given."""
         return self.K_m if self.K_y_m is None else float(self.K_y_m)
 
+    per_state = False
+    """One soil for every wheel state (:class:`~.soil_columns.SoilColumns` holds one per state): the wheel kernels
+    ask this, not the type."""
+
+    def take(self, index) -> "Soil":
+        """The soil of the states ``index``: this one (a soil is the same for every state)."""
+        return self
+
     def modulus(self, width_m):
         """Pressure modulus k such that sigma = k zeta^n [N/m^(n+2)], for a wheel of width b [m]."""
         if self.pressure_form == "bekker":

@@ -38,6 +38,8 @@ class SoilColumns:
     reload_modulus_Pa_m: np.ndarray
     pressure_form: str = "bekker"
     slip_sinkage: str = "none"
+    per_state = True
+    """A soil per wheel state (as :attr:`.soil.Soil.per_state` says for one soil)."""
 
     def modulus(self, width_m):
         """Pressure modulus k per state [N/m^(n+2)] (as :meth:`.soil.Soil.modulus`)."""
@@ -76,4 +78,4 @@ def soil_columns(soils, index=None) -> SoilColumns:
 
 def soil_of_states(soil, index):
     """The soil of the states ``index``: a single :class:`~.soil.Soil` as it is, soil columns cut to those states."""
-    return soil if isinstance(soil, Soil) else soil.take(index)
+    return soil.take(index)

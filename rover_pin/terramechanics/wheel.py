@@ -258,7 +258,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
         check_lugs(lug_height_m, radius_m)
         if rut is not None:
             ruts.check_rut(rut.depth_m, rut.pressure_Pa, radius_m, rut.shear_m)
-    if lateral_slip is not None and not isinstance(soil, Soil):
+    if lateral_slip is not None and soil.per_state:
         raise WheelStateError("soil", soil.name, "the lateral terms take one Soil, not soil columns")
     r, b = float(radius_m), float(width_m)
     z, i, zd, damping, blend, lam, shape = _states(sinkage_m, slip, sinkage_rate_m_s, damping_Ns_m, motion,
@@ -266,7 +266,7 @@ def wheel_forces(soil: Soil, radius_m: float, width_m: float, sinkage_m, slip, s
     if rut is not None and not (np.shape(rut.depth_m) == np.shape(rut.pressure_Pa) == (z.size,)):
         rut = ruts.Rut(*(np.broadcast_to(np.asarray(a, float), shape).ravel()
                          for a in (rut.depth_m, rut.pressure_Pa, rut.shear_m)))
-    if not isinstance(soil, Soil) and len(soil) != z.size:
+    if soil.per_state and len(soil) != z.size:
         raise WheelStateError("soil", soil.name, f"holds {len(soil)} states' columns for {z.size} states")
     if _bekker_rut_fast(model, blend, lam, i, rut):
         r_shear = r + soil.lug_shear_fraction * float(lug_height_m) if lug_height_m else r
@@ -701,7 +701,7 @@ def _col(x):
 
 def _tan_phi(soil):
     """tan phi [-] of the soil, a column for soil columns."""
-    if isinstance(soil, Soil):
+    if not soil.per_state:
         return math.tan(math.radians(soil.phi_deg))
     return np.tan(np.radians(soil.phi_deg))[:, None]
 
@@ -750,7 +750,7 @@ def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model
         exponent, fraction = slip_sinkage_terms(soil, slip)
         zeta *= fraction[:, None]
         np.power(zeta, exponent[:, None], out=zeta)
-    elif (soil.n != 1.0) if isinstance(soil, Soil) else np.any(soil.n != 1.0):
+    elif np.any(soil.n != 1.0):
         np.power(zeta, _col(soil.n), out=zeta)
     zeta *= _col(soil.modulus(b))
     return zeta

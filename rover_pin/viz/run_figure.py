@@ -21,14 +21,14 @@ def plot_run(run, path, summary: dict | None = None) -> list[str]:
     """Draw ``run`` to ``path`` (.png, .svg, .pdf); returns the legend labels (one per drawn wheel line)."""
     plt = pyplot()
     summary = summary if summary is not None else run.extras.get("summary", {})
-    spatial = bool(run.spatial and run.lateral_N is not None and run.com_in_world_m is not None)
+    lateral = run.lateral_N is not None and run.com_in_world_m is not None  # a 3-D run: two more panels
     series = [getattr(run, name) for name, _, _ in PANELS] + [run.drive_torque_Nm, run.resisting_torque_Nm]
-    if spatial:
+    if lateral:
         series += [run.lateral_N, run.slip_angle_deg]
     groups = wheel_groups(run.wheel_joints, *series)
     labels = [axle_label([run.wheel_joints[k] for k in group]) for group in groups]
     with plt.rc_context(RC):
-        fig, axes = plt.subplots(4 if spatial else 3, 2, figsize=(9.5, 10.5 if spatial else 8.0), sharex=True)
+        fig, axes = plt.subplots(3 + lateral, 2, figsize=(9.5, 8.0 + 2.5 * lateral), sharex=True)
         axes = axes.ravel()
         axes[0].plot(run.t, run.forward_speed_m_s, "k", label="chassis COM")
         axes[0].set_ylabel(r"forward speed $v$ [m/s]")
@@ -42,7 +42,7 @@ def plot_run(run, path, summary: dict | None = None) -> list[str]:
             axes[5].plot(run.t, run.resisting_torque_Nm[:, group[0]], "--", color=f"C{g}",
                          label=f"{labels[g]}, soil $T_r$")
         axes[5].set_ylabel(r"torque [N$\cdot$m]")
-        if spatial:
+        if lateral:
             motion_lines, twins = _spatial_panels(run, axes[6], axes[7], groups, labels, summary)
         window = summary.get("window_s")
         for ax in axes:
@@ -60,7 +60,7 @@ def plot_run(run, path, summary: dict | None = None) -> list[str]:
         fig.tight_layout()
         place_legend(axes[1], title="wheels")
         place_legend(axes[5], fontsize=7)
-        if spatial:
+        if lateral:
             place_legend(axes[7], motion_lines, [line.get_label() for line in motion_lines], twins=twins[1:],
                          fontsize=7)
         fig.tight_layout()
