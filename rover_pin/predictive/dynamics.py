@@ -484,28 +484,61 @@ def wheel_lugs(rover, lugs) -> dict:
 
 def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_speed_m_s, normal_speed_m_s,
                        spin_rad_s, model: str, rut=None, in_rut=None):
-    """The soil forces on every wheel of B rovers (arrays (B, wheels); of one rover, (wheels,)), signs as
-    :class:`WheelSoilState`.
+    """The soil forces on every wheel of B planar rovers (arrays (B, wheels); of one rover, (wheels,)), signs as
+    :class:`WheelSoilState`: :func:`soil_forces` with the rim speed r omega_y and no lateral terms.
 
     Args:
-        soil: One :class:`~rover_pin.terramechanics.Soil`, or soil columns with one soil per rover (row).
-        radii_m: (wheels,) r [m]; ``groups`` maps (r, b, h) [m] (h the lug height) to the wheel columns that share
-            them.
-        damping_Ns_m: (B, wheels) c_z [N·s/m].
-        sinkage_m: (B, wheels) r - d [m] (d the distance from the terrain to the centre; <= 0: no contact); a trial
-            state sunk below the axle is clamped to just above it, so that the forces stay finite.
-        forward_speed_m_s: (B, wheels) t · v_C [m/s]; ``normal_speed_m_s`` n · v_C [m/s] (> 0 rising).
-        spin_rad_s: (B, wheels) omega_y [rad/s] about world +y (> 0 rolling forward).
-        model: "bekker" or "wong-reece".
-        rut: One rover's multi-pass memory (:mod:`.multipass`): a :class:`~rover_pin.terramechanics.Rut` over its
-            wheels, applied to the wheels ``in_rut`` (wheels,); None: every wheel on virgin soil.
+        spin_rad_s: (B, wheels) omega_y [rad/s] about world +y (> 0 rolling forward); the rest as
+            :func:`soil_forces`.
 
     Returns:
         (sinkage [m], sinkage rate [m/s], slip, rest blend s, F_t, R_c, F_n [N], T_r [N·m]), each (B, wheels).
     """
+    out = soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_speed_m_s, normal_speed_m_s,
+                      radii_m * spin_rad_s, model, rut=rut, in_rut=in_rut)
+    return tuple(out[k] for k in ("sinkage", "rate", "slip", "blend", "ft", "rc", "fn", "tr"))
+
+
+FORCE_KEYS = ("ft", "rc", "fn", "tr")
+"""F_t, R_c, F_n [N], T_r [N·m]: what every contact gives (:func:`soil_forces`)."""
+LATERAL_KEYS = ("fy", "fb", "mt", "mn")
+"""F_y, its bulldozing part [N], the overturning and aligning moments M_t, M_n [N·m]: with the lateral terms."""
+MIRRORED_KEYS = ("ft", "tr", "mn")
+"""The forces odd in the travel direction: computed for a wheel travelling forward, mirrored back."""
+
+
+def soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_speed_m_s, normal_speed_m_s,
+                rim_speed_m_s, model: str, rut=None, in_rut=None, lateral_slip=None, bulldozing: bool = True) -> dict:
+    """The soil forces on every wheel of B rovers (arrays (B, wheels); of one rover, (wheels,)), on either root: each
+    wheel in its own travel direction, blended across the switch (:func:`travel_direction`), toward rest by the rest
+    blend, compaction resistance opposing the travel.
+
+    Args:
+        soil: One :class:`~rover_pin.terramechanics.Soil`, or soil columns with one soil per rover (row; not with
+            the lateral terms).
+        radii_m: (wheels,) r [m]; ``groups`` maps (r, b, h) [m] (h the lug height) to the wheel columns that share
+            them.
+        damping_Ns_m: (B, wheels) c_z [N·s/m].
+        sinkage_m: (B, wheels) the rim's depth below the surface [m] (<= 0: no contact); a trial state sunk below the
+            axle is clamped to just above it, so that the forces stay finite.
+        forward_speed_m_s: (B, wheels) t · v_C [m/s]; ``normal_speed_m_s`` n · v_C [m/s] (> 0 rising).
+        rim_speed_m_s: (B, wheels) r omega [m/s], the rim's speed along -t at the contact (> 0 rolling forward).
+        model: "bekker" or "wong-reece".
+        rut: One rover's multi-pass memory (:mod:`.multipass`): a :class:`~rover_pin.terramechanics.Rut` over its
+            wheels, applied to the wheels ``in_rut`` (wheels,); None: every wheel on virgin soil.
+        lateral_slip: (wheels,) the lateral slip ratio (:func:`rover_pin.terramechanics.lateral.lateral_slip_ratio`)
+            of a 3-D contact; None: no lateral terms (the planar root).
+        bulldozing: With the lateral terms, include the side wall's bulldozing force.
+
+    Returns:
+        {"sinkage" [m], "rate" [m/s], "slip", "blend", and :data:`FORCE_KEYS` (+ :data:`LATERAL_KEYS` with the
+        lateral terms)}: (B, wheels) arrays.
+    """
     v_t, sinkage = forward_speed_m_s, sinkage_m
     rate = -normal_speed_m_s
-    rim = radii_m * spin_rad_s
+    rim = rim_speed_m_s
+    lam = lateral_slip
+    keys = FORCE_KEYS + (() if lam is None else LATERAL_KEYS)
     # each wheel in its own travel direction, blended across the switch (travel_direction)
     u = v_t + rim
     direction = np.where(u >= 0.0, 1.0, -1.0)
@@ -515,61 +548,70 @@ def planar_soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_s
     moving = (blend == 1.0).all(axis=-1)  # far from rest the blend is exactly 1: the paper's model as it is
     one = sinkage.ndim == 1
     sinkage = np.minimum(sinkage, radii_m * (1.0 - 1e-6))
+    whole = rut is None and one and len(groups) == 1 and contact.all() and not soil.per_state
+    contact_terms = dict(model=model, lateral_slip=lam, bulldozing=bulldozing)
 
     def forces(d):
-        """(slip, F_t, R_c, F_n, T_r) with every wheel travelling in direction d (F_t, T_r mirrored back)."""
+        """(slip, the forces with every wheel travelling in direction d, the odd ones mirrored back)."""
         slip = slip_from_speeds(d * v_t, d * rim, REST_SPEED_M_S)
-        if rut is None and one and len(groups) == 1 and contact.all() and not soil.per_state:
-            # one rover, one wheel size, every wheel in contact (a single run's hot path): the whole arrays
+        if whole:  # one rover, one wheel size, every wheel in contact (a single run's hot path): the whole arrays
             ((r, b, h),) = groups
-            ft, rc, fn, tr = _contact_forces(soil, r, b, sinkage, slip, rate, damping_Ns_m,
-                                             None if moving else blend, model, h)
+            out = dict(zip(keys, _contact_forces(soil, r, b, sinkage, slip, rate, damping_Ns_m,
+                                                 None if moving else blend, lug_height_m=h, **contact_terms)))
         else:  # with multi-pass: the wheels on virgin soil here, the followers in their ruts below
-            ft, rc, fn, tr = _grouped_forces(soil, groups, contact if rut is None else contact & ~in_rut, moving,
-                                             sinkage, slip, rate, damping_Ns_m, blend, model)
+            out = _grouped_forces(soil, groups, contact if rut is None else contact & ~in_rut, moving, sinkage, slip,
+                                  rate, damping_Ns_m, blend, keys, contact_terms)
         if rut is not None:
-            _rut_forces(soil, groups, contact & in_rut, moving, sinkage, slip, rate, damping_Ns_m, blend, model, rut,
-                        (ft, rc, fn, tr))
-        return slip, ft * d, rc, fn, tr * d
+            _rut_forces(soil, groups, contact & in_rut, moving, sinkage, slip, rate, damping_Ns_m, blend, rut, out,
+                        contact_terms)
+        for key in MIRRORED_KEYS:
+            if key in out:
+                out[key] = out[key] * d
+        return slip, out
 
     if not near.any():  # every wheel well away from its switch: one direction, as the paper's model
-        slip, ft, rc, fn, tr = forces(direction)
-        return _after(v_t, sinkage, rate, slip, blend, ft, rc, fn, tr)
+        slip, out = forces(direction)
+        return _after(v_t, sinkage, rate, slip, blend, out)
     _, weight, _ = travel_direction(u)
-    if one and len(groups) == 1 and contact.all() and not soil.per_state and rut is None:  # both in one call
+    if whole:  # both directions in one call
         slip = slip_from_speeds(direction * v_t, direction * rim, REST_SPEED_M_S)
         other = slip_from_speeds(-direction * v_t, -direction * rim, REST_SPEED_M_S)
         ((r, b, h),) = groups
         n = sinkage.size
         two = np.concatenate
         f = _contact_forces(soil, r, b, two([sinkage, sinkage]), two([slip, other]), two([rate, rate]),
-                            two([damping_Ns_m, damping_Ns_m]), None if moving else two([blend, blend]), model, h)
+                            two([damping_Ns_m, damping_Ns_m]), None if moving else two([blend, blend]), model=model,
+                            lug_height_m=h, lateral_slip=None if lam is None else two([lam, lam]),
+                            bulldozing=bulldozing)
         signs = two([direction, -direction])
-        ft, rc, fn, tr = (np.where(near, weight * part[:n] + (1.0 - weight) * part[n:], part[:n])
-                          for part in (f[0] * signs, f[1], f[2], f[3] * signs))
+        out = {}
+        for key, part in zip(keys, f):
+            part = part * signs if key in MIRRORED_KEYS else part
+            out[key] = np.where(near, weight * part[:n] + (1.0 - weight) * part[n:], part[:n])
     else:
-        slip, ft, rc, fn, tr = forces(direction)
-        _, *other = forces(-direction)
-        ft, rc, fn, tr = (np.where(near, weight * a + (1.0 - weight) * b, a) for a, b in zip((ft, rc, fn, tr), other))
-    return _after(v_t, sinkage, rate, slip, blend, ft, rc, fn, tr)
+        slip, out = forces(direction)
+        _, other = forces(-direction)
+        out = {k: np.where(near, weight * out[k] + (1.0 - weight) * other[k], out[k]) for k in keys}
+    return _after(v_t, sinkage, rate, slip, blend, out)
 
 
-def _after(v_t, sinkage, rate, slip, blend, ft, rc, fn, tr):
+def _after(v_t, sinkage, rate, slip, blend, out: dict) -> dict:
     """The soil forces as applied: no pull into the ground, and R_c opposing the travel (below)."""
-    fn = np.maximum(fn, 0.0)  # the soil pulls no wheel down (damping while rising out of the rut)
+    out["fn"] = np.maximum(out["fn"], 0.0)  # the soil pulls no wheel down (damping while rising out of the rut)
     # Eqs. 7-12 assume forward travel. Compaction resistance opposes the travel, whichever way: R_c of the
     # travelling contact scaled by a smooth sign of the forward speed, v / sqrt(v^2 + (v_eps / 10)^2) (the
     # paper's R_c to 1e-4 above v_eps, zero at rest, smooth). Near rest R_c then grows linearly with speed and
     # F_t (through the blend) quadratically: rolling resistance wins. (Blending R_c with the contact instead
     # would let the zero-slip shear of Eq. 12 propel a resting rover.)
-    rc = rc * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
-    return sinkage, rate, slip, blend, ft, rc, fn, tr
+    out["rc"] = out["rc"] * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))
+    return {"sinkage": sinkage, "rate": rate, "slip": slip, "blend": blend, **out}
 
 
-def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping, blend, model):
-    """(F_t, R_c, F_n, T_r) of :func:`planar_soil_forces`, one call per wheel size and kind of contact (the paper's,
-    or blended toward rest), for the wheels in contact; zero elsewhere."""
-    ft, rc, fn, tr = np.zeros((4,) + sinkage.shape)
+def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping, blend, keys, contact_terms) -> dict:
+    """The forces (``keys``) of :func:`soil_forces`, one call per wheel size and kind of contact (the paper's, or
+    blended toward rest), for the wheels in contact; zero elsewhere."""
+    out = {key: np.zeros(sinkage.shape) for key in keys}
+    lam = contact_terms["lateral_slip"]
     one = sinkage.ndim == 1
     for (r, b, h), columns in groups.items():
         for plain in (bool(moving),) if one else (True, False):
@@ -581,22 +623,27 @@ def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping,
                 at, here = (rows, columns[cols]), soil_of_states(soil, rows)
             if not _selected(at):
                 continue
-            ft[at], rc[at], fn[at], tr[at] = _contact_forces(here, r, b, sinkage[at], slip[at], rate[at], damping[at],
-                                                             None if plain else blend[at], model, h)
-    return ft, rc, fn, tr
+            values = _contact_forces(here, r, b, sinkage[at], slip[at], rate[at], damping[at],
+                                     None if plain else blend[at], lug_height_m=h,
+                                     **{**contact_terms, "lateral_slip": None if lam is None else lam[at]})
+            for key, value in zip(keys, values):
+                out[key][at] = value
+    return out
 
 
-def _rut_forces(soil, groups, selected, moving, sinkage, slip, rate, damping, blend, model, rut, out) -> None:
-    """Write into ``out`` = (F_t, R_c, F_n, T_r) the forces of one rover's ``selected`` wheels in their ruts
+def _rut_forces(soil, groups, selected, moving, sinkage, slip, rate, damping, blend, rut, out, contact_terms) -> None:
+    """Write into ``out`` (:func:`soil_forces`'s forces) the forces of one rover's ``selected`` wheels in their ruts
     (:func:`_contact_forces` with the rut), one call per wheel size and lugs."""
+    lam = contact_terms["lateral_slip"]
     for (r, b, h), columns in groups.items():
         at = columns[selected[columns]]
         if not at.size:
             continue
-        forces = _contact_forces(soil, r, b, sinkage[at], slip[at], rate[at], damping[at],
-                                 None if moving else blend[at], model, h, rut=rut.take(at))
-        for target, value in zip(out, forces):
-            target[at] = value
+        values = _contact_forces(soil, r, b, sinkage[at], slip[at], rate[at], damping[at],
+                                 None if moving else blend[at], lug_height_m=h, rut=rut.take(at),
+                                 **{**contact_terms, "lateral_slip": None if lam is None else lam[at]})
+        for key, value in zip(out, values):
+            out[key][at] = value
 
 
 def _selected(at) -> int:
@@ -604,24 +651,37 @@ def _selected(at) -> int:
     return at.size if isinstance(at, np.ndarray) else at[0].size
 
 
-def _contact_forces(soil, r, b, z, i, zd, c, blend, model, lug_height_m: float = 0.0, rut=None):
-    """(F_t, R_c, F_n, T_r) of wheels in contact: the paper's model, or (``blend`` given) F_t, F_n, T_r of the
-    contact blended toward rest and R_c of the travelling contact (Bekker: :mod:`~rover_pin.terramechanics.rest_contact`
-    in one pass; Wong-Reece, grousers and ruts: one call of the full model on both, the blended states then the
-    travelling ones). ``rut``: the wheels' ruts (multi-pass), None on virgin soil."""
+def _contact_forces(soil, r, b, z, i, zd, c, blend, model, lug_height_m: float = 0.0, rut=None, lateral_slip=None,
+                    bulldozing: bool = True):
+    """(F_t, R_c, F_n, T_r) of wheels in contact, and with ``lateral_slip`` (F_y, F_b, M_t, M_n) after them: the
+    paper's model, or (``blend`` given) the contact blended toward rest, with R_c of the travelling contact (Bekker
+    without lugs, ruts or lateral terms: :mod:`~rover_pin.terramechanics.rest_contact` in one pass; otherwise one
+    call of the full model on both, the blended states then the travelling ones). ``rut``: the wheels' ruts
+    (multi-pass), None on virgin soil."""
+    lateral = {} if lateral_slip is None else {"lateral_slip": lateral_slip, "bulldozing": bulldozing}
     if blend is None:
         f = wheel_forces(soil, r, b, z, i, zd, model=model, damping_Ns_m=c, check=False, lug_height_m=lug_height_m,
-                         rut=rut)
-        return f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm
-    if model == "bekker" and not lug_height_m and rut is None:  # driving and skid in one pass (rest_contact)
+                         rut=rut, **lateral)
+        return _named(f, lateral_slip is not None)
+    if model == "bekker" and not lug_height_m and rut is None and lateral_slip is None:  # one pass (rest_contact)
         return blended_bekker_forces(soil, r, b, z, i, zd, c, blend)
     n = z.size
-    both = soil_of_states(soil, np.tile(np.arange(n), 2))
-    twice = None if rut is None else rut.take(np.tile(np.arange(n), 2))
-    f = wheel_forces(both, r, b, np.tile(z, 2), np.tile(i, 2), np.tile(zd, 2), model=model,
+    twice = np.tile(np.arange(n), 2)
+    if lateral:
+        lateral["lateral_slip"] = np.tile(lateral_slip, 2)
+    f = wheel_forces(soil_of_states(soil, twice), r, b, np.tile(z, 2), np.tile(i, 2), np.tile(zd, 2), model=model,
                      damping_Ns_m=np.tile(c, 2), check=False, motion=np.concatenate([blend, np.ones(n)]),
-                     lug_height_m=lug_height_m, rut=twice)
-    return f.traction_N[:n], f.compaction_resistance_N[n:], f.normal_N[:n], f.resisting_torque_Nm[:n]
+                     lug_height_m=lug_height_m, rut=None if rut is None else rut.take(twice), **lateral)
+    blended, travelling = _named(f, lateral_slip is not None), slice(n, None)
+    return tuple(v[travelling] if key == "rc" else v[:n] for key, v in zip(FORCE_KEYS + LATERAL_KEYS, blended))
+
+
+def _named(f, lateral: bool) -> tuple:
+    """(F_t, R_c, F_n, T_r (, F_y, F_b, M_t, M_n)) of a WheelForces: :data:`FORCE_KEYS` (+ :data:`LATERAL_KEYS`)."""
+    out = (f.traction_N, f.compaction_resistance_N, f.normal_N, f.resisting_torque_Nm)
+    if lateral:
+        out += (f.lateral_N, f.bulldozing_N, f.overturning_moment_Nm, f.aligning_moment_Nm)
+    return out
 
 
 def summary_window(times, forward_speed, plateau_s, window_s=None) -> tuple[float, float]:

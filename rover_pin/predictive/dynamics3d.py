@@ -28,10 +28,8 @@ import numpy as np
 
 from ..contact import cross_rows, rim_contacts, wheel_axes_in_chassis
 from ..errors import MechanismError, OptionError
-from ..terramechanics import wheel_forces
 from ..terramechanics.lateral import lateral_slip_ratio, slip_angle_rad
-from ..terramechanics.wheel import rest_blend, slip_from_speeds
-from .dynamics import REST_SPEED_M_S, SWITCH_BAND_M_S, PredictiveModel, travel_direction
+from .dynamics import REST_SPEED_M_S, PredictiveModel, soil_forces
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,51 +146,19 @@ class PredictiveModel3D(PredictiveModel):
         v_t, v_l, v_n = (vel * t_dir).sum(1), (vel * l_dir).sum(1), (vel * n_dir).sum(1)
         rim_speed = self.radii * (omega * cross_rows(rim.directions_in_world, t_dir)).sum(1)
         sinkage = -rim.gaps_m
-        rate = -v_n
-        u = v_t + rim_speed  # each wheel in its own travel direction, blended across the switch (as in the plane)
-        direction = np.where(u >= 0.0, 1.0, -1.0)
-        near = np.abs(u) < SWITCH_BAND_M_S
-        blend = rest_blend(v_t, rim_speed, REST_SPEED_M_S)
         lam = lateral_slip_ratio(v_t, v_l, rim_speed, REST_SPEED_M_S)
-        n = len(self.rover.wheels)
-        contact = sinkage > 0
-        moving = bool((blend == 1.0).all())
-        np.minimum(sinkage, self.radii * (1.0 - 1e-6), out=sinkage)  # a trial state may sink to the axle
         heading = self.start_heading
         rut, in_rut = self._ruts(sinkage, v_t, rim_speed, lambda start: (centers - start)[:, :2] @ heading)
-
-        def forces(d):
-            """(slip, the forces of every wheel travelling in direction d, the direction-odd ones mirrored back)."""
-            slip = slip_from_speeds(d * v_t, d * rim_speed, REST_SPEED_M_S)
-            out = {k: np.zeros(n) for k in ("ft", "rc", "fn", "tr", "fy", "fb", "mt", "mn")}
-            for (r, b, h), members in self.groups.items():
-                idx = members if contact[members].all() else members[contact[members]]
-                if len(idx) and rut is not None and in_rut[idx].any():  # followers in their ruts, apart
-                    for part, part_rut in ((idx[~in_rut[idx]], None), (idx[in_rut[idx]], rut)):
-                        if len(part):
-                            self._group_forces(out, part, r, b, sinkage, slip, rate, blend, lam, moving, h,
-                                               None if part_rut is None else part_rut.take(part))
-                elif len(idx):
-                    self._group_forces(out, idx, r, b, sinkage, slip, rate, blend, lam, moving, h)
-            for key in ("ft", "tr", "mn"):
-                out[key] = out[key] * d
-            return slip, out
-
-        slip, out = forces(direction)
-        if near.any():
-            _, weight, _ = travel_direction(u)
-            _, other = forces(-direction)
-            out = {k: np.where(near, weight * out[k] + (1.0 - weight) * other[k], out[k]) for k in out}
-        ft, tr = out["ft"], out["tr"]
-        fn = np.maximum(out["fn"], 0.0)
-        rc = out["rc"] * (v_t / np.sqrt(v_t * v_t + (0.1 * REST_SPEED_M_S) ** 2))  # as the planar model
+        out = soil_forces(self.soil, self.radii, self.groups, self.damping_Ns_m, sinkage, v_t, v_n, rim_speed,
+                          self.model, rut=rut, in_rut=in_rut, lateral_slip=lam, bulldozing=self.bulldozing)
+        ft, rc, fn, tr, blend = out["ft"], out["rc"], out["fn"], out["tr"], out["blend"]
         forces = ((ft - rc)[:, None] * t_dir + out["fy"][:, None] * l_dir + fn[:, None] * n_dir)
         # The aligning moment comes from the lateral shear growing from the front of the rolling contact to its rear,
         # so it turns with the travel direction d; at rest there is no front: blend it to zero there (as the
         # rolling terms are), which also keeps it continuous where d switches.
         moments = (-tr[:, None] * axes + out["mt"][:, None] * t_dir + (blend * out["mn"])[:, None] * n_dir)
-        return WheelSoilState3D(sinkage, rate, slip, slip_angle_rad(v_t, v_l), blend, ft, rc, out["fy"], out["fb"], fn,
-                                tr, frames, centers, rim.points_in_world_m, forces, moments,
+        return WheelSoilState3D(out["sinkage"], out["rate"], out["slip"], slip_angle_rad(v_t, v_l), blend, ft, rc,
+                                out["fy"], out["fb"], fn, tr, frames, centers, rim.points_in_world_m, forces, moments,
                                 np.hypot(rim_speed - v_t, v_l), self._rut_surface(rut))
 
     @property
@@ -204,26 +170,6 @@ class PredictiveModel3D(PredictiveModel):
             yaw = math.radians(self.yaw_deg)
             heading = np.array([math.cos(yaw), math.sin(yaw)])
         return heading
-
-    def _group_forces(self, out, idx, r, b, sinkage, slip, rate, blend, lam, moving, lug_height_m=0.0,
-                      rut=None) -> None:
-        common = dict(model=self.model, check=False, bulldozing=self.bulldozing, lug_height_m=lug_height_m)
-        if moving:
-            f = wheel_forces(self.soil, r, b, sinkage[idx], slip[idx], rate[idx], damping_Ns_m=self.damping_Ns_m[idx],
-                             lateral_slip=lam[idx], rut=rut, **common)
-            out["rc"][idx] = f.compaction_resistance_N
-        else:  # the blended contact, and (second half) the travelling contact for R_c, in one call
-            both = lambda a: np.concatenate([a, a])  # noqa: E731
-            half = len(idx)
-            f = wheel_forces(self.soil, r, b, both(sinkage[idx]), both(slip[idx]), both(rate[idx]),
-                             damping_Ns_m=both(self.damping_Ns_m[idx]), lateral_slip=both(lam[idx]),
-                             motion=np.concatenate([blend[idx], np.ones(half)]),
-                             rut=None if rut is None else rut.take(np.tile(np.arange(half), 2)), **common)
-            out["rc"][idx] = f.compaction_resistance_N[half:]
-            f = _first(f, half)
-        out["ft"][idx], out["fn"][idx], out["tr"][idx] = f.traction_N, f.normal_N, f.resisting_torque_Nm
-        out["fy"][idx], out["fb"][idx] = f.lateral_N, f.bulldozing_N
-        out["mt"][idx], out["mn"][idx] = f.overturning_moment_Nm, f.aligning_moment_Nm
 
     def _external_forces(self, state: WheelSoilState3D):
         """The soil wrenches in each wheel joint's local frame (about its origin C), plus the drawbar."""
@@ -413,11 +359,3 @@ def _steering_velocity_indices(rover, steering) -> list:
                           f"{', '.join(rover.steering_joints) or 'none'}")
     m = rover.model
     return [m.joints[m.getJointId(name)].idx_v for name in steering.joints]
-
-
-def _first(forces, half: int):
-    """The first ``half`` states of a WheelForces (the blended contact of a doubled call)."""
-    from dataclasses import fields, replace
-
-    return replace(forces, **{f.name: getattr(forces, f.name)[:half] for f in fields(forces)
-                              if getattr(forces, f.name) is not None})
