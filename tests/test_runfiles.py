@@ -145,7 +145,7 @@ def test_spatial_attitude_columns_match_pinocchio(tmp_path, cli):
 def test_the_run_file_knows_the_3d_series_the_model_records():
     """The run file names the 3-D series without importing the 3-D model: they must be the ones it records, or a
     3-D run would lose a series on the way to disk."""
-    from rover_pin.predictive.dynamics3d import PredictiveModel3D
+    from rover_pin.predictive.dynamics3d import FreeFlyerRoot
     from rover_pin.predictive.runfile import SPATIAL_SERIES
 
-    assert SPATIAL_SERIES == PredictiveModel3D.run_series
+    assert SPATIAL_SERIES == FreeFlyerRoot.run_series

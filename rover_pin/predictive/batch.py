@@ -279,7 +279,7 @@ class _Stepper:
         vcom = np.einsum("bin,bn->bi", ev.com_jacobian, ev.v)[:, [0, 2]]
         if isinstance(first.terrain, Plane):
             return vcom @ first.terrain.frame_at(0.0)[0]
-        return np.array([first.terrain_tangent(q) @ w for q, w in zip(ev.q, vcom)])
+        return np.array([first.root.terrain_tangent(q) @ w for q, w in zip(ev.q, vcom)])
 
     def _fail(self, row, message: str) -> None:
         self.failure[self.index[row]] = message

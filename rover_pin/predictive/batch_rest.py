@@ -24,21 +24,21 @@ def settle_batch(models: list[PredictiveModel], x_m: float, failures: dict) -> l
     """Each model's configuration at rest (:meth:`.dynamics.PredictiveModel.settle`), the refinements together.
 
     Newton's method on the resting accelerations of all members at once, with forward-difference Jacobians (steps of
-    REST_STEP), from :meth:`~.dynamics.PredictiveModel.rest_start`, until every residual is below
+    REST_STEP), from :meth:`~.dynamics.PlanarRoot.rest_start`, until every residual is below
     REST_TOLERANCE_M_S2 [m/s^2]. A member whose residual stays above the single run's 1e-6 m/s^2 is settled alone,
     by the single run's least squares. Failures go into ``failures`` (member -> message); the list holds None there.
     """
     q_ref: list = [None] * len(models)
     starts = {}
     try:
-        rigid = models[0].rigid_rest(x_m)  # the same rover and terrain for every member
+        rigid = models[0].root.rigid_rest(x_m)  # the same rover and terrain for every member
     except SimulationError as e:
         failures.update({b: str(e) for b in range(len(models))})
         return q_ref
     for b, m in enumerate(models):
         m.rhs_calls = 0
         try:
-            starts[b] = m.rest_start(x_m, rigid)
+            starts[b] = m.root.rest_start(x_m, rigid)
         except SimulationError as e:
             failures[b] = str(e)
     members = sorted(starts)

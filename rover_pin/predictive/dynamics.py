@@ -1,5 +1,9 @@
 """Forward dynamics of a URDF rover on soft soil: Pinocchio (ABA, or reduced coordinates) + terramechanics.
 
+One :class:`PredictiveModel` for both root joints: the soil forces (:func:`soil_forces`), the drive, the reduced
+velocities and the equations of motion are written once; the root joint's kinematics is a strategy passed in,
+:class:`PlanarRoot` here (the paper's model, described below) or :class:`~.dynamics3d.FreeFlyerRoot`.
+
 Each wheel's soil forces act at its centre C: ``(F_t - R_c)`` along the terrain tangent t, ``F_n`` along the normal n,
 and ``-T_r`` about the wheel axis (+y world), opposing the wheel's spin. Per wheel, from the terrain under it:
 
@@ -100,16 +104,19 @@ class PredictiveModel:
         model: Terramechanics model, "bekker" or "wong-reece".
         damping_ratio: Damping ratio of each wheel's vertical soil mode at rest; c_z = 2 zeta sqrt(k_z W / g)
             with k_z = dF_n/dz of the resting (symmetric) contact at the static sinkage (default 1, near-critical).
-        scheduled_v: Velocity indices of further joints whose motion a schedule prescribes (rows of g(t) that a
-            subclass's :meth:`prescribed_velocity` fills: the 3-D model's steering).
         lugs: Grousers, {wheel joint: (lug height [m], lug count)}, or (height, count) for every wheel; None (the
             default) is every wheel smooth. The soil shears at r + lambda h (:mod:`rover_pin.terramechanics.wheel`).
         multi_pass: Run the wheels that follow others in the same track in their ruts (:mod:`.multipass`); False
             (the default, the paper's model) runs every wheel on virgin soil.
+        root: The root joint's kinematics, a strategy passed in: :class:`PlanarRoot` (the default: the paper's
+            planar root) or :class:`~.dynamics3d.FreeFlyerRoot` (:func:`~.dynamics3d.PredictiveModel3D` builds
+            it). It says how each wheel meets the terrain and where its soil wrench acts, how the configuration
+            moves, and how the rover settles; the soil forces (:func:`soil_forces`), the drive, the reduced
+            velocities and the equations of motion are this class's, the same on both roots.
     """
 
     def __init__(self, rover: Rover, terrain: Surface, soil: Soil, drive, model: str = "bekker",
-                 damping_ratio: float = 1.0, scheduled_v=(), lugs=None, multi_pass: bool = False):
+                 damping_ratio: float = 1.0, lugs=None, multi_pass: bool = False, root=None):
         import pinocchio as pin
 
         self.pin = pin
@@ -146,7 +153,9 @@ class PredictiveModel:
         """The wheel centres where the run starts (world frame) [m], set by :meth:`settle` with multi-pass: a
         follower enters its leader's rut once past the leader's start (:mod:`.multipass`)."""
         # Reduced velocities v = G u + g(t).
-        prescribed = (list(self.wheel_v) if drive.prescribes_wheel_speeds else []) + [int(k) for k in scheduled_v]
+        self.root = PlanarRoot() if root is None else root
+        prescribed = ((list(self.wheel_v) if drive.prescribes_wheel_speeds else [])
+                      + [int(k) for k in self.root.scheduled_v])
         followers = {c.idx_v_follower: c for c in rover.couplings}
         independent = [k for k in range(m.nv) if k not in prescribed and k not in followers]
         G = np.zeros((m.nv, len(independent)))
@@ -167,6 +176,7 @@ class PredictiveModel:
         for _ in range(m.njoints):
             self.fext.append(pin.Force.Zero())
         self.rhs_calls = 0
+        self.root.bind(self)
 
     # -- kinematics and soil forces ------------------------------------------------------------------------------
     def prescribed_velocity(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -177,28 +187,84 @@ class PredictiveModel:
             omega, rate = rates
             g[self.wheel_v] = omega * self.axis_signs
             gd[self.wheel_v] = rate * self.axis_signs
+        self.root.prescribe(t, g, gd)
         return g, gd
 
-    def soil_state(self, q, v) -> WheelSoilState:
-        """Soil forces on every wheel at (q, v); call after nothing else (runs forward kinematics)."""
-        pin, m, d = self.pin, self.rover.model, self.data
-        pin.forwardKinematics(m, d, q, v)
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        under = wheel_terrain(self.terrain, wheel_centers_in_world_m(self.rover, d))
-        centers, tangents, normals = under.centers_in_world_m, under.tangents_in_world, under.normals_in_world
-        motions = [pin.getVelocity(m, d, j, lwa) for j in self.wheel_joint_ids]
-        vel = np.array([(mo.linear[0], mo.linear[2], mo.angular[1]) for mo in motions])  # (n, [v_x, v_z, omega_y])
-        v_t = vel[:, 0] * tangents[:, 0] + vel[:, 1] * tangents[:, 1]
-        v_n = vel[:, 0] * normals[:, 0] + vel[:, 1] * normals[:, 1]
-        rut, in_rut = self._ruts(self.radii - under.distances_m, v_t, self.radii * vel[:, 2],
-                                 lambda start: centers[:, 0] - start[:, 0])  # along +x, the travel in the plane
-        sinkage, rate, slip, blend, ft, rc, fn, tr = planar_soil_forces(
-            self.soil, self.radii, self.groups, self.damping_Ns_m, self.radii - under.distances_m, v_t, v_n,
-            vel[:, 2], self.model, rut=rut, in_rut=in_rut)
-        return WheelSoilState(sinkage, rate, slip, blend, ft, rc, fn, tr, tangents, normals, centers,
-                              np.abs(self.radii * vel[:, 2] - v_t), self._rut_surface(rut))
+    @property
+    def surface(self) -> Surface:
+        """The terrain (one :class:`~rover_pin.terrain.Surface` on both roots)."""
+        return self.terrain
 
-    def _ruts(self, sinkage_m, forward_speed_m_s, rim_speed_m_s, past):
+    @property
+    def steering(self):
+        """The steering profile the root prescribes (:class:`~.drive.SteeringProfile`), or None."""
+        return self.root.steering
+
+    spatial = property(lambda self: self.root.spatial, doc="Whether the root is the free flyer (the 3-D model).")
+    run_series = property(lambda self: self.root.run_series,
+                          doc="The run's series beyond the planar ones (the 3-D root's lateral forces, slip angles "
+                              "and COM path).")
+    tilt_label = property(lambda self: self.root.tilt_label, doc="What :meth:`tilt_rad` measures, in a tip-over "
+                                                                  "message.")
+    chunk_s = property(lambda self: self.root.chunk_s, doc="The longest chunk a run integrates before it re-anchors "
+                                                            "its configuration [s].")
+    integrator = property(lambda self: self.root.integrator, doc="scipy's integrator for this model's runs "
+                                                                  "(:func:`.simulate.run_simulation`).")
+
+    def soil_state(self, q, v):
+        """Soil forces on every wheel at (q, v) (the root's :meth:`PlanarRoot.soil_state`; runs forward kinematics on
+        this model's Data)."""
+        return self.root.soil_state(q, v)
+
+    def _external_forces(self, state):
+        """The soil wrenches (and the drawbar) as Pinocchio's external forces (the root's)."""
+        return self.root.external_forces(state)
+
+    def extra_samples(self, q, state) -> dict:
+        """{series: value} of :attr:`run_series` at one sample."""
+        return self.root.extra_samples(q, state)
+
+    def empty_extra_series(self) -> dict:
+        """:attr:`run_series` with no samples."""
+        return self.root.empty_extra_series()
+
+    def forward_speed(self, q, v) -> float:
+        """The COM's speed along the rover's forward direction [m/s] (the root's)."""
+        return self.root.forward_speed(q, v)
+
+    def tilt_rad(self, q) -> float:
+        """The chassis's tilt [rad] (a tip-over check; the root's)."""
+        return self.root.tilt_rad(q)
+
+    def sinkage_m(self, q) -> np.ndarray:
+        """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
+        return self.root.sinkage_m(q)
+
+    def settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
+        """Configuration at rest in static equilibrium on the soil (no drop), and (in place) the wheels' damping c_z,
+        with the chassis origin at (x, y) [m] (the root's :meth:`PlanarRoot.settle`; y only on the free flyer)."""
+        return self.root.settle(x_m, y_m)
+
+    def configuration(self, q_ref, dq, t: float | None = None):
+        """q = q_ref (+) dq (``t`` [s]: the time, for joints a schedule sets exactly)."""
+        return self.root.configuration(q_ref, dq, t)
+
+    def rhs(self, t, y, q_ref):
+        """dy/dt for y = [dq (nv), u (n_independent)], with q = q_ref (+) dq and v = G u + g(t): d(dq)/dt from v by
+        the root (:meth:`PlanarRoot.position_rate`)."""
+        self.rhs_calls += 1
+        nv = self.nv
+        q = self.configuration(q_ref, y[:nv], t)
+        a, _, v = self.acceleration(t, q, y[nv:])
+        return np.concatenate([self.root.position_rate(q_ref, y[:nv], v), a[self.independent]])
+
+    def wheel_centers_m(self, q) -> np.ndarray:
+        """(wheels, 3) the wheel centres in the world frame at q [m] (its own Data)."""
+        d = self.event_data
+        self.pin.forwardKinematics(self.rover.model, d, q)
+        return np.array([d.oMi[j].translation for j in self.wheel_joint_ids])
+
+    def ruts_at(self, sinkage_m, forward_speed_m_s, rim_speed_m_s, past):
         """(the rut under every wheel or None, the wheels in one) at this instant (:mod:`.multipass`).
         ``past(start)`` [m]: how far each wheel centre is beyond the points ``start`` (wheels, 3) along the
         travel."""
@@ -215,7 +281,7 @@ class PredictiveModel:
         return wheel_ruts(self.soil, self.model, self.tracks, self.radii, self.widths, self.lug_heights_m,
                           np.minimum(sinkage_m, self.radii * (1.0 - 1e-6)), slip, weight)
 
-    def _rut_surface(self, rut):
+    def rut_surface(self, rut):
         """Each wheel's rut surface depth [m] for the state (0 on virgin soil), or None without multi-pass."""
         if not self.multi_pass:
             return None
@@ -225,67 +291,11 @@ class PredictiveModel:
 
         return rut_surface_depth_m(self.soil, rut)
 
-    def _external_forces(self, state: WheelSoilState):
-        """Soil wrenches at the wheel centres, in each wheel joint's local frame, plus the drawbar on the chassis."""
-        pin, d = self.pin, self.data
-        net = state.traction_N - state.compaction_resistance_N
-        force_xz = net[:, None] * state.tangents_in_world + state.normal_N[:, None] * state.normals_in_world
-        rotations = np.array([d.oMi[j].rotation for j in self.wheel_joint_ids])  # (n, 3, 3), local = R^T world
-        # rows of R are the world axes in the local frame: world x, z forces and the torque about world y
-        linear = force_xz[:, 0, None] * rotations[:, 0] + force_xz[:, 1, None] * rotations[:, 2]
-        angular = -state.resisting_torque_Nm[:, None] * rotations[:, 1]
-        for k, j in enumerate(self.wheel_joint_ids):
-            self.fext[j] = pin.Force(linear[k], angular[k])
-        if self.drive.drawbar_N:
-            rotation = d.oMi[1].rotation
-            self.fext[1] = pin.Force(rotation.T @ np.array([-self.drive.drawbar_N, 0.0, 0.0]), np.zeros(3))
-        return self.fext
-
     def drive_torques(self, t: float) -> np.ndarray:
         """Generalized drive forces tau (nv) at t for a torque drive (zero for a speed drive)."""
         tau = np.zeros(self.nv)
         tau[self.wheel_v] = self.axis_signs * self.drive.wheel_torques_Nm(t)
         return tau
-
-    spatial = False
-    run_series: tuple = ()
-    """The run's series beyond the planar ones (the 3-D model's lateral forces, slip angles and COM path)."""
-    tilt_label = "pitch"
-    """What :meth:`tilt_rad` measures, in a tip-over message."""
-    chunk_s = 15.0
-    """The longest chunk a run integrates before it re-anchors its configuration [s]."""
-    integrator = "LSODA"
-    """scipy's integrator for this model's runs (:func:`.simulate.run_simulation`)."""
-
-    def extra_samples(self, q, state) -> dict:
-        """{series: value} of :attr:`run_series` at one sample (none in the plane)."""
-        return {}
-
-    def empty_extra_series(self) -> dict:
-        """:attr:`run_series` with no samples."""
-        return {}
-
-    def terrain_tangent(self, q) -> np.ndarray:
-        """Unit tangent (x, z) of the terrain under the chassis root: the rover's forward direction."""
-        foot, _ = self.terrain.closest_point(np.array([q[0], q[1]]))
-        return self.terrain.frame_at(foot)[0]
-
-    def forward_speed(self, q, v) -> float:
-        """COM velocity along the terrain tangent under the chassis [m/s]."""
-        self.pin.centerOfMass(self.rover.model, self.data, q, v)
-        return float(self.terrain_tangent(q) @ self.data.vcom[0][[0, 2]])
-
-    def tilt_rad(self, q) -> float:
-        """|pitch| of the chassis [rad] (a tip-over check)."""
-        return abs(float(q[2]))
-
-    def sinkage_m(self, q) -> np.ndarray:
-        """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
-        from ..contact import wheel_centers_in_world_m
-
-        d = self.event_data
-        self.pin.forwardKinematics(self.rover.model, d, q)
-        return self.radii - wheel_terrain(self.terrain, wheel_centers_in_world_m(self.rover, d)).distances_m
 
     # -- equations of motion -------------------------------------------------------------------------------------
     def velocity(self, t, u):
@@ -312,18 +322,6 @@ class PredictiveModel:
         a = self.G @ np.linalg.solve(reduced, rhs) + gd
         return a, state, v
 
-    def configuration(self, q_ref, dq, t: float | None = None):
-        """q = q_ref (+) dq (``t`` [s]: the time, for joints a schedule sets exactly; unused here)."""
-        return self.pin.integrate(self.rover.model, q_ref, dq)
-
-    def rhs(self, t, y, q_ref):
-        """dy/dt for y = [dq (nv), u (n_independent)], with q = q_ref (+) dq and v = G u + g(t)."""
-        self.rhs_calls += 1
-        nv = self.nv
-        q = self.configuration(q_ref, y[:nv], t)
-        a, _, v = self.acceleration(t, q, y[nv:])
-        return np.concatenate([v, a[self.independent]])
-
     def motor_torques(self, t, q, v, a, state: WheelSoilState) -> np.ndarray:
         """Drive torque per wheel about its URDF axis [N·m]: given (torque drive) or realised (speed drive).
 
@@ -338,86 +336,7 @@ class PredictiveModel:
         return needed[self.wheel_v]
 
     # -- equilibrium start ---------------------------------------------------------------------------------------
-    def _check_held(self, q) -> None:
-        """Refuse a mechanism whose chassis pitch or passive joints the wheels do not hold (no rest state exists)."""
-        from ..errors import MechanismError
-        from ..observative import ObservativeProblem
-
-        problem = ObservativeProblem(self.rover, self.terrain, q=q)
-        m = self.rover.model
-        free = [] if problem.joint_is_held(2) else ["chassis pitch"]
-        free += [name for name in self.rover.passive_joints
-                 if not problem.joint_is_held(m.joints[m.getJointId(name)].idx_v)]
-        if free:
-            raise MechanismError(free, "passive joints (rockers, bogies) let the chassis turn without moving a "
-                                 "wheel. Couple the rockers with a differential (differential=(LEFT, RIGHT), or on the right rocker joint, "
-                                 "<mimic joint=\"LEFT_ROCKER\" multiplier=\"-1\"/>) or lock the passive joints "
-                                 "(lock_passive=True)")
-
-    def settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
-        """Configuration at rest in static equilibrium on the soil (no drop), and the wheels' damping c_z; ``y_m``
-        must be 0 (the plane has no y; the 3-D model takes one).
-
-        The observative static loads give each wheel's static sinkage at rest; a least-squares refinement then
-        zeroes the root's and passive joints' accelerations with the full soil model (:meth:`rest_start`).
-        """
-        if y_m:
-            raise OptionError("y_m", y_m, "a planar model has no y; use the 3-D model for a position across")
-        pin, m = self.pin, self.rover.model
-        q0, moves, balances = self.rest_start(x_m)
-        zero_u = np.zeros(len(self.independent))
-
-        def configuration(x):
-            return pin.integrate(m, q0, moves @ x)
-
-        def residual(x):
-            return balances @ self.acceleration(0.0, configuration(x), zero_u)[0]
-
-        self.start_centers_m = None  # at rest every wheel stands on virgin soil
-        q = self._refine_at_rest(configuration, residual, moves.shape[1])
-        if self.multi_pass:
-            self.start_centers_m = self.wheel_centers_m(q)
-        return q
-
-    def wheel_centers_m(self, q) -> np.ndarray:
-        """(wheels, 3) the wheel centres in the world frame at q [m] (its own Data)."""
-        d = self.event_data
-        self.pin.forwardKinematics(self.rover.model, d, q)
-        return np.array([d.oMi[j].translation for j in self.wheel_joint_ids])
-
-    def rigid_rest(self, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """The rover resting on rigid ground at x_m [m] (checked to be held by its wheels), and the wheels' static
-        loads [N] (observative, at rest): what :meth:`rest_start` needs that does not depend on the soil."""
-        from ..contact import settle as settle_rigid
-        from ..observative import analyze
-
-        q_rigid = settle_rigid(self.rover, self.terrain, x_m)
-        self._check_held(q_rigid)
-        return q_rigid, analyze(self.rover, self.terrain, accel_m_s2=0.0, x_m=x_m).normal_N()
-
-    def rest_start(self, x_m: float = 0.0, rigid=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The start of the refinement at rest, and (in place) the wheels' damping c_z.
-
-        Returns (q0, moves, balances): q0 is the rigid configuration lowered by the mean static sinkage along the
-        terrain normal n; the configurations tried are q0 (+) moves x, x = (depth along -n [m], pitch [rad], passive
-        joints [rad]); the refinement zeroes balances a (nv accelerations to: n · (a_x, a_z), the pitch and the
-        passive joints). Along the terrain, unbraked wheels at rest would roll on a slope, which is physics, not a
-        settling error. ``rigid``: :meth:`rigid_rest` at x_m, when the caller has it (a batch over soils).
-        """
-        pin, m = self.pin, self.rover.model
-        q_rigid, loads = rigid or self.rigid_rest(x_m)
-        sinkages = self._static_sinkages(loads)
-        passive = [m.joints[m.getJointId(n)].idx_v for n in self.rover.passive_joints]
-        normal = self.terrain.frame_at(x_m)[1]
-        moves = np.zeros((m.nv, 2 + len(passive)))
-        moves[0, 0], moves[1, 0], moves[2, 1] = -normal[0], -normal[1], 1.0
-        balances = np.zeros((2 + len(passive), m.nv))
-        balances[0, 0], balances[0, 1], balances[1, 2] = normal[0], normal[1], 1.0
-        for k, v in enumerate(passive):
-            moves[v, 2 + k] = balances[2 + k, v] = 1.0
-        return pin.integrate(m, q_rigid, moves[:, 0] * sinkages.mean()), moves, balances
-
-    def _refine_at_rest(self, configuration, residual, unknowns: int) -> np.ndarray:
+    def refine_at_rest(self, configuration, residual, unknowns: int) -> np.ndarray:
         """Least squares on the resting accelerations ``residual(x)``; the configuration, or SimulationError."""
         from scipy.optimize import least_squares
 
@@ -430,7 +349,7 @@ class PredictiveModel:
                                   f"{remaining:.2e})", 0.0)
         return q
 
-    def _static_sinkages(self, loads) -> np.ndarray:
+    def static_sinkages(self, loads) -> np.ndarray:
         """Each wheel's static sinkage [m] under its load [N], and (in place) its damping c_z.
 
         At rest the contact is symmetric: half the load on the front half of the contact, so k_z doubles and
@@ -451,6 +370,196 @@ class PredictiveModel:
                 raise SimulationError(f"soil '{self.soil.name}' cannot carry the static load of {load:.0f} N: the "
                                       f"wheel would sink to its radius ({wheel.radius_m} m)", 0.0, wheel.joint) from e
         return sinkages
+
+
+
+class PlanarRoot:
+    """The planar root joint (PX · PZ · RY: the paper's model, the fast path) of a :class:`PredictiveModel`.
+
+    Each wheel meets the terrain's x-z section at its centre's closest point (:func:`rover_pin.contact.wheel_terrain`):
+    sinkage r - d, the tangent t and normal n there; the soil wrench is (F_t - R_c) t + F_n n at the centre and -T_r
+    about world +y. The configuration is a vector space (d(dq)/dt = v). The rover settles from the planar observative
+    loads (:meth:`rest_start`). Bound to its model by :meth:`bind` (``host``).
+    """
+
+    spatial = False
+    run_series: tuple = ()
+    """The run's series beyond the planar ones (none)."""
+    tilt_label = "pitch"
+    """What :meth:`tilt_rad` measures, in a tip-over message."""
+    chunk_s = 15.0
+    """The longest chunk a run integrates before it re-anchors its configuration [s]."""
+    integrator = "LSODA"
+    """scipy's integrator for this root's runs (:func:`.simulate.run_simulation`)."""
+    scheduled_v: tuple = ()
+    """Velocity indices of joints a schedule prescribes (rows of g(t) that :meth:`prescribe` fills): none."""
+    steering = None
+
+    def bind(self, host: PredictiveModel) -> None:
+        """Serve ``host`` (its rover must be planar)."""
+        if host.rover.spatial:
+            raise OptionError("root", "planar", "a rover loaded with spatial=True takes the free-flyer root "
+                              "(PredictiveModel3D)")
+        self.host = host
+
+    def prescribe(self, t: float, g: np.ndarray, gd: np.ndarray) -> None:
+        """Write the scheduled joints' rates into g(t) and dg/dt (none on the planar root)."""
+
+    def position_rate(self, q_ref, dq, v) -> np.ndarray:
+        """d(dq)/dt for q = q_ref (+) dq: v (the planar root's configuration is a vector space)."""
+        return v
+
+    def extra_samples(self, q, state) -> dict:
+        """{series: value} of :attr:`run_series` at one sample (none in the plane)."""
+        return {}
+
+    def empty_extra_series(self) -> dict:
+        """:attr:`run_series` with no samples."""
+        return {}
+
+    def soil_state(self, q, v) -> WheelSoilState:
+        """Soil forces on every wheel at (q, v); call after nothing else (runs forward kinematics)."""
+        host = self.host
+        pin, m, d = host.pin, host.rover.model, host.data
+        pin.forwardKinematics(m, d, q, v)
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        under = wheel_terrain(host.terrain, wheel_centers_in_world_m(host.rover, d))
+        centers, tangents, normals = under.centers_in_world_m, under.tangents_in_world, under.normals_in_world
+        motions = [pin.getVelocity(m, d, j, lwa) for j in host.wheel_joint_ids]
+        vel = np.array([(mo.linear[0], mo.linear[2], mo.angular[1]) for mo in motions])  # (n, [v_x, v_z, omega_y])
+        v_t = vel[:, 0] * tangents[:, 0] + vel[:, 1] * tangents[:, 1]
+        v_n = vel[:, 0] * normals[:, 0] + vel[:, 1] * normals[:, 1]
+        rut, in_rut = host.ruts_at(host.radii - under.distances_m, v_t, host.radii * vel[:, 2],
+                                 lambda start: centers[:, 0] - start[:, 0])  # along +x, the travel in the plane
+        sinkage, rate, slip, blend, ft, rc, fn, tr = planar_soil_forces(
+            host.soil, host.radii, host.groups, host.damping_Ns_m, host.radii - under.distances_m, v_t, v_n,
+            vel[:, 2], host.model, rut=rut, in_rut=in_rut)
+        return WheelSoilState(sinkage, rate, slip, blend, ft, rc, fn, tr, tangents, normals, centers,
+                              np.abs(host.radii * vel[:, 2] - v_t), host.rut_surface(rut))
+
+    def external_forces(self, state: WheelSoilState):
+        """Soil wrenches at the wheel centres, in each wheel joint's local frame, plus the drawbar on the chassis."""
+        host = self.host
+        pin, d = host.pin, host.data
+        net = state.traction_N - state.compaction_resistance_N
+        force_xz = net[:, None] * state.tangents_in_world + state.normal_N[:, None] * state.normals_in_world
+        rotations = np.array([d.oMi[j].rotation for j in host.wheel_joint_ids])  # (n, 3, 3), local = R^T world
+        # rows of R are the world axes in the local frame: world x, z forces and the torque about world y
+        linear = force_xz[:, 0, None] * rotations[:, 0] + force_xz[:, 1, None] * rotations[:, 2]
+        angular = -state.resisting_torque_Nm[:, None] * rotations[:, 1]
+        for k, j in enumerate(host.wheel_joint_ids):
+            host.fext[j] = pin.Force(linear[k], angular[k])
+        if host.drive.drawbar_N:
+            rotation = d.oMi[1].rotation
+            host.fext[1] = pin.Force(rotation.T @ np.array([-host.drive.drawbar_N, 0.0, 0.0]), np.zeros(3))
+        return host.fext
+
+    def terrain_tangent(self, q) -> np.ndarray:
+        """Unit tangent (x, z) of the terrain under the chassis root: the rover's forward direction."""
+        host = self.host
+        foot, _ = host.terrain.closest_point(np.array([q[0], q[1]]))
+        return host.terrain.frame_at(foot)[0]
+
+    def forward_speed(self, q, v) -> float:
+        """COM velocity along the terrain tangent under the chassis [m/s]."""
+        host = self.host
+        host.pin.centerOfMass(host.rover.model, host.data, q, v)
+        return float(self.terrain_tangent(q) @ host.data.vcom[0][[0, 2]])
+
+    def tilt_rad(self, q) -> float:
+        """|pitch| of the chassis [rad] (a tip-over check)."""
+        return abs(float(q[2]))
+
+    def sinkage_m(self, q) -> np.ndarray:
+        """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
+        host = self.host
+        from ..contact import wheel_centers_in_world_m
+
+        d = host.event_data
+        host.pin.forwardKinematics(host.rover.model, d, q)
+        return host.radii - wheel_terrain(host.terrain, wheel_centers_in_world_m(host.rover, d)).distances_m
+
+    def configuration(self, q_ref, dq, t: float | None = None):
+        """q = q_ref (+) dq (``t`` [s]: the time, for joints a schedule sets exactly; unused here)."""
+        host = self.host
+        return host.pin.integrate(host.rover.model, q_ref, dq)
+
+    def check_held(self, q) -> None:
+        """Refuse a mechanism whose chassis pitch or passive joints the wheels do not hold (no rest state exists)."""
+        host = self.host
+        from ..errors import MechanismError
+        from ..observative import ObservativeProblem
+
+        problem = ObservativeProblem(host.rover, host.terrain, q=q)
+        m = host.rover.model
+        free = [] if problem.joint_is_held(2) else ["chassis pitch"]
+        free += [name for name in host.rover.passive_joints
+                 if not problem.joint_is_held(m.joints[m.getJointId(name)].idx_v)]
+        if free:
+            raise MechanismError(free, "passive joints (rockers, bogies) let the chassis turn without moving a "
+                                 "wheel. Couple the rockers with a differential (differential=(LEFT, RIGHT), or on the right rocker joint, "
+                                 "<mimic joint=\"LEFT_ROCKER\" multiplier=\"-1\"/>) or lock the passive joints "
+                                 "(lock_passive=True)")
+
+    def settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
+        """Configuration at rest in static equilibrium on the soil (no drop), and the wheels' damping c_z; ``y_m``
+        must be 0 (the plane has no y; the 3-D model takes one).
+
+        The observative static loads give each wheel's static sinkage at rest; a least-squares refinement then
+        zeroes the root's and passive joints' accelerations with the full soil model (:meth:`rest_start`).
+        """
+        host = self.host
+        if y_m:
+            raise OptionError("y_m", y_m, "a planar model has no y; use the 3-D model for a position across")
+        pin, m = host.pin, host.rover.model
+        q0, moves, balances = self.rest_start(x_m)
+        zero_u = np.zeros(len(host.independent))
+
+        def configuration(x):
+            return pin.integrate(m, q0, moves @ x)
+
+        def residual(x):
+            return balances @ host.acceleration(0.0, configuration(x), zero_u)[0]
+
+        host.start_centers_m = None  # at rest every wheel stands on virgin soil
+        q = host.refine_at_rest(configuration, residual, moves.shape[1])
+        if host.multi_pass:
+            host.start_centers_m = host.wheel_centers_m(q)
+        return q
+
+    def rigid_rest(self, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """The rover resting on rigid ground at x_m [m] (checked to be held by its wheels), and the wheels' static
+        loads [N] (observative, at rest): what :meth:`rest_start` needs that does not depend on the soil."""
+        host = self.host
+        from ..contact import settle as settle_rigid
+        from ..observative import analyze
+
+        q_rigid = settle_rigid(host.rover, host.terrain, x_m)
+        self.check_held(q_rigid)
+        return q_rigid, analyze(host.rover, host.terrain, accel_m_s2=0.0, x_m=x_m).normal_N()
+
+    def rest_start(self, x_m: float = 0.0, rigid=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The start of the refinement at rest, and (in place) the wheels' damping c_z.
+
+        Returns (q0, moves, balances): q0 is the rigid configuration lowered by the mean static sinkage along the
+        terrain normal n; the configurations tried are q0 (+) moves x, x = (depth along -n [m], pitch [rad], passive
+        joints [rad]); the refinement zeroes balances a (nv accelerations to: n · (a_x, a_z), the pitch and the
+        passive joints). Along the terrain, unbraked wheels at rest would roll on a slope, which is physics, not a
+        settling error. ``rigid``: :meth:`rigid_rest` at x_m, when the caller has it (a batch over soils).
+        """
+        host = self.host
+        pin, m = host.pin, host.rover.model
+        q_rigid, loads = rigid or self.rigid_rest(x_m)
+        sinkages = host.static_sinkages(loads)
+        passive = [m.joints[m.getJointId(n)].idx_v for n in host.rover.passive_joints]
+        normal = host.terrain.frame_at(x_m)[1]
+        moves = np.zeros((m.nv, 2 + len(passive)))
+        moves[0, 0], moves[1, 0], moves[2, 1] = -normal[0], -normal[1], 1.0
+        balances = np.zeros((2 + len(passive), m.nv))
+        balances[0, 0], balances[0, 1], balances[1, 2] = normal[0], normal[1], 1.0
+        for k, v in enumerate(passive):
+            moves[v, 2 + k] = balances[2 + k, v] = 1.0
+        return pin.integrate(m, q_rigid, moves[:, 0] * sinkages.mean()), moves, balances
 
 
 def wheel_lugs(rover, lugs) -> dict:

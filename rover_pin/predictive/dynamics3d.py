@@ -64,11 +64,14 @@ class WheelSoilState3D:
     """z_s [m]: the rut surface under each wheel (0 on virgin soil), with multi-pass; None without."""
 
 
-class PredictiveModel3D(PredictiveModel):
-    """The 3-D predictive model: a rover loaded with ``spatial=True`` on a :class:`~rover_pin.terrain.Surface`.
+class FreeFlyerRoot:
+    """The free-flyer root joint of a :class:`~.dynamics.PredictiveModel` (the 3-D model; see the module docstring):
+    a rover loaded with ``spatial=True`` on a :class:`~rover_pin.terrain.Surface`, each wheel's rim contact and its
+    soil wrench in three dimensions, the configuration on the free flyer's Lie group, and the rest pose from the 3-D
+    observative loads. Bound to its model by :meth:`bind` (``host``).
 
     Args:
-        rover, surface, soil, drive, model, damping_ratio: as :class:`~rover_pin.predictive.dynamics.PredictiveModel`.
+        rover: The rover (``spatial=True``).
         bulldozing: Include the side-wall bulldozing force in the lateral force.
         yaw_deg: Initial heading of the chassis x axis from world +x about +z [deg] (on a slope, 90 traverses with
             the left side downhill; see :mod:`rover_pin.terrain`).
@@ -84,17 +87,7 @@ class PredictiveModel3D(PredictiveModel):
     chunk_s = 5.0
     integrator = "BDF"  # the lateral soil mode keeps a 3-D run stiff throughout (run_simulation)
 
-    def extra_samples(self, q, state) -> dict:
-        """The lateral force [N] and slip angle [deg] per wheel and the COM [m] (world) at one sample."""
-        return {"lateral_N": state.lateral_N, "slip_angle_deg": np.degrees(state.slip_angle_rad),
-                "com_in_world_m": self.pin.centerOfMass(self.rover.model, self.data, q).copy()}
-
-    def empty_extra_series(self) -> dict:
-        n = len(self.rover.wheels)
-        return {key: np.zeros((0, 3 if key == "com_in_world_m" else n)) for key in self.run_series}
-
-    def __init__(self, rover, surface, soil, drive, model: str = "bekker", damping_ratio: float = 1.0,
-                 bulldozing: bool = True, yaw_deg: float = 0.0, steering=None, lugs=None, multi_pass: bool = False):
+    def __init__(self, rover, bulldozing: bool = True, yaw_deg: float = 0.0, steering=None):
         if not rover.spatial:
             raise OptionError("spatial", False, "the 3-D simulation needs a rover loaded with spatial=True")
         from ..limits import check_heading
@@ -104,37 +97,61 @@ class PredictiveModel3D(PredictiveModel):
             _steering_velocity_indices(rover, steering)  # refuse what the rover cannot take before completing
         steering = _complete_steering(rover, steering)
         self.steering = steering
-        self.steering_v = _steering_velocity_indices(rover, steering)
+        self.scheduled_v = _steering_velocity_indices(rover, steering)
+        """The steering joints' velocity indices: rows of g(t) that :meth:`prescribe` fills."""
         m = rover.model
         self._steering_q = [] if steering is None else [  # (idx_q, nq) per profile joint, looked up once
             (m.joints[m.getJointId(name)].idx_q, m.joints[m.getJointId(name)].nq) for name in steering.joints]
-        super().__init__(rover, surface, soil, drive, model=model, damping_ratio=damping_ratio,
-                         scheduled_v=self.steering_v, lugs=lugs, multi_pass=multi_pass)
-        self.surface, self.bulldozing, self.yaw_deg = surface, bool(bulldozing), float(yaw_deg)
+        self.bulldozing, self.yaw_deg = bool(bulldozing), float(yaw_deg)
         self._start_heading = None  # set by settle with multi-pass
         self.axes_local = wheel_axes_in_chassis(rover)
         self.joint_ids = [w.joint_id for w in rover.wheels]
         self.names = [w.joint for w in rover.wheels]
-        self.rim_count = np.zeros(len(rover.wheels))
 
-    # -- kinematics and soil forces ------------------------------------------------------------------------------
-    def prescribed_velocity(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """g(t) and dg/dt: the speed drive's wheel rates and the steering profile's joint rates."""
-        g, gd = super().prescribed_velocity(t)
+    def bind(self, host) -> None:
+        """Serve ``host``, a :class:`~.dynamics.PredictiveModel` of this root's rover."""
+        self.host = host
+
+    @property
+    def steering_v(self) -> list:
+        return self.scheduled_v
+
+    def prescribe(self, t: float, g: np.ndarray, gd: np.ndarray) -> None:
+        """Write the steering profile's joint rates at t into g(t) and dg/dt (in place)."""
         if self.steering is not None:
             _, rate, accel = self.steering.state(t)
-            g[self.steering_v], gd[self.steering_v] = rate, accel
-        return g, gd
+            g[self.scheduled_v], gd[self.scheduled_v] = rate, accel
+
+    def position_rate(self, q_ref, dq, v) -> np.ndarray:
+        """d(dq)/dt for q = q_ref (+) dq: J(dq)^-1 v on the free flyer (module docstring), v elsewhere."""
+        host = self.host
+        rate = v.copy()
+        jac = host.pin.dIntegrate(host.rover.model, q_ref, dq, host.pin.ArgumentPosition.ARG1)
+        rate[:6] = np.linalg.solve(jac[:6, :6], v[:6])
+        return rate
+
+    def extra_samples(self, q, state) -> dict:
+        """The lateral force [N] and slip angle [deg] per wheel and the COM [m] (world) at one sample."""
+        host = self.host
+        return {"lateral_N": state.lateral_N, "slip_angle_deg": np.degrees(state.slip_angle_rad),
+                "com_in_world_m": host.pin.centerOfMass(host.rover.model, host.data, q).copy()}
+
+    def empty_extra_series(self) -> dict:
+        host = self.host
+        n = len(host.rover.wheels)
+        return {key: np.zeros((0, 3 if key == "com_in_world_m" else n)) for key in self.run_series}
 
     def _rim(self, d):
+        host = self.host
         rotations = np.array([d.oMi[j].rotation for j in self.joint_ids])
         centers = np.array([d.oMi[j].translation for j in self.joint_ids])
         axes = np.einsum("nij,nj->ni", rotations, self.axes_local)
-        return rotations, centers, axes, rim_contacts(self.surface, centers, axes, self.radii, self.names)
+        return rotations, centers, axes, rim_contacts(host.surface, centers, axes, host.radii, self.names)
 
     def soil_state(self, q, v) -> WheelSoilState3D:
         """Soil forces on every wheel at (q, v) (runs forward kinematics on this model's Data)."""
-        pin, m, d = self.pin, self.rover.model, self.data
+        host = self.host
+        pin, m, d = host.pin, host.rover.model, host.data
         pin.forwardKinematics(m, d, q, v)
         rotations, centers, axes, rim = self._rim(d)
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -144,13 +161,13 @@ class PredictiveModel3D(PredictiveModel):
         frames = rim.frames_in_world
         t_dir, l_dir, n_dir = frames[:, :, 0], frames[:, :, 1], frames[:, :, 2]
         v_t, v_l, v_n = (vel * t_dir).sum(1), (vel * l_dir).sum(1), (vel * n_dir).sum(1)
-        rim_speed = self.radii * (omega * cross_rows(rim.directions_in_world, t_dir)).sum(1)
+        rim_speed = host.radii * (omega * cross_rows(rim.directions_in_world, t_dir)).sum(1)
         sinkage = -rim.gaps_m
         lam = lateral_slip_ratio(v_t, v_l, rim_speed, REST_SPEED_M_S)
         heading = self.start_heading
-        rut, in_rut = self._ruts(sinkage, v_t, rim_speed, lambda start: (centers - start)[:, :2] @ heading)
-        out = soil_forces(self.soil, self.radii, self.groups, self.damping_Ns_m, sinkage, v_t, v_n, rim_speed,
-                          self.model, rut=rut, in_rut=in_rut, lateral_slip=lam, bulldozing=self.bulldozing)
+        rut, in_rut = host.ruts_at(sinkage, v_t, rim_speed, lambda start: (centers - start)[:, :2] @ heading)
+        out = soil_forces(host.soil, host.radii, host.groups, host.damping_Ns_m, sinkage, v_t, v_n, rim_speed,
+                          host.model, rut=rut, in_rut=in_rut, lateral_slip=lam, bulldozing=self.bulldozing)
         ft, rc, fn, tr, blend = out["ft"], out["rc"], out["fn"], out["tr"], out["blend"]
         forces = ((ft - rc)[:, None] * t_dir + out["fy"][:, None] * l_dir + fn[:, None] * n_dir)
         # The aligning moment comes from the lateral shear growing from the front of the rolling contact to its rear,
@@ -159,7 +176,7 @@ class PredictiveModel3D(PredictiveModel):
         moments = (-tr[:, None] * axes + out["mt"][:, None] * t_dir + (blend * out["mn"])[:, None] * n_dir)
         return WheelSoilState3D(out["sinkage"], out["rate"], out["slip"], slip_angle_rad(v_t, v_l), blend, ft, rc,
                                 out["fy"], out["fb"], fn, tr, frames, centers, rim.points_in_world_m, forces, moments,
-                                np.hypot(rim_speed - v_t, v_l), self._rut_surface(rut))
+                                np.hypot(rim_speed - v_t, v_l), host.rut_surface(rut))
 
     @property
     def start_heading(self) -> np.ndarray:
@@ -171,41 +188,32 @@ class PredictiveModel3D(PredictiveModel):
             heading = np.array([math.cos(yaw), math.sin(yaw)])
         return heading
 
-    def _external_forces(self, state: WheelSoilState3D):
+    def external_forces(self, state: WheelSoilState3D):
         """The soil wrenches in each wheel joint's local frame (about its origin C), plus the drawbar."""
-        pin, d = self.pin, self.data
+        host = self.host
+        pin, d = host.pin, host.data
         for k, jid in enumerate(self.joint_ids):
             rotation_t = d.oMi[jid].rotation.T
-            self.fext[jid] = pin.Force(rotation_t @ state.forces_in_world_N[k],
+            host.fext[jid] = pin.Force(rotation_t @ state.forces_in_world_N[k],
                                        rotation_t @ state.moments_in_world_Nm[k])
-        if self.drive.drawbar_N:
+        if host.drive.drawbar_N:
             rotation = d.oMi[1].rotation
-            back = -self._horizontal_heading(rotation)
-            self.fext[1] = pin.Force(rotation.T @ (self.drive.drawbar_N * back), np.zeros(3))
-        return self.fext
+            back = -self.horizontal_heading(rotation)
+            host.fext[1] = pin.Force(rotation.T @ (host.drive.drawbar_N * back), np.zeros(3))
+        return host.fext
 
     @staticmethod
-    def _horizontal_heading(rotation) -> np.ndarray:
+    def horizontal_heading(rotation) -> np.ndarray:
         x_axis = rotation[:, 0]
         flat = np.array([x_axis[0], x_axis[1], 0.0])
         return flat / max(np.linalg.norm(flat), 1e-12)
 
     # -- quantities the run and its summary read -----------------------------------------------------------------
-    def rhs(self, t, y, q_ref):
-        """dy/dt for y = [dq (nv), u]: d(dq)/dt = J(dq)^-1 v on the free flyer (module docstring), v elsewhere."""
-        self.rhs_calls += 1
-        nv = self.nv
-        q = self.configuration(q_ref, y[:nv], t)
-        a, _, v = self.acceleration(t, q, y[nv:])
-        rate = v.copy()
-        jac = self.pin.dIntegrate(self.rover.model, q_ref, y[:nv], self.pin.ArgumentPosition.ARG1)
-        rate[:6] = np.linalg.solve(jac[:6, :6], v[:6])
-        return np.concatenate([rate, a[self.independent]])
-
     def configuration(self, q_ref, dq, t: float | None = None):
         """q = q_ref (+) dq, with the steering joints at the profile's angles at ``t`` [s] when given: their rates are
         prescribed, so their angles are known exactly and integrating them would only add the integrator's error."""
-        q = self.pin.integrate(self.rover.model, q_ref, dq)
+        host = self.host
+        q = host.pin.integrate(host.rover.model, q_ref, dq)
         if self.steering is not None and t is not None:
             self._set_steering(q, t)
         return q
@@ -216,11 +224,13 @@ class PredictiveModel3D(PredictiveModel):
             q[idx_q:idx_q + nq] = (math.cos(angle), math.sin(angle)) if nq == 2 else angle
 
     def surface_normal(self, q) -> np.ndarray:
-        return self.surface.normal(float(q[0]), float(q[1]))
+        host = self.host
+        return host.surface.normal(float(q[0]), float(q[1]))
 
     def forward_direction(self, q) -> np.ndarray:
         """The chassis x axis in the terrain plane under the chassis origin (unit, world frame)."""
-        rotation = self.pin.Quaternion(np.asarray(q[3:7], float)).toRotationMatrix()
+        host = self.host
+        rotation = host.pin.Quaternion(np.asarray(q[3:7], float)).toRotationMatrix()
         n = self.surface_normal(q)
         x_axis = rotation[:, 0]
         forward = x_axis - (x_axis @ n) * n
@@ -228,56 +238,62 @@ class PredictiveModel3D(PredictiveModel):
 
     def forward_speed(self, q, v) -> float:
         """COM velocity along :meth:`forward_direction` [m/s]."""
-        self.pin.centerOfMass(self.rover.model, self.data, q, v)
-        return float(self.forward_direction(q) @ self.data.vcom[0])
+        host = self.host
+        host.pin.centerOfMass(host.rover.model, host.data, q, v)
+        return float(self.forward_direction(q) @ host.data.vcom[0])
 
     def tilt_rad(self, q) -> float:
         """Angle between the chassis z axis and the terrain normal under the chassis [rad]."""
-        rotation = self.pin.Quaternion(np.asarray(q[3:7], float)).toRotationMatrix()
+        host = self.host
+        rotation = host.pin.Quaternion(np.asarray(q[3:7], float)).toRotationMatrix()
         return float(np.arccos(np.clip(rotation[:, 2] @ self.surface_normal(q), -1.0, 1.0)))
 
     def sinkage_m(self, q) -> np.ndarray:
         """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
-        d = self.event_data
-        self.pin.forwardKinematics(self.rover.model, d, q)
+        host = self.host
+        d = host.event_data
+        host.pin.forwardKinematics(host.rover.model, d, q)
         return -self._rim(d)[3].gaps_m
 
     # -- equilibrium start ---------------------------------------------------------------------------------------
     def observative_rover(self, q):
         """The rover the observative analysis takes at q: this one, or with its steering held at q's angles."""
+        host = self.host
         if self.steering is None:
-            return self.rover
-        m = self.rover.model
+            return host.rover
+        m = host.rover.model
         angles = {}
-        for name in self.rover.steering_joints:
+        for name in host.rover.steering_joints:
             joint = m.joints[m.getJointId(name)]
             angles[name] = (float(math.atan2(q[joint.idx_q + 1], q[joint.idx_q])) if joint.nq == 2
                             else float(q[joint.idx_q]))
-        return self.rover.with_steering(angles)
+        return host.rover.with_steering(angles)
 
     def settle(self, x_m: float = 0.0, y_m: float = 0.0) -> np.ndarray:
         """At rest in the static sinkage (see :meth:`_settle`); with a steering profile, the rover with its steering
         held at the profile's starting angles settles, and its configuration carries over joint by joint. With
         multi-pass it records where the wheels start (:mod:`.multipass`)."""
-        self.start_centers_m = None  # at rest every wheel stands on virgin soil
+        host = self.host
+        host.start_centers_m = None  # at rest every wheel stands on virgin soil
         q = self._settle_steered(x_m, y_m)
-        if self.multi_pass:
-            self.start_centers_m = self.wheel_centers_m(q)
-            self.pin.forwardKinematics(self.rover.model, self.event_data, q)
-            self._start_heading = self._horizontal_heading(self.event_data.oMi[1].rotation)[:2]
+        if host.multi_pass:
+            host.start_centers_m = host.wheel_centers_m(q)
+            host.pin.forwardKinematics(host.rover.model, host.event_data, q)
+            self._start_heading = self.horizontal_heading(host.event_data.oMi[1].rotation)[:2]
         return q
 
     def _settle_steered(self, x_m: float, y_m: float) -> np.ndarray:
+        host = self.host
         if self.steering is None:
             return self._settle(x_m, y_m)
-        held = self.rover.with_steering(self.steering.angles_at(0.0))
-        twin = PredictiveModel3D(held, self.surface, self.soil, self.drive, model=self.model,
-                                 damping_ratio=self.damping_ratio, bulldozing=self.bulldozing, yaw_deg=self.yaw_deg,
-                                 lugs={joint: self.lugs[joint] for joint in self.lugs})
-        q_held = twin._settle(x_m, y_m)
-        self.damping_Ns_m[:] = twin.damping_Ns_m[[twin.names.index(name) for name in self.names]]
+        held = host.rover.with_steering(self.steering.angles_at(0.0))
+        twin = PredictiveModel3D(held, host.surface, host.soil, host.drive, model=host.model,
+                                 damping_ratio=host.damping_ratio, bulldozing=self.bulldozing, yaw_deg=self.yaw_deg,
+                                 lugs={joint: host.lugs[joint] for joint in host.lugs})
+        q_held = twin.root._settle(x_m, y_m)
+        host.damping_Ns_m[:] = twin.damping_Ns_m[[twin.root.names.index(name) for name in self.names]]
         q = self._steered_neutral(0.0)
-        m, mh = self.rover.model, held.model
+        m, mh = host.rover.model, held.model
         for jid in range(1, mh.njoints):
             joint, mine = mh.joints[jid], m.joints[m.getJointId(mh.names[jid])]
             q[mine.idx_q:mine.idx_q + mine.nq] = q_held[joint.idx_q:joint.idx_q + joint.nq]
@@ -285,7 +301,8 @@ class PredictiveModel3D(PredictiveModel):
 
     def _steered_neutral(self, t: float) -> np.ndarray:
         """The neutral configuration with the steering joints at the profile's angles at t."""
-        q = self.pin.neutral(self.rover.model)
+        host = self.host
+        q = host.pin.neutral(host.rover.model)
         self._set_steering(q, t)
         return q
 
@@ -298,24 +315,25 @@ class PredictiveModel3D(PredictiveModel):
         unbraked wheels roll on a slope, and at rest the lateral shear is zero, so the rover starts to creep
         sideways on a cross-slope until the lateral shear holds it (a few mm/s at most; see the README).
         """
+        host = self.host
         from ..observative import ObservativeProblem
 
-        pin, m = self.pin, self.rover.model
-        problem = ObservativeProblem(self.rover, self.surface, x_m=x_m, y_m=y_m, yaw_deg=self.yaw_deg,
-                                 couplings=bool(self.rover.couplings))
+        pin, m = host.pin, host.rover.model
+        problem = ObservativeProblem(host.rover, host.surface, x_m=x_m, y_m=y_m, yaw_deg=self.yaw_deg,
+                                 couplings=bool(host.rover.couplings))
         free_motion = problem.unheld_joints()
         if free_motion:
             raise MechanismError(free_motion, "a rover on one track of wheels rolls over and a free passive joint "
                                  "moves; couple the rockers with a differential (differential=(LEFT, RIGHT)) or lock the passive joints "
                                  "(lock_passive=True)")
         loads = problem.solve(accel_m_s2=0.0, check=False).normal_N()
-        sinkages = self._static_sinkages(loads)
+        sinkages = host.static_sinkages(loads)
         q_rigid = problem.kin.q
         normal = self.surface_normal(q_rigid)
-        passive = [m.joints[m.getJointId(name)].idx_v for name in self.rover.passive_joints]
+        passive = [m.joints[m.getJointId(name)].idx_v for name in host.rover.passive_joints]
         rotation = pin.Quaternion(q_rigid[3:7]).toRotationMatrix()
         normal_local = rotation.T @ normal
-        zero_u = np.zeros(len(self.independent))
+        zero_u = np.zeros(len(host.independent))
 
         def configuration(x):
             dq = np.zeros(m.nv)
@@ -325,10 +343,20 @@ class PredictiveModel3D(PredictiveModel):
             return pin.integrate(m, q_rigid, dq)
 
         def residual(x):
-            a, _, _ = self.acceleration(0.0, configuration(x), zero_u)
+            a, _, _ = host.acceleration(0.0, configuration(x), zero_u)
             return np.concatenate([[normal_local @ a[:3], a[3], a[4]], a[passive]])
 
-        return self._refine_at_rest(configuration, residual, 3 + len(passive))
+        return host.refine_at_rest(configuration, residual, 3 + len(passive))
+
+
+def PredictiveModel3D(rover, surface, soil, drive, model: str = "bekker", damping_ratio: float = 1.0,  # noqa: N802
+                      bulldozing: bool = True, yaw_deg: float = 0.0, steering=None, lugs=None,
+                      multi_pass: bool = False) -> PredictiveModel:
+    """The 3-D predictive model: a :class:`~.dynamics.PredictiveModel` on the :class:`FreeFlyerRoot` of a rover
+    loaded with ``spatial=True`` (arguments as the two; the name is the class this was before the root became a
+    strategy passed in)."""
+    return PredictiveModel(rover, surface, soil, drive, model=model, damping_ratio=damping_ratio, lugs=lugs,
+                           multi_pass=multi_pass, root=FreeFlyerRoot(rover, bulldozing, yaw_deg, steering))
 
 
 def _complete_steering(rover, steering):

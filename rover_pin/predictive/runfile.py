@@ -23,7 +23,7 @@ FORMAT_VERSION = 1
 SERIES = ("sinkage_m", "slip", "traction_N", "compaction_resistance_N", "normal_N", "resisting_torque_Nm",
           "drive_torque_Nm")
 SPATIAL_SERIES = ("lateral_N", "slip_angle_deg", "com_in_world_m")
-"""The 3-D runs' further series (:attr:`.dynamics3d.PredictiveModel3D.run_series`; a test checks they agree). A run
+"""The 3-D runs' further series (:attr:`.dynamics3d.FreeFlyerRoot.run_series`; a test checks they agree). A run
 file holds the series its run recorded, and a run read back has those it holds (None for the others)."""
 
 

@@ -64,9 +64,9 @@ def summary_inputs(model: PredictiveModel, run) -> dict:
            "speed_omega_rad_s": float(drive.omega_rad_s) if speed else None,
            "turning_in_place": _turning_in_place(drive), "axis_signs": [float(s) for s in model.axis_signs]}
     if run.spatial and run.q.shape[0]:
-        forward0 = model.forward_direction(run.q[0])
+        forward0 = model.root.forward_direction(run.q[0])
         out["forward0_in_world"] = forward0.tolist()
-        out["left0_in_world"] = np.cross(model.surface_normal(run.q[0]), forward0).tolist()
+        out["left0_in_world"] = np.cross(model.root.surface_normal(run.q[0]), forward0).tolist()
         steering = getattr(model, "steering", None)
         out["steering_profile"] = None if steering is None else steering.to_dict()
     return out
@@ -184,14 +184,14 @@ def _observative3d(run, model, inside, accel: float, speed: float) -> dict:
     middle = np.flatnonzero(inside)[inside.sum() // 2]
     q = run.q[middle]
     yaw = heading_deg(run)[middle]
-    rover = model.observative_rover(q)  # with a steering profile: the steering held at the middle's angles
+    rover = model.root.observative_rover(q)  # with a steering profile: the steering held at the middle's angles
     loads = []
     if model.drive.drawbar_N:
         from ..loads import ExternalForce
 
         rotation = model.pin.Quaternion(q[3:7]).toRotationMatrix()
         loads.append(ExternalForce(rover.chassis_link, (0.0, 0.0, 0.0),
-                                   tuple(-model.drive.drawbar_N * model._horizontal_heading(rotation))))
+                                   tuple(-model.drive.drawbar_N * model.root.horizontal_heading(rotation))))
     try:
         try:
             problem = ObservativeProblem(rover, model.surface, x_m=float(q[0]), y_m=float(q[1]), yaw_deg=yaw,
