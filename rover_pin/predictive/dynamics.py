@@ -67,11 +67,15 @@ SWITCH_BAND_M_S = 20.0 * SWITCH_SPEED_M_S
 
 @dataclass(frozen=True, eq=False)
 class WheelSoilState:
-    """Per-wheel soil state and forces at one instant (arrays over the wheels, front to rear).
+    """Per-wheel soil state and forces at one instant (arrays over the wheels, front to rear), on either root.
 
     Frames and signs as for :class:`rover_pin.predictive.simulate.Run`: F_t along the terrain tangent t, R_c > 0
-    toward -t, F_n along the normal n [N]; the soil applies -T_r about world +y [N·m]; slip in the direction of
-    travel; ``motion`` is the rest blend s in [0, 1]; vectors are (x, z) in the world frame [m].
+    toward -t, F_n along the normal n [N]; the soil applies -T_r about the wheel axis (world +y in the plane)
+    [N·m]; slip in the direction of travel; ``motion`` is the rest blend s in [0, 1]. Vectors are in the world
+    frame: (x, z) on the planar root, (x, y, z) on the free flyer, whose lateral terms (None in the plane) follow:
+    ``lateral_N`` along l (> 0 pushes the wheel to its left) with its ``bulldozing_N`` part, ``slip_angle_rad``
+    (> 0 sliding left), the contact frames (n, 3, 3: columns t, l, n), the rim points, and the soil's wrench on
+    each wheel about its centre, ``forces_in_world_N`` and ``moments_in_world_Nm`` (n, 3).
     """
 
     sinkage_m: np.ndarray
@@ -91,6 +95,13 @@ class WheelSoilState:
     rut_depth_m: np.ndarray | None = None
     """z_s [m]: the rut surface under each wheel, below the undisturbed one (0 on virgin soil), with multi-pass
     (:mod:`.multipass`); None without."""
+    slip_angle_rad: np.ndarray | None = None
+    lateral_N: np.ndarray | None = None
+    bulldozing_N: np.ndarray | None = None
+    frames_in_world: np.ndarray | None = None
+    contact_points_in_world_m: np.ndarray | None = None
+    forces_in_world_N: np.ndarray | None = None
+    moments_in_world_Nm: np.ndarray | None = None
 
 
 class PredictiveModel:

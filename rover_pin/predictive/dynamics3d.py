@@ -22,46 +22,16 @@ exponential map on the free flyer, identity elsewhere); q_ref is moved to q at e
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..contact import cross_rows, rim_contacts, wheel_axes_in_chassis
 from ..errors import MechanismError, OptionError
 from ..terramechanics.lateral import lateral_slip_ratio, slip_angle_rad
-from .dynamics import REST_SPEED_M_S, PredictiveModel, soil_forces
+from .dynamics import REST_SPEED_M_S, PredictiveModel, WheelSoilState, soil_forces
 
 
-@dataclass(frozen=True, eq=False)
-class WheelSoilState3D:
-    """Per-wheel soil state and forces at one instant (arrays over the wheels, front to rear; world frame).
-
-    Signs as in the module docstring: ``traction_N``/``compaction_resistance_N`` along/against t (R_c opposes the
-    travel), ``lateral_N`` along l (> 0 pushes the wheel to its left), ``normal_N`` along n [N];
-    ``resisting_torque_Nm`` T_r: the soil applies -T_r about a [N·m]; ``slip_angle_rad`` > 0 sliding left.
-    ``forces_in_world_N`` and ``moments_in_world_Nm`` (n, 3) are the soil's wrench on each wheel about its centre.
-    """
-
-    sinkage_m: np.ndarray
-    sinkage_rate_m_s: np.ndarray
-    slip: np.ndarray
-    slip_angle_rad: np.ndarray
-    motion: np.ndarray
-    traction_N: np.ndarray
-    compaction_resistance_N: np.ndarray
-    lateral_N: np.ndarray
-    bulldozing_N: np.ndarray
-    normal_N: np.ndarray
-    resisting_torque_Nm: np.ndarray
-    frames_in_world: np.ndarray
-    centers_in_world_m: np.ndarray
-    contact_points_in_world_m: np.ndarray
-    forces_in_world_N: np.ndarray
-    moments_in_world_Nm: np.ndarray
-    slide_speed_m_s: np.ndarray | None = None
-    """sqrt((r omega - v_t)^2 + v_l^2) [m/s]: how fast each rim slides over the ground (0 in pure rolling)."""
-    rut_depth_m: np.ndarray | None = None
-    """z_s [m]: the rut surface under each wheel (0 on virgin soil), with multi-pass; None without."""
+WheelSoilState3D = WheelSoilState  # the name before both roots shared one soil state
 
 
 class FreeFlyerRoot:
@@ -148,7 +118,7 @@ class FreeFlyerRoot:
         axes = np.einsum("nij,nj->ni", rotations, self.axes_local)
         return rotations, centers, axes, rim_contacts(host.surface, centers, axes, host.radii, self.names)
 
-    def soil_state(self, q, v) -> WheelSoilState3D:
+    def soil_state(self, q, v) -> WheelSoilState:
         """Soil forces on every wheel at (q, v) (runs forward kinematics on this model's Data)."""
         host = self.host
         pin, m, d = host.pin, host.rover.model, host.data
@@ -174,9 +144,11 @@ class FreeFlyerRoot:
         # so it turns with the travel direction d; at rest there is no front: blend it to zero there (as the
         # rolling terms are), which also keeps it continuous where d switches.
         moments = (-tr[:, None] * axes + out["mt"][:, None] * t_dir + (blend * out["mn"])[:, None] * n_dir)
-        return WheelSoilState3D(out["sinkage"], out["rate"], out["slip"], slip_angle_rad(v_t, v_l), blend, ft, rc,
-                                out["fy"], out["fb"], fn, tr, frames, centers, rim.points_in_world_m, forces, moments,
-                                np.hypot(rim_speed - v_t, v_l), host.rut_surface(rut))
+        return WheelSoilState(out["sinkage"], out["rate"], out["slip"], blend, ft, rc, fn, tr, t_dir, n_dir, centers,
+                              np.hypot(rim_speed - v_t, v_l), host.rut_surface(rut),
+                              slip_angle_rad=slip_angle_rad(v_t, v_l), lateral_N=out["fy"], bulldozing_N=out["fb"],
+                              frames_in_world=frames, contact_points_in_world_m=rim.points_in_world_m,
+                              forces_in_world_N=forces, moments_in_world_Nm=moments)
 
     @property
     def start_heading(self) -> np.ndarray:
@@ -188,7 +160,7 @@ class FreeFlyerRoot:
             heading = np.array([math.cos(yaw), math.sin(yaw)])
         return heading
 
-    def external_forces(self, state: WheelSoilState3D):
+    def external_forces(self, state: WheelSoilState):
         """The soil wrenches in each wheel joint's local frame (about its origin C), plus the drawbar."""
         host = self.host
         pin, d = host.pin, host.data
