@@ -772,6 +772,49 @@ def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0
     return pose.configuration(u), final
 
 
+@dataclass(frozen=True)
+class ContactGeometry:
+    """Where the wheels meet the surface at one configuration, on either root (world frame; arrays over the wheels):
+    what a view draws, without the Pinocchio terms of :func:`contacts`.
+
+    Attributes:
+        points_in_world_m: (n, 3) contact points P [m] (y = 0 on the planar root).
+        frames_in_world: (n, 3, c) the contact frames' columns: (t, n) on the planar root, (t, l, n) on the free
+            flyer (as :attr:`ConstraintTerms.reaction_rows` orders the components).
+        gaps_m: (n,) the rim's height above the surface [m] (< 0: sunk by -gap).
+    """
+
+    points_in_world_m: np.ndarray
+    frames_in_world: np.ndarray
+    gaps_m: np.ndarray
+
+
+def _planar_geometry(rover: Rover, surface: Surface, data) -> ContactGeometry:
+    under = wheel_terrain(surface, wheel_centers_in_world_m(rover, data))
+    radii = np.array([w.radius_m for w in rover.wheels])
+    lift = lambda xz: np.insert(xz, 1, 0.0, axis=1)  # noqa: E731 - (x, z) -> (x, 0, z)
+    return ContactGeometry(lift(under.contact_points_in_world_m(radii)),
+                           np.stack([lift(under.tangents_in_world), lift(under.normals_in_world)], axis=2),
+                           under.distances_m - radii)
+
+
+def _free_flyer_geometry(rover: Rover, surface: Surface, data) -> ContactGeometry:
+    centers = np.array([data.oMi[w.joint_id].translation for w in rover.wheels])
+    rim = rim_contacts(surface, centers, np.array(wheel_axes_in_world(rover, data)), [w.radius_m for w in rover.wheels],
+                       [w.joint for w in rover.wheels])
+    return ContactGeometry(rim.points_in_world_m, rim.frames_in_world, rim.gaps_m)
+
+
+def contact_geometry(rover: Rover, surface: Surface, q, data=None) -> ContactGeometry:
+    """The wheels' contact points, frames and gaps at q (:class:`ContactGeometry`), on the rover's root; ``data``:
+    the caller's own Pinocchio Data (a fresh one by default)."""
+    import pinocchio as pin
+
+    data = rover.new_data() if data is None else data
+    pin.forwardKinematics(rover.model, data, np.asarray(q, dtype=float))
+    return CONTACT_ROOTS[bool(rover.spatial)].geometry(rover, surface, data)
+
+
 # --- the two roots: where the root joint is chosen -----------------------------------------------------------------
 
 
@@ -784,6 +827,7 @@ class ContactRoot:
     contacts: Callable  # (rover, surface, q, v, data) -> ConstraintTerms
     settle: Callable  # (rover, surface, x_m, y_m, yaw_rad, tolerance_m) -> q
     settle_unilateral: Callable  # (rover, surface, x_m, y_m, yaw_rad) -> (q, gaps [m])
+    geometry: Callable  # (rover, surface, data after forward kinematics) -> ContactGeometry
     in_plane: bool
 
 
@@ -792,9 +836,9 @@ CONTACT_ROOTS = {
                        lambda rover, surface, x_m, y_m, yaw_rad, tolerance_m: _settle_planar(rover, surface, x_m,
                                                                                           tolerance_m),
                        lambda rover, surface, x_m, y_m, yaw_rad: _settle_planar_unilateral(rover, surface, x_m),
-                       in_plane=True),
+                       _planar_geometry, in_plane=True),
     True: ContactRoot("free-flyer", free_flyer_contacts, _settle_free_flyer, _settle_free_flyer_unilateral,
-                      in_plane=False),
+                      _free_flyer_geometry, in_plane=False),
 }
 """The two roots by ``rover.spatial``: the one place the contact layer chooses between them."""
 

@@ -295,3 +295,13 @@ def test_a_rigid_planar_rover_over_a_dip_rests_on_two_axles_by_hand_statics(tmp_
     x_f, x_r = by_joint["wheel_l0_joint"]["x_m"], by_joint["wheel_l2_joint"]["x_m"]
     assert front + rear == pytest.approx(mass * 9.81, rel=1e-7)  # the ground there tilts by 8e-5 rad: 1 / cos
     assert front * (x_f - x_r) == pytest.approx(mass * 9.81 * (com_x - x_r), rel=1e-4)
+    # the one view builder draws the planar stance too: the lifted wheels' gaps, as analyze reports them, and only
+    # theirs
+    scene = run_cli("view", urdf, "--terrain-profile", profile, "--commands", tmp_path / "scene.json")
+    assert scene.status == 0, scene.stderr
+    commands = json.loads((tmp_path / "scene.json").read_text())["commands"]
+    bars = {c["path"].rsplit("/", 1)[-1]: np.array(c["matrix"]).reshape(4, 4).T for c in commands
+            if "/gaps/" in c.get("path", "") and c.get("type") == "set_transform"}
+    assert set(bars) == {"wheel_l1_joint", "wheel_r1_joint"}
+    for name, matrix in bars.items():
+        assert np.linalg.norm(matrix[:3, 2]) == pytest.approx(by_joint[name]["gap_m"], rel=1e-9)

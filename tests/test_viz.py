@@ -236,3 +236,46 @@ def test_a_missing_mesh_is_reported_once(cli, tmp_path):
     found = cli("view", urdf, "--package-dir", f"no_such_package={tmp_path / 'pkg' / 'no_such_package'}", "--html",
                 tmp_path / "w.html")
     assert found.status == 0 and "not found" not in found.stderr
+
+
+@pytest.mark.parametrize("spatial", [False, True], ids=["planar", "3d"])
+def test_the_animated_arrows_have_the_lengths_of_the_forces(spatial):
+    """The one playback builder on both roots: at every animation frame each force arrow's length is the force of
+    the run's sample at or after the frame's time, times the legend's scale (the largest force drawn 0.5 m planar,
+    0.6 m in 3-D), and its orientation a unit quaternion. An animation records a node's position and quaternion
+    from its 4x4, so a length written into the 4x4 would be lost (every frame as long as the first) and would bend
+    the quaternion: the 3-D playback did that before the two builders were one (erratum)."""
+    from rover_pin.model import load_rover
+    from rover_pin.predictive.drive import SpeedDrive
+    from rover_pin.predictive.dynamics import PredictiveModel
+    from rover_pin.predictive.dynamics3d import PredictiveModel3D
+    from rover_pin.predictive.simulate import run_simulation
+    from rover_pin.terrain import Plane
+    from rover_pin.terramechanics import load_soil
+    from rover_pin.viz.commands import scene_commands
+    from rover_pin.viz.views import build_playback
+
+    rover, soil, fps = load_rover("juno", spatial=spatial), load_soil("paper-table1"), 10.0
+    surface = Plane(5.0)
+    model = (PredictiveModel3D(rover, surface, soil, SpeedDrive(1.0), yaw_deg=90.0) if spatial
+             else PredictiveModel(rover, surface, soil, SpeedDrive(1.0)))
+    run = run_simulation(model, 2.0)
+    commands = scene_commands(lambda vis: build_playback(vis, rover, surface, run, fps=fps, card=False))
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    clips = {entry["path"].split("/world/")[-1]: entry["clip"] for entry in animation["animations"]}
+    net = run.traction_N - run.compaction_resistance_N
+    parts = [net, run.lateral_N, run.normal_N] if spatial else [net, run.normal_N]
+    largest = max(max(np.abs(p).max() for p in parts), 1.0)
+    metres_per_N = (0.6 if spatial else 0.5) / largest
+    names = ("longitudinal", "lateral", "normal") if spatial else ("tangential", "normal")
+    frame_times = np.arange(run.t[0], run.t[-1] + 1e-9, 1.0 / fps)
+    samples = np.minimum(np.searchsorted(run.t, frame_times), run.t.size - 1)
+    for w, wheel in enumerate(rover.wheels):
+        for name, part in zip(names, parts):
+            tracks = {t["name"]: t["keys"] for t in clips[f"forces/{wheel.joint}/{name}"]["tracks"]}
+            lengths = np.array([key["value"][2] for key in tracks[".scale"]])
+            np.testing.assert_allclose(lengths, np.maximum(np.abs(part[samples, w]) * metres_per_N, 1e-6),
+                                       rtol=1e-12, atol=1e-12)
+            quaternions = np.array([key["value"] for key in tracks[".quaternion"]])
+            np.testing.assert_allclose(np.linalg.norm(quaternions, axis=1), 1.0, rtol=0, atol=1e-12)
+    assert np.ptp(run.normal_N[samples, 0]) > 0.0  # the loads do change over the run

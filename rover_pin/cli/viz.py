@@ -67,13 +67,14 @@ def _show(build, html, commands=None) -> int:
 
 def _cmd_playback(args) -> int:
     import hashlib
+    import math
 
     from ..errors import InputError
     from ..io import check_writable_target
     from ..model import read_urdf_bytes, rover_from_urdf_bytes
     from ..predictive.runfile import load_run
-    from ..terrain import make_terrain
-    from ..viz.playback import build_playback
+    from ..terrain import Heightmap, make_terrain
+    from ..viz.views import build_playback
 
     if args.html:
         check_writable_target(args.html)
@@ -85,26 +86,14 @@ def _cmd_playback(args) -> int:
                              "give the URDF of the run, or none")
     else:
         data = run.urdf_text.encode("utf-8")
-    terrain_spec = run.terrain or {}
-    if run.spatial:
-        import math
-
-        from ..terrain import Heightmap, Plane
-        from ..viz.playback3d import build_playback_3d
-
-        steer = {k: math.radians(v) for k, v in terrain_spec.get("steering_deg", {}).items()}
-        rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover), spatial=True, steer=steer,
-                                      hold_steering="steering_profile" not in terrain_spec,
-                                      package_dirs=dict(args.package_dir))
-        warn_missing_meshes(rover)
-        surface = (Heightmap.from_file(terrain_spec["heightmap"]) if terrain_spec.get("heightmap")
-                   else Plane(terrain_spec.get("slope_deg") or 0.0))
-        return _show_animation(lambda vis, card: build_playback_3d(vis, rover, surface, run, speed=args.speed,
-                                                                   card=card), args.html)
-    rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover), package_dirs=dict(args.package_dir))
+    spec = run.terrain or {}  # the run's terrain and steering, as simulate recorded them
+    steer = {k: math.radians(v) for k, v in spec.get("steering_deg", {}).items()}
+    rover = rover_from_urdf_bytes(data, source=str(args.urdf or run.rover), spatial=run.spatial, steer=steer,
+                                  hold_steering="steering_profile" not in spec, package_dirs=dict(args.package_dir))
     warn_missing_meshes(rover)
-    terrain = make_terrain(terrain_spec.get("slope_deg"), terrain_spec.get("profile"))
-    return _show_animation(lambda vis, card: build_playback(vis, rover, terrain, run, speed=args.speed, card=card),
+    surface = (Heightmap.from_file(spec["heightmap"]) if spec.get("heightmap")
+               else make_terrain(spec.get("slope_deg"), spec.get("profile")))
+    return _show_animation(lambda vis, card: build_playback(vis, rover, surface, run, speed=args.speed, card=card),
                            args.html)
 
 

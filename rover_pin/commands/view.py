@@ -17,7 +17,7 @@ def scene(request, load=load_rover_for):
         return _scene_3d(request, load)
     from ..observative import analyze
     from ..terrain import make_terrain
-    from ..viz.playback import build_view
+    from ..viz.views import build_view
 
     rover = load(request)
     terrain = make_terrain(request.slope, request.profile)
@@ -29,7 +29,7 @@ def scene(request, load=load_rover_for):
 def _scene_3d(request, load):
     from ..observative import split_weights
     from ..observative import ObservativeProblem
-    from ..viz.scene3d import build_view_3d
+    from ..viz.views import build_view
 
     if request.curvature is not None:
         raise OptionError("--curvature", request.curvature, "view shows a rover at rest or moving straight; use "
@@ -42,7 +42,7 @@ def _scene_3d(request, load):
                             stiffness=request.stiffness, couplings=not request.ignore_mimic).solve(
         accel_m_s2=request.accel, torque_Nm=request.torque,
         weights=split_weights(rover, alpha=request.alpha, split=request.split))
-    return (lambda vis, card=True: build_view_3d(vis, rover, surface, result, card)), missing_meshes(rover)
+    return (lambda vis, card=True: build_view(vis, rover, surface, result, card)), missing_meshes(rover)
 
 
 def missing_meshes(rover) -> list[str]:

@@ -103,6 +103,11 @@ class WheelSoilState:
     forces_in_world_N: np.ndarray | None = None
     moments_in_world_Nm: np.ndarray | None = None
 
+    @property
+    def centers_in_world_m(self) -> np.ndarray:
+        """The wheel centres [m] (:attr:`centers_in_world`; the 3-D state's name for them)."""
+        return self.centers_in_world
+
 
 class PredictiveModel:
     """The rover, terrain, soil and drive, with the right-hand side of the equations of motion.

@@ -1,6 +1,6 @@
 """A scene as Meshcat commands in JSON, without a Meshcat server: for a page that already shows the scene.
 
-:func:`scene_commands` runs a scene builder (:func:`.playback.build_view`, :func:`.scene3d.build_view_3d`) on a
+:func:`scene_commands` runs a scene builder (:func:`.views.build_view`) on a
 ``meshcat.Visualizer`` whose window records each command instead of sending it, and returns the commands as Meshcat
 lowers them (``{"type": "set_transform", "path": "/meshcat/...", "matrix": [16 numbers, column-major]}``, and
 ``set_object`` / ``set_property``). A Meshcat page applies them with ``viewer.handle_command(command)``: the page

@@ -246,3 +246,57 @@ def side_camera(vis, target_xz=(0.0, 0.3), distance_m: float = 3.0) -> None:
 def camera_height(distance_m: float) -> float:
     """Height of the side camera above its target [m], at a horizontal distance ``distance_m``."""
     return 0.4 + 0.25 * distance_m
+
+
+# --- the free flyer's scene: a surface patch, arrows in 3-D, a camera ahead-right and above ---------------------
+
+
+def arrow_transform_3d(origin, direction, length_m: float) -> np.ndarray:
+    """4x4 placing a +z unit arrow at ``origin`` along the unit ``direction``, scaled to ``length_m`` [m]."""
+    z = np.asarray(direction, dtype=float)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    transform = np.eye(4)
+    transform[:3, :3] = np.column_stack([x, np.cross(z, x), z]) @ np.diag([1.0, 1.0, max(length_m, 1e-6)])
+    transform[:3, 3] = origin
+    return transform
+
+
+def add_surface(node, surface, center_xy, half_size_m: float = 2.5, samples: int = 61) -> None:
+    """The terrain as a triangle mesh over a square around ``center_xy`` (clipped to a heightmap's extent)."""
+    import meshcat.geometry as g
+
+    (x0, x1), (y0, y1) = surface.bounds_m()
+    xs = np.linspace(max(center_xy[0] - half_size_m, x0), min(center_xy[0] + half_size_m, x1), samples)
+    ys = np.linspace(max(center_xy[1] - half_size_m, y0), min(center_xy[1] + half_size_m, y1), samples)
+    vertices = np.array([[x, y, surface.height(x, y)] for y in ys for x in xs])
+    faces = []
+    for j in range(samples - 1):
+        for i in range(samples - 1):
+            a, b = j * samples + i, j * samples + i + 1
+            c, d = a + samples, b + samples
+            faces += [[a, b, c], [b, d, c]]
+    node.set_object(g.TriangularMeshGeometry(vertices, np.array(faces)),
+                    g.MeshLambertMaterial(color=0xC8A46E, reflectivity=0.1))
+
+
+CAMERA_DIRECTION = np.array([0.6, -0.9, 0.5])
+"""From the rover toward the 3-D views' camera, a unit vector once normalised (world frame, REP 103: ahead-right
+and above of a rover heading +x). Meshcat's rotated camera frame holds a world (x, y, z) as (x, z, -y)."""
+
+
+def camera_distance_3d_m(rover, framing) -> float:
+    """How far a 3-D scene's camera sits from the rover [m]: ``framing[0]`` times its size
+    (:func:`rover_extent_m`), at least ``framing[1]``."""
+    return max(framing[1], framing[0] * rover_extent_m(rover))
+
+
+def frame_camera_3d(vis, rover, framing) -> float:
+    """Put the camera at :func:`camera_distance_3d_m` along :data:`CAMERA_DIRECTION` from Meshcat's origin (where
+    the rover is placed; the orbit controls look there). Returns the distance [m]."""
+    distance = camera_distance_3d_m(rover, framing)
+    camera = CAMERA_DIRECTION / np.linalg.norm(CAMERA_DIRECTION) * distance
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [camera[0], camera[2], -camera[1]])
+    return distance
