@@ -27,15 +27,11 @@ class _Counter:
 
 
 def _cmd_study(args) -> int:
-    import inspect
-
+    from ..commands.study import study as run_study
     from ..io import dumps
-    from ..studies.command import run_study_command
+    from ._build import request_of
 
-    # the options this study has, by name; the others keep run_study_command's own defaults
-    accepted = set(inspect.signature(run_study_command).parameters) - {"kind", "urdf", "progress"}
-    options = {name: value for name, value in vars(args).items() if name in accepted}
-    study = run_study_command(args.kind, args.urdf, progress=_Counter(f"study {args.kind}", args.json), **options)
+    study = run_study(request_of(args), progress=_Counter(f"study {args.kind}", args.json))
     if args.json:
         print(dumps(study))
         return 0
