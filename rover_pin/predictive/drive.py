@@ -19,6 +19,7 @@ Every drive answers the same questions, so that the dynamics ask rather than tes
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,14 +59,30 @@ class TorqueDrive:
     def knots_s(self) -> list:
         return list(self.times_s)
 
+    def __post_init__(self):
+        if np.ndim(self.torques_Nm) == 1:  # the knots as floats, for the scalar interpolation of every step
+            object.__setattr__(self, "_knots", ([float(x) for x in self.times_s], [float(y) for y in self.torques_Nm]))
+
     def wheel_torques_Nm(self, t: float) -> np.ndarray:
         """Forward-sense torque per wheel at time t [N·m]."""
         if self.torques_Nm.ndim == 1:
-            return float(np.interp(t, self.times_s, self.torques_Nm)) * self.weights
+            return interpolate(float(t), *self._knots) * self.weights
         return np.array([np.interp(t, self.times_s, column) for column in self.torques_Nm.T])
 
     def total_torque_Nm(self, t: float) -> float:
         return float(self.wheel_torques_Nm(t).sum())
+
+
+def interpolate(t: float, times: list, values: list) -> float:
+    """np.interp(t, times, values) for one time, as numpy computes it (slope (y1 - y0) / (x1 - x0) times (t - x0),
+    plus y0; the end values outside), without numpy's per-call overhead (a drive is asked at every step)."""
+    if t < times[0]:
+        return values[0]
+    j = bisect.bisect_right(times, t) - 1
+    if j >= len(times) - 1:
+        return values[-1]
+    slope = (values[j + 1] - values[j]) / (times[j + 1] - times[j])
+    return slope * (t - times[j]) + values[j]
 
 
 def trapezoid(weights, peak_Nm: float = 11.0, start_s: float = 1.0, rise_s: float = 1.0, hold_s: float = 10.0,

@@ -331,7 +331,8 @@ def _contact_angles(soil, r, r_shear, z, i, model, rear_angle, blend, any_skid):
     theta1 = np.arccos(cos1)
     sin1 = np.sin(theta1)
     rho = speed_ratio(i) if any_skid else 1.0 - i
-    if np.any(r_shear != r):  # grousers: rho' = (v / r omega) r / r_s (module docstring)
+    differs = r_shear != r  # a bool for one shear radius: np.any of it would cost 4 us of every call
+    if differs if isinstance(differs, bool) else np.any(differs):  # grousers: rho' = (v / r omega) r / r_s
         rho = rho * (r / r_shear)
     if model == "bekker":
         thetam = np.zeros(z.size)
@@ -750,7 +751,7 @@ def _normal_stress(soil, r, b, theta, cos_t, theta1, theta2, thetam, cos1, model
         exponent, fraction = slip_sinkage_terms(soil, slip)
         zeta *= fraction[:, None]
         np.power(zeta, exponent[:, None], out=zeta)
-    elif np.any(soil.n != 1.0):
+    elif (np.any(soil.n != 1.0) if soil.per_state else soil.n != 1.0):
         np.power(zeta, _col(soil.n), out=zeta)
     zeta *= _col(soil.modulus(b))
     return zeta
@@ -851,7 +852,11 @@ def _contact_nodes(theta1, theta2, thetam, sin1, rho, model, both_ends=False, ki
         ub, wb = _both_ends_rule()
         span = (theta1 - theta2)[:, None]
         return theta2[:, None] + span * ub, span * wb
-    if not np.any(rho > 1.0):  # driving only: no shear root inside the contact
+    driving = not np.any(rho > 1.0)  # no shear root inside the contact
+    if driving and kinks is None and model == "bekker":  # one interval [theta_2, theta_1], graded toward theta_1
+        span = (theta1 - theta2)[:, None]  # (the general path below gives these very numbers, with more steps)
+        return theta1[:, None] - span * u, span * w
+    if driving:
         inner = np.zeros((theta1.size, 0))
     else:
         roots = _shear_roots(theta1, theta2, sin1, rho)
