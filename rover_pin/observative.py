@@ -46,7 +46,6 @@ from .errors import OptionError, SpecificationError, SplitError, TerrainContactE
 from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
 from .limits import ACCEL_M_S2, TORQUE_NM, check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
-from .poses import rest_pose, rigid, vectorised
 from .terrain import Plane, Surface
 
 CONSISTENCY_TOLERANCE = 1e-7
@@ -803,6 +802,8 @@ def _rest_planar(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad
 def _rest_free_flyer(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad: float, speed_m_s: float):
     """(q, stance or None) on the free-flyer root: a rigid rover's exact rest pose (:func:`rover_pin.poses.rest_pose`)
     where the surface is vectorised, else every wheel on the ground, or the stance the rover really takes."""
+    from .poses import rest_pose, rigid, vectorised  # the free flyer's only: the planar analysis starts without it
+
     if rigid(rover) and vectorised(terrain):
         return rest_pose(rover, terrain, x_m, y_m, yaw_rad)
     try:
