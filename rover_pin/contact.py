@@ -46,6 +46,7 @@ root's drift above (tests check it, and check every drift by finite differences)
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -141,11 +142,8 @@ class ConstraintTerms:
     @property
     def reaction_rows(self) -> np.ndarray:
         """(n_wheels, components) int: the row of :attr:`rows` (and the reaction unknown) of each wheel's component,
-        tangential first and normal last."""
-        n, c = self.gaps_m.size, self.components
-        if c == 2:  # the planar rows: every wheel's tangential row, then every wheel's normal row
-            return np.arange(n)[:, None] + n * np.arange(2)
-        return 3 * np.arange(n)[:, None] + np.arange(3)
+        tangential first and normal last (read-only)."""
+        return _reaction_rows(self.gaps_m.size, self.components)
 
 
 @dataclass(frozen=True)
@@ -168,17 +166,36 @@ class ContactKinematics(ConstraintTerms):
     curvatures_per_m: np.ndarray
     reference_tangent_in_world: np.ndarray
 
-    @property
+    @functools.cached_property
     def contact_points_in_world_m(self) -> np.ndarray:
         """(n_wheels, 3) contact points [m] in the world frame (y = 0: the plane of motion)."""
-        return np.insert(self.contact_points_in_world, 1, 0.0, axis=1)
+        return in_space(self.contact_points_in_world)
 
-    @property
+    @functools.cached_property
     def frames_in_world(self) -> np.ndarray:
         """(n_wheels, 3, 2) the contact frames' columns (t, n) in the world frame, as the free-flyer root's (t, l, n)
         without l: the ground's force on a wheel is frames @ (tangential, normal)."""
-        return np.stack([np.insert(self.tangents_in_world, 1, 0.0, axis=1),
-                         np.insert(self.normals_in_world, 1, 0.0, axis=1)], axis=2)
+        frames = np.zeros((len(self.tangents_in_world), 3, 2))
+        frames[:, 0, 0], frames[:, 2, 0] = self.tangents_in_world[:, 0], self.tangents_in_world[:, 1]
+        frames[:, 0, 1], frames[:, 2, 1] = self.normals_in_world[:, 0], self.normals_in_world[:, 1]
+        return frames
+
+
+@functools.lru_cache(maxsize=64)
+def _reaction_rows(n: int, components: int) -> np.ndarray:
+    if components == 2:  # the planar rows: every wheel's tangential row, then every wheel's normal row
+        rows = np.arange(n)[:, None] + n * np.arange(2)
+    else:
+        rows = 3 * np.arange(n)[:, None] + np.arange(3)
+    rows.setflags(write=False)  # shared by every state of that many wheels
+    return rows
+
+
+def in_space(xz) -> np.ndarray:
+    """(n, 3) world vectors (x, 0, z) of (n, 2) vectors (x, z) of the plane of motion."""
+    out = np.zeros((len(xz), 3))
+    out[:, 0], out[:, 2] = xz[:, 0], xz[:, 1]
+    return out
 
 
 def contact_kinematics(rover: Rover, terrain: Surface, q, v=None, data=None) -> ContactKinematics:
@@ -792,9 +809,8 @@ class ContactGeometry:
 def _planar_geometry(rover: Rover, surface: Surface, data) -> ContactGeometry:
     under = wheel_terrain(surface, wheel_centers_in_world_m(rover, data))
     radii = np.array([w.radius_m for w in rover.wheels])
-    lift = lambda xz: np.insert(xz, 1, 0.0, axis=1)  # noqa: E731 - (x, z) -> (x, 0, z)
-    return ContactGeometry(lift(under.contact_points_in_world_m(radii)),
-                           np.stack([lift(under.tangents_in_world), lift(under.normals_in_world)], axis=2),
+    return ContactGeometry(in_space(under.contact_points_in_world_m(radii)),
+                           np.stack([in_space(under.tangents_in_world), in_space(under.normals_in_world)], axis=2),
                            under.distances_m - radii)
 
 

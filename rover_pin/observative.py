@@ -35,6 +35,7 @@ reactions do not depend on that choice. The root joint is chosen once, in :data:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Callable
@@ -48,6 +49,9 @@ from .limits import ACCEL_M_S2, TORQUE_NM, check_accel, check_heading, check_pos
 from .model import Rover, axles
 from .terrain import Plane, Surface
 
+GRAM_FROM = 32
+"""Batches of more members than this take their residuals from the Gram matrices (:meth:`ObservativeProblem._residuals`),
+which cost a fixed set-up and O(nw^2) per member; fewer take them from the residual vectors."""
 CONSISTENCY_TOLERANCE = 1e-7
 """Largest relative KKT residual accepted; above it the specifications contradict each other [-]."""
 NORMAL_TOLERANCE = 1e-9
@@ -446,6 +450,11 @@ class ObservativeProblem:
         self._inputs = self.root.inputs(kin.q, self.yaw_deg, self.speed_m_s)
         self._set_stance(self.settled_stance)
 
+    @functools.cached_property
+    def total_mass_kg(self) -> float:
+        """The rover's mass [kg], summed once (the rover's property sums its links at every call)."""
+        return self.rover.total_mass_kg
+
     def _set_stance(self, stance) -> None:
         """Build the KKT system with the wheels of ``stance`` (bool per wheel) in contact: a lifted wheel's reaction
         components are held at zero (rows lambda = 0 in place of its contact rows), so the unknowns keep their
@@ -454,16 +463,22 @@ class ObservativeProblem:
         for every (w, T); in accel mode T follows from the scalar motion row."""
         kin, nv = self.kin, self.nv
         self.stance = np.asarray(stance, bool).copy()
-        lifted = np.zeros(kin.rows.shape[0], bool)
-        lifted[kin.reaction_rows[~self.stance].ravel()] = True
+        lifted = None  # bool per contact row: the rows of the lifted wheels
+        if not self.stance.all():
+            lifted = np.zeros(kin.rows.shape[0], bool)
+            lifted[kin.reaction_rows[~self.stance].ravel()] = True
         K, self.r0, self.torque_rhs = assemble(kin.mass_matrix, kin.rows, self.couplings, self._forces, kin.drift,
-                                               self.selection, lifted=None if self.stance.all() else lifted)
+                                               self.selection, lifted=lifted)
         self.kkt_weights = None
         if self.stiffness is not None:  # the resolution's: sum |lambda_i|^2 / k_i
             self.kkt_weights = np.zeros(K.shape[0])
             self.kkt_weights[nv + kin.reaction_rows] = 1.0 / self.stiffness[:, None]
         self.kkt = KKT(K, self.kkt_weights, inputs=self._inputs)  # the chosen solution (see rover_pin.kkt)
         self.null_space = self.kkt.null_space  # (n_unknowns, k): directions that change no equation
+        # each unknown alone is determinate when it has no component along the null space (KKT.determinate of a
+        # unit combination, for all of them at once)
+        self._determinate = (np.linalg.norm(self.null_space, axis=1) <= DETERMINACY_TOLERANCE if self.null_space.size
+                             else np.ones(K.shape[0], bool))
         self.x0 = self.kkt.solve(self.r0)  # solution with zero drive torque
         self.response = self.kkt.solve(self.torque_rhs)  # change of the solution per unit drive torque on each wheel
         self._error0 = self.kkt.error(self.x0, self.r0)  # nonzero only if the system is inconsistent
@@ -473,7 +488,7 @@ class ObservativeProblem:
         # the contacts (a rover on one axle pitches, one on a single track of wheels rolls over, an unloaded rocker
         # swings). Its acceleration is then a real motion of the mechanism; otherwise it is the motion the terrain
         # imposes (curvature), not a tip.
-        rows = np.where(lifted[:, None], 0.0, kin.rows)  # a lifted wheel holds nothing
+        rows = kin.rows if lifted is None else np.where(lifted[:, None], 0.0, kin.rows)  # a lifted wheel holds none
         _, sv, vt = np.linalg.svd(np.vstack([rows, self.couplings, kin.forward_row[None, :]]))
         self.unheld_motions = vt[int(np.sum(sv > RANK_TOLERANCE * max(sv[0], 1e-300))):].T  # (nv, k)
 
@@ -528,7 +543,7 @@ class ObservativeProblem:
         gain = shares @ (row @ self.response[:nv])  # acceleration per unit total torque
         if mode == "accel":
             # A rolling rover accelerates by about 1 / (r M) [m/s^2] per N·m; far below that, no torque can move it.
-            tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
+            tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.total_mass_kg)
             with np.errstate(divide="ignore", invalid="ignore"):
                 torque = np.where(np.abs(gain) > tiny, (values - accel0) / gain, np.nan)
             accel = values
@@ -559,9 +574,18 @@ class ObservativeProblem:
         """(N,) relative residuals ||K x - r|| / ||r|| of x = x0 + P S (T w) (``scaled`` = T w), without forming
         them: K x - r and r are affine in T w (e0 + T E w, r0 + T R w), so their squared norms are quadratic forms in
         (1, T w) of the stance's Gram matrices, O(nw^2) per member instead of O(n nw)."""
-        if not hasattr(self, "_grams"):  # [G_error | G_rhs], each (1 + nw, 1 + nw)
-            self._grams = np.hstack([np.block([[a @ a, (a @ b)[None, :]], [(b.T @ a)[:, None], b.T @ b]])
-                                     for a, b in ((self._error0, self._error_response), (self.r0, self.torque_rhs))])
+        if scaled.shape[0] <= GRAM_FROM:  # a few members: the residual vectors themselves are cheaper
+            error = self._error0 + scaled @ self._error_response.T
+            rhs = self.r0 + scaled @ self.torque_rhs.T
+            return np.linalg.norm(error, axis=1) / np.maximum(np.linalg.norm(rhs, axis=1), 1e-300)
+        if not hasattr(self, "_grams"):  # [G_error | G_rhs], each (1 + nw, 1 + nw): [[a a, a B], [B^T a, B^T B]]
+            k = 1 + self.nw
+            self._grams = np.empty((k, 2 * k))
+            for half, (a, b) in enumerate(((self._error0, self._error_response), (self.r0, self.torque_rhs))):
+                gram = self._grams[:, half * k:(half + 1) * k]
+                gram[0, 0] = a @ a
+                gram[0, 1:] = gram[1:, 0] = a @ b
+                gram[1:, 1:] = b.T @ b
         z = np.empty((scaled.shape[0], 1 + self.nw))  # (1, T w) per member
         z[:, 0] = 1.0
         z[:, 1:] = scaled
@@ -602,7 +626,7 @@ class ObservativeProblem:
             shares = self.shares(weights)
             out, cannot_roll = self._solve_one(mode, value, shares, check)
             normals = out["normal_N"][0]
-            pulled = self.stance & (normals < -NORMAL_TOLERANCE * self.rover.total_mass_kg * 9.81)
+            pulled = self.stance & (normals < -NORMAL_TOLERANCE * self.total_mass_kg * 9.81)
             if not self.root.lifts_pulled_wheels or not pulled.any() or self.stance.sum() <= 3:
                 return self._result(mode, out, weights, shares, cannot_roll, mu)
             stance = self.stance.copy()
@@ -738,34 +762,38 @@ class ObservativeProblem:
         torque = float(out["total_torque_Nm"][0])
         rows, c = kin.reaction_rows, kin.components
         determinate = self.kkt.determinate
-        unit = np.eye(x.size)
         points, frames = kin.contact_points_in_world_m, kin.frames_in_world
+        on = self.stance
+        lam = np.where(on[:, None], x[nv + rows], 0.0)  # (wheels, components); a lifted wheel: exactly none
+        # a lifted wheel's zero reactions are no reactions of a contact: marked not determinate
+        flags = (self._determinate[nv + rows] & on[:, None]).tolist()
+        forces = (frames @ lam[:, :, None])[:, :, 0].tolist()  # the ground's force on each wheel, world frame
+        values, points_list = lam.tolist(), points.tolist()
+        torques = (np.array([w.axis_sign for w in self.rover.wheels]) * shares * torque).tolist()
+        angles = None if self.contact_angles_rad is None else self.contact_angles_rad.tolist()
+        stiffness = None if self.stiffness is None else self.stiffness.tolist()
         wheels = []
         for i, wheel in enumerate(self.rover.wheels):
-            on = bool(self.stance[i])
-            lam = x[nv + rows[i]] if on else np.zeros(c)  # a lifted wheel: exactly none
-            # a lifted wheel's zero reactions are no reactions of a contact: marked not determinate
-            flags = [on and determinate(unit[nv + rows[i, k]]) for k in range(c)]
-            tangential, normal = float(lam[0]), float(lam[-1])
-            lateral = float(lam[1]) if c == 3 else None
+            tangential, normal = values[i][0], values[i][-1]
+            lateral = values[i][1] if c == 3 else None
             wheels.append(WheelReaction(
                 joint=wheel.joint, radius_m=wheel.radius_m, tangential_N=tangential, normal_N=normal,
                 friction_ratio=math.hypot(tangential, lateral or 0.0) / normal if normal > 0 else math.inf,
-                drive_torque_Nm=float(wheel.axis_sign * shares[i] * torque), tangential_determinate=flags[0],
-                normal_determinate=flags[-1], contact_point_in_world_m=tuple(points[i].tolist()),
-                force_in_world_N=tuple((frames[i] @ lam).tolist()), in_contact=on,
-                gap_m=0.0 if on else float(max(kin.gaps_m[i], 0.0)), lateral_N=lateral,
-                lateral_determinate=flags[1] if c == 3 else None,
-                contact_angle_rad=None if self.contact_angles_rad is None else float(self.contact_angles_rad[i]),
-                stiffness=None if self.stiffness is None else float(self.stiffness[i])))
+                drive_torque_Nm=torques[i], tangential_determinate=flags[i][0], normal_determinate=flags[i][-1],
+                contact_point_in_world_m=tuple(points_list[i]), force_in_world_N=tuple(forces[i]),
+                in_contact=bool(on[i]), gap_m=0.0 if on[i] else float(max(kin.gaps_m[i], 0.0)), lateral_N=lateral,
+                lateral_determinate=flags[i][1] if c == 3 else None,
+                contact_angle_rad=None if angles is None else angles[i],
+                stiffness=None if stiffness is None else stiffness[i]))
         axle_list = []
-        for group in self.axle_groups:
+        for group in self.axle_groups:  # (sums of a few floats in Python: numpy's cost more than they do)
             tangential, normal = np.zeros(x.size), np.zeros(x.size)
             tangential[nv + rows[group, 0]] = 1.0
             normal[nv + rows[group, -1]] = 1.0
             axle_list.append(AxleReaction(
-                x_m=float(np.mean(points[group, 0])), joints=tuple(self.rover.wheels[i].joint for i in group),
-                tangential_N=float(x[nv + rows[group, 0]].sum()), normal_N=float(x[nv + rows[group, -1]].sum()),
+                x_m=sum(points_list[i][0] for i in group) / len(group),
+                joints=tuple(self.rover.wheels[i].joint for i in group),
+                tangential_N=sum(values[i][0] for i in group), normal_N=sum(values[i][-1] for i in group),
                 tangential_determinate=determinate(tangential), normal_determinate=determinate(normal)))
         return ObservativeResult(
             rover=self.rover.name, mode=mode, accel_m_s2=accel, total_torque_Nm=torque, slope_deg=self.slope_deg,
@@ -775,7 +803,7 @@ class ObservativeProblem:
             rank_deficiency=int(out["rank_deficiency"]), weights=np.array(weights, dtype=float), q=kin.q.copy(),
             v=kin.v.copy(), kinematics=kin, external_forces=self.external_forces,
             warnings=tuple(self.root.warnings(self, x, weights, cannot_roll)), heading_deg=self.yaw_deg,
-            terrain=self.terrain.name, total_mass_kg=self.rover.total_mass_kg,
+            terrain=self.terrain.name, total_mass_kg=self.total_mass_kg,
             com_in_world_m=None if getattr(kin, "com_in_world_m", None) is None else kin.com_in_world_m.copy(),
             gravity_in_world_m_s2=np.array(self.rover.model.gravity.linear),
             mu=None if mu is None else float(mu), at_friction_limit=limited)
