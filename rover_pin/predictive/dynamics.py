@@ -193,6 +193,14 @@ class PredictiveModel:
             self.fext.append(pin.Force.Zero())
         self.rhs_calls = 0
         self.root.bind(self)
+        # The root's kinematics of every right-hand side, bound here (one Python call fewer each):
+        self.soil_state = self.root.soil_state
+        """soil_state(q, v): the soil forces on every wheel at (q, v) (:class:`WheelSoilState`; runs forward
+        kinematics on this model's Data)."""
+        self._external_forces = self.root.external_forces
+        """The soil wrenches (and the drawbar) as Pinocchio's external forces."""
+        self.configuration = self.root.configuration
+        """configuration(q_ref, dq, t=None): q = q_ref (+) dq (``t`` [s]: for joints a schedule sets exactly)."""
 
     # -- kinematics and soil forces ------------------------------------------------------------------------------
     def prescribed_velocity(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -203,7 +211,8 @@ class PredictiveModel:
             omega, rate = rates
             g[self.wheel_v] = omega * self.axis_signs
             gd[self.wheel_v] = rate * self.axis_signs
-        self.root.prescribe(t, g, gd)
+        if len(self.root.scheduled_v):
+            self.root.prescribe(t, g, gd)
         return g, gd
 
     @property
@@ -226,15 +235,6 @@ class PredictiveModel:
                                                             "its configuration [s].")
     integrator = property(lambda self: self.root.integrator, doc="scipy's integrator for this model's runs "
                                                                   "(:func:`.simulate.run_simulation`).")
-
-    def soil_state(self, q, v):
-        """Soil forces on every wheel at (q, v) (the root's :meth:`PlanarRoot.soil_state`; runs forward kinematics on
-        this model's Data)."""
-        return self.root.soil_state(q, v)
-
-    def _external_forces(self, state):
-        """The soil wrenches (and the drawbar) as Pinocchio's external forces (the root's)."""
-        return self.root.external_forces(state)
 
     def extra_samples(self, q, state) -> dict:
         """{series: value} of :attr:`run_series` at one sample."""
@@ -260,10 +260,6 @@ class PredictiveModel:
         """Configuration at rest in static equilibrium on the soil (no drop), and (in place) the wheels' damping c_z,
         with the chassis origin at (x, y) [m] (the root's :meth:`PlanarRoot.settle`; y only on the free flyer)."""
         return self.root.settle(x_m, y_m)
-
-    def configuration(self, q_ref, dq, t: float | None = None):
-        """q = q_ref (+) dq (``t`` [s]: the time, for joints a schedule sets exactly)."""
-        return self.root.configuration(q_ref, dq, t)
 
     def rhs(self, t, y, q_ref):
         """dy/dt for y = [dq (nv), u (n_independent)], with q = q_ref (+) dq and v = G u + g(t): d(dq)/dt from v by
@@ -698,7 +694,8 @@ def soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_speed_m_
         slip, out = forces(direction)
         return _after(v_t, sinkage, rate, slip, blend, out)
     _, weight, _ = travel_direction(u)
-    if whole:  # both directions in one call
+    if whole and lam is None:  # both directions in one call (with the lateral terms, the driving and the skidding
+        # states would be split again inside wheel_forces: two calls are cheaper there)
         slip = slip_from_speeds(direction * v_t, direction * rim, REST_SPEED_M_S)
         other = slip_from_speeds(-direction * v_t, -direction * rim, REST_SPEED_M_S)
         ((r, b, h),) = groups
