@@ -700,7 +700,7 @@ class ObservativeProblem:
         from .limits import FRICTION_COEFFICIENT, check_interval
 
         mu = check_interval("mu", mu, (1e-6, FRICTION_COEFFICIENT), "", "a soil's friction coefficient")
-        nv, weight_N = self.nv, self.rover.total_mass_kg * 9.81
+        nv, weight_N = self.nv, self.total_mass_kg * 9.81
         stance = np.flatnonzero(self.stance)
         rows = nv + self.kin.reaction_rows[stance]  # (s, c): tangential (, lateral), normal of each stance wheel
         null = self.kkt.null_space

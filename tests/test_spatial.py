@@ -681,7 +681,9 @@ def test_either_roots_ground_forces_give_the_com_the_acceleration_pinocchio_find
     rover = load_rover("juno", spatial=spatial)
     x = np.linspace(-3.0, 3.0, 601)
     profile = Profile(x, 0.04 * np.sin(2 * np.pi * x / 1.7) + 0.02 * np.cos(2 * np.pi * x / 0.9))
-    problem = SpatialProblem(rover, profile, speed_m_s=0.8, x_m=0.3, couplings=False)
+    from rover_pin.observative import ObservativeProblem
+
+    problem = ObservativeProblem(rover, profile, speed_m_s=0.8, x_m=0.3, couplings=False)
     result = problem.solve(accel_m_s2=0.3, weights=[0.1, 0.2, 0.3, 0.4])
     rate = pin.computeCentroidalMomentumTimeVariation(rover.model, rover.new_data(), result.q, result.v,
                                                       result.joint_accelerations).linear

@@ -502,11 +502,7 @@ class PlanarRoot:
         from ..errors import MechanismError
         from ..observative import ObservativeProblem
 
-        problem = ObservativeProblem(host.rover, host.terrain, q=q)
-        m = host.rover.model
-        free = [] if problem.joint_is_held(2) else ["chassis pitch"]
-        free += [name for name in host.rover.passive_joints
-                 if not problem.joint_is_held(m.joints[m.getJointId(name)].idx_v)]
+        free = ObservativeProblem(host.rover, host.terrain, q=q).unheld_joints()
         if free:
             raise MechanismError(free, "passive joints (rockers, bogies) let the chassis turn without moving a "
                                  "wheel. Couple the rockers with a differential (differential=(LEFT, RIGHT), or on the right rocker joint, "
