@@ -666,7 +666,7 @@ def soil_forces(soil, radii_m, groups, damping_Ns_m, sinkage_m, forward_speed_m_
     one = sinkage.ndim == 1
     sinkage = np.minimum(sinkage, radii_m * (1.0 - 1e-6))
     whole = rut is None and one and len(groups) == 1 and not soil.per_state and contact.all()
-    contact_terms = None if whole else dict(model=model, lateral_slip=lam, bulldozing=bulldozing)
+    contact_terms = (model, lam, bulldozing)  # of _grouped_forces and _rut_forces
 
     def forces(d):
         """(slip, the forces with every wheel travelling in direction d, the odd ones mirrored back)."""
@@ -728,9 +728,10 @@ def _after(v_t, sinkage, rate, slip, blend, out: dict) -> dict:
 
 def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping, blend, keys, contact_terms) -> dict:
     """The forces (``keys``) of :func:`soil_forces`, one call per wheel size and kind of contact (the paper's, or
-    blended toward rest), for the wheels in contact; zero elsewhere."""
-    out = {key: np.zeros(sinkage.shape) for key in keys}
-    lam = contact_terms["lateral_slip"]
+    blended toward rest), for the wheels in contact; zero elsewhere. ``contact_terms``: (model, lateral slip per
+    wheel or None, bulldozing)."""
+    out = dict(zip(keys, np.zeros((len(keys),) + sinkage.shape)))  # one allocation for all the forces
+    model, lam, bulldozing = contact_terms
     one = sinkage.ndim == 1
     for (r, b, h), columns in groups.items():
         for plain in (bool(moving),) if one else (True, False):
@@ -743,8 +744,8 @@ def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping,
             if not _selected(at):
                 continue
             values = _contact_forces(here, r, b, sinkage[at], slip[at], rate[at], damping[at],
-                                     None if plain else blend[at], lug_height_m=h,
-                                     **{**contact_terms, "lateral_slip": None if lam is None else lam[at]})
+                                     None if plain else blend[at], model, h, None, None if lam is None else lam[at],
+                                     bulldozing)
             for key, value in zip(keys, values):
                 out[key][at] = value
     return out
@@ -753,14 +754,14 @@ def _grouped_forces(soil, groups, contact, moving, sinkage, slip, rate, damping,
 def _rut_forces(soil, groups, selected, moving, sinkage, slip, rate, damping, blend, rut, out, contact_terms) -> None:
     """Write into ``out`` (:func:`soil_forces`'s forces) the forces of one rover's ``selected`` wheels in their ruts
     (:func:`_contact_forces` with the rut), one call per wheel size and lugs."""
-    lam = contact_terms["lateral_slip"]
+    model, lam, bulldozing = contact_terms
     for (r, b, h), columns in groups.items():
         at = columns[selected[columns]]
         if not at.size:
             continue
         values = _contact_forces(soil, r, b, sinkage[at], slip[at], rate[at], damping[at],
-                                 None if moving else blend[at], lug_height_m=h, rut=rut.take(at),
-                                 **{**contact_terms, "lateral_slip": None if lam is None else lam[at]})
+                                 None if moving else blend[at], model, h, rut.take(at), None if lam is None else lam[at],
+                                 bulldozing)
         for key, value in zip(out, values):
             out[key][at] = value
 
