@@ -392,6 +392,22 @@ def check_values(mode: str, values) -> None:
         check("accel_m_s2" if mode == "accel" else "torque_Nm", bad.ravel()[0])
 
 
+class BatchSolution(dict):
+    """The arrays of :meth:`ObservativeProblem.solve_batch`, a dict whose "kkt_residual" is computed when it is first
+    read: a single solve checks it, while a batch of a hundred thousand members (a map, a sweep) seldom reads it
+    and would spend a third of its time on it."""
+
+    def __init__(self, residuals, values: dict):
+        super().__init__(values)
+        self._residuals = residuals
+
+    def __missing__(self, key):
+        if key != "kkt_residual":
+            raise KeyError(key)
+        self[key] = value = self._residuals()
+        return value
+
+
 class ObservativeProblem:
     """An observative problem at one state, on either root: settle once, then solve for many accelerations, torques
     or splits.
@@ -521,8 +537,9 @@ class ObservativeProblem:
         Returns:
             dict of arrays: "tangential_N" (also "longitudinal_N"), "lateral_N" (None on the planar root) and
             "normal_N" (N, nw); "total_torque_Nm" (N,; NaN where no torque changes the acceleration), "accel_m_s2"
-            (N,), "joint_accelerations" (N, nv), "coupling_torques_Nm" (N, nc), "kkt_residual" (N,),
-            "rank_deficiency" (int, the same for every split) and "unknowns" (N, n), the whole KKT solution.
+            (N,), "joint_accelerations" (N, nv), "coupling_torques_Nm" (N, nc), "kkt_residual" (N,; computed when
+            it is first read, :class:`BatchSolution`), "rank_deficiency" (int, the same for every split) and
+            "unknowns" (N, n), the whole KKT solution.
         """
         if mode not in ("accel", "torque"):
             raise OptionError("mode", mode, "must be 'accel' or 'torque'")
@@ -556,19 +573,18 @@ class ObservativeProblem:
         c = self.kin.components
         block = x[:, nv:nv + c * nw]  # the reactions, as views (N, nw, c) in the rows' order
         reactions = block.reshape(-1, nw, 3) if c == 3 else block.reshape(-1, 2, nw).transpose(0, 2, 1)
-        return {
+        return BatchSolution(lambda: self._residuals(scaled), {
             "joint_accelerations": x[:, :nv],
             "tangential_N": reactions[:, :, 0],
             "longitudinal_N": reactions[:, :, 0],
             "lateral_N": reactions[:, :, 1] if c == 3 else None,
             "normal_N": reactions[:, :, -1],
             "coupling_torques_Nm": x[:, nv + c * nw:nv + c * nw + nc],
-            "kkt_residual": self._residuals(scaled),
             "rank_deficiency": int(self.null_space.shape[1]),
             "total_torque_Nm": torque,
             "accel_m_s2": accel,
             "unknowns": x,
-        }
+        })
 
     def _residuals(self, scaled: np.ndarray) -> np.ndarray:
         """(N,) relative residuals ||K x - r|| / ||r|| of x = x0 + P S (T w) (``scaled`` = T w), without forming

@@ -212,3 +212,28 @@ def test_coupled_wheels_on_a_curved_profile_must_slip(juno):
     assert "--" not in str(caught.value)
     free = analyze(juno, bumpy_profile(), accel_m_s2=0.2, speed_m_s=0.5, x_m=0.4, couplings=False)
     assert free.kkt_residual < 1e-10
+
+
+@pytest.mark.parametrize("members", [5, 400], ids=["vectors", "gram"])
+def test_batch_residuals_are_those_of_the_kkt_system_formed_directly(juno, members):
+    """The batch's relative residuals, ||K x - r|| / ||r|| (from the residual vectors for a few members, from Gram
+    quadratic forms for many, and computed only when read), against K x - r formed in the test from each member's
+    solution and right-hand side. Juno's coupled wheels make its contact and coupling rows dependent; drift terms
+    that do not match them (as a coupled pair on a curved profile would ask) make the system inconsistent, so the
+    residuals are of order 1e-3, not round-off."""
+    import dataclasses
+
+    problem = ObservativeProblem(juno, Slope(4.0))
+    rng = np.random.default_rng(7)
+    problem.kin = dataclasses.replace(problem.kin, drift=problem.kin.drift + rng.normal(0.0, 0.05, problem.kin.drift.size))
+    problem._forces = problem._forces.copy()
+    problem._forces[[w.idx_v for w in juno.wheels]] += rng.normal(0.0, 20.0, 4)  # brake torques [N·m]: the drive's
+    # right-hand side then overlaps the rest of it, so the cross terms of the Gram matrices count
+    problem._set_stance(problem.settled_stance)
+    torques, weights = rng.uniform(-60.0, 60.0, members), rng.dirichlet(np.ones(4), members)
+    out = problem.solve_batch("torque", torques, weights)
+    assert "kkt_residual" not in out  # not computed until read
+    rhs = problem.r0 + (torques[:, None] * weights) @ problem.torque_rhs.T
+    direct = np.linalg.norm(out["unknowns"] @ problem.kkt.K.T - rhs, axis=1) / np.linalg.norm(rhs, axis=1)
+    assert direct.min() > 1e-6  # the contradiction is there
+    np.testing.assert_allclose(out["kkt_residual"], direct, rtol=1e-9, atol=0)
