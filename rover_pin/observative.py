@@ -215,9 +215,10 @@ class ObservativeResult:
 
     @property
     def chassis_pitch_accel_rad_s2(self) -> float:
-        """Pitch acceleration of the chassis [rad/s^2], > 0 nose down, on the planar root; nonzero when the wheels
-        cannot hold the pitch (a single axle, or free passive joints)."""
-        return float(self.joint_accelerations[2])
+        """Pitch acceleration of the chassis [rad/s^2] about its own y axis, > 0 nose down (the planar root's third
+        velocity; the free flyer's angular one about y, LOCAL); nonzero when the wheels cannot hold the pitch (a
+        single axle, or free passive joints)."""
+        return float(self.joint_accelerations[dict(ROOTS[self.kinematics.components == 3].rotations)["pitch"]])
 
     def passive_joint_accelerations(self, rover: Rover) -> dict:
         """Accelerations of the passive joints [rad/s^2]: nonzero where the mechanism is not in equilibrium."""

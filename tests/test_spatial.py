@@ -716,3 +716,21 @@ def test_friction_cones_on_the_planar_root_by_the_coupled_totals():
     assert held.total_torque_Nm == pytest.approx(free.total_torque_Nm, rel=1e-9)
     with pytest.raises(SlidingError):
         problem.solve(accel_m_s2=0.4, mu=0.99 * least)
+
+
+def test_the_chassis_pitch_acceleration_is_about_the_chassis_y_axis_on_both_roots():
+    """A rover on one axle line (every wheel at x = 0) with its COM 10 cm ahead tips nose down: at the first instant
+    its chassis pitch acceleration is > 0 (the glossary's sign), and the free flyer's, read about the chassis y
+    axis, is the planar root's (the same body, pivoting about the same line), not the vertical acceleration that
+    sits at the planar root's index on the free flyer."""
+    from rover_pin.contact import root_configuration
+    from rover_pin.observative import ObservativeProblem
+
+    planar = ObservativeProblem(four_wheeler(com=(0.1, 0.0, 0.1), front=0.0, rear=0.0, spatial=False))
+    rover = four_wheeler(com=(0.1, 0.0, 0.1), front=0.0, rear=0.0)
+    q = planar.kin.q  # (x, z, pitch) of the planar root, then the joints
+    spatial = ObservativeProblem(rover, q=root_configuration(rover, q[0], 0.0, q[1], 0.0, q[2], 0.0)).solve()
+    expected = planar.solve().chassis_pitch_accel_rad_s2
+    assert expected > 1.0
+    assert spatial.chassis_pitch_accel_rad_s2 == pytest.approx(expected, rel=1e-9)
+    assert abs(spatial.joint_accelerations[2]) < 1e-9 * expected  # the free flyer's vertical one is another thing

@@ -485,8 +485,6 @@ class PlanarRoot:
     def sinkage_m(self, q) -> np.ndarray:
         """Each wheel's sinkage at q [m] (its own Data: it runs between right-hand sides)."""
         host = self.host
-        from ..contact import wheel_centers_in_world_m
-
         d = host.event_data
         host.pin.forwardKinematics(host.rover.model, d, q)
         return host.radii - wheel_terrain(host.terrain, wheel_centers_in_world_m(host.rover, d)).distances_m

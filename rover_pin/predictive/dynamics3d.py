@@ -82,10 +82,6 @@ class FreeFlyerRoot:
         """Serve ``host``, a :class:`~.dynamics.PredictiveModel` of this root's rover."""
         self.host = host
 
-    @property
-    def steering_v(self) -> list:
-        return self.scheduled_v
-
     def prescribe(self, t: float, g: np.ndarray, gd: np.ndarray) -> None:
         """Write the steering profile's joint rates at t into g(t) and dg/dt (in place)."""
         if self.steering is not None:
