@@ -336,12 +336,26 @@ def _gap_evaluator(rover: Rover, terrain: Surface, data, free):
 
     def evaluate(q):
         pin.computeJointJacobians(model, data, q)  # runs forward kinematics too
-        under = wheel_terrain(terrain, wheel_centers_in_world_m(rover, data))
+        centers = wheel_centers_in_world_m(rover, data)
+        try:
+            under = wheel_terrain(terrain, centers)
+        except TerrainError as e:  # say which wheel (the profile's message names only an abscissa)
+            raise _naming_the_wheel(e, rover, terrain, centers) from None
         jac = np.array([(under.normals_in_world[i] @ pin.getJointJacobian(model, data, w.joint_id, lwa)[[0, 2]])
                         [free] for i, w in enumerate(rover.wheels)])
         return under.distances_m - radii, jac, under.feet_x_m
 
     return evaluate
+
+
+def _naming_the_wheel(error, rover: Rover, terrain: Surface, centers_in_world_m) -> TerrainError:
+    """``error`` (a wheel found no single ground point) with the first wheel that finds none named in it."""
+    for wheel, center in zip(rover.wheels, np.asarray(centers_in_world_m)):
+        try:
+            wheel_terrain(terrain, center[None, :])
+        except TerrainError:
+            return TerrainError(error.source, f"wheel {wheel.joint}: {error.reason}")
+    return error
 
 
 def _gauss_newton(evaluate, q, model, free, wheels=slice(None)):
@@ -358,7 +372,11 @@ def _gauss_newton(evaluate, q, model, free, wheels=slice(None)):
             dv = np.zeros(model.nv)
             dv[free] = step
             trial = pin.integrate(model, q, dv)
-            trial_gaps, trial_jac, trial_feet = evaluate(trial)
+            try:
+                trial_gaps, trial_jac, trial_feet = evaluate(trial)
+            except TerrainError:  # a trial that puts a wheel over a tight dip: a shorter step
+                step = 0.5 * step
+                continue
             if np.linalg.norm(trial_gaps[wheels]) < np.linalg.norm(gaps[wheels]):
                 break
             step = 0.5 * step

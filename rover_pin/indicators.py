@@ -21,12 +21,10 @@ import math
 
 import numpy as np
 
+from .limits import TIE_RTOL  # noqa: F401  (named here before it moved to limits)
 from .observative import ObservativeProblem, ObservativeResult
 
 
-TIE_RTOL = 1e-9
-"""Wheels whose indicator is within this fraction of the extreme share it: mirror-image wheels (left and right of a
-symmetric rover on an extruded profile) are equal to rounding, and rounding must not pick the one named."""
 
 
 def extreme(wheels, values, largest: bool) -> tuple[float, str, list[str]]:

@@ -16,6 +16,11 @@ import math
 
 from .errors import OptionError
 
+TIE_RTOL = 1e-9
+"""Wheels whose indicator is within this fraction of the extreme share it: mirror-image wheels (left and right of a
+symmetric rover on an extruded profile) are equal to rounding, and rounding must not pick the one named (the
+indicators, the stability envelope's limiting wheel)."""
+
 POSITION_M = 1.0e6
 """Largest |x| or |y| of the chassis on the terrain [m] (1000 km: beyond it float spacing exceeds 1e-10 m)."""
 

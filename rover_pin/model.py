@@ -475,6 +475,10 @@ def _steered_reference(model, steering, steer, spatial: bool) -> np.ndarray:
         if joint.nq == 2:  # a continuous joint: (cos, sin)
             q[joint.idx_q:joint.idx_q + 2] = (np.cos(angle), np.sin(angle))
         else:
+            lower, upper = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            if lower < upper and np.isfinite(lower) and np.isfinite(upper) and not lower - 1e-9 <= angle <= upper + 1e-9:
+                raise OptionError("steer", f"{name}={math.degrees(angle):.6g}", f"outside the joint's limits in the "
+                                  f"URDF, {math.degrees(lower):.6g} to {math.degrees(upper):.6g} deg")
             q[joint.idx_q] = angle
     return q
 

@@ -270,8 +270,14 @@ TIP_OVER_NOTE = ("tip_over_slope_deg: the slope where the COM, projected along g
 
 def _first_zero(values, grid):
     """(s, index) of the first zero of ``values(s)`` (arrays (slopes, k)) along the slope scan, refined by Brent's
-    method in the first bracket where any column falls to <= 0; None if none does. 0 where it starts at or below."""
+    method in the first bracket where any column falls to <= 0; None if none does. 0 where it starts at or below.
+
+    Columns whose limits tie (within :data:`~rover_pin.limits.TIE_RTOL` of the slope, mirror-image wheels on a
+    symmetric rover) give the first of them: which one rounding makes smaller is not physics, and differs between
+    BLAS kernels."""
     from scipy.optimize import brentq
+
+    from .limits import TIE_RTOL
 
     scan = values(grid)
     first = None
@@ -282,7 +288,7 @@ def _first_zero(values, grid):
         k = int(below[0])
         limit = 0.0 if k == 0 else brentq(lambda s, i=i: float(np.atleast_2d(values(np.array([s])))[0, i]),
                                           grid[k - 1], grid[k], xtol=1e-13)
-        if first is None or limit < first[0]:
+        if first is None or limit < first[0] - TIE_RTOL * max(abs(first[0]), 1e-3):
             first = (limit, i)
     return first
 

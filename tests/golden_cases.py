@@ -1,6 +1,6 @@
 """The golden cases: CLI runs whose ``--json`` output was recorded from main before the one-geometry redesign
 (``tools/gen_golden.py`` wrote ``tests/data/golden.json``). ``tests/test_golden.py`` checks that today's code gives
-the same numbers: planar runs to 1e-12, 3-D runs to 1e-10 (issue 24).
+the same numbers (issue 24), to the tolerances of :data:`TOLERANCE` (issue 37).
 
 The terrain files are written afresh from closed forms, so the cases need no stored data but the answers.
 """
@@ -63,7 +63,12 @@ SPATIAL = {
     "juno_stability": ["stability", _u("juno"), "--headings", "0:360:9", "--mu", "0.6"],
 }
 
-TOLERANCE = {"planar": 1e-12, "spatial": 1e-10}
+TOLERANCE = {"planar": 1e-9, "spatial": 1e-9}
+"""Relative tolerance of each kind's numbers. Not 1e-12: the reactions come out of a KKT solve whose condition
+number is 1e3-1e4 on these rovers, so a BLAS that takes another kernel (OpenBLAS with its default core type, say)
+moves them by ~1e-16 · cond ≈ 1e-12 relative; 1e-9 is well above that and far below any change of the physics
+(a moved wheel, a changed mass or a wrong sign moves them by 1e-3 or more). Forces also get an absolute floor of
+1e-9 of the largest wheel load (:func:`load_scale_N`), for components that are zero by symmetry."""
 
 
 def cases():
@@ -86,9 +91,10 @@ def differences(expected, actual, rtol: float, atol: float = 1e-12, path: str = 
                 force_atol_N: float | None = None) -> list[str]:
     """Where two JSON values differ: numbers beyond rtol·|expected| + atol, anything else that is not equal.
 
-    ``force_atol_N`` replaces atol for the forces (fields whose name ends in ``_N``): a component that is zero by
-    symmetry (the lateral reactions of a symmetric rover on an extruded profile) is rounding of the settle, so it is
-    compared with the loads' scale, not with its own size."""
+    ``force_atol_N`` replaces atol for the forces (fields whose name ends in ``_N``), and as its moment at 1 m for
+    the torques (``_Nm``): a component that is zero by symmetry (the lateral reactions of a symmetric rover on an
+    extruded profile, Juno's coupling torques) is rounding of the solve, so it is compared with the loads' scale,
+    not with its own size."""
     if isinstance(expected, dict) and isinstance(actual, dict):
         out = [f"{path}.{k}: missing" for k in expected if k not in actual]
         for k in expected:
@@ -106,6 +112,8 @@ def differences(expected, actual, rtol: float, atol: float = 1e-12, path: str = 
         field = path.rsplit(".", 1)[-1].split("[", 1)[0]
         if force_atol_N is not None and field.endswith("_N"):
             atol = force_atol_N
+        elif force_atol_N is not None and (field.endswith("_Nm") or "torques_Nm" in field):
+            atol = force_atol_N * 1.0  # a moment of that load at 1 m: torques that are zero by symmetry
         if math.isclose(expected, actual, rel_tol=rtol, abs_tol=atol):
             return []
         return [f"{path}: {expected!r}, now {actual!r}"]

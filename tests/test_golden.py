@@ -1,5 +1,6 @@
-"""The numbers main gave before the one-geometry redesign (issue 24), field for field: planar analyses to 1e-12
-and 3-D ones to 1e-10 (relative, with 1e-12 N absolute for reactions that are zero). ``tools/gen_golden.py``
+"""The numbers main gave before the one-geometry redesign (issue 24), field for field, to 1e-9 relative (with an
+absolute floor of 1e-9 of the largest wheel load for forces): the floating point of a KKT solve whose condition
+number is 1e3-1e4, across BLAS kernels, not one machine's last bits (issue 37; ``golden_cases.TOLERANCE``). ``tools/gen_golden.py``
 recorded them on 3179b97; the cases are in ``tests/golden_cases.py``.
 
 Two amendments, both where rounding, not physics, made the record:
@@ -9,7 +10,8 @@ Two amendments, both where rounding, not physics, made the record:
 * Where mirror-image wheels tie (to 1e-9) for the largest friction ratio or the smallest load, the indicator names
   the first of them in the rover's wheel order (and lists them all); the record had named whichever rounding made
   larger. Four records were amended so, from their own per-wheel numbers (rear_right -> rear_left on Juno,
-  right_front -> left_front on the rocker-bogie).
+  right_front -> left_front on the rocker-bogie). The stability envelope follows the same rule since issue 37 (the
+  front wheels of Juno tie at headings 0 and 360, and OpenBLAS's kernels chose either): front_right -> front_left.
 
 This is a regression fence, not a physics check: the physics is checked against hand statics, closed forms and
 finite differences elsewhere. It makes sure that moving the code moved no number.
@@ -41,7 +43,7 @@ def test_the_numbers_are_those_recorded_before_the_redesign(cli, terrain_files, 
     out = cli(*substitute(argv, terrain_files), "--json")
     assert out.status == 0, out.stderr
     recorded = GOLDEN[name]["json"]
-    force_atol_N = TOLERANCE[kind] * load_scale_N(recorded) if kind == "spatial" else None
+    force_atol_N = TOLERANCE[kind] * load_scale_N(recorded)
     found = differences(recorded, json.loads(out.stdout), rtol=TOLERANCE[kind], force_atol_N=force_atol_N)
     assert not found, f"{name}: " + "; ".join(found[:10])
 
@@ -49,6 +51,7 @@ def test_the_numbers_are_those_recorded_before_the_redesign(cli, terrain_files, 
 def test_the_comparison_sees_a_change_beyond_the_tolerance():
     recorded = GOLDEN["juno_accel"]["json"]
     moved = json.loads(json.dumps(recorded))
-    moved["wheels"][0]["normal_N"] *= 1 + 1e-11
+    moved["wheels"][0]["normal_N"] *= 1 + 1e-7
     assert differences(recorded, moved, rtol=TOLERANCE["planar"])
-    assert not differences(recorded, moved, rtol=TOLERANCE["spatial"])
+    moved["wheels"][0]["normal_N"] = recorded["wheels"][0]["normal_N"] * (1 + 1e-11)
+    assert not differences(recorded, moved, rtol=TOLERANCE["planar"])

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from ..commands.options import Command
-from ._common import _DefaultsFormatter, _Formatter, argparse_type, deprecated_alias
+from ._common import _DefaultsFormatter, _Formatter, argparse_type, degree_type, deprecated_alias
 
 FORMATTERS = {"plain": argparse.HelpFormatter, "manual": _Formatter, "defaults": _DefaultsFormatter}
 
@@ -51,6 +51,8 @@ def _arguments(o) -> dict:
         out["action"] = "store_true"
         return out
     kind_type = argparse_type(o.kind)
+    if "[deg]" in o.help:  # values in degrees: a notice when one reads like radians (issue 37)
+        kind_type = degree_type(o.flag, kind_type, named="=" in (o.metavar or ""))
     if kind_type is not None:
         out["type"] = kind_type
     if o.repeat:

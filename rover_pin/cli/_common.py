@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import sys
 import threading
 from functools import lru_cache
 from pathlib import Path
@@ -137,6 +138,49 @@ def argparse_type(kind: str):
 
     convert.__name__ = convert.__qualname__ = TYPE_NAMES.get(kind, kind)
     convert.__doc__ = parse.__doc__
+    return convert
+
+
+def looks_like_radians(value: float) -> bool:
+    """A value given in degrees that reads like radians: not zero, within one turn (2 pi), and finer than half a
+    degree (0.35, 1.57, 6.28; not 5, 12.5 or 0.5, which are common in degrees)."""
+    return 0.0 < abs(value) <= 2.0 * math.pi + 0.005 and (2.0 * value) != round(2.0 * value)
+
+
+def radian_notice(flag: str, text: str, named: bool) -> str | None:
+    """A one-line notice when a degree option's value looks like radians (:func:`looks_like_radians`), naming the
+    unit and the value in degrees the user may have meant; None otherwise. ``named``: the values are NAME=VALUE
+    (``--steer``, ``--hold``), so only what follows an '=' is a number."""
+    found = []
+    for token in re.split(r"[,:]", text):
+        if named:
+            if "=" not in token:
+                continue
+            token = token.rpartition("=")[2]
+        try:
+            value = float(token)
+        except ValueError:
+            continue
+        if math.isfinite(value) and looks_like_radians(value):
+            found.append(value)
+    if not found:
+        return None
+    said = ", ".join(f"{v:g}" for v in found)
+    meant = ", ".join(f"{math.degrees(v):.4g}" for v in found)
+    return (f"note: {flag} {text} is in degrees ({said} deg); if you meant radians, that is {meant} deg")
+
+
+def degree_type(flag: str, kind_type, named: bool):
+    """``kind_type`` (an argparse type, or None for text) that also prints :func:`radian_notice` on stderr."""
+
+    def convert(text: str):
+        value = kind_type(text) if kind_type is not None else text
+        notice = radian_notice(flag, text, named)
+        if notice:
+            print(f"rover-pin: {notice}", file=sys.stderr)
+        return value
+
+    convert.__name__ = getattr(kind_type, "__name__", "text")
     return convert
 
 

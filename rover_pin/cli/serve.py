@@ -57,8 +57,8 @@ def _cmd_serve(args) -> int:
     port = sock.getsockname()[1]
     try:
         app = create_app(args.data, token=args.token, workers=args.workers)
-        print(f"rover-pin serving on {_url(args.host, port)} (API docs at /docs, data in {args.data}); Ctrl-C "
-              "stops", flush=True)
+        print(f"rover-pin serving on {_url(args.host, port)} (API docs at /docs, data in "
+              f"{app.state.store.folder}); Ctrl-C stops", flush=True)
         _Server(uvicorn.Config(app, host=args.host, port=port, log_level="warning")).run(sockets=[sock])
     finally:
         sock.close()

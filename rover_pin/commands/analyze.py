@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from ..errors import OptionError
 from .messages import cli_terms
 from .model import load_rover_for, model_notes
+from .options import shown
 
 THREE_D_ONLY = ("heading", "y", "yaw", "heightmap", "steer", "stiffness", "curvature", "mu", "soil")
 PLANAR_ONLY = ("indicators",)
@@ -40,7 +41,7 @@ def check_3d_options(request) -> None:
     if not request.three_d:
         given = [name for name in THREE_D_ONLY if getattr(request, name, None) not in (None, {}, 0.0)]
         if given:
-            raise OptionError(f"--{given[0]}", getattr(request, given[0]), "needs --3d")
+            raise OptionError(f"--{given[0]}", shown(given[0], getattr(request, given[0])), "needs --3d")
         return
     given = [name for name in PLANAR_ONLY if getattr(request, name, None) not in (None, False)]
     if given:

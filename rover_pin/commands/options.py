@@ -138,6 +138,18 @@ def steer_list(text: str) -> dict:
     return out
 
 
+def steer_text(steer_rad: dict) -> str:
+    """{joint: angle [rad]} as the option says it: JOINT=DEG,... (the inverse of :func:`steer_list`)."""
+    return ",".join(f"{joint}={math.degrees(angle):.6g}" for joint, angle in steer_rad.items())
+
+
+def shown(name: str, value) -> str:
+    """A request field's value as the user gave it (steering angles in degrees, not the request's radians)."""
+    if name == "steer" and isinstance(value, dict):
+        return steer_text(value)
+    return str(value)
+
+
 def slip_range(text: str):
     """START:STOP:COUNT with -1 <= START < STOP <= 1 and COUNT >= 2."""
     parts = text.split(":")

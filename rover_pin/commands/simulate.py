@@ -143,14 +143,15 @@ def _lugs(request):
 
 def _check_3d(request) -> None:
     from ..errors import OptionError
+    from .options import shown
 
     if not request.three_d:
         for name in ("heading", "heightmap", "skid_steer", "yaw_rate", "steer_profile"):
             if getattr(request, name) is not None:
-                raise OptionError("--" + name.replace("_", "-"), str(getattr(request, name)), "needs --3d")
+                raise OptionError("--" + name.replace("_", "-"), shown(name, getattr(request, name)), "needs --3d")
         for name, unset in (("steer", {}), ("y", 0.0), ("no_bulldozing", False)):
             if getattr(request, name) != unset:
-                raise OptionError("--" + name.replace("_", "-"), str(getattr(request, name)), "needs --3d")
+                raise OptionError("--" + name.replace("_", "-"), shown(name, getattr(request, name)), "needs --3d")
         return
     if request.terrain_profile is not None:
         raise OptionError("--terrain-profile", request.terrain_profile, "is planar-only; with --3d give --heightmap")

@@ -148,12 +148,12 @@ def create_app(data_dir, token=None, workers=None, start_jobs: bool = True):
     """The FastAPI application over the store in ``data_dir`` (created if missing)."""
     store = Store(data_dir)
     recovered = store.recover()
-    if recovered:
-        LOG.warning("%d job(s) were running when the server stopped: marked failed (interrupted)", recovered)
     dispatcher = Dispatcher(store, workers)
 
     @asynccontextmanager
     async def lifespan(app):
+        if recovered:  # said once the server is up: the first line printed stays the address
+            LOG.warning("%d job(s) were running when the server stopped: marked failed (interrupted)", recovered)
         if start_jobs:
             dispatcher.start()
         yield

@@ -40,6 +40,7 @@ class Dispatcher:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="rover-pin-jobs", daemon=True)
+        self._runners: list[threading.Thread] = []
 
     def start(self) -> None:
         self._thread.start()
@@ -52,6 +53,10 @@ class Dispatcher:
         for proc in procs:
             _kill_tree(proc)
         self._thread.join(timeout=10)
+        with self._lock:
+            runners = list(self._runners)
+        for runner in runners:  # each puts its job back in the queue before the server exits
+            runner.join(timeout=10)
 
     def cancel(self, job_id: str) -> bool:
         """Cancel a queued or running job; False if it already finished."""
@@ -76,7 +81,10 @@ class Dispatcher:
                 continue
             if job["id"] in self._cancelled:
                 continue
-            threading.Thread(target=self._run, args=(job,), daemon=True).start()
+            runner = threading.Thread(target=self._run, args=(job,), daemon=True)
+            with self._lock:
+                self._runners = [r for r in self._runners if r.is_alive()] + [runner]
+            runner.start()
 
     def _run(self, job: dict) -> None:
         folder = self.store.job_folder(job["id"])

@@ -39,7 +39,8 @@ class Store:
     """The service's data folder: the database, ``rovers/``, ``soils/`` and ``jobs/<id>/``."""
 
     def __init__(self, folder):
-        self.folder = Path(folder)
+        # absolute: jobs run in their own folders, and a relative data folder would be read from there (issue 37)
+        self.folder = Path(folder).expanduser().resolve()
         for sub in ("rovers", "soils", "heightmaps", "jobs"):
             (self.folder / sub).mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()

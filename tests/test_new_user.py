@@ -1,0 +1,176 @@
+"""What a new rover engineer hit on a first day with rover-pin (issue 37), one test per fault.
+
+Each test failed on the main of issue 37's filing and states the behaviour a user expects: the service's relative
+data folder, a clean stop that puts running jobs back in the queue, the address as the first line printed, steering
+messages in degrees and within the URDF's limits, a notice for degree values that read like radians, and the
+planar message that names the wheel that finds no ground.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.proc_util import in_session, needs_proc, wait_until_gone
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _serve_in(cwd: Path, data: str, port: int = 0):
+    """``rover-pin serve --data DATA`` started in ``cwd`` (its own session); (process, url, first line)."""
+    import httpx
+
+    proc = subprocess.Popen([sys.executable, "-m", "rover_pin", "serve", "--data", data, "--port", str(port),
+                             "--workers", "1"], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    line = proc.stdout.readline()
+    if " serving on " not in line:
+        proc.kill()
+        raise AssertionError(f"the first line is not the address: {line!r} {proc.stderr.read()!r}")
+    url = line.split(" serving on ")[1].split()[0].rstrip("/")
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        try:
+            httpx.get(url + "/rovers", timeout=2)
+            return proc, url, line
+        except httpx.HTTPError:
+            time.sleep(0.3)
+    proc.kill()
+    raise AssertionError("the server did not come up")
+
+
+def _stop(proc) -> int:
+    proc.send_signal(signal.SIGTERM)
+    status = proc.wait(timeout=60)
+    proc.stdout.close()
+    proc.stderr.close()
+    return status
+
+
+def _wait_job(url, job_id, timeout_s=180, until=("done", "failed", "cancelled")):
+    import httpx
+
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        state = httpx.get(f"{url}/jobs/{job_id}", timeout=10).json()
+        if state["status"] in until:
+            return state
+        time.sleep(0.3)
+    raise AssertionError(f"job {job_id} still {state['status']}")
+
+
+@needs_proc
+def test_the_readme_service_example_runs_jobs_with_a_relative_data_folder(tmp_path):
+    """``rover-pin serve --data ./rp-data`` from the user's folder: a simulate job, a job on an uploaded rover and
+    a map job on an uploaded DEM all finish, and their files are under ./rp-data."""
+    import httpx
+
+    work = tmp_path / "work"
+    work.mkdir()
+    proc, url, line = _serve_in(work, "./rp-data")
+    try:
+        assert str(work / "rp-data") in line  # the folder it uses, said absolute
+        job = httpx.post(url + "/jobs", json={"command": "simulate", "rover": "rover2d", "soil": "paper-table1",
+                                              "duration": 2}).json()
+        rover = httpx.post(url + "/rovers", content=(ROOT / "urdf" / "rover2d.urdf").read_bytes(),
+                           headers={"Content-Type": "application/xml"}).json()
+        uploaded = httpx.post(url + "/jobs", json={"command": "simulate", "rover": rover["id"],
+                                                   "soil": "paper-table1", "duration": 2}).json()
+        x, y = np.arange(0.0, 4.0, 0.5), np.arange(0.0, 3.0, 0.5)
+        buffer = io.BytesIO()
+        np.savez(buffer, x_m=x, y_m=y, z_m=0.05 * np.sin(np.meshgrid(x, y)[0]))
+        dem = httpx.post(url + "/heightmaps", content=buffer.getvalue(),
+                         headers={"Content-Type": "application/x-npz"}).json()
+        mapped = httpx.post(url + "/jobs", json={"command": "map", "rover": "juno", "heightmap": dem["id"],
+                                                 "headings": 2, "step": 1.0}).json()
+        for submitted in (job, uploaded, mapped):
+            state = _wait_job(url, submitted["id"])
+            assert state["status"] == "done", state["error"]
+        assert (work / "rp-data" / "jobs" / job["id"] / "run.npz").is_file()
+        assert (work / "rp-data" / "jobs" / mapped["id"] / "map.npz").is_file()
+    finally:
+        assert _stop(proc) == 0
+
+
+@needs_proc
+def test_a_clean_stop_puts_the_running_job_back_in_the_queue_and_the_address_stays_first(tmp_path):
+    """SIGTERM with a job running: the job goes back to the queue (as the README says), the restart runs it to the
+    end, and the restart's first line is still its address."""
+    import httpx
+
+    proc, url, _ = _serve_in(tmp_path, str(tmp_path / "data"))
+    sessions = [proc.pid]
+    try:
+        job = httpx.post(url + "/jobs", json={"command": "study", "kind": "montecarlo", "rover": "rover2d",
+                                              "samples": 4, "duration": 13}).json()
+        _wait_job(url, job["id"], 60, until=("running",))
+    finally:
+        assert _stop(proc) == 0
+    proc, url, first = _serve_in(tmp_path, str(tmp_path / "data"))
+    sessions.append(proc.pid)
+    try:
+        assert " serving on " in first
+        state = httpx.get(f"{url}/jobs/{job['id']}").json()
+        assert state["status"] in ("queued", "running"), state  # not "failed: interrupted"
+        assert _wait_job(url, job["id"], 240)["status"] == "done"
+    finally:
+        assert _stop(proc) == 0
+    left = wait_until_gone(lambda: [pid for sid in sessions for pid in in_session(sid)], 10)
+    assert not left, f"processes left behind: {left}"
+
+
+def test_steering_messages_speak_degrees_and_the_urdf_limits(cli, tmp_path):
+    from tests.rocker_bogie import steered_four_wheeler_urdf
+
+    urdf = tmp_path / "steered.urdf"
+    urdf.write_text(steered_four_wheeler_urdf())  # steering limits ±1 rad = ±57.3 deg
+    planar = cli("analyze", urdf, "--steer", "fl_steer_joint=0.3")
+    assert planar.status == 2
+    assert "--steer 'fl_steer_joint=0.3': needs --3d" in planar.stderr and "{" not in planar.stderr
+    beyond = cli("analyze", urdf, "--3d", "--steer", "fl_steer_joint=700")
+    assert beyond.status == 2 and len(beyond.stderr.strip().splitlines()) == 1
+    assert "fl_steer_joint=700" in beyond.stderr and "-57.2958 to 57.2958 deg" in beyond.stderr
+    within = cli("analyze", urdf, "--3d", "--steer", "fl_steer_joint=57", "--json")
+    assert within.status == 0, within.stderr
+
+
+@pytest.mark.parametrize("argv,named", [
+    (("analyze", "juno", "--slope", "0.35"), "--slope 0.35"),
+    (("analyze", "juno", "--3d", "--heading", "1.57"), "--heading 1.57"),
+    (("stability", "juno", "--headings", "0:6.28:13"), "--headings 0:6.28:13"),
+])
+def test_a_degree_value_that_reads_like_radians_gets_a_one_line_notice(cli, argv, named):
+    out = cli(*argv, "--json")
+    assert out.status == 0, out.stderr  # a notice, not a refusal: 0.35 deg is a valid slope
+    notes = [line for line in out.stderr.splitlines() if "in degrees" in line]
+    assert len(notes) == 1 and named in notes[0]
+    degrees = float(named.split()[1].split(":")[-2 if ":" in named else 0])
+    assert f"{np.degrees(degrees):.4g} deg" in notes[0]  # the value the user may have meant
+    json.loads(out.stdout)  # the contract on stdout is untouched
+
+
+@pytest.mark.parametrize("argv", [("analyze", "juno", "--slope", "5"), ("analyze", "juno", "--slope", "12.5"),
+                                  ("stability", "juno", "--headings", "0:360:9")])
+def test_ordinary_degree_values_get_no_notice(cli, argv):
+    out = cli(*argv, "--json")
+    assert out.status == 0 and "in degrees" not in out.stderr
+
+
+def test_the_planar_message_names_the_wheel_that_finds_no_single_ground_point(cli, tmp_path):
+    """A rocker-bogie's front wheel over a pit narrower than the wheel rests on both edges: the planar model cannot
+    place it; the message says which wheel."""
+    x = np.linspace(-3.0, 3.0, 1201)
+    z = np.where(np.abs(x - 0.55) < 0.08, -0.3, 0.0)
+    profile = tmp_path / "pit.csv"
+    profile.write_text("x_m,z_m\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(x, z)))
+    out = cli("analyze", "rocker_bogie", "--terrain-profile", profile, "--x", "0.1")
+    assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1
+    assert "wheel left_front_wheel_joint" in out.stderr and "x = 0.500 m" in out.stderr
