@@ -35,6 +35,20 @@ class URDFError(InputError):
         super().__init__(f"{self.path}: {reason}")
 
 
+class MeshNotFoundError(URDFError):
+    """A wheel's collision mesh names a file that is not there, so its size cannot be measured.
+
+    Attributes:
+        mesh: The mesh name as the URDF gives it. link: The wheel link. searched: The folders looked in.
+    """
+
+    def __init__(self, path, mesh: str, link: str, searched):
+        self.mesh, self.link, self.searched = mesh, link, [str(s) for s in searched]
+        looked = ", ".join(self.searched) or "nowhere: the URDF came without a folder"
+        super().__init__(path, f"mesh '{mesh}' of link {link} not found (looked in {looked}); give package_dirs "
+                         "{NAME: DIR} or fix the path")
+
+
 class NoWheelsError(InputError):
     """The URDF has no joint that rover-pin recognises as a wheel.
 

@@ -20,6 +20,11 @@ from .errors import URDFError
 
 def resolve_mesh(filename: str, urdf_dir: Path | None, package_dirs: dict | None = None) -> Path | None:
     """The file a URDF mesh name points to, or None when it cannot be found."""
+    return next((c for c in mesh_candidates(filename, urdf_dir, package_dirs) if c.is_file()), None)
+
+
+def mesh_candidates(filename: str, urdf_dir: Path | None, package_dirs: dict | None = None) -> list[Path]:
+    """The files a URDF mesh name may be, in the order :func:`resolve_mesh` tries them."""
     if filename.startswith("package://"):
         package, _, rest = filename[len("package://"):].partition("/")
         folders = []
@@ -35,7 +40,7 @@ def resolve_mesh(filename: str, urdf_dir: Path | None, package_dirs: dict | None
     else:
         path = Path(filename[len("file://"):] if filename.startswith("file://") else filename)
         candidates = [path] if path.is_absolute() else ([urdf_dir / path] if urdf_dir is not None else [])
-    return next((c for c in candidates if c.is_file()), None)
+    return candidates
 
 
 def share_folders() -> list[Path]:

@@ -64,6 +64,9 @@ class Wheel:
         y_in_chassis_m: Wheel-centre y in the chassis frame [m].
         z_in_chassis_m: Wheel-centre z in the chassis frame [m].
         size_source: Where the radius and width came from: "cylinder", "sphere", "mesh" or "given".
+        camber_deg: The wheel plane's tilt about the chassis x axis [deg], > 0 top outward
+            (:func:`rover_pin.wheels.camber_and_toe_deg`); 0 for an axis along ±y.
+        toe_deg: Its turn about the chassis z axis [deg], > 0 toe-in.
     """
 
     joint: str
@@ -77,6 +80,8 @@ class Wheel:
     y_in_chassis_m: float
     z_in_chassis_m: float
     size_source: str = "cylinder"
+    camber_deg: float = 0.0
+    toe_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -146,6 +151,9 @@ class Rover:
     held_joints: dict = field(default_factory=dict)
     """{joint: {"reason": "transmission" | "ros2_control" | "hold", "angle_deg"}}: joints an actuator holds at rest
     (locked in ``model`` at that angle; :mod:`rover_pin.roles`)."""
+    released_joints: dict = field(default_factory=dict)
+    """{joint: the reason the URDF held it ("transmission" ...)}: joints the caller's ``differential`` or ``couple``
+    made passive again, against the URDF's actuator (the joint roles say so)."""
 
     def __post_init__(self):
         import pinocchio as pin
@@ -191,7 +199,7 @@ class Rover:
                      self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs,
                      self.chassis_link, self.description, self.spatial, self.steering_joints, dict(self.steer_rad),
                      dict(self.steering_axis_signs), self.steering_held, dict(self.load_options),
-                     dict(self.held_joints))
+                     dict(self.held_joints), dict(self.released_joints))
 
     @property
     def joint_roles(self) -> dict:
@@ -199,17 +207,23 @@ class Rover:
         of {"joint", "reason"} (a held joint with its "angle_deg"); see :mod:`rover_pin.roles`."""
         held = set(self.held_joints) | set(self.steering_joints)
         return {
-            "wheels": [{"joint": w.joint, "reason": f"about ±y with a {w.size_source} wheel"} for w in self.wheels],
+            "wheels": [{"joint": w.joint, "reason": f"about ±y with a {w.size_source} wheel" + _alignment(w),
+                        "camber_deg": w.camber_deg, "toe_deg": w.toe_deg} for w in self.wheels],
             "steering": [{"joint": j, "reason": "about ±z with a wheel below"} for j in self.steering_joints],
             "held": [{"joint": j, "reason": h["reason"], "angle_deg": h["angle_deg"]}
                      for j, h in self.held_joints.items()],
-            "passive": [{"joint": j, "reason": "about ±y, no actuator: a rocker or bogie"} for j in self.passive_joints],
-            "coupled": [{"joint": c.follower, "reason": f"{c.reason}: follows {c.leader} (x{c.multiplier:g})"}
-                        for c in self.couplings],
+            "passive": [{"joint": j, "reason": "about ±y, no actuator: a rocker or bogie" + self._released(j)}
+                        for j in self.passive_joints],
+            "coupled": [{"joint": c.follower, "reason": f"{c.reason}: follows {c.leader} (x{c.multiplier:g})"
+                         + self._released(c.follower)} for c in self.couplings],
             "locked": [{"joint": j, "reason": "locked (lock_passive=True)" if self.load_options.get("lock_passive")
                         else "not about ±y: held for the planar model" if not self.spatial else "not a rocker axis"}
                        for j in self.locked_joints if j not in held],
         }
+
+    def _released(self, joint: str) -> str:
+        reason = self.released_joints.get(joint)
+        return "" if reason is None else f"; its URDF's {reason} would hold it, overridden by the coupling given"
 
     def with_steering(self, steer_rad=None, held: bool = True) -> "Rover":
         """The same 3-D rover with its steering joints held at ``steer_rad`` {joint: angle [rad]} (default 0), or
@@ -377,10 +391,11 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
                           f"{', '.join(j.name for j in description.joints[:10])}")
     package_dirs = dict(package_dirs or {})
     held = held_joints(description, actuated_joints(data, source), hold_joints, free_joints)
+    released = _released_by_couplings(held, differential, couple)
     model = _pinocchio_model(text, source, spatial)
     found, passive, locked, about_y = classify_joints(model, description, overrides, lock_passive,
                                                       None if urdf_dir is None else Path(urdf_dir), package_dirs,
-                                                      held=set(held))
+                                                      held=set(held), source=source)
     if not found:
         raise no_wheels(source, description)
     for w in found:  # a wheel keeps its role: its transmission drives it
@@ -425,9 +440,22 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
                   load_options=dict(lock_passive=lock_passive, wheels=overrides or None, forward=forward,
                                     package_dirs=package_dirs, urdf_dir=urdf_dir, hold_joints=hold_joints,
                                     free_joints=free_joints, differential=differential, couple=couple),
-                  held_joints=held)
+                  held_joints=held, released_joints=released)
     check_mass_matrix(rover)
     return rover
+
+
+def _released_by_couplings(held: dict, differential, couple) -> dict:
+    """What the user says wins over what is inferred (issue 37): a joint that ``differential`` or ``couple`` names
+    and that only its URDF holds (a <transmission> or <ros2_control> block: a simulator's position controller, common
+    in ROS packages) becomes passive, to be coupled. Removes those joints from ``held``; returns {joint: the reason
+    it was held}. A joint held by ``hold_joints`` stays held (two explicit options that contradict each other)."""
+    named = list(differential or ()) + [name for joint, leader, _ in (couple or ()) for name in (joint, leader)]
+    released = {}
+    for name in dict.fromkeys(named):
+        if name in held and held[name]["reason"] != "hold":
+            released[name] = held.pop(name)["reason"]
+    return released
 
 
 def steering_joints(model, description: Description, locked, wheel_joints: set) -> dict:
@@ -506,12 +534,20 @@ def _wheel_centres(model, found: list) -> None:
         w["center"] = data.oMi[model.getJointId(w["joint"])].translation.copy()
 
 
+def _alignment(wheel: Wheel) -> str:
+    """", camber 0.11 deg, toe -0.02 deg" for a wheel whose axis is off ±y (within 1e-6 deg: nothing)."""
+    if abs(wheel.camber_deg) < 1e-6 and abs(wheel.toe_deg) < 1e-6:
+        return ""
+    return f", camber {wheel.camber_deg + 0.0:.3g} deg, toe {wheel.toe_deg + 0.0:.3g} deg"
+
+
 def _wheel(model, w: dict) -> Wheel:
     jid = model.getJointId(w["joint"])
     return Wheel(joint=w["joint"], link=w["link"], joint_id=jid, idx_v=model.joints[jid].idx_v,
                  radius_m=w["radius_m"], width_m=w["width_m"], axis_sign=w["axis_sign"],
                  x_in_chassis_m=float(w["center"][0]), y_in_chassis_m=float(w["center"][1]),
-                 z_in_chassis_m=float(w["center"][2]), size_source=w["size_source"])
+                 z_in_chassis_m=float(w["center"][2]), size_source=w["size_source"],
+                 camber_deg=float(w.get("camber_deg", 0.0)), toe_deg=float(w.get("toe_deg", 0.0)))
 
 
 def _couplings(model, description: Description, about_y: set, source) -> tuple:

@@ -174,3 +174,103 @@ def test_the_planar_message_names_the_wheel_that_finds_no_single_ground_point(cl
     out = cli("analyze", "rocker_bogie", "--terrain-profile", profile, "--x", "0.1")
     assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1
     assert "wheel left_front_wheel_joint" in out.stderr and "x = 0.500 m" in out.stderr
+
+
+# --- published rovers as they are ----------------------------------------------------------------------------------
+
+
+def test_a_missing_wheel_mesh_is_named_as_missing(cli, tmp_path):
+    """A rocker-bogie whose wheels' collisions are ``meshes/wheel.stl`` (millimetres), with the file absent: the
+    message names the mesh, the link and where it looked, not "no wheels" or "cannot stand"."""
+    import re
+
+    from tests.rocker_bogie import rocker_bogie_urdf
+
+    text = re.sub(r'<cylinder radius="[0-9.]+" length="[0-9.]+"/>',
+                  '<mesh filename="meshes/wheel.stl" scale="0.001 0.001 0.001"/>', rocker_bogie_urdf())
+    urdf = tmp_path / "rover.urdf"
+    urdf.write_text(text)
+    out = cli("analyze", urdf)
+    assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1
+    assert "mesh 'meshes/wheel.stl' of link" in out.stderr and "_wheel_link not found" in out.stderr
+    assert str(tmp_path / "meshes") in out.stderr and "--package-dir NAME=DIR" in out.stderr
+    assert "no wheels" not in out.stderr and "do not hold" not in out.stderr
+
+
+@pytest.mark.parametrize("tilt", [0.0019, -0.03])
+def test_a_cambered_wheel_is_a_wheel_and_its_contact_follows_its_true_axis(cli, tmp_path, tilt):
+    """Juno with every wheel axis at (0, 1, tilt) in the chassis frame (a camber of 0.11 deg, or 1.7 deg): still
+    four wheels. Derivation: the rim's lowest point on flat ground is the centre plus r (0, sin c, -cos c) for an
+    axis (0, cos c, sin c), so every contact point lies r sin c to the left of its wheel centre; a left wheel's
+    camber is -c and a right wheel's +c (top outward > 0)."""
+    import math
+
+    text = (ROOT / "urdf" / "juno.urdf").read_text().replace('<axis xyz="0.0 1.0 0.0"/>',
+                                                             f'<axis xyz="0.0 1.0 {tilt}"/>')
+    urdf = tmp_path / "juno_camber.urdf"
+    urdf.write_text(text)
+    out = cli("analyze", urdf, "--3d", "--json")
+    assert out.status == 0, out.stderr
+    payload = json.loads(out.stdout)
+    c = math.atan(tilt)
+    roles = {w["joint"]: w for w in payload["joint_roles"]["wheels"]}
+    assert len(roles) == 4
+    for joint, role in roles.items():
+        side = 1.0 if "left" in joint else -1.0
+        assert role["camber_deg"] == pytest.approx(-side * math.degrees(c), rel=1e-9)
+        assert role["toe_deg"] == pytest.approx(0.0, abs=1e-12) and "camber" in role["reason"]
+    from rover_pin.model import load_rover
+
+    rover = load_rover(urdf, spatial=True)
+    radius = {w.joint: w.radius_m for w in rover.wheels}
+    weight = 9.81 * payload["total_mass_kg"]
+    assert sum(w["normal_N"] for w in payload["wheels"]) == pytest.approx(weight, rel=1e-9)
+    ys = {w["joint"]: w["contact_point_in_world_m"][1] for w in payload["wheels"]}
+    flat = json.loads(cli("analyze", "juno", "--3d", "--json").stdout)
+    for w in flat["wheels"]:  # the untilted rover's contacts lie under its wheel centres
+        assert ys[w["joint"]] - w["contact_point_in_world_m"][1] == pytest.approx(
+            radius[w["joint"]] * math.sin(c), abs=1e-6 * radius[w["joint"]])
+
+
+def test_a_differential_given_overrides_the_rockers_transmissions(cli, tmp_path):
+    """A ROS package's rocker-bogie whose rockers carry <transmission> blocks (a simulator's position controller):
+    --differential makes them passive and couples them, with a note in the joint roles; the reactions equal those of
+    the same rover with its differential written as a <mimic>, and the normals carry the weight."""
+    from tests.rocker_bogie import rocker_bogie_urdf
+
+    blocks = "".join(
+        f'<transmission name="{j}_trans"><type>transmission_interface/SimpleTransmission</type><joint name="{j}">'
+        '<hardwareInterface>hardware_interface/PositionJointInterface</hardwareInterface></joint>'
+        f'<actuator name="{j}_motor"><mechanicalReduction>1</mechanicalReduction></actuator></transmission>'
+        for j in ("left_rocker_joint", "right_rocker_joint"))
+    urdf, mimic = tmp_path / "rb_trans.urdf", tmp_path / "rb_mimic.urdf"
+    urdf.write_text(rocker_bogie_urdf(differential=False).replace("</robot>", blocks + "</robot>"))
+    mimic.write_text(rocker_bogie_urdf(differential=True))
+    given = cli("analyze", urdf, "--differential", "left_rocker_joint,right_rocker_joint", "--json")
+    assert given.status == 0, given.stderr
+    ours, theirs = json.loads(given.stdout), json.loads(cli("analyze", mimic, "--json").stdout)
+    np.testing.assert_allclose([w["normal_N"] for w in ours["wheels"]], [w["normal_N"] for w in theirs["wheels"]],
+                               rtol=1e-9)
+    assert sum(w["normal_N"] for w in ours["wheels"]) == pytest.approx(9.81 * ours["total_mass_kg"], rel=1e-9)
+    reasons = {r["joint"]: r["reason"] for kind in ("passive", "coupled") for r in ours["joint_roles"][kind]}
+    assert "transmission would hold it, overridden" in reasons["left_rocker_joint"]
+    assert "transmission would hold it, overridden" in reasons["right_rocker_joint"]
+
+
+def test_the_tables_show_a_lifted_wheel_as_lifted_with_its_gap_and_one_wording_for_not_determined(cli, tmp_path):
+    """A rigid four-wheeler (Juno, its wheels driven apart) on a twisted surface z = 0.1 x y stands on three
+    wheels: the 3-D table says "lifted, gap N mm" as the JSON's in_contact and gap_m do, never "inf"; what the model
+    leaves open is "not determined: ..." on both tables, as on the design page."""
+    x = np.linspace(-3.0, 3.0, 61)
+    X, Y = np.meshgrid(x, x)
+    dem = tmp_path / "twist.npz"
+    np.savez(dem, x_m=x, y_m=x, z_m=0.1 * X * Y)
+    table = cli("analyze", "juno", "--3d", "--heightmap", dem, "--ignore-mimic")
+    payload = json.loads(cli("analyze", "juno", "--3d", "--heightmap", dem, "--ignore-mimic", "--json").stdout)
+    lifted = [w for w in payload["wheels"] if not w["in_contact"]]
+    assert len(lifted) == 1 and lifted[0]["friction_ratio"] is None
+    row = next(line for line in table.stdout.splitlines() if line.startswith(lifted[0]["joint"]))
+    assert f"lifted, gap {1e3 * lifted[0]['gap_m']:.3g} mm" in row and "inf" not in row and "n/n/n" not in row
+    assert "not determined: longitudinal, lateral, normal" in table.stdout
+    planar = cli("analyze", "juno", "--slope", "5")
+    assert "not determined: tangential, normal" in planar.stdout and "tangential only" not in planar.stdout

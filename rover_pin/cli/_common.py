@@ -141,6 +141,23 @@ def argparse_type(kind: str):
     return convert
 
 
+def determinacy(wheel: dict, components=("longitudinal", "lateral", "normal")) -> str:
+    """One wording for what the rigid model leaves open, on every face (the design page says the same): "yes", or
+    "not determined: lateral, normal" naming the components; "lifted" for a wheel off the ground (it carries
+    nothing, by the stance)."""
+    if wheel.get("in_contact", True) is False:
+        return "lifted"
+    open_ = [c for c in components if wheel.get(f"{c}_determinate") is False]
+    return "not determined: " + ", ".join(open_) if open_ else "yes"
+
+
+def lifted_cell(wheel: dict, value: str) -> str:
+    """A friction-ratio cell: the value, or "lifted, gap X mm" for a wheel off the ground (its ratio is none)."""
+    if wheel.get("in_contact", True) is False:
+        return f"lifted, gap {1e3 * float(wheel.get('gap_m') or 0.0):.3g} mm"
+    return value
+
+
 def looks_like_radians(value: float) -> bool:
     """A value given in degrees that reads like radians: not zero, within one turn (2 pi), and finer than half a
     degree (0.35, 1.57, 6.28; not 5, 12.5 or 0.5, which are common in degrees)."""

@@ -3,23 +3,24 @@
 from __future__ import annotations
 
 
-from ._common import EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, cli_terms, model_notes, roles_summary  # noqa: F401
+from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, cli_terms, determinacy, lifted_cell,  # noqa: F401
+                      model_notes, roles_summary)
 
 
 def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool = False, rover=None) -> str:
     """Terminal table of an observative result."""
 
-    def det(t, n):
-        return {(True, True): "yes", (False, True): "normal only", (True, False): "tangential only"}.get(
-            (t, n), "no")
+    def det(t, n, in_contact=True):
+        return determinacy({"tangential_determinate": t, "normal_determinate": n, "in_contact": in_contact},
+                           ("tangential", "normal"))
 
     given = "given" if result.mode == "accel" else "resulting"
     weight_torque = 9.81 * max(w.radius_m for w in result.wheels) * sum(max(w.normal_N, 0) for w in result.wheels)
     head = (f"{result.rover} on {terrain_name}: acceleration {_g(result.accel_m_s2)} m/s^2 ({given}), total drive "
             f"torque {_g(result.total_torque_Nm, scale=weight_torque)} N·m, speed {_g(result.speed_m_s, 3)} m/s")
     wheel_rows = [[w.joint, _fmt(w.x_m), _fmt(w.radius_m), _fmt(w.tangential_N, 2), _fmt(w.normal_N, 2),
-                   _fmt(w.friction_ratio) if w.in_contact else f"lifted ({w.gap_m * 1e3:.3g} mm)",
-                   _fmt(w.drive_torque_Nm), det(w.tangential_determinate, w.normal_determinate)]
+                   lifted_cell({"in_contact": w.in_contact, "gap_m": w.gap_m}, _fmt(w.friction_ratio)),
+                   _fmt(w.drive_torque_Nm), det(w.tangential_determinate, w.normal_determinate, w.in_contact)]
                   for w in result.wheels]
     parts = [head, "", _table(["wheel (front to rear)", "x [m]", "r [m]", "tangential [N]", "normal [N]",
                                "friction |t|/n", "drive torque [N·m]", "determinate"], wheel_rows)]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import _fmt, _table, roles_summary
+from ._common import _fmt, _table, determinacy, lifted_cell, roles_summary
 
 
 def report_turn(payload: dict) -> str:
@@ -23,21 +23,17 @@ def report_turn(payload: dict) -> str:
 
 
 def report_3d(payload: dict) -> str:
-    def yes(flag):
-        return "y" if flag else "n"
-
     head = (f"{payload['rover']} (3-D) on {payload['terrain']}, heading {_fmt(payload['heading_deg'], 1)} deg: "
             f"acceleration {_fmt(payload['accel_m_s2'], 4)} m/s^2 ({'given' if payload['mode'] == 'accel' else 'resulting'}), "
             f"total drive torque {_fmt(payload['total_torque_Nm'], 3)} N·m")
     rows = [[w["joint"], _fmt(w["longitudinal_N"], 2), _fmt(w["lateral_N"], 2), _fmt(w["normal_N"], 2),
-             _fmt(w["friction_ratio"]), _fmt(w["drive_torque_Nm"]),
-             "/".join(yes(w[k]) for k in ("longitudinal_determinate", "lateral_determinate", "normal_determinate"))]
+             lifted_cell(w, _fmt(w["friction_ratio"])), _fmt(w["drive_torque_Nm"]), determinacy(w)]
             for w in payload["wheels"]]
     parts = [head, "", _table(["wheel (front to rear)", "longitudinal [N]", "lateral [N]", "normal [N]",
-                               "friction", "drive torque [N·m]", "determinate l/l/n"], rows)]
+                               "friction", "drive torque [N·m]", "determinate"], rows)]
     if payload["resolution"]:
         parts += ["", f"note: the rigid model leaves {payload['rank_deficiency']} reaction direction(s) undetermined; "
-                      f"those marked n are resolved by {payload['resolution']} (relative stiffness "
+                      f"the components not determined are resolved by {payload['resolution']} (relative stiffness "
                       f"{', '.join(_fmt(w['relative_stiffness'], 2) for w in payload['wheels'])})."]
     if payload.get("soil_compliance"):
         soil = payload["soil_compliance"]
@@ -54,9 +50,10 @@ def report_3d(payload: dict) -> str:
     parts += ["", f"smallest normal load            {_fmt(ind['min_normal_N'], 2)} N ({', '.join(ind['min_normal_joints'])})",
               f"largest friction ratio          {_fmt(ind['max_friction_ratio'])} ({', '.join(ind['max_friction_ratio_joints'])})"]
     if ind.get("stability_margin_m") is not None:
-        parts.append(f"static stability margin         {_fmt(ind['stability_margin_m'], 3)} m to the support edge "
-                     f"{ind['stability_margin_edge']} (horizontal, along gravity and inertia; "
-                     f"{_fmt(ind['stability_margin_in_ground_plane_m'], 3)} m in the ground's plane)")
+        parts.append(f"static stability margin         {_fmt(ind['stability_margin_m'], 3)} m: the COM's distance to "
+                     f"the support edge {ind['stability_margin_edge']}, seen along gravity and inertia")
+        parts.append(f"  the same in the ground's plane {_fmt(ind['stability_margin_in_ground_plane_m'], 3)} m "
+                     "(the COM projected along the ground's normal)")
     parts.append(f"KKT relative residual           {payload['kkt_residual']:.1e}")
     parts += [f"warning: {w['message']}." for w in payload["warnings"]]
     parts += payload["notes"]

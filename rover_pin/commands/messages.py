@@ -26,7 +26,7 @@ API_HINTS = {
     "differential=(LEFT, RIGHT)": "--differential LEFT,RIGHT", "hold_joints": "--hold", "free_joints": "--free",
     "wheels={JOINT: RADIUS_M}": "--wheel JOINT=RADIUS[,WIDTH]", "wheels={JOINT: (RADIUS_M, WIDTH_M)}":
     "--wheel JOINT=RADIUS,WIDTH", "forward axis": "forward axis (--forward)", "allow_moving=True": "--allow-moving",
-    "spatial=True": "--3d",
+    "spatial=True": "--3d", "package_dirs {NAME: DIR}": "--package-dir NAME=DIR",
 }
 """Hints in library messages, written in API terms, and how the CLI says them."""
 
