@@ -159,6 +159,12 @@ class OptionError(InputError):
         super().__init__(f"{option} {value!r}: {reason}")
 
 
+STANDING_HINT = ("hold them (hold_joints), couple two rockers (differential=(LEFT, RIGHT)) or lock the passive "
+                 "joints (lock_passive=True)")
+"""How to make a rover that cannot stand stand: the fixes ``analyze`` and the studies name (a
+:class:`MechanismError`'s hint)."""
+
+
 class MechanismError(InputError):
     """The rover cannot stand: contacts and couplings leave the chassis or passive joints free at rest.
 

@@ -43,7 +43,7 @@ from typing import Callable
 import numpy as np
 
 from .contact import ConstraintTerms, check_in_plane, contacts, settle, settle_unilateral, touch_tolerances_m
-from .errors import OptionError, SpecificationError, SplitError, TerrainContactError, TerrainError
+from .errors import STANDING_HINT, OptionError, SpecificationError, SplitError, TerrainContactError, TerrainError
 from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
 from .limits import ACCEL_M_S2, TORQUE_NM, check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
@@ -824,6 +824,20 @@ class ObservativeProblem:
             com_in_world_m=None if getattr(kin, "com_in_world_m", None) is None else kin.com_in_world_m.copy(),
             gravity_in_world_m_s2=np.array(self.rover.model.gravity.linear),
             mu=None if mu is None else float(mu), at_friction_limit=limited)
+
+def check_stands(rover: Rover, hint: str = STANDING_HINT) -> None:
+    """Refuse a rover whose mechanism can move on flat ground (a :class:`~rover_pin.errors.MechanismError` naming
+    the joints the wheels do not hold, and ``hint``): its reactions would be a motion's first instant.
+
+    Raises:
+        MechanismError: The contacts and couplings leave the chassis or a passive joint free.
+    """
+    from .errors import MechanismError
+
+    free = ObservativeProblem(rover).unheld_joints()
+    if free:
+        raise MechanismError(free, hint)
+
 
 # --- the two roots: what differs between them, chosen once ------------------------------------------------------
 

@@ -274,3 +274,51 @@ def test_the_tables_show_a_lifted_wheel_as_lifted_with_its_gap_and_one_wording_f
     assert "not determined: longitudinal, lateral, normal" in table.stdout
     planar = cli("analyze", "juno", "--slope", "5")
     assert "not determined: tangential, normal" in planar.stdout and "tangential only" not in planar.stdout
+
+
+# --- studies take the rover options of analyze --------------------------------------------------------------------
+
+
+@pytest.fixture()
+def free_rockers(tmp_path):
+    """The test rocker-bogie with two independent rockers (no differential written), as many models ship."""
+    from tests.rocker_bogie import rocker_bogie_urdf
+
+    path = tmp_path / "rb_free.urdf"
+    path.write_text(rocker_bogie_urdf(differential=False))
+    return path
+
+
+def test_a_study_refuses_what_analyze_refuses_in_the_same_words(cli, free_rockers, tmp_path):
+    analyze = cli("analyze", free_rockers)
+    study = cli("study", "com", free_rockers, "--condition", "equal-slip", "--out", tmp_path / "s")
+    assert analyze.status == study.status == 2
+    said = analyze.stderr.split("error: ", 1)[1].split("; --allow-moving")[0].strip()
+    assert said in study.stderr and "--differential LEFT,RIGHT" in study.stderr
+    assert not (tmp_path / "s").exists()  # nothing written for a rover that cannot stand
+
+
+def test_a_study_takes_the_differential_and_its_loads_follow_the_com(cli, free_rockers, tmp_path):
+    """With --differential the equal-slip study's front load share rises as the COM moves forward, and equals the
+    front wheels' share of the normal load that analyze --com-shift gives for the same rover and shift."""
+    pair = "left_rocker_joint,right_rocker_joint"
+    out = cli("study", "com", free_rockers, "--differential", pair, "--condition", "equal-slip", "--values",
+              "-0.1:0.1:3", "--slips", "0.1", "--out", tmp_path / "s", "--json")
+    assert out.status == 0, out.stderr
+    shares = {p["com_x_m"]: p["front_load_share"] for p in json.loads(out.stdout)["points"]}
+    assert shares[-0.1] < shares[0.0] < shares[0.1]
+    for shift, share in shares.items():
+        wheels = json.loads(cli("analyze", free_rockers, "--differential", pair, "--com-shift", str(shift),
+                                "--json").stdout)["wheels"]
+        front = [w["normal_N"] for w in wheels if "front" in w["joint"]]
+        assert share == pytest.approx(sum(front) / sum(w["normal_N"] for w in wheels), rel=1e-9)
+
+
+def test_a_study_whose_every_point_fails_exits_3_with_the_first_reason(cli, tmp_path):
+    soil = tmp_path / "mud.toml"  # far too soft for Juno: every wheel would sink to its radius
+    soil.write_text("[soil]\nn = 1.0\nc_Pa = 10\nphi_deg = 20\nkc_N_m_n1 = 1\nkphi_N_m_n2 = 50\nK_m = 0.02\n")
+    out = cli("study", "com", "juno", "--condition", "equal-slip", "--values", "-0.1:0.1:3", "--soil", soil,
+              "--out", tmp_path / "s")
+    assert out.status == 3 and len(out.stderr.strip().splitlines()) == 1
+    assert "every point of the study failed" in out.stderr and "sink to its radius" in out.stderr
+    assert "=" not in out.stderr.split("failed;")[0]  # no Python API words such as lock_passive=True

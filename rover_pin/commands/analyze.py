@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import OptionError
+from ..errors import STANDING_HINT, OptionError
 from .messages import cli_terms
 from .model import load_rover_for, model_notes
 from .options import shown
@@ -183,8 +183,7 @@ def _spatial(request, load) -> Analysis:
     return Analysis(payload, "3d", rover, result)
 
 
-MOVING_HINT = ("hold them (hold_joints), couple two rockers (differential=(LEFT, RIGHT)) or lock the passive joints "
-               "(lock_passive=True); allow_moving=True reports the first instant of the motion instead")
+MOVING_HINT = STANDING_HINT + "; allow_moving=True reports the first instant of the motion instead"
 
 
 def refuse_moving(request, problem) -> None:

@@ -388,8 +388,9 @@ def study_options(kind: str) -> list:
     if kind == "juno":
         out = [positional("urdf", "Juno A's URDF; its twin URDF_b.urdf is B (default: the shipped juno and juno_b)",
                           metavar="URDF", optional_positional=True, file=True)]
-    else:
-        out = [positional("urdf", "rover URDF (a file or a shipped rover's name)", metavar="URDF", file=True)]
+    else:  # the rover read as analyze reads it: its options, but the URDF positional of its own
+        out = [positional("urdf", "rover URDF (a file or a shipped rover's name)", metavar="URDF", file=True),
+               *model_options()[1:]]
     values = {"alpha": ("alpha values [-]", "0:2:15"), "radius": ("wheel radii [m]", "0.1:0.25:7"),
               "com": ("COM shifts along x [m] (> 0 forward)", "-0.1:0.1:7"),
               "soil": ("values of --field, in its unit", None), "traverse": ("cross-slopes [deg]", "0:20:9")}

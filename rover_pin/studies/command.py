@@ -5,11 +5,32 @@ from __future__ import annotations
 STUDY_PARAMETER = {"alpha": "alpha", "radius": "radius_m", "com": "com_x_m"}
 
 
+def rover_options_of(urdf, wheel=(), forward="+x", package_dir=(), lock_passive=False, hold=(), free_joints=(),
+                     differential=None, couple=()) -> dict:
+    """The keyword arguments of :func:`rover_pin.model.rover_from_urdf_bytes` that a study's rover options give
+    (``analyze``'s --wheel, --forward, --package-dir, --lock-passive, --hold, --free, --differential, --couple), as
+    plain JSON values: they travel with every point to the workers and are part of each point's cache key."""
+    from ..shipped import resolve_urdf
+
+    return {"wheels": {joint: list(size) if isinstance(size, (tuple, list)) else size for joint, size in
+                       dict(wheel or ()).items()} or None,
+            "forward": forward or "+x", "package_dirs": {k: str(v) for k, v in dict(package_dir or ()).items()},
+            "urdf_dir": str(resolve_urdf(urdf).resolve().parent), "lock_passive": bool(lock_passive),
+            "hold_joints": [h if isinstance(h, str) else list(h) for h in hold or ()],
+            "free_joints": list(free_joints or ()), "differential": list(differential) if differential else None,
+            "couple": [list(c) for c in couple or ()]}
+
+
 def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field="kphi_N_m_n2", alphas="0:2:5",
                       speed_control=None, drawbar=0.0, condition="equal-power", samples=20, soil_ranges=None,
                       seed=0, duration=None, jobs=None, scheduler=None, cache=None, out=None, progress=None,
-                      slips=None, no_multi_pass=False) -> dict:
-    """The ``study`` subcommand as a function (also used by ``report``): returns the study and writes its files."""
+                      slips=None, no_multi_pass=False, wheel=(), forward="+x", package_dir=(), lock_passive=False,
+                      hold=(), free_joints=(), differential=None, couple=()) -> dict:
+    """The ``study`` subcommand as a function (also used by ``report``): returns the study and writes its files.
+
+    The rover options (``wheel`` ... ``couple``, :func:`rover_options_of`) build the rover as ``analyze`` does, and
+    a rover that ``analyze`` refuses (a mechanism that cannot stand) is refused in the same words. A study whose
+    every point fails is a :class:`~rover_pin.errors.SimulationError` with the first point's reason."""
     from pathlib import Path
 
     from ..errors import InputError, OptionError
@@ -45,12 +66,15 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
         return study
     if not urdf:
         raise InputError(f"study {kind} needs a URDF, e.g. urdf/rover2d.urdf")
+    options = rover_options_of(urdf, wheel, forward, package_dir, lock_passive, hold, free_joints, differential,
+                               couple)
     if kind == "traverse":
-        return _traverse(urdf, soil, values, speed_control, duration, out, progress)
+        return _traverse(urdf, soil, values, speed_control, duration, out, progress, options)
     if kind == "com" and condition == "equal-slip":
-        return _com_equal_slip(urdf, soil, values, slips, out, progress)
+        return _com_equal_slip(urdf, soil, values, slips, out, progress, options)
     text = read_urdf_bytes(urdf).decode("utf-8")
-    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf))
+    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf), **options)
+    check_stands(rover)
     soil_obj = load_soil(soil or "paper-table1")
     _check_alpha_split(kind, rover, speed_control)
     defaults = {"alpha": "0:2:15", "radius": "0.1:0.25:7", "com": "-0.1:0.1:7", "soil": None}
@@ -86,11 +110,15 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
         elif kind == "radius":
             tasks = paper.radius_tasks(text, soil_obj, vals, duration)
         else:
-            tasks = paper.com_tasks(text, soil_obj, vals, duration, speed=speed_control, drawbar=drawbar)
+            tasks = paper.com_tasks(text, soil_obj, vals, duration, speed=speed_control, drawbar=drawbar,
+                                    rover_options=options)
         parameter = STUDY_PARAMETER[kind]
+    for task in tasks:
+        task["rover_options"] = options
     out.mkdir(parents=True, exist_ok=True)
     study = paper.run_study(kind, tasks, rover.name, soil_obj, jobs=jobs, scheduler=scheduler,
                             cache_dir=cache or out / "cache", progress=progress)
+    refuse_all_failed(study)
     if kind in ("alpha", "soil"):
         correlations, notes = paper.rank_correlations(study)
         study["rank_correlation_observative_tangential_vs_slip"] = correlations
@@ -113,6 +141,22 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
     if kind != "montecarlo":
         study_figure(study, parameter, [out / f"{kind}.{suffix}" for suffix in ("png", "svg", "pdf")])
     return study
+
+
+def check_stands(rover) -> None:
+    """:func:`rover_pin.observative.check_stands`, imported where a study needs it."""
+    from ..observative import check_stands as stands
+
+    stands(rover)
+
+
+def refuse_all_failed(study: dict) -> None:
+    """A study with points of which none ran is a failure, not a table of failures (exit status 3)."""
+    from ..errors import SimulationError
+
+    points = study.get("points", [])
+    if points and all(p.get("failed") for p in points):
+        raise SimulationError(f"every point of the study failed; the first: {points[0].get('reason', 'no reason')}")
 
 
 def _check_alpha_split(kind: str, rover, speed_control) -> None:
@@ -151,7 +195,7 @@ def _write_study_files(study: dict, parameter: str, out) -> None:
     atomic_write_text(out / f"{study['study']}.json", dumps(study))
 
 
-def _traverse(urdf, soil, values, speed_control, duration, out, progress) -> dict:
+def _traverse(urdf, soil, values, speed_control, duration, out, progress, options=None) -> dict:
     from ..io import atomic_write_text, dumps
     from ..model import read_urdf_bytes, rover_from_urdf_bytes
     from ..terramechanics import load_soil
@@ -159,10 +203,12 @@ def _traverse(urdf, soil, values, speed_control, duration, out, progress) -> dic
     from .traverse import traverse_figure, traverse_study
 
     text = read_urdf_bytes(urdf).decode("utf-8")
-    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf), spatial=True)
+    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf), spatial=True, **(options or {}))
+    check_stands(rover)
     slopes = paper.value_range(values or "0:20:9")
     study = traverse_study(text, load_soil(soil or "dry-sand"), slopes, speed_control or 0.5, duration or 8.0,
-                           rover.name, progress, source=str(urdf))
+                           rover.name, progress, source=str(urdf), rover_options=options)
+    refuse_all_failed(study)
     out.mkdir(parents=True, exist_ok=True)
     header = "cross_slope_deg,failed,drift_per_m,heading_error_deg,downhill_load_share,lateral_friction_ratio"
     wheels = [w.joint for w in rover.wheels]
@@ -185,7 +231,7 @@ def _traverse(urdf, soil, values, speed_control, duration, out, progress) -> dic
     return study
 
 
-def _com_equal_slip(urdf, soil, values, slips, out, progress) -> dict:
+def _com_equal_slip(urdf, soil, values, slips, out, progress, options=None) -> dict:
     from ..errors import OptionError
     from ..indicators import com_shift_equal_loads
     from ..model import read_urdf_bytes, rover_from_urdf_bytes
@@ -199,9 +245,12 @@ def _com_equal_slip(urdf, soil, values, slips, out, progress) -> dict:
     if bad or not slips:
         raise OptionError("slips", bad[0] if bad else slips, "each slip must be in (0, 1]")
     text = read_urdf_bytes(urdf).decode("utf-8")
-    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf))
+    rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf), **(options or {}))
+    check_stands(rover)
     shifts = paper.value_range(values or "-0.1:0.1:7")
-    study = equal_slip_study(text, load_soil(soil or "paper-table1"), shifts, slips, rover.name, progress=progress)
+    study = equal_slip_study(text, load_soil(soil or "paper-table1"), shifts, slips, rover.name, progress=progress,
+                             rover_options=options)
+    refuse_all_failed(study)
     problem = ObservativeProblem(rover)
     study["com_shift_equal_loads_m"] = com_shift_equal_loads(problem, problem.solve(accel_m_s2=0.0))[
         "com_shift_equal_loads_m"]

@@ -47,7 +47,7 @@ def run_point(task: dict) -> dict:
 def _point_rover(task: dict):
     from ..model import rover_from_urdf_bytes
 
-    return rover_from_urdf_bytes(task["urdf"].encode("utf-8"), source="study URDF")
+    return rover_from_urdf_bytes(task["urdf"].encode("utf-8"), source="study URDF", **task.get("rover_options", {}))
 
 
 def _point_model(task: dict, rover, terrain=None):
@@ -101,9 +101,9 @@ def _point_result(task: dict, run, model) -> dict:
 
 def _batch_key(task: dict):
     """Points with the same key run as one batch (:func:`rover_pin.predictive.batch.run_models`): one URDF, slope,
-    terramechanics model, duration, sample rate and kind of drive (torque or speed)."""
+    terramechanics model, duration, sample rate and kind of drive (torque or speed), and rover options."""
     return (task["urdf"], task.get("slope_deg", 0.0), task.get("model", "bekker"), task["duration_s"],
-            task.get("rate_hz", 25.0), task["drive"]["kind"])
+            task.get("rate_hz", 25.0), task["drive"]["kind"], json.dumps(task.get("rover_options", {}), sort_keys=True))
 
 
 def run_points_batched(tasks: list, progress=None) -> list:

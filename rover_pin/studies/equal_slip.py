@@ -25,13 +25,14 @@ RESULT_FIELDS = ("drawbar_pull_sum_N", "front_load_share")
 """The points' result fields beside the study contract's."""
 
 
-def equal_slip_point(urdf: str, soil, shift_m: float, slips, model: str = "bekker") -> list[dict]:
-    """The points of one COM shift, one per slip (module docstring)."""
+def equal_slip_point(urdf: str, soil, shift_m: float, slips, model: str = "bekker", rover_options=None) -> list[dict]:
+    """The points of one COM shift, one per slip (module docstring); ``rover_options`` are
+    :func:`rover_pin.model.rover_from_urdf_bytes`'s (the study's --hold, --differential, ...)."""
     from ..observative import ObservativeProblem
     from ..terramechanics import static_sinkage, wheel_forces
 
     text = with_chassis_com_shift(urdf, shift_m)
-    rover = rover_from_urdf_bytes(text.encode("utf-8"), source="study URDF")
+    rover = rover_from_urdf_bytes(text.encode("utf-8"), source="study URDF", **(rover_options or {}))
     problem = ObservativeProblem(rover)
     loads = [w.normal_N for w in problem.solve(accel_m_s2=0.0).wheels]
     front = axles(rover)[0]
@@ -70,14 +71,15 @@ PEAK_TIE_REL = 1e-9
 """Sums of DP within this fraction of the peak's (of 1 N at least) tie with it: the study names every tied shift."""
 
 
-def equal_slip_study(urdf: str, soil, shifts, slips, rover_name: str, model: str = "bekker", progress=None) -> dict:
+def equal_slip_study(urdf: str, soil, shifts, slips, rover_name: str, model: str = "bekker", progress=None,
+                     rover_options=None) -> dict:
     """The study's JSON contract: points over shifts x slips, and the peak of the DP sum per slip."""
-    rover = rover_from_urdf_bytes(urdf.encode("utf-8"), source="study URDF")
+    rover = rover_from_urdf_bytes(urdf.encode("utf-8"), source="study URDF", **(rover_options or {}))
     for shift in shifts:
         check_com_inside(rover, shift)
     points = []
     for k, shift in enumerate(shifts):
-        points += equal_slip_point(urdf, soil, shift, slips, model)
+        points += equal_slip_point(urdf, soil, shift, slips, model, rover_options)
         if progress is not None:
             progress(k + 1, len(shifts))
     peaks = {}

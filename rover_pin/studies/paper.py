@@ -73,9 +73,9 @@ def radius_tasks(urdf: str, soil, radii, duration_s=None, peak_Nm=11.0):
     return tasks
 
 
-def com_tasks(urdf: str, soil, shifts, duration_s=None, speed=None, drawbar=0.0, peak_Nm=11.0):
+def com_tasks(urdf: str, soil, shifts, duration_s=None, speed=None, drawbar=0.0, peak_Nm=11.0, rover_options=None):
     """Fig. 7: the chassis COM moved along the chassis x axis; refuses a COM outside the wheelbase."""
-    rover = rover_from_urdf_bytes(urdf.encode("utf-8"))
+    rover = rover_from_urdf_bytes(urdf.encode("utf-8"), **(rover_options or {}))
     tasks = []
     for shift in shifts:
         check_com_inside(rover, shift)

@@ -22,7 +22,7 @@ INDICATORS = ("downhill_load_share", "lateral_friction_ratio")
 
 
 def traverse_point(urdf_text: str, soil, cross_slope_deg: float, speed_control_rad_s: float, duration_s: float,
-                   source: str = "<urdf>") -> dict:
+                   source: str = "<urdf>", rover_options=None) -> dict:
     """One cross-slope: the 3-D run's drift, heading error and wheels, and the observative indicators."""
     from ..errors import RoverPinError
     from ..model import rover_from_urdf_bytes
@@ -33,7 +33,7 @@ def traverse_point(urdf_text: str, soil, cross_slope_deg: float, speed_control_r
 
     point = {"cross_slope_deg": float(cross_slope_deg)}
     try:
-        rover = rover_from_urdf_bytes(urdf_text.encode("utf-8"), source=source, spatial=True)
+        rover = rover_from_urdf_bytes(urdf_text.encode("utf-8"), source=source, spatial=True, **(rover_options or {}))
         model = PredictiveModel3D(rover, Plane(cross_slope_deg), soil, SpeedDrive(speed_control_rad_s), yaw_deg=90.0)
         run = run_simulation(model, duration_s)
         summary = summarize(run, model)
@@ -62,11 +62,13 @@ def traverse_point(urdf_text: str, soil, cross_slope_deg: float, speed_control_r
 
 
 def traverse_study(urdf_text: str, soil, cross_slopes_deg, speed_control_rad_s: float = 0.5,
-                   duration_s: float = 8.0, rover_name: str = "", progress=None, source: str = "<urdf>") -> dict:
+                   duration_s: float = 8.0, rover_name: str = "", progress=None, source: str = "<urdf>",
+                   rover_options=None) -> dict:
     """The study's JSON contract: {"kind", "rover", "soil", "points", "rank_correlations", "rank_correlation_notes"}."""
     points = []
     for k, slope in enumerate(cross_slopes_deg):
-        points.append(traverse_point(urdf_text, soil, float(slope), speed_control_rad_s, duration_s, source))
+        points.append(traverse_point(urdf_text, soil, float(slope), speed_control_rad_s, duration_s, source,
+                                     rover_options))
         if progress is not None:
             progress(k + 1, len(cross_slopes_deg))
     values, notes = rank_correlations(points)
