@@ -662,10 +662,11 @@ _WORKER = None
 def _worker_start(parent_pid, rover_source, dem_arrays, accel, weights, stiffness, is_rigid):
     global _WORKER
     from .commands.model import load_rover
-    from .processes import die_with_parent
+    from .processes import die_with_parent, pool_worker_signals
     from .terrain import Heightmap
 
     die_with_parent(parent_pid)
+    pool_worker_signals()
     urdf, shift, options = rover_source
     rover = load_rover(urdf, shift, **options)
     _WORKER = _Solver(rover, Heightmap(*dem_arrays), accel, weights, stiffness, is_rigid)
@@ -680,6 +681,7 @@ def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chu
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
+    from .processes import deferred_signals
     from .studies.execution import ended_on_interrupt
 
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
@@ -687,7 +689,8 @@ def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chu
     with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context, initializer=_worker_start,
                              initargs=(os.getpid(), rover_source, (hm.x_m, hm.y_m, hm.z_m, hm.source, hm.origin_m),
                                        accel, weights, stiffness, is_rigid)) as pool, ended_on_interrupt(pool):
-        futures = {pool.submit(_worker_run, *chunk): n for n, chunk in enumerate(chunks)}
+        with deferred_signals():  # every worker registered with the pool before an interrupt is taken
+            futures = {pool.submit(_worker_run, *chunk): n for n, chunk in enumerate(chunks)}
         for future in as_completed(futures):
             n = futures[future]
             results[n] = future.result()

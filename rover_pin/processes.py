@@ -19,6 +19,7 @@ still one of rover-pin's.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -45,6 +46,33 @@ def die_with_parent(parent_pid: int | None = None) -> str:
     if how == "watch":
         threading.Thread(target=_watch, args=(parent,), name="rover-pin-parent-watch", daemon=True).start()
     return how
+
+
+def pool_worker_signals() -> None:
+    """In a pool's worker process: ignore SIGINT, and take SIGTERM again (:func:`deferred_signals` may have started
+    it with the signals blocked). Ctrl-C (or ``timeout -s INT``, which signals the whole process group) reaches the
+    workers too, and each would print a KeyboardInterrupt traceback from whatever it was doing; the parent handles the
+    interrupt and kills its workers (``ended_on_interrupt``)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+
+
+@contextlib.contextmanager
+def deferred_signals():
+    """SIGINT and SIGTERM held back while the block runs (where the platform can), then delivered: for starting a
+    pool's workers. An interrupt in the middle of starting one leaves a child the pool does not know yet, which then
+    prints a traceback when the pool it was started for is gone; delivered after the block, it finds every worker
+    registered, and they are killed before they say anything."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def die_with_parent_from_env() -> None:

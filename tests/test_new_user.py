@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -322,3 +323,53 @@ def test_a_study_whose_every_point_fails_exits_3_with_the_first_reason(cli, tmp_
     assert out.status == 3 and len(out.stderr.strip().splitlines()) == 1
     assert "every point of the study failed" in out.stderr and "sink to its radius" in out.stderr
     assert "=" not in out.stderr.split("failed;")[0]  # no Python API words such as lock_passive=True
+
+
+# --- maps ------------------------------------------------------------------------------------------------------------
+
+
+def test_map_view_on_a_hole_keeps_the_maps_files_and_names_the_nearest_placed_cell(cli, tmp_path):
+    x, y = np.arange(0.0, 8.0, 0.5), np.arange(0.0, 6.0, 0.5)
+    z = 0.05 * np.sin(np.meshgrid(x, y)[0])
+    z[4:9, 7:12] = np.nan  # a hole larger than Juno around (4.5, 3.0)
+    dem = tmp_path / "hole.npz"
+    np.savez(dem, x_m=x, y_m=y, z_m=z)
+    out = cli("map", "juno", "--heightmap", dem, "--headings", "2", "--out", tmp_path / "map.npz", "--view", "4.5,3")
+    assert out.status == 2 and "[4.5" not in out.stderr and "--view '4.5,3'" in out.stderr
+    assert "the nearest cell where it stands is x = " in out.stderr and "files are written" in out.stderr
+    assert (tmp_path / "map.npz").is_file()  # the map it computed is kept
+    said = out.stderr.split("where it stands is x = ")[1]
+    xs, ys = float(said.split(" m")[0]), float(said.split("y = ")[1].split(" m")[0])
+    fields = np.load(tmp_path / "map.npz")
+    i, j = int(np.argmin(np.abs(x - xs))), int(np.argmin(np.abs(y - ys)))
+    assert fields["placed"][:, j, i].any()  # the rover does stand there
+
+
+def _big_dem(tmp_path):
+    x, y = np.arange(0.0, 100.0, 0.5), np.arange(0.0, 80.0, 0.5)
+    X, Y = np.meshgrid(x, y)
+    path = tmp_path / "big.npz"
+    np.savez(path, x_m=x, y_m=y, z_m=0.25 * np.sin(X / 2.1) + 0.15 * np.cos(Y / 1.7) + 0.04 * X)
+    return path
+
+
+@needs_proc
+@pytest.mark.parametrize("delay_s,group", [(1.0, True), (2.0, False)], ids=["timeout-s-INT", "main-process-only"])
+def test_sigint_ends_a_map_without_a_traceback_and_leaves_no_worker(tmp_path, delay_s, group):
+    """Ctrl-C to the main process, or ``timeout -s INT`` (the command, then its whole process group: two signals),
+    while the map's worker pool starts or runs: "interrupted", exit 130, no traceback, no process left."""
+    proc = subprocess.Popen([sys.executable, "-m", "rover_pin", "map", "juno", "--heightmap", _big_dem(tmp_path),
+                             "--headings", "8", "--jobs", "2", "--out", tmp_path / "map.npz"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGINT)
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        left = wait_until_gone(lambda: in_session(proc.pid), 10)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "rover-pin: interrupted", err
+    assert not left and not (tmp_path / "map.npz").exists()

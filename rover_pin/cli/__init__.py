@@ -77,7 +77,7 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_INPUT
     try:
-        with _terminate_as_interrupt():
+        with _terminate_as_interrupt(keep_ignoring=argv is None):
             return args.handler(args)
     except RoverPinError as e:
         print(f"rover-pin {args.command}: error: {cli_message(e)}", file=sys.stderr)
@@ -98,17 +98,32 @@ class Terminated(KeyboardInterrupt):
 
 
 @contextlib.contextmanager
-def _terminate_as_interrupt():
-    """SIGTERM raises :class:`Terminated` while a subcommand runs (main thread only: signals go there)."""
+def _terminate_as_interrupt(keep_ignoring: bool = False):
+    """SIGTERM raises :class:`Terminated`, and SIGINT KeyboardInterrupt, while a subcommand runs (main thread only:
+    signals go there). The first of them stops the command; those after it are ignored, so that the clean-up (the
+    pool's workers killed, files not half-written) and the interpreter's exit are not cut short with a traceback:
+    ``timeout -s INT`` signals the command and then its whole process group, so the command gets two. With
+    ``keep_ignoring`` (a command line of its own, not a call in a caller's process) they stay ignored after an
+    interrupt, until the process exits. A SIGINT the process was started ignoring (a background job) stays so."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
-    def terminate(signum, frame):
-        raise Terminated
+    def stop(signum, frame):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, terminate)
+    previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, stop)}
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, stop)
+    stopped = False
     try:
         yield
+    except KeyboardInterrupt:
+        stopped = True
+        raise
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if not (stopped and keep_ignoring):
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)

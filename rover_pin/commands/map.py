@@ -48,7 +48,7 @@ def run(request, load=load_rover_for, progress=None):
         raise OptionError({"region": "--region", "step_m": "--step"}[e.option], e.value, e.reason) from None
     if view is not None and not (x[0] - 0.5 * _step(x) <= view[0] <= x[-1] + 0.5 * _step(x) and
                                  y[0] - 0.5 * _step(y) <= view[1] <= y[-1] + 0.5 * _step(y)):
-        raise OptionError("--view", view, f"must lie on the map, x in [{x[0]:.10g}, {x[-1]:.10g}] m and y in "
+        raise OptionError("--view", ",".join(f"{v:g}" for v in view), f"must lie on the map, x in [{x[0]:.10g}, {x[-1]:.10g}] m and y in "
                           f"[{y[0]:.10g}, {y[-1]:.10g}] m")
     rover = load(request, spatial=True)
     if request.stiffness is not None and len(request.stiffness) != len(rover.wheels):
@@ -71,8 +71,6 @@ def run(request, load=load_rover_for, progress=None):
                "ny": int(y.size), "step_m": float(x[1] - x[0]) if x.size > 1 else None, "accel_m_s2": request.accel,
                "mu": request.mu, "seconds": result.seconds, "urdf_sha256": rover.digest,
                "joint_roles": rover.joint_roles, "files": {}}
-    if view is not None:
-        payload["view"] = view_cell(result, *view)
     if request.out:
         write_npz(request.out, result, payload)
         payload["files"]["npz"] = str(request.out)
@@ -85,6 +83,8 @@ def run(request, load=load_rover_for, progress=None):
         map_figure(result, dem, request.plot, per_heading=request.per_heading, title=f"{rover.name} on "
                    f"{dem.heightmap.name}")
         payload["files"]["plot"] = str(request.plot)
+    if view is not None:  # after the files: a cell where the rover cannot stand must not lose the map
+        payload["view"] = view_cell(result, *view)
     return result, payload
 
 
@@ -106,8 +106,17 @@ def view_cell(result, x_m: float, y_m: float) -> dict:
     cell = {"x_m": float(result.x_m[i]), "y_m": float(result.y_m[j])}
     if not placed.any():
         why = sorted({REASONS[int(r)] for r in result.fields["reason"][:, j, i]})
-        raise OptionError("--view", [x_m, y_m], f"the rover stands at no heading at the nearest cell (x = "
-                          f"{cell['x_m']:.10g} m, y = {cell['y_m']:.10g} m): {', '.join(why)}; choose another cell")
+        anywhere = result.fields["placed"].any(axis=0)  # (ny, nx): cells where the rover stands at some heading
+        if anywhere.any():
+            jj, ii = np.nonzero(anywhere)
+            k = int(np.argmin((result.x_m[ii] - x_m) ** 2 + (result.y_m[jj] - y_m) ** 2))
+            other = (f"the nearest cell where it stands is x = {result.x_m[ii[k]]:.10g} m, y = "
+                     f"{result.y_m[jj[k]]:.10g} m")
+        else:
+            other = "it stands at no cell of this map"
+        raise OptionError("--view", f"{x_m:g},{y_m:g}", f"the rover stands at no heading at the nearest cell (x = "
+                          f"{cell['x_m']:.10g} m, y = {cell['y_m']:.10g} m): {', '.join(why)}; {other} (the map's "
+                          "files are written)")
     ratio = np.where(placed, result.fields["max_friction_ratio"][:, j, i], np.inf)
     k = int(np.argmin(ratio))
     return {**cell, "heading_deg": float(result.heading_deg[k]), "max_friction_ratio": float(ratio[k]),

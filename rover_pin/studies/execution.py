@@ -110,12 +110,15 @@ def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finis
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from queue import Empty
 
+    from ..processes import deferred_signals
+
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
     queue = context.Queue()
     with ProcessPoolExecutor(max_workers=min(jobs, len(batches)), mp_context=context, initializer=_worker_start,
                              initargs=(queue, os.getpid())) as pool, ended_on_interrupt(pool):
-        futures = {pool.submit(_run_reported, [tasks[k] for k in batch], runner, n): n for n, batch in
-                   enumerate(batches)}
+        with deferred_signals():  # every worker registered with the pool before an interrupt is taken
+            futures = {pool.submit(_run_reported, [tasks[k] for k in batch], runner, n): n for n, batch in
+                       enumerate(batches)}
         pending, ended = set(futures), set()
         while pending:
             finished, pending = wait(pending, timeout=PROGRESS_S, return_when=FIRST_COMPLETED)
@@ -143,6 +146,9 @@ def ended_on_interrupt(pool):
     except BaseException:
         for process in list(getattr(pool, "_processes", {}).values()):
             process.kill()
+        call_queue = getattr(pool, "_call_queue", None)
+        if call_queue is not None:  # its feeder may be blocked sending a task to a worker just killed: never join it
+            call_queue.cancel_join_thread()
         pool.shutdown(wait=False, cancel_futures=True)
         raise
 
@@ -183,9 +189,10 @@ def _worker_start(queue, parent_pid: int) -> None:
     """A pool worker's start: it dies with the study's process (even one killed with SIGKILL), and keeps the
     progress queue."""
     global _QUEUE
-    from ..processes import die_with_parent
+    from ..processes import die_with_parent, pool_worker_signals
 
     die_with_parent(parent_pid)
+    pool_worker_signals()
     _QUEUE = queue
 
 
