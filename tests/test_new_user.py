@@ -373,3 +373,109 @@ def test_sigint_ends_a_map_without_a_traceback_and_leaves_no_worker(tmp_path, de
     assert proc.returncode == 130, err
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "rover-pin: interrupted", err
     assert not left and not (tmp_path / "map.npz").exists()
+
+
+# --- the service's API and design page -------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    from fastapi.testclient import TestClient
+
+    from rover_pin.service.app import create_app
+
+    app = create_app(tmp_path_factory.mktemp("service") / "data", workers=1)
+    with TestClient(app, raise_server_exceptions=False) as c:
+        yield c
+
+
+def _free_rocker_urdf() -> bytes:
+    from tests.rocker_bogie import rocker_bogie_urdf
+
+    return rocker_bogie_urdf(differential=False).encode()
+
+
+def test_api_lists_become_comma_lists_for_joint_pairs_too(client, cli, tmp_path):
+    rover = client.post("/rovers", content=_free_rocker_urdf(), headers={"Content-Type": "application/xml"}).json()
+    assert {"left_rocker_joint", "right_rocker_joint"} <= set(rover["passive_joints"])
+    answer = client.post("/analyze", json={"rover": rover["id"], "differential": ["left_rocker_joint",
+                                                                                  "right_rocker_joint"]})
+    assert answer.status_code == 200, answer.text
+    urdf = tmp_path / "free.urdf"
+    urdf.write_bytes(_free_rocker_urdf())
+    local = cli("analyze", urdf, "--differential", "left_rocker_joint,right_rocker_joint", "--json")
+    assert answer.json()["wheels"] == json.loads(local.stdout)["wheels"]
+    wrong = client.post("/analyze", json={"rover": "juno", "differential": [["a"], "b"]})
+    assert wrong.status_code == 422
+
+
+def test_analyze_takes_an_uploaded_heightmap(client, cli, tmp_path):
+    x, y = np.arange(-3.0, 3.01, 0.25), np.arange(-2.0, 2.01, 0.25)
+    X, Y = np.meshgrid(x, y)
+    buffer = io.BytesIO()
+    np.savez(buffer, x_m=x, y_m=y, z_m=0.08 * X + 0.05 * Y + 0.03 * np.exp(-(X ** 2 + Y ** 2) / 0.3))
+    record = client.post("/heightmaps", content=buffer.getvalue(), headers={"Content-Type": "application/x-npz"})
+    answer = client.post("/analyze", json={"rover": "juno", "3d": True, "heightmap": record.json()["id"],
+                                           "heading": 20})
+    assert answer.status_code == 200, answer.text
+    dem = tmp_path / "dem.npz"
+    dem.write_bytes(buffer.getvalue())
+    local = json.loads(cli("analyze", "juno", "--3d", "--heightmap", dem, "--heading", "20", "--json").stdout)
+    assert [w["normal_N"] for w in answer.json()["wheels"]] == [w["normal_N"] for w in local["wheels"]]
+    assert client.post("/analyze", json={"rover": "juno", "3d": True, "heightmap": "/etc/passwd"}).status_code == 404
+    assert "heightmap" in client.get("/openapi.json").json()["paths"]["/analyze"]["post"]["requestBody"][
+        "content"]["application/json"]["schema"]["properties"]
+
+
+@needs_proc
+def test_design_page_couples_an_uploaded_rovers_free_rockers_in_a_real_browser(tmp_path, cli):
+    """An uploaded rocker-bogie with two free rockers: the page shows the refusal, offers its passive joints as a
+    differential, and with them chosen shows the table the CLI gives with --differential."""
+    from tests.test_viz import _browser_or_skip
+
+    _browser_or_skip()
+    urdf = tmp_path / "free.urdf"
+    urdf.write_bytes(_free_rocker_urdf())
+    expected = json.loads(cli("analyze", urdf, "--differential", "left_rocker_joint,right_rocker_joint", "--accel",
+                              "0.3", "--json").stdout)
+    proc, url, _ = _serve_in(tmp_path, str(tmp_path / "data"))
+    try:
+        import httpx
+
+        from rover_pin.viz.browser import chrome_driver
+
+        rover = httpx.post(url + "/rovers", content=_free_rocker_urdf(),
+                           headers={"Content-Type": "application/xml"}).json()
+        driver = chrome_driver()
+        js = driver.execute_script
+
+        def wait_for(check, what, timeout=30):
+            deadline = time.time() + timeout
+            while time.time() < deadline:
+                if check():
+                    return
+                time.sleep(0.1)
+            error = js("return $('error').textContent")
+            raise AssertionError(f"{what}: error {error!r}")
+
+        def normals():
+            return js("return Array.from(document.querySelectorAll('#wheels td.normal'))"
+                      ".map(td => Number(td.textContent))")
+
+        try:
+            driver.get(url + "/")
+            wait_for(lambda: js(f"return !!document.querySelector('#rover option[value=\"{rover['id']}\"]')"),
+                     "the uploaded rover in the list")
+            js(f"const r = $('rover'); r.value = '{rover['id']}'; r.dispatchEvent(new Event('change'));")
+            wait_for(lambda: "do not hold" in js("return $('error').textContent"), "the refusal")
+            assert js("return $('differential-row').style.display") != "none"
+            js("$('diff-left').value = 'left_rocker_joint'; const r = $('diff-right'); "
+               "r.value = 'right_rocker_joint'; r.dispatchEvent(new Event('change'));")
+            wait_for(lambda: normals() == pytest.approx([w["normal_N"] for w in expected["wheels"]], abs=0.006),
+                     "the coupled rover's table")
+            assert js("return window.lastRequest.differential") == ["left_rocker_joint", "right_rocker_joint"]
+            assert js("return $('error').textContent") == ""
+        finally:
+            driver.quit()
+    finally:
+        assert _stop(proc) == 0

@@ -476,8 +476,8 @@ def _text(key: str, value) -> str:
         raise SchemaError(f"field {key!r} takes a value, not true/false")
     if isinstance(value, (int, float, str)):
         return str(value)
-    if isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-        return ",".join(str(v) for v in value)
+    if isinstance(value, list) and all(isinstance(v, (int, float, str)) and not isinstance(v, bool) for v in value):
+        return ",".join(str(v) for v in value)  # lists become comma lists: [1, 1, 2, 2], ["LEFT", "RIGHT"]
     if isinstance(value, dict):  # {"JOINT": value}: the NAME=VALUE options (--steer, --wheel)
         return ",".join(f"{k}={_text(key, v) if isinstance(v, list) else v}" for k, v in value.items())
-    raise SchemaError(f"field {key!r}: {json.dumps(value)} is not a number, a string or a list of numbers")
+    raise SchemaError(f"field {key!r}: {json.dumps(value)} is not a number, a string or a list of them")

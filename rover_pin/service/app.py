@@ -24,6 +24,7 @@ from starlette.concurrency import run_in_threadpool
 
 from ..commands.messages import cli_message
 from ..errors import RoverPinError
+from ..commands.specs import COMMANDS
 from .bridge import RoverCache, SchemaError, command_spec
 from .jobs import JOB_COMMANDS, Dispatcher
 from .store import Store
@@ -110,7 +111,8 @@ class Inputs:
             positional.append(self.rover_path(body.pop("rover")))
         elif command.split()[0] not in NO_ROVER and command not in NO_ROVER:
             raise ApiError(422, "SchemaError", "rover: required (a shipped rover's name or an uploaded rover's id)")
-        if "heightmap" in body and command == "map":  # an uploaded DEM's id: the server's file, never a path
+        takes_heightmap = command in COMMANDS and any(o.dest == "heightmap" for o in COMMANDS[command].options)
+        if "heightmap" in body and takes_heightmap:  # an uploaded DEM's id: the server's file, never a path
             record = self.store.heightmap(body["heightmap"]) if isinstance(body["heightmap"], str) else None
             if record is None:
                 raise ApiError(404, "NotFound", f"unknown heightmap {body['heightmap']!r}; POST /heightmaps uploads "
@@ -303,6 +305,15 @@ def _parse_soil(data: bytes, content_type: str):
     return soil_from_mapping(table, name=table.get("name", "uploaded"), source="uploaded soil")
 
 
+def _with_heightmap(command: str, schema: dict) -> dict:
+    """A body schema with the ``heightmap`` field (an uploaded DEM's id) where the command takes a heightmap."""
+    if not any(o.dest == "heightmap" for o in COMMANDS[command].options):
+        return schema
+    return {**schema, "properties": {**schema.get("properties", {}), "heightmap": {
+        "type": "string", "description": "an uploaded DEM's id (POST /heightmaps uploads one, GET /heightmaps lists "
+        "them); with 3d: true"}}}
+
+
 def _add_command_routes(app: FastAPI, inputs: Inputs) -> None:
     """The synchronous commands: analyze, wheel and stability (their --json contracts), and the scenes of view."""
     from ..io import dumps
@@ -314,7 +325,7 @@ def _add_command_routes(app: FastAPI, inputs: Inputs) -> None:
             return Response(dumps(payload) + "\n", media_type="application/json")
 
         handler.__name__ = f"post_{command}"
-        schema = command_spec(command).body_schema(rover=command != "wheel")
+        schema = _with_heightmap(command, command_spec(command).body_schema(rover=command != "wheel"))
         app.post(f"/{command}", summary=f"the '{command} --json' contract, synchronously", openapi_extra={
             "requestBody": {"required": True, "content": {"application/json": {"schema": schema}}}})(handler)
 
@@ -488,7 +499,8 @@ def _shipped() -> dict:
         path = shipped_urdf(name)
         rover = load_rover(path)
         out[name] = {"id": name, "name": name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-                     "wheels": [w.joint for w in rover.wheels], "axles": _axle_joints(rover), "shipped": True}
+                     "wheels": [w.joint for w in rover.wheels], "axles": _axle_joints(rover),
+                     "passive_joints": list(rover.passive_joints), "shipped": True}
     return out
 
 
@@ -500,14 +512,20 @@ def _axle_joints(rover) -> list[list[str]]:
 
 
 @lru_cache(maxsize=256)
-def _uploaded_axles(path: str, sha256: str) -> list[list[str]]:
-    """The axles of an uploaded rover (its URDF never changes under its SHA-256: read once)."""
+def _uploaded_joints(path: str, sha256: str) -> tuple:
+    """(axles, passive joints) of an uploaded rover (its URDF never changes under its SHA-256: read once)."""
     from ..model import load_rover
 
-    return _axle_joints(load_rover(path))
+    rover = load_rover(path)
+    return _axle_joints(rover), list(rover.passive_joints)
 
 
 def _public(records: list[dict]) -> list[dict]:
-    """Rover records without their server paths, with their axles (front to rear)."""
-    return [{"id": r["id"], "name": r["name"], "sha256": r["sha256"], "wheels": r["wheels"],
-             "axles": _uploaded_axles(r["path"], r["sha256"])} for r in records]
+    """Rover records without their server paths, with their axles (front to rear) and their passive joints (the
+    rockers and bogies a differential may couple: the design page offers them)."""
+    out = []
+    for r in records:
+        axles, passive = _uploaded_joints(r["path"], r["sha256"])
+        out.append({"id": r["id"], "name": r["name"], "sha256": r["sha256"], "wheels": r["wheels"], "axles": axles,
+                    "passive_joints": passive})
+    return out
