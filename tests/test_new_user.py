@@ -479,3 +479,105 @@ def test_design_page_couples_an_uploaded_rovers_free_rockers_in_a_real_browser(t
             driver.quit()
     finally:
         assert _stop(proc) == 0
+
+
+# --- figures ---------------------------------------------------------------------------------------------------------
+
+
+def test_the_checker_sees_a_curve_hidden_under_another_colour_and_reveal_shows_it():
+    from rover_pin.viz.style import layout_collisions, pyplot, reveal_coinciding
+
+    plt = pyplot()
+    fig, ax = plt.subplots()
+    x = np.linspace(0.0, 1.0, 20)
+    ax.plot(x, 2 * x, "C0", label="front")
+    ax.plot(x, x, "C1", label="middle")
+    ax.plot(x, x, "C2", label="rear")  # the bogie's equal split: middle lies under rear
+    assert any("'middle' lies hidden under 'rear'" in c for c in layout_collisions(fig))
+    reveal_coinciding(ax)
+    assert layout_collisions(fig) == []
+    assert ax.lines[1].get_linewidth() > ax.lines[2].get_linewidth()  # a band of its own colour around the rear
+    assert ax.lines[0].get_linewidth() == ax.lines[2].get_linewidth()  # the front is left as it is
+    plt.close(fig)
+
+
+@pytest.fixture(scope="module")
+def sloped_3d_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run3d") / "run.npz"
+    from tests.conftest import run_cli
+
+    done = run_cli("simulate", "juno", "--3d", "--soil", "dry-sand", "--slope", "10", "--heading", "30",
+                   "--duration", "3", "--out", out)
+    assert done.status == 0, done.stderr
+    return out
+
+
+def test_a_3d_run_figure_has_one_key_below_and_no_gaps_between_its_rows(sloped_3d_run, tmp_path):
+    """Juno on a 10 deg slope at heading 30: its slip curves start at once, where the legend used to sit; one key
+    below the panels instead, nothing covered, and rows no further apart than the figure's ticks need."""
+    from rover_pin.predictive.runfile import load_run
+    from rover_pin.viz import run_figure
+    from rover_pin.viz.run_figure import plot_run
+    from rover_pin.viz.style import layout_collisions
+    from tests.conftest import figure_reports
+
+    before = len(figure_reports())
+    plot_run(load_run(sloped_3d_run), tmp_path / "run.png")
+    assert [r["collisions"] for r in figure_reports()[before:]] == [[]]
+    captured = {}  # the figure itself, before it is saved and closed, to measure its rows
+    original = run_figure.save_figure
+    run_figure.save_figure = lambda f, path: captured.setdefault("fig", f)
+    try:
+        plot_run(load_run(sloped_3d_run), tmp_path / "again.png")
+    finally:
+        run_figure.save_figure = original
+    fig = captured["fig"]
+    assert layout_collisions(fig) == []
+    axes = [ax for ax in fig.axes if ax.get_ylabel() and not ax.get_label().startswith("twin")][:8]
+    rows = sorted({round(ax.get_position().y0, 4) for ax in axes}, reverse=True)
+    tops = sorted({round(ax.get_position().y1, 4) for ax in axes}, reverse=True)
+    gaps = [tops[k + 1] - rows[k] for k in range(len(rows) - 1)]
+    assert gaps and max(gaps) < 0.05, gaps  # the old layout opened 0.1 of the height under the torque legend
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+
+
+def test_map_plot_hatches_every_no_go_cell_whole_and_draws_holes_apart(cli, tmp_path):
+    x, y = np.arange(0.0, 16.0, 0.5), np.arange(0.0, 12.0, 0.5)
+    X, Y = np.meshgrid(x, y)
+    z = 0.25 * np.sin(X / 2.1) + 0.15 * np.cos(Y / 1.7) + 0.04 * X
+    z[10:12, 14:16] = np.nan
+    dem = tmp_path / "site.npz"
+    np.savez(dem, x_m=x, y_m=y, z_m=z)
+    out = cli("map", "juno", "--heightmap", dem, "--headings", "2", "--out", tmp_path / "map.npz", "--json")
+    assert out.status == 0, out.stderr
+    from rover_pin.maps import read_dem
+    from rover_pin.viz import maps as map_viz
+    from rover_pin.viz.style import pyplot
+
+    fields = dict(np.load(tmp_path / "map.npz"))
+
+    class Result:  # what map_figure reads of a map
+        pass
+
+    result = Result()
+    result.x_m, result.y_m, result.heading_deg, result.mu = fields["x_m"], fields["y_m"], fields["heading_deg"], None
+    result.fields = {k: fields[k] for k in ("traversable", "max_friction_ratio", "reason")}
+    captured = {}
+    original = map_viz.save_figure
+    map_viz.save_figure = lambda f, path: captured.setdefault("fig", f)
+    try:
+        map_viz.map_figure(result, read_dem(dem), tmp_path / "map.png")
+    finally:
+        map_viz.save_figure = original
+    ax = captured["fig"].axes[0]
+    hatched = {c.get_hatch(): c for c in ax.collections if c.get_hatch()}
+    no_go = ~fields["traversable"].any(axis=0)
+    hole = np.all(fields["reason"] == map_viz.HOLE, axis=0)
+    assert hole.any() and (no_go & ~hole).any()
+    assert len(hatched["////"].get_paths()) == int((no_go & ~hole).sum())  # one hatched square per no-go cell
+    assert len(hatched["xx"].get_paths()) == int(hole.sum())
+    step = x[1] - x[0]
+    for path in hatched["////"].get_paths():  # each a whole cell, on the cell's own edges
+        vx, vy = path.vertices[:-1, 0], path.vertices[:-1, 1]
+        assert np.ptp(vx) == pytest.approx(step) and np.ptp(vy) == pytest.approx(step)
+    pyplot().close(captured["fig"])

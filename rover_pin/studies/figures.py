@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..viz.style import RC, axle_label, legend_and_caption_below, pyplot, save_figure, wheel_groups
+from ..viz.style import RC, axle_label, legend_and_caption_below, pyplot, reveal_coinciding, save_figure, wheel_groups
 from .engine import RESULT_KEYS
 
 LABELS = {"alpha": r"torque split $\alpha = T_\mathrm{rear} / T_\mathrm{front}$ [-]",
@@ -105,12 +105,23 @@ def study_axes(study: dict, parameter: str):
         for ax in axes:
             ax.set_xlabel(LABELS.get(parameter, parameter))
         handles, labels = axes[0].get_legend_handles_labels()  # the right panel repeats the left's styles
+        handles = [_proxy(h) for h in handles]  # keys of the lines as drawn, before any is widened below
+        for ax in axes:  # wheels whose curves coincide in one panel only (a bogie's equal split) both show there
+            reveal_coinciding(ax, halo=1.2)
         if "com_shift_equal_loads_m" in study and show_normal and study["com_shift_equal_loads_m"] is not None:
             for ax in axes:
                 ax.axvline(study["com_shift_equal_loads_m"], color="0.4", lw=0.8, ls=":")
         fig.suptitle(f"{study['study']} study: {study['rover']} on {study['soil']}")
         legend_and_caption_below(fig, handles, labels, caption(len(groups), study.get("model", "bekker")))
     return fig
+
+
+def _proxy(line):
+    """A legend key with ``line``'s colour, dashes, width and marker, independent of the line itself."""
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], color=line.get_color(), linestyle=line.get_linestyle(), linewidth=line.get_linewidth(),
+                  marker=line.get_marker(), markersize=line.get_markersize())
 
 
 MARKERS = ("o", "s", "^", "v", "D")

@@ -8,6 +8,10 @@ import numpy as np
 from .style import save_figure, styled
 
 
+HOLE = 2
+"""The reason code of a pose with a wheel within reach of a hole (:data:`rover_pin.maps.REASONS`)."""
+
+
 def _hillshade(dem, x, y):
     from matplotlib.colors import LightSource
 
@@ -37,17 +41,35 @@ def _north(ax) -> None:
                 arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.2})
 
 
-def _panel(ax, result, dem, friction, traversable, title, norm, cmap):
+HOLE_COLOR = "#7a1f1f"
+"""Cells over the DEM's holes (no data): dark red, cross-hatched, apart from the grey, hatched cells where the
+rover cannot go (they are not known to be impassable: nothing is known there)."""
+
+
+def _cell_edges(values) -> np.ndarray:
+    """The edges of cells centred on ``values`` (a regular grid) [m]."""
+    half = 0.5 * _step(values)
+    return np.concatenate([values - half, values[-1:] + half])
+
+
+def _panel(ax, result, dem, friction, traversable, title, norm, cmap, hole=None):
+    """One map panel; ``hole`` (ny, nx): the cells over a hole of the DEM, drawn apart from the no-go cells. Every
+    cell is hatched whole, on its own edges (issue 37: a contour of the no-go cells cut through cells diagonally and
+    left the map's outer half-cell ring unhatched)."""
     x, y = result.x_m, result.y_m
     extent = [x[0] - 0.5 * _step(x), x[-1] + 0.5 * _step(x), y[0] - 0.5 * _step(y), y[-1] + 0.5 * _step(y)]
     ax.imshow(_hillshade(dem, x, y), cmap="gray", origin="lower", extent=extent, vmin=0, vmax=1)
     shown = np.ma.masked_where(~traversable, friction)
     image = ax.imshow(shown, cmap=cmap, norm=norm, origin="lower", extent=extent, alpha=0.75, interpolation="nearest")
-    blocked = np.ma.masked_where(traversable, np.ones_like(friction))
-    ax.imshow(blocked, cmap="Greys", vmin=0, vmax=2.5, origin="lower", extent=extent, alpha=0.6,
-              interpolation="nearest")
-    if (~traversable).any():
-        ax.contourf(x, y, (~traversable).astype(float), levels=[0.5, 1.5], colors="none", hatches=["////"])
+    hole = np.zeros(traversable.shape, bool) if hole is None else np.asarray(hole, bool)
+    no_go = ~traversable & ~hole
+    edges_x, edges_y = _cell_edges(x), _cell_edges(y)
+    if no_go.any():
+        ax.pcolor(edges_x, edges_y, np.ma.masked_where(~no_go, np.ones(no_go.shape)), cmap="Greys", vmin=0,
+                  vmax=2.5, alpha=0.6, hatch="////", edgecolor="none", linewidth=0.0)
+    if hole.any():
+        ax.pcolor(edges_x, edges_y, np.ma.masked_where(~hole, np.ones(hole.shape)), cmap=_single(HOLE_COLOR),
+                  vmin=0, vmax=1, alpha=0.85, hatch="xx", edgecolor="none", linewidth=0.0)
     ax.set_title(title, fontsize=9)
     ax.grid(False)  # a map reads its coordinates off the axes; grid lines would cross the field
     ax.set_aspect("equal")
@@ -60,6 +82,12 @@ def _panel(ax, result, dem, friction, traversable, title, norm, cmap):
     _scale_bar(ax, x, y)
     _north(ax)
     return image
+
+
+def _single(color):
+    from matplotlib.colors import ListedColormap
+
+    return ListedColormap([color])
 
 
 def _step(values) -> float:
@@ -99,13 +127,15 @@ def map_figure(result, dem, path, per_heading: bool = False, title: str = "") ->
                 ax.set_visible(False)
                 continue
             image = _panel(ax, result, dem, ratio[k], fields["traversable"][k],
-                           f"heading {result.heading_deg[k]:g} deg", norm, cmap)
+                           f"heading {result.heading_deg[k]:g} deg", norm, cmap, hole=fields["reason"][k] == HOLE)
         fig.colorbar(image, ax=axes, label=r"required friction ratio $|F_t|\,/\,F_n$ [-]", shrink=0.8)
     else:
         fig, ax = plt.subplots(figsize=(6.4, 5.2), constrained_layout=True)
         image = _panel(ax, result, dem, best, fields["traversable"].any(axis=0),
-                       "required friction ratio at the best heading", norm, cmap)
+                       "required friction ratio at the best heading", norm, cmap,
+                       hole=np.all(fields["reason"] == HOLE, axis=0))
         fig.colorbar(image, ax=ax, label=r"required friction ratio $|F_t|\,/\,F_n$ [-]", shrink=0.85)
     mu = f", mu = {result.mu:g}" if result.mu is not None else ""
-    fig.suptitle(f"{title}{mu}: hatched where the rover cannot go", fontsize=10)
+    holes = " (cross-hatched red: a hole in the DEM, no data)" if (fields["reason"] == HOLE).any() else ""
+    fig.suptitle(f"{title}{mu}: hatched where the rover cannot go{holes}", fontsize=10)
     save_figure(fig, path)

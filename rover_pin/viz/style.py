@@ -105,23 +105,58 @@ def _collisions(fig, renderer) -> list[str]:
     return out
 
 
+def _plain_lines(ax) -> list:
+    """The visible lines of ``ax`` without markers, in drawing order."""
+    return [line for line in ax.lines if line.get_visible() and line.get_marker() in ("None", "none", "", " ", None)]
+
+
+def _lie_on_each_other(a, b, tolerance: float) -> bool:
+    xa, ya, xb, yb = (np.asarray(v, float) for v in (a.get_xdata(), a.get_ydata(), b.get_xdata(), b.get_ydata()))
+    return (xa.shape == xb.shape and ya.shape == yb.shape and np.allclose(xa, xb)
+            and bool(np.all(np.abs(ya - yb) <= tolerance)))
+
+
+def _hides(top, below) -> bool:
+    """Whether ``top``, drawn after ``below`` on it, hides it: the same dashes, and ``below`` no wider."""
+    return top.get_linestyle() == below.get_linestyle() and below.get_linewidth() <= top.get_linewidth() + 0.5
+
+
 def _coinciding(ax) -> list[str]:
-    """Pairs of labelled, alike-looking lines of ``ax`` that lie on each other (:func:`layout_collisions`)."""
+    """Pairs of labelled lines of ``ax`` that lie on each other (within 0.2 % of the axes' height everywhere) and
+    either look alike (same colour) or of which the later hides the earlier (same dashes, the earlier no wider): the
+    legend would list a line the figure does not show (:func:`layout_collisions`)."""
     from matplotlib.colors import to_rgba
 
-    lines = [line for line in ax.lines if line.get_visible() and not line.get_label().startswith("_")
-             and line.get_marker() in ("None", "none", "", " ", None)]
+    lines = [line for line in _plain_lines(ax) if not line.get_label().startswith("_")]
     low, high = ax.get_ylim()
     tolerance = 2e-3 * abs(high - low)
     out = []
     for k, a in enumerate(lines):
         for b in lines[k + 1:]:
-            xa, ya, xb, yb = (np.asarray(v, float) for v in (a.get_xdata(), a.get_ydata(), b.get_xdata(),
-                                                             b.get_ydata()))
-            if (xa.shape == xb.shape and np.allclose(xa, xb) and to_rgba(a.get_color()) == to_rgba(b.get_color())
-                    and np.all(np.abs(ya - yb) <= tolerance)):
+            if not _lie_on_each_other(a, b, tolerance):
+                continue
+            if to_rgba(a.get_color()) == to_rgba(b.get_color()):
                 out.append(f"the curves '{a.get_label()}' and '{b.get_label()}' coincide and look alike")
+            elif _hides(b, a):
+                out.append(f"the curve '{a.get_label()}' lies hidden under '{b.get_label()}'")
     return out
+
+
+def reveal_coinciding(ax, halo: float = 1.6) -> None:
+    """Widen each line of ``ax`` that a later one would hide (:func:`_coinciding`), so that it shows as a band of
+    its own colour around the later one: two wheels whose curves coincide in this panel only (the rocker-bogie's
+    middle and rear normal loads under its bogie's equal split) both stay visible, as their legend says. Call it
+    once the axes' data limits are final."""
+    ax.relim()
+    ax.autoscale_view()
+    low, high = ax.get_ylim()
+    tolerance = 2e-3 * abs(high - low)
+    lines = _plain_lines(ax)
+    for k in range(len(lines) - 2, -1, -1):  # from the top down, so that a stack of three widens in steps
+        below = lines[k]
+        for top in lines[k + 1:]:
+            if _lie_on_each_other(below, top, tolerance) and _hides(top, below):
+                below.set_linewidth(top.get_linewidth() + halo)
 
 
 def _twins(ax, axes) -> list:
