@@ -96,10 +96,16 @@ class TerrainContactError(InputError):
     """
 
     def __init__(self, gaps_m: dict, hint: str = ""):
+        import math
+
         self.gaps_m = dict(gaps_m)
-        worst = ", ".join(f"{k}: {v * 1e3:+.3g} mm" for k, v in self.gaps_m.items())
+        gaps = ", ".join(f"{k}: {v * 1e3:+.3g} mm" for k, v in self.gaps_m.items())
+        finite = {k: v for k, v in self.gaps_m.items() if isinstance(v, float) and math.isfinite(v)}
+        worst = max(finite, key=lambda k: abs(finite[k]), default=None)
+        named = "" if worst is None else (f"{worst} is {abs(finite[worst]) * 1e3:.3g} mm "
+                                          f"{'above' if finite[worst] > 0 else 'into'} the ground; ")
         hint = hint or "check the wheel positions and radii in the URDF, or the terrain"
-        super().__init__(f"the wheels cannot all touch the terrain (gaps {worst}); {hint}")
+        super().__init__(f"the wheels cannot all touch the terrain ({named}gaps {gaps}); {hint}")
 
 
 class SlidingError(InputError):

@@ -581,3 +581,15 @@ def test_map_plot_hatches_every_no_go_cell_whole_and_draws_holes_apart(cli, tmp_
         vx, vy = path.vertices[:-1, 0], path.vertices[:-1, 1]
         assert np.ptp(vx) == pytest.approx(step) and np.ptp(vy) == pytest.approx(step)
     pyplot().close(captured["fig"])
+
+
+def test_the_planar_message_names_the_wheel_farthest_from_the_ground_and_its_gap(cli):
+    """The rocker-bogie with its bogies held at 2 deg: its six wheels cannot all touch flat ground in the plane."""
+    out = cli("analyze", "rocker_bogie", "--hold", "*bogie*=2")
+    assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1
+    said = out.stderr.split("cannot all touch the terrain (")[1]
+    wheel, gap = said.split(" is ")[0], float(said.split(" is ")[1].split(" mm")[0])
+    gaps = {part.split(": ")[0]: float(part.split(": ")[1].split(" mm")[0])
+            for part in said.split("gaps ")[1].split(")")[0].split(", ")}
+    assert wheel in gaps and abs(gaps[wheel]) == pytest.approx(gap, rel=1e-2)
+    assert abs(gaps[wheel]) == pytest.approx(max(abs(g) for g in gaps.values()))
