@@ -608,8 +608,11 @@ def test_design_page_on_a_three_axle_rover_and_a_3d_heading_in_a_real_browser(tm
         try:
             driver.get(url + "/")
             wait_for(lambda: len(column("normal")) == 4, "juno's table")
-            js("const r = $('rover'); r.value = 'rocker_bogie'; r.dispatchEvent(new Event('change'));")
-            assert column("normal") == [] and js("return $('summary').textContent") == ""  # Juno's rows gone at once
+            # Juno's rows gone at once: read in the same script as the change, before any answer can arrive
+            rows_and_summary = js("const r = $('rover'); r.value = 'rocker_bogie'; r.dispatchEvent(new Event('change'));"
+                                  "return [document.querySelectorAll('#wheels td.normal').length, "
+                                  "$('summary').textContent];")
+            assert rows_and_summary == [0, ""]
             wait_for(table_is(expected["plane"], "tangential_N", "normal_N"), "the rocker-bogie's planar table")
             assert js("return $('alpha').disabled") and js("return $('split').value") == "1,1,1"
             assert js("return window.lastRequest") == {"rover": "rocker_bogie", "slope": 0, "accel": 0.3,
