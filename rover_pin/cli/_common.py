@@ -151,6 +151,19 @@ def determinacy(wheel: dict, components=("longitudinal", "lateral", "normal")) -
     return "not determined: " + ", ".join(open_) if open_ else "yes"
 
 
+def min_friction_lines(payload: dict) -> list[str]:
+    """The best torques' lines of an analyze table (:mod:`rover_pin.traction`): the minimum friction requirement,
+    its binding wheels, and each wheel's holding (at rest) or optimal drive torque."""
+    if payload.get("min_required_friction") is None:
+        return []
+    holding = "holding" if abs(float(payload.get("accel_m_s2") or 0.0)) == 0.0 else "optimal drive"
+    torques = ", ".join(f"{w['joint']} {w['optimal_drive_torque_Nm']:.3g}" for w in payload["wheels"])
+    binding = ", ".join(payload["binding_wheels"]) or "none"
+    return [f"min required friction           {payload['min_required_friction']:.3f} under the best wheel torques "
+            f"(binding: {binding})",
+            f"  their {holding} torques [N·m]: {torques}"]
+
+
 def lifted_cell(wheel: dict, value: str) -> str:
     """A friction-ratio cell: the value, or "lifted, gap X mm" for a wheel off the ground (its ratio is none)."""
     if wheel.get("in_contact", True) is False:

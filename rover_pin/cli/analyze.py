@@ -4,10 +4,11 @@ from __future__ import annotations
 
 
 from ._common import (EXIT_INPUT, EXIT_SIMULATION, _fmt, _g, _table, cli_terms, determinacy, lifted_cell,  # noqa: F401
-                      model_notes, roles_summary)
+                      min_friction_lines, model_notes, roles_summary)
 
 
-def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool = False, rover=None) -> str:
+def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool = False, rover=None,
+                    payload: dict | None = None) -> str:
     """Terminal table of an observative result."""
 
     def det(t, n, in_contact=True):
@@ -54,7 +55,8 @@ def analysis_report(result, indicators_dict, terrain_name: str, show_all: bool =
             lines.append(f"axle torque shares minimising max friction: {shares} ({best['method']})")
         for key, value in ind.get("sensitivities", {}).items():
             lines.append(f"{key:<42s}{value:+.5g}")
-    parts += ["", *lines, f"KKT relative residual         {result.kkt_residual:.1e}"]
+    parts += ["", *lines, *min_friction_lines(payload or {}),
+              f"KKT relative residual         {result.kkt_residual:.1e}"]
     return "\n".join(parts)
 
 
@@ -73,6 +75,6 @@ def _cmd_analyze(args) -> int:
         print("\n".join([report_3d(analysis.payload), roles_summary(analysis.rover)]))
     else:
         print("\n".join([analysis_report(analysis.result, analysis.indicators, analysis.terrain_name,
-                                         show_all=args.indicators, rover=analysis.rover),
+                                         show_all=args.indicators, rover=analysis.rover, payload=analysis.payload),
                          roles_summary(analysis.rover), *model_notes(analysis.rover)]))
     return 0

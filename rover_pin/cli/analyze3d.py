@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ._common import _fmt, _table, determinacy, lifted_cell, roles_summary
+from ._common import _fmt, _table, determinacy, lifted_cell, min_friction_lines, roles_summary
 
 
 def report_turn(payload: dict) -> str:
@@ -48,7 +48,9 @@ def report_3d(payload: dict) -> str:
                       "ones)"]
     ind = payload["indicators"]
     parts += ["", f"smallest normal load            {_fmt(ind['min_normal_N'], 2)} N ({', '.join(ind['min_normal_joints'])})",
-              f"largest friction ratio          {_fmt(ind['max_friction_ratio'])} ({', '.join(ind['max_friction_ratio_joints'])})"]
+              f"largest friction ratio          {_fmt(ind['max_friction_ratio'])} ({', '.join(ind['max_friction_ratio_joints'])}; "
+              "the rover's own split)"]
+    parts += min_friction_lines(payload)
     if ind.get("stability_margin_m") is not None:
         parts.append(f"static stability margin         {_fmt(ind['stability_margin_m'], 3)} m: the COM's distance to "
                      f"the support edge {ind['stability_margin_edge']}, seen along gravity and inertia")

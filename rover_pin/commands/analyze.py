@@ -122,7 +122,18 @@ def _planar(request, load) -> Analysis:
     payload["joint_roles"] = rover.joint_roles
     for wheel, entry in zip(rover.wheels, payload["wheels"]):
         entry["size_source"] = wheel.size_source
+    _add_traction(payload, problem, result)
     return Analysis(payload, "planar", rover, result, ind, terrain.name)
+
+
+def _add_traction(payload: dict, problem, result) -> None:
+    """The best torques' friction (:func:`rover_pin.traction.traction_fields`) into an analyze contract."""
+    from ..traction import traction_fields
+
+    top, wheels = traction_fields(problem, result)
+    payload.update(top)
+    for entry, extra in zip(payload["wheels"], wheels):
+        entry.update(extra)
 
 
 def _spatial(request, load) -> Analysis:
@@ -173,6 +184,7 @@ def _spatial(request, load) -> Analysis:
         for wheel, z in zip(payload["wheels"], compliance["static_sinkage_m"]):
             wheel["static_sinkage_m"] = z
     payload["indicators"] = indicators_3d(result, rover)
+    _add_traction(payload, problem, result)
     payload["external_forces"] = [force.to_dict() for force in loads]
     payload["urdf_sha256"] = rover.digest
     payload["forward_axis"] = rover.forward_axis

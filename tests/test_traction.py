@@ -1,0 +1,204 @@
+"""Thueer's minimum friction requirement (rover_pin.traction), checked against derivations, not against itself.
+
+* **Any rover on a plane.** Newton gives the total contact force F = m (a_COM - g). Forces parallel to F at every
+  wheel balance any mechanism that stands under the effective gravity g - a, so the bound |F_t| / F_n of the total is
+  reached: on a plane of slope s, heading phi from uphill *in the plane*, forward acceleration a,
+  mu* = sqrt(g^2 sin^2 s + a^2 + 2 a g sin s cos phi) / (g cos s). rover-pin's heading H is the yaw about the world
+  z axis, so phi is the angle of the plane's tangent whose horizontal projection points at H:
+  cos phi = cos H / sqrt(cos^2 H + sin^2 H cos^2 s) (at rest phi does not matter).
+* mu* never exceeds the rover's own split's largest friction ratio (the split's reactions are one choice).
+* On rough ground, a brute-force search over the reactions the dynamics allow finds no choice that needs less; the
+  optimum's forces obey Newton's law and lie within their cones.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rover_pin.model import load_rover, rover_from_urdf_bytes
+from rover_pin.observative import ObservativeProblem
+from rover_pin.terrain import Plane
+from rover_pin.traction import _equations, min_required_friction
+from tests.conftest import URDF_DIR
+
+G = 9.81
+RNG_SEED = 20261224
+
+
+def plane_identity(slope_deg: float, heading_deg: float, accel_m_s2: float) -> float:
+    """mu* on a plane (module docstring); ``heading_deg`` is the yaw about world z, 0 straight uphill."""
+    s, h = math.radians(slope_deg), math.radians(heading_deg)
+    cos_phi = math.cos(h) / math.sqrt(math.cos(h) ** 2 + math.sin(h) ** 2 * math.cos(s) ** 2)
+    return math.sqrt(G**2 * math.sin(s) ** 2 + accel_m_s2**2 + 2 * accel_m_s2 * G * math.sin(s) * cos_phi) / (
+        G * math.cos(s))
+
+
+def random_rigid_rover_urdf(seed: int) -> str:
+    """A rigid four-wheeler written as CAD exports it: wheel joints with their axes along z under an rpy, the
+    chassis COM off centre in x, y and z, unequal front and rear wheels."""
+    rng = np.random.default_rng(seed)
+    front, rear = rng.uniform(0.3, 0.6), -rng.uniform(0.3, 0.6)
+    half_track = rng.uniform(0.25, 0.45)
+    radii = {"front": rng.uniform(0.08, 0.15), "rear": rng.uniform(0.08, 0.15)}
+    com = (rng.uniform(-0.1, 0.1), rng.uniform(-0.08, 0.08), rng.uniform(0.05, 0.2))
+    mass = rng.uniform(20.0, 60.0)
+    links = [f'<link name="chassis"><inertial><origin xyz="{com[0]} {com[1]} {com[2]}"/><mass value="{mass}"/>'
+             '<inertia ixx="1.1" ixy="0" ixz="0" iyy="1.9" iyz="0" izz="2.6"/></inertial></link>']
+    joints = []
+    for name, x, y in (("fl", front, half_track), ("fr", front, -half_track), ("rl", rear, half_track),
+                       ("rr", rear, -half_track)):
+        r = radii["front" if name[0] == "f" else "rear"]
+        m = 1.5
+        axle = 0.5 * m * r**2
+        side = m * (3 * r**2 + 0.1**2) / 12
+        links.append(f'<link name="{name}_wheel"><inertial><mass value="{m}"/><inertia ixx="{side}" ixy="0" ixz="0" '
+                     f'iyy="{side}" iyz="0" izz="{axle}"/></inertial><collision><geometry><cylinder radius="{r}" '
+                     'length="0.1"/></geometry></collision></link>')
+        joints.append(f'<joint name="{name}_wheel_joint" type="continuous"><origin xyz="{x} {y} {r - 0.2}" '
+                      'rpy="-1.5707963267948966 0 0"/><parent link="chassis"/>'
+                      f'<child link="{name}_wheel"/><axis xyz="0 0 1"/></joint>')
+    return '<?xml version="1.0"?>\n<robot name="random_rigid">\n' + "\n".join(links + joints) + "\n</robot>\n"
+
+
+def _rover(name: str, spatial: bool):
+    if name == "random":
+        return rover_from_urdf_bytes(random_rigid_rover_urdf(RNG_SEED).encode(), spatial=spatial)
+    return load_rover(URDF_DIR / f"{name}.urdf", spatial=spatial)
+
+
+ROVERS = ("juno", "rocker_bogie", "random")
+
+
+@pytest.mark.parametrize("name", ROVERS)
+@pytest.mark.parametrize("slope_deg,heading_deg,accel", [(12.0, 30.0, 0.0), (7.0, 115.0, 0.0), (20.0, 270.0, 0.0),
+                                                         (12.0, 0.0, 0.3), (9.0, 180.0, -0.25), (0.0, 0.0, 0.4),
+                                                         (12.0, 30.0, 0.3), (15.0, 250.0, -0.4)])
+def test_the_plane_identity_in_3d(name, slope_deg, heading_deg, accel):
+    problem = ObservativeProblem(_rover(name, True), Plane(slope_deg), yaw_deg=heading_deg)
+    result = problem.solve(accel_m_s2=accel)
+    best = min_required_friction(problem, result)
+    assert best.min_required_friction == pytest.approx(plane_identity(slope_deg, heading_deg, accel), rel=1e-6,
+                                                       abs=1e-9)
+    split = max(w.friction_ratio for w in result.wheels)
+    assert best.min_required_friction <= split * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("name", ROVERS)
+@pytest.mark.parametrize("slope_deg,accel", [(0.0, 0.3), (10.0, 0.0), (15.0, 0.2), (-8.0, -0.3)])
+def test_the_plane_identity_in_the_plane(name, slope_deg, accel):
+    problem = ObservativeProblem(_rover(name, False), Plane(slope_deg))
+    result = problem.solve(accel_m_s2=accel)
+    assert min_required_friction(problem, result).min_required_friction == pytest.approx(
+        plane_identity(abs(slope_deg), 0.0 if slope_deg >= 0 else 180.0, accel), rel=1e-6, abs=1e-9)
+
+
+def test_the_plane_identity_on_a_heightmap_tilted_about_an_oblique_axis(cli, tmp_path):
+    """A plane z = p x + q y as a heightmap (slope atan(hypot(p, q)), fall line along -(p, q)), the rover at rest
+    at a heading H from the world x axis: its heading from uphill is H - atan2(q, p)."""
+    p, q = 0.12, -0.07
+    xs, ys = np.linspace(-4.0, 4.0, 33), np.linspace(-4.0, 4.0, 33)
+    X, Y = np.meshgrid(xs, ys)
+    dem = tmp_path / "plane.npz"
+    np.savez(dem, x_m=xs, y_m=ys, z_m=p * X + q * Y)
+    slope = math.degrees(math.atan(math.hypot(p, q)))
+    for name in ("juno", "rocker_bogie"):
+        for heading in (20.0, 140.0):
+            out = cli("analyze", name, "--3d", "--heightmap", dem, "--heading", str(heading), "--json")
+            assert out.status == 0, out.stderr
+            found = json.loads(out.stdout)["min_required_friction"]
+            assert found == pytest.approx(plane_identity(slope, 0.0, 0.0), rel=1e-6)  # at rest: any heading
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(slope=st.floats(-25.0, 25.0), heading=st.floats(0.0, 360.0), accel=st.floats(-0.5, 0.5),
+       name=st.sampled_from(ROVERS))
+def test_the_best_torques_never_need_more_than_the_split(slope, heading, accel, name):
+    rover = _rover(name, True)
+    problem = ObservativeProblem(rover, Plane(slope), yaw_deg=heading)
+    result = problem.solve(accel_m_s2=accel)
+    best = min_required_friction(problem, result)
+    split = max(w.friction_ratio for w in result.wheels if w.in_contact)
+    assert best.min_required_friction <= split * (1 + 1e-9) + 1e-12
+
+
+@pytest.fixture(scope="module")
+def rough():
+    from tests.golden_cases import write_terrain_files
+
+    return write_terrain_files
+
+
+@pytest.mark.parametrize("name,x,y,heading", [("juno", 0.2, 0.1, 20.0), ("juno", -0.6, 0.4, 200.0),
+                                              ("rocker_bogie", 0.3, -0.2, 75.0)])
+def test_on_rough_ground_no_choice_needs_less_and_the_optimum_obeys_newton(tmp_path, name, x, y, heading):
+    from rover_pin.terrain import Heightmap
+    from tests.golden_cases import write_terrain_files
+
+    files = write_terrain_files(tmp_path)
+    data = np.load(files["HEIGHTMAP"])
+    surface = Heightmap(data["x_m"], data["y_m"], data["z_m"], "bumpy")
+    rover = _rover(name, True)
+    # Juno's <mimic> pairs cannot all roll without slip on bumps (different contact angles): driven apart there
+    problem = ObservativeProblem(rover, surface, x_m=x, y_m=y, yaw_deg=heading, couplings=name != "juno")
+    result = problem.solve(accel_m_s2=0.1)
+    best = min_required_friction(problem, result)
+    mu = best.min_required_friction
+    # the optimum's forces: Newton for the whole rover (the COM's acceleration from Pinocchio's Jacobian) ...
+    import pinocchio as pin
+
+    data_pin = rover.new_data()
+    a = np.asarray(result.joint_accelerations)
+    pin.centerOfMass(rover.model, data_pin, result.q, result.v, a)
+    total = best.forces_in_world_N[problem.stance].sum(axis=0)
+    weight = problem.total_mass_kg * G
+    np.testing.assert_allclose(total, problem.total_mass_kg * (data_pin.acom[0] - rover.model.gravity.linear),
+                               atol=1e-7 * weight)
+    # ... and within their cones
+    ratios = [r for r in best.friction_ratios if r is not None]
+    assert max(ratios) <= mu * (1 + 1e-6) + 1e-12
+    # brute force: random choices in the affine set the dynamics leave, none needs less than mu
+    E, h, reaction_cols, _, _ = _equations(problem, result)
+    u0 = np.linalg.lstsq(E, h, rcond=None)[0]
+    _, sv, vt = np.linalg.svd(E)
+    null = vt[int(np.sum(sv > 1e-10 * sv[0])):].T
+    rng = np.random.default_rng(RNG_SEED)
+    u_best = np.r_[best.forces_in_contact_N[problem.stance].ravel()]
+    lam_best = u_best.reshape(-1, reaction_cols.shape[1])
+    z_best = np.linalg.lstsq(null[reaction_cols.ravel()], (lam_best - u0[reaction_cols]).ravel(), rcond=None)[0]
+    for spread in (1e-3, 1e-2, 1e-1, 1.0):
+        z = z_best + spread * weight * rng.standard_normal((4000, null.shape[1]))
+        lam = u0[reaction_cols][None] + np.einsum("sck,nk->nsc", null[reaction_cols], z)
+        normal = lam[..., -1]
+        need = np.where(normal > 0, np.linalg.norm(lam[..., :-1], axis=-1) / np.where(normal > 0, normal, 1), np.inf)
+        assert need.max(axis=1).min() >= mu * (1 - 1e-6)
+
+
+def test_analyze_json_gives_the_best_torques_and_the_table_says_them(cli):
+    out = cli("analyze", "juno", "--3d", "--slope", "12", "--heading", "30", "--json")
+    payload = json.loads(out.stdout)
+    assert payload["min_required_friction"] == pytest.approx(math.tan(math.radians(12.0)), rel=1e-6)
+    assert set(payload["binding_wheels"]) <= {w["joint"] for w in payload["wheels"]} and payload["binding_wheels"]
+    for w in payload["wheels"]:
+        assert {"optimal_drive_torque_Nm", "optimal_friction_ratio", "optimal_force_in_world_N", "friction_ratio",
+                "drive_torque_Nm"} <= set(w)
+    # the holding torques carry the slope: summed over the wheels (Juno's axes are all +y), each torque / radius
+    # is the ground's push along the rolling direction (at rest, no wheel spins up), which holds the weight's
+    # component down the rolling direction, m g sin s cos phi (phi: the heading in the plane)
+    along = sum(w["optimal_drive_torque_Nm"] / w["radius_m"] for w in payload["wheels"])
+    s, h = math.radians(12.0), math.radians(30.0)
+    cos_phi = math.cos(h) / math.sqrt(math.cos(h) ** 2 + math.sin(h) ** 2 * math.cos(s) ** 2)
+    downhill = payload["total_mass_kg"] * G * math.sin(s) * cos_phi
+    assert along == pytest.approx(downhill, rel=1e-6)
+    assert payload["indicators"]["max_friction_ratio"] >= payload["min_required_friction"]
+    table = cli("analyze", "juno", "--3d", "--slope", "12", "--heading", "30")
+    line = next(line for line in table.stdout.splitlines() if line.startswith("min required friction"))
+    assert re.search(r"0\.213 under the best wheel torques", line)
+    planar = json.loads(cli("analyze", "rocker_bogie", "--slope", "10", "--accel", "0.2", "--json").stdout)
+    assert planar["min_required_friction"] == pytest.approx(plane_identity(10.0, 0.0, 0.2), rel=1e-6)
