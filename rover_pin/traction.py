@@ -20,8 +20,10 @@ It is quasi-convex in mu: for each mu the largest smallest cone margin over z,
     s(mu) = max_z min_i ( mu normal_i(z) - ||(tangential_i(z), lateral_i(z))|| )   (capped at the rover's weight)
 
 is a second-order cone program (Clarabel, an interior-point conic solver), increasing in mu, and mu* is its root,
-found by Brent's method between 0 and the rover's own split's largest friction ratio (a point the split's reactions
-already satisfy). The torques and forces reported are those of the maximiser at mu* (one of the optimal choices;
+found between 0 and the rover's own split's largest friction ratio (a point the split's reactions already satisfy)
+by Newton's method on s, whose slope ds/dmu the cone program's duals give (safeguarded by regula falsi in the
+bracket): about seven cone programs per pose. Many poses go to Clarabel as one block-diagonal program per step
+(:func:`solve_batch`); one pose is a batch of one, so a map's cell and ``analyze`` solve the same problem. The torques and forces reported are those of the maximiser at mu* (one of the optimal choices;
 the wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
 
 Checks (tests/test_traction.py): on any plane the optimum puts every contact force parallel to the total one, so
@@ -103,67 +105,19 @@ def min_required_friction(problem, result) -> Traction:
         SpecificationError: The dynamics have no solution with free wheel torques (the motion needs a force no
             wheel and no coupling can supply).
     """
-    import clarabel
-
     E, h, reaction_cols, torque_cols, stance = _equations(problem, result)
-    weight_N = problem.total_mass_kg * 9.81
-    u0, *_ = np.linalg.lstsq(E, h, rcond=None)
-    if np.linalg.norm(E @ u0 - h) > 1e-7 * max(np.linalg.norm(h), weight_N):
-        raise SpecificationError(float(np.linalg.norm(E @ u0 - h) / weight_N), "no wheel torques and reactions give "
-                                 "this motion: it needs a force that neither the ground nor a drive can supply")
-    _, sv, vt = np.linalg.svd(E)
-    rank = int(np.sum(sv > 1e-10 * max(sv[0], 1e-300)))
-    N = vt[rank:].T  # (n_u, k)
-    k = N.shape[1]
-    lam0, lamN = u0[reaction_cols], N[reaction_cols]  # (s, c), (s, c, k)
-    s_count, c = lam0.shape
-    scale = weight_N
-
-    def margin_problem(mu: float):
-        """max s over (z, s) with (mu n_i - s, t_i) in the second-order cone for every stance wheel, s <= cap."""
-        # Clarabel: minimise -s subject to A x + slack = b, slack in the cones; x = (z / scale, s / scale)
-        rows_A, rows_b, cones = [], [], []
-        for i in range(s_count):
-            # rows of b - A x: (mu n_i - s, tangential_i (, lateral_i)) / scale, with z = y scale and s = sigma scale
-            block = np.vstack([-np.r_[mu * lamN[i, -1], -1.0]] + [-np.r_[lamN[i, j], 0.0] for j in range(c - 1)])
-            rows_A.append(block)
-            rows_b.append(np.r_[mu * lam0[i, -1], lam0[i, :-1]] / scale)
-            cones.append(clarabel.SecondOrderConeT(c))
-        rows_A.append(np.r_[np.zeros(k), 1.0][None, :])  # s <= cap
-        rows_b.append(np.array([MARGIN_CAP]))
-        cones.append(clarabel.NonnegativeConeT(1))
-        A = _csc(np.vstack(rows_A))
-        b = np.concatenate(rows_b)
-        q = np.r_[np.zeros(k), -1.0]
-        P = _csc(np.zeros((k + 1, k + 1)))
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
-        solution = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
-        x = np.asarray(solution.x, dtype=float)
-        return float(x[-1]), x[:-1]
-
-    def lam_of(z):
-        return lam0 + np.einsum("sck,k->sc", lamN, z)
-
-    split_ratio = max((w.friction_ratio for w in result.wheels if w.in_contact), default=0.0)
-    if s_count == 0:
+    if stance.size == 0:
         raise SpecificationError(math.inf, "no wheel touches the ground")
-    at_zero, z = margin_problem(0.0)
-    if at_zero >= -1e-12:
-        mu_star = 0.0
-    else:
-        hi = split_ratio if math.isfinite(split_ratio) and split_ratio > 0 else 1.0
-        while margin_problem(hi)[0] < 0.0:
-            hi *= 2.0
-            if hi > 1e6:
-                raise SpecificationError(math.inf, "no finite friction gives this motion")
-        mu_star = _root(lambda mu: margin_problem(mu)[0], 0.0, at_zero, hi, margin_problem(hi)[0])
-        # the maximiser just above mu*: inside every cone (to the solver's tolerance)
-        z = margin_problem(mu_star * (1.0 + 10 * RATIO_RTOL))[1]
-    lam = lam_of(z * scale)
-    u = u0 + N @ (z * scale)
+    weight_N = problem.total_mass_kg * 9.81
+    split_ratio = max((w.friction_ratio for w in result.wheels if w.in_contact), default=0.0)
+    mu, u, ok = solve_batch(E[None], h[None], reaction_cols, np.array([weight_N]), np.array([split_ratio]))
+    if not ok[0]:
+        raise SpecificationError(math.inf, "no wheel torques and reactions give this motion: it needs a force that "
+                                 "neither the ground nor a drive can supply")
+    mu_star, u = float(mu[0]), u[0]
+    lam = u[reaction_cols]
     nw, kin = problem.nw, problem.kin
+    c = lam.shape[1]
     forces = np.zeros((nw, c))
     forces[stance] = lam
     ratios = [None] * nw
@@ -179,49 +133,161 @@ def min_required_friction(problem, result) -> Traction:
         binding[i] = ratios[i] is not None and ratios[i] >= mu_star * (1.0 - 1e-6) - 1e-12 and mu_star > 0.0
     for array in (torques, forces, world, binding):
         array.setflags(write=False)
-    return Traction(float(mu_star), torques, forces, world, tuple(ratios), binding)
+    return Traction(mu_star, torques, forces, world, tuple(ratios), binding)
 
 
-def _root(f, a: float, fa: float, b: float, fb: float) -> float:
-    """The root of the increasing ``f`` in [a, b] (f(a) < 0 <= f(b)) to :data:`RATIO_RTOL` of b: the Illinois
-    variant of regula falsi, which keeps a bracket and converges superlinearly (s(mu) is piecewise smooth); scipy's
-    brentq would do the same, but importing scipy.optimize doubles analyze's start-up."""
-    side = 0
-    for _ in range(200):
-        if b - a <= RATIO_RTOL * max(abs(b), 1e-12):
+def solve_batch(E, h, reaction_cols, weight_N, upper) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """mu* of many poses that share one layout of unknowns: (mu* (P,), the optimum's unknowns u (P, m), solvable
+    (P,) bool). Where a pose's dynamics have no solution, its mu* is NaN and ``solvable`` False.
+
+    Args:
+        E: (P, nv, m) the dynamics' matrices. h: (P, nv) their right-hand sides (:func:`_equations`).
+        reaction_cols: (s, c) the columns of u that are each stance wheel's reaction (tangential (, lateral),
+            normal), the same for every pose.
+        weight_N: (P,) the rover's weight [N] (the scale of the forces). upper: (P,) a friction coefficient at
+            which each pose is known to be feasible (the split's largest ratio), or inf / NaN where none is known.
+
+    Each pose's affine set u = u0 + N z (its null space from an SVD) and the margin problem s(mu) of the module
+    docstring; the poses' margin problems go to Clarabel as one block-diagonal cone program per step, and mu* is
+    each pose's root of s, by the Illinois variant of regula falsi, all poses in step."""
+    E, h = np.asarray(E, float), np.asarray(h, float)
+    count, _, m = E.shape
+    weight_N = np.asarray(weight_N, float)
+    u0 = np.einsum("pij,pj->pi", np.linalg.pinv(E, rcond=1e-12), h)
+    solvable = np.linalg.norm(np.einsum("pij,pj->pi", E, u0) - h, axis=1) <= 1e-7 * np.maximum(
+        np.linalg.norm(h, axis=1), weight_N)
+    _, sv, vt = np.linalg.svd(E)
+    rank = np.sum(sv > 1e-10 * np.maximum(sv[:, :1], 1e-300), axis=1)
+    mu_star = np.full(count, np.nan)
+    u_best = np.full((count, m), np.nan)
+    for r in np.unique(rank):  # poses of one rank share the null space's dimension
+        group = np.flatnonzero((rank == r) & solvable)
+        if not group.size:
+            continue
+        null = np.transpose(vt[group, r:, :], (0, 2, 1))  # (g, m, k)
+        lam0 = u0[group][:, reaction_cols] / weight_N[group, None, None]  # (g, s, c), in weights
+        lamN = null[:, reaction_cols, :]  # (g, s, c, k): per weight of z
+        mu, z = _minimum_friction(lam0, lamN, np.asarray(upper, float)[group])
+        mu_star[group] = mu
+        u_best[group] = u0[group] + np.einsum("pmk,pk->pm", null, z) * weight_N[group, None]
+    return mu_star, u_best, solvable
+
+
+def _minimum_friction(lam0, lamN, upper):
+    """mu* and the maximiser z (in weights) for poses of one layout: lam0 (P, s, c), lamN (P, s, c, k)."""
+    count = lam0.shape[0]
+    zero, z_zero, _ = _margins(lam0, lamN, np.zeros(count))
+    done = zero >= -1e-12  # no friction needed: every wheel's force can be normal to the ground
+    mu = np.where(done, 0.0, np.nan)
+    z_best = np.where(done[:, None], z_zero, np.nan)
+    todo = np.flatnonzero(~done)
+    if not todo.size:
+        return mu, z_best
+    lo, f_lo = np.zeros(todo.size), zero[todo]
+    hi = np.where(np.isfinite(upper[todo]) & (upper[todo] > 0), upper[todo], 1.0)
+    f_hi, _, slope_hi = _margins(lam0[todo], lamN[todo], hi)
+    for _ in range(40):  # grow the bracket where the split gave none (it always does: a feasible choice)
+        short = f_hi < 0.0
+        if not short.any():
             break
-        c = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
-        if not a < c < b:
-            c = 0.5 * (a + b)
-        fc = f(c)
-        if fc < 0.0:
-            a, fa = c, fc
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = c, fc
-            if side == 1:
-                fa *= 0.5
-            side = 1
-    return b
+        hi[short] *= 2.0
+        f_hi[short], _, slope_hi[short] = _margins(lam0[todo[short]], lamN[todo[short]], hi[short])
+    # Newton on s from the last point (s is smooth near mu*, nearly linear: two or three steps), kept inside the
+    # bracket, with regula falsi where Newton leaves it; a pose is done once |s| < 1e-11 of the weight (mu* is then
+    # within 1e-11 / slope of the point, corrected by that Newton step) or its bracket has closed
+    last, f_last, slope_last = hi.copy(), f_hi.copy(), slope_hi.copy()
+    found = np.full(todo.size, np.nan)
+    for _ in range(100):
+        open_ = np.flatnonzero(np.isnan(found))
+        if not open_.size:
+            break
+        a, b, fa, fb = lo[open_], hi[open_], f_lo[open_], f_hi[open_]
+        falsi = np.where(fb != fa, b - fb * (b - a) / np.where(fb != fa, fb - fa, 1.0), 0.5 * (a + b))
+        good = slope_last[open_] > 0
+        newton = last[open_] - f_last[open_] / np.where(good, slope_last[open_], 1.0)
+        c = np.where(good & (newton > a) & (newton < b), newton, falsi)
+        c = np.where((c > a) & (c < b), c, 0.5 * (a + b))
+        fc, _, slope_c = _margins(lam0[todo[open_]], lamN[todo[open_]], c)
+        ITERATIONS[0] += 1
+        below = fc < 0.0
+        lo[open_] = np.where(below, c, a)
+        f_lo[open_] = np.where(below, fc, fa)
+        hi[open_] = np.where(below, b, c)
+        f_hi[open_] = np.where(below, fb, fc)
+        last[open_], f_last[open_], slope_last[open_] = c, fc, slope_c
+        close = (np.abs(fc) < 1e-11) & (slope_c > 0)
+        found[open_[close]] = c[close] - fc[close] / slope_c[close]
+        closed = ~close & (hi[open_] - lo[open_] <= RATIO_RTOL * np.maximum(hi[open_], 1e-12))
+        found[open_[closed]] = hi[open_[closed]]
+    hi = np.where(np.isnan(found), hi, np.maximum(found, lo))
+    mu[todo] = hi
+    # the maximiser just above mu*: inside every cone (to the solver's tolerance)
+    z_best[todo] = _margins(lam0[todo], lamN[todo], hi * (1.0 + 10 * RATIO_RTOL))[1]
+    return mu, z_best
 
 
-class _csc:  # noqa: N801 - a matrix type, named as scipy's
-    """A dense matrix in compressed sparse columns, as Clarabel reads scipy's ``csc_matrix`` (the attributes it
-    uses): the cone problems here are dense and tiny, and importing scipy.sparse costs analyze 80 ms."""
+ITERATIONS = [0]
+"""Root-finding steps taken (all poses in step), for the benchmark."""
+
+
+def _margins(lam0, lamN, mu):
+    """(s(mu), its maximiser z, ds/dmu) per pose (the module docstring's margin problem, in weights), all poses in one
+    block-diagonal cone program: pose p's variables (z_p, sigma_p), its cones (mu n_i - sigma, t_i) per wheel and
+    sigma <= :data:`MARGIN_CAP`; maximising the sum of the sigmas maximises each."""
+    import clarabel
+
+    count, s, c, k = lamN.shape
+    n_var, n_row = k + 1, s * c + 1
+    blocks = np.zeros((count, n_row, n_var))  # A_p, with b_p - A_p x_p the cones' slacks
+    b = np.zeros((count, n_row))
+    rows = np.arange(s) * c
+    blocks[:, rows, :k] = -mu[:, None, None] * lamN[:, :, -1, :]
+    blocks[:, rows, k] = 1.0
+    b[:, rows] = mu[:, None] * lam0[:, :, -1]
+    for j in range(c - 1):
+        blocks[:, rows + 1 + j, :k] = -lamN[:, :, j, :]
+        b[:, rows + 1 + j] = lam0[:, :, j]
+    blocks[:, -1, k] = 1.0
+    b[:, -1] = MARGIN_CAP
+    A = _BlockDiagonal(blocks)
+    q = np.zeros((count, n_var))
+    q[:, k] = -1.0
+    cones = ([clarabel.SecondOrderConeT(c)] * s + [clarabel.NonnegativeConeT(1)]) * count
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
+    solution = clarabel.DefaultSolver(_BlockDiagonal(np.zeros((count, n_var, n_var)), empty=True), q.ravel(), A,
+                                      b.ravel(), cones, settings).solve()
+    x = np.asarray(solution.x, dtype=float).reshape(count, n_var)
+    # ds/dmu by the envelope theorem: mu enters the first slack of each wheel's cone, mu n_i(z) - sigma, so
+    # ds/dmu = sum_i y_i0 n_i(z), with y Clarabel's duals of the cones (checked against differences in the tests)
+    duals = np.asarray(solution.z, dtype=float).reshape(count, n_row)
+    normals = lam0[:, :, -1] + np.einsum("psk,pk->ps", lamN[:, :, -1, :], x[:, :k])
+    slope = np.sum(duals[:, rows] * normals, axis=1)
+    return x[:, k], x[:, :k], slope
+
+
+class _BlockDiagonal:
+    """A block-diagonal matrix of P dense blocks (P, rows, cols) in compressed sparse columns, as Clarabel reads
+    scipy's ``csc_matrix`` (the attributes it uses): the poses' blocks never touch, and importing scipy.sparse
+    would cost analyze 80 ms. ``empty``: no entries (a zero matrix of that shape)."""
 
     has_canonical_format = True
     has_sorted_indices = True
     format = "csc"
 
-    def __init__(self, dense: np.ndarray):
-        dense = np.asarray(dense, dtype=float)
-        self.shape = dense.shape
-        rows, cols = np.nonzero(dense.T)  # column-major order: (column, row) pairs
-        self.indices = cols.astype(np.int64)
-        self.indptr = np.r_[0, np.cumsum(np.bincount(rows, minlength=dense.shape[1]))].astype(np.int64)
-        self.data = dense.T[rows, cols].astype(float)
+    def __init__(self, blocks: np.ndarray, empty: bool = False):
+        count, n_row, n_col = blocks.shape
+        self.shape = (count * n_row, count * n_col)
+        if empty:
+            self.indptr = np.zeros(count * n_col + 1, np.int64)
+            self.indices = np.zeros(0, np.int64)
+            self.data = np.zeros(0)
+        else:  # every entry of every block, explicit zeros included (one fixed pattern)
+            self.indptr = (np.arange(count * n_col + 1) * n_row).astype(np.int64)
+            self.indices = (np.arange(count)[:, None, None] * n_row
+                            + np.arange(n_row)[None, None, :] + np.zeros((1, n_col, 1), np.int64)).ravel()
+            self.data = np.ascontiguousarray(np.transpose(blocks, (0, 2, 1))).ravel().astype(float)
         self.nnz = int(self.data.size)
 
 

@@ -202,3 +202,41 @@ def test_analyze_json_gives_the_best_torques_and_the_table_says_them(cli):
     assert re.search(r"0\.213 under the best wheel torques", line)
     planar = json.loads(cli("analyze", "rocker_bogie", "--slope", "10", "--accel", "0.2", "--json").stdout)
     assert planar["min_required_friction"] == pytest.approx(plane_identity(10.0, 0.0, 0.2), rel=1e-6)
+
+
+def test_the_margins_slope_from_the_duals_is_the_margins_derivative():
+    """ds/dmu from Clarabel's duals (the envelope theorem) against a central difference of s itself."""
+    from rover_pin.traction import _margins
+
+    rover = _rover("random", True)
+    problem = ObservativeProblem(rover, Plane(14.0), yaw_deg=63.0)
+    result = problem.solve(accel_m_s2=0.2)
+    E, h, reaction_cols, _, _ = _equations(problem, result)
+    weight = problem.total_mass_kg * G
+    u0 = np.linalg.pinv(E) @ h
+    _, sv, vt = np.linalg.svd(E)
+    null = vt[int(np.sum(sv > 1e-10 * sv[0])):].T
+    lam0, lamN = (u0[reaction_cols] / weight)[None], null[reaction_cols][None]
+    for mu in (0.3, 0.5):
+        _, _, slope = _margins(lam0, lamN, np.array([mu]))
+        step = 1e-5
+        up, down = _margins(lam0, lamN, np.array([mu + step]))[0], _margins(lam0, lamN, np.array([mu - step]))[0]
+        assert slope[0] == pytest.approx((up[0] - down[0]) / (2 * step), rel=1e-4)
+
+
+def test_a_batch_of_poses_gives_each_pose_its_own_answer():
+    from rover_pin.traction import solve_batch
+
+    rover = _rover("juno", True)
+    rng = np.random.default_rng(RNG_SEED)
+    cases = [(rng.uniform(0.0, 20.0), rng.uniform(0.0, 360.0)) for _ in range(12)]
+    blocks = []
+    for slope, heading in cases:
+        problem = ObservativeProblem(rover, Plane(slope), yaw_deg=heading)
+        E, h, reaction_cols, _, _ = _equations(problem, problem.solve())
+        blocks.append((E, h))
+    weight = np.full(len(cases), rover.total_mass_kg * G)
+    mu, _, ok = solve_batch(np.array([b[0] for b in blocks]), np.array([b[1] for b in blocks]), reaction_cols,
+                            weight, np.full(len(cases), np.inf))
+    assert ok.all()
+    np.testing.assert_allclose(mu, [math.tan(math.radians(s)) for s, _ in cases], rtol=1e-6)
