@@ -73,15 +73,38 @@ class Traction:
 
 def _equations(problem, result):
     """(E, h, reaction columns per stance wheel (s, c), torque columns (nw,), the stance's indices): the dynamics
-    E u = h over u = [lambda (c per stance wheel); mu (couplings of passive joints); tau (wheels)]."""
+    E u = h over u = [lambda (c per stance wheel); mu (couplings of passive joints); tau (wheels)].
+
+    The stance is the rest pose's (``settled_stance``), not the one the rover's own split may have lifted wheels
+    from: under the best torques every wheel the rover rests on can push. The motion is the one the contacts, the
+    couplings and the result's forward acceleration impose (unique where the rest pose holds the mechanism).
+
+    Raises:
+        MechanismError: The stance and couplings leave a joint free: no motion is imposed, and the rover has no
+            rest state there."""
+    from .errors import MechanismError
+
     kin, rover = problem.kin, problem.rover
     c = kin.components
-    stance = np.flatnonzero(problem.stance)
+    stance = np.flatnonzero(problem.settled_stance)
     rows = kin.reaction_rows[stance]  # (s, c) contact rows of the stance wheels
     wheel_v = {w.idx_v for w in rover.wheels}
     passive_couplings = [k for k, cp in enumerate(rover.couplings)
                          if problem.couplings.shape[0] and not (cp.idx_v_follower in wheel_v and cp.idx_v_leader in wheel_v)]
-    a = np.asarray(result.joint_accelerations, dtype=float)
+    lifted = np.zeros((int((~problem.settled_stance).sum()), problem.nv))  # a lifted wheel does not spin up
+    for row, i in enumerate(np.flatnonzero(~problem.settled_stance)):
+        lifted[row, rover.wheels[i].idx_v] = 1.0
+    motion = np.vstack([kin.rows[rows.ravel()], problem.couplings, lifted, kin.forward_row[None, :]])
+    target = np.r_[-kin.drift[rows.ravel()], np.zeros(problem.couplings.shape[0] + lifted.shape[0]),
+                   result.accel_m_s2 - kin.forward_drift]
+    _, sv, vt = np.linalg.svd(motion)
+    held = int(np.sum(sv > 1e-10 * max(sv[0], 1e-300)))
+    if held < problem.nv:
+        free = [name for name in rover.passive_joints
+                if np.linalg.norm(vt[held:, rover.model.joints[rover.model.getJointId(name)].idx_v]) > 1e-9]
+        raise MechanismError(free or ["chassis"], "the wheels it rests on leave the mechanism free, so no motion is "
+                             "imposed and the best torques are not defined")
+    a = np.linalg.lstsq(motion, target, rcond=None)[0]
     h = kin.mass_matrix @ a - problem._forces  # M a - Q
     blocks = [kin.rows[rows.ravel()].T]  # A^T over the stance's reactions
     if passive_couplings:
@@ -126,7 +149,7 @@ def min_required_friction(problem, result) -> Traction:
         ratios[i] = float(np.linalg.norm(lam[j, :-1]) / normal) if normal > 0 else math.inf
     axis_signs = np.array([w.axis_sign for w in problem.rover.wheels], dtype=float)
     torques = axis_signs * u[torque_cols]
-    torques[~problem.stance] = 0.0
+    torques[~problem.settled_stance] = 0.0
     world = (kin.frames_in_world @ forces[:, :, None])[:, :, 0]
     binding = np.zeros(nw, bool)
     for i in stance:

@@ -240,3 +240,48 @@ def test_a_batch_of_poses_gives_each_pose_its_own_answer():
                             weight, np.full(len(cases), np.inf))
     assert ok.all()
     np.testing.assert_allclose(mu, [math.tan(math.radians(s)) for s, _ in cases], rtol=1e-6)
+
+
+def _gentle_bumps(tmp_path=None):
+    """Gently bumpy ground: a 1.7 deg mean fall, two crossed 2 cm swells and a 7 cm mound (no slope over 10 deg)."""
+    from rover_pin.terrain import Heightmap
+
+    x, y = np.arange(0.0, 12.0, 0.1), np.arange(0.0, 9.0, 0.1)
+    X, Y = np.meshgrid(x, y)
+    z = (0.03 * X + 0.02 * np.sin(2 * np.pi * X / 2.3) * np.cos(2 * np.pi * Y / 2.1)
+         + 0.02 * np.sin(2 * np.pi * (X + Y) / 1.9) + 0.07 * np.exp(-((X - 6.5) ** 2 + (Y - 4.5) ** 2) / 0.8))
+    return Heightmap(x, y, z, "gentle bumps").local_frame()
+
+
+def test_the_rocker_bogie_at_rest_on_gentle_bumps_stands_on_six_wheels_and_needs_little_friction():
+    """At seeded poses: the rest pose has all six wheels down; the best torques need under 0.35; their forces carry
+    the weight (Newton at rest: the vertical forces sum to m g), and each bogie's moment balances, by virtual work:
+    the contact forces' generalized force at the bogie joint, sum_i J_P,i^T f_i, equals gravity's there."""
+    import pinocchio as pin
+
+    surface = _gentle_bumps()
+    origin = surface.origin_m
+    rover = _rover("rocker_bogie", True)
+    weight = rover.total_mass_kg * G
+    rng = np.random.default_rng(RNG_SEED)
+    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    for _ in range(12):
+        x, y, heading = rng.uniform(2.0, 10.0), rng.uniform(2.0, 7.0), rng.uniform(0.0, 360.0)
+        problem = ObservativeProblem(rover, surface, x_m=x - origin[0], y_m=y - origin[1], yaw_deg=heading)
+        best = min_required_friction(problem, problem.solve())
+        assert problem.settled_stance.all()
+        assert best.min_required_friction < 0.35
+        assert best.forces_in_world_N[:, 2].sum() == pytest.approx(weight, rel=1e-9)
+        data = rover.new_data()
+        q = problem.kin.q
+        pin.computeJointJacobians(rover.model, data, q)
+        generalized = np.zeros(rover.model.nv)
+        for i, wheel in enumerate(rover.wheels):
+            jac = pin.getJointJacobian(rover.model, data, wheel.joint_id, frame)
+            lever = problem.kin.contact_points_in_world_m[i] - data.oMi[wheel.joint_id].translation
+            skew = np.array([[0, -lever[2], lever[1]], [lever[2], 0, -lever[0]], [-lever[1], lever[0], 0]])
+            generalized += (jac[:3] - skew @ jac[3:]).T @ best.forces_in_world_N[i]
+        gravity = pin.computeGeneralizedGravity(rover.model, data, q)
+        for name in ("left_bogie_joint", "right_bogie_joint"):
+            k = rover.model.joints[rover.model.getJointId(name)].idx_v
+            assert generalized[k] == pytest.approx(gravity[k], abs=1e-9 * weight * 1.0)
