@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import OptionError
+from .errors import OptionError, RoverPinError
 
 REASONS = {0: "placed", 1: "off the map", 2: "a hole", 3: "cannot stand", 4: "tips", 5: "wheels would slip",
            6: "two contacts"}
@@ -43,7 +43,10 @@ the ground at two places (the foot of a step or a cliff: :mod:`rover_pin.poses`)
 per wheel does not hold."""
 
 FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
-          "stability_margin_m", "tip_over_margin_deg", "traversable")
+          "stability_margin_m", "tip_over_margin_deg", "traversable", "min_required_friction")
+TRACTIONS = ("split", "best")
+"""How a map judges friction: the rover's own torque split (its largest friction ratio, the default) or the best
+wheel torques (min_required_friction, computed only then: it costs about a millisecond a pose)."""
 
 
 @dataclass(frozen=True)
@@ -60,11 +63,21 @@ class PoseIndicators:
     tip_over_margin_deg: np.ndarray
     normal_N: np.ndarray = field(repr=False)
     """(N, n_wheels) each wheel's normal load [N] (0 for a lifted wheel)."""
+    min_required_friction: np.ndarray = None
+    """(N,) the friction the pose needs under the best wheel torques [-] (:mod:`rover_pin.traction`); NaN unless
+    the map was asked for it (``traction="best"``)."""
 
-    def traversable(self, mu: float | None) -> np.ndarray:
-        """Placed, both margins > 0, and with ``mu`` the friction ratio within it."""
+    def __post_init__(self):
+        if self.min_required_friction is None:
+            object.__setattr__(self, "min_required_friction", np.full(self.placed.shape, np.nan))
+
+    def traversable(self, mu: float | None, traction: str = "split") -> np.ndarray:
+        """Placed, both margins > 0, and with ``mu`` the friction within it: the rover's own split's ratio
+        (``traction`` "split") or the best torques' min_required_friction ("best")."""
         ok = self.placed & (self.stability_margin_m > 0) & (self.tip_over_margin_deg > 0)
-        return ok & (self.max_friction_ratio <= mu) if mu is not None else ok
+        if mu is None:
+            return ok
+        return ok & ((self.min_required_friction if traction == "best" else self.max_friction_ratio) <= mu)
 
 
 _INDICATOR_NAMES = tuple(f.name for f in dataclasses.fields(PoseIndicators))
@@ -154,8 +167,9 @@ class RestingReactions:
         centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, centers0)
         return (mass0, gravity, jcom, origin + rotation @ com0, rotation @ rotation0, jac, centers)
 
-    def solve(self, x, y, yaw, accel_m_s2: float = 0.0) -> PoseIndicators:
-        """The indicators at chassis origins (x, y) [m] and headings yaw [rad] (arrays (N,))."""
+    def solve(self, x, y, yaw, accel_m_s2: float = 0.0, traction: str = "split") -> PoseIndicators:
+        """The indicators at chassis origins (x, y) [m] and headings yaw [rad] (arrays (N,)); with ``traction``
+        "best", also each placed pose's min_required_friction (:mod:`rover_pin.traction`)."""
         from .observative import NORMAL_TOLERANCE
 
         x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
@@ -189,7 +203,35 @@ class RestingReactions:
             worst = np.argmin(np.where(stance[pending], normals, np.inf), axis=1)
             stance[pending[lift], worst[lift]] = False
             pending = pending[lift]
-        return self._indicators(out, idx, stance, solution, geometry, weight_N)
+        out = self._indicators(out, idx, stance, solution, geometry, weight_N)
+        if traction == "best":
+            self._best_torques(out, idx, rest.stance[idx], solution, terms, weight_N)
+        return out
+
+    def _best_torques(self, out, idx, stance, solution, terms, weight_N) -> None:
+        """min_required_friction of the placed poses, on the rest pose's stance (as ``analyze --3d``): the poses of
+        one stance pattern go to :func:`rover_pin.traction.solve_batch` together."""
+        from .traction import passive_coupling_indices, solve_batch
+
+        placed = out.placed[idx]
+        nw, nv = stance.shape[1], solution["joint_accel"].shape[1]
+        kept = passive_coupling_indices(self.rover) if self.couplings.shape[0] else []
+        couplings = self.couplings[kept] if kept else np.zeros((0, nv))
+        mass = terms[0] if terms[0].ndim == 2 else None
+        split = np.where(placed, out.max_friction_ratio[idx], np.inf)
+        for pattern in np.unique(stance[placed], axis=0):
+            members = np.flatnonzero(placed & np.all(stance == pattern, axis=1))
+            wheels = np.flatnonzero(pattern)
+            rows = solution["contact_rows"][members].reshape(members.size, nw, 3, nv)[:, wheels].reshape(
+                members.size, 3 * wheels.size, nv)
+            m = np.broadcast_to(mass, (members.size, nv, nv)) if mass is not None else terms[0][members]
+            h = np.einsum("pij,pj->pi", m, solution["joint_accel"][members]) + solution["gravity"][members]
+            E = np.concatenate([np.transpose(rows, (0, 2, 1)),  # A^T, C_p^T, S: the dynamics M a - Q, Q = -g
+                                np.broadcast_to(couplings.T, (members.size, nv, couplings.shape[0])),
+                                np.broadcast_to(self.selection, (members.size, nv, nw))], axis=2)
+            reaction_cols = np.arange(3 * wheels.size).reshape(wheels.size, 3)
+            mu, _, ok = solve_batch(E, h, reaction_cols, np.full(members.size, weight_N), split[members])
+            out.min_required_friction[idx[members]] = np.where(ok, mu, np.nan)
 
     def _geometry(self, terms, normals=None):
         """Contact points (N, nw, 3) and frames (N, nw, 3, 3), columns (t, l, n), at the poses' configurations
@@ -223,6 +265,7 @@ class RestingReactions:
         rows = np.einsum("nwji,nwjv->nwiv", frames, jac[:, :, :3, :] - cross)  # (t, l, n) · J_P per wheel
         lifted = np.repeat(~stance, 3, axis=1)
         rows = rows.reshape(count, 3 * nw, nv)
+        rows_all = rows  # every wheel's rows, for the best torques (:meth:`_best_torques`)
         couplings = self.couplings
         c = couplings.shape[0]
         K, r0, torque_rhs = assemble(mass, rows, couplings, -gravity, np.zeros((count, 3 * nw)), self.selection,
@@ -266,7 +309,8 @@ class RestingReactions:
         contradict = doubtful | (cannot_roll & (np.abs(target - accel0) > 1e-9))
         return {"reaction_N": reactions, "normal_N": reactions[:, :, 2],
                 "drive_torque_Nm": axis_sign[None] * share * torque[:, None], "accel_com_m_s2": accel_com,
-                "com_m": com, "contradict": contradict}
+                "com_m": com, "contradict": contradict, "contact_rows": rows_all, "joint_accel": solved[:, :nv],
+                "gravity": gravity}
 
     def _indicators(self, out, idx, stance, solution, geometry, weight_N) -> PoseIndicators:
         from .observative import NORMAL_TOLERANCE
@@ -308,7 +352,7 @@ def _empty(count: int, nw: int, reason) -> PoseIndicators:
                           wheels_in_contact=np.zeros(count, np.int8), min_normal_N=nan.copy(),
                           max_drive_torque_Nm=nan.copy(), max_friction_ratio=nan.copy(),
                           stability_margin_m=nan.copy(), tip_over_margin_deg=nan.copy(),
-                          normal_N=np.full((count, nw), np.nan))
+                          normal_N=np.full((count, nw), np.nan), min_required_friction=nan.copy())
 
 
 def _weighted_solutions(mass, rows, force, selection, weights, rank_tolerance, active=None):
@@ -503,6 +547,8 @@ class TraversabilityMap:
     solver: str
     workers: int = 0
     """Worker processes that solved the poses (0: this process)."""
+    traction: str = "split"
+    """What ``traversable`` judged friction by (:data:`TRACTIONS`)."""
 
     @property
     def poses(self) -> int:
@@ -526,12 +572,20 @@ class TraversabilityMap:
 
 
 def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: float = 0.0, mu: float | None = None,
-                       weights=None, stiffness=None, jobs: int = 1, progress=None, rover_source=None
-                       ) -> TraversabilityMap:
+                       weights=None, stiffness=None, jobs: int = 1, progress=None, rover_source=None,
+                       traction: str = "split") -> TraversabilityMap:
     """The map of a rover over ``dem`` at the cell centres x_m × y_m [m] and headings [deg] (see the module
     docstring). ``progress(done, total)`` is called as poses are solved; ``jobs`` worker processes share them
-    (``rover_source``: (urdf, com_shift_m, options) to rebuild the rover in each)."""
+    (``rover_source``: (urdf, com_shift_m, options) to rebuild the rover in each). ``traction`` (:data:`TRACTIONS`):
+    whether ``traversable`` judges friction by the rover's own split or by the best torques.
+
+    Raises:
+        OptionError: ``traction`` is not one of :data:`TRACTIONS`.
+    """
     import time
+
+    if traction not in TRACTIONS:
+        raise OptionError("traction", traction, f"choose one of {', '.join(TRACTIONS)}")
 
     from .poses import rigid
 
@@ -547,12 +601,12 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
     local = dem.heightmap.local_frame()
     ox, oy = local.origin_m[:2]
     result, workers = _solve_poses(rover, local, x[todo] - ox, y[todo] - oy, yaw[todo], accel_m_s2, weights,
-                                   stiffness, jobs, progress, rover_source, rigid(rover))
+                                   stiffness, jobs, progress, rover_source, rigid(rover), traction)
     full = _empty(x.size, len(rover.wheels), reason)
     for name in _INDICATOR_NAMES:
         getattr(full, name)[todo] = getattr(result, name)
     for name in FIELDS:
-        value = full.traversable(mu) if name == "traversable" else getattr(full, name)
+        value = full.traversable(mu, traction) if name == "traversable" else getattr(full, name)
         fields[name] = value.reshape(nh, ny, nx)
     placed, ratio = fields["placed"], fields["max_friction_ratio"]
     import warnings
@@ -563,9 +617,11 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
                                                                                      axis=0), np.nan),
                       "worst_friction_ratio": np.where(placed.any(axis=0), np.nanmax(np.where(placed, ratio, np.nan),
                                                                                       axis=0), np.nan),
-                      "traversable_fraction": fields["traversable"].mean(axis=0)}
+                      "traversable_fraction": fields["traversable"].mean(axis=0),
+                      "best_min_required_friction": np.nanmin(np.where(placed, fields["min_required_friction"], np.nan),
+                                                              axis=0)}
     return TraversabilityMap(x_m, y_m, headings, fields, aggregates, mu, time.perf_counter() - started, solver,
-                             workers)
+                             workers, traction)
 
 
 def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
@@ -582,7 +638,8 @@ def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
     return out
 
 
-def _solve_poses(rover, heightmap, x, y, yaw, accel, weights, stiffness, jobs, progress, rover_source, is_rigid):
+def _solve_poses(rover, heightmap, x, y, yaw, accel, weights, stiffness, jobs, progress, rover_source, is_rigid,
+                 traction="split"):
     """(the indicators of the poses, the worker processes used: 0 when solved in this process)."""
     chunk = 4096 if is_rigid else 64
     if jobs > 1:  # at least one piece per worker
@@ -592,9 +649,9 @@ def _solve_poses(rover, heightmap, x, y, yaw, accel, weights, stiffness, jobs, p
         return _empty(0, len(rover.wheels), np.zeros(0)), 0
     if jobs > 1 and len(pieces) > 1 and rover_source is not None:
         results = _on_workers(jobs, rover_source, heightmap, accel, weights, stiffness, is_rigid,
-                              [(x[p], y[p], yaw[p]) for p in pieces], progress, x.size)
+                              [(x[p], y[p], yaw[p]) for p in pieces], progress, x.size, traction)
         return _concatenate(results, len(rover.wheels)), min(jobs, len(pieces))
-    solver = _Solver(rover, heightmap, accel, weights, stiffness, is_rigid)
+    solver = _Solver(rover, heightmap, accel, weights, stiffness, is_rigid, traction)
     results, done = [], 0
     for p in pieces:
         results.append(solver(x[p], y[p], yaw[p]))
@@ -607,14 +664,14 @@ def _solve_poses(rover, heightmap, x, y, yaw, accel, weights, stiffness, jobs, p
 class _Solver:
     """Solves a chunk of poses: batched for a rigid rover, pose by pose otherwise."""
 
-    def __init__(self, rover, heightmap, accel, weights, stiffness, is_rigid):
-        self.rover, self.heightmap, self.accel = rover, heightmap, accel
+    def __init__(self, rover, heightmap, accel, weights, stiffness, is_rigid, traction="split"):
+        self.rover, self.heightmap, self.accel, self.traction = rover, heightmap, accel, traction
         self.weights, self.stiffness, self.is_rigid = weights, stiffness, is_rigid
         self.batch = RestingReactions(rover, heightmap, weights, stiffness) if is_rigid else None
 
     def __call__(self, x, y, yaw) -> PoseIndicators:
         if self.is_rigid:
-            return self.batch.solve(x, y, yaw, self.accel)
+            return self.batch.solve(x, y, yaw, self.accel, self.traction)
         return self._one_by_one(x, y, yaw)
 
     def _one_by_one(self, x, y, yaw) -> PoseIndicators:
@@ -625,8 +682,9 @@ class _Solver:
         out = _empty(x.size, len(self.rover.wheels), np.zeros(x.size))
         for k in range(x.size):
             try:
-                result = ObservativeProblem(self.rover, self.heightmap, x_m=x[k], y_m=y[k], yaw_deg=math.degrees(yaw[k]),
-                                        stiffness=self.stiffness).solve(accel_m_s2=self.accel, weights=self.weights)
+                problem = ObservativeProblem(self.rover, self.heightmap, x_m=x[k], y_m=y[k],
+                                             yaw_deg=math.degrees(yaw[k]), stiffness=self.stiffness)
+                result = problem.solve(accel_m_s2=self.accel, weights=self.weights)
             except TerrainError as e:
                 out.reason[k] = 2 if "holes" in str(e) else 1
                 continue
@@ -649,6 +707,13 @@ class _Solver:
             out.stability_margin_m[k] = np.nan if ind["stability_margin_m"] is None else ind["stability_margin_m"]
             out.tip_over_margin_deg[k] = np.nan if ind.get("tip_over_margin_deg") is None else ind["tip_over_margin_deg"]
             out.normal_N[k] = normals
+            if self.traction == "best":
+                from .traction import min_required_friction
+
+                try:
+                    out.min_required_friction[k] = min_required_friction(problem, result).min_required_friction
+                except RoverPinError:  # a mechanism its stance leaves free: no best torques (NaN)
+                    pass
         return out
 
 
@@ -659,7 +724,7 @@ def _concatenate(results, nw) -> PoseIndicators:
 _WORKER = None
 
 
-def _worker_start(parent_pid, rover_source, dem_arrays, accel, weights, stiffness, is_rigid):
+def _worker_start(parent_pid, rover_source, dem_arrays, accel, weights, stiffness, is_rigid, traction="split"):
     global _WORKER
     from .commands.model import load_rover
     from .processes import die_with_parent, pool_worker_signals
@@ -669,14 +734,15 @@ def _worker_start(parent_pid, rover_source, dem_arrays, accel, weights, stiffnes
     pool_worker_signals()
     urdf, shift, options = rover_source
     rover = load_rover(urdf, shift, **options)
-    _WORKER = _Solver(rover, Heightmap(*dem_arrays), accel, weights, stiffness, is_rigid)
+    _WORKER = _Solver(rover, Heightmap(*dem_arrays), accel, weights, stiffness, is_rigid, traction)
 
 
 def _worker_run(x, y, yaw):
     return _WORKER(x, y, yaw)
 
 
-def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chunks, progress, total):
+def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chunks, progress, total,
+                traction="split"):
     import multiprocessing
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -688,7 +754,7 @@ def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chu
     results, done = [None] * len(chunks), 0
     with ProcessPoolExecutor(max_workers=min(jobs, len(chunks)), mp_context=context, initializer=_worker_start,
                              initargs=(os.getpid(), rover_source, (hm.x_m, hm.y_m, hm.z_m, hm.source, hm.origin_m),
-                                       accel, weights, stiffness, is_rigid)) as pool, ended_on_interrupt(pool):
+                                       accel, weights, stiffness, is_rigid, traction)) as pool, ended_on_interrupt(pool):
         with deferred_signals():  # every worker registered with the pool before an interrupt is taken
             futures = {pool.submit(_worker_run, *chunk): n for n, chunk in enumerate(chunks)}
         for future in as_completed(futures):

@@ -88,9 +88,7 @@ def _equations(problem, result):
     c = kin.components
     stance = np.flatnonzero(problem.settled_stance)
     rows = kin.reaction_rows[stance]  # (s, c) contact rows of the stance wheels
-    wheel_v = {w.idx_v for w in rover.wheels}
-    passive_couplings = [k for k, cp in enumerate(rover.couplings)
-                         if problem.couplings.shape[0] and not (cp.idx_v_follower in wheel_v and cp.idx_v_leader in wheel_v)]
+    passive_couplings = passive_coupling_indices(rover) if problem.couplings.shape[0] else []
     lifted = np.zeros((int((~problem.settled_stance).sum()), problem.nv))  # a lifted wheel does not spin up
     for row, i in enumerate(np.flatnonzero(~problem.settled_stance)):
         lifted[row, rover.wheels[i].idx_v] = 1.0
@@ -115,6 +113,14 @@ def _equations(problem, result):
     reaction_cols = np.arange(n_lambda).reshape(len(stance), c)
     torque_cols = np.arange(E.shape[1] - problem.nw, E.shape[1])
     return E, h, reaction_cols, torque_cols, stance
+
+
+def passive_coupling_indices(rover) -> list[int]:
+    """The couplings (indices into ``rover.couplings``) that keep their multiplier under the best torques: those
+    of passive joints (a differential), not those between wheels, whose drives carry any torque the coupling could."""
+    wheel_v = {w.idx_v for w in rover.wheels}
+    return [k for k, cp in enumerate(rover.couplings)
+            if not (cp.idx_v_follower in wheel_v and cp.idx_v_leader in wheel_v)]
 
 
 def min_required_friction(problem, result) -> Traction:

@@ -285,3 +285,49 @@ def test_the_rocker_bogie_at_rest_on_gentle_bumps_stands_on_six_wheels_and_needs
         for name in ("left_bogie_joint", "right_bogie_joint"):
             k = rover.model.joints[rover.model.getJointId(name)].idx_v
             assert generalized[k] == pytest.approx(gravity[k], abs=1e-9 * weight * 1.0)
+
+
+# --- maps ------------------------------------------------------------------------------------------------------------
+
+
+def test_a_map_with_the_best_torques_gives_the_plane_identity_and_judges_by_it(cli, tmp_path):
+    p, q = 0.12, -0.07
+    xs, ys = np.arange(0.0, 8.0, 0.25), np.arange(0.0, 6.0, 0.25)
+    X, Y = np.meshgrid(xs, ys)
+    dem = tmp_path / "plane.npz"
+    np.savez(dem, x_m=xs, y_m=ys, z_m=p * X + q * Y)
+    out = cli("map", "juno", "--heightmap", dem, "--headings", "4", "--traction", "best", "--mu", "0.1",
+              "--out", tmp_path / "map.npz", "--json")
+    assert out.status == 0, out.stderr
+    payload = json.loads(out.stdout)
+    assert payload["traction"] == "best" and "min_required_friction" in payload["fields"]
+    fields = np.load(tmp_path / "map.npz")
+    placed = fields["placed"]
+    assert placed.sum() > 100
+    np.testing.assert_allclose(fields["min_required_friction"][placed], math.hypot(p, q), rtol=1e-6)
+    assert not fields["traversable"].any()  # 0.139 > 0.1 everywhere
+    split = cli("map", "juno", "--heightmap", dem, "--headings", "4", "--mu", "0.1", "--out", tmp_path / "s.npz",
+                "--json")
+    assert json.loads(split.stdout)["traction"] == "split"
+    assert np.isnan(np.load(tmp_path / "s.npz")["min_required_friction"]).all()  # not computed: flagged NaN
+
+
+@pytest.mark.parametrize("rover,region,step", [("juno", "-1.5:1.5,-0.8:0.8", "0.5"),
+                                               ("rocker_bogie", "-1:1,-0.5:0.5", "1.0")])
+def test_map_cells_with_the_best_torques_equal_analyze_3d(cli, tmp_path, rover, region, step):
+    from tests.golden_cases import write_terrain_files
+
+    files = write_terrain_files(tmp_path)
+    out = cli("map", rover, "--heightmap", files["HEIGHTMAP"], "--region", region, "--step", step, "--heading-list",
+              "0,135", "--traction", "best", "--out", tmp_path / "map.npz", "--json")
+    assert out.status == 0, out.stderr
+    fields = np.load(tmp_path / "map.npz")
+    placed = np.argwhere(fields["placed"])
+    assert len(placed)
+    rng = np.random.default_rng(RNG_SEED)
+    for k, j, i in placed[rng.choice(len(placed), size=min(3, len(placed)), replace=False)]:
+        single = cli("analyze", rover, "--3d", "--heightmap", files["HEIGHTMAP"], "--x", repr(float(fields["x_m"][i])),
+                     "--y", repr(float(fields["y_m"][j])), "--heading", repr(float(fields["heading_deg"][k])), "--json")
+        assert single.status == 0, single.stderr
+        assert fields["min_required_friction"][k, j, i] == pytest.approx(
+            json.loads(single.stdout)["min_required_friction"], rel=1e-6, abs=1e-9)

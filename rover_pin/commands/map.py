@@ -61,15 +61,17 @@ def run(request, load=load_rover_for, progress=None):
         import os
 
         jobs = (os.cpu_count() or 1) if x.size * y.size * headings.size > PARALLEL_POSES else 1
+    traction = getattr(request, "traction", "split") or "split"
     result = traversability_map(rover, dem, x, y, headings, accel_m_s2=request.accel, mu=request.mu,
                                 weights=split_weights(rover), stiffness=request.stiffness, jobs=jobs,
-                                progress=progress, rover_source=source)
+                                progress=progress, rover_source=source, traction=traction)
     summary = result.summary()
     payload = {"rover": rover.name, "heightmap": dem.source, "heightmap_sha256": dem.sha256, **summary,
                "fields": list(FIELDS), "aggregates": list(result.aggregates), "headings_deg": result.heading_deg.tolist(),
                "x_m": [float(x[0]), float(x[-1])], "y_m": [float(y[0]), float(y[-1])], "nx": int(x.size),
                "ny": int(y.size), "step_m": float(x[1] - x[0]) if x.size > 1 else None, "accel_m_s2": request.accel,
-               "mu": request.mu, "seconds": result.seconds, "urdf_sha256": rover.digest,
+               "mu": request.mu, "seconds": result.seconds, "urdf_sha256": rover.digest, "traction": traction,
+               "traction_note": TRACTION_NOTES[traction],
                "joint_roles": rover.joint_roles, "files": {}}
     if request.out:
         write_npz(request.out, result, payload)
@@ -86,6 +88,14 @@ def run(request, load=load_rover_for, progress=None):
     if view is not None:  # after the files: a cell where the rover cannot stand must not lose the map
         payload["view"] = view_cell(result, *view)
     return result, payload
+
+
+TRACTION_NOTES = {
+    "split": "traversable judges friction by the rover's own torque split (max_friction_ratio <= mu); "
+             "min_required_friction is not computed (NaN): --traction best computes it",
+    "best": "traversable judges friction by the best wheel torques (min_required_friction <= mu, Thueer's minimum "
+            "friction requirement); max_friction_ratio is the rover's own split's"}
+"""What the map's ``traversable`` used, said in its contract."""
 
 
 def _step(values) -> float:

@@ -547,6 +547,10 @@ MAP = Command(
             help="forward acceleration of the COM along the terrain [m/s^2] (default 0: at rest)"),
      option("--mu", kind="positive_float", metavar="MU",
             help="friction coefficient of the soil [-]: traversable only where the required friction ratio <= MU"),
+     option("--traction", choices=("split", "best"), default="split",
+            help="the friction --mu judges: split, the rover's own torque split's largest ratio (default); best, the "
+                 "minimum friction requirement under the best wheel torques (min_required_friction, about 1 ms more "
+                 "a pose)"),
      option("--stiffness", kind="float_list", metavar="k1,k2,...",
             help="relative contact stiffness per wheel, front to rear (default equal)"),
      option("--out", metavar="MAP.npz", file=True, help="write the fields, aggregates and provenance (.npz)"),

@@ -107,7 +107,11 @@ def map_figure(result, dem, path, per_heading: bool = False, title: str = "") ->
 
 
     fields = result.fields
-    ratio = np.where(fields["traversable"], fields["max_friction_ratio"], np.nan)
+    best_torques = getattr(result, "traction", "split") == "best"
+    needed = fields["min_required_friction"] if best_torques else fields["max_friction_ratio"]
+    label = (r"min required friction $\mu^*$ (best torques) [-]" if best_torques
+             else r"required friction ratio $|F_t|\,/\,F_n$ [-]")
+    ratio = np.where(fields["traversable"], needed, np.nan)
     with np.errstate(invalid="ignore"):
         best = np.where(fields["traversable"].any(axis=0), np.nanmin(np.where(fields["traversable"], ratio, np.inf),
                                                                       axis=0), np.nan)
@@ -128,13 +132,13 @@ def map_figure(result, dem, path, per_heading: bool = False, title: str = "") ->
                 continue
             image = _panel(ax, result, dem, ratio[k], fields["traversable"][k],
                            f"heading {result.heading_deg[k]:g} deg", norm, cmap, hole=fields["reason"][k] == HOLE)
-        fig.colorbar(image, ax=axes, label=r"required friction ratio $|F_t|\,/\,F_n$ [-]", shrink=0.8)
+        fig.colorbar(image, ax=axes, label=label, shrink=0.8)
     else:
         fig, ax = plt.subplots(figsize=(6.4, 5.2), constrained_layout=True)
         image = _panel(ax, result, dem, best, fields["traversable"].any(axis=0),
                        "required friction ratio at the best heading", norm, cmap,
                        hole=np.all(fields["reason"] == HOLE, axis=0))
-        fig.colorbar(image, ax=ax, label=r"required friction ratio $|F_t|\,/\,F_n$ [-]", shrink=0.85)
+        fig.colorbar(image, ax=ax, label=label, shrink=0.85)
     mu = f", mu = {result.mu:g}" if result.mu is not None else ""
     holes = " (cross-hatched red: a hole in the DEM, no data)" if (fields["reason"] == HOLE).any() else ""
     fig.suptitle(f"{title}{mu}: hatched where the rover cannot go{holes}", fontsize=10)
