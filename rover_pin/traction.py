@@ -332,13 +332,22 @@ def check_friction_coefficient(mu) -> float:
 
 
 def traction_fields(problem, result) -> tuple[dict, list[dict]]:
-    """The ``analyze --json`` fields of :func:`min_required_friction`: (top-level fields, one dict per wheel).
+    """The ``analyze --json`` fields of :func:`min_required_friction`: (top-level fields, one dict per wheel); all
+    None, with the reason in the note, for a mechanism its stance leaves free (``analyze --allow-moving``).
 
     Top level: ``min_required_friction`` [-], ``binding_wheels`` (the wheels at their cone's limit at the optimum),
     ``min_required_friction_note``. Per wheel: ``optimal_drive_torque_Nm`` [N·m] about its URDF axis (at rest: the
     holding torque), ``optimal_friction_ratio`` [-] (None for a lifted wheel) and ``optimal_force_in_world_N`` [N]
     (the ground's force on the wheel, world frame)."""
-    best = min_required_friction(problem, result)
+    from .errors import MechanismError
+
+    try:
+        best = min_required_friction(problem, result)
+    except MechanismError as e:  # a mechanism that moves (allow_moving): the best torques are not defined
+        return ({"min_required_friction": None, "binding_wheels": [],
+                 "min_required_friction_note": f"not determined: {e}"},
+                [{"optimal_drive_torque_Nm": None, "optimal_friction_ratio": None, "optimal_force_in_world_N": None}
+                 for _ in range(problem.nw)])
     wheels = [{"optimal_drive_torque_Nm": float(best.drive_torques_Nm[i]),
                "optimal_friction_ratio": best.friction_ratios[i],
                "optimal_force_in_world_N": [float(v) for v in best.forces_in_world_N[i]]}

@@ -154,8 +154,10 @@ def determinacy(wheel: dict, components=("longitudinal", "lateral", "normal")) -
 def min_friction_lines(payload: dict) -> list[str]:
     """The best torques' lines of an analyze table (:mod:`rover_pin.traction`): the minimum friction requirement,
     its binding wheels, and each wheel's holding (at rest) or optimal drive torque."""
-    if payload.get("min_required_friction") is None:
+    if "min_required_friction" not in payload:
         return []
+    if payload["min_required_friction"] is None:
+        return ["min required friction           not determined (the mechanism moves: no rest state to hold)"]
     holding = "holding" if abs(float(payload.get("accel_m_s2") or 0.0)) == 0.0 else "optimal drive"
     torques = ", ".join(f"{w['joint']} {w['optimal_drive_torque_Nm']:.3g}" for w in payload["wheels"])
     binding = ", ".join(payload["binding_wheels"]) or "none"
