@@ -4,7 +4,8 @@ In the same run, as references, it times the per-pose routes through the Python 
 ``analyze --3d`` route (``ObservativeProblem`` and the 3-D indicators, one pose at a time, its settle as the map's) and
 the route before the batched settle (Gauss-Newton, then SLSQP where not every wheel touches; both now with the
 exact gap Jacobian).
-The last line is ``map_poses_per_s N``.
+A line ``map_best_torques_poses_per_s N`` times ``--traction best`` (the minimum friction requirement per pose) on
+a corner of the DEM, beside the split on the same poses. The last line is ``map_poses_per_s N``.
 
     python tools/bench_map.py [--size 256] [--headings 8] [--jobs 2]
 """
@@ -87,6 +88,17 @@ def main() -> None:
         gx, gy = grid(dem)
         headings = 360.0 * np.arange(args.headings) / args.headings
         source = ("juno", None, {"spatial": True})
+        # the best torques (issue 38) on a 64 x 64 corner of the same DEM, and the split on the same corner
+        corner_x, corner_y = gx[: min(64, gx.size)], gy[: min(64, gy.size)]
+        rates = {}
+        for traction in ("split", "best"):
+            start = time.perf_counter()
+            corner = traversability_map(rover, dem, corner_x, corner_y, headings, jobs=args.jobs, rover_source=source,
+                                        traction=traction)
+            rates[traction] = corner.poses / (time.perf_counter() - start)
+        print(f"{'map with --traction best, ' + str(corner.poses) + ' poses':<58s} {rates['best']:>12,.0f} poses/s "
+              f"(the split on the same poses: {rates['split']:,.0f})")
+        print(f"map_best_torques_poses_per_s {rates['best']:.0f}")
         start = time.perf_counter()
         result = traversability_map(rover, dem, gx, gy, headings, jobs=args.jobs, rover_source=source)
         seconds = time.perf_counter() - start
