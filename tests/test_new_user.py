@@ -593,3 +593,27 @@ def test_the_planar_message_names_the_wheel_farthest_from_the_ground_and_its_gap
             for part in said.split("gaps ")[1].split(")")[0].split(", ")}
     assert wheel in gaps and abs(gaps[wheel]) == pytest.approx(gap, rel=1e-2)
     assert abs(gaps[wheel]) == pytest.approx(max(abs(g) for g in gaps.values()))
+
+
+def test_a_map_logs_progress_with_its_rate_and_time_left_when_stderr_is_not_a_terminal(cli, tmp_path, monkeypatch):
+    """A batch job's log (stderr not a terminal) gets a line about every 10 s (here every progress call) with done /
+    total, the rate and the time left; --quiet silences it (issue 40)."""
+    import re
+
+    from rover_pin.cli import maps as cli_maps
+
+    monkeypatch.setattr(cli_maps, "LOG_EVERY_S", 0.0)
+    x, y = np.arange(0.0, 40.0, 0.5), np.arange(0.0, 30.0, 0.5)
+    dem = tmp_path / "dem.npz"
+    np.savez(dem, x_m=x, y_m=y, z_m=0.05 * np.sin(np.meshgrid(x, y)[0]))
+    out = cli("map", "juno", "--heightmap", dem, "--headings", "4", "--jobs", "1", "--out", tmp_path / "m.npz",
+              "--json")
+    assert out.status == 0, out.stderr
+    lines = [line for line in out.stderr.splitlines() if line.startswith("rover-pin map: ")]
+    assert lines, out.stderr
+    for line in lines:
+        assert re.search(r"\d+/\d+ poses, [\d,]+ poses/s, .+ left\)$", line), line
+    json.loads(out.stdout)  # the contract alone on stdout
+    quiet = cli("map", "juno", "--heightmap", dem, "--headings", "4", "--jobs", "1", "--out", tmp_path / "q.npz",
+                "--json", "--quiet")
+    assert quiet.status == 0 and "rover-pin map: " not in quiet.stderr

@@ -7,19 +7,50 @@ import sys
 from ._common import _fmt, _table, report_progress, roles_summary
 
 
-class _Bar:
-    """Progress on stderr (a terminal only, not with --json), and for the service's job runner."""
+LOG_EVERY_S = 10.0
+"""Seconds between progress lines when stderr is not a terminal (a batch job's log)."""
 
-    def __init__(self, quiet: bool):
-        self.enabled = sys.stderr.isatty() and not quiet
+
+class _Bar:
+    """Progress on stderr: on a terminal a bar with the rate and the time left (not with --json); otherwise (a log)
+    a line about every :data:`LOG_EVERY_S` seconds with done / total, the rate and the time left, so a short map
+    prints none. ``--quiet`` silences both. The service's job runner reads the fraction done either way."""
+
+    def __init__(self, quiet: bool, json_output: bool = False):
+        import time
+
+        self.terminal = sys.stderr.isatty() and not quiet and not json_output
+        self.log = not sys.stderr.isatty() and not quiet
+        self.started = self.last_line = time.monotonic()
 
     def __call__(self, done: int, total: int) -> None:
+        import time
+
         report_progress(done / max(total, 1))
-        if self.enabled:
+        now = time.monotonic()
+        elapsed = max(now - self.started, 1e-9)
+        rate = done / elapsed
+        left = (total - done) / rate if rate > 0 else float("nan")
+        said = f"{done}/{total} poses, {rate:,.0f} poses/s, {_duration(left)} left"
+        if self.terminal:
             bar = "#" * int(30 * done / max(total, 1))
-            print(f"\rmap [{bar:<30s}] {done}/{total} poses", end="", file=sys.stderr, flush=True)
+            print(f"\rmap [{bar:<30s}] {said}   ", end="", file=sys.stderr, flush=True)
             if done == total:
                 print(file=sys.stderr)
+        elif self.log and (now - self.last_line >= LOG_EVERY_S) and done < total:
+            self.last_line = now
+            print(f"rover-pin map: {100.0 * done / max(total, 1):.1f} % ({said})", file=sys.stderr, flush=True)
+
+
+def _duration(seconds: float) -> str:
+    """A time left as a person says it: 45 s, 12 min, 3.5 h."""
+    if seconds != seconds:  # NaN: no rate yet
+        return "unknown time"
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def _cmd_map(args) -> int:
@@ -28,7 +59,7 @@ def _cmd_map(args) -> int:
     from ..maps import REASONS
     from ._build import request_of
 
-    result, payload = run(request_of(args), progress=_Bar(args.json))
+    result, payload = run(request_of(args), progress=_Bar(args.quiet, args.json))
     if args.json:
         print(dumps(payload))
         return _view(args, payload)

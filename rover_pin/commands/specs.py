@@ -566,6 +566,8 @@ MAP = Command(
                  "friction ratio), as 'view --3d' shows it, until Ctrl-C"),
      option("--view-html", metavar="FILE", file=True, api=False,
             help="with --view: write that scene to a self-contained HTML file instead, and exit"),
+     flag("--quiet", "no progress on stderr (by default a bar on a terminal, else a line about every 10 s with the "
+          "rate and the time left)", api=False),
      JSON),
     epilog="example: rover-pin map juno --heightmap site.npz --headings 8 --mu 0.6 --plot map.png --out map.npz\n"
            "         rover-pin map juno --heightmap site.npz --view 40,25   (then the cell nearest x = 40, y = 25 m)",
