@@ -339,3 +339,61 @@ def test_map_view_opens_the_best_heading_of_the_nearest_cell(tmp_path):
                       f"{x[i]},{y[j]}")
     assert refused.status == 2 and "stands at no heading" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1
+
+
+def test_the_geotiff_is_cloud_optimized(tmp_path):
+    """--geotiff writes a COG (GDAL's COG driver): LAYOUT=COG in its image-structure tags, tiled and compressed, with
+    overviews where the raster is larger than a tile; the values are the map's (issue 40)."""
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import from_origin
+
+    ny, nx = 300, 340  # larger than a 256-pixel tile: overviews
+    z = np.fromfunction(lambda j, i: 0.2 * np.sin(i / 9.0) + 0.1 * np.cos(j / 7.0), (ny, nx))
+    source = tmp_path / "dem.tif"
+    with rasterio.open(source, "w", driver="GTiff", height=ny, width=nx, count=1, dtype="float64",
+                       crs="EPSG:32633", transform=from_origin(500000.0, 4200000.0, 1.0, 1.0)) as dst:
+        dst.write(z, 1)
+    out = run_cli("map", "juno", "--heightmap", source, "--headings", "1", "--geotiff", tmp_path / "map.tif",
+                  "--out", tmp_path / "map.npz", "--json")
+    assert out.status == 0, out.stderr
+    with rasterio.open(tmp_path / "map.tif") as cog:
+        assert cog.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
+        assert cog.profile.get("tiled") and cog.compression is not None and cog.overviews(1)
+        k = list(cog.descriptions).index("max_friction_ratio (best heading)") + 1
+        band = cog.read(k)[::-1]  # north up in the file
+    fields = np.load(tmp_path / "map.npz")
+    np.testing.assert_allclose(band, fields["max_friction_ratio"][0].astype(np.float32), equal_nan=True)
+    assert not list(tmp_path.glob(".*.tmp.tif"))  # no temporary left beside it
+
+
+@pytest.mark.parametrize("rule", ["best", "all"])
+def test_the_costmap_is_a_ros_map_of_the_maps_grid(tmp_path, rule):
+    """--costmap MAP.yaml: the YAML a ROS map_server (ROS 1 or Nav2) reads, and a P5 PGM of nx x ny whose first row
+    is the map's largest y; occupied where the rover cannot go (by the heading rule), unknown over the DEM's hole."""
+    path = _site(tmp_path, holes=True, cliff=True)
+    out = run_cli("map", "juno", "--heightmap", path, "--headings", "4", "--mu", "0.6", "--out", tmp_path / "map.npz",
+                  "--costmap", tmp_path / "cost.yaml", "--costmap-heading", rule, "--json")
+    assert out.status == 0, out.stderr
+    payload = json.loads(out.stdout)
+    yaml = dict(line.split(": ", 1) for line in (tmp_path / "cost.yaml").read_text().splitlines())
+    assert {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh"} <= set(yaml)
+    assert yaml["image"] == "cost.pgm" and yaml["negate"] == "0" and float(yaml["resolution"]) == pytest.approx(0.5)
+    fields = np.load(tmp_path / "map.npz")
+    x, y = fields["x_m"], fields["y_m"]
+    origin = [float(v) for v in yaml["origin"].strip("[]").split(",")]
+    assert origin == pytest.approx([x[0] - 0.25, y[0] - 0.25, 0.0])
+    data = (tmp_path / "cost.pgm").read_bytes()
+    lines = data.split(b"\n", 3)
+    assert lines[0] == b"P5" and lines[2] == f"{x.size} {y.size}".encode() and lines[3][:4] == b"255\n"
+    pixels = np.frombuffer(lines[3][4:], np.uint8).reshape(y.size, x.size)[::-1]
+    traversable = fields["traversable"]
+    free = traversable.any(axis=0) if rule == "best" else traversable.all(axis=0)
+    unknown = pixels == 205
+    reasons = fields["reason"][:, unknown]
+    assert np.all((reasons == 1) | (reasons == 2))  # no data: a wheel off the DEM or on its hole
+    assert np.all(unknown[np.all(fields["reason"] == 2, axis=0)])  # the hole's cells are unknown, not occupied
+    assert np.array_equal(pixels[~unknown] == 254, free[~unknown])
+    assert np.array_equal(pixels[~unknown] == 0, ~free[~unknown])
+    p_occupied = (255 - pixels[~unknown & ~free]) / 255.0  # map_server's trinary reading, negate 0
+    assert np.all(p_occupied > float(yaml["occupied_thresh"]))
+    assert payload["costmap"]["occupied"] == int((pixels == 0).sum()) and payload["files"]["costmap"]

@@ -3,6 +3,8 @@ its files: the fields as .npz (MATLAB and numpy read it), as GeoTIFF bands, and 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ..errors import OptionError
@@ -26,9 +28,11 @@ def run(request, load=load_rover_for, progress=None):
     from ..maps import FIELDS, grid, read_dem, traversability_map
     from ..observative import split_weights
 
-    for name in ("out", "geotiff", "plot"):
-        if getattr(request, name):
+    for name in ("out", "geotiff", "plot", "costmap"):
+        if getattr(request, name, None):
             check_writable_target(getattr(request, name))
+    if getattr(request, "costmap", None) and not str(request.costmap).lower().endswith((".yaml", ".yml")):
+        raise OptionError("--costmap", request.costmap, "must end in .yaml (the PGM is written beside it)")
     if request.plot and not request.plot.lower().endswith(FIGURE_SUFFIXES):
         raise OptionError("--plot", request.plot, "must end in .png, .svg or .pdf")
     if request.per_heading and not request.plot:
@@ -79,6 +83,10 @@ def run(request, load=load_rover_for, progress=None):
     if request.geotiff:
         write_geotiff(request.geotiff, result, dem)
         payload["files"]["geotiff"] = str(request.geotiff)
+    if getattr(request, "costmap", None):
+        payload["costmap"] = write_costmap(request.costmap, result, request.costmap_heading)
+        payload["files"]["costmap"] = str(request.costmap)
+        payload["files"]["costmap_image"] = str(Path(request.costmap).with_suffix(".pgm"))
     if request.plot:
         from ..viz.maps import map_figure
 
@@ -173,7 +181,6 @@ def write_geotiff(path, result, dem) -> None:
     """One band per field (the best heading's, where headings differ: see the band descriptions) and aggregate,
     float32 with NaN as no-data, in the input DEM's CRS; the map's cells on its own grid (north up)."""
     from ..errors import InputError
-    from ..io import atomic_write_bytes
 
     try:
         import rasterio
@@ -197,9 +204,73 @@ def write_geotiff(path, result, dem) -> None:
     profile = {"driver": "GTiff", "height": y.size, "width": x.size, "count": len(bands), "dtype": "float32",
                "crs": rasterio.crs.CRS.from_wkt(dem.crs_wkt) if dem.crs_wkt else None, "transform": transform,
                "nodata": np.nan}
+    import os
+    import tempfile
+
+    from rasterio.shutil import copy as raster_copy
+
+    target_path = Path(path)
     with MemoryFile() as memory:
         with memory.open(**profile) as target:
             for k, (band, name) in enumerate(zip(bands, names), start=1):
                 target.write(band[::-1].astype("float32"), k)  # north up: the first row is the largest y
                 target.set_band_description(k, name)
-        atomic_write_bytes(path, memory.read())
+        # a Cloud-Optimized GeoTIFF: GDAL's COG driver (tiled, compressed, overviews where the size calls for them)
+        # writes a copy; into a temporary file beside the target, renamed once whole
+        handle, temporary = tempfile.mkstemp(prefix=f".{target_path.name}.", suffix=".tmp.tif",
+                                             dir=target_path.parent)
+        os.close(handle)
+        try:
+            with memory.open() as source:
+                raster_copy(source, temporary, driver="COG", COMPRESS="DEFLATE", PREDICTOR="YES", BLOCKSIZE=256,
+                            OVERVIEWS="AUTO")
+            os.replace(temporary, target_path)
+        finally:
+            if os.path.exists(temporary):
+                os.unlink(temporary)
+
+
+COSTMAP_HEADINGS = ("best", "all")
+"""How a costmap cell is judged from its headings: "best" free where the rover can go at some heading, "all"
+free only where it can at every heading."""
+COSTMAP_FREE, COSTMAP_OCCUPIED, COSTMAP_UNKNOWN = 254, 0, 205
+"""PGM values of a ROS map_server map with negate 0 (occupancy p = (255 - value) / 255): free (p = 0.004),
+occupied (p = 1) and unknown (p = 0.196, between the thresholds, as map_saver writes it)."""
+OCCUPIED_THRESH, FREE_THRESH = 0.65, 0.196
+
+
+def write_costmap(path, result, heading_rule: str = "best") -> dict:
+    """A ROS ``map_server`` occupancy map of the map's grid: ``path`` (YAML) and the PGM beside it (same stem).
+
+    A cell is occupied where the rover is not traversable at any heading (``heading_rule`` "best") or not at every
+    heading ("all"), free elsewhere, and unknown where nothing is known: the rover is placed at no heading for want of
+    data (a hole, or a wheel off the DEM). The YAML gives ``image``, ``resolution`` (the cell size [m]), ``origin``
+    (the lower-left corner of the lower-left cell [m], yaw 0: the DEM's frame), ``negate`` 0, ``occupied_thresh``
+    0.65, ``free_thresh`` 0.196 and ``mode`` trinary; ROS 1's map_server and Nav2's load the same files. Returns the
+    counts of free, occupied and unknown cells.
+
+    Raises:
+        OptionError: ``heading_rule`` is not one of :data:`COSTMAP_HEADINGS`; the grid is not square.
+    """
+    from ..io import atomic_write_bytes, atomic_write_text
+
+    if heading_rule not in COSTMAP_HEADINGS:
+        raise OptionError("costmap_heading", heading_rule, f"choose one of {', '.join(COSTMAP_HEADINGS)}")
+    x, y = result.x_m, result.y_m
+    dx = float(x[1] - x[0]) if x.size > 1 else 1.0
+    dy = float(y[1] - y[0]) if y.size > 1 else dx
+    if abs(dx - dy) > 1e-9 * max(dx, dy):
+        raise OptionError("costmap", str(path), f"a ROS map has square cells; this map's are {dx:g} x {dy:g} m")
+    traversable, reason = result.fields["traversable"], result.fields["reason"]
+    free = traversable.any(axis=0) if heading_rule == "best" else traversable.all(axis=0)
+    unknown = ~result.fields["placed"].any(axis=0) & np.all((reason == 1) | (reason == 2), axis=0)
+    pixels = np.where(unknown, COSTMAP_UNKNOWN, np.where(free, COSTMAP_FREE, COSTMAP_OCCUPIED)).astype(np.uint8)
+    image = Path(path).with_suffix(".pgm")
+    header = f"P5\n# rover-pin map ({heading_rule} heading)\n{x.size} {y.size}\n255\n".encode("ascii")
+    atomic_write_bytes(image, header + pixels[::-1].tobytes())  # the first row is the top (largest y)
+    origin = [float(x[0]) - dx / 2, float(y[0]) - dy / 2, 0.0]
+    atomic_write_text(path, f"image: {image.name}\nmode: trinary\nresolution: {dx!r}\norigin: [{origin[0]!r}, "
+                      f"{origin[1]!r}, 0.0]\nnegate: 0\noccupied_thresh: {OCCUPIED_THRESH}\n"
+                      f"free_thresh: {FREE_THRESH}\n")
+    return {"free": int((pixels == COSTMAP_FREE).sum()), "occupied": int((pixels == COSTMAP_OCCUPIED).sum()),
+            "unknown": int((pixels == COSTMAP_UNKNOWN).sum()), "heading_rule": heading_rule}

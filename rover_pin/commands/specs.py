@@ -555,10 +555,17 @@ MAP = Command(
             help="relative contact stiffness per wheel, front to rear (default equal)"),
      option("--out", metavar="MAP.npz", file=True, help="write the fields, aggregates and provenance (.npz)"),
      option("--geotiff", metavar="MAP.tif", file=True,
-            help="write one band per field and aggregate, georeferenced as the input GeoTIFF (needs rasterio)"),
+            help="write a Cloud-Optimized GeoTIFF (tiled, DEFLATE, overviews), one band per field and aggregate, "
+                 "georeferenced as the input GeoTIFF (needs rasterio)"),
      option("--plot", metavar="FILE", file=True,
             help="hillshade of the DEM with the best heading's required friction ratio (.png, .svg or .pdf)"),
      flag("--per-heading", "with --plot: one panel per heading instead of the best heading"),
+     option("--costmap", metavar="MAP.yaml", file=True,
+            help="write a ROS map_server occupancy map (MAP.yaml and MAP.pgm beside it) on the map's grid: occupied "
+                 "where the rover cannot go, unknown where the DEM has no data; ROS 1 and Nav2 load it"),
+     option("--costmap-heading", choices=("best", "all"), default="best",
+            help="with --costmap: a cell is free where the rover can go at some heading (best, default) or at every "
+                 "heading (all)"),
      option("--jobs", kind="positive_int", api=False, metavar="N",
             help="worker processes sharing the poses (default: all cores for maps of over 20 000 poses, else 1)"),
      option("--view", kind="float_list", metavar="X,Y", api=False,
