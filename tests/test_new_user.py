@@ -273,6 +273,11 @@ def test_the_tables_show_a_lifted_wheel_as_lifted_with_its_gap_and_one_wording_f
     row = next(line for line in table.stdout.splitlines() if line.startswith(lifted[0]["joint"]))
     assert f"lifted, gap {1e3 * lifted[0]['gap_m']:.3g} mm" in row and "inf" not in row and "n/n/n" not in row
     assert "not determined: longitudinal, lateral, normal" in table.stdout
+    # the two stability margins each say what they measure, on lines of their own
+    margin = next(line for line in table.stdout.splitlines() if line.startswith("static stability margin"))
+    assert "seen along gravity and inertia" in margin and "ground's plane" not in margin
+    assert any(line.strip().startswith("the same in the ground's plane") and "projected along the ground's normal"
+               in line for line in table.stdout.splitlines())
     planar = cli("analyze", "juno", "--slope", "5")
     assert "not determined: tangential, normal" in planar.stdout and "tangential only" not in planar.stdout
 
