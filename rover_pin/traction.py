@@ -203,55 +203,67 @@ def solve_batch(E, h, reaction_cols, weight_N, upper) -> tuple[np.ndarray, np.nd
 
 
 def _minimum_friction(lam0, lamN, upper):
-    """mu* and the maximiser z (in weights) for poses of one layout: lam0 (P, s, c), lamN (P, s, c, k)."""
+    """mu* and the maximiser z (in weights) for poses of one layout: lam0 (P, s, c), lamN (P, s, c, k).
+
+    ``upper`` is a friction known feasible (the split's ratio). Where it is tiny or unknown, s(0) is solved first
+    (mu* = 0 where s(0) >= 0: every force can be normal to the ground); elsewhere the search starts at ``upper``
+    with Newton's steps, and falls back on bisection (regula falsi once the low end's margin is known)."""
     count = lam0.shape[0]
-    zero, z_zero, _ = _margins(lam0, lamN, np.zeros(count))
-    done = zero >= -1e-12  # no friction needed: every wheel's force can be normal to the ground
-    mu = np.where(done, 0.0, np.nan)
-    z_best = np.where(done[:, None], z_zero, np.nan)
-    todo = np.flatnonzero(~done)
+    mu, z_best = np.full(count, np.nan), np.full((count, lamN.shape[-1]), np.nan)
+    known = np.isfinite(upper) & (upper > 1e-9)
+    lo, f_lo = np.zeros(count), np.full(count, np.nan)
+    doubtful = np.flatnonzero(~known)
+    if doubtful.size:
+        zero, z_zero, _ = _margins(lam0[doubtful], lamN[doubtful], np.zeros(doubtful.size))
+        done = zero >= -1e-12  # no friction needed: every wheel's force can be normal to the ground
+        mu[doubtful[done]], z_best[doubtful[done]] = 0.0, z_zero[done]
+        f_lo[doubtful] = zero
+    todo = np.flatnonzero(np.isnan(mu))
     if not todo.size:
         return mu, z_best
-    lo, f_lo = np.zeros(todo.size), zero[todo]
-    hi = np.where(np.isfinite(upper[todo]) & (upper[todo] > 0), upper[todo], 1.0)
-    f_hi, _, slope_hi = _margins(lam0[todo], lamN[todo], hi)
-    for _ in range(40):  # grow the bracket where the split gave none (it always does: a feasible choice)
+    lo, f_lo = lo[todo], f_lo[todo]
+    hi = np.where(known[todo], upper[todo], 1.0)
+    f_hi, z_hi, slope_hi = _margins(lam0[todo], lamN[todo], hi)
+    for _ in range(40):  # grow the bracket where no feasible friction was known
         short = f_hi < 0.0
         if not short.any():
             break
         hi[short] *= 2.0
-        f_hi[short], _, slope_hi[short] = _margins(lam0[todo[short]], lamN[todo[short]], hi[short])
+        f_hi[short], z_hi[short], slope_hi[short] = _margins(lam0[todo[short]], lamN[todo[short]], hi[short])
     # Newton on s from the last point (s is smooth near mu*, nearly linear: two or three steps), kept inside the
-    # bracket, with regula falsi where Newton leaves it; a pose is done once |s| < 1e-11 of the weight (mu* is then
-    # within 1e-11 / slope of the point, corrected by that Newton step) or its bracket has closed
-    last, f_last, slope_last = hi.copy(), f_hi.copy(), slope_hi.copy()
+    # bracket, else regula falsi (bisection while the low end's margin is unknown); a pose is done once |s| < 1e-11
+    # of the weight (mu* is then within 1e-11 / slope of the point, corrected by that Newton step) or its bracket
+    # has closed. The maximiser is the last point's (inside every cone to 1e-11 of the weight)
+    last, f_last, slope_last, z_last = hi.copy(), f_hi.copy(), slope_hi.copy(), z_hi.copy()
     found = np.full(todo.size, np.nan)
     for _ in range(100):
         open_ = np.flatnonzero(np.isnan(found))
         if not open_.size:
             break
         a, b, fa, fb = lo[open_], hi[open_], f_lo[open_], f_hi[open_]
-        falsi = np.where(fb != fa, b - fb * (b - a) / np.where(fb != fa, fb - fa, 1.0), 0.5 * (a + b))
+        usable = np.isfinite(fa) & (fb != fa)
+        falsi = np.where(usable, b - fb * (b - a) / np.where(usable, fb - fa, 1.0), 0.5 * (a + b))
         good = slope_last[open_] > 0
         newton = last[open_] - f_last[open_] / np.where(good, slope_last[open_], 1.0)
         c = np.where(good & (newton > a) & (newton < b), newton, falsi)
         c = np.where((c > a) & (c < b), c, 0.5 * (a + b))
-        fc, _, slope_c = _margins(lam0[todo[open_]], lamN[todo[open_]], c)
+        fc, zc, slope_c = _margins(lam0[todo[open_]], lamN[todo[open_]], c)
         ITERATIONS[0] += 1
         below = fc < 0.0
         lo[open_] = np.where(below, c, a)
         f_lo[open_] = np.where(below, fc, fa)
         hi[open_] = np.where(below, b, c)
         f_hi[open_] = np.where(below, fb, fc)
-        last[open_], f_last[open_], slope_last[open_] = c, fc, slope_c
+        z_hi[open_] = np.where(below[:, None], z_hi[open_], zc)
+        last[open_], f_last[open_], slope_last[open_], z_last[open_] = c, fc, slope_c, zc
         close = (np.abs(fc) < 1e-11) & (slope_c > 0)
         found[open_[close]] = c[close] - fc[close] / slope_c[close]
         closed = ~close & (hi[open_] - lo[open_] <= RATIO_RTOL * np.maximum(hi[open_], 1e-12))
         found[open_[closed]] = hi[open_[closed]]
+        z_last[open_[closed]] = z_hi[open_[closed]]
     hi = np.where(np.isnan(found), hi, np.maximum(found, lo))
     mu[todo] = hi
-    # the maximiser just above mu*: inside every cone (to the solver's tolerance)
-    z_best[todo] = _margins(lam0[todo], lamN[todo], hi * (1.0 + 10 * RATIO_RTOL))[1]
+    z_best[todo] = np.where(np.isnan(found)[:, None], z_hi, z_last)
     return mu, z_best
 
 
