@@ -46,7 +46,7 @@ FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_to
           "stability_margin_m", "tip_over_margin_deg", "traversable", "min_required_friction")
 TRACTIONS = ("split", "best")
 """How a map judges friction: the rover's own torque split (its largest friction ratio, the default) or the best
-wheel torques (min_required_friction, computed only then: it costs about a millisecond a pose)."""
+wheel torques (min_required_friction, computed only then: it costs about 0.4 ms a pose)."""
 
 
 @dataclass(frozen=True)

@@ -549,7 +549,7 @@ MAP = Command(
             help="friction coefficient of the soil [-]: traversable only where the required friction ratio <= MU"),
      option("--traction", choices=("split", "best"), default="split",
             help="the friction --mu judges: split, the rover's own torque split's largest ratio (default); best, the "
-                 "minimum friction requirement under the best wheel torques (min_required_friction, about 1 ms more "
+                 "minimum friction requirement under the best wheel torques (min_required_friction, about 0.4 ms more "
                  "a pose)"),
      option("--stiffness", kind="float_list", metavar="k1,k2,...",
             help="relative contact stiffness per wheel, front to rear (default equal)"),
