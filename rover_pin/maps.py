@@ -205,13 +205,13 @@ class RestingReactions:
             pending = pending[lift]
         out = self._indicators(out, idx, stance, solution, geometry, weight_N)
         if traction == "best":
-            self._best_torques(out, idx, rest.stance[idx], solution, terms, weight_N)
+            self._best_torques(out, idx, rest.stance[idx], solution, terms, geometry, weight_N)
         return out
 
-    def _best_torques(self, out, idx, stance, solution, terms, weight_N) -> None:
+    def _best_torques(self, out, idx, stance, solution, terms, geometry, weight_N) -> None:
         """min_required_friction of the placed poses, on the rest pose's stance (as ``analyze --3d``): the poses of
         one stance pattern go to :func:`rover_pin.traction.solve_batch` together."""
-        from .traction import passive_coupling_indices, solve_batch
+        from .traction import passive_coupling_indices, solve_batch, total_force_ratio
 
         placed = out.placed[idx]
         nw, nv = stance.shape[1], solution["joint_accel"].shape[1]
@@ -219,6 +219,9 @@ class RestingReactions:
         couplings = self.couplings[kept] if kept else np.zeros((0, nv))
         mass = terms[0] if terms[0].ndim == 2 else None
         split = np.where(placed, out.max_friction_ratio[idx], np.inf)
+        frames = geometry[1]  # (N, nw, 3, 3), columns (t, l, n)
+        world = np.einsum("nwij,nwj->nwi", frames, np.nan_to_num(solution["reaction_N"]))
+        guess = total_force_ratio(world, frames[:, :, :, 2], stance)  # the split's total force: mu* on a plane
         for pattern in np.unique(stance[placed], axis=0):
             members = np.flatnonzero(placed & np.all(stance == pattern, axis=1))
             wheels = np.flatnonzero(pattern)
@@ -230,7 +233,8 @@ class RestingReactions:
                                 np.broadcast_to(couplings.T, (members.size, nv, couplings.shape[0])),
                                 np.broadcast_to(self.selection, (members.size, nv, nw))], axis=2)
             reaction_cols = np.arange(3 * wheels.size).reshape(wheels.size, 3)
-            mu, _, ok = solve_batch(E, h, reaction_cols, np.full(members.size, weight_N), split[members])
+            mu, _, ok = solve_batch(E, h, reaction_cols, np.full(members.size, weight_N), split[members],
+                                    guess[members])
             out.min_required_friction[idx[members]] = np.where(ok, mu, np.nan)
 
     def _geometry(self, terms, normals=None):

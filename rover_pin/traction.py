@@ -139,7 +139,10 @@ def min_required_friction(problem, result) -> Traction:
         raise SpecificationError(math.inf, "no wheel touches the ground")
     weight_N = problem.total_mass_kg * 9.81
     split_ratio = max((w.friction_ratio for w in result.wheels if w.in_contact), default=0.0)
-    mu, u, ok = solve_batch(E[None], h[None], reaction_cols, np.array([weight_N]), np.array([split_ratio]))
+    guess = total_force_ratio(np.asarray([w.force_in_world_N for w in result.wheels]),
+                              problem.kin.frames_in_world[:, :, -1], problem.settled_stance)
+    mu, u, ok = solve_batch(E[None], h[None], reaction_cols, np.array([weight_N]), np.array([split_ratio]),
+                            np.array([guess]))
     if not ok[0]:
         raise SpecificationError(math.inf, "no wheel torques and reactions give this motion: it needs a force that "
                                  "neither the ground nor a drive can supply")
@@ -165,7 +168,20 @@ def min_required_friction(problem, result) -> Traction:
     return Traction(mu_star, torques, forces, world, tuple(ratios), binding)
 
 
-def solve_batch(E, h, reaction_cols, weight_N, upper) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def total_force_ratio(forces_in_world_N, normals_in_world, stance):
+    """|F_t| / F_n of the total contact force about the stance's mean contact normal [-] (arrays (..., nw, 3),
+    (..., nw, 3), (..., nw)): mu* on a plane exactly, a guess elsewhere (NaN where the total pushes no normal)."""
+    on = np.asarray(stance, bool)[..., None]
+    total = np.sum(np.where(on, forces_in_world_N, 0.0), axis=-2)
+    mean = np.sum(np.where(on, normals_in_world, 0.0), axis=-2)
+    mean = mean / np.linalg.norm(mean, axis=-1, keepdims=True)
+    normal = np.sum(total * mean, axis=-1)
+    tangential = np.linalg.norm(total - normal[..., None] * mean, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(normal > 0, tangential / np.where(normal > 0, normal, 1.0), np.nan)
+
+
+def solve_batch(E, h, reaction_cols, weight_N, upper, estimate=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """mu* of many poses that share one layout of unknowns: (mu* (P,), the optimum's unknowns u (P, m), solvable
     (P,) bool). Where a pose's dynamics have no solution, its mu* is NaN and ``solvable`` False.
 
@@ -175,6 +191,8 @@ def solve_batch(E, h, reaction_cols, weight_N, upper) -> tuple[np.ndarray, np.nd
             normal), the same for every pose.
         weight_N: (P,) the rover's weight [N] (the scale of the forces). upper: (P,) a friction coefficient at
             which each pose is known to be feasible (the split's largest ratio), or inf / NaN where none is known.
+        estimate: (P,) a guess of mu* to start from (:func:`total_force_ratio`: exact on a plane, close on gentle
+            ground), or None to start from ``upper``.
 
     Each pose's affine set u = u0 + N z (its null space from an SVD) and the margin problem s(mu) of the module
     docstring; the poses' margin problems go to Clarabel as one block-diagonal cone program per step, and mu* is
@@ -182,11 +200,12 @@ def solve_batch(E, h, reaction_cols, weight_N, upper) -> tuple[np.ndarray, np.nd
     E, h = np.asarray(E, float), np.asarray(h, float)
     count, _, m = E.shape
     weight_N = np.asarray(weight_N, float)
-    u0 = np.einsum("pij,pj->pi", np.linalg.pinv(E, rcond=1e-12), h)
+    left, sv, vt = np.linalg.svd(E)  # one SVD per pose: the least-squares solution and the null space
+    rank = np.sum(sv > 1e-10 * np.maximum(sv[:, :1], 1e-300), axis=1)
+    inverse = np.where(np.arange(sv.shape[1])[None] < rank[:, None], 1.0 / np.where(sv > 0, sv, 1.0), 0.0)
+    u0 = np.einsum("pji,pj->pi", vt[:, :sv.shape[1], :], inverse * np.einsum("pij,pi->pj", left, h))
     solvable = np.linalg.norm(np.einsum("pij,pj->pi", E, u0) - h, axis=1) <= 1e-7 * np.maximum(
         np.linalg.norm(h, axis=1), weight_N)
-    _, sv, vt = np.linalg.svd(E)
-    rank = np.sum(sv > 1e-10 * np.maximum(sv[:, :1], 1e-300), axis=1)
     mu_star = np.full(count, np.nan)
     u_best = np.full((count, m), np.nan)
     for r in np.unique(rank):  # poses of one rank share the null space's dimension
@@ -196,13 +215,14 @@ def solve_batch(E, h, reaction_cols, weight_N, upper) -> tuple[np.ndarray, np.nd
         null = np.transpose(vt[group, r:, :], (0, 2, 1))  # (g, m, k)
         lam0 = u0[group][:, reaction_cols] / weight_N[group, None, None]  # (g, s, c), in weights
         lamN = null[:, reaction_cols, :]  # (g, s, c, k): per weight of z
-        mu, z = _minimum_friction(lam0, lamN, np.asarray(upper, float)[group])
+        mu, z = _minimum_friction(lam0, lamN, np.asarray(upper, float)[group],
+                                  None if estimate is None else np.asarray(estimate, float)[group])
         mu_star[group] = mu
         u_best[group] = u0[group] + np.einsum("pmk,pk->pm", null, z) * weight_N[group, None]
     return mu_star, u_best, solvable
 
 
-def _minimum_friction(lam0, lamN, upper):
+def _minimum_friction(lam0, lamN, upper, estimate=None):
     """mu* and the maximiser z (in weights) for poses of one layout: lam0 (P, s, c), lamN (P, s, c, k).
 
     ``upper`` is a friction known feasible (the split's ratio). Where it is tiny or unknown, s(0) is solved first
@@ -223,25 +243,36 @@ def _minimum_friction(lam0, lamN, upper):
         return mu, z_best
     lo, f_lo = lo[todo], f_lo[todo]
     hi = np.where(known[todo], upper[todo], 1.0)
-    f_hi, z_hi, slope_hi = _margins(lam0[todo], lamN[todo], hi)
+    start = hi.copy()
+    if estimate is not None:  # start from the guess where it lies inside the bracket
+        guess = estimate[todo]
+        start = np.where(np.isfinite(guess) & (guess > lo) & (guess < hi), guess, hi)
+    f_start, z_start, slope_start = _margins(lam0[todo], lamN[todo], start)
+    feasible = f_start >= 0.0
+    lo = np.where(feasible, lo, start)
+    f_lo = np.where(feasible, f_lo, f_start)
+    f_hi = np.where(feasible, f_start, np.nan)  # the split's ratio is feasible; its margin is not yet known
+    z_hi = np.where(feasible[:, None], z_start, np.nan)
+    hi = np.where(feasible, start, hi)
+    slope_hi = np.where(feasible, slope_start, np.nan)
     for _ in range(40):  # grow the bracket where no feasible friction was known
-        short = f_hi < 0.0
-        if not short.any():
+        short = np.flatnonzero(~known[todo] & ~(f_hi >= 0.0))
+        if not short.size:
             break
-        hi[short] *= 2.0
+        hi[short] = np.where(np.isnan(f_hi[short]), hi[short], 2.0 * hi[short])
         f_hi[short], z_hi[short], slope_hi[short] = _margins(lam0[todo[short]], lamN[todo[short]], hi[short])
     # Newton on s from the last point (s is smooth near mu*, nearly linear: two or three steps), kept inside the
     # bracket, else regula falsi (bisection while the low end's margin is unknown); a pose is done once |s| < 1e-11
     # of the weight (mu* is then within 1e-11 / slope of the point, corrected by that Newton step) or its bracket
     # has closed. The maximiser is the last point's (inside every cone to 1e-11 of the weight)
-    last, f_last, slope_last, z_last = hi.copy(), f_hi.copy(), slope_hi.copy(), z_hi.copy()
+    last, f_last, slope_last, z_last = start.copy(), f_start.copy(), slope_start.copy(), z_start.copy()
     found = np.full(todo.size, np.nan)
     for _ in range(100):
         open_ = np.flatnonzero(np.isnan(found))
         if not open_.size:
             break
         a, b, fa, fb = lo[open_], hi[open_], f_lo[open_], f_hi[open_]
-        usable = np.isfinite(fa) & (fb != fa)
+        usable = np.isfinite(fa) & np.isfinite(fb) & (fb != fa)
         falsi = np.where(usable, b - fb * (b - a) / np.where(usable, fb - fa, 1.0), 0.5 * (a + b))
         good = slope_last[open_] > 0
         newton = last[open_] - f_last[open_] / np.where(good, slope_last[open_], 1.0)
@@ -261,9 +292,12 @@ def _minimum_friction(lam0, lamN, upper):
         closed = ~close & (hi[open_] - lo[open_] <= RATIO_RTOL * np.maximum(hi[open_], 1e-12))
         found[open_[closed]] = hi[open_[closed]]
         z_last[open_[closed]] = z_hi[open_[closed]]
+    unknown = np.flatnonzero(np.isnan(z_last).any(axis=1) | np.isnan(found))  # ended on an end never solved
+    if unknown.size:
+        _, z_last[unknown], _ = _margins(lam0[todo[unknown]], lamN[todo[unknown]], hi[unknown])
     hi = np.where(np.isnan(found), hi, np.maximum(found, lo))
     mu[todo] = hi
-    z_best[todo] = np.where(np.isnan(found)[:, None], z_hi, z_last)
+    z_best[todo] = z_last
     return mu, z_best
 
 
