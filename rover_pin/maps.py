@@ -699,7 +699,16 @@ class _Solver:
                 out.reason[k] = 5
                 continue
             normals = np.array([w.normal_N for w in result.wheels])
-            if any(w.in_contact and w.normal_N < 0 for w in result.wheels):
+            best = None
+            if self.traction == "best":  # the rest pose stands under the best torques, whatever the split lifts
+                from .traction import min_required_friction
+
+                try:
+                    best = min_required_friction(problem, result)
+                except RoverPinError:  # a mechanism its stance leaves free: no rest, not placed
+                    out.reason[k] = 4
+                    continue
+            elif any(w.in_contact and w.normal_N < 0 for w in result.wheels):
                 out.reason[k] = 4
                 continue
             ind = indicators_3d(result, self.rover)
@@ -711,14 +720,24 @@ class _Solver:
             out.stability_margin_m[k] = np.nan if ind["stability_margin_m"] is None else ind["stability_margin_m"]
             out.tip_over_margin_deg[k] = np.nan if ind.get("tip_over_margin_deg") is None else ind["tip_over_margin_deg"]
             out.normal_N[k] = normals
-            if self.traction == "best":
-                from .traction import min_required_friction
-
-                try:
-                    out.min_required_friction[k] = min_required_friction(problem, result).min_required_friction
-                except RoverPinError:  # a mechanism its stance leaves free: no best torques (NaN)
-                    pass
+            if best is not None:
+                out.min_required_friction[k] = best.min_required_friction
+                out.stability_margin_m[k], out.tip_over_margin_deg[k] = _rest_margins(problem, best)
         return out
+
+
+def _rest_margins(problem, best) -> tuple[float, float]:
+    """(stability margin [m], tip-over margin [deg]) of the rest pose's stance under the best torques' motion
+    (:func:`rover_pin.stability.support_margins`), not of the wheels the split lifted from it."""
+    from .stability import support_margins
+
+    kin = problem.kin
+    stance = problem.settled_stance
+    accel_com = kin.com_jacobian @ best.joint_accelerations + kin.com_drift
+    gravity = np.asarray(problem.rover.model.gravity.linear, dtype=float)
+    margin, tip = support_margins(kin.contact_points_in_world_m[None], stance[None], kin.com_in_world_m[None],
+                                  (gravity - accel_com)[None])
+    return float(margin[0]), float(tip[0])
 
 
 def _concatenate(results, nw) -> PoseIndicators:

@@ -64,6 +64,8 @@ class Traction:
     """
 
     min_required_friction: float
+    joint_accelerations: np.ndarray
+    """(nv,) the motion held (:func:`imposed_motion`): at rest, zero but for what the terrain's curvature imposes."""
     drive_torques_Nm: np.ndarray
     forces_in_contact_N: np.ndarray
     forces_in_world_N: np.ndarray
@@ -71,13 +73,9 @@ class Traction:
     binding: np.ndarray
 
 
-def _equations(problem, result):
-    """(E, h, reaction columns per stance wheel (s, c), torque columns (nw,), the stance's indices): the dynamics
-    E u = h over u = [lambda (c per stance wheel); mu (couplings of passive joints); tau (wheels)].
-
-    The stance is the rest pose's (``settled_stance``), not the one the rover's own split may have lifted wheels
-    from: under the best torques every wheel the rover rests on can push. The motion is the one the contacts, the
-    couplings and the result's forward acceleration impose (unique where the rest pose holds the mechanism).
+def imposed_motion(problem, result) -> np.ndarray:
+    """The joint accelerations (nv,) the rest pose's stance, the couplings and ``result``'s forward acceleration
+    impose (a lifted wheel does not spin up): the motion the best torques must hold, whatever they are.
 
     Raises:
         MechanismError: The stance and couplings leave a joint free: no motion is imposed, and the rover has no
@@ -85,11 +83,8 @@ def _equations(problem, result):
     from .errors import MechanismError
 
     kin, rover = problem.kin, problem.rover
-    c = kin.components
-    stance = np.flatnonzero(problem.settled_stance)
-    rows = kin.reaction_rows[stance]  # (s, c) contact rows of the stance wheels
-    passive_couplings = passive_coupling_indices(rover) if problem.couplings.shape[0] else []
-    lifted = np.zeros((int((~problem.settled_stance).sum()), problem.nv))  # a lifted wheel does not spin up
+    rows = kin.reaction_rows[np.flatnonzero(problem.settled_stance)]
+    lifted = np.zeros((int((~problem.settled_stance).sum()), problem.nv))
     for row, i in enumerate(np.flatnonzero(~problem.settled_stance)):
         lifted[row, rover.wheels[i].idx_v] = 1.0
     motion = np.vstack([kin.rows[rows.ravel()], problem.couplings, lifted, kin.forward_row[None, :]])
@@ -102,7 +97,22 @@ def _equations(problem, result):
                 if np.linalg.norm(vt[held:, rover.model.joints[rover.model.getJointId(name)].idx_v]) > 1e-9]
         raise MechanismError(free or ["chassis"], "the wheels it rests on leave the mechanism free, so no motion is "
                              "imposed and the best torques are not defined")
-    a = np.linalg.lstsq(motion, target, rcond=None)[0]
+    return np.linalg.lstsq(motion, target, rcond=None)[0]
+
+
+def _equations(problem, result, a=None):
+    """(E, h, reaction columns per stance wheel (s, c), torque columns (nw,), the stance's indices): the dynamics
+    E u = h over u = [lambda (c per stance wheel); mu (couplings of passive joints); tau (wheels)], for the joint
+    accelerations ``a`` (default :func:`imposed_motion`).
+
+    The stance is the rest pose's (``settled_stance``), not the one the rover's own split may have lifted wheels
+    from: under the best torques every wheel the rover rests on can push."""
+    kin, rover = problem.kin, problem.rover
+    c = kin.components
+    stance = np.flatnonzero(problem.settled_stance)
+    rows = kin.reaction_rows[stance]  # (s, c) contact rows of the stance wheels
+    passive_couplings = passive_coupling_indices(rover) if problem.couplings.shape[0] else []
+    a = imposed_motion(problem, result) if a is None else a
     h = kin.mass_matrix @ a - problem._forces  # M a - Q
     blocks = [kin.rows[rows.ravel()].T]  # A^T over the stance's reactions
     if passive_couplings:
@@ -134,7 +144,8 @@ def min_required_friction(problem, result) -> Traction:
         SpecificationError: The dynamics have no solution with free wheel torques (the motion needs a force no
             wheel and no coupling can supply).
     """
-    E, h, reaction_cols, torque_cols, stance = _equations(problem, result)
+    motion = imposed_motion(problem, result)
+    E, h, reaction_cols, torque_cols, stance = _equations(problem, result, motion)
     if stance.size == 0:
         raise SpecificationError(math.inf, "no wheel touches the ground")
     weight_N = problem.total_mass_kg * 9.81
@@ -163,9 +174,9 @@ def min_required_friction(problem, result) -> Traction:
     binding = np.zeros(nw, bool)
     for i in stance:
         binding[i] = ratios[i] is not None and ratios[i] >= mu_star * (1.0 - 1e-6) - 1e-12 and mu_star > 0.0
-    for array in (torques, forces, world, binding):
+    for array in (motion, torques, forces, world, binding):
         array.setflags(write=False)
-    return Traction(mu_star, torques, forces, world, tuple(ratios), binding)
+    return Traction(mu_star, motion, torques, forces, world, tuple(ratios), binding)
 
 
 def total_force_ratio(forces_in_world_N, normals_in_world, stance):

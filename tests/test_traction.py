@@ -331,3 +331,29 @@ def test_map_cells_with_the_best_torques_equal_analyze_3d(cli, tmp_path, rover, 
         assert single.status == 0, single.stderr
         assert fields["min_required_friction"][k, j, i] == pytest.approx(
             json.loads(single.stdout)["min_required_friction"], rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("rover", ["rigid", "rocker_bogie"])
+def test_a_map_of_gentle_bumps_is_traversable_at_mu_06_with_the_best_torques(cli, tmp_path, rover):
+    """The site of the rest-pose test (no slope over 10 deg) at mu = 0.6: under the best torques over 90 % of the
+    poses a rover can be placed at (the wheels on the DEM) are traversable, for a rigid four-wheeler and the
+    rocker-bogie; the rover's own equal split calls most of them untraversable (its answer, kept as --traction
+    split)."""
+    surface = _gentle_bumps()
+    dem = tmp_path / "bumps.npz"
+    origin = surface.origin_m
+    np.savez(dem, x_m=surface.x_m + origin[0], y_m=surface.y_m + origin[1], z_m=surface.z_m + origin[2])
+    urdf = tmp_path / "rigid.urdf"
+    urdf.write_text(random_rigid_rover_urdf(RNG_SEED))
+    name = urdf if rover == "rigid" else "rocker_bogie"
+    step = "0.5" if rover == "rigid" else "1.5"
+    found = {}
+    for traction in ("best", "split"):
+        out = cli("map", name, "--heightmap", dem, "--step", step, "--headings", "4", "--mu", "0.6", "--traction",
+                  traction, "--json", "--quiet")
+        assert out.status == 0, out.stderr
+        payload = json.loads(out.stdout)
+        on_the_dem = payload["poses"] - payload["reasons"]["off the map"]
+        found[traction] = payload["traversable"] / on_the_dem
+    assert found["best"] > 0.9
+    assert found["split"] < found["best"]
