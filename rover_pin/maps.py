@@ -44,9 +44,10 @@ per wheel does not hold."""
 
 FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
           "stability_margin_m", "tip_over_margin_deg", "traversable", "min_required_friction")
-TRACTIONS = ("split", "best")
-"""How a map judges friction: the rover's own torque split (its largest friction ratio, the default) or the best
-wheel torques (min_required_friction, computed only then: it costs about 0.4 ms a pose)."""
+TRACTIONS = ("best", "split")
+"""How a map judges friction: the best wheel torques (min_required_friction, the default: Thueer's minimum friction
+requirement, about 0.2 ms a pose) or the rover's own torque split (its largest friction ratio; min_required_friction
+is then not computed, NaN)."""
 
 
 @dataclass(frozen=True)
@@ -577,7 +578,7 @@ class TraversabilityMap:
 
 def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: float = 0.0, mu: float | None = None,
                        weights=None, stiffness=None, jobs: int = 1, progress=None, rover_source=None,
-                       traction: str = "split") -> TraversabilityMap:
+                       traction: str = "best") -> TraversabilityMap:
     """The map of a rover over ``dem`` at the cell centres x_m × y_m [m] and headings [deg] (see the module
     docstring). ``progress(done, total)`` is called as poses are solved; ``jobs`` worker processes share them
     (``rover_source``: (urdf, com_shift_m, options) to rebuild the rover in each). ``traction`` (:data:`TRACTIONS`):

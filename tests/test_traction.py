@@ -306,8 +306,10 @@ def test_a_map_with_the_best_torques_gives_the_plane_identity_and_judges_by_it(c
     assert placed.sum() > 100
     np.testing.assert_allclose(fields["min_required_friction"][placed], math.hypot(p, q), rtol=1e-6)
     assert not fields["traversable"].any()  # 0.139 > 0.1 everywhere
-    split = cli("map", "juno", "--heightmap", dem, "--headings", "4", "--mu", "0.1", "--out", tmp_path / "s.npz",
-                "--json")
+    default = json.loads(cli("map", "juno", "--heightmap", dem, "--headings", "4", "--json").stdout)
+    assert default["traction"] == "best"  # the default: the question a map must answer first
+    split = cli("map", "juno", "--heightmap", dem, "--headings", "4", "--mu", "0.1", "--traction", "split",
+                "--out", tmp_path / "s.npz", "--json")
     assert json.loads(split.stdout)["traction"] == "split"
     assert np.isnan(np.load(tmp_path / "s.npz")["min_required_friction"]).all()  # not computed: flagged NaN
 

@@ -65,7 +65,7 @@ def run(request, load=load_rover_for, progress=None):
         import os
 
         jobs = (os.cpu_count() or 1) if x.size * y.size * headings.size > PARALLEL_POSES else 1
-    traction = getattr(request, "traction", "split") or "split"
+    traction = getattr(request, "traction", "best") or "best"
     result = traversability_map(rover, dem, x, y, headings, accel_m_s2=request.accel, mu=request.mu,
                                 weights=split_weights(rover), stiffness=request.stiffness, jobs=jobs,
                                 progress=progress, rover_source=source, traction=traction)

@@ -530,7 +530,8 @@ MAP = Command(
     "origin there, as 'analyze --3d --heightmap DEM --x X --y Y --heading H' rests it, and the reactions the ground "
     "must supply give: whether it stands, the wheels in contact, the smallest wheel load, the largest drive torque, "
     "the required friction ratio, the stability margin and the tip-over margin. No soil parameters. A pose is "
-    "traversable where the rover stands with both margins > 0 and, with --mu, the friction ratio within MU. Rigid "
+    "traversable where the rover stands with both margins > 0 and, with --mu, the friction it needs under the best "
+    "wheel torques within MU (--traction split: under its own torque split). Rigid "
     "rovers are solved in batches (thousands of poses per second); articulated ones pose by pose.",
     (*model_options(),
      option("--heightmap", required=True, metavar="DEM", file=True,
@@ -547,10 +548,10 @@ MAP = Command(
             help="forward acceleration of the COM along the terrain [m/s^2] (default 0: at rest)"),
      option("--mu", kind="positive_float", metavar="MU",
             help="friction coefficient of the soil [-]: traversable only where the required friction ratio <= MU"),
-     option("--traction", choices=("split", "best"), default="split",
-            help="the friction --mu judges: split, the rover's own torque split's largest ratio (default); best, the "
-                 "minimum friction requirement under the best wheel torques (min_required_friction, about 0.4 ms more "
-                 "a pose)"),
+     option("--traction", choices=("best", "split"), default="best",
+            help="the friction --mu judges: best, the minimum friction requirement under the best wheel torques "
+                 "(min_required_friction, default; about 0.2 ms more a pose); split, the rover's own torque split's "
+                 "largest ratio (max_friction_ratio), the rule before"),
      option("--stiffness", kind="float_list", metavar="k1,k2,...",
             help="relative contact stiffness per wheel, front to rear (default equal)"),
      option("--out", metavar="MAP.npz", file=True, help="write the fields, aggregates and provenance (.npz)"),
