@@ -33,14 +33,15 @@ import numpy as np
 from .errors import OptionError, RoverPinError
 
 REASONS = {0: "placed", 1: "off the map", 2: "a hole", 3: "cannot stand", 4: "tips", 5: "wheels would slip",
-           6: "two contacts"}
+           6: "two contacts", 7: "mechanism moves"}
 """Reason codes of a pose: 0 placed; 1 a wheel off the map; 2 a wheel within reach of a hole (no-data); 3 no three
 wheels can carry it with the others above the ground; 4 it rolls over (its COM beyond the support, or a wheel that
 the ground would have to pull down on three wheels); 5 the kinematic specifications contradict each other there
 (wheels coupled by <mimic> that would have to slip, or wheels that cannot roll together: what ``analyze`` refuses
 with a SpecificationError; ``couplings=False`` drops the couplings); 6 no rest pose, and a wheel's rim would meet
 the ground at two places (the foot of a step or a cliff: :mod:`rover_pin.poses`), where the model's one contact
-per wheel does not hold."""
+per wheel does not hold; 7 (with the best torques) the wheels it rests on leave its mechanism free: no rest state,
+which ``analyze`` refuses with a MechanismError."""
 
 FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
           "stability_margin_m", "tip_over_margin_deg", "traversable", "min_required_friction")
@@ -707,7 +708,7 @@ class _Solver:
                 try:
                     best = min_required_friction(problem, result)
                 except RoverPinError:  # a mechanism its stance leaves free: no rest, not placed
-                    out.reason[k] = 4
+                    out.reason[k] = 7
                     continue
             elif any(w.in_contact and w.normal_N < 0 for w in result.wheels):
                 out.reason[k] = 4

@@ -359,3 +359,16 @@ def test_a_map_of_gentle_bumps_is_traversable_at_mu_06_with_the_best_torques(cli
         found[traction] = payload["traversable"] / on_the_dem
     assert found["best"] > 0.9
     assert found["split"] < found["best"]
+
+
+def test_a_map_names_a_mechanism_that_cannot_rest_as_moving():
+    """Two free rockers (no differential): under the best torques no pose has a rest state; the map says so with
+    its own reason, "mechanism moves", never a number."""
+    from rover_pin.maps import REASONS, _Solver
+    from tests.rocker_bogie import rocker_bogie_urdf
+
+    rover = rover_from_urdf_bytes(rocker_bogie_urdf(differential=False).encode(), spatial=True)
+    out = _Solver(rover, Plane(3.0), 0.0, None, None, False, "best")(np.array([0.0, 0.5]), np.array([0.0, 0.0]),
+                                                                      np.array([0.0, 1.0]))
+    assert not out.placed.any() and [REASONS[int(r)] for r in out.reason] == ["mechanism moves"] * 2
+    assert np.isnan(out.min_required_friction).all() and np.isnan(out.max_friction_ratio).all()
