@@ -208,7 +208,22 @@ class RestingReactions:
         out = self._indicators(out, idx, stance, solution, geometry, weight_N)
         if traction == "best":
             self._best_torques(out, idx, rest.stance[idx], solution, terms, geometry, weight_N)
+            self._rest_margins(out, idx, rest.stance[idx], solution, geometry)
         return out
+
+    def _rest_margins(self, out, idx, stance, solution, geometry) -> None:
+        """Under the best torques, the margins of the rest pose's stance (the wheels the split lifted support the
+        rover too), as the articulated path gives them (:func:`_rest_margins`)."""
+        from .stability import support_margins
+
+        local = np.flatnonzero(out.placed[idx])
+        if not local.size:
+            return
+        gravity = np.asarray(self.rover.model.gravity.linear, dtype=float)
+        margin, tip = support_margins(geometry[0][local], stance[local], solution["com_m"][local],
+                                      gravity[None] - solution["accel_com_m_s2"][local])
+        out.stability_margin_m[idx[local]] = margin
+        out.tip_over_margin_deg[idx[local]] = tip
 
     def _best_torques(self, out, idx, stance, solution, terms, geometry, weight_N) -> None:
         """min_required_friction of the placed poses, on the rest pose's stance (as ``analyze --3d``): the poses of

@@ -372,3 +372,21 @@ def test_a_map_names_a_mechanism_that_cannot_rest_as_moving():
                                                                       np.array([0.0, 1.0]))
     assert not out.placed.any() and [REASONS[int(r)] for r in out.reason] == ["mechanism moves"] * 2
     assert np.isnan(out.min_required_friction).all() and np.isnan(out.max_friction_ratio).all()
+
+
+def test_analyze_says_when_the_split_cannot_hold_a_rest_pose_the_best_torques_hold(cli, tmp_path):
+    """The rocker-bogie at rest on the gentle bumps at (6.1, 6.8) m, heading 52 deg: the equal split lifts wheels and
+    its mechanism moves (the first-instant answer, flagged not-held), while under the best torques the rover
+    stands on its six wheels; the warnings say both, and the JSON carries the best torques' answer."""
+    surface = _gentle_bumps()
+    origin = surface.origin_m
+    dem = tmp_path / "bumps.npz"
+    np.savez(dem, x_m=surface.x_m + origin[0], y_m=surface.y_m + origin[1], z_m=surface.z_m + origin[2])
+    out = cli("analyze", "rocker_bogie", "--3d", "--heightmap", dem, "--x", "6.1", "--y", "6.8", "--heading", "52",
+              "--json")
+    assert out.status == 0, out.stderr
+    payload = json.loads(out.stdout)
+    codes = [w["code"] for w in payload["warnings"]]
+    assert "not-held" in codes and "split-cannot-hold" in codes
+    assert payload["min_required_friction"] < 0.35
+    assert all(w["optimal_friction_ratio"] is not None for w in payload["wheels"])  # six wheels push

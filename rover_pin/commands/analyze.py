@@ -134,6 +134,12 @@ def _add_traction(payload: dict, problem, result) -> None:
     payload.update(top)
     for entry, extra in zip(payload["wheels"], wheels):
         entry.update(extra)
+    moving = {w["code"] for w in payload["warnings"]} & {"not-held", "pitch-not-held", "passive-joint-moves"}
+    if moving and top["min_required_friction"] is not None:  # the split's answer, not the rover's
+        payload["warnings"].append({"code": "split-cannot-hold", "message": (
+            "the rover's own torque split cannot hold this rest pose (the first-instant reactions above are the "
+            "split's); under the best wheel torques it stands on the wheels it rests on, needing a friction of "
+            f"{top['min_required_friction']:.3g} (min_required_friction)")})
 
 
 def _spatial(request, load) -> Analysis:
