@@ -73,7 +73,7 @@ class PoseIndicators:
         if self.min_required_friction is None:
             object.__setattr__(self, "min_required_friction", np.full(self.placed.shape, np.nan))
 
-    def traversable(self, mu: float | None, traction: str = "split") -> np.ndarray:
+    def traversable(self, mu: float | None, traction: str) -> np.ndarray:
         """Placed, both margins > 0, and with ``mu`` the friction within it: the rover's own split's ratio
         (``traction`` "split") or the best torques' min_required_friction ("best")."""
         ok = self.placed & (self.stability_margin_m > 0) & (self.tip_over_margin_deg > 0)
@@ -169,7 +169,7 @@ class RestingReactions:
         centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, centers0)
         return (mass0, gravity, jcom, origin + rotation @ com0, rotation @ rotation0, jac, centers)
 
-    def solve(self, x, y, yaw, accel_m_s2: float = 0.0, traction: str = "split") -> PoseIndicators:
+    def solve(self, x, y, yaw, accel_m_s2: float = 0.0, traction: str = "best") -> PoseIndicators:
         """The indicators at chassis origins (x, y) [m] and headings yaw [rad] (arrays (N,)); with ``traction``
         "best", also each placed pose's min_required_friction (:mod:`rover_pin.traction`)."""
         from .observative import NORMAL_TOLERANCE
@@ -208,12 +208,13 @@ class RestingReactions:
         out = self._indicators(out, idx, stance, solution, geometry, weight_N)
         if traction == "best":
             self._best_torques(out, idx, rest.stance[idx], solution, terms, geometry, weight_N)
-            self._rest_margins(out, idx, rest.stance[idx], solution, geometry)
+            self._rest_stance_margins(out, idx, rest.stance[idx], solution, geometry)
         return out
 
-    def _rest_margins(self, out, idx, stance, solution, geometry) -> None:
+    def _rest_stance_margins(self, out, idx, stance, solution, geometry) -> None:
         """Under the best torques, the margins of the rest pose's stance (the wheels the split lifted support the
-        rover too), as the articulated path gives them (:func:`_rest_margins`)."""
+        rover too), as the articulated path gives them (:func:`_rest_margins`); the COM's acceleration is the
+        split's solve's, which a rigid rover's contacts fix whatever the torques."""
         from .stability import support_margins
 
         local = np.flatnonzero(out.placed[idx])
@@ -568,12 +569,18 @@ class TraversabilityMap:
     solver: str
     workers: int = 0
     """Worker processes that solved the poses (0: this process)."""
-    traction: str = "split"
+    traction: str = "best"
     """What ``traversable`` judged friction by (:data:`TRACTIONS`)."""
 
     @property
     def poses(self) -> int:
         return int(self.fields["placed"].size)
+
+    @property
+    def judged_friction(self) -> np.ndarray:
+        """(headings, ny, nx) the friction ``traversable`` judged [-]: min_required_friction under the best
+        torques, else the split's max_friction_ratio; the best heading of a cell is the one needing least."""
+        return self.fields["min_required_friction" if self.traction == "best" else "max_friction_ratio"]
 
     def summary(self) -> dict:
         """The counts and the worst poses (the ``map --json`` contract's numbers)."""
@@ -660,7 +667,7 @@ def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
 
 
 def _solve_poses(rover, heightmap, x, y, yaw, accel, weights, stiffness, jobs, progress, rover_source, is_rigid,
-                 traction="split"):
+                 traction):
     """(the indicators of the poses, the worker processes used: 0 when solved in this process)."""
     chunk = 4096 if is_rigid else 64
     if jobs > 1:  # at least one piece per worker
@@ -685,7 +692,7 @@ def _solve_poses(rover, heightmap, x, y, yaw, accel, weights, stiffness, jobs, p
 class _Solver:
     """Solves a chunk of poses: batched for a rigid rover, pose by pose otherwise."""
 
-    def __init__(self, rover, heightmap, accel, weights, stiffness, is_rigid, traction="split"):
+    def __init__(self, rover, heightmap, accel, weights, stiffness, is_rigid, traction):
         self.rover, self.heightmap, self.accel, self.traction = rover, heightmap, accel, traction
         self.weights, self.stiffness, self.is_rigid = weights, stiffness, is_rigid
         self.batch = RestingReactions(rover, heightmap, weights, stiffness) if is_rigid else None
@@ -764,7 +771,7 @@ def _concatenate(results, nw) -> PoseIndicators:
 _WORKER = None
 
 
-def _worker_start(parent_pid, rover_source, dem_arrays, accel, weights, stiffness, is_rigid, traction="split"):
+def _worker_start(parent_pid, rover_source, dem_arrays, accel, weights, stiffness, is_rigid, traction):
     global _WORKER
     from .commands.model import load_rover
     from .processes import die_with_parent, pool_worker_signals
@@ -781,8 +788,7 @@ def _worker_run(x, y, yaw):
     return _WORKER(x, y, yaw)
 
 
-def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chunks, progress, total,
-                traction="split"):
+def _on_workers(jobs, rover_source, hm, accel, weights, stiffness, is_rigid, chunks, progress, total, traction):
     import multiprocessing
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed

@@ -21,13 +21,14 @@ It is quasi-convex in mu: for each mu the largest smallest cone margin over z,
 
 is a second-order cone program (Clarabel, an interior-point conic solver), increasing in mu, and mu* is its root,
 found between 0 and the rover's own split's largest friction ratio (a point the split's reactions already satisfy)
-by Newton's method on s, whose slope ds/dmu the cone program's duals give (safeguarded by regula falsi in the
-bracket): about seven cone programs per pose. Many poses go to Clarabel as one block-diagonal program per step
+by Newton's method on s from the total contact force's ratio (:func:`total_force_ratio`), with the slope ds/dmu
+the cone program's duals give, safeguarded by regula falsi in the bracket: two to four cone programs per pose. Many poses go to Clarabel as one block-diagonal program per step
 (:func:`solve_batch`); one pose is a batch of one, so a map's cell and ``analyze`` solve the same problem. The torques and forces reported are those of the maximiser at mu* (one of the optimal choices;
 the wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
 
 Checks (tests/test_traction.py): on any plane the optimum puts every contact force parallel to the total one, so
-mu* = sqrt(g^2 sin^2 s + a^2 + 2 a g sin s cos H) / (g cos s) exactly; mu* never exceeds the split's largest ratio;
+mu* = sqrt(g^2 sin^2 s + a^2 + 2 a g sin s cos phi) / (g cos s) exactly (phi the heading from uphill in the
+plane, a the forward acceleration [m/s^2] along it, s the slope); mu* never exceeds the split's largest ratio;
 on rough ground a brute-force search over the null space finds no better choice.
 """
 
@@ -38,13 +39,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import OptionError, SpecificationError
+from .errors import SpecificationError
 
 MARGIN_CAP = 1.0
 """The margin s of the inner problem is capped at this fraction of the rover's weight [-]: internal forces that
 raise every normal load together (wheels squeezing a valley) would make it unbounded otherwise."""
 RATIO_RTOL = 1e-10
-"""Relative tolerance of mu* [-] (Brent's method on s(mu)); the cone problem itself is solved to 1e-10."""
+"""Relative width [-] at which a pose's bracket on mu* counts as closed; the cone programs are solved to 1e-11 of
+the weight, and Newton's steps usually stop first, once |s| < 1e-11 of the weight."""
 
 
 @dataclass(frozen=True)
@@ -207,7 +209,7 @@ def solve_batch(E, h, reaction_cols, weight_N, upper, estimate=None) -> tuple[np
 
     Each pose's affine set u = u0 + N z (its null space from an SVD) and the margin problem s(mu) of the module
     docstring; the poses' margin problems go to Clarabel as one block-diagonal cone program per step, and mu* is
-    each pose's root of s, by the Illinois variant of regula falsi, all poses in step."""
+    each pose's root of s (:func:`_minimum_friction`), all poses in step."""
     E, h = np.asarray(E, float), np.asarray(h, float)
     count, _, m = E.shape
     weight_N = np.asarray(weight_N, float)
@@ -290,7 +292,6 @@ def _minimum_friction(lam0, lamN, upper, estimate=None):
         c = np.where(good & (newton > a) & (newton < b), newton, falsi)
         c = np.where((c > a) & (c < b), c, 0.5 * (a + b))
         fc, zc, slope_c = _margins(lam0[todo[open_]], lamN[todo[open_]], c)
-        ITERATIONS[0] += 1
         below = fc < 0.0
         lo[open_] = np.where(below, c, a)
         f_lo[open_] = np.where(below, fc, fa)
@@ -310,10 +311,6 @@ def _minimum_friction(lam0, lamN, upper, estimate=None):
     mu[todo] = hi
     z_best[todo] = z_last
     return mu, z_best
-
-
-ITERATIONS = [0]
-"""Root-finding steps taken (all poses in step), for the benchmark."""
 
 
 def _margins(lam0, lamN, mu):
@@ -375,17 +372,6 @@ class _BlockDiagonal:
                             + np.arange(n_row)[None, None, :] + np.zeros((1, n_col, 1), np.int64)).ravel()
             self.data = np.ascontiguousarray(np.transpose(blocks, (0, 2, 1))).ravel().astype(float)
         self.nnz = int(self.data.size)
-
-
-def check_friction_coefficient(mu) -> float:
-    """A friction coefficient a user gives [-]: finite and > 0.
-
-    Raises:
-        OptionError: Zero, negative or not finite.
-    """
-    if mu is None or not isinstance(mu, (int, float)) or not math.isfinite(mu) or mu <= 0.0:
-        raise OptionError("mu", mu, "a friction coefficient must be > 0 (a soil's is 0.3 to 1)")
-    return float(mu)
 
 
 def traction_fields(problem, result) -> tuple[dict, list[dict]]:

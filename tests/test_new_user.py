@@ -566,7 +566,8 @@ def test_map_plot_hatches_every_no_go_cell_whole_and_draws_holes_apart(cli, tmp_
 
     result = Result()
     result.x_m, result.y_m, result.heading_deg, result.mu = fields["x_m"], fields["y_m"], fields["heading_deg"], None
-    result.fields = {k: fields[k] for k in ("traversable", "max_friction_ratio", "reason")}
+    result.fields = {k: fields[k] for k in ("traversable", "max_friction_ratio", "min_required_friction", "reason")}
+    result.traction, result.judged_friction = "best", fields["min_required_friction"]
     captured = {}
     original = map_viz.save_figure
     map_viz.save_figure = lambda f, path: captured.setdefault("fig", f)

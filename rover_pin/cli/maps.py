@@ -42,6 +42,14 @@ class _Bar:
             print(f"rover-pin map: {100.0 * done / max(total, 1):.1f} % ({said})", file=sys.stderr, flush=True)
 
 
+def _needs(cell: dict) -> str:
+    """What a viewed cell needs: the best torques' friction where the map computed it, and the split's ratio."""
+    split = f"the rover's own split {cell['max_friction_ratio']:.3f}"
+    if cell.get("min_required_friction") is None:
+        return f"required friction ratio: {split}"
+    return f"min required friction {cell['min_required_friction']:.3f} under the best torques, {split}"
+
+
 def _duration(seconds: float) -> str:
     """A time left as a person says it: 45 s, 12 min, 3.5 h."""
     if seconds != seconds:  # NaN: no rate yet
@@ -67,13 +75,22 @@ def _cmd_map(args) -> int:
     print(f"{payload['rover']} on {payload['heightmap']}: {payload['nx']} x {payload['ny']} cells, "
           f"{len(payload['headings_deg'])} headings, {payload['poses']} poses in {payload['seconds']:.1f} s "
           f"({payload['poses_per_s']:.0f} poses/s, {payload['solver']})\n")
+    import numpy as np
+
     rows = []
+    best_torques = result.traction == "best"
     for k, heading in enumerate(result.heading_deg):
         placed = fields["placed"][k]
         ratio = fields["max_friction_ratio"][k][placed]
-        rows.append([_fmt(heading, 1), f"{placed.mean():.3f}", f"{fields['traversable'][k].mean():.3f}",
-                     _fmt(float(ratio.min()) if ratio.size else None), _fmt(float(ratio.max()) if ratio.size else None)])
-    print(_table(["heading [deg]", "placed", "traversable", "friction min [-]", "friction max [-]"], rows))
+        row = [_fmt(heading, 1), f"{placed.mean():.3f}", f"{fields['traversable'][k].mean():.3f}",
+               _fmt(float(ratio.min()) if ratio.size else None), _fmt(float(ratio.max()) if ratio.size else None)]
+        if best_torques:  # the friction traversable judged: under the best torques
+            needed = fields["min_required_friction"][k][placed]
+            needed = needed[np.isfinite(needed)]
+            row.append(_fmt(float(needed.max()) if needed.size else None))
+        rows.append(row)
+    headers = ["heading [deg]", "placed", "traversable", "split friction min [-]", "split friction max [-]"]
+    print(_table(headers + (["min required friction max [-]"] if best_torques else []), rows))
     reasons = ", ".join(f"{name}: {payload['reasons'][name]}" for name in REASONS.values() if payload["reasons"][name])
     print(f"\nposes: {reasons}")
     if payload["worst"]:
@@ -100,7 +117,7 @@ def _view(args, payload) -> int:
     cell = payload["view"]
     with contextlib.redirect_stdout(sys.stderr) if args.json else contextlib.nullcontext():  # keep JSON alone
         print(f"viewing the cell x = {cell['x_m']:.10g} m, y = {cell['y_m']:.10g} m at heading {cell['heading_deg']:g} "
-              f"deg (required friction ratio {cell['max_friction_ratio']:.3f}; "
+              f"deg ({_needs(cell)}; "
               f"{'traversable' if cell['traversable'] else 'not traversable'})")
         build, warnings = scene(view_request(request_of(args), cell))
         print_warnings(warnings)

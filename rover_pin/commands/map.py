@@ -3,6 +3,7 @@ its files: the fields as .npz (MATLAB and numpy read it), as GeoTIFF bands, and 
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -111,8 +112,10 @@ def _step(values) -> float:
 
 
 def view_cell(result, x_m: float, y_m: float) -> dict:
-    """The map's cell nearest (x_m, y_m) [m] and its best heading (the lowest required friction ratio among those
-    that place the rover): {"x_m", "y_m", "heading_deg", "max_friction_ratio", "traversable"}.
+    """The map's cell nearest (x_m, y_m) [m] and its best heading (the one needing the least of the friction the
+    map judged, :attr:`rover_pin.maps.TraversabilityMap.judged_friction`, among those that place the rover):
+    {"x_m", "y_m", "heading_deg", "max_friction_ratio" (the split's), "min_required_friction" (the best torques';
+    None where not computed), "traversable"}.
 
     Raises:
         OptionError: The rover is placed at no heading there (with the reasons).
@@ -135,9 +138,11 @@ def view_cell(result, x_m: float, y_m: float) -> dict:
         raise OptionError("--view", f"{x_m:g},{y_m:g}", f"the rover stands at no heading at the nearest cell (x = "
                           f"{cell['x_m']:.10g} m, y = {cell['y_m']:.10g} m): {', '.join(why)}; {other} (the map's "
                           "files are written)")
-    ratio = np.where(placed, result.fields["max_friction_ratio"][:, j, i], np.inf)
-    k = int(np.argmin(ratio))
-    return {**cell, "heading_deg": float(result.heading_deg[k]), "max_friction_ratio": float(ratio[k]),
+    k = int(np.argmin(np.where(placed, result.judged_friction[:, j, i], np.inf)))
+    best = float(result.fields["min_required_friction"][k, j, i])
+    return {**cell, "heading_deg": float(result.heading_deg[k]),
+            "max_friction_ratio": float(result.fields["max_friction_ratio"][k, j, i]),
+            "min_required_friction": best if math.isfinite(best) else None,
             "traversable": bool(result.fields["traversable"][k, j, i])}
 
 
@@ -189,7 +194,7 @@ def write_geotiff(path, result, dem) -> None:
     except ImportError:
         raise InputError("writing a GeoTIFF needs rasterio; install it with pip install 'rover-pin[dem]'") from None
     bands, names = [], []
-    best = np.nanargmin(np.where(result.fields["placed"], result.fields["max_friction_ratio"], np.inf), axis=0)
+    best = np.nanargmin(np.where(result.fields["placed"], result.judged_friction, np.inf), axis=0)
     for name, values in result.fields.items():
         values = np.asarray(values, dtype=float)
         bands.append(np.take_along_axis(values, best[None], axis=0)[0])

@@ -5,37 +5,23 @@ from __future__ import annotations
 STUDY_PARAMETER = {"alpha": "alpha", "radius": "radius_m", "com": "com_x_m"}
 
 
-def rover_options_of(urdf, wheel=(), forward="+x", package_dir=(), lock_passive=False, hold=(), free_joints=(),
-                     differential=None, couple=()) -> dict:
-    """The keyword arguments of :func:`rover_pin.model.rover_from_urdf_bytes` that a study's rover options give
-    (``analyze``'s --wheel, --forward, --package-dir, --lock-passive, --hold, --free, --differential, --couple), as
-    plain JSON values: they travel with every point to the workers and are part of each point's cache key."""
-    from ..shipped import resolve_urdf
-
-    return {"wheels": {joint: list(size) if isinstance(size, (tuple, list)) else size for joint, size in
-                       dict(wheel or ()).items()} or None,
-            "forward": forward or "+x", "package_dirs": {k: str(v) for k, v in dict(package_dir or ()).items()},
-            "urdf_dir": str(resolve_urdf(urdf).resolve().parent), "lock_passive": bool(lock_passive),
-            "hold_joints": [h if isinstance(h, str) else list(h) for h in hold or ()],
-            "free_joints": list(free_joints or ()), "differential": list(differential) if differential else None,
-            "couple": [list(c) for c in couple or ()]}
-
-
 def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field="kphi_N_m_n2", alphas="0:2:5",
                       speed_control=None, drawbar=0.0, condition="equal-power", samples=20, soil_ranges=None,
                       seed=0, duration=None, jobs=None, scheduler=None, cache=None, out=None, progress=None,
-                      slips=None, no_multi_pass=False, wheel=(), forward="+x", package_dir=(), lock_passive=False,
-                      hold=(), free_joints=(), differential=None, couple=()) -> dict:
+                      slips=None, no_multi_pass=False, rover_options=None) -> dict:
     """The ``study`` subcommand as a function (also used by ``report``): returns the study and writes its files.
 
-    The rover options (``wheel`` ... ``couple``, :func:`rover_options_of`) build the rover as ``analyze`` does, and
-    a rover that ``analyze`` refuses (a mechanism that cannot stand) is refused in the same words. A study whose
-    every point fails is a :class:`~rover_pin.errors.SimulationError` with the first point's reason."""
+    ``rover_options`` are :func:`rover_pin.model.rover_from_urdf_bytes`'s keyword arguments (the request's --wheel,
+    --forward, --hold, --differential ..., as :func:`rover_pin.commands.model.model_options` gives them to
+    ``analyze``): they travel with every point to the workers and are part of its cache key. A rover that
+    ``analyze`` refuses (a mechanism that cannot stand) is refused in the same words. A study whose every point
+    fails is a :class:`~rover_pin.errors.SimulationError` with the first point's reason."""
     from pathlib import Path
 
     from ..errors import InputError, OptionError
     from ..io import atomic_write_text, dumps
     from ..model import read_urdf_bytes, rover_from_urdf_bytes
+    from ..observative import check_stands
     from . import paper
     from .figures import juno_figure, study_figure
     from ..terramechanics import load_soil
@@ -66,8 +52,10 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
         return study
     if not urdf:
         raise InputError(f"study {kind} needs a URDF, e.g. urdf/rover2d.urdf")
-    options = rover_options_of(urdf, wheel, forward, package_dir, lock_passive, hold, free_joints, differential,
-                               couple)
+    from ..shipped import resolve_urdf
+
+    # meshes named relative to the URDF resolve in the workers too
+    options = {"urdf_dir": str(resolve_urdf(urdf).resolve().parent), **(rover_options or {})}
     if kind == "traverse":
         return _traverse(urdf, soil, values, speed_control, duration, out, progress, options)
     if kind == "com" and condition == "equal-slip":
@@ -143,13 +131,6 @@ def run_study_command(kind, urdf=None, values=None, soil=None, soils=None, field
     return study
 
 
-def check_stands(rover) -> None:
-    """:func:`rover_pin.observative.check_stands`, imported where a study needs it."""
-    from ..observative import check_stands as stands
-
-    stands(rover)
-
-
 def refuse_all_failed(study: dict) -> None:
     """A study with points of which none ran is a failure, not a table of failures (exit status 3)."""
     from ..errors import SimulationError
@@ -203,6 +184,8 @@ def _traverse(urdf, soil, values, speed_control, duration, out, progress, option
     from .traverse import traverse_figure, traverse_study
 
     text = read_urdf_bytes(urdf).decode("utf-8")
+    from ..observative import check_stands
+
     rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf), spatial=True, **(options or {}))
     check_stands(rover)
     slopes = paper.value_range(values or "0:20:9")
@@ -245,6 +228,8 @@ def _com_equal_slip(urdf, soil, values, slips, out, progress, options=None) -> d
     if bad or not slips:
         raise OptionError("slips", bad[0] if bad else slips, "each slip must be in (0, 1]")
     text = read_urdf_bytes(urdf).decode("utf-8")
+    from ..observative import check_stands
+
     rover = rover_from_urdf_bytes(text.encode("utf-8"), source=str(urdf), **(options or {}))
     check_stands(rover)
     shifts = paper.value_range(values or "-0.1:0.1:7")

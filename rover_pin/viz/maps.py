@@ -107,8 +107,8 @@ def map_figure(result, dem, path, per_heading: bool = False, title: str = "") ->
 
 
     fields = result.fields
-    best_torques = getattr(result, "traction", "split") == "best"
-    needed = fields["min_required_friction"] if best_torques else fields["max_friction_ratio"]
+    best_torques = result.traction == "best"
+    needed = result.judged_friction
     label = (r"min required friction $\mu^*$ (best torques) [-]" if best_torques
              else r"required friction ratio $|F_t|\,/\,F_n$ [-]")
     ratio = np.where(fields["traversable"], needed, np.nan)
