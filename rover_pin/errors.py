@@ -184,6 +184,25 @@ class MechanismError(InputError):
                          f"equilibrium: {hint}")
 
 
+class SplitCannotHoldError(MechanismError):
+    """The rover's own torque split cannot hold its rest pose, which the best wheel torques hold: under the split
+    the terrain would have to pull wheels down, and once they lift the mechanism moves.
+
+    Attributes:
+        joints: The joints the wheels left on the ground do not hold.
+        lifted: The wheels the split lifts.
+        min_required_friction: The friction the rest pose needs under the best wheel torques [-].
+    """
+
+    def __init__(self, joints, lifted, min_required_friction: float, hint: str):
+        self.joints, self.lifted = list(joints), list(lifted)
+        self.min_required_friction = float(min_required_friction)
+        InputError.__init__(self, f"under its own torque split the rover cannot stand here: the terrain would have to "
+                            f"pull {', '.join(self.lifted)} down, and once they lift {', '.join(self.joints)} move; "
+                            "under the best wheel torques it stands on all the wheels it rests on, needing a friction "
+                            f"of {self.min_required_friction:.3g} (min_required_friction): {hint}")
+
+
 class SpecificationError(InputError):
     """The kinematic specifications contradict each other (the KKT system has no solution).
 

@@ -40,8 +40,11 @@ the ground would have to pull down on three wheels); 5 the kinematic specificati
 (wheels coupled by <mimic> that would have to slip, or wheels that cannot roll together: what ``analyze`` refuses
 with a SpecificationError; ``couplings=False`` drops the couplings); 6 no rest pose, and a wheel's rim would meet
 the ground at two places (the foot of a step or a cliff: :mod:`rover_pin.poses`), where the model's one contact
-per wheel does not hold; 7 (with the best torques) the wheels it rests on leave its mechanism free: no rest state,
-which ``analyze`` refuses with a MechanismError."""
+per wheel does not hold; 7 the wheels it rests on leave its mechanism free: no rest state, which ``analyze``
+refuses with a MechanismError; and with ``traction="split"``, also a pose whose rest the rover's own split cannot
+hold (the ground would have to pull wheels down, and once they lift the mechanism moves: ``analyze`` refuses it
+with a SplitCannotHoldError). Under the best torques such a pose is placed, on the loads of the best torques, with
+``max_friction_ratio`` inf (the split holds it at no friction)."""
 
 FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
           "stability_margin_m", "tip_over_margin_deg", "traversable", "min_required_friction")
@@ -270,7 +273,7 @@ class RestingReactions:
         """The KKT solve of :class:`~rover_pin.observative.ObservativeProblem` at rest for poses ``rows_of``."""
         from .kkt import RANK_TOLERANCE, assemble, solution_maps
         from .limits import check_accel
-        from .observative import CONSISTENCY_TOLERANCE, stance_shares
+        from .observative import CONSISTENCY_TOLERANCE, hold_on_brakes, stance_shares
 
         shared_mass = terms[0] if terms[0].ndim == 2 else None  # a rigid rover's M, the same at every pose
         gravity, jcom, com, rotation, jac, centers = (t[rows_of] for t in terms[1:])
@@ -325,12 +328,17 @@ class RestingReactions:
             solution_map = solution_maps(K[doubtful], np.r_[np.zeros(nv), weights])
             x0[doubtful] = (solution_map @ r0[doubtful][:, :, None])[:, :, 0]
             response[doubtful] = solution_map @ torque_rhs[doubtful]
+        wheel_torques = share * torque[:, None]  # forward [N·m]
+        braked = np.flatnonzero(cannot_roll & ~doubtful)
+        if braked.size:  # they stand on their brakes, as analyze's (observative.hold_on_brakes)
+            solved[braked], wheel_torques[braked], _, _ = hold_on_brakes(
+                x0[braked], response[braked], np.r_[np.zeros(nv), weights], stance[braked], nv, tiny * 1e3)
         reactions = solved[:, nv:nv + 3 * nw].reshape(count, nw, 3) * stance[..., None]
         axis_sign = np.array([w.axis_sign for w in self.rover.wheels], dtype=float)
         accel_com = np.einsum("nij,nj->ni", jcom, solved[:, :nv])
         contradict = doubtful | (cannot_roll & (np.abs(target - accel0) > 1e-9))
         return {"reaction_N": reactions, "normal_N": reactions[:, :, 2],
-                "drive_torque_Nm": axis_sign[None] * share * torque[:, None], "accel_com_m_s2": accel_com,
+                "drive_torque_Nm": axis_sign[None] * wheel_torques, "accel_com_m_s2": accel_com,
                 "com_m": com, "contradict": contradict, "contact_rows": rows_all, "joint_accel": solved[:, :nv],
                 "gravity": gravity}
 
@@ -723,6 +731,9 @@ class _Solver:
                 out.reason[k] = 5
                 continue
             normals = np.array([w.normal_N for w in result.wheels])
+            # the split lifted wheels of the rest pose and its mechanism then moves: no state of the split's to
+            # tabulate (analyze refuses it: SplitCannotHoldError)
+            split_cannot_hold = bool(problem.unheld_joints())
             best = None
             if self.traction == "best":  # the rest pose stands under the best torques, whatever the split lifts
                 from .traction import min_required_friction
@@ -732,6 +743,9 @@ class _Solver:
                 except RoverPinError:  # a mechanism its stance leaves free: no rest, not placed
                     out.reason[k] = 7
                     continue
+            elif split_cannot_hold:
+                out.reason[k] = 7
+                continue
             elif any(w.in_contact and w.normal_N < 0 for w in result.wheels):
                 out.reason[k] = 4
                 continue
@@ -747,6 +761,13 @@ class _Solver:
             if best is not None:
                 out.min_required_friction[k] = best.min_required_friction
                 out.stability_margin_m[k], out.tip_over_margin_deg[k] = _rest_margins(problem, best)
+                if split_cannot_hold:  # the split holds it at no friction; the loads are the best torques'
+                    best_normals = np.where(problem.settled_stance, best.forces_in_contact_N[:, -1], 0.0)
+                    out.max_friction_ratio[k] = np.inf
+                    out.normal_N[k] = best_normals
+                    out.min_normal_N[k] = float(np.min(best_normals[problem.settled_stance]))
+                    out.max_drive_torque_Nm[k] = float(np.max(np.abs(best.drive_torques_Nm)))
+                    out.wheels_in_contact[k] = int(problem.settled_stance.sum())
         return out
 
 

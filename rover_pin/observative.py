@@ -82,6 +82,8 @@ class WheelReaction:
         lateral_determinate: Whether it is determined; None on the planar root.
         contact_angle_rad: Surface angle at the contact [rad], > 0 uphill (planar root; None on the free-flyer).
         stiffness: The contact's relative stiffness of the resolution (None: the minimum-norm resolution).
+        drive_torque_determinate: Whether the drive torque is determined: not that of a brake holding a rover
+            that cannot roll (:func:`hold_on_brakes`), which is whatever the wheel's reaction needs.
     """
 
     joint: str
@@ -100,6 +102,7 @@ class WheelReaction:
     lateral_determinate: bool | None = None
     contact_angle_rad: float | None = None
     stiffness: float | None = None
+    drive_torque_determinate: bool = True
 
     @property
     def x_m(self) -> float:
@@ -263,7 +266,7 @@ def _planar_contract(result: ObservativeResult) -> dict:
         "wheels": [
             {"joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m, "tangential_N": w.tangential_N,
              "normal_N": w.normal_N, "friction_ratio": w.friction_ratio, "drive_torque_Nm": w.drive_torque_Nm,
-             "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
+             "drive_torque_determinate": w.drive_torque_determinate, "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
              "contact_angle_rad": w.contact_angle_rad, "in_contact": w.in_contact, "gap_m": w.gap_m}
             for w in result.wheels
         ],
@@ -292,8 +295,8 @@ def _spatial_contract(result: ObservativeResult) -> dict:
             "joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m,
             "x_in_chassis_m": float(in_chassis[0]), "y_in_chassis_m": float(in_chassis[1]),
             "tangential_N": w.tangential_N, "normal_N": w.normal_N, "friction_ratio": w.friction_ratio,
-            "drive_torque_Nm": w.drive_torque_Nm, "tangential_determinate": w.tangential_determinate,
-            "normal_determinate": w.normal_determinate, "longitudinal_N": w.tangential_N,
+            "drive_torque_Nm": w.drive_torque_Nm, "drive_torque_determinate": w.drive_torque_determinate,
+            "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate, "longitudinal_N": w.tangential_N,
             "lateral_N": w.lateral_N, "contact_point_in_world_m": list(w.contact_point_in_world_m),
             "force_in_world_N": list(w.force_in_world_N), "longitudinal_determinate": w.tangential_determinate,
             "lateral_determinate": w.lateral_determinate, "relative_stiffness": w.stiffness,
@@ -391,6 +394,41 @@ def check_values(mode: str, values) -> None:
     if bad.size:
         check = check_accel if mode == "accel" else check_torque
         check("accel_m_s2" if mode == "accel" else "torque_Nm", bad.ravel()[0])
+
+
+def hold_on_brakes(x0, response, weights, stance, nv: int, tiny: float):
+    """The reactions of rovers that stand on their brakes: where no drive torque moves the rover (its wheels cannot
+    roll together, so the contacts lock every motion), each stance wheel's brake holds whatever torque its reaction
+    needs, so the wheel torques join the unknowns the rigid model leaves open, and the resolution chooses them too.
+    (Holding a split's zero torque instead would leave the terrain no longitudinal force to hold the rover with.)
+
+    Args:
+        x0: (N, n) the resolution's solution at zero torque (unknowns x = [a (nv); reactions; ...]).
+        response: (N, n, nw) its change per unit forward drive torque on each wheel, by the same resolution, so that
+            x0 + R tau is the resolution's choice along the null space for every tau.
+        weights: (n,) the resolution's weight per unknown (sum weights x^2 is minimised; 0 for unknowns that do not
+            count).
+        stance: (N, nw) the wheels that touch: a lifted wheel has no brake load.
+        nv: The number of joint accelerations at the head of x.
+        tiny: Joint accelerations per unit torque [1/(kg m) scale] below which a torque pattern moves nothing;
+            patterns that would move a joint are left out (the brakes hold the wheels, nothing moves).
+
+    Returns:
+        (x (N, n), torques (N, nw) forward brake torques [N·m], directions (N, n, nw) the changes of x the brake
+        torques allow: the directions the model does not determine, besides the null space; holding (N, nw, nw)
+        the change of the torques along each of them).
+    """
+    R = response * np.asarray(stance, float)[:, None, :]
+    _, sv, vt = np.linalg.svd(R[:, :nv, :])  # torque patterns v with |R_a v| = sv: those above tiny move a joint
+    moving = np.zeros(vt.shape[:2], bool)
+    moving[:, :sv.shape[1]] = sv > tiny
+    v_moving = np.where(moving[:, :, None], vt, 0.0)
+    holding = np.eye(R.shape[2])[None] - np.transpose(v_moving, (0, 2, 1)) @ v_moving  # projector on the others
+    directions = R @ holding
+    root = np.sqrt(np.asarray(weights, dtype=float))
+    coefficients = -np.linalg.pinv(root[None, :, None] * directions, rcond=1e-10) @ (root * x0)[:, :, None]
+    torques = (holding @ coefficients)[:, :, 0]
+    return x0 + (directions @ coefficients)[:, :, 0], torques, directions, holding
 
 
 class BatchSolution(dict):
@@ -555,13 +593,12 @@ class ObservativeProblem:
 
     def _batch(self, mode: str, values: np.ndarray, shares: np.ndarray) -> dict:
         """:meth:`solve_batch` at the current stance, for checked values and the stance's shares."""
-        nv, nw, nc = self.nv, self.nw, self.nc
+        nv = self.nv
         row, drift = self.kin.forward_row, self.kin.forward_drift
         accel0 = row @ self.x0[:nv] + drift
         gain = shares @ (row @ self.response[:nv])  # acceleration per unit total torque
         if mode == "accel":
-            # A rolling rover accelerates by about 1 / (r M) [m/s^2] per N·m; far below that, no torque can move it.
-            tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.total_mass_kg)
+            tiny = self._still_gain(1e-9)  # far below a rolling rover's gain, no torque can move it
             with np.errstate(divide="ignore", invalid="ignore"):
                 torque = np.where(np.abs(gain) > tiny, (values - accel0) / gain, np.nan)
             accel = values
@@ -571,6 +608,11 @@ class ObservativeProblem:
         scaled = torque[:, None] * shares  # T w: the drive torque on each wheel [N·m]
         x = scaled @ self.response.T
         x += self.x0
+        return self._solution(x, scaled, torque, accel)
+
+    def _solution(self, x: np.ndarray, scaled: np.ndarray, torque: np.ndarray, accel: np.ndarray) -> BatchSolution:
+        """The :meth:`solve_batch` dict of solutions x (N, n) with wheel torques ``scaled`` (N, nw) [N·m]."""
+        nv, nw, nc = self.nv, self.nw, self.nc
         c = self.kin.components
         block = x[:, nv:nv + c * nw]  # the reactions, as views (N, nw, c) in the rows' order
         reactions = block.reshape(-1, nw, 3) if c == 3 else block.reshape(-1, 2, nw).transpose(0, 2, 1)
@@ -661,10 +703,27 @@ class ObservativeProblem:
                 raise SpecificationError(math.inf, "no drive torque changes the forward acceleration: "
                                          f"{self._contradiction()}; only a standing rover (acceleration 0) can be "
                                          "analysed")
+            out = self._on_brakes(out)
         residual = float(out["kkt_residual"][0])
         if check and residual > CONSISTENCY_TOLERANCE:
             raise SpecificationError(residual, self._contradiction())
         return out, cannot_roll
+
+    def _on_brakes(self, out: BatchSolution) -> BatchSolution:
+        """The zero-torque solution ``out`` of a rover that cannot roll, on its brakes (:func:`hold_on_brakes`):
+        with the brake torques ("brake_torques_Nm", forward, per wheel) and the directions they leave open
+        ("brake_directions" (n, k), "brake_torque_directions" (nw, k))."""
+        weights = np.ones(self.response.shape[0]) if self.kkt_weights is None else self.kkt_weights
+        x, torques, directions, holding = hold_on_brakes(out["unknowns"], self.response[None], weights,
+                                                         self.stance[None], self.nv, self._still_gain(1e-6))
+        solved = self._solution(x, torques, torques.sum(axis=1), out["accel_m_s2"])
+        solved["brake_torques_Nm"] = torques[0]
+        solved["brake_directions"], solved["brake_torque_directions"] = directions[0], holding[0]
+        return solved
+
+    def _still_gain(self, fraction: float) -> float:
+        """``fraction`` of the acceleration a unit torque gives a rolling rover, about 1 / (r M) [m/s^2 per N·m]."""
+        return fraction / (max(w.radius_m for w in self.rover.wheels) * self.total_mass_kg)
 
     def joint_is_held(self, idx_v: int) -> bool:
         """Whether the contacts and couplings fix velocity ``idx_v`` once the forward speed is given."""
@@ -700,9 +759,10 @@ class ObservativeProblem:
         return ("the kinematic specifications contradict each other (the wheels cannot all roll without slip: steered "
                 "wheels without a common centre of rotation)")
 
-    def _in_cones(self, x: np.ndarray, mu: float):
-        """(x, the wheels at their cone's limit): ``x`` moved along the KKT's null space (which changes no equation:
-        only the reactions the rigid model leaves open) to the minimum of sum |lambda_i|^2 / k_i with every stance
+    def _in_cones(self, x: np.ndarray, mu: float, free: np.ndarray | None = None):
+        """(x, y, the wheels at their cone's limit): ``x`` moved by ``free @ y`` along the directions the model leaves
+        open (default the KKT's null space, which changes no equation: only the reactions the rigid model leaves
+        open; a rover on its brakes adds the brake torques') to the minimum of sum |lambda_i|^2 / k_i with every stance
         wheel inside its friction cone, mu n - sqrt(t^2 + l^2) >= 0. Two SLSQP solves over the null-space
         coordinates y (a few): the largest smallest cone margin first (it says whether any choice is within the
         cones, and gives a start inside them), then the weighted minimum from there. The cones are convex, so the
@@ -720,7 +780,7 @@ class ObservativeProblem:
         nv, weight_N = self.nv, self.total_mass_kg * 9.81
         stance = np.flatnonzero(self.stance)
         rows = nv + self.kin.reaction_rows[stance]  # (s, c): tangential (, lateral), normal of each stance wheel
-        null = self.kkt.null_space
+        null = self.kkt.null_space if free is None else free
         smooth = (1e-9 * weight_N) ** 2  # keeps the cone's gradient defined at its apex
 
         def margins(y):
@@ -737,7 +797,7 @@ class ObservativeProblem:
         k = null.shape[1]
         at_equal_stiffness = margins(np.zeros(k))
         if at_equal_stiffness.min() >= -tolerance:
-            return x, self._at_limit(at_equal_stiffness, stance, weight_N)
+            return x, np.zeros(k), self._at_limit(at_equal_stiffness, stance, weight_N)
         if k:
             scale = weight_N  # y in newtons: the problem's scale
             first = minimize(lambda z: -z[-1] / scale, np.r_[np.zeros(k), at_equal_stiffness.min()],
@@ -763,7 +823,7 @@ class ObservativeProblem:
         if second.success and margins(second.x).min() >= -tolerance:
             y = second.x
         moved = x + null @ y
-        return moved, self._at_limit(margins(y), stance, weight_N)
+        return moved, y, self._at_limit(margins(y), stance, weight_N)
 
     def _at_limit(self, margins, stance, weight_N) -> tuple:
         return tuple(self.rover.wheels[stance[i]].joint for i in np.flatnonzero(margins <= 1e-6 * weight_N))
@@ -772,21 +832,39 @@ class ObservativeProblem:
                 mu: float | None) -> ObservativeResult:
         nv, nw, nc, kin = self.nv, self.nw, self.nc, self.kin
         x = out["unknowns"][0]
+        braked = "brake_torques_Nm" in out  # on its brakes: the torques are unknowns too (:meth:`_on_brakes`)
+        free, forward_torques = self.null_space, shares * float(out["total_torque_Nm"][0])
+        if braked:
+            free = np.c_[self.null_space, out["brake_directions"]]
+            forward_torques = out["brake_torques_Nm"]
         limited = ()
         if mu is not None:
-            x, limited = self._in_cones(x, mu)
+            x, y, limited = self._in_cones(x, mu, free)
+            if braked:
+                forward_torques = forward_torques + out["brake_torque_directions"] @ y[self.null_space.shape[1]:]
         accel = float(out["accel_m_s2"][0]) if mu is None else float(kin.forward_row @ x[:nv] + kin.forward_drift)
-        torque = float(out["total_torque_Nm"][0])
+        torque = float(np.sum(forward_torques)) if braked else float(out["total_torque_Nm"][0])
         rows, c = kin.reaction_rows, kin.components
-        determinate = self.kkt.determinate
+        determinate, determinate_unknowns = self.kkt.determinate, self._determinate
+        rank_deficiency = int(out["rank_deficiency"])
+        if braked:  # what the brakes leave open is not determined either
+            basis, sv, _ = np.linalg.svd(free, full_matrices=False)
+            basis = basis[:, sv > RANK_TOLERANCE * max(sv[0] if sv.size else 0.0, 1e-300)]
+            rank_deficiency = basis.shape[1]
+            determinate_unknowns = np.linalg.norm(basis, axis=1) <= DETERMINACY_TOLERANCE
+
+            def determinate(combination):
+                return bool(np.linalg.norm(combination @ basis)
+                            <= DETERMINACY_TOLERANCE * max(np.linalg.norm(combination), 1e-300))
         points, frames = kin.contact_points_in_world_m, kin.frames_in_world
         on = self.stance
         lam = np.where(on[:, None], x[nv + rows], 0.0)  # (wheels, components); a lifted wheel: exactly none
         # a lifted wheel's zero reactions are no reactions of a contact: marked not determinate
-        flags = (self._determinate[nv + rows] & on[:, None]).tolist()
+        flags = (determinate_unknowns[nv + rows] & on[:, None]).tolist()
         forces = (frames @ lam[:, :, None])[:, :, 0].tolist()  # the ground's force on each wheel, world frame
         values, points_list = lam.tolist(), points.tolist()
-        torques = (np.array([w.axis_sign for w in self.rover.wheels]) * shares * torque).tolist()
+        torques = (np.array([w.axis_sign for w in self.rover.wheels]) * forward_torques).tolist()
+        torque_flags = (~(on & braked)).tolist()  # a brake's torque is whatever its wheel's reaction needs
         angles = None if self.contact_angles_rad is None else self.contact_angles_rad.tolist()
         stiffness = None if self.stiffness is None else self.stiffness.tolist()
         wheels = []
@@ -797,6 +875,7 @@ class ObservativeProblem:
                 joint=wheel.joint, radius_m=wheel.radius_m, tangential_N=tangential, normal_N=normal,
                 friction_ratio=math.hypot(tangential, lateral or 0.0) / normal if normal > 0 else math.inf,
                 drive_torque_Nm=torques[i], tangential_determinate=flags[i][0], normal_determinate=flags[i][-1],
+                drive_torque_determinate=torque_flags[i],
                 contact_point_in_world_m=tuple(points_list[i]), force_in_world_N=tuple(forces[i]),
                 in_contact=bool(on[i]), gap_m=0.0 if on[i] else float(max(kin.gaps_m[i], 0.0)), lateral_N=lateral,
                 lateral_determinate=flags[i][1] if c == 3 else None,
@@ -817,7 +896,7 @@ class ObservativeProblem:
             speed_m_s=self.speed_m_s, wheels=tuple(wheels), axles=tuple(axle_list),
             coupling_torques_Nm=tuple(float(v) for v in x[nv + c * nw:nv + c * nw + nc]),
             joint_accelerations=x[:nv].copy(), kkt_residual=float(out["kkt_residual"][0]),
-            rank_deficiency=int(out["rank_deficiency"]), weights=np.array(weights, dtype=float), q=kin.q.copy(),
+            rank_deficiency=rank_deficiency, weights=np.array(weights, dtype=float), q=kin.q.copy(),
             v=kin.v.copy(), kinematics=kin, external_forces=self.external_forces,
             warnings=tuple(self.root.warnings(self, x, weights, cannot_roll)), heading_deg=self.yaw_deg,
             terrain=self.terrain.name, total_mass_kg=self.total_mass_kg,
@@ -960,7 +1039,8 @@ def _spatial_warnings(problem: ObservativeProblem, x: np.ndarray, weights: np.nd
 
 
 _CANNOT_ROLL = ("cannot-roll", "the wheels cannot roll together (no common centre of rotation), so the rover stands "
-                "on its brakes: the drive torque is not determined and is shown as zero")
+                "on its brakes: each brake holds whatever torque its wheel's reaction needs, so the torques are not "
+                "determined (the resolution's choice is shown, flagged), and the torque split plays no part")
 
 ROOTS = {
     False: Root("planar", _rest_planar, equal_stiffness=False, lifts_pulled_wheels=False,

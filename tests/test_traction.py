@@ -339,8 +339,8 @@ def test_map_cells_with_the_best_torques_equal_analyze_3d(cli, tmp_path, rover, 
 def test_a_map_of_gentle_bumps_is_traversable_at_mu_06_with_the_best_torques(cli, tmp_path, rover):
     """The site of the rest-pose test (no slope over 10 deg) at mu = 0.6: under the best torques over 90 % of the
     poses a rover can be placed at (the wheels on the DEM) are traversable, for a rigid four-wheeler and the
-    rocker-bogie; the rover's own equal split calls most of them untraversable (its answer, kept as --traction
-    split)."""
+    rocker-bogie; the rover's own equal split (kept as --traction split) never calls more of them traversable: the
+    best torques need no more friction than any split."""
     surface = _gentle_bumps()
     dem = tmp_path / "bumps.npz"
     origin = surface.origin_m
@@ -358,7 +358,7 @@ def test_a_map_of_gentle_bumps_is_traversable_at_mu_06_with_the_best_torques(cli
         on_the_dem = payload["poses"] - payload["reasons"]["off the map"]
         found[traction] = payload["traversable"] / on_the_dem
     assert found["best"] > 0.9
-    assert found["split"] < found["best"]
+    assert found["split"] <= found["best"]
 
 
 def test_a_map_names_a_mechanism_that_cannot_rest_as_moving():
@@ -374,19 +374,133 @@ def test_a_map_names_a_mechanism_that_cannot_rest_as_moving():
     assert np.isnan(out.min_required_friction).all() and np.isnan(out.max_friction_ratio).all()
 
 
-def test_analyze_says_when_the_split_cannot_hold_a_rest_pose_the_best_torques_hold(cli, tmp_path):
-    """The rocker-bogie at rest on the gentle bumps at (6.1, 6.8) m, heading 52 deg: the equal split lifts wheels and
-    its mechanism moves (the first-instant answer, flagged not-held), while under the best torques the rover
-    stands on its six wheels; the warnings say both, and the JSON carries the best torques' answer."""
+def _generalized_contact_force(rover, q, points, forces):
+    """sum_i J_P,i^T f_i at q [N or N·m per coordinate]: each contact point's Jacobian from Pinocchio's joint
+    Jacobian of its wheel (LOCAL_WORLD_ALIGNED, shifted from the joint origin to the point)."""
+    import pinocchio as pin
+
+    data = rover.new_data()
+    pin.computeJointJacobians(rover.model, data, q)
+    generalized = np.zeros(rover.model.nv)
+    for i, wheel in enumerate(rover.wheels):
+        jac = pin.getJointJacobian(rover.model, data, wheel.joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        lever = np.asarray(points[i]) - data.oMi[wheel.joint_id].translation
+        skew = np.array([[0, -lever[2], lever[1]], [lever[2], 0, -lever[0]], [-lever[1], lever[0], 0]])
+        generalized += (jac[:3] - skew @ jac[3:]).T @ np.asarray(forces[i])
+    return generalized, pin.computeGeneralizedGravity(rover.model, data, q)
+
+
+def test_the_rocker_bogie_on_gentle_bumps_stands_under_its_own_split_in_full_static_equilibrium():
+    """Under the equal split (analyze's default) at seeded poses: six wheels down, no moving mechanism, and every
+    coordinate in balance by virtual work, sum_i J_P,i^T f_i + S tau = g(q) over all 16 (the chassis, the rockers and
+    bogies, each wheel's spin with its torque), to 1e-9 m g · 1 m. Most of these poses cannot roll (six wheels on
+    bumps have no common centre of rotation): the rover stands on its brakes, whose torques are flagged not
+    determined. (Holding the split's zero torque there instead left the ground no longitudinal force, and the
+    normals came out at -200 to -1500 N on a 326 N rover.)"""
+    surface = _gentle_bumps()
+    origin = surface.origin_m
+    rover = _rover("rocker_bogie", True)
+    weight = rover.total_mass_kg * G
+    rng = np.random.default_rng(RNG_SEED + 1)
+    braked = 0
+    for _ in range(10):
+        x, y, heading = rng.uniform(2.0, 10.0), rng.uniform(2.0, 7.0), rng.uniform(0.0, 360.0)
+        problem = ObservativeProblem(rover, surface, x_m=x - origin[0], y_m=y - origin[1], yaw_deg=heading)
+        result = problem.solve()
+        codes = [code for code, _ in result.warnings]
+        assert all(w.in_contact for w in result.wheels) and not problem.unheld_joints(), (x, y, heading, codes)
+        forces = result.forces_in_world_N()
+        assert forces[:, 2].sum() == pytest.approx(weight, rel=1e-9)
+        assert min(w.normal_N for w in result.wheels) > 0.05 * weight
+        generalized, gravity = _generalized_contact_force(rover, result.q, problem.kin.contact_points_in_world_m,
+                                                          forces)
+        for wheel, reaction in zip(rover.wheels, result.wheels):
+            generalized[wheel.idx_v] += reaction.drive_torque_Nm
+        np.testing.assert_allclose(generalized, gravity, rtol=0, atol=1e-9 * weight * 1.0)
+        if "cannot-roll" in codes:
+            braked += 1
+            assert not any(w.drive_torque_determinate for w in result.wheels)
+    assert braked >= 5  # the case this guards
+
+
+def test_a_rover_that_cannot_roll_holds_a_slope_on_its_brakes(tmp_path, cli):
+    """A rigid four-wheeler with toed-in front wheels (no common centre of rotation: it cannot roll) on a 10 deg
+    slope, heading uphill. Hand statics: Newton (the forces sum to -m g) and Euler (no moment about the COM), and
+    each wheel's spin balance, brake torque = r x longitudinal force (r = 0.12 m). The slope is held by the
+    longitudinal forces, about m g sin s / 4 each, not by the toed-in wheels' laterals (1.47 of friction under the
+    zero torque the split gave before); on a plane the best torques need tan s."""
+    from tests.rocker_bogie import steered_four_wheeler_urdf
+
+    urdf = tmp_path / "steered.urdf"
+    urdf.write_text(steered_four_wheeler_urdf())
+    out = cli("analyze", urdf, "--3d", "--slope", "10", "--steer", "fl_steer_joint=15,fr_steer_joint=-15", "--json")
+    assert out.status == 0, out.stderr
+    payload = json.loads(out.stdout)
+    assert "cannot-roll" in [w["code"] for w in payload["warnings"]]
+    mass, gravity = payload["total_mass_kg"], np.array(payload["gravity_in_world_m_s2"])
+    forces = np.array([w["force_in_world_N"] for w in payload["wheels"]])
+    points = np.array([w["contact_point_in_world_m"] for w in payload["wheels"]])
+    com = np.array(payload["com_in_world_m"])
+    weight = mass * np.linalg.norm(gravity)
+    np.testing.assert_allclose(forces.sum(axis=0), -mass * gravity, rtol=0, atol=1e-9 * weight)
+    np.testing.assert_allclose(np.cross(points - com, forces).sum(axis=0), 0.0, rtol=0, atol=1e-9 * weight * 1.0)
+    for wheel in payload["wheels"]:
+        assert abs(wheel["drive_torque_Nm"]) == pytest.approx(0.12 * abs(wheel["longitudinal_N"]), rel=1e-9)
+        assert wheel["drive_torque_determinate"] is False
+        assert wheel["longitudinal_N"] == pytest.approx(weight * math.sin(math.radians(10.0)) / 4, rel=0.1)
+    assert payload["indicators"]["max_friction_ratio"] < 0.25
+    assert payload["min_required_friction"] == pytest.approx(math.tan(math.radians(10.0)), rel=1e-6)
+
+
+SPLIT_CANNOT_HOLD = ("5.5", "5.0", "135")
+"""A pose on the gentle bumps where the rover can roll, and the equal split lifts the three right wheels (the ground
+would have to pull them down); the best torques hold all six (found by a map of the bumps under --traction split)."""
+
+
+def _bumps_npz(tmp_path):
     surface = _gentle_bumps()
     origin = surface.origin_m
     dem = tmp_path / "bumps.npz"
     np.savez(dem, x_m=surface.x_m + origin[0], y_m=surface.y_m + origin[1], z_m=surface.z_m + origin[2])
-    out = cli("analyze", "rocker_bogie", "--3d", "--heightmap", dem, "--x", "6.1", "--y", "6.8", "--heading", "52",
-              "--json")
+    return dem
+
+
+def test_analyze_refuses_a_pose_the_split_cannot_hold_and_names_what_holds_it(cli, tmp_path):
+    """Where the rover's own split would need the ground to pull wheels down, and they lift and its mechanism
+    moves, analyze refuses the pose in one line: the lifted wheels, the joints that would move and the friction
+    the best torques need; --allow-moving gives the split's first instant, with both warnings."""
+    dem = _bumps_npz(tmp_path)
+    x, y, heading = SPLIT_CANNOT_HOLD
+    args = ("analyze", "rocker_bogie", "--3d", "--heightmap", dem, "--x", x, "--y", y, "--heading", heading)
+    refused = cli(*args)
+    assert refused.status == 2 and refused.stdout == ""
+    line = refused.stderr.strip()
+    assert "\n" not in line and "Traceback" not in line
+    assert "right_front_wheel_joint" in line and "left_bogie_joint" in line and "--allow-moving" in line
+    mu = float(re.search(r"friction of ([0-9.]+)", line).group(1))
+    out = cli(*args, "--allow-moving", "--json")
     assert out.status == 0, out.stderr
     payload = json.loads(out.stdout)
     codes = [w["code"] for w in payload["warnings"]]
     assert "not-held" in codes and "split-cannot-hold" in codes
-    assert payload["min_required_friction"] < 0.35
+    assert payload["min_required_friction"] == pytest.approx(mu, rel=1e-2) and mu < 0.35
     assert all(w["optimal_friction_ratio"] is not None for w in payload["wheels"])  # six wheels push
+
+
+def test_a_map_calls_a_pose_the_split_cannot_hold_mechanism_moves_and_the_best_torques_place_it():
+    """The same pose in a map: under --traction split its reason is "mechanism moves" (never the split's first
+    instant); under the best torques it is placed, on six wheels, with the split's friction ratio inf (the split
+    holds it at no friction)."""
+    from rover_pin.maps import REASONS, _Solver
+
+    surface = _gentle_bumps()
+    origin = surface.origin_m
+    rover = _rover("rocker_bogie", True)
+    x, y, heading = (float(v) for v in SPLIT_CANNOT_HOLD)
+    pose = (np.array([x - origin[0]]), np.array([y - origin[1]]), np.array([math.radians(heading)]))
+    split = _Solver(rover, surface, 0.0, None, None, False, "split")(*pose)
+    assert [REASONS[int(r)] for r in split.reason] == ["mechanism moves"] and not split.placed.any()
+    best = _Solver(rover, surface, 0.0, None, None, False, "best")(*pose)
+    assert best.placed.all() and best.wheels_in_contact[0] == 6 and np.isinf(best.max_friction_ratio[0])
+    assert 0 < best.min_required_friction[0] < 0.35 and best.min_normal_N[0] > 0
+    assert best.normal_N[0].sum() == pytest.approx(rover.total_mass_kg * G, rel=0.05)

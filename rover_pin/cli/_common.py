@@ -148,6 +148,8 @@ def determinacy(wheel: dict, components=("longitudinal", "lateral", "normal")) -
     if wheel.get("in_contact", True) is False:
         return "lifted"
     open_ = [c for c in components if wheel.get(f"{c}_determinate") is False]
+    if wheel.get("drive_torque_determinate") is False:  # a brake's (the rover cannot roll)
+        open_.append("brake torque")
     return "not determined: " + ", ".join(open_) if open_ else "yes"
 
 

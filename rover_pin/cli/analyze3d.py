@@ -32,8 +32,10 @@ def report_3d(payload: dict) -> str:
     parts = [head, "", _table(["wheel (front to rear)", "longitudinal [N]", "lateral [N]", "normal [N]",
                                "friction", "drive torque [N·m]", "determinate"], rows)]
     if payload["resolution"]:
-        parts += ["", f"note: the rigid model leaves {payload['rank_deficiency']} reaction direction(s) undetermined; "
-                      f"the components not determined are resolved by {payload['resolution']} (relative stiffness "
+        braked = any(w.get("drive_torque_determinate") is False for w in payload["wheels"])
+        among = " (the brake torques of a rover that cannot roll among them)" if braked else ""
+        parts += ["", f"note: the rigid model leaves {payload['rank_deficiency']} reaction direction(s) undetermined"
+                      f"{among}; the components not determined are resolved by {payload['resolution']} (relative stiffness "
                       f"{', '.join(_fmt(w['relative_stiffness'], 2) for w in payload['wheels'])})."]
     if payload.get("soil_compliance"):
         soil = payload["soil_compliance"]

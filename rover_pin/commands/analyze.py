@@ -122,12 +122,18 @@ def _planar(request, load) -> Analysis:
     payload["joint_roles"] = rover.joint_roles
     for wheel, entry in zip(rover.wheels, payload["wheels"]):
         entry["size_source"] = wheel.size_source
-    _add_traction(payload, problem, result)
+    _add_traction(payload, problem, result, request)
     return Analysis(payload, "planar", rover, result, ind, terrain.name)
 
 
-def _add_traction(payload: dict, problem, result) -> None:
-    """The best torques' friction (:func:`rover_pin.traction.traction_fields`) into an analyze contract."""
+def _add_traction(payload: dict, problem, result, request) -> None:
+    """The best torques' friction (:func:`rover_pin.traction.traction_fields`) into an analyze contract.
+
+    Raises:
+        SplitCannotHoldError: The rover's own split lifts wheels of a rest pose the best torques hold, and its
+            mechanism then moves (unless the request allows a moving mechanism: then a warning says so).
+    """
+    from ..errors import SplitCannotHoldError
     from ..traction import traction_fields
 
     top, wheels = traction_fields(problem, result)
@@ -135,6 +141,10 @@ def _add_traction(payload: dict, problem, result) -> None:
     for entry, extra in zip(payload["wheels"], wheels):
         entry.update(extra)
     moving = {w["code"] for w in payload["warnings"]} & {"not-held", "pitch-not-held", "passive-joint-moves"}
+    if moving and top["min_required_friction"] is not None and not getattr(request, "allow_moving", False):
+        lifted = [w.joint for w, rests in zip(result.wheels, problem.settled_stance) if rests and not w.in_contact]
+        raise SplitCannotHoldError(problem.unheld_joints(), lifted, top["min_required_friction"],
+                                   "allow_moving=True reports the split's first-instant reactions instead")
     if moving and top["min_required_friction"] is not None:  # the split's answer, not the rover's
         payload["warnings"].append({"code": "split-cannot-hold", "message": (
             "the rover's own torque split cannot hold this rest pose (the first-instant reactions above are the "
@@ -190,7 +200,7 @@ def _spatial(request, load) -> Analysis:
         for wheel, z in zip(payload["wheels"], compliance["static_sinkage_m"]):
             wheel["static_sinkage_m"] = z
     payload["indicators"] = indicators_3d(result, rover)
-    _add_traction(payload, problem, result)
+    _add_traction(payload, problem, result, request)
     payload["external_forces"] = [force.to_dict() for force in loads]
     payload["urdf_sha256"] = rover.digest
     payload["forward_axis"] = rover.forward_axis

@@ -122,7 +122,8 @@ ANALYZE = Command(
                  "stiffness on this soil (a library name or TOML) instead of equal stiffness, and report each "
                  "wheel's static sinkage [m]"),
      flag("--allow-moving", "report a rover whose mechanism can move (the chassis or a passive joint the wheels do "
-          "not hold) instead of refusing it: the reactions are then those of the motion's first instant, flagged"),
+          "not hold, at rest or once its own torque split lifts wheels) instead of refusing it: the reactions are "
+          "then those of the motion's first instant, flagged"),
      *options_3d(), JSON))
 
 STABILITY = Command(
