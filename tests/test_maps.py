@@ -150,10 +150,11 @@ def test_the_tip_over_margin_is_hand_statics():
 
 def test_the_map_on_worker_processes_equals_the_map_in_process(tmp_path):
     path = _site(tmp_path)
-    one, fields_one = _map(path, tmp_path, "--headings", "2", "--step", "1.0", "--jobs", "1")
-    two, fields_two = _map(path, tmp_path, "--headings", "2", "--step", "1.0", "--jobs", "2")
+    one, fields_one = _map(path, tmp_path, "--headings", "2", "--step", "1.0", "--jobs", "1", "--no-cache")
+    two, fields_two = _map(path, tmp_path, "--headings", "2", "--step", "1.0", "--jobs", "2", "--no-cache")
     assert one["workers"] == 0 and two["workers"] == 2 and two["poses"] == one["poses"]
-    for name in ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_friction_ratio", "tip_over_margin_deg"):
+    for name in ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_friction_ratio", "tip_over_margin_deg",
+                 "min_required_friction"):  # a tile's chunks are the same on any worker: bit for bit
         assert np.array_equal(fields_one[name], fields_two[name], equal_nan=True), name
 
 

@@ -67,9 +67,19 @@ def run(request, load=load_rover_for, progress=None):
 
         jobs = (os.cpu_count() or 1) if x.size * y.size * headings.size > PARALLEL_POSES else 1
     traction = getattr(request, "traction", "best") or "best"
-    result = traversability_map(rover, dem, x, y, headings, accel_m_s2=request.accel, mu=request.mu,
-                                weights=split_weights(rover), stiffness=request.stiffness, jobs=jobs,
-                                progress=progress, rover_source=source, traction=traction)
+    cache = cache_folder(request)
+    try:
+        result = traversability_map(rover, dem, x, y, headings, accel_m_s2=request.accel, mu=request.mu,
+                                    weights=split_weights(rover), stiffness=request.stiffness, jobs=jobs,
+                                    progress=progress, rover_source=source, traction=traction,
+                                    tile_cells=getattr(request, "tile", None), cache=cache,
+                                    fresh=bool(getattr(request, "fresh", False)),
+                                    scheduler=getattr(request, "scheduler", None))
+    except OptionError as e:
+        flags = {"tile_cells": "--tile", "cache": "--cache", "scheduler": "--scheduler"}
+        if e.option in flags:
+            raise OptionError(flags[e.option], e.value, e.reason) from None
+        raise
     summary = result.summary()
     payload = {"rover": rover.name, "heightmap": dem.source, "heightmap_sha256": dem.sha256, **summary,
                "fields": list(FIELDS), "aggregates": list(result.aggregates), "headings_deg": result.heading_deg.tolist(),
@@ -97,6 +107,17 @@ def run(request, load=load_rover_for, progress=None):
     if view is not None:  # after the files: a cell where the rover cannot stand must not lose the map
         payload["view"] = view_cell(result, *view)
     return result, payload
+
+
+def cache_folder(request):
+    """The folder of finished tiles: --cache, else beside --out (MAP.npz -> MAP.tiles), else none; --no-cache: none."""
+    if getattr(request, "no_cache", False):
+        return None
+    if getattr(request, "cache", None):
+        return Path(request.cache)
+    if getattr(request, "out", None):
+        return Path(request.out).with_suffix(".tiles")
+    return None
 
 
 TRACTION_NOTES = {

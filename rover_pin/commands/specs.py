@@ -569,7 +569,19 @@ MAP = Command(
             help="with --costmap: a cell is free where the rover can go at some heading (best, default) or at every "
                  "heading (all)"),
      option("--jobs", kind="positive_int", api=False, metavar="N",
-            help="worker processes sharing the poses (default: all cores for maps of over 20 000 poses, else 1)"),
+            help="worker processes sharing the tiles (default: all cores for maps of over 20 000 poses, else 1)"),
+     option("--tile", kind="int", metavar="CELLS",
+            help="a tile's side [cells]: the map is solved and cached tile by tile, CELLS x CELLS cells at every "
+                 "heading (default: about 16 tiles, at most 64 cells a side for a rigid rover, 16 for an "
+                 "articulated one)"),
+     option("--cache", metavar="DIR", file=True, api=False,
+            help="folder of finished tiles, reused by a rerun of the same map (default: beside --out, MAP.tiles; "
+                 "none without --out)"),
+     flag("--fresh", "solve every tile again, ignoring the cache (and writing it anew)", api=False),
+     flag("--no-cache", "keep no tiles on disk", api=False),
+     option("--scheduler", metavar="ADDRESS", api=False,
+            help="solve the tiles on a Dask scheduler (dask.distributed, pip install 'rover-pin[dask]'), e.g. "
+                 "tcp://10.0.0.5:8786; its workers must read the same URDF and DEM files"),
      option("--view", kind="float_list", metavar="X,Y", api=False,
             help="then show the map's cell nearest (X, Y) [m] in Meshcat at its best heading (the lowest required "
                  "friction ratio), as 'view --3d' shows it, until Ctrl-C"),

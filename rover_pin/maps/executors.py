@@ -1,0 +1,200 @@
+"""Where a map's tiles are solved: in this process, on local worker processes (``jobs``), or on a Dask cluster
+(``scheduler``). Each tile is one task and reports as it ends (:func:`solve_tiles`). A worker builds the rover and
+the DEM's surface once, not once per tile: local workers from the arrays the pool's initializer gets, Dask workers
+from the files themselves (their paths are sent, and the DEM's SHA-256 is checked there), so a cluster's workers
+must see the same files (one machine, or a shared file system)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, RoverPinError
+from .fields import PoseIndicators, _concatenate, _empty
+from .solver import _off_map, _Solver
+
+CHUNK_POSES = {True: 4096, False: 64}
+"""Poses per batched solve within a tile, rigid (True) and articulated rovers: fixed, so a tile's chunks, and its
+numbers, are the same wherever it runs."""
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """What a worker needs to solve tiles: the rover's source (urdf, com shift, loader options), the DEM (its path
+    and SHA-256; its arrays for local workers), the solve's options, and the world bounds and local origin of the
+    DEM (poses arrive in world coordinates; they are solved in the local frame, :mod:`rover_pin.maps`)."""
+
+    rover_source: tuple
+    dem_path: str
+    dem_sha256: str
+    accel: float
+    weights: object
+    stiffness: object
+    is_rigid: bool
+    traction: str
+    bounds_m: tuple
+    origin_m: tuple
+    dem_arrays: tuple | None = None
+
+    def without_arrays(self) -> "SolverSpec":
+        return dataclasses.replace(self, dem_arrays=None)
+
+
+class TileSolver:
+    """The solver of one worker: (x, y, yaw) of a tile (world frame) -> its :class:`PoseIndicators`."""
+
+    def __init__(self, rover, local_heightmap, spec: SolverSpec):
+        self.rover, self.spec = rover, spec
+        self.solver = _Solver(rover, local_heightmap, spec.accel, spec.weights, spec.stiffness, spec.is_rigid,
+                              spec.traction)
+
+    def __call__(self, x, y, yaw) -> PoseIndicators:
+        nw = len(self.rover.wheels)
+        reason = _off_map(self.rover, _Bounds(self.spec.bounds_m), x, y, yaw)
+        full = _empty(x.size, nw, reason)
+        todo = np.flatnonzero(reason == 0)
+        ox, oy = self.spec.origin_m[:2]
+        lx, ly, lyaw = x[todo] - ox, y[todo] - oy, yaw[todo]
+        chunk = CHUNK_POSES[bool(self.spec.is_rigid)]
+        pieces = [self.solver(lx[k:k + chunk], ly[k:k + chunk], lyaw[k:k + chunk]) for k in range(0, todo.size, chunk)]
+        if pieces:
+            solved = _concatenate(pieces, nw)
+            for field in dataclasses.fields(PoseIndicators):
+                getattr(full, field.name)[todo] = getattr(solved, field.name)
+        return full
+
+
+class _Bounds:
+    """A stand-in with the DEM's bounds only (what :func:`_off_map` reads)."""
+
+    def __init__(self, bounds):
+        self._bounds = bounds
+
+    def bounds_m(self):
+        return self._bounds
+
+
+def _build(spec: SolverSpec, rover=None) -> TileSolver:
+    from ..commands.model import load_rover
+    from ..terrain import Heightmap
+
+    if spec.dem_arrays is not None:
+        heightmap = Heightmap(*spec.dem_arrays)
+    else:
+        from ..dem import read_dem
+        from ..errors import InputError
+
+        dem = read_dem(spec.dem_path)
+        if dem.sha256 != spec.dem_sha256:
+            raise InputError(f"{spec.dem_path}: this worker's copy of the DEM differs from the one mapped (SHA-256 "
+                             f"{dem.sha256[:12]}..., expected {spec.dem_sha256[:12]}...); give every worker the same "
+                             "file")
+        heightmap = dem.heightmap.local_frame()
+    if rover is None:
+        urdf, shift, options = spec.rover_source
+        rover = load_rover(urdf, shift, **options)
+    return TileSolver(rover, heightmap, spec)
+
+
+def solve_tiles(tasks: list, spec: SolverSpec, rover, local_heightmap, jobs: int = 1, scheduler: str | None = None,
+                on_done=None) -> int:
+    """Solve tiles: ``tasks`` [(tile, x, y, yaw)], in this process (``jobs`` 1, no scheduler), on ``jobs`` local
+    worker processes, or on the Dask scheduler at ``scheduler``; ``on_done(tile, indicators)`` as each ends.
+    Returns the number of workers used (0: this process)."""
+    if not tasks:
+        return 0
+    if scheduler:
+        return _on_dask(scheduler, tasks, spec, on_done)
+    if jobs > 1 and len(tasks) > 1 and spec.rover_source is not None:
+        return _on_pool(jobs, tasks, spec, on_done)
+    solver = TileSolver(rover, local_heightmap, spec)
+    for tile, x, y, yaw in tasks:
+        on_done(tile, solver(x, y, yaw))
+    return 0
+
+
+_WORKER = None
+
+
+def _worker_start(parent_pid, spec):
+    global _WORKER
+    from ..processes import die_with_parent, pool_worker_signals
+
+    die_with_parent(parent_pid)
+    pool_worker_signals()
+    _WORKER = _build(spec)
+
+
+def _worker_run(x, y, yaw):
+    return _WORKER(x, y, yaw)
+
+
+def _on_pool(jobs: int, tasks: list, spec: SolverSpec, on_done) -> int:
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from ..processes import deferred_signals
+    from ..studies.execution import ended_on_interrupt
+
+    context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
+    workers = min(jobs, len(tasks))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start,
+                             initargs=(os.getpid(), spec)) as pool, ended_on_interrupt(pool):
+        with deferred_signals():  # every worker registered with the pool before an interrupt is taken
+            futures = {pool.submit(_worker_run, x, y, yaw): tile for tile, x, y, yaw in tasks}
+        for future in as_completed(futures):
+            on_done(futures[future], future.result())
+    return workers
+
+
+_DASK_SOLVERS: dict = {}
+"""On a Dask worker: the tile solvers built there, by their spec (one rover and surface per map, not per task)."""
+
+
+def _dask_tile(x, y, yaw, spec: SolverSpec):
+    key = (spec.rover_source[0], repr(spec.rover_source[1:]), spec.dem_sha256, spec.accel, repr(spec.weights),
+           repr(spec.stiffness), spec.traction)
+    solver = _DASK_SOLVERS.get(key)
+    if solver is None:
+        _DASK_SOLVERS.clear()  # one map at a time per worker: the last one's rover and surface go
+        solver = _DASK_SOLVERS[key] = _build(spec)
+    return solver(x, y, yaw)
+
+
+def _on_dask(scheduler: str, tasks: list, spec: SolverSpec, on_done) -> int:
+    from ..studies.execution import _dask_client
+
+    client = _dask_client(scheduler)
+    try:
+        light = client.scatter(spec.without_arrays(), broadcast=True)  # sent once, not with every task
+        futures = [client.submit(_dask_tile, x, y, yaw, light, pure=False) for _, x, y, yaw in tasks]
+        tiles = {f.key: tile for f, (tile, *_rest) in zip(futures, tasks)}
+        from distributed import as_completed
+
+        for future in as_completed(futures):
+            try:
+                indicators = future.result()
+            except RoverPinError:
+                raise
+            except Exception as e:  # noqa: BLE001 - what a worker raised, in one line
+                raise InputError(f"a Dask worker failed on a tile ({type(e).__name__}: {e}); check that every "
+                                 "worker has rover-pin and its dependencies installed, and reads the same URDF and "
+                                 "DEM files") from None
+            on_done(tiles[future.key], indicators)
+        return len(client.nthreads())
+    finally:
+        client.close()
+
+
+def portable_source(rover_source: tuple) -> tuple:
+    """The rover's source with its URDF as an absolute path where it is a file (a worker's folder may differ)."""
+    urdf, shift, options = rover_source
+    if urdf is not None and Path(str(urdf)).is_file():
+        urdf = str(Path(str(urdf)).resolve())
+    return (urdf, shift, options)
+
+

@@ -1,0 +1,389 @@
+"""Batched observative reactions of a rigid rover at rest at many poses (:class:`RestingReactions`): the map's fast
+path, the same KKT system and resolution as :class:`rover_pin.observative.ObservativeProblem`."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+
+from .fields import PoseIndicators, _empty
+
+
+class RestingReactions:
+    """The observative reactions of a rigid rover at rest at many poses at once (see the module docstring)."""
+
+    def __init__(self, rover, surface, weights=None, stiffness=None):
+        from ..observative import coupling_rows, split_weights
+        from ..poses import RigidPoses
+
+        self.rover, self.surface = rover, surface
+        self.poses = RigidPoses(rover, surface)
+        nw, nv = len(rover.wheels), rover.model.nv
+        self.weights = split_weights(rover) if weights is None else np.asarray(weights, dtype=float)
+        self.stiffness = np.ones(nw) if stiffness is None else np.asarray(stiffness, dtype=float)
+        self.couplings = coupling_rows(rover)
+        self.selection = np.zeros((nv, nw))
+        for i, wheel in enumerate(rover.wheels):
+            self.selection[wheel.idx_v, i] = wheel.axis_sign
+
+    def _pinocchio_terms(self, q):
+        """Per pose, from Pinocchio at each configuration q (N, nq): M (N, nv, nv), gravity's generalized force
+        g (N, nv), Jcom (N, 3, nv), COM (N, 3), chassis rotation (N, 3, 3), wheel joint Jacobians (N, nw, 6, nv)
+        (LOCAL_WORLD_ALIGNED), wheel centres (N, nw, 3). The reference of :meth:`_rigid_terms`, and the route of a
+        rover whose root is not a free flyer at the origin."""
+        import pinocchio as pin
+
+        rover, model = self.rover, self.rover.model
+        data = rover.new_data()
+        count, nv, nw = len(q), model.nv, len(rover.wheels)
+        mass, gravity = np.empty((count, nv, nv)), np.empty((count, nv))
+        jcom, com, rotation = np.empty((count, 3, nv)), np.empty((count, 3)), np.empty((count, 3, 3))
+        jac, centers = np.empty((count, nw, 6, nv)), np.empty((count, nw, 3))
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for k in range(count):
+            mass[k] = pin.crba(model, data, q[k])  # its upper triangle (crba leaves the lower one unset)
+            gravity[k] = pin.computeGeneralizedGravity(model, data, q[k])
+            jcom[k] = pin.jacobianCenterOfMass(model, data, q[k])
+            com[k] = data.com[0]
+            pin.computeJointJacobians(model, data, q[k])
+            rotation[k] = data.oMi[rover.chassis_joint_id].rotation
+            for i, wheel in enumerate(rover.wheels):
+                jac[k, i] = pin.getJointJacobian(model, data, wheel.joint_id, frame)
+                centers[k, i] = data.oMi[wheel.joint_id].translation
+        upper = np.triu(np.ones((nv, nv), bool))
+        mass = np.where(upper, mass, np.transpose(mass, (0, 2, 1)))
+        return mass, gravity, jcom, com, rotation, jac, centers
+
+    @functools.cached_property
+    def _reference(self):
+        """The terms of :meth:`_pinocchio_terms` with the root at the world origin, unrotated (so the world frame is
+        the root's), or None where the root is not a free flyer placed at its parent's origin."""
+        model = self.rover.model
+        if model.joints[1].shortname() != "JointModelFreeFlyer" or not model.jointPlacements[1].isIdentity():
+            return None
+        from ..contact import root_configuration
+
+        terms = self._pinocchio_terms(root_configuration(self.rover, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[None])
+        frozen = tuple(t[0] for t in terms)
+        for t in frozen:
+            t.setflags(write=False)
+        return frozen
+
+    def _rigid_terms(self, x, y, z, roll, pitch, yaw):
+        """The terms of :meth:`_pinocchio_terms` at root poses (x, y, z) [m], R = Rz(yaw) Ry(pitch) Rx(roll) (M
+        (nv, nv), shared by all of them), from
+        the reference pose's, without a Pinocchio call per pose: with the root a free flyer, whose velocity
+        Pinocchio expresses in the root frame, and every other joint at its neutral position, nothing in the root
+        frame depends on the root pose. So M = M0; a point p0 of the rover (COM, wheel centre) is o + R p0; the
+        COM Jacobian, whose rows are world directions, is R Jcom0; a LOCAL_WORLD_ALIGNED joint Jacobian is
+        diag(R, R) J0; gravity's generalized force is g = dV/dq = -m Jcom^T g_world, V = -m g_world · COM; the
+        chassis rotation is R Rc0. None where :attr:`_reference` is (another root)."""
+        if self._reference is None:
+            return None
+        mass0, _, jcom0, com0, rotation0, jac0, centers0 = self._reference
+        count = x.size
+        rotation = self.poses.rotations(roll, pitch, yaw)
+        origin = np.stack([x, y, z], axis=-1)
+        jcom = rotation @ jcom0
+        g_world = np.asarray(self.rover.model.gravity.linear, dtype=float)
+        gravity = -self.rover.total_mass_kg * np.einsum("nkv,k->nv", jcom, g_world)
+        jac = np.empty((count,) + jac0.shape)
+        jac[:, :, :3] = np.einsum("nij,wjv->nwiv", rotation, jac0[:, :3])
+        jac[:, :, 3:] = np.einsum("nij,wjv->nwiv", rotation, jac0[:, 3:])
+        centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, centers0)
+        return (mass0, gravity, jcom, origin + rotation @ com0, rotation @ rotation0, jac, centers)
+
+    def solve(self, x, y, yaw, accel_m_s2: float = 0.0, traction: str = "best") -> PoseIndicators:
+        """The indicators at chassis origins (x, y) [m] and headings yaw [rad] (arrays (N,)); with ``traction``
+        "best", also each placed pose's min_required_friction (:mod:`rover_pin.traction`)."""
+        from ..observative import NORMAL_TOLERANCE
+
+        x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
+        count, nw = x.size, len(self.rover.wheels)
+        rest = self.poses.rest(x, y, yaw)
+        reason = np.where(rest.stands, 0, np.where(rest.tips, 4, np.where(rest.two_contacts, 6, 3)))
+        if getattr(self.surface, "holes", None) is not None and self.surface.holes.any():
+            standing = np.flatnonzero(rest.stands)
+            points = rest.contact_points_m[standing]
+            on_holes = self.surface.near_holes(points[..., 0], points[..., 1]).any(axis=1)
+            reason[standing[on_holes]] = 2  # as analyze refuses them
+        out = _empty(count, nw, reason)
+        idx = np.flatnonzero(reason == 0)
+        if not idx.size:
+            return out
+        terms = self._rigid_terms(x[idx], y[idx], rest.z_m[idx], rest.roll_rad[idx], rest.pitch_rad[idx], yaw[idx])
+        if terms is None:
+            terms = self._pinocchio_terms(self.poses.configurations(x[idx], y[idx], yaw[idx], _subset(rest, idx)))
+        stance = rest.stance[idx].copy()
+        geometry = self._geometry(terms, rest.contact_normals[idx])
+        weight_N = self.rover.total_mass_kg * 9.81
+        pending = np.arange(idx.size)
+        solution = {}
+        while pending.size:
+            solved = self._solve_stance(terms, geometry, stance, pending, accel_m_s2)
+            normals = solved["normal_N"]
+            pulled = stance[pending] & (normals < -NORMAL_TOLERANCE * weight_N)
+            lift = pulled.any(axis=1) & (stance[pending].sum(axis=1) > 3)
+            for key, value in solved.items():
+                solution.setdefault(key, np.full((idx.size,) + value.shape[1:], np.nan))[pending[~lift]] = value[~lift]
+            worst = np.argmin(np.where(stance[pending], normals, np.inf), axis=1)
+            stance[pending[lift], worst[lift]] = False
+            pending = pending[lift]
+        out = self._indicators(out, idx, stance, solution, geometry, weight_N)
+        if traction == "best":
+            self._best_torques(out, idx, rest.stance[idx], solution, terms, geometry, weight_N)
+            self._rest_stance_margins(out, idx, rest.stance[idx], solution, geometry)
+        return out
+
+    def _rest_stance_margins(self, out, idx, stance, solution, geometry) -> None:
+        """Under the best torques, the margins of the rest pose's stance (the wheels the split lifted support the
+        rover too), as the articulated path gives them (:func:`_rest_margins`); the COM's acceleration is the
+        split's solve's, which a rigid rover's contacts fix whatever the torques."""
+        from ..stability import support_margins
+
+        local = np.flatnonzero(out.placed[idx])
+        if not local.size:
+            return
+        gravity = np.asarray(self.rover.model.gravity.linear, dtype=float)
+        margin, tip = support_margins(geometry[0][local], stance[local], solution["com_m"][local],
+                                      gravity[None] - solution["accel_com_m_s2"][local])
+        out.stability_margin_m[idx[local]] = margin
+        out.tip_over_margin_deg[idx[local]] = tip
+
+    def _best_torques(self, out, idx, stance, solution, terms, geometry, weight_N) -> None:
+        """min_required_friction of the placed poses, on the rest pose's stance (as ``analyze --3d``): the poses of
+        one stance pattern go to :func:`rover_pin.traction.solve_batch` together."""
+        from ..traction import passive_coupling_indices, solve_batch, total_force_ratio
+
+        placed = out.placed[idx]
+        nw, nv = stance.shape[1], solution["joint_accel"].shape[1]
+        kept = passive_coupling_indices(self.rover) if self.couplings.shape[0] else []
+        couplings = self.couplings[kept] if kept else np.zeros((0, nv))
+        mass = terms[0] if terms[0].ndim == 2 else None
+        split = np.where(placed, out.max_friction_ratio[idx], np.inf)
+        frames = geometry[1]  # (N, nw, 3, 3), columns (t, l, n)
+        world = np.einsum("nwij,nwj->nwi", frames, np.nan_to_num(solution["reaction_N"]))
+        guess = total_force_ratio(world, frames[:, :, :, 2], stance)  # the split's total force: mu* on a plane
+        for pattern in np.unique(stance[placed], axis=0):
+            members = np.flatnonzero(placed & np.all(stance == pattern, axis=1))
+            wheels = np.flatnonzero(pattern)
+            rows = solution["contact_rows"][members].reshape(members.size, nw, 3, nv)[:, wheels].reshape(
+                members.size, 3 * wheels.size, nv)
+            m = np.broadcast_to(mass, (members.size, nv, nv)) if mass is not None else terms[0][members]
+            h = np.einsum("pij,pj->pi", m, solution["joint_accel"][members]) + solution["gravity"][members]
+            E = np.concatenate([np.transpose(rows, (0, 2, 1)),  # A^T, C_p^T, S: the dynamics M a - Q, Q = -g
+                                np.broadcast_to(couplings.T, (members.size, nv, couplings.shape[0])),
+                                np.broadcast_to(self.selection, (members.size, nv, nw))], axis=2)
+            reaction_cols = np.arange(3 * wheels.size).reshape(wheels.size, 3)
+            mu, _, ok = solve_batch(E, h, reaction_cols, np.full(members.size, weight_N), split[members],
+                                    guess[members])
+            out.min_required_friction[idx[members]] = np.where(ok, mu, np.nan)
+
+    def _geometry(self, terms, normals=None):
+        """Contact points (N, nw, 3) and frames (N, nw, 3, 3), columns (t, l, n), at the poses' configurations
+        (their contact normals iterated from ``normals``, the rest poses')."""
+        _, _, _, _, rotation, _, centers = terms
+        axes = np.einsum("nij,wj->nwi", rotation, self.poses.axes_in_chassis)
+        points, normals = self.poses.contact_points(centers, axes, normals)
+        lateral = axes - np.sum(axes * normals, axis=-1, keepdims=True) * normals
+        lateral /= np.linalg.norm(lateral, axis=-1, keepdims=True)
+        frames = np.stack([np.cross(lateral, normals), lateral, normals], axis=-1)
+        return points, frames
+
+    def _solve_stance(self, terms, geometry, stance, rows_of, accel_m_s2) -> dict:
+        """The KKT solve of :class:`~rover_pin.observative.ObservativeProblem` at rest for poses ``rows_of``."""
+        from ..kkt import RANK_TOLERANCE, assemble, solution_maps
+        from ..limits import check_accel
+        from ..observative import CONSISTENCY_TOLERANCE, hold_on_brakes, stance_shares
+
+        shared_mass = terms[0] if terms[0].ndim == 2 else None  # a rigid rover's M, the same at every pose
+        gravity, jcom, com, rotation, jac, centers = (t[rows_of] for t in terms[1:])
+        mass = (terms[0][rows_of] if shared_mass is None else
+                np.broadcast_to(shared_mass, (len(rows_of),) + shared_mass.shape))
+        points, frames = (g[rows_of] for g in geometry)
+        stance = stance[rows_of]
+        count, nw, nv = len(rows_of), stance.shape[1], mass.shape[1]
+        lever = points - centers
+        ang = jac[:, :, 3:, :]
+        cross = np.stack([lever[..., 1, None] * ang[..., 2, :] - lever[..., 2, None] * ang[..., 1, :],
+                          lever[..., 2, None] * ang[..., 0, :] - lever[..., 0, None] * ang[..., 2, :],
+                          lever[..., 0, None] * ang[..., 1, :] - lever[..., 1, None] * ang[..., 0, :]], axis=2)
+        rows = np.einsum("nwji,nwjv->nwiv", frames, jac[:, :, :3, :] - cross)  # (t, l, n) · J_P per wheel
+        lifted = np.repeat(~stance, 3, axis=1)
+        rows = rows.reshape(count, 3 * nw, nv)
+        rows_all = rows  # every wheel's rows, for the best torques (:meth:`_best_torques`)
+        couplings = self.couplings
+        c = couplings.shape[0]
+        K, r0, torque_rhs = assemble(mass, rows, couplings, -gravity, np.zeros((count, 3 * nw)), self.selection,
+                                     lifted=lifted)  # at rest: Q = -g(q) (no external load), no drift
+        rows = np.where(lifted[..., None], 0.0, rows)
+        weights = np.r_[np.repeat(1.0 / self.stiffness, 3), np.zeros(c)]
+        active = np.concatenate([~lifted, np.ones((count, c), bool)], axis=1)
+        x0, response = _weighted_solutions(shared_mass if shared_mass is not None else mass,
+                                           np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))], axis=1),
+                                           -gravity, self.selection, weights, RANK_TOLERANCE, active)
+        share = stance_shares(np.broadcast_to(self.weights, stance.shape), stance)
+        normal_mean = frames[:, :, :, 2].mean(axis=1)
+        normal_mean /= np.linalg.norm(normal_mean, axis=1, keepdims=True)
+        x_axis = rotation[:, :, 0]
+        forward = x_axis - np.sum(x_axis * normal_mean, axis=1, keepdims=True) * normal_mean
+        forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+        row = np.einsum("ni,niv->nv", forward, jcom)
+        target = check_accel("accel_m_s2", accel_m_s2)
+        tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
+        for attempt in range(2):
+            per_torque = np.einsum("nik,nk->ni", response, share)
+            accel0 = np.sum(row * x0[:, :nv], axis=1)
+            gain = np.sum(row * per_torque[:, :nv], axis=1)
+            cannot_roll = np.abs(gain) <= tiny
+            torque = np.where(cannot_roll, 0.0, (target - accel0) / np.where(cannot_roll, 1.0, gain))
+            solved = x0 + torque[:, None] * per_torque
+            rhs = r0 + torque[:, None] * np.einsum("nik,nk->ni", torque_rhs, share)
+            error = (K @ solved[:, :, None])[:, :, 0] - rhs
+            residual = np.linalg.norm(error, axis=1) / np.maximum(np.linalg.norm(rhs, axis=1), 1e-300)
+            doubtful = residual > CONSISTENCY_TOLERANCE
+            if attempt or not doubtful.any():
+                break
+            # ill-conditioned poses (the Delassus matrix squares the condition number): the SVD of K itself, as
+            # rover_pin.kkt solves it, decides whether the specifications contradict each other
+            solution_map = solution_maps(K[doubtful], np.r_[np.zeros(nv), weights])
+            x0[doubtful] = (solution_map @ r0[doubtful][:, :, None])[:, :, 0]
+            response[doubtful] = solution_map @ torque_rhs[doubtful]
+        wheel_torques = share * torque[:, None]  # forward [N·m]
+        braked = np.flatnonzero(cannot_roll & ~doubtful)
+        if braked.size:  # they stand on their brakes, as analyze's (observative.hold_on_brakes)
+            solved[braked], wheel_torques[braked], _, _ = hold_on_brakes(
+                x0[braked], response[braked], np.r_[np.zeros(nv), weights], stance[braked], nv, tiny * 1e3)
+        reactions = solved[:, nv:nv + 3 * nw].reshape(count, nw, 3) * stance[..., None]
+        axis_sign = np.array([w.axis_sign for w in self.rover.wheels], dtype=float)
+        accel_com = np.einsum("nij,nj->ni", jcom, solved[:, :nv])
+        contradict = doubtful | (cannot_roll & (np.abs(target - accel0) > 1e-9))
+        return {"reaction_N": reactions, "normal_N": reactions[:, :, 2],
+                "drive_torque_Nm": axis_sign[None] * wheel_torques, "accel_com_m_s2": accel_com,
+                "com_m": com, "contradict": contradict, "contact_rows": rows_all, "joint_accel": solved[:, :nv],
+                "gravity": gravity}
+
+    def _indicators(self, out, idx, stance, solution, geometry, weight_N) -> PoseIndicators:
+        from ..observative import NORMAL_TOLERANCE
+
+        reactions, normals = solution["reaction_N"], solution["normal_N"]
+        contradict = solution["contradict"].astype(bool)
+        pulled = (stance & (normals < -NORMAL_TOLERANCE * weight_N)).any(axis=1) | contradict
+        tangential = np.hypot(reactions[:, :, 0], reactions[:, :, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(stance, np.where(normals > 0, tangential / normals, np.inf), -np.inf)
+        gravity = np.asarray(self.rover.model.gravity.linear, dtype=float)
+        resultant = gravity[None] - solution["accel_com_m_s2"]
+        from ..stability import support_margins
+
+        margin, tip = support_margins(geometry[0], stance, solution["com_m"], resultant)
+        placed = ~pulled
+        rows = idx[placed]
+        out.reason[idx[~placed]] = np.where(contradict[~placed], 5, 4)
+        out.placed[rows] = True
+        out.wheels_in_contact[rows] = stance[placed].sum(axis=1)
+        out.min_normal_N[rows] = np.min(np.where(stance, normals, np.inf), axis=1)[placed]
+        out.max_drive_torque_Nm[rows] = np.max(np.abs(solution["drive_torque_Nm"]), axis=1)[placed]
+        out.max_friction_ratio[rows] = np.max(ratio, axis=1)[placed]
+        out.stability_margin_m[rows] = margin[placed]
+        out.tip_over_margin_deg[rows] = tip[placed]
+        out.normal_N[rows] = normals[placed]
+        return out
+
+
+
+def _subset(rest, idx):
+    from ..poses import Poses
+
+    return Poses(*(getattr(rest, f.name)[idx] for f in dataclasses.fields(Poses)))
+
+
+
+def _weighted_solutions(mass, rows, force, selection, weights, rank_tolerance, active=None):
+    """(x0 (N, n), response (N, n, nw)) with x = (a, nu): the solutions of M a - B^T nu = force + S tau, B a = 0
+    (the KKT system of :mod:`rover_pin.kkt` at rest) for tau = 0 and per unit wheel torque, with nu the minimum of
+    sum weights nu^2 among those the equations allow (the equal-stiffness resolution: unique where the weighted
+    null space has full rank, so equal to :class:`rover_pin.kkt.KKT`'s). Through the Delassus matrix
+    G = B M^-1 B^T (eigen-decomposed; eigenvalues below ``rank_tolerance`` of the largest count as zero): nu_p =
+    G^+ b, then nu = nu_p + Z y with Z G's null space and y = -(W^1/2 Z)^+ W^1/2 nu_p.
+
+    ``mass`` is (N, nv, nv), or (nv, nv) shared by every pose (a rigid rover's). ``active`` (N, rows) marks the
+    rows that may carry a reaction (default all): the others are zero rows (a lifted wheel's), whose nu is 0. The
+    poses are solved in groups of one active pattern, on their active rows only, so G is smaller (the same nu: with
+    W diagonal, zero rows only add their own coordinates to the null space, and the weighted minimum keeps them
+    at 0)."""
+    count, n_rows = rows.shape[0], rows.shape[1]
+    inverse = np.linalg.inv(mass)
+    rhs = np.concatenate([np.broadcast_to(force[:, :, None], force.shape + (1,)),
+                          np.broadcast_to(selection, (count,) + selection.shape)], axis=2)
+    free = inverse @ rhs  # (N, nv, 1 + nw): M^-1 (force, S e_k)
+    nu = np.zeros((count, n_rows, rhs.shape[2]))
+    active = np.ones((count, n_rows), bool) if active is None else np.asarray(active, bool)
+    if n_rows <= 62:  # a pattern's code: its rows as the bits of an integer (np.unique over rows is 50x slower)
+        _, first, group = np.unique(active @ (1 << np.arange(n_rows, dtype=np.int64)), return_index=True,
+                                        return_inverse=True)
+        patterns = active[first]
+    else:
+        patterns, group = np.unique(active, axis=0, return_inverse=True)
+    for g, pattern in enumerate(patterns):
+        members = np.flatnonzero(group.ravel() == g)
+        on = np.flatnonzero(pattern)
+        if not on.size:
+            continue
+        b_rows = rows[members][:, on]
+        shared = inverse if inverse.ndim == 2 else inverse[members]
+        nu[np.ix_(members, on)] = _resolved(b_rows, shared, free[members], weights[on], rank_tolerance)
+    bt = np.transpose(rows, (0, 2, 1))
+    a = free + inverse @ (bt @ nu)
+    x = np.concatenate([a, nu], axis=1)
+    return x[:, :, 0], x[:, :, 1:]
+
+
+def _resolved(rows, inverse, free, weights, rank_tolerance):
+    """nu (N, m, k) of :func:`_weighted_solutions` for rows B (N, m, nv) and M^-1 (N, nv, nv) or (nv, nv)."""
+    bt = np.transpose(rows, (0, 2, 1))
+    delassus = rows @ inverse @ bt
+    delassus = 0.5 * (delassus + np.transpose(delassus, (0, 2, 1)))
+    b = -(rows @ free)
+    values, vectors = np.linalg.eigh(delassus)
+    keep = values > rank_tolerance * np.maximum(values[:, -1:], 1e-300)
+    scaled = np.where(keep, 1.0 / np.where(keep, values, 1.0), 0.0)
+    nu = vectors @ (scaled[:, :, None] * (np.transpose(vectors, (0, 2, 1)) @ b))
+    root = np.sqrt(weights)
+    deficiencies = (~keep).sum(axis=1)
+    for deficiency in np.unique(deficiencies):
+        if deficiency == 0:
+            continue
+        members = np.flatnonzero(deficiencies == deficiency)
+        null = vectors[members][:, :, :deficiency]  # eigh sorts ascending: the null space first
+        nu[members] -= null @ _least_squares(root[None, :, None] * null, root[None, :, None] * nu[members])
+    return nu
+
+
+def _least_squares(a, b):
+    """(N, d, k): the minimum-norm least-squares solutions of a y = b (a (N, m, d), b (N, m, k)), as
+    ``pinv(a, rcond=1e-10) @ b``. Through the normal equations where a is well conditioned (1 / ||H^-1||_F >
+    1e-8 ||H||_F, H = a^T a: its singular values then lie within 1e-4 of each other, so pinv keeps them all and
+    the two agree), pinv (an SVD, four times the cost) elsewhere."""
+    at = np.transpose(a, (0, 2, 1))
+    h = at @ a
+    out = np.empty((a.shape[0], a.shape[2], b.shape[2]))
+    try:
+        with np.errstate(all="ignore"):
+            inverse = np.linalg.inv(h)
+            regular = np.isfinite(inverse).all(axis=(1, 2)) & (
+                1.0 / np.linalg.norm(inverse, axis=(1, 2)) > 1e-8 * np.linalg.norm(h, axis=(1, 2)))
+    except np.linalg.LinAlgError:  # an exactly singular H in the batch
+        regular = np.zeros(a.shape[0], bool)
+    if regular.any():
+        out[regular] = inverse[regular] @ (at[regular] @ b[regular])
+    if not regular.all():
+        out[~regular] = np.linalg.pinv(a[~regular], rcond=1e-10) @ b[~regular]
+    return out
+
+
+# --- the map over a DEM -------------------------------------------------------------------------------------------
+
+

@@ -1,0 +1,199 @@
+"""Maps cut into tiles (rover_pin.maps.tiles): the same numbers whatever the tiles, the executor or the run that
+solved them; a cache that a rerun reuses and a stale or damaged tile never feeds; a map killed half way resumes.
+
+A tile is solved in the same chunks wherever it runs, so a map's fields do not depend on its workers (local or Dask)
+or on a resume: bit for bit. Across tile sizes every field is bit for bit the same but min_required_friction on a
+rigid rover: its poses go to the cone solver batched by stance (one block-diagonal program per batch), whose
+interior point steps couple the poses of a batch at its tolerance, so it agrees to 1e-8 there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from tests.proc_util import in_session, needs_proc, wait_until_gone
+
+FIELDS_EXACT = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
+                "stability_margin_m", "tip_over_margin_deg", "traversable", "best_friction_ratio",
+                "worst_friction_ratio", "traversable_fraction")
+
+
+def _site(tmp_path, nx=64, ny=48):
+    """A bumpy site at 0.1 m: a 3 deg fall, crossed swells and a mound (the rover stands on most of it)."""
+    x, y = np.arange(nx) * 0.1, np.arange(ny) * 0.1
+    X, Y = np.meshgrid(x, y)
+    z = (0.05 * X + 0.03 * np.sin(2 * np.pi * X / 2.3) * np.cos(2 * np.pi * Y / 2.1)
+         + 0.08 * np.exp(-((X - 3.2) ** 2 + (Y - 2.4) ** 2) / 0.6))
+    path = tmp_path / "site.npz"
+    np.savez(path, x_m=x, y_m=y, z_m=z)
+    return path
+
+
+def _map(cli, dem, out, *extra):
+    result = cli("map", "juno", "--heightmap", dem, "--headings", "4", "--mu", "0.6", "--out", out, "--json",
+                 "--quiet", *extra)
+    assert result.status == 0, result.stderr
+    return json.loads(result.stdout), np.load(out)
+
+
+def _assert_same(a, b, exact_friction=True):
+    for name in FIELDS_EXACT:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)  # NaN == NaN here
+    for name in ("min_required_friction", "best_min_required_friction"):
+        if exact_friction:
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        else:
+            np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-8, err_msg=name)
+
+
+def test_tile_edges_change_nothing(cli, tmp_path):
+    """Tiles of 5 cells (edges every 5 cells, and a ragged last row and column) against one tile for the whole map."""
+    dem = _site(tmp_path)
+    small, a = _map(cli, dem, tmp_path / "small.npz", "--tile", "5", "--no-cache")
+    whole, b = _map(cli, dem, tmp_path / "whole.npz", "--tile", "1000", "--no-cache")
+    assert small["tiles"] == -(-small["nx"] // 5) * -(-small["ny"] // 5) and whole["tiles"] == 1
+    assert small["placed"] > 0.4 * small["poses"]  # (juno is 1.2 m long: the edges are off the map)
+    _assert_same(a, b, exact_friction=False)
+
+
+def test_a_rerun_reuses_the_cache_and_a_stale_or_damaged_tile_is_never_read(cli, tmp_path):
+    dem = _site(tmp_path, 40, 32)
+    out = tmp_path / "map.npz"
+    first, a = _map(cli, dem, out, "--tile", "8")
+    cache = tmp_path / "map.tiles"  # the default: beside --out
+    assert first["cache"] == str(cache) and first["tiles_from_cache"] == 0 and first["tiles"] == 20
+    assert len(list(cache.glob("tile-*.npz"))) == 20
+    again, b = _map(cli, dem, out, "--tile", "8")
+    assert again["tiles_from_cache"] == 20
+    _assert_same(a, b)
+    # another mu judges the same tiles: all reused, and traversable follows the new mu
+    other, c = _map(cli, dem, out, "--tile", "8", "--mu", "0.05")
+    assert other["tiles_from_cache"] == 20 and other["traversable"] < first["traversable"]
+    # stale: another acceleration, another DEM, another tile size -> nothing reused
+    assert _map(cli, dem, out, "--tile", "8", "--accel", "0.2")[0]["tiles_from_cache"] == 0
+    changed = _site(tmp_path, 40, 32)
+    with np.load(changed) as data:
+        z = data["z_m"].copy()
+    z[5, 5] += 1e-6
+    np.savez(changed, x_m=np.arange(40) * 0.1, y_m=np.arange(32) * 0.1, z_m=z)
+    assert _map(cli, changed, out, "--tile", "8")[0]["tiles_from_cache"] == 0
+    dem = _site(tmp_path, 40, 32)  # the first DEM again: its tiles are still there
+    assert _map(cli, dem, out, "--tile", "8")[0]["tiles_from_cache"] == 20
+    assert _map(cli, dem, out, "--tile", "7")[0]["tiles_from_cache"] == 0
+    # damaged: a truncated tile (and a temporary file a kill left) -> that tile is solved again, the rest reused
+    tiles = sorted(cache.glob("tile-*.npz"), key=lambda p: p.stat().st_mtime)
+    victim = [p for p in tiles if p.stat().st_size > 0][0]
+    victim.write_bytes(victim.read_bytes()[:100])
+    (cache / ".tile-partial.npz.123.tmp").write_bytes(b"PK\x03\x04 half")
+    fresh_count = _map(cli, dem, out, "--tile", "8")[0]["tiles_from_cache"]
+    assert 20 + 1 > fresh_count >= 19
+    again, d = _map(cli, dem, out, "--tile", "8")
+    _assert_same(a, d)
+    assert _map(cli, dem, out, "--tile", "8", "--fresh")[0]["tiles_from_cache"] == 0
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--tile", "0"], "--tile 0: must be a whole number of cells >= 1"),
+    (["--cache", "FILE"], "is a file; give a folder"),
+    (["--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
+])
+def test_map_tile_bad_input(cli, tmp_path, args, fragment, monkeypatch):
+    import rover_pin.studies.execution as execution
+
+    monkeypatch.setattr(execution, "SCHEDULER_TIMEOUT_S", 1.0)  # a refused scheduler: 1 s is as good as 10
+    dem = _site(tmp_path, 16, 16)
+    (tmp_path / "FILE").write_text("not a folder")
+    args = [str(tmp_path / a) if a == "FILE" else a for a in args]
+    result = cli("map", "juno", "--heightmap", dem, "--out", tmp_path / "m.npz", *args)
+    assert result.status == 2, (result.stdout, result.stderr)
+    assert fragment in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in result.stderr and not (tmp_path / "m.npz").exists()
+
+
+def _command(*argv):
+    return [sys.executable, "-m", "rover_pin", *map(str, argv)]
+
+
+@needs_proc
+def test_a_map_killed_half_way_resumes_from_its_tiles(tmp_path):
+    """SIGKILL to the map's whole process group (the command and its two workers) once some tiles are on disk:
+    nothing is left running; the same command again reads those tiles, takes less time than a whole run, and its
+    fields equal an uninterrupted run's bit for bit."""
+    dem = _site(tmp_path, 96, 72)
+    args = ("map", "juno", "--heightmap", dem, "--headings", "4", "--tile", "6", "--jobs", "2", "--quiet", "--json")
+    whole = subprocess.run(_command(*args, "--out", tmp_path / "whole.npz", "--no-cache"), capture_output=True,
+                           text=True, cwd=tmp_path, timeout=300)
+    assert whole.returncode == 0, whole.stderr
+    whole_s = json.loads(whole.stdout)["seconds"]
+    cache = tmp_path / "map.tiles"
+    proc = subprocess.Popen(_command(*args, "--out", tmp_path / "map.npz"), cwd=tmp_path, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(cache.glob("tile-*.npz"))) < 40:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert wait_until_gone(lambda: in_session(proc.pid)) == []
+    kept = len(list(cache.glob("tile-*.npz")))
+    assert 0 < kept < 192 and not (tmp_path / "map.npz").exists()
+    rerun = subprocess.run(_command(*args, "--out", tmp_path / "map.npz"), capture_output=True, text=True,
+                           cwd=tmp_path, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    payload = json.loads(rerun.stdout)
+    assert payload["tiles"] == 192 and payload["tiles_from_cache"] >= kept - 2 > 0  # (the last may be mid-rename)
+    assert payload["seconds"] < whole_s
+    _assert_same(np.load(tmp_path / "whole.npz"), np.load(tmp_path / "map.npz"))
+
+
+@needs_proc
+def test_a_map_on_a_dask_cluster_equals_the_local_one(tmp_path):
+    """A scheduler and two workers started as a user starts them (dask scheduler, dask worker), on this machine:
+    the map's fields equal the local run's bit for bit, and every process ends with the cluster."""
+    pytest.importorskip("distributed")
+    dem = _site(tmp_path, 40, 32)
+    args = ("map", "juno", "--heightmap", dem, "--headings", "4", "--tile", "8", "--quiet", "--json", "--no-cache")
+    local = subprocess.run(_command(*args, "--out", tmp_path / "local.npz"), capture_output=True, text=True,
+                           cwd=tmp_path, timeout=300)
+    assert local.returncode == 0, local.stderr
+    dask = [sys.executable, "-m", "dask"]  # the 'dask' command of this interpreter's environment
+    file = tmp_path / "scheduler.json"
+    scheduler = subprocess.Popen([*dask, "scheduler", "--scheduler-file", str(file), "--port", "0", "--no-dashboard"],
+                                 cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
+                                 stderr=subprocess.DEVNULL)
+    workers = []
+    try:
+        deadline = time.monotonic() + 60
+        while not file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(file.read_text())["address"]
+        for _ in range(2):
+            workers.append(subprocess.Popen([*dask, "worker", address, "--nthreads", "1", "--no-dashboard"],
+                                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                            start_new_session=True))
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        remote = subprocess.run(_command(*args, "--out", tmp_path / "remote.npz", "--scheduler", address),
+                                capture_output=True, text=True, cwd=tmp_path, timeout=300)
+        assert remote.returncode == 0, remote.stderr
+        assert json.loads(remote.stdout)["workers"] == 2
+    finally:
+        for p in workers + [scheduler]:
+            p.send_signal(signal.SIGTERM)
+        for p in workers + [scheduler]:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    sessions = [p.pid for p in workers + [scheduler]]  # each started its own session: the nannies' children too
+    assert wait_until_gone(lambda: [pid for sid in sessions for pid in in_session(sid)]) == []
+    _assert_same(np.load(tmp_path / "local.npz"), np.load(tmp_path / "remote.npz"))
