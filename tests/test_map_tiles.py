@@ -197,3 +197,65 @@ def test_a_map_on_a_dask_cluster_equals_the_local_one(tmp_path):
     sessions = [p.pid for p in workers + [scheduler]]  # each started its own session: the nannies' children too
     assert wait_until_gone(lambda: [pid for sid in sessions for pid in in_session(sid)]) == []
     _assert_same(np.load(tmp_path / "local.npz"), np.load(tmp_path / "remote.npz"))
+
+
+def _geotiff(path, n: int, origin=(500000.0, 4000000.0)):
+    """An n x n float32 GeoTIFF at 1 m posts (UTM 33N), gentle swells on a 0.6 deg fall, written in row blocks."""
+    rasterio = pytest.importorskip("rasterio")
+    from rasterio.transform import from_origin
+    from rasterio.windows import Window
+
+    with rasterio.open(path, "w", driver="GTiff", height=n, width=n, count=1, dtype="float32", crs="EPSG:32633",
+                       transform=from_origin(origin[0], origin[1] + n, 1.0, 1.0)) as target:
+        for r0 in range(0, n, 500):
+            rows = np.arange(r0, min(r0 + 500, n))[:, None]
+            cols = np.arange(n)[None, :]
+            z = 1500 + 0.5 * np.sin(cols / 37.0) * np.cos(rows / 41.0) + 0.01 * cols
+            target.write(z.astype("float32"), 1, window=Window(0, r0, n, rows.shape[0]))
+    return path
+
+
+REGION = "500100:500300,4000100:4000300"
+
+
+def test_a_region_of_a_raster_is_read_by_window_and_maps_as_the_whole_raster_does(cli, tmp_path, monkeypatch):
+    """The window (the region, the rover's reach and 32 nodes of the spline's reach) gives the fields of the map on
+    the whole raster to round-off: the interpolating spline's dependence on a node decays by 0.27 a node."""
+    dem = _geotiff(tmp_path / "dtm.tif", 600)
+    from rover_pin.dem import read_dem
+
+    window = read_dem(dem, region=((500100.0, 500300.0), (4000100.0, 4000300.0)), reach_m=1.0)
+    assert window.window is not None and window.heightmap.z_m.size < 0.25 * 600 * 600
+    assert window.bounds_m == read_dem(dem).bounds_m
+    args = ("--region", REGION, "--step", "10", "--headings", "2", "--no-cache")
+    by_window, a = _map(cli, dem, tmp_path / "a.npz", *args)
+    assert by_window["placed"] == by_window["poses"]
+    import rover_pin.maps
+
+    monkeypatch.setattr(rover_pin.maps, "read_dem", lambda path, **_: read_dem(path))  # the whole raster, as before
+    whole, b = _map(cli, dem, tmp_path / "b.npz", *args)
+    assert whole["poses"] == by_window["poses"]
+    for name in FIELDS_EXACT + ("min_required_friction",):
+        if a[name].dtype == bool or a[name].dtype.kind == "i":
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        else:
+            np.testing.assert_allclose(a[name], b[name], rtol=1e-9, atol=1e-12, err_msg=name)
+
+
+PEAK = ("import resource, sys\nfrom rover_pin.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n"
+        "    pass\nprint(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\n")
+
+
+def test_a_region_of_a_large_raster_peaks_as_the_same_region_of_a_small_one(tmp_path):
+    """A 200 m region of a 6000 x 6000 float32 GeoTIFF (144 MB) against the same region of a 400 x 400 one: the peak
+    resident memory of the two commands within 60 MB (before, the whole raster and its spline: 14.5 GB)."""
+    peaks = {}
+    for name, n in (("large", 6000), ("small", 400)):
+        dem = _geotiff(tmp_path / f"{name}.tif", n)
+        run = subprocess.run([sys.executable, "-c", PEAK, "map", "juno", "--heightmap", str(dem), "--region", REGION,
+                              "--step", "10", "--headings", "2", "--jobs", "1", "--quiet", "--no-cache"],
+                             capture_output=True, text=True, cwd=tmp_path, timeout=300)
+        assert run.returncode == 0, run.stderr
+        peaks[name] = int(run.stderr.strip().splitlines()[-1]) / 1024  # ru_maxrss is in KiB on Linux [MiB]
+        (tmp_path / f"{name}.tif").unlink()
+    assert peaks["large"] - peaks["small"] < 60, peaks

@@ -43,7 +43,14 @@ def run(request, load=load_rover_for, progress=None):
         raise OptionError("--view", view, "give the cell as X,Y [m]")
     if getattr(request, "view_html", None) and view is None:
         raise OptionError("--view-html", request.view_html, "needs --view X,Y")
-    dem = read_dem(request.heightmap)
+    rover = None
+    if request.region is not None:  # a raster is then read by window: the region and the rover's reach around it
+        rover = load(request, spatial=True)
+        reach = max(math.hypot(w.x_in_chassis_m, w.y_in_chassis_m) + w.radius_m + abs(w.z_in_chassis_m)
+                    for w in rover.wheels)
+        dem = read_dem(request.heightmap, region=request.region, reach_m=reach)
+    else:
+        dem = read_dem(request.heightmap)
     if request.geotiff and dem.transform is None:
         raise OptionError("--geotiff", request.geotiff, "needs a georeferenced input DEM (a GeoTIFF); write --out "
                           "MAP.npz for an .npz or CSV heightmap")
@@ -55,7 +62,7 @@ def run(request, load=load_rover_for, progress=None):
                                  y[0] - 0.5 * _step(y) <= view[1] <= y[-1] + 0.5 * _step(y)):
         raise OptionError("--view", ",".join(f"{v:g}" for v in view), f"must lie on the map, x in [{x[0]:.10g}, {x[-1]:.10g}] m and y in "
                           f"[{y[0]:.10g}, {y[-1]:.10g}] m")
-    rover = load(request, spatial=True)
+    rover = rover or load(request, spatial=True)
     if request.stiffness is not None and len(request.stiffness) != len(rover.wheels):
         raise OptionError("--stiffness", request.stiffness, f"give {len(rover.wheels)} relative stiffnesses > 0, one "
                           "per wheel (front to rear)")

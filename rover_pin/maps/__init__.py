@@ -132,6 +132,7 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
     tiles = plan(nx, ny, cells)
     weights = None if weights is None else np.asarray(weights, dtype=float)
     identity = {"rover_pin": __version__, "rover": rover_identity(rover, rover_source), "dem": dem.sha256,
+                "dem_window": None if dem.window is None else list(dem.window),
                 "x_m": x_m, "y_m": y_m, "headings_deg": headings, "accel_m_s2": float(accel_m_s2),
                 "weights": weights, "stiffness": None if stiffness is None else np.asarray(stiffness, dtype=float),
                 "traction": traction, "tile_cells": cells}
@@ -140,7 +141,7 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
     spec = SolverSpec(None if rover_source is None else portable_source(rover_source),
                       str(Path(dem.source).resolve()), dem.sha256, float(accel_m_s2), weights, stiffness, is_rigid,
                       traction, dem.heightmap.bounds_m(), tuple(float(v) for v in local.origin_m),
-                      (local.x_m, local.y_m, local.z_m, local.source, local.origin_m))
+                      (local.x_m, local.y_m, local.z_m, local.source, local.origin_m), dem.window)
     nw = len(rover.wheels)
     full = _empty(nh * ny * nx, nw, np.zeros(nh * ny * nx))
     grid_index = np.arange(nh * ny * nx).reshape(nh, ny, nx)

@@ -38,6 +38,8 @@ class SolverSpec:
     bounds_m: tuple
     origin_m: tuple
     dem_arrays: tuple | None = None
+    dem_window: tuple | None = None
+    """The part of a raster the map read (:attr:`rover_pin.dem.Dem.window`): a Dask worker reads the same."""
 
     def without_arrays(self) -> "SolverSpec":
         return dataclasses.replace(self, dem_arrays=None)
@@ -87,7 +89,7 @@ def _build(spec: SolverSpec, rover=None) -> TileSolver:
         from ..dem import read_dem
         from ..errors import InputError
 
-        dem = read_dem(spec.dem_path)
+        dem = read_dem(spec.dem_path, window=spec.dem_window)
         if dem.sha256 != spec.dem_sha256:
             raise InputError(f"{spec.dem_path}: this worker's copy of the DEM differs from the one mapped (SHA-256 "
                              f"{dem.sha256[:12]}..., expected {spec.dem_sha256[:12]}...); give every worker the same "
@@ -156,8 +158,8 @@ _DASK_SOLVERS: dict = {}
 
 
 def _dask_tile(x, y, yaw, spec: SolverSpec):
-    key = (spec.rover_source[0], repr(spec.rover_source[1:]), spec.dem_sha256, spec.accel, repr(spec.weights),
-           repr(spec.stiffness), spec.traction)
+    key = (spec.rover_source[0], repr(spec.rover_source[1:]), spec.dem_sha256, spec.dem_window, spec.accel,
+           repr(spec.weights), repr(spec.stiffness), spec.traction)
     solver = _DASK_SOLVERS.get(key)
     if solver is None:
         _DASK_SOLVERS.clear()  # one map at a time per worker: the last one's rover and surface go
