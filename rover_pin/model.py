@@ -212,7 +212,9 @@ class Rover:
             "steering": [{"joint": j, "reason": "about ±z with a wheel below"} for j in self.steering_joints],
             "held": [{"joint": j, "reason": h["reason"], "angle_deg": h["angle_deg"]}
                      for j, h in self.held_joints.items()],
-            "passive": [{"joint": j, "reason": "about ±y, no actuator: a rocker or bogie" + self._released(j)}
+            "passive": [{"joint": j, "reason": ("about ±y, no actuator: a rocker or bogie" if j not in
+                                                self.transverse_joints else "about ±x, no actuator: a transverse "
+                                                "bogie (3-D only)") + self._released(j)}
                         for j in self.passive_joints],
             "coupled": [{"joint": c.follower, "reason": f"{c.reason}: follows {c.leader} (x{c.multiplier:g})"
                          + self._released(c.follower)} for c in self.couplings],
@@ -220,6 +222,22 @@ class Rover:
                         else "not about ±y: held for the planar model" if not self.spatial else "not a rocker axis"}
                        for j in self.locked_joints if j not in held],
         }
+
+    @property
+    def transverse_joints(self) -> tuple:
+        """The passive joints about ±x (transverse bogies, 3-D only), the others being about ±y."""
+        import pinocchio as pin
+
+        data = self.model.createData()
+        pin.computeJointJacobians(self.model, data, pin.neutral(self.model))
+        chassis = data.oMi[self.chassis_joint_id].rotation if self.chassis_joint_id else np.eye(3)
+        out = []
+        for name in self.passive_joints:
+            jid = self.model.getJointId(name)
+            motion = pin.getJointJacobian(self.model, data, jid, pin.ReferenceFrame.WORLD)[3:, self.model.joints[jid].idx_v]
+            if abs((chassis.T @ motion)[0]) > abs((chassis.T @ motion)[1]):
+                out.append(name)
+        return tuple(out)
 
     def _released(self, joint: str) -> str:
         reason = self.released_joints.get(joint)
@@ -395,7 +413,7 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
     model = _pinocchio_model(text, source, spatial)
     found, passive, locked, about_y = classify_joints(model, description, overrides, lock_passive,
                                                       None if urdf_dir is None else Path(urdf_dir), package_dirs,
-                                                      held=set(held), source=source)
+                                                      held=set(held), source=source, spatial=spatial)
     if not found:
         raise no_wheels(source, description)
     for w in found:  # a wheel keeps its role: its transmission drives it

@@ -94,9 +94,11 @@ def _axis_in_chassis(data_pin, jid: int, joint) -> np.ndarray:
 
 
 def classify_joints(model, description: Description, overrides: dict, lock_passive: bool, urdf_dir, package_dirs,
-                    held=(), source=None):
+                    held=(), source=None, spatial: bool = False):
     """Wheels (dicts), passive joint names, locked joint ids and the names of the joints about ±y (within
-    :data:`WHEEL_AXIS_TOLERANCE_DEG`). Joints about ±y that are not wheels are passive, unless ``lock_passive`` or they are ``held`` (by an actuator): then locked."""
+    :data:`WHEEL_AXIS_TOLERANCE_DEG`). Joints about ±y that are not wheels are passive, unless ``lock_passive`` or
+    they are ``held`` (by an actuator): then locked. In 3-D (``spatial``) a revolute joint about ±x with no wheel
+    and no actuator is passive too: a transverse bogie (a three-bogie rover's rear pair) rolls freely."""
     import pinocchio as pin
 
     data_pin = model.createData()
@@ -115,7 +117,13 @@ def classify_joints(model, description: Description, overrides: dict, lock_passi
                               f"{np.round(axis, 3).tolist()} in the chassis frame; a wheel turns about ±y (check "
                               "the forward axis)")
         if not is_about_y:
-            locked.append(jid)
+            transverse = (spatial and joint.type in ("revolute", "continuous") and abs(axis[0]) >= _COS_WHEEL_AXIS
+                          and not lock_passive and name not in held)
+            if transverse and _wheel_shape(description.link(joint.child), joint.axis, urdf_dir, package_dirs,
+                                           wheel_like=False, source_path=source) is None:
+                passive.append(name)
+            else:
+                locked.append(jid)
             continue
         about_y.add(name)
         leaf = not any(j.parent == joint.child for j in description.joints)

@@ -144,3 +144,73 @@ def steered_four_wheeler_urdf(rear_steer: bool = False, half_track: float = 0.35
         joints.append(f'<joint name="{name}_wheel_joint" type="continuous"><origin xyz="{origin}"/>'
                       f'<parent link="{parent}"/><child link="{name}_wheel"/><axis xyz="0 1 0"/></joint>')
     return '<?xml version="1.0"?>\n<robot name="steered">\n' + "\n".join(links + joints) + "\n</robot>\n"
+
+
+def three_bogie_urdf() -> str:
+    """A three-bogie rover as such rovers are published (after Rosalind Franklin's): two side bogies pivoting about
+    the lateral axis carry the front and middle wheels, a transverse rear bogie pivoting about the forward axis
+    carries the rear pair; every wheel hangs from a deploy (knee) joint and a steering joint, both with
+    <transmission>s (held), and drives about its own z (the wheel frame turned by -90 deg about x, as CAD exports
+    it), with a transmission of its own. Base 40 kg, bogies 2 kg, legs 1 kg, wheels 1.5 kg, r = 0.13 m."""
+    radius, width = 0.13, 0.12
+
+    def link(name, mass, com="0 0 0", inertia=0.01, shape=""):
+        return (f'<link name="{name}"><inertial><origin xyz="{com}"/><mass value="{mass}"/><inertia ixx="{inertia}" '
+                f'ixy="0" ixz="0" iyy="{inertia}" iyz="0" izz="{inertia}"/></inertial>{shape}</link>')
+
+    def joint(name, kind, parent, child, xyz, axis, rpy="0 0 0", limit=None):
+        bounds = f'<limit lower="{-limit}" upper="{limit}" effort="100" velocity="1"/>' if limit else ""
+        return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+                f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>{bounds}</joint>')
+
+    def transmission(name):
+        return (f'<transmission name="{name}_trans"><type>transmission_interface/SimpleTransmission</type>'
+                f'<joint name="{name}"><hardwareInterface>hardware_interface/EffortJointInterface'
+                f'</hardwareInterface></joint><actuator name="{name}_motor"><mechanicalReduction>160'
+                '</mechanicalReduction></actuator></transmission>')
+
+    cylinder = (f'<collision><geometry><cylinder radius="{radius}" length="{width}"/></geometry></collision>')
+    parts = [link("base_link", 40.0, com="0.02 0 0.12", inertia=1.5)]
+    legs = []
+    for side, y in (("left", 0.42), ("right", -0.42)):
+        parts += [link(f"{side}_bogie", 2.0, com="0.1 0 -0.05"),
+                  joint(f"{side}_bogie_joint", "revolute", "base_link", f"{side}_bogie", f"0.1 {y} 0.0", "0 1 0",
+                        limit=0.5)]
+        legs += [(f"{side}_front", f"{side}_bogie", "0.35 0 -0.05"), (f"{side}_middle", f"{side}_bogie",
+                                                                       "-0.15 0 -0.05")]
+    parts += [link("rear_bogie", 2.0, com="0 0 -0.05"),
+              joint("rear_bogie_joint", "revolute", "base_link", "rear_bogie", "-0.55 0 0.0", "1 0 0", limit=0.5)]
+    legs += [("left_rear", "rear_bogie", "0 0.42 -0.05"), ("right_rear", "rear_bogie", "0 -0.42 -0.05")]
+    for name, parent, xyz in legs:
+        parts += [link(f"{name}_leg", 1.0, com="0 0 -0.1"),
+                  joint(f"{name}_deploy_joint", "revolute", parent, f"{name}_leg", xyz, "0 1 0", limit=1.6),
+                  link(f"{name}_knuckle", 0.5),
+                  joint(f"{name}_steer_joint", "revolute", f"{name}_leg", f"{name}_knuckle", "0 0 -0.18", "0 0 1",
+                        limit=1.6),
+                  link(f"{name}_wheel", 1.5, inertia=0.006, shape=cylinder),
+                  joint(f"{name}_wheel_joint", "continuous", f"{name}_knuckle", f"{name}_wheel", "0 0 -0.05",
+                        "0 0 1", rpy="-1.5707963267948966 0 0"),
+                  transmission(f"{name}_deploy_joint"), transmission(f"{name}_steer_joint"),
+                  transmission(f"{name}_wheel_joint")]
+    return '<?xml version="1.0"?>\n<robot name="three_bogie">\n' + "\n".join(parts) + "\n</robot>\n"
+
+
+def oblique_joints_urdf() -> str:
+    """A rigid four-wheeler whose chassis carries a mast on a prismatic joint and an arm on a revolute joint about
+    an oblique axis (Pinocchio's unaligned joint types), both held by transmissions."""
+    base = steered_four_wheeler_urdf()
+    extra = ('<link name="mast"><inertial><origin xyz="0 0 0.2"/><mass value="3"/><inertia ixx="0.02" ixy="0" '
+             'ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial></link>'
+             '<joint name="mast_joint" type="prismatic"><parent link="chassis"/><child link="mast"/>'
+             '<origin xyz="0.1 0 0.1"/><axis xyz="0.1 0.2 0.97"/><limit lower="0" upper="0.5" effort="50" '
+             'velocity="0.1"/></joint>'
+             '<link name="arm"><inertial><origin xyz="0.15 0 0"/><mass value="2"/><inertia ixx="0.01" ixy="0" '
+             'ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+             '<joint name="arm_joint" type="revolute"><parent link="mast"/><child link="arm"/>'
+             '<origin xyz="0 0 0.4" rpy="0.3 -0.2 0.5"/><axis xyz="0.6 0 0.8"/><limit lower="-2" upper="2" '
+             'effort="50" velocity="1"/></joint>')
+    for name in ("mast_joint", "arm_joint"):
+        extra += (f'<transmission name="{name}_trans"><type>transmission_interface/SimpleTransmission</type>'
+                  f'<joint name="{name}"><hardwareInterface>hardware_interface/PositionJointInterface'
+                  f'</hardwareInterface></joint><actuator name="{name}_motor"/></transmission>')
+    return base.replace("</robot>", extra + "\n</robot>")

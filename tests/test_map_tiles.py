@@ -259,3 +259,35 @@ def test_a_region_of_a_large_raster_peaks_as_the_same_region_of_a_small_one(tmp_
         peaks[name] = int(run.stderr.strip().splitlines()[-1]) / 1024  # ru_maxrss is in KiB on Linux [MiB]
         (tmp_path / f"{name}.tif").unlink()
     assert peaks["large"] - peaks["small"] < 60, peaks
+
+
+def _pds3_dtm(path, lines: int = 64, samples: int = 80):
+    """A PDS3 .IMG written as HiRISE DTMs are (an attached label, PC_REAL 32-bit posts, an equirectangular Mars
+    projection at 1 m, MISSING_CONSTANT 16#FF7FFFFB#), with one missing post."""
+    z = (1500 + np.fromfunction(lambda r, c: 0.3 * np.sin(c / 7.0) * np.cos(r / 5.0), (lines, samples)))
+    z = z.astype("<f4")
+    z[30, 40] = np.frombuffer(bytes.fromhex("fbff7fff"), "<f4")[0]  # the missing constant, 0xFF7FFFFB
+    fields = [("PDS_VERSION_ID", "PDS3"), ("RECORD_TYPE", "FIXED_LENGTH"), ("RECORD_BYTES", samples * 4),
+              ("FILE_RECORDS", lines + 12), ("LABEL_RECORDS", 12), ("^IMAGE", 13),
+              ("OBJECT", "IMAGE_MAP_PROJECTION"), ("MAP_PROJECTION_TYPE", '"EQUIRECTANGULAR"'),
+              ("A_AXIS_RADIUS", "3396.19 <KM>"), ("B_AXIS_RADIUS", "3396.19 <KM>"),
+              ("C_AXIS_RADIUS", "3396.19 <KM>"), ("COORDINATE_SYSTEM_NAME", "PLANETOCENTRIC"),
+              ("POSITIVE_LONGITUDE_DIRECTION", "EAST"), ("CENTER_LATITUDE", "0.0 <DEG>"),
+              ("CENTER_LONGITUDE", "180.0 <DEG>"), ("MAP_SCALE", "1.0 <METERS/PIXEL>"),
+              ("MAP_RESOLUTION", "59274.697 <PIX/DEG>"), ("LINE_PROJECTION_OFFSET", "59.2747 <PIXEL>"),
+              ("SAMPLE_PROJECTION_OFFSET", "-100.0 <PIXEL>"), ("END_OBJECT", "IMAGE_MAP_PROJECTION"),
+              ("OBJECT", "IMAGE"), ("LINES", lines), ("LINE_SAMPLES", samples), ("SAMPLE_TYPE", "PC_REAL"),
+              ("SAMPLE_BITS", 32), ("BANDS", 1), ("MISSING_CONSTANT", "16#FF7FFFFB#"), ("END_OBJECT", "IMAGE")]
+    label = ("\r\n".join(f"{k} = {v}" for k, v in fields) + "\r\nEND\r\n").encode()
+    assert len(label) <= 12 * samples * 4
+    path.write_bytes(label + b" " * (12 * samples * 4 - len(label)) + z.tobytes())
+    return path
+
+
+def test_a_pds3_img_dtm_reads_through_rasterio_and_maps(cli, tmp_path):
+    """rasterio's own GDAL reads a PDS3 .IMG DTM (its PDS driver): metres, the label's missing constant a hole."""
+    pytest.importorskip("rasterio")
+    dem = _pds3_dtm(tmp_path / "DTEEC_TEST.IMG")
+    payload, fields = _map(cli, dem, tmp_path / "m.npz", "--no-cache")
+    assert payload["placed"] > 0.5 * payload["poses"] and payload["reasons"]["a hole"] > 0
+    assert fields["x_m"][1] - fields["x_m"][0] == pytest.approx(1.0)  # MAP_SCALE 1 m/pixel

@@ -168,9 +168,9 @@ def _dask_tile(x, y, yaw, spec: SolverSpec):
 
 
 def _on_dask(scheduler: str, tasks: list, spec: SolverSpec, on_done) -> int:
-    from ..studies.execution import _dask_client
+    from ..studies.execution import dask_client
 
-    client = _dask_client(scheduler)
+    client = dask_client(scheduler)
     try:
         light = client.scatter(spec.without_arrays(), broadcast=True)  # sent once, not with every task
         futures = [client.submit(_dask_tile, x, y, yaw, light, pure=False) for _, x, y, yaw in tasks]

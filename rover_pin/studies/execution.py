@@ -228,7 +228,7 @@ class _Throttled:
 def _on_dask(scheduler: str, tasks: list, todo: list, jobs: int | None, runner, finish, results: list) -> list:
     """The points as Dask tasks, each a batch of many points (not one run per task), cut for ``jobs`` workers (by
     default the cluster's threads, not this machine's cores); each batch reports as it ends."""
-    client = _dask_client(scheduler)
+    client = dask_client(scheduler)
     try:
         jobs = max(1, jobs or sum(client.nthreads().values()))
         batches = _batches(tasks, todo, jobs, batched=runner is run_point)
@@ -249,7 +249,7 @@ SCHEDULER_TIMEOUT_S = 10.0
 retries a refused connection until then)."""
 
 
-def _dask_client(address: str):
+def dask_client(address: str):
     try:
         from distributed import Client
     except ImportError as e:
