@@ -324,6 +324,22 @@ def _settle_planar_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) 
     return best, best_gaps
 
 
+def passive_motions(rover: Rover) -> np.ndarray:
+    """(nv, k): per passive joint (:attr:`Rover.passive_joints`), the joint velocities of a unit rate of it: 1 at
+    its own velocity, and each joint coupled to it (a differential's other rocker, ``<mimic>``) moving with it by
+    the coupling's multiplier, so that a rest pose keeps the couplings in position, not only in velocity."""
+    model = rover.model
+    out = np.zeros((model.nv, len(rover.passive_joints)))
+    column = {}
+    for k, name in enumerate(rover.passive_joints):
+        out[model.joints[model.getJointId(name)].idx_v, k] = 1.0
+        column[name] = k
+    for coupling in rover.couplings:
+        if coupling.leader in column:
+            out[coupling.idx_v_follower, column[coupling.leader]] = coupling.multiplier
+    return out
+
+
 def _gap_evaluator(rover: Rover, terrain: Surface, data, free):
     """q -> (gaps [m], d gaps / d v over the velocities ``free`` (n_wheels, len(free)), the feet's x [m]): each
     wheel's distance to the terrain minus its radius, with the exact Jacobian n_i · dC_i/dv (the distance changes
@@ -333,6 +349,7 @@ def _gap_evaluator(rover: Rover, terrain: Surface, data, free):
     model = rover.model
     radii = np.array([w.radius_m for w in rover.wheels])
     lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    motions = _motions(model, free)
 
     def evaluate(q):
         pin.computeJointJacobians(model, data, q)  # runs forward kinematics too
@@ -341,8 +358,8 @@ def _gap_evaluator(rover: Rover, terrain: Surface, data, free):
             under = wheel_terrain(terrain, centers)
         except TerrainError as e:  # say which wheel (the profile's message names only an abscissa)
             raise _naming_the_wheel(e, rover, terrain, centers) from None
-        jac = np.array([(under.normals_in_world[i] @ pin.getJointJacobian(model, data, w.joint_id, lwa)[[0, 2]])
-                        [free] for i, w in enumerate(rover.wheels)])
+        jac = np.array([under.normals_in_world[i] @ pin.getJointJacobian(model, data, w.joint_id, lwa)[[0, 2]]
+                        for i, w in enumerate(rover.wheels)]) @ motions
         return under.distances_m - radii, jac, under.feet_x_m
 
     return evaluate
@@ -358,20 +375,25 @@ def _naming_the_wheel(error, rover: Rover, terrain: Surface, centers_in_world_m)
     return error
 
 
+def _motions(model, free) -> np.ndarray:
+    """(nv, k) the joint velocities of the unknowns ``free``: velocity indices, or already such a matrix."""
+    free = np.asarray(free)
+    return free.astype(float) if free.ndim == 2 else np.eye(model.nv)[:, free]
+
+
 def _gauss_newton(evaluate, q, model, free, wheels=slice(None)):
     """(q, gaps, feet x): Gauss-Newton on the gaps of ``wheels`` (default all) over the velocities ``free``, with
     minimum-norm steps halved until the gaps shrink (far from contact on a curved profile), from ``q``."""
     import pinocchio as pin
 
+    motions = _motions(model, free)
     gaps, jac, feet = evaluate(q)
     for _ in range(60):
         if np.max(np.abs(gaps[wheels])) < 1e-13:
             break
         step = np.linalg.lstsq(jac[wheels], -gaps[wheels], rcond=None)[0]
         for _halving in range(30):
-            dv = np.zeros(model.nv)
-            dv[free] = step
-            trial = pin.integrate(model, q, dv)
+            trial = pin.integrate(model, q, motions @ step)
             try:
                 trial_gaps, trial_jac, trial_feet = evaluate(trial)
             except TerrainError:  # a trial that puts a wheel over a tight dip: a shorter step
@@ -404,7 +426,7 @@ def _settle_planar(rover: Rover, terrain: Surface, x_m: float = 0.0, tolerance_m
     q = rover.q_neutral.copy()
     q[0] = check_position("x_m", x_m)
     q[1] = float(terrain.height(x_m)) + max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
-    free = [1, 2] + [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
+    free = np.c_[np.eye(model.nv)[:, [1, 2]], passive_motions(rover)]  # height, pitch, passive (and followers)
     q, gaps, _ = _gauss_newton(_gap_evaluator(rover, terrain, data, free), q, model, free)
     limit = touch_tolerances_m(rover) if tolerance_m is None else tolerance_m
     if not np.all(np.isfinite(gaps)) or np.any(np.abs(gaps) > limit):
@@ -620,23 +642,21 @@ class RestPose:
     gaps [m] there (contact-point heights above the surface)."""
 
     def __init__(self, rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: float):
-        model = rover.model
         surface.check_inside(x_m, y_m, "the chassis")
         self.rover, self.surface, self.x_m, self.y_m, self.yaw_rad = rover, surface, x_m, y_m, yaw_rad
         self.data = rover.new_data()
-        self.passive = [model.joints[model.getJointId(name)].idx_v for name in rover.passive_joints]
+        self.passive = passive_motions(rover)  # (nv, k): a passive joint's unit rate, its coupled followers' too
 
     def start(self) -> np.ndarray:
         """The chassis at the height where its lowest wheel's rim meets the ground under its origin, level."""
-        u = np.zeros(3 + len(self.passive))
+        u = np.zeros(3 + self.passive.shape[1])
         u[0] = self.surface.height(self.x_m, self.y_m) + max(w.radius_m - w.z_in_chassis_m for w in self.rover.wheels)
         return u
 
     def configuration(self, u) -> np.ndarray:
         import pinocchio as pin
 
-        dv = np.zeros(self.rover.model.nv)
-        dv[self.passive] = u[3:]  # joint angles from neutral (continuous joints are (cos, sin) in q)
+        dv = self.passive @ u[3:]  # joint angles from neutral (continuous joints are (cos, sin) in q), followers too
         return pin.integrate(self.rover.model, root_configuration(self.rover, self.x_m, self.y_m, u[0], u[1], u[2],
                                                                   self.yaw_rad), dv)
 
@@ -668,8 +688,7 @@ class RestPose:
         rpy = np.array([u[1], u[2], self.yaw_rad])
         out[:3, 0] = pin.rpy.rpyToMatrix(rpy)[2]  # R^T e_z: the third row of R
         out[3:6, 1:3] = pin.rpy.computeRpyJacobian(rpy, pin.ReferenceFrame.LOCAL)[:, :2]
-        for k, index in enumerate(self.passive):
-            out[index, 3 + k] = 1.0
+        out[:, 3:] = self.passive
         return out
 
     def gaps_and_jacobian(self, u) -> tuple[np.ndarray, np.ndarray]:

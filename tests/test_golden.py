@@ -3,7 +3,7 @@ absolute floor of 1e-9 of the largest wheel load for forces): the floating point
 number is 1e3-1e4, across BLAS kernels, not one machine's last bits (issue 37; ``golden_cases.TOLERANCE``). ``tools/gen_golden.py``
 recorded them on 3179b97; the cases are in ``tests/golden_cases.py``.
 
-Two amendments, both where rounding, not physics, made the record:
+Two amendments where rounding, not physics, made the record, and one where physics did:
 * A 3-D force that is zero by symmetry is compared with 1e-10 of the largest normal load, not with 1e-12 N. The
   settle with finite-difference Jacobians left Juno's lateral reactions on an extruded profile at 4e-10 N (of 1338 N
   loads); the exact Jacobian leaves 1e-10 N, of the other sign.
@@ -12,6 +12,9 @@ Two amendments, both where rounding, not physics, made the record:
   larger. Four records were amended so, from their own per-wheel numbers (rear_right -> rear_left on Juno,
   right_front -> left_front on the rocker-bogie). The stability envelope follows the same rule since issue 37 (the
   front wheels of Juno tie at headings 0 and 360, and OpenBLAS's kernels chose either): front_right -> front_left.
+* rocker_bogie_3d_heightmap was recorded again (its own fields, the new values) when the rest pose began to move
+  the differential's follower rocker with its leader (README, erratum "rest poses with a differential"): its numbers
+  moved by up to 1e-6 relative, the right rocker from 0 to minus the left one's angle.
 
 This is a regression fence, not a physics check: the physics is checked against hand statics, closed forms and
 finite differences elsewhere. It makes sure that moving the code moved no number.

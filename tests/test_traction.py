@@ -452,13 +452,25 @@ def test_a_rover_that_cannot_roll_holds_a_slope_on_its_brakes(tmp_path, cli):
     assert payload["min_required_friction"] == pytest.approx(math.tan(math.radians(10.0)), rel=1e-6)
 
 
-SPLIT_CANNOT_HOLD = ("5.5", "5.0", "135")
-"""A pose on the gentle bumps where the rover can roll, and the equal split lifts the three right wheels (the ground
-would have to pull them down); the best torques hold all six (found by a map of the bumps under --traction split)."""
+SPLIT_CANNOT_HOLD = ("8.0", "7.0", "45")
+"""A pose on rougher bumps (:func:`_rough_bumps`) where the rover can roll, and the equal split lifts two right wheels
+(the ground would have to pull them down); the best torques hold all six (found by a map of those bumps under
+--traction split). On the gentle bumps the split holds every pose of such a map."""
+
+
+def _rough_bumps():
+    """The gentle bumps three times higher, on a 7 deg mean fall."""
+    from rover_pin.terrain import Heightmap
+
+    x, y = np.arange(0.0, 12.0, 0.1), np.arange(0.0, 9.0, 0.1)
+    X, Y = np.meshgrid(x, y)
+    z = (0.12 * X + 0.06 * np.sin(2 * np.pi * X / 2.3) * np.cos(2 * np.pi * Y / 2.1)
+         + 0.06 * np.sin(2 * np.pi * (X + Y) / 1.9) + 0.15 * np.exp(-((X - 6.5) ** 2 + (Y - 4.5) ** 2) / 0.8))
+    return Heightmap(x, y, z, "rough bumps").local_frame()
 
 
 def _bumps_npz(tmp_path):
-    surface = _gentle_bumps()
+    surface = _rough_bumps()
     origin = surface.origin_m
     dem = tmp_path / "bumps.npz"
     np.savez(dem, x_m=surface.x_m + origin[0], y_m=surface.y_m + origin[1], z_m=surface.z_m + origin[2])
@@ -477,6 +489,7 @@ def test_analyze_refuses_a_pose_the_split_cannot_hold_and_names_what_holds_it(cl
     line = refused.stderr.strip()
     assert "\n" not in line and "Traceback" not in line
     assert "right_front_wheel_joint" in line and "left_bogie_joint" in line and "--allow-moving" in line
+    assert len(refused.stderr.strip().splitlines()) == 1
     mu = float(re.search(r"friction of ([0-9.]+)", line).group(1))
     out = cli(*args, "--allow-moving", "--json")
     assert out.status == 0, out.stderr
@@ -493,7 +506,7 @@ def test_a_map_calls_a_pose_the_split_cannot_hold_mechanism_moves_and_the_best_t
     holds it at no friction)."""
     from rover_pin.maps import REASONS, _Solver
 
-    surface = _gentle_bumps()
+    surface = _rough_bumps()
     origin = surface.origin_m
     rover = _rover("rocker_bogie", True)
     x, y, heading = (float(v) for v in SPLIT_CANNOT_HOLD)
@@ -504,3 +517,23 @@ def test_a_map_calls_a_pose_the_split_cannot_hold_mechanism_moves_and_the_best_t
     assert best.placed.all() and best.wheels_in_contact[0] == 6 and np.isinf(best.max_friction_ratio[0])
     assert 0 < best.min_required_friction[0] < 0.35 and best.min_normal_N[0] > 0
     assert best.normal_N[0].sum() == pytest.approx(rover.total_mass_kg * G, rel=0.05)
+
+def test_a_rest_pose_keeps_the_differential_in_position():
+    """The rest pose moves the differential's follower rocker with its leader (q_right = -q_left, the <mimic>
+    multiplier), not only its velocity. (Before, the settle moved the leader alone: the right rocker stayed at 0 while
+    the left turned 0.024 rad on the gentle bumps, and the chassis pitch took the difference.) In the plane both
+    sides stand on one profile, so a differential holds both rockers at 0 there."""
+    rover = _rover("rocker_bogie", True)
+    model = rover.model
+    left, right = (model.joints[model.getJointId(n)].idx_q for n in ("left_rocker_joint", "right_rocker_joint"))
+    surface = _gentle_bumps()
+    origin = surface.origin_m
+    rng = np.random.default_rng(RNG_SEED + 2)
+    turned = 0.0
+    for _ in range(4):
+        problem = ObservativeProblem(rover, surface, x_m=rng.uniform(2, 10) - origin[0],
+                                     y_m=rng.uniform(2, 7) - origin[1], yaw_deg=rng.uniform(0, 360))
+        q = problem.kin.q
+        assert q[right] == pytest.approx(-q[left], abs=1e-12)
+        turned = max(turned, abs(q[left]))
+    assert turned > 1e-3  # the rockers did turn
