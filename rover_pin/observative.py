@@ -56,6 +56,14 @@ CONSISTENCY_TOLERANCE = 1e-7
 """Largest relative KKT residual accepted; above it the specifications contradict each other [-]."""
 NORMAL_TOLERANCE = 1e-9
 """A stance wheel's normal load below -this fraction of the rover's weight lifts it (unilateral contact) [-]."""
+BRAKE_MOTION_FRACTION = 1e-4
+"""A torque (pattern) moves the rover, or a joint of a rover on its brakes (:func:`hold_on_brakes`), when it
+accelerates it by more than this fraction of what a unit torque gives a rolling rover, 1 / (r M): real motions are
+of that order, and the round-off of the batched (Delassus) solve of a map reaches 2e-6 of it on a rocker-bogie
+(below it, the rover cannot roll and stands on its brakes)."""
+STILL_ACCEL_M_S2 = 1e-6
+"""A rover that cannot roll and whose zero-torque forward acceleration is below this [m/s^2] stands (the round-off of
+a map's batched solve reaches 1e-8); above it, the acceleration asked for cannot be had."""
 RESOLUTION = ("equal contact stiffness: among the reactions the rigid model allows, the minimum of sum_i "
               "|lambda_i|^2 / k_i over the longitudinal, lateral and normal components of every wheel")
 
@@ -598,7 +606,7 @@ class ObservativeProblem:
         accel0 = row @ self.x0[:nv] + drift
         gain = shares @ (row @ self.response[:nv])  # acceleration per unit total torque
         if mode == "accel":
-            tiny = self._still_gain(1e-9)  # far below a rolling rover's gain, no torque can move it
+            tiny = self._still_gain(BRAKE_MOTION_FRACTION)  # far below a rolling rover's gain: no torque moves it
             with np.errstate(divide="ignore", invalid="ignore"):
                 torque = np.where(np.abs(gain) > tiny, (values - accel0) / gain, np.nan)
             accel = values
@@ -699,7 +707,7 @@ class ObservativeProblem:
         cannot_roll = not np.isfinite(out["total_torque_Nm"][0])
         if cannot_roll:
             out = self._batch("torque", np.zeros(1), shares[None, :])
-            if abs(value - out["accel_m_s2"][0]) > 1e-9:
+            if abs(value - out["accel_m_s2"][0]) > STILL_ACCEL_M_S2:
                 raise SpecificationError(math.inf, "no drive torque changes the forward acceleration: "
                                          f"{self._contradiction()}; only a standing rover (acceleration 0) can be "
                                          "analysed")
@@ -715,7 +723,8 @@ class ObservativeProblem:
         ("brake_directions" (n, k), "brake_torque_directions" (nw, k))."""
         weights = np.ones(self.response.shape[0]) if self.kkt_weights is None else self.kkt_weights
         x, torques, directions, holding = hold_on_brakes(out["unknowns"], self.response[None], weights,
-                                                         self.stance[None], self.nv, self._still_gain(1e-6))
+                                                         self.stance[None], self.nv,
+                                                         self._still_gain(BRAKE_MOTION_FRACTION))
         solved = self._solution(x, torques, torques.sum(axis=1), out["accel_m_s2"])
         solved["brake_torques_Nm"] = torques[0]
         solved["brake_directions"], solved["brake_torque_directions"] = directions[0], holding[0]

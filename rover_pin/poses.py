@@ -87,45 +87,10 @@ class Poses:
     two_contacts: np.ndarray
 
 
-class RigidPoses:
-    """The wheels and the COM of a rigid rover in its chassis frame, and its gaps and rest poses on a surface."""
-
-    def __init__(self, rover, surface):
-        import pinocchio as pin
-
-        from .contact import touch_tolerances_m
-        from .contact import root_configuration, wheel_axes_in_world
-
-        if not rigid(rover):
-            raise ValueError("RigidPoses needs a 3-D rover of three wheels or more without passive joints")
-        data = rover.new_data()
-        q = root_configuration(rover, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        pin.forwardKinematics(rover.model, data, q)
-        self.rover, self.surface = rover, surface
-        self.centers_in_chassis_m = np.array([data.oMi[w.joint_id].translation for w in rover.wheels])
-        self.axes_in_chassis = np.array(wheel_axes_in_world(rover, data))
-        self.radii_m = np.array([w.radius_m for w in rover.wheels])
-        self.com_in_chassis_m = np.array(pin.centerOfMass(rover.model, data, q))
-        self.tolerance_m = touch_tolerances_m(rover)
-
-    @staticmethod
-    def rotations(roll, pitch, yaw) -> np.ndarray:
-        """(N, 3, 3) R = Rz(yaw) Ry(pitch) Rx(roll)."""
-        cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-        out = np.empty(np.shape(roll) + (3, 3))
-        out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
-        out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
-        out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = -sp, cp * sr, cp * cr
-        return out
-
-    def wheels_in_world(self, x, y, yaw, u, wheels=None):
-        """(centres (N, k, 3) [m], axes (N, k, 3)) of the ``wheels`` (default all) with u = (z, roll, pitch)."""
-        rotation = self.rotations(u[:, 1], u[:, 2], yaw)
-        origin = np.stack([x, y, u[:, 0]], axis=-1)
-        chosen = slice(None) if wheels is None else wheels
-        centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, self.centers_in_chassis_m[chosen])
-        axes = np.einsum("nij,wj->nwi", rotation, self.axes_in_chassis[chosen])
-        return centers, axes
+class RimContacts:
+    """The contact points of wheel rims on a surface, over arrays (:meth:`contact_points`): what the rest poses of
+    rigid (:class:`RigidPoses`) and articulated (:class:`rover_pin.articulated.ArticulatedPoses`) rovers share.
+    Needs ``surface`` and ``radii_m`` (per wheel [m])."""
 
     def _surface(self, x, y):
         """(h [m], unit normals (..., 3)) at arrays of points: one pass over a heightmap's spline."""
@@ -186,6 +151,47 @@ class RigidPoses:
         :func:`rover_pin.contact.contact_point` over arrays (the normal at the rim point, iterated to a fixed
         point), from ``normals`` when given (a nearby pose's) instead of the normals below the centres."""
         return self._rim(centers, axes, normals, iterations, radii)[:2]
+
+
+class RigidPoses(RimContacts):
+    """The wheels and the COM of a rigid rover in its chassis frame, and its gaps and rest poses on a surface."""
+
+    def __init__(self, rover, surface):
+        import pinocchio as pin
+
+        from .contact import touch_tolerances_m
+        from .contact import root_configuration, wheel_axes_in_world
+
+        if not rigid(rover):
+            raise ValueError("RigidPoses needs a 3-D rover of three wheels or more without passive joints")
+        data = rover.new_data()
+        q = root_configuration(rover, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        pin.forwardKinematics(rover.model, data, q)
+        self.rover, self.surface = rover, surface
+        self.centers_in_chassis_m = np.array([data.oMi[w.joint_id].translation for w in rover.wheels])
+        self.axes_in_chassis = np.array(wheel_axes_in_world(rover, data))
+        self.radii_m = np.array([w.radius_m for w in rover.wheels])
+        self.com_in_chassis_m = np.array(pin.centerOfMass(rover.model, data, q))
+        self.tolerance_m = touch_tolerances_m(rover)
+
+    @staticmethod
+    def rotations(roll, pitch, yaw) -> np.ndarray:
+        """(N, 3, 3) R = Rz(yaw) Ry(pitch) Rx(roll)."""
+        cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+        out = np.empty(np.shape(roll) + (3, 3))
+        out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+        out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+        out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = -sp, cp * sr, cp * cr
+        return out
+
+    def wheels_in_world(self, x, y, yaw, u, wheels=None):
+        """(centres (N, k, 3) [m], axes (N, k, 3)) of the ``wheels`` (default all) with u = (z, roll, pitch)."""
+        rotation = self.rotations(u[:, 1], u[:, 2], yaw)
+        origin = np.stack([x, y, u[:, 0]], axis=-1)
+        chosen = slice(None) if wheels is None else wheels
+        centers = origin[:, None, :] + np.einsum("nij,wj->nwi", rotation, self.centers_in_chassis_m[chosen])
+        axes = np.einsum("nij,wj->nwi", rotation, self.axes_in_chassis[chosen])
+        return centers, axes
 
     def gaps(self, x, y, yaw, u, normals=None, wheels=None, tolerance: float = 1e-13, iterations: int = 30,
              unsettled_nan: bool = False):

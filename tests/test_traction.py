@@ -452,10 +452,20 @@ def test_a_rover_that_cannot_roll_holds_a_slope_on_its_brakes(tmp_path, cli):
     assert payload["min_required_friction"] == pytest.approx(math.tan(math.radians(10.0)), rel=1e-6)
 
 
-SPLIT_CANNOT_HOLD = ("8.0", "7.0", "45")
-"""A pose on rougher bumps (:func:`_rough_bumps`) where the rover can roll, and the equal split lifts two right wheels
-(the ground would have to pull them down); the best torques hold all six (found by a map of those bumps under
---traction split). On the gentle bumps the split holds every pose of such a map."""
+SPLIT_CANNOT_HOLD = ("5.35", "3.0", "180")
+"""A pose on a ridge across a 27 deg slope (:func:`_ridge`), heading downhill, where the rover can roll (the ground
+is the same along y) and the equal split would need the ground to pull the rear wheels down; the best torques hold
+all six (found by a map of the ridge under --traction split). On bumps six wheels cannot roll together, and the
+rover holds every pose there on its brakes."""
+
+
+def _ridge():
+    """A 0.2 m ridge across a 27 deg slope, extruded along y."""
+    from rover_pin.terrain import Heightmap
+
+    x, y = np.arange(0.0, 12.0, 0.05), np.arange(0.0, 6.0, 0.1)
+    X, _ = np.meshgrid(x, y)
+    return Heightmap(x, y, 0.5 * X + 0.2 * np.exp(-((X - 6.0) / 0.2) ** 2), "ridge").local_frame()
 
 
 def _rough_bumps():
@@ -470,7 +480,7 @@ def _rough_bumps():
 
 
 def _bumps_npz(tmp_path):
-    surface = _rough_bumps()
+    surface = _ridge()
     origin = surface.origin_m
     dem = tmp_path / "bumps.npz"
     np.savez(dem, x_m=surface.x_m + origin[0], y_m=surface.y_m + origin[1], z_m=surface.z_m + origin[2])
@@ -488,7 +498,7 @@ def test_analyze_refuses_a_pose_the_split_cannot_hold_and_names_what_holds_it(cl
     assert refused.status == 2 and refused.stdout == ""
     line = refused.stderr.strip()
     assert "\n" not in line and "Traceback" not in line
-    assert "right_front_wheel_joint" in line and "left_bogie_joint" in line and "--allow-moving" in line
+    assert "left_rear_wheel_joint" in line and "left_bogie_joint" in line and "--allow-moving" in line
     assert len(refused.stderr.strip().splitlines()) == 1
     mu = float(re.search(r"friction of ([0-9.]+)", line).group(1))
     out = cli(*args, "--allow-moving", "--json")
@@ -496,7 +506,7 @@ def test_analyze_refuses_a_pose_the_split_cannot_hold_and_names_what_holds_it(cl
     payload = json.loads(out.stdout)
     codes = [w["code"] for w in payload["warnings"]]
     assert "not-held" in codes and "split-cannot-hold" in codes
-    assert payload["min_required_friction"] == pytest.approx(mu, rel=1e-2) and mu < 0.35
+    assert payload["min_required_friction"] == pytest.approx(mu, rel=1e-2) and mu < 0.6  # tan 27 deg = 0.5
     assert all(w["optimal_friction_ratio"] is not None for w in payload["wheels"])  # six wheels push
 
 
@@ -506,7 +516,7 @@ def test_a_map_calls_a_pose_the_split_cannot_hold_mechanism_moves_and_the_best_t
     holds it at no friction)."""
     from rover_pin.maps import REASONS, _Solver
 
-    surface = _rough_bumps()
+    surface = _ridge()
     origin = surface.origin_m
     rover = _rover("rocker_bogie", True)
     x, y, heading = (float(v) for v in SPLIT_CANNOT_HOLD)
@@ -515,8 +525,8 @@ def test_a_map_calls_a_pose_the_split_cannot_hold_mechanism_moves_and_the_best_t
     assert [REASONS[int(r)] for r in split.reason] == ["mechanism moves"] and not split.placed.any()
     best = _Solver(rover, surface, 0.0, None, None, False, "best")(*pose)
     assert best.placed.all() and best.wheels_in_contact[0] == 6 and np.isinf(best.max_friction_ratio[0])
-    assert 0 < best.min_required_friction[0] < 0.35 and best.min_normal_N[0] > 0
-    assert best.normal_N[0].sum() == pytest.approx(rover.total_mass_kg * G, rel=0.05)
+    assert 0.5 < best.min_required_friction[0] < 0.6 and best.min_normal_N[0] > 0  # tan 27 deg = 0.5
+    assert best.normal_N[0].sum() == pytest.approx(rover.total_mass_kg * G * math.cos(math.atan(0.5)), rel=0.05)
 
 def test_a_rest_pose_keeps_the_differential_in_position():
     """The rest pose moves the differential's follower rocker with its leader (q_right = -q_left, the <mimic>

@@ -99,6 +99,28 @@ def main() -> None:
         print(f"{'map with --traction best, ' + str(corner.poses) + ' poses':<58s} {rates['best']:>12,.0f} poses/s "
               f"(the split on the same poses: {rates['split']:,.0f})")
         print(f"map_best_torques_poses_per_s {rates['best']:.0f}")
+        # the shipped rocker-bogie (issue 39): batched, on a 32 x 32 corner at every heading, against the per-pose
+        # route (analyze --3d's) on a sample of the same poses, in this run
+        import rover_pin.maps.solver as solver
+
+        bogie = load_rover("rocker_bogie", spatial=True)
+        bogie_source = ("rocker_bogie", None, {"spatial": True})
+        corner_x, corner_y = gx[: min(32, gx.size)], gy[: min(32, gy.size)]
+        start = time.perf_counter()
+        articulated = traversability_map(bogie, dem, corner_x, corner_y, headings, jobs=args.jobs,
+                                         rover_source=bogie_source)
+        articulated_rate = articulated.poses / (time.perf_counter() - start)
+        local = hm.local_frame()
+        sample = [(cx - local.origin_m[0], cy - local.origin_m[1], math.radians(h)) for cx, cy, h in cells[:10]]
+        solver.BATCH_ARTICULATED = False
+        one = solver._Solver(bogie, local, 0.0, None, None, False, "best")
+        start = time.perf_counter()
+        one(*(np.array(v) for v in zip(*sample)))
+        per_pose_rate = len(sample) / (time.perf_counter() - start)
+        solver.BATCH_ARTICULATED = True
+        print(f"{'rocker-bogie map, ' + str(articulated.poses) + ' poses on ' + str(args.jobs) + ' worker(s)':<58s} "
+              f"{articulated_rate:>12,.0f} poses/s (the per-pose route in this run: {per_pose_rate:,.1f})")
+        print(f"map_articulated_poses_per_s {articulated_rate:.0f}")
         start = time.perf_counter()
         result = traversability_map(rover, dem, gx, gy, headings, jobs=args.jobs, rover_source=source)
         seconds = time.perf_counter() - start

@@ -187,7 +187,11 @@ def traversability_map(rover, dem: Dem, x_m, y_m, headings_deg, accel_m_s2: floa
                       "traversable_fraction": fields["traversable"].mean(axis=0),
                       "best_min_required_friction": np.nanmin(np.where(placed, fields["min_required_friction"], np.nan),
                                                               axis=0)}
-    solver = "batched (rigid rover)" if is_rigid else "per pose (articulated rover)"
+    from .solver import articulated_batch
+
+    solver = ("batched (rigid rover)" if is_rigid else
+              "batched (articulated rover; pose by pose where the batch does not settle)" if articulated_batch(rover)
+              else "per pose (articulated rover)")
     return TraversabilityMap(x_m, y_m, headings, fields, aggregates, mu, time.perf_counter() - started, solver,
                              workers, traction, tiles=len(tiles), tiles_from_cache=from_cache, tile_cells=cells,
                              cache=None if store.folder is None else str(store.folder))

@@ -14,12 +14,17 @@ from .fields import PoseIndicators, _empty
 class RestingReactions:
     """The observative reactions of a rigid rover at rest at many poses at once (see the module docstring)."""
 
-    def __init__(self, rover, surface, weights=None, stiffness=None):
+    exact_kkt = False
+    """Solve each pose's KKT system by its own SVD instead of through the Delassus matrix (whose condition number is
+    the square of K's): where the contacts nearly allow a motion (six wheels on bumps nearly share a centre of
+    rotation: a singular value of 1e-5 of the rows), the Delassus route cannot tell whether they do."""
+
+    def __init__(self, rover, surface, weights=None, stiffness=None, poses=None):
         from ..observative import coupling_rows, split_weights
         from ..poses import RigidPoses
 
         self.rover, self.surface = rover, surface
-        self.poses = RigidPoses(rover, surface)
+        self.poses = RigidPoses(rover, surface) if poses is None else poses
         nw, nv = len(rover.wheels), rover.model.nv
         self.weights = split_weights(rover) if weights is None else np.asarray(weights, dtype=float)
         self.stiffness = np.ones(nw) if stiffness is None else np.asarray(stiffness, dtype=float)
@@ -181,11 +186,13 @@ class RestingReactions:
                                     guess[members])
             out.min_required_friction[idx[members]] = np.where(ok, mu, np.nan)
 
-    def _geometry(self, terms, normals=None):
+    def _geometry(self, terms, normals=None, axes=None):
         """Contact points (N, nw, 3) and frames (N, nw, 3, 3), columns (t, l, n), at the poses' configurations
-        (their contact normals iterated from ``normals``, the rest poses')."""
+        (their contact normals iterated from ``normals``, the rest poses'); the wheel axes (N, nw, 3) are the
+        chassis's unless given (an articulated rover's turn with its joints)."""
         _, _, _, _, rotation, _, centers = terms
-        axes = np.einsum("nij,wj->nwi", rotation, self.poses.axes_in_chassis)
+        if axes is None:
+            axes = np.einsum("nij,wj->nwi", rotation, self.poses.axes_in_chassis)
         points, normals = self.poses.contact_points(centers, axes, normals)
         lateral = axes - np.sum(axes * normals, axis=-1, keepdims=True) * normals
         lateral /= np.linalg.norm(lateral, axis=-1, keepdims=True)
@@ -196,7 +203,8 @@ class RestingReactions:
         """The KKT solve of :class:`~rover_pin.observative.ObservativeProblem` at rest for poses ``rows_of``."""
         from ..kkt import RANK_TOLERANCE, assemble, solution_maps
         from ..limits import check_accel
-        from ..observative import CONSISTENCY_TOLERANCE, hold_on_brakes, stance_shares
+        from ..observative import (BRAKE_MOTION_FRACTION, CONSISTENCY_TOLERANCE, STILL_ACCEL_M_S2, hold_on_brakes,
+                                   stance_shares)
 
         shared_mass = terms[0] if terms[0].ndim == 2 else None  # a rigid rover's M, the same at every pose
         gravity, jcom, com, rotation, jac, centers = (t[rows_of] for t in terms[1:])
@@ -221,9 +229,15 @@ class RestingReactions:
         rows = np.where(lifted[..., None], 0.0, rows)
         weights = np.r_[np.repeat(1.0 / self.stiffness, 3), np.zeros(c)]
         active = np.concatenate([~lifted, np.ones((count, c), bool)], axis=1)
-        x0, response = _weighted_solutions(shared_mass if shared_mass is not None else mass,
-                                           np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))], axis=1),
-                                           -gravity, self.selection, weights, RANK_TOLERANCE, active)
+        if self.exact_kkt:  # K's own SVD, as rover_pin.kkt solves it (the Delassus matrix squares its condition)
+            solution_map = solution_maps(K, np.r_[np.zeros(nv), weights])
+            x0 = (solution_map @ r0[:, :, None])[:, :, 0]
+            response = solution_map @ torque_rhs
+        else:
+            x0, response = _weighted_solutions(shared_mass if shared_mass is not None else mass,
+                                               np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))],
+                                                              axis=1),
+                                               -gravity, self.selection, weights, RANK_TOLERANCE, active)
         share = stance_shares(np.broadcast_to(self.weights, stance.shape), stance)
         normal_mean = frames[:, :, :, 2].mean(axis=1)
         normal_mean /= np.linalg.norm(normal_mean, axis=1, keepdims=True)
@@ -232,7 +246,7 @@ class RestingReactions:
         forward /= np.linalg.norm(forward, axis=1, keepdims=True)
         row = np.einsum("ni,niv->nv", forward, jcom)
         target = check_accel("accel_m_s2", accel_m_s2)
-        tiny = 1e-9 / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
+        tiny = BRAKE_MOTION_FRACTION / (max(w.radius_m for w in self.rover.wheels) * self.rover.total_mass_kg)
         for attempt in range(2):
             per_torque = np.einsum("nik,nk->ni", response, share)
             accel0 = np.sum(row * x0[:, :nv], axis=1)
@@ -255,15 +269,16 @@ class RestingReactions:
         braked = np.flatnonzero(cannot_roll & ~doubtful)
         if braked.size:  # they stand on their brakes, as analyze's (observative.hold_on_brakes)
             solved[braked], wheel_torques[braked], _, _ = hold_on_brakes(
-                x0[braked], response[braked], np.r_[np.zeros(nv), weights], stance[braked], nv, tiny * 1e3)
+                x0[braked], response[braked], np.r_[np.zeros(nv), weights], stance[braked], nv,
+                tiny)
         reactions = solved[:, nv:nv + 3 * nw].reshape(count, nw, 3) * stance[..., None]
         axis_sign = np.array([w.axis_sign for w in self.rover.wheels], dtype=float)
         accel_com = np.einsum("nij,nj->ni", jcom, solved[:, :nv])
-        contradict = doubtful | (cannot_roll & (np.abs(target - accel0) > 1e-9))
+        contradict = doubtful | (cannot_roll & (np.abs(target - accel0) > STILL_ACCEL_M_S2))
         return {"reaction_N": reactions, "normal_N": reactions[:, :, 2],
                 "drive_torque_Nm": axis_sign[None] * wheel_torques, "accel_com_m_s2": accel_com,
                 "com_m": com, "contradict": contradict, "contact_rows": rows_all, "joint_accel": solved[:, :nv],
-                "gravity": gravity}
+                "gravity": gravity, "forward_row": row}
 
     def _indicators(self, out, idx, stance, solution, geometry, weight_N) -> PoseIndicators:
         from ..observative import NORMAL_TOLERANCE
@@ -292,6 +307,81 @@ class RestingReactions:
         out.normal_N[rows] = normals[placed]
         return out
 
+
+
+PENDING = -1
+"""The reason of a pose :class:`ArticulatedReactions` leaves to the per-pose path."""
+
+
+class ArticulatedReactions(RestingReactions):
+    """The observative reactions of an articulated rover at rest with every wheel down, at many poses at once: the
+    rest poses batched (:class:`rover_pin.articulated.ArticulatedPoses`), Pinocchio's terms per pose, and the same
+    KKT solve, resolution, brakes, best torques and margins as a rigid rover's. A pose the batch does not settle
+    (no rest with every wheel down, a wheel near the DEM's edge or its holes), where a wheel would be pulled down,
+    where the kinematic specifications contradict each other, or where the wheels leave a joint free, gets the
+    reason :data:`PENDING`: the per-pose path (``analyze --3d``'s) decides it."""
+
+    exact_kkt = True
+
+    def __init__(self, rover, surface, weights=None, stiffness=None):
+        from ..articulated import ArticulatedPoses
+
+        super().__init__(rover, surface, weights, stiffness, poses=ArticulatedPoses(rover, surface))
+        model = rover.model
+        self._held = [3, 4, 5] + [model.joints[model.getJointId(n)].idx_v for n in rover.passive_joints]
+
+    def solve(self, x, y, yaw, accel_m_s2: float = 0.0, traction: str = "best") -> PoseIndicators:
+        from ..kkt import RANK_TOLERANCE
+        from ..observative import NORMAL_TOLERANCE
+
+        x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
+        count, nw = x.size, len(self.rover.wheels)
+        rest = self.poses.rest(x, y, yaw)
+        ok = rest.rests.copy()
+        (x0, x1), (y0, y1) = self.surface.bounds_m()
+        _, _, centers, axes = self.poses._wheels(rest.q)
+        for points in (centers, rest.contact_points_m):  # what the per-pose settle checks (check_inside)
+            with np.errstate(invalid="ignore"):
+                ok &= np.all((points[..., 0] >= x0) & (points[..., 0] <= x1) & (points[..., 1] >= y0)
+                             & (points[..., 1] <= y1), axis=1)
+        if getattr(self.surface, "holes", None) is not None and self.surface.holes.any():
+            points = np.nan_to_num(rest.contact_points_m)
+            ok &= ~self.surface.near_holes(points[..., 0], points[..., 1]).any(axis=1)
+        out = _empty(count, nw, np.where(ok, 0, PENDING))
+        idx = np.flatnonzero(ok)
+        if not idx.size:
+            return out
+        terms = self._pinocchio_terms(rest.q[idx])
+        stance = np.ones((idx.size, nw), bool)
+        geometry = self._geometry(terms, rest.contact_normals[idx], axes[idx])
+        weight_N = self.rover.total_mass_kg * 9.81
+        solution = self._solve_stance(terms, geometry, stance, np.arange(idx.size), accel_m_s2)
+        bad = (solution["normal_N"] < -NORMAL_TOLERANCE * weight_N).any(axis=1) | solution["contradict"].astype(bool)
+        # the wheels, couplings and the forward motion leave a joint free: the mechanism moves (the per-pose path
+        # names it), as ObservativeProblem.unheld_joints finds it
+        nv = self.rover.model.nv
+        rows = np.concatenate([solution["contact_rows"], np.broadcast_to(self.couplings, (idx.size,) +
+                                                                          self.couplings.shape),
+                               solution["forward_row"][:, None, :]], axis=1)
+        _, sv, vt = np.linalg.svd(rows)
+        rank = np.sum(sv > RANK_TOLERANCE * np.maximum(sv[:, :1], 1e-300), axis=1)
+        free = np.arange(nv)[None, :] >= rank[:, None]  # the right singular vectors beyond the rank
+        motions = np.where(free[:, :, None], vt, 0.0)  # (n, nv, nv): rows are unheld motions
+        bad |= np.any(np.abs(motions[:, :, self._held]) > 1e-9, axis=(1, 2))
+        out.reason[idx[bad]] = PENDING
+        keep = np.flatnonzero(~bad)
+        if not keep.size:
+            return out
+        sub = tuple(t[keep] if np.ndim(t) and np.shape(t)[0] == idx.size else t for t in terms)
+        geometry = tuple(g[keep] for g in geometry)
+        solution = {k: (v[keep] if isinstance(v, np.ndarray) and v.ndim and v.shape[0] == idx.size else v)
+                    for k, v in solution.items()}
+        chosen = idx[keep]
+        out = self._indicators(out, chosen, stance[keep], solution, geometry, weight_N)
+        if traction == "best":
+            self._best_torques(out, chosen, stance[keep], solution, sub, geometry, weight_N)
+            self._rest_stance_margins(out, chosen, stance[keep], solution, geometry)
+        return out
 
 
 def _subset(rest, idx):

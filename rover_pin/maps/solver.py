@@ -8,8 +8,12 @@ import math
 import numpy as np
 
 from ..errors import RoverPinError
-from .fields import PoseIndicators, _empty
+from .fields import _INDICATOR_NAMES, PoseIndicators, _empty
 from .reactions import RestingReactions
+
+BATCH_ARTICULATED = True
+"""Articulated rovers' poses batched (:class:`~.reactions.ArticulatedReactions`), the per-pose path for what the batch
+leaves; False: every pose by the per-pose path (the reference the tests compare the batch with)."""
 
 
 def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
@@ -27,6 +31,21 @@ def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
 
 
 
+def articulated_batch(rover) -> bool:
+    """Whether an articulated rover's poses go to the batch (:class:`~.reactions.ArticulatedReactions`)."""
+    if not BATCH_ARTICULATED:
+        return False
+    from ..articulated import ArticulatedPoses
+    from ..errors import InputError
+    from ..terrain import Plane
+
+    try:
+        ArticulatedPoses(rover, Plane(0.0))
+    except InputError:
+        return False
+    return True
+
+
 class _Solver:
     """Solves a chunk of poses: batched for a rigid rover, pose by pose otherwise."""
 
@@ -34,11 +53,30 @@ class _Solver:
         self.rover, self.heightmap, self.accel, self.traction = rover, heightmap, accel, traction
         self.weights, self.stiffness, self.is_rigid = weights, stiffness, is_rigid
         self.batch = RestingReactions(rover, heightmap, weights, stiffness) if is_rigid else None
+        self.articulated = None
+        if not is_rigid and BATCH_ARTICULATED:
+            from ..errors import InputError
+            from .reactions import ArticulatedReactions
+
+            try:
+                self.articulated = ArticulatedReactions(rover, heightmap, weights, stiffness)
+            except InputError:  # a root or joint the batch does not handle: pose by pose
+                self.articulated = None
 
     def __call__(self, x, y, yaw) -> PoseIndicators:
         if self.is_rigid:
             return self.batch.solve(x, y, yaw, self.accel, self.traction)
-        return self._one_by_one(x, y, yaw)
+        if self.articulated is None:
+            return self._one_by_one(x, y, yaw)
+        from .reactions import PENDING
+
+        out = self.articulated.solve(x, y, yaw, self.accel, self.traction)
+        pending = np.flatnonzero(out.reason == PENDING)
+        if pending.size:  # what the batch leaves: pose by pose, as analyze --3d
+            alone = self._one_by_one(x[pending], y[pending], yaw[pending])
+            for name in _INDICATOR_NAMES:
+                getattr(out, name)[pending] = getattr(alone, name)
+        return out
 
     def _one_by_one(self, x, y, yaw) -> PoseIndicators:
         from ..errors import SpecificationError, TerrainContactError, TerrainError

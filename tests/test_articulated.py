@@ -1,0 +1,107 @@
+"""Articulated rovers batched (rover_pin.articulated, rover_pin.maps.reactions.ArticulatedReactions) against the
+per-pose path that analyze --3d takes: the same rest poses (every wheel down) and the same map fields, on gentle and
+rough bumps, for the shipped rocker-bogie (a differential and two bogies) and a three-bogie rover written as such
+rovers are published (held deploy and steering joints, a transverse rear bogie)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from rover_pin.model import rover_from_urdf_bytes
+from tests.test_traction import _gentle_bumps, _rough_bumps, _rover
+
+SEED = 20261224
+
+
+def _three_bogie():
+    from tests.rocker_bogie import three_bogie_urdf
+
+    return rover_from_urdf_bytes(three_bogie_urdf().encode(), spatial=True)
+
+
+ROVERS = {"rocker_bogie": lambda: _rover("rocker_bogie", True), "three_bogie": _three_bogie}
+TERRAINS = {"gentle": _gentle_bumps, "rough": _rough_bumps}
+
+
+def _poses(surface, count, seed=SEED):
+    rng = np.random.default_rng(seed)
+    origin = surface.origin_m
+    return (rng.uniform(2.0, 10.0, count) - origin[0], rng.uniform(2.0, 7.0, count) - origin[1],
+            rng.uniform(0.0, 2 * math.pi, count))
+
+
+@pytest.mark.parametrize("name", list(ROVERS))
+def test_batched_rest_poses_are_the_per_pose_settle(name):
+    """Every wheel down, batched, against rover_pin.contact.settle pose by pose: the configurations agree to 1e-9,
+    and the energy minimum's loads (the multipliers of J_u^T lambda = M g grad z_COM) are positive and carry the
+    weight along the ground normals."""
+    from rover_pin.articulated import ArticulatedPoses
+    from rover_pin.contact import settle
+
+    rover, surface = ROVERS[name](), _rough_bumps()
+    x, y, yaw = _poses(surface, 12)
+    rest = ArticulatedPoses(rover, surface).rest(x, y, yaw)
+    assert rest.rests.all()
+    weight = rover.total_mass_kg * 9.81
+    for k in range(x.size):
+        q = settle(rover, surface, x[k], y[k], yaw[k])
+        assert np.linalg.norm(pin.difference(rover.model, q, rest.q[k])) < 1e-9
+        vertical = rest.loads_N[k] @ rest.contact_normals[k][:, 2]
+        assert vertical == pytest.approx(weight, rel=1e-9)  # frictionless: the normals alone hold it up
+    assert np.min(rest.loads_N) > 0.05 * weight
+
+
+@pytest.mark.parametrize("name", list(ROVERS))
+@pytest.mark.parametrize("terrain", list(TERRAINS))
+@pytest.mark.parametrize("traction", ["best", "split"])
+def test_batched_map_fields_are_the_per_pose_ones(name, terrain, traction, monkeypatch):
+    """Every field of a map's poses, batched and pose by pose (analyze --3d's route), to 1e-7 relative."""
+    import rover_pin.maps.solver as solver
+    from rover_pin.maps.fields import _INDICATOR_NAMES
+
+    rover, surface = ROVERS[name](), TERRAINS[terrain]()
+    x, y, yaw = _poses(surface, 30, SEED + 1)
+    batched = solver._Solver(rover, surface, 0.0, None, None, False, traction)
+    assert batched.articulated is not None
+    a = batched(x, y, yaw)
+    monkeypatch.setattr(solver, "BATCH_ARTICULATED", False)
+    b = solver._Solver(rover, surface, 0.0, None, None, False, traction)(x, y, yaw)
+    assert a.placed.sum() > 0.9 * x.size
+    for field in _INDICATOR_NAMES:
+        va, vb = np.asarray(getattr(a, field), float), np.asarray(getattr(b, field), float)
+        np.testing.assert_array_equal(np.isfinite(va), np.isfinite(vb), err_msg=field)
+        finite = np.isfinite(vb)
+        np.testing.assert_allclose(va[finite], vb[finite], rtol=1e-7, atol=1e-9 * rover.total_mass_kg * 9.81,
+                                   err_msg=field)
+
+
+def test_a_map_of_the_rocker_bogie_equals_analyze_at_random_cells(cli, tmp_path):
+    """The command line: the batched map's cells against analyze --3d (to 1e-6), and its rate is reported."""
+    import json
+
+    surface = _rough_bumps()
+    origin = surface.origin_m
+    dem = tmp_path / "bumps.npz"
+    np.savez(dem, x_m=surface.x_m + origin[0], y_m=surface.y_m + origin[1], z_m=surface.z_m + origin[2])
+    out = cli("map", "rocker_bogie", "--heightmap", dem, "--region", "3:7,3:6", "--step", "0.5", "--headings", "4",
+              "--out", tmp_path / "m.npz", "--json", "--quiet", "--no-cache")
+    assert out.status == 0, out.stderr
+    payload = json.loads(out.stdout)
+    assert payload["solver"].startswith("batched") and payload["placed"] == payload["poses"]
+    fields = np.load(tmp_path / "m.npz")
+    rng = np.random.default_rng(SEED)
+    for _ in range(3):
+        h, j, i = (int(rng.integers(n)) for n in fields["placed"].shape)
+        cell = cli("analyze", "rocker_bogie", "--3d", "--heightmap", dem, "--x", repr(float(fields["x_m"][i])),
+                   "--y", repr(float(fields["y_m"][j])), "--heading", repr(float(fields["heading_deg"][h])), "--json")
+        assert cell.status == 0, cell.stderr
+        got = json.loads(cell.stdout)
+        assert fields["max_friction_ratio"][h, j, i] == pytest.approx(got["indicators"]["max_friction_ratio"],
+                                                                       rel=1e-6)
+        assert fields["min_required_friction"][h, j, i] == pytest.approx(got["min_required_friction"], rel=1e-6)
+        assert fields["min_normal_N"][h, j, i] == pytest.approx(min(w["normal_N"] for w in got["wheels"]),
+                                                                 rel=1e-6)
