@@ -572,7 +572,7 @@ MAP = Command(
             help="worker processes sharing the tiles (default: all cores for maps of over 20 000 poses, else 1)"),
      option("--tile", kind="int", metavar="CELLS",
             help="a tile's side [cells]: the map is solved and cached tile by tile, CELLS x CELLS cells at every "
-                 "heading (default: about 16 tiles, at most 64 cells a side for a rigid rover, 16 for an "
+                 "heading (default: about 16 tiles, at most 64 cells a side for a rigid rover, 32 for an "
                  "articulated one)"),
      option("--cache", metavar="DIR", file=True, api=False,
             help="folder of finished tiles, reused by a rerun of the same map (default: beside --out, MAP.tiles; "

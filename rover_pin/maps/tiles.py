@@ -28,10 +28,10 @@ import numpy as np
 from ..errors import OptionError
 from .fields import _INDICATOR_NAMES, PoseIndicators
 
-MAX_TILE_CELLS = {True: 64, False: 16}
+MAX_TILE_CELLS = {True: 64, False: 32}
 """The default tile's largest side [cells], for a rigid rover (True: 64 × 64 cells, 32 768 poses at 8 headings, about
-2 s on one core) and an articulated one (16 × 16, 2 048 poses, about a minute): small in memory, short enough that a
-kill loses little."""
+4 s on one core) and an articulated one (32 × 32, 8 192 poses, about 7 s batched): small in memory, short enough that
+a kill loses little."""
 MIN_TILES = 16
 """The default tile size leaves at least about this many tiles in a map (work for every worker), down to 4 cells."""
 
