@@ -137,7 +137,7 @@ def test_a_map_killed_half_way_resumes_from_its_tiles(tmp_path):
     proc = subprocess.Popen(_command(*args, "--out", tmp_path / "map.npz"), cwd=tmp_path, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list(cache.glob("tile-*.npz"))) < 40:
+    while time.monotonic() < deadline and len(list(cache.glob("tile-*.npz"))) < 96:  # half of the 192
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
@@ -149,7 +149,7 @@ def test_a_map_killed_half_way_resumes_from_its_tiles(tmp_path):
     assert rerun.returncode == 0, rerun.stderr
     payload = json.loads(rerun.stdout)
     assert payload["tiles"] == 192 and payload["tiles_from_cache"] >= kept - 2 > 0  # (the last may be mid-rename)
-    assert payload["seconds"] < whole_s
+    assert payload["seconds"] < 0.8 * whole_s, (payload["seconds"], whole_s)  # about half: clearly less
     _assert_same(np.load(tmp_path / "whole.npz"), np.load(tmp_path / "map.npz"))
 
 
