@@ -97,6 +97,10 @@ def test_the_readme_service_example_runs_jobs_with_a_relative_data_folder(tmp_pa
             assert state["status"] == "done", state["error"]
         assert (work / "rp-data" / "jobs" / job["id"] / "run.npz").is_file()
         assert (work / "rp-data" / "jobs" / mapped["id"] / "map.npz").is_file()
+        # the map's tile cache (map.tiles beside map.npz, for a resume) is not among the job's files
+        assert (work / "rp-data" / "jobs" / mapped["id"] / "map.tiles").is_dir()
+        listed = _wait_job(url, mapped["id"])["files"]
+        assert "map.npz" in listed and not any(".tiles" in name for name in listed)
     finally:
         assert _stop(proc) == 0
 

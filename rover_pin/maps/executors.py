@@ -16,7 +16,7 @@ from ..errors import InputError, RoverPinError
 from .fields import PoseIndicators, _concatenate, _empty
 from .solver import _off_map, _Solver
 
-CHUNK_POSES = {True: 4096, False: 64}
+CHUNK_POSES = {True: 4096, False: 256}
 """Poses per batched solve within a tile, rigid (True) and articulated rovers: fixed, so a tile's chunks, and its
 numbers, are the same wherever it runs."""
 

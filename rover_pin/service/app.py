@@ -453,7 +453,8 @@ def _add_job_routes(app: FastAPI, inputs: Inputs, dispatcher: Dispatcher) -> Non
         folder = store.job_folder(job_id)
         files = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()
                        and not p.name.endswith(".part") and ".tmp" not in p.name and p.name not in ("progress",)
-                       and "cache" not in p.relative_to(folder).parts)
+                       and "cache" not in p.relative_to(folder).parts
+                       and not any(part.endswith(".tiles") for part in p.relative_to(folder).parts[:-1]))
         warnings = (job["result"] or {}).get("warnings", []) if isinstance(job["result"], dict) else []
         return {"id": job_id, "command": job["kind"], "status": job["status"], "progress": job["progress"],
                 "worker_pid": job["pid"] if job["status"] == "running" else None,
