@@ -90,6 +90,19 @@ class ArticulatedPoses(RimContacts):
             joint = next(j for j in range(1, model.njoints) if model.joints[j].idx_v == index)
             self._q_of_v.append((int(model.joints[joint].idx_q), int(model.joints[joint].nq)))
 
+    def _within_limits(self, q) -> np.ndarray:
+        """(N,) whether every moved 1-dof joint is within its URDF limits (1e-9 rad)."""
+        ok = np.ones(q.shape[0], bool)
+        lower, upper = np.asarray(self.model.lowerPositionLimit), np.asarray(self.model.upperPositionLimit)
+        for iq, nq in self._q_of_v:
+            if nq != 1:
+                continue
+            if np.isfinite(lower[iq]) and abs(lower[iq]) < 1e10:
+                ok &= q[:, iq] >= lower[iq] - 1e-9
+            if np.isfinite(upper[iq]) and abs(upper[iq]) < 1e10:
+                ok &= q[:, iq] <= upper[iq] + 1e-9
+        return ok
+
     @property
     def unknowns(self) -> int:
         return 3 + self.motions.shape[1]
@@ -205,4 +218,5 @@ class ArticulatedPoses(RimContacts):
             gradient = np.einsum("nv,nvu->nu", self.tree.com_jacobian(R[ok], p[ok])[:, 2], dv_du) * self.weight_N
             loads[ok] = np.einsum("nwu,nu->nw", np.linalg.pinv(np.transpose(jac, (0, 2, 1))), gradient)
         rests = converged & np.all(np.nan_to_num(loads, nan=-1.0) >= -1e-9 * self.weight_N, axis=1)
+        rests &= self._within_limits(q)  # a joint past its stop: the per-pose path refuses it
         return ArticulatedRest(q, u, gaps, points, normals, loads, rests)

@@ -324,6 +324,24 @@ def _settle_planar_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) 
     return best, best_gaps
 
 
+def joints_beyond_limits(rover: Rover, q) -> dict:
+    """{joint: (angle, lower, upper)} [rad] of the passive joints and their coupled followers that ``q`` turns beyond
+    their URDF limits (revolute joints with finite limits, to 1e-9 rad)."""
+    model = rover.model
+    names = list(rover.passive_joints) + [c.follower for c in rover.couplings if c.leader in rover.passive_joints]
+    out = {}
+    for name in names:
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq != 1:
+            continue
+        lower, upper = float(model.lowerPositionLimit[joint.idx_q]), float(model.upperPositionLimit[joint.idx_q])
+        angle = float(np.asarray(q)[joint.idx_q])
+        if (np.isfinite(lower) and abs(lower) < 1e10 and angle < lower - 1e-9) or (
+                np.isfinite(upper) and abs(upper) < 1e10 and angle > upper + 1e-9):
+            out[name] = (angle, lower, upper)
+    return out
+
+
 def passive_motions(rover: Rover) -> np.ndarray:
     """(nv, k): per passive joint (:attr:`Rover.passive_joints`), the joint velocities of a unit rate of it: 1 at
     its own velocity, and each joint coupled to it (a differential's other rocker, ``<mimic>``) moving with it by

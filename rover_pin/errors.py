@@ -203,6 +203,24 @@ class SplitCannotHoldError(MechanismError):
                             f"of {self.min_required_friction:.3g} (min_required_friction): {hint}")
 
 
+class JointLimitError(InputError):
+    """The rest pose would turn a passive joint beyond its URDF limits (a rocker against its stop): there a wheel
+    would lift and the stop would hold the joint, which the model does not represent.
+
+    Attributes:
+        joints: {joint: (angle, lower, upper)} [rad].
+    """
+
+    def __init__(self, joints: dict):
+        import math
+
+        self.joints = dict(joints)
+        named = ", ".join(f"{name} at {math.degrees(a):.1f} deg (limits {math.degrees(lo):.1f} to "
+                          f"{math.degrees(hi):.1f} deg)" for name, (a, lo, hi) in self.joints.items())
+        super().__init__(f"the rest pose here would turn {named}: against its stop a wheel would lift, which "
+                         "rover-pin does not model yet; move the rover")
+
+
 class SpecificationError(InputError):
     """The kinematic specifications contradict each other (the KKT system has no solution).
 

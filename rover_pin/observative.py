@@ -43,7 +43,8 @@ from typing import Callable
 import numpy as np
 
 from .contact import ConstraintTerms, check_in_plane, contacts, settle, settle_unilateral, touch_tolerances_m
-from .errors import STANDING_HINT, OptionError, SpecificationError, SplitError, TerrainContactError, TerrainError
+from .errors import (STANDING_HINT, InputError, JointLimitError, OptionError, SpecificationError, SplitError,
+                     TerrainContactError, TerrainError)
 from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
 from .limits import ACCEL_M_S2, TORQUE_NM, check_accel, check_heading, check_position, check_speed, check_torque
 from .model import Rover, axles
@@ -935,7 +936,7 @@ def _rest_planar(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad
     where not every wheel can touch (a wheel over a dip finds no single ground point on the way), the stance a rigid
     rover at rest really takes (:func:`rover_pin.contact.settle_unilateral`)."""
     try:
-        return settle(rover, terrain, x_m), None
+        return _within_limits(rover, settle(rover, terrain, x_m)), None
     except (TerrainContactError, TerrainError) as first:
         if rover.passive_joints or speed_m_s != 0.0:
             raise
@@ -953,11 +954,40 @@ def _rest_free_flyer(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw
 
     if rigid(rover) and vectorised(terrain):
         return rest_pose(rover, terrain, x_m, y_m, yaw_rad)
+    q = _batched_rest(rover, terrain, x_m, y_m, yaw_rad)  # the maps' own route: a map's cell is this pose
+    if q is not None:
+        return _within_limits(rover, q), None
     try:
-        return settle(rover, terrain, x_m, y_m, yaw_rad), None
+        return _within_limits(rover, settle(rover, terrain, x_m, y_m, yaw_rad)), None
     except TerrainContactError:
         q, gaps = settle_unilateral(rover, terrain, x_m, y_m, yaw_rad)
-        return q, np.abs(gaps) <= touch_tolerances_m(rover)
+        return _within_limits(rover, q), np.abs(gaps) <= touch_tolerances_m(rover)
+
+
+def _batched_rest(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad: float):
+    """An articulated rover's rest pose with every wheel down by :class:`rover_pin.articulated.ArticulatedPoses`,
+    as a map finds it (Newton from the level chassis: where the gaps have several roots, the map's cell and
+    ``analyze --3d`` then take the same), or None where it does not rest so there (the settle decides)."""
+    from .articulated import ArticulatedPoses
+    from .poses import vectorised
+
+    if not vectorised(terrain):
+        return None
+    try:
+        rest = ArticulatedPoses(rover, terrain).rest(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]))
+    except InputError:
+        return None
+    return rest.q[0] if rest.rests[0] else None
+
+
+def _within_limits(rover: Rover, q):
+    """``q``, refused (JointLimitError) where it turns a passive joint beyond its URDF limits."""
+    from .contact import joints_beyond_limits
+
+    beyond = joints_beyond_limits(rover, q)
+    if beyond:
+        raise JointLimitError(beyond)
+    return q
 
 
 def _planar_slope_deg(kin, terrain: Surface) -> float:

@@ -105,3 +105,43 @@ def test_a_map_of_the_rocker_bogie_equals_analyze_at_random_cells(cli, tmp_path)
         assert fields["min_required_friction"][h, j, i] == pytest.approx(got["min_required_friction"], rel=1e-6)
         assert fields["min_normal_N"][h, j, i] == pytest.approx(min(w["normal_N"] for w in got["wheels"]),
                                                                  rel=1e-6)
+
+
+def _left_step():
+    """A 0.9 m step under the left wheels only, ahead of the chassis (smooth edges: one contact per wheel)."""
+    from rover_pin.terrain import Heightmap
+
+    x, y = np.arange(-3.0, 3.0, 0.02), np.arange(-2.0, 2.0, 0.02)
+    X, Y = np.meshgrid(x, y)
+    z = 0.9 / (1 + np.exp(-(X - 0.45) / 0.1)) / (1 + np.exp(-(Y - 0.15) / 0.06))
+    return Heightmap(x, y, z, "left step")
+
+
+def test_a_rest_pose_past_a_joint_stop_is_refused_and_mapped_as_such(cli, tmp_path):
+    """The shipped rocker-bogie with rocker stops at +-0.2 rad (11.5 deg) instead of +-0.6: every wheel down on a
+    0.9 m step under the left side would turn the rockers to 27 deg: analyze refuses it in one line naming the
+    joints, and a map (batched, or pose by pose where the batch leaves it) gives the reason "joint at its limit".
+    Behind the step, where the rockers stay within them, the pose is placed; with the shipped stops it is placed
+    on the step too (the rockers at 27 deg, within 34.4)."""
+    import rover_pin.maps.solver as solver
+    from rover_pin.maps.fields import REASONS
+    from tests.conftest import URDF_DIR
+
+    text = (URDF_DIR / "rocker_bogie.urdf").read_text().replace('lower="-0.6" upper="0.6"', 'lower="-0.2" upper="0.2"')
+    urdf = tmp_path / "tight_rockers.urdf"
+    urdf.write_text(text)
+    surface = _left_step()
+    dem = tmp_path / "step.npz"
+    np.savez(dem, x_m=surface.x_m, y_m=surface.y_m, z_m=surface.z_m)
+    out = cli("analyze", urdf, "--3d", "--heightmap", dem, "--x", "0.1", "--y", "0")
+    assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert "left_rocker_joint at" in out.stderr and "(limits -11.5 to 11.5 deg)" in out.stderr
+    assert cli("analyze", "rocker_bogie", "--3d", "--heightmap", dem, "--x", "0.1", "--y", "0").status == 0
+    from rover_pin.model import load_rover
+
+    rover = load_rover(urdf, spatial=True)
+    local = surface.local_frame()
+    origin = local.origin_m
+    x, y, yaw = np.array([0.1, -0.3]) - origin[0], np.array([0.0, 0.0]) - origin[1], np.zeros(2)
+    batched = solver._Solver(rover, local, 0.0, None, None, False, "best")(x, y, yaw)
+    assert [REASONS[int(r)] for r in batched.reason] == ["joint at its limit", "placed"]

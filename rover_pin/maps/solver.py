@@ -79,7 +79,7 @@ class _Solver:
         return out
 
     def _one_by_one(self, x, y, yaw) -> PoseIndicators:
-        from ..errors import SpecificationError, TerrainContactError, TerrainError
+        from ..errors import JointLimitError, SpecificationError, TerrainContactError, TerrainError
         from ..indicators import indicators_3d
         from ..observative import ObservativeProblem
 
@@ -89,6 +89,9 @@ class _Solver:
                 problem = ObservativeProblem(self.rover, self.heightmap, x_m=x[k], y_m=y[k],
                                              yaw_deg=math.degrees(yaw[k]), stiffness=self.stiffness)
                 result = problem.solve(accel_m_s2=self.accel, weights=self.weights)
+            except JointLimitError:
+                out.reason[k] = 8
+                continue
             except TerrainError as e:
                 out.reason[k] = 2 if "holes" in str(e) else 1
                 continue
