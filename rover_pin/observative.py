@@ -973,11 +973,19 @@ def _batched_rest(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_ra
 
     if not vectorised(terrain):
         return None
+    terrain.check_inside(x_m, y_m, "the chassis")
     try:
-        rest = ArticulatedPoses(rover, terrain).rest(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]))
+        poses = ArticulatedPoses(rover, terrain)
     except InputError:
         return None
-    return rest.q[0] if rest.rests[0] else None
+    rest = poses.rest(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]))
+    if not rest.rests[0]:
+        return None
+    centers = poses._wheels(rest.q[:1])[2][0]
+    for wheel, center, point in zip(rover.wheels, centers, rest.contact_points_m[0]):  # as the settle checks them
+        terrain.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+        terrain.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+    return rest.q[0]
 
 
 def _within_limits(rover: Rover, q):

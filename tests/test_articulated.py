@@ -145,3 +145,28 @@ def test_a_rest_pose_past_a_joint_stop_is_refused_and_mapped_as_such(cli, tmp_pa
     x, y, yaw = np.array([0.1, -0.3]) - origin[0], np.array([0.0, 0.0]) - origin[1], np.zeros(2)
     batched = solver._Solver(rover, local, 0.0, None, None, False, "best")(x, y, yaw)
     assert [REASONS[int(r)] for r in batched.reason] == ["joint at its limit", "placed"]
+
+
+def test_an_articulated_rover_is_never_placed_on_a_dems_holes(cli, tmp_path):
+    """A no-data patch under the rocker-bogie's front left wheel: analyze refuses the pose (the wheel's height would
+    be the holes'), and a map, batched, gives the reason "a hole"; a pose clear of it is placed."""
+    import rover_pin.maps.solver as solver
+    from rover_pin.maps.fields import REASONS
+
+    surface = _gentle_bumps()
+    origin = surface.origin_m
+    x, y = surface.x_m + origin[0], surface.y_m + origin[1]
+    z = surface.z_m + origin[2]
+    X, Y = np.meshgrid(x, y)
+    z = np.where((X >= 5.9) & (X <= 6.1) & (Y >= 4.2) & (Y <= 4.4), np.nan, z)
+    dem = tmp_path / "holes.npz"
+    np.savez(dem, x_m=x, y_m=y, z_m=z)
+    out = cli("analyze", "rocker_bogie", "--3d", "--heightmap", dem, "--x", "5.6", "--y", "4.0", "--heading", "0")
+    assert out.status == 2 and "holes" in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    from rover_pin.terrain import Heightmap
+
+    local = Heightmap(x, y, z).local_frame()
+    o = local.origin_m
+    cells = solver._Solver(_rover("rocker_bogie", True), local, 0.0, None, None, False, "best")(
+        np.array([5.6, 3.0]) - o[0], np.array([4.0, 6.0]) - o[1], np.zeros(2))
+    assert [REASONS[int(r)] for r in cells.reason] == ["a hole", "placed"]
