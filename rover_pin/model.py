@@ -234,7 +234,8 @@ class Rover:
         out = []
         for name in self.passive_joints:
             jid = self.model.getJointId(name)
-            motion = pin.getJointJacobian(self.model, data, jid, pin.ReferenceFrame.WORLD)[3:, self.model.joints[jid].idx_v]
+            jacobian = pin.getJointJacobian(self.model, data, jid, pin.ReferenceFrame.WORLD)
+            motion = jacobian[3:, self.model.joints[jid].idx_v]
             if abs((chassis.T @ motion)[0]) > abs((chassis.T @ motion)[1]):
                 out.append(name)
         return tuple(out)

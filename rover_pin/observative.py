@@ -275,7 +275,8 @@ def _planar_contract(result: ObservativeResult) -> dict:
         "wheels": [
             {"joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m, "tangential_N": w.tangential_N,
              "normal_N": w.normal_N, "friction_ratio": w.friction_ratio, "drive_torque_Nm": w.drive_torque_Nm,
-             "drive_torque_determinate": w.drive_torque_determinate, "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
+             "drive_torque_determinate": w.drive_torque_determinate,
+             "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
              "contact_angle_rad": w.contact_angle_rad, "in_contact": w.in_contact, "gap_m": w.gap_m}
             for w in result.wheels
         ],
@@ -305,7 +306,8 @@ def _spatial_contract(result: ObservativeResult) -> dict:
             "x_in_chassis_m": float(in_chassis[0]), "y_in_chassis_m": float(in_chassis[1]),
             "tangential_N": w.tangential_N, "normal_N": w.normal_N, "friction_ratio": w.friction_ratio,
             "drive_torque_Nm": w.drive_torque_Nm, "drive_torque_determinate": w.drive_torque_determinate,
-            "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate, "longitudinal_N": w.tangential_N,
+            "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
+            "longitudinal_N": w.tangential_N,
             "lateral_N": w.lateral_N, "contact_point_in_world_m": list(w.contact_point_in_world_m),
             "force_in_world_N": list(w.force_in_world_N), "longitudinal_determinate": w.tangential_determinate,
             "lateral_determinate": w.lateral_determinate, "relative_stiffness": w.stiffness,

@@ -35,7 +35,8 @@ def report_3d(payload: dict) -> str:
         braked = any(w.get("drive_torque_determinate") is False for w in payload["wheels"])
         among = " (the brake torques of a rover that cannot roll among them)" if braked else ""
         parts += ["", f"note: the rigid model leaves {payload['rank_deficiency']} reaction direction(s) undetermined"
-                      f"{among}; the components not determined are resolved by {payload['resolution']} (relative stiffness "
+                      f"{among}; the components not determined are resolved by {payload['resolution']} "
+                      "(relative stiffness "
                       f"{', '.join(_fmt(w['relative_stiffness'], 2) for w in payload['wheels'])})."]
     if payload.get("soil_compliance"):
         soil = payload["soil_compliance"]
