@@ -75,6 +75,19 @@ def deferred_signals():
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
+def quiet_resource_tracker() -> None:
+    """Before a worker pool starts: multiprocessing's resource tracker (started with the pool's first lock) keeps
+    quiet about the locks it cleans up itself. When an interrupt kills a pool's workers, the pool's queues can be
+    left for the tracker, which then prints "leaked semaphore" warnings after the command's last line, though
+    nothing is left behind (it unlinks them: that is its job)."""
+    import os
+
+    quiet = "ignore::UserWarning:multiprocessing.resource_tracker"
+    current = os.environ.get("PYTHONWARNINGS", "")
+    if quiet not in current.split(","):
+        os.environ["PYTHONWARNINGS"] = f"{current},{quiet}" if current else quiet
+
+
 def die_with_parent_from_env() -> None:
     """:func:`die_with_parent` for a child program started with :func:`child_env`; nothing if the variable is unset.
     The variable is removed, so this program's own children do not inherit a pid that is not their parent's."""

@@ -186,3 +186,23 @@ def test_a_child_dies_with_its_parent_through_the_environment(tmp_path):
         parent.wait(timeout=10)
         parent.stdout.close()
     assert not wait_until_gone(lambda: in_session(parent.pid), 10)
+
+
+def test_the_resource_tracker_of_a_pool_keeps_quiet_about_what_it_cleans():
+    """An interrupt that kills a pool's workers can leave the pool's locks to multiprocessing's resource tracker,
+    which cleans them up and used to print "leaked semaphore" warnings after the command's last line (an
+    interrupted map, now and then). After rover_pin.processes.quiet_resource_tracker it says nothing; without it, it
+    does (the same script, as the control)."""
+    import subprocess
+    import sys
+
+    script = ("import multiprocessing, sys\n"
+              "from rover_pin.processes import quiet_resource_tracker\n"
+              "if sys.argv[1] == 'quiet':\n    quiet_resource_tracker()\n"
+              "queue = multiprocessing.get_context('spawn').Queue()\n"
+              "from multiprocessing import resource_tracker\n"
+              "resource_tracker.register('/mp-rover-pin-test', 'semaphore')\n")
+    loud = subprocess.run([sys.executable, "-c", script, "loud"], capture_output=True, text=True, timeout=60)
+    quiet = subprocess.run([sys.executable, "-c", script, "quiet"], capture_output=True, text=True, timeout=60)
+    assert "leaked semaphore" in loud.stderr
+    assert quiet.returncode == 0 and quiet.stderr == ""

@@ -139,9 +139,10 @@ def _on_pool(jobs: int, tasks: list, spec: SolverSpec, on_done) -> int:
     import os
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from ..processes import deferred_signals
+    from ..processes import deferred_signals, quiet_resource_tracker
     from ..studies.execution import ended_on_interrupt
 
+    quiet_resource_tracker()
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
     workers = min(jobs, len(tasks))
     with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start,

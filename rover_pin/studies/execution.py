@@ -110,8 +110,9 @@ def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finis
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from queue import Empty
 
-    from ..processes import deferred_signals
+    from ..processes import deferred_signals, quiet_resource_tracker
 
+    quiet_resource_tracker()
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
     queue = context.Queue()
     with ProcessPoolExecutor(max_workers=min(jobs, len(batches)), mp_context=context, initializer=_worker_start,
