@@ -75,17 +75,25 @@ def deferred_signals():
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
-def quiet_resource_tracker() -> None:
-    """Before a worker pool starts: multiprocessing's resource tracker (started with the pool's first lock) keeps
+@contextlib.contextmanager
+def quiet_resource_tracker():
+    """Around a worker pool's creation: multiprocessing's resource tracker, started with the pool's first lock, keeps
     quiet about the locks it cleans up itself. When an interrupt kills a pool's workers, the pool's queues can be
-    left for the tracker, which then prints "leaked semaphore" warnings after the command's last line, though
-    nothing is left behind (it unlinks them: that is its job)."""
+    left for the tracker, which then printed "leaked semaphore" warnings after the command's last line, though
+    nothing is left behind (it unlinks them: that is its job). The environment is restored after (the tracker, once
+    started, keeps what it had; a tracker started before is left as it is)."""
     import os
 
     quiet = "ignore::UserWarning:multiprocessing.resource_tracker"
-    current = os.environ.get("PYTHONWARNINGS", "")
-    if quiet not in current.split(","):
-        os.environ["PYTHONWARNINGS"] = f"{current},{quiet}" if current else quiet
+    current = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = f"{current},{quiet}" if current else quiet
+    try:
+        yield
+    finally:
+        if current is None:
+            os.environ.pop("PYTHONWARNINGS", None)
+        else:
+            os.environ["PYTHONWARNINGS"] = current
 
 
 def die_with_parent_from_env() -> None:

@@ -196,13 +196,18 @@ def test_the_resource_tracker_of_a_pool_keeps_quiet_about_what_it_cleans():
     import subprocess
     import sys
 
-    script = ("import multiprocessing, sys\n"
+    import os
+
+    script = ("import contextlib, multiprocessing, os, sys\n"
               "from rover_pin.processes import quiet_resource_tracker\n"
-              "if sys.argv[1] == 'quiet':\n    quiet_resource_tracker()\n"
-              "queue = multiprocessing.get_context('spawn').Queue()\n"
+              "with quiet_resource_tracker() if sys.argv[1] == 'quiet' else contextlib.nullcontext():\n"
+              "    queue = multiprocessing.get_context('spawn').Queue()\n"
+              "assert 'PYTHONWARNINGS' not in os.environ  # restored\n"
               "from multiprocessing import resource_tracker\n"
               "resource_tracker.register('/mp-rover-pin-test', 'semaphore')\n")
-    loud = subprocess.run([sys.executable, "-c", script, "loud"], capture_output=True, text=True, timeout=60)
-    quiet = subprocess.run([sys.executable, "-c", script, "quiet"], capture_output=True, text=True, timeout=60)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"}
+    loud = subprocess.run([sys.executable, "-c", script, "loud"], capture_output=True, text=True, timeout=60, env=env)
+    quiet = subprocess.run([sys.executable, "-c", script, "quiet"], capture_output=True, text=True, timeout=60,
+                           env=env)
     assert "leaked semaphore" in loud.stderr
     assert quiet.returncode == 0 and quiet.stderr == ""

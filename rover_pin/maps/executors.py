@@ -142,11 +142,12 @@ def _on_pool(jobs: int, tasks: list, spec: SolverSpec, on_done) -> int:
     from ..processes import deferred_signals, quiet_resource_tracker
     from ..studies.execution import ended_on_interrupt
 
-    quiet_resource_tracker()
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
     workers = min(jobs, len(tasks))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start,
-                             initargs=(os.getpid(), spec)) as pool, ended_on_interrupt(pool):
+    with quiet_resource_tracker():  # the pool's queues start the tracker
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start,
+                                   initargs=(os.getpid(), spec))
+    with pool, ended_on_interrupt(pool):
         with deferred_signals():  # every worker registered with the pool before an interrupt is taken
             futures = {pool.submit(_worker_run, x, y, yaw): tile for tile, x, y, yaw in tasks}
         for future in as_completed(futures):

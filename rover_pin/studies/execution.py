@@ -112,11 +112,12 @@ def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finis
 
     from ..processes import deferred_signals, quiet_resource_tracker
 
-    quiet_resource_tracker()
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
-    queue = context.Queue()
-    with ProcessPoolExecutor(max_workers=min(jobs, len(batches)), mp_context=context, initializer=_worker_start,
-                             initargs=(queue, os.getpid())) as pool, ended_on_interrupt(pool):
+    with quiet_resource_tracker():  # the first queue starts the tracker
+        queue = context.Queue()
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(batches)), mp_context=context,
+                                   initializer=_worker_start, initargs=(queue, os.getpid()))
+    with pool, ended_on_interrupt(pool):
         with deferred_signals():  # every worker registered with the pool before an interrupt is taken
             futures = {pool.submit(_run_reported, [tasks[k] for k in batch], runner, n): n for n, batch in
                        enumerate(batches)}
