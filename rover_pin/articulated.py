@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .contact import beyond_limits
 from .errors import InputError
 from .poses import HALVINGS, NEWTON_RIM_ITERATIONS, NEWTON_RIM_TOLERANCE, RimContacts, _newton_steps
 
@@ -71,10 +72,12 @@ class ArticulatedPoses(RimContacts):
         self.tree = TreeKinematics(model)
         self.motions = passive_motions(rover)  # (nv, k)
         self.moved = np.flatnonzero(np.any(self.motions != 0.0, axis=1))  # the velocities a passive unknown moves
+        self._q_of_v = []  # (idx_q, nq) of each moved velocity
         for index in self.moved:
             joint = next(j for j in range(1, model.njoints) if model.joints[j].idx_v == index)
             if model.joints[joint].nq not in (1, 2) or model.joints[joint].nv != 1:
                 raise InputError(f"joint {model.names[joint]}: batched rest poses move 1-dof joints only")
+            self._q_of_v.append((int(model.joints[joint].idx_q), int(model.joints[joint].nq)))
         self.neutral = np.array(pin.neutral(model))
         self.radii_m = np.array([w.radius_m for w in rover.wheels])
         self.tolerance_m = touch_tolerances_m(rover)
@@ -85,23 +88,6 @@ class ArticulatedPoses(RimContacts):
         self.wheel_axes_local = np.array([pin.getJointJacobian(model, data, w.joint_id, pin.ReferenceFrame.LOCAL)
                                           [3:, model.joints[w.joint_id].idx_v] for w in rover.wheels])
         self.weight_N = rover.total_mass_kg * float(np.linalg.norm(model.gravity.linear))
-        self._q_of_v = []  # (idx_q, nq) of each moved velocity
-        for index in self.moved:
-            joint = next(j for j in range(1, model.njoints) if model.joints[j].idx_v == index)
-            self._q_of_v.append((int(model.joints[joint].idx_q), int(model.joints[joint].nq)))
-
-    def _within_limits(self, q) -> np.ndarray:
-        """(N,) whether every moved 1-dof joint is within its URDF limits (1e-9 rad)."""
-        ok = np.ones(q.shape[0], bool)
-        lower, upper = np.asarray(self.model.lowerPositionLimit), np.asarray(self.model.upperPositionLimit)
-        for iq, nq in self._q_of_v:
-            if nq != 1:
-                continue
-            if np.isfinite(lower[iq]) and abs(lower[iq]) < 1e10:
-                ok &= q[:, iq] >= lower[iq] - 1e-9
-            if np.isfinite(upper[iq]) and abs(upper[iq]) < 1e10:
-                ok &= q[:, iq] <= upper[iq] + 1e-9
-        return ok
 
     @property
     def unknowns(self) -> int:
@@ -218,5 +204,5 @@ class ArticulatedPoses(RimContacts):
             gradient = np.einsum("nv,nvu->nu", self.tree.com_jacobian(R[ok], p[ok])[:, 2], dv_du) * self.weight_N
             loads[ok] = np.einsum("nwu,nu->nw", np.linalg.pinv(np.transpose(jac, (0, 2, 1))), gradient)
         rests = converged & np.all(np.nan_to_num(loads, nan=-1.0) >= -1e-9 * self.weight_N, axis=1)
-        rests &= self._within_limits(q)  # a joint past its stop: the per-pose path refuses it
+        rests &= ~beyond_limits(self.rover, q)  # a joint past its stop: the per-pose path refuses it
         return ArticulatedRest(q, u, gaps, points, normals, loads, rests)

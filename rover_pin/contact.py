@@ -324,22 +324,37 @@ def _settle_planar_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) 
     return best, best_gaps
 
 
-def joints_beyond_limits(rover: Rover, q) -> dict:
-    """{joint: (angle, lower, upper)} [rad] of the passive joints and their coupled followers that ``q`` turns beyond
-    their URDF limits (revolute joints with finite limits, to 1e-9 rad)."""
+def limited_joints(rover: Rover) -> list[tuple]:
+    """(name, idx_q, lower, upper) [rad] of the passive joints and their coupled followers that have URDF limits
+    (1-dof revolute joints with finite limits; Pinocchio stores "none" as about +-1.8e308)."""
     model = rover.model
     names = list(rover.passive_joints) + [c.follower for c in rover.couplings if c.leader in rover.passive_joints]
-    out = {}
+    out = []
     for name in names:
         joint = model.joints[model.getJointId(name)]
         if joint.nq != 1:
             continue
         lower, upper = float(model.lowerPositionLimit[joint.idx_q]), float(model.upperPositionLimit[joint.idx_q])
-        angle = float(np.asarray(q)[joint.idx_q])
-        if (np.isfinite(lower) and abs(lower) < 1e10 and angle < lower - 1e-9) or (
-                np.isfinite(upper) and abs(upper) < 1e10 and angle > upper + 1e-9):
-            out[name] = (angle, lower, upper)
+        out.append((name, joint.idx_q, lower if abs(lower) < 1e10 else -np.inf, upper if abs(upper) < 1e10 else np.inf))
     return out
+
+
+def beyond_limits(rover: Rover, q) -> np.ndarray:
+    """(N,) whether configurations q (N, nq) turn a limited joint (:func:`limited_joints`) beyond its limits
+    (1e-9 rad)."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    out = np.zeros(q.shape[0], bool)
+    for _, iq, lower, upper in limited_joints(rover):
+        out |= (q[:, iq] < lower - 1e-9) | (q[:, iq] > upper + 1e-9)
+    return out
+
+
+def joints_beyond_limits(rover: Rover, q) -> dict:
+    """{joint: (angle, lower, upper)} [rad] of the limited joints that one configuration ``q`` turns beyond their
+    limits (1e-9 rad)."""
+    q = np.asarray(q, dtype=float)
+    return {name: (float(q[iq]), lower, upper) for name, iq, lower, upper in limited_joints(rover)
+            if q[iq] < lower - 1e-9 or q[iq] > upper + 1e-9}
 
 
 def passive_motions(rover: Rover) -> np.ndarray:

@@ -206,15 +206,16 @@ class Rover:
         """Each moving joint's role and why: {"wheels", "steering", "held", "passive", "coupled", "locked"}, lists
         of {"joint", "reason"} (a held joint with its "angle_deg"); see :mod:`rover_pin.roles`."""
         held = set(self.held_joints) | set(self.steering_joints)
+        transverse = set(self.transverse_joints)
         return {
             "wheels": [{"joint": w.joint, "reason": f"about ±y with a {w.size_source} wheel" + _alignment(w),
                         "camber_deg": w.camber_deg, "toe_deg": w.toe_deg} for w in self.wheels],
             "steering": [{"joint": j, "reason": "about ±z with a wheel below"} for j in self.steering_joints],
             "held": [{"joint": j, "reason": h["reason"], "angle_deg": h["angle_deg"]}
                      for j, h in self.held_joints.items()],
-            "passive": [{"joint": j, "reason": ("about ±y, no actuator: a rocker or bogie" if j not in
-                                                self.transverse_joints else "about ±x, no actuator: a transverse "
-                                                "bogie (3-D only)") + self._released(j)}
+            "passive": [{"joint": j, "reason": ("about ±y, no actuator: a rocker or bogie" if j not in transverse
+                                                else "about ±x, no actuator: a transverse bogie (3-D only)")
+                         + self._released(j)}
                         for j in self.passive_joints],
             "coupled": [{"joint": c.follower, "reason": f"{c.reason}: follows {c.leader} (x{c.multiplier:g})"
                          + self._released(c.follower)} for c in self.couplings],

@@ -14,6 +14,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -179,3 +180,15 @@ def cli():
 @pytest.fixture
 def cli_subprocess():
     return run_cli_subprocess
+
+
+def wait_in_page(js, check, what: str, timeout: float = 30, shown=lambda: "") -> None:
+    """Poll ``check()`` every 0.1 s until it holds, in a browser test; else fail with ``what``, the page's error line
+    (``js`` runs a script in the page) and whatever ``shown()`` adds."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if check():
+            return
+        time.sleep(0.1)
+    error = js("return $('error').textContent")
+    raise AssertionError(f"{what}: {shown()}error {error!r}")

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import wait_in_page
 from tests.proc_util import in_session, needs_proc, wait_until_gone
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -459,13 +460,7 @@ def test_design_page_couples_an_uploaded_rovers_free_rockers_in_a_real_browser(t
         js = driver.execute_script
 
         def wait_for(check, what, timeout=30):
-            deadline = time.time() + timeout
-            while time.time() < deadline:
-                if check():
-                    return
-                time.sleep(0.1)
-            error = js("return $('error').textContent")
-            raise AssertionError(f"{what}: error {error!r}")
+            wait_in_page(js, check, what, timeout)
 
         def normals():
             return js("return Array.from(document.querySelectorAll('#wheels td.normal'))"

@@ -20,7 +20,7 @@ pytest.importorskip("httpx")
 from fastapi.testclient import TestClient  # noqa: E402
 
 from rover_pin.service.app import MAX_URDF_BYTES, create_app  # noqa: E402
-from tests.conftest import ROOT, run_cli  # noqa: E402
+from tests.conftest import ROOT, run_cli, wait_in_page  # noqa: E402
 
 URDF = ROOT / "urdf" / "rover2d.urdf"
 
@@ -593,13 +593,7 @@ def test_design_page_on_a_three_axle_rover_and_a_3d_heading_in_a_real_browser(tm
                       ".map(td => Number(td.textContent))")
 
         def wait_for(check, what, timeout=30):
-            deadline = time.time() + timeout
-            while time.time() < deadline:
-                if check():
-                    return
-                time.sleep(0.1)
-            error = js("return $('error').textContent")
-            raise AssertionError(f"{what}: table {column('normal')}, error {error!r}")
+            wait_in_page(js, check, what, timeout, shown=lambda: f"table {column('normal')}, ")
 
         def table_is(result, *names):
             return lambda: all(column(n.removesuffix("_N")) == pytest.approx([w[n] for w in result["wheels"]],

@@ -46,9 +46,11 @@ def run(request, load=load_rover_for, progress=None):
     rover = None
     if request.region is not None:  # a raster is then read by window: the region and the rover's reach around it
         rover = load(request, spatial=True)
-        reach = max(math.hypot(w.x_in_chassis_m, w.y_in_chassis_m) + w.radius_m + abs(w.z_in_chassis_m)
-                    for w in rover.wheels)
-        dem = read_dem(request.heightmap, region=request.region, reach_m=reach)
+        # how far from the chassis origin a rim can reach [m], at any heading and tilt (the wheel centre's
+        # distance in the chassis frame, its radius, and its depth below the origin swung out by a tilt)
+        reach_m = max(math.hypot(w.x_in_chassis_m, w.y_in_chassis_m) + w.radius_m + abs(w.z_in_chassis_m)
+                      for w in rover.wheels)
+        dem = read_dem(request.heightmap, region=request.region, reach_m=reach_m)
     else:
         dem = read_dem(request.heightmap)
     if request.geotiff and dem.transform is None:

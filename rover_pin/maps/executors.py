@@ -55,7 +55,7 @@ class TileSolver:
 
     def __call__(self, x, y, yaw) -> PoseIndicators:
         nw = len(self.rover.wheels)
-        reason = _off_map(self.rover, _Bounds(self.spec.bounds_m), x, y, yaw)
+        reason = _off_map(self.rover, self.spec.bounds_m, x, y, yaw)
         full = _empty(x.size, nw, reason)
         todo = np.flatnonzero(reason == 0)
         ox, oy = self.spec.origin_m[:2]
@@ -67,16 +67,6 @@ class TileSolver:
             for field in dataclasses.fields(PoseIndicators):
                 getattr(full, field.name)[todo] = getattr(solved, field.name)
         return full
-
-
-class _Bounds:
-    """A stand-in with the DEM's bounds only (what :func:`_off_map` reads)."""
-
-    def __init__(self, bounds):
-        self._bounds = bounds
-
-    def bounds_m(self):
-        return self._bounds
 
 
 def _build(spec: SolverSpec, rover=None) -> TileSolver:

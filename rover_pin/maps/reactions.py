@@ -372,10 +372,9 @@ class ArticulatedReactions(RestingReactions):
         keep = np.flatnonzero(~bad)
         if not keep.size:
             return out
-        sub = tuple(t[keep] if np.ndim(t) and np.shape(t)[0] == idx.size else t for t in terms)
+        sub = tuple(t[keep] for t in terms)  # every term, geometry and solution array is per pose here
         geometry = tuple(g[keep] for g in geometry)
-        solution = {k: (v[keep] if isinstance(v, np.ndarray) and v.ndim and v.shape[0] == idx.size else v)
-                    for k, v in solution.items()}
+        solution = {k: v[keep] for k, v in solution.items()}
         chosen = idx[keep]
         out = self._indicators(out, chosen, stance[keep], solution, geometry, weight_N)
         if traction == "best":

@@ -16,9 +16,10 @@ BATCH_ARTICULATED = True
 leaves; False: every pose by the per-pose path (the reference the tests compare the batch with)."""
 
 
-def _off_map(rover, heightmap, x, y, yaw) -> np.ndarray:
-    """Reason 1 where a wheel's rim could reach beyond the DEM (its centre within a radius of the edge, level)."""
-    (x0, x1), (y0, y1) = heightmap.bounds_m()
+def _off_map(rover, bounds_m, x, y, yaw) -> np.ndarray:
+    """Reason 1 where a wheel's rim could reach beyond the DEM of bounds ((x0, x1), (y0, y1)) [m] (its centre within a
+    radius of the edge, level)."""
+    (x0, x1), (y0, y1) = bounds_m
     out = np.zeros(x.size, np.int8)
     for wheel in rover.wheels:
         cx, cy = wheel.x_in_chassis_m, wheel.y_in_chassis_m
