@@ -203,6 +203,22 @@ class SplitCannotHoldError(MechanismError):
                             f"of {self.min_required_friction:.3g} (min_required_friction): {hint}")
 
 
+class RollsFreeError(InputError):
+    """No driven wheel touches the ground (the rover's wheels roll free: a trailer, a rover whose driven wheels are
+    lifted), so no torque holds or drives it, and gravity alone does not give the motion asked.
+
+    Attributes:
+        undriven: The stance's wheels (all of them undriven).
+        accel_m_s2: The forward acceleration gravity alone gives [m/s^2], the rover's one motion.
+    """
+
+    def __init__(self, undriven, accel_m_s2: float, asked_m_s2: float, hint: str):
+        self.undriven, self.accel_m_s2 = list(undriven), float(accel_m_s2)
+        super().__init__(f"no driven wheel touches the ground ({', '.join(self.undriven)} roll free), so nothing "
+                         f"holds the rover here: it would accelerate forward at {self.accel_m_s2:.3g} m/s^2, not "
+                         f"{asked_m_s2:.3g}; {hint}")
+
+
 class JointLimitError(InputError):
     """The rest pose would turn a passive joint beyond its URDF limits (a rocker against its stop): there a wheel
     would lift and the stop would hold the joint, which the model does not represent.

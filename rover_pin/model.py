@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InvalidInertiaError, OptionError, URDFError
-from .roles import actuated_joints, held_joints
+from .roles import actuated_joints, held_joints, undriven_wheels
 from .urdf import FORWARD_AXES, Description, parse_safe_xml, parse_urdf  # noqa: F401 - parse_safe_xml re-exported
 from .wheels import AXIS_TOLERANCE, classify_joints, no_wheels  # noqa: F401 - AXIS_TOLERANCE re-exported
 
@@ -67,6 +67,8 @@ class Wheel:
         camber_deg: The wheel plane's tilt about the chassis x axis [deg], > 0 top outward
             (:func:`rover_pin.wheels.camber_and_toe_deg`); 0 for an axis along ±y.
         toe_deg: Its turn about the chassis z axis [deg], > 0 toe-in.
+        driven: Whether a drive (and its brake) acts on the wheel; an undriven wheel rolls free: its torque about
+            its axis is zero in every analysis (:func:`rover_pin.roles.undriven_wheels` says which are).
     """
 
     joint: str
@@ -82,6 +84,7 @@ class Wheel:
     size_source: str = "cylinder"
     camber_deg: float = 0.0
     toe_deg: float = 0.0
+    driven: bool = True
 
 
 @dataclass(frozen=True)
@@ -154,6 +157,9 @@ class Rover:
     released_joints: dict = field(default_factory=dict)
     """{joint: the reason the URDF held it ("transmission" ...)}: joints the caller's ``differential`` or ``couple``
     made passive again, against the URDF's actuator (the joint roles say so)."""
+    undriven_wheels: dict = field(default_factory=dict)
+    """{wheel joint: why it rolls free}: the wheels with no drive and no brake (:attr:`Wheel.driven` False;
+    :func:`rover_pin.roles.undriven_wheels`)."""
 
     def __post_init__(self):
         import pinocchio as pin
@@ -199,7 +205,25 @@ class Rover:
                      self.passive_joints, self.locked_joints, self.urdf_text, self.forward_axis, self.package_dirs,
                      self.chassis_link, self.description, self.spatial, self.steering_joints, dict(self.steer_rad),
                      dict(self.steering_axis_signs), self.steering_held, dict(self.load_options),
-                     dict(self.held_joints), dict(self.released_joints))
+                     dict(self.held_joints), dict(self.released_joints), dict(self.undriven_wheels))
+
+    @property
+    def driven(self) -> np.ndarray:
+        """(nw,) bool: the wheels a drive acts on, front to rear (read-only)."""
+        out = np.array([w.driven for w in self.wheels], bool)
+        out.setflags(write=False)
+        return out
+
+    @property
+    def drive_selection(self) -> np.ndarray:
+        """S (nv, nw): the generalized force of a unit forward drive torque [N·m] on each wheel (its axis sign at the
+        wheel's velocity); an undriven wheel's column is zero (read-only)."""
+        out = np.zeros((self.model.nv, len(self.wheels)))
+        for i, wheel in enumerate(self.wheels):
+            if wheel.driven:
+                out[wheel.idx_v, i] = wheel.axis_sign
+        out.setflags(write=False)
+        return out
 
     @property
     def joint_roles(self) -> dict:
@@ -208,8 +232,9 @@ class Rover:
         held = set(self.held_joints) | set(self.steering_joints)
         transverse = set(self.transverse_joints)
         return {
-            "wheels": [{"joint": w.joint, "reason": f"about ±y with a {w.size_source} wheel" + _alignment(w),
-                        "camber_deg": w.camber_deg, "toe_deg": w.toe_deg} for w in self.wheels],
+            "wheels": [{"joint": w.joint, "reason": f"about ±y with a {w.size_source} wheel" + _alignment(w)
+                        + ("" if w.driven else f"; undriven, {self.undriven_wheels.get(w.joint, 'rolls free')}"),
+                        "camber_deg": w.camber_deg, "toe_deg": w.toe_deg, "driven": w.driven} for w in self.wheels],
             "steering": [{"joint": j, "reason": "about ±z with a wheel below"} for j in self.steering_joints],
             "held": [{"joint": j, "reason": h["reason"], "angle_deg": h["angle_deg"]}
                      for j, h in self.held_joints.items()],
@@ -384,7 +409,8 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
         hold_joints: Joints to hold at rest, as an actuator does: ``PATTERN[=DEG]`` strings (globs on joint names;
             the angle defaults to the neutral 0). Joints named in a ``<transmission>`` or ``<ros2_control>`` block
             are held anyway (:mod:`rover_pin.roles`).
-        free_joints: Patterns of held joints to make passive again.
+        free_joints: Patterns of held joints to make passive again, or of wheels to let roll free (undriven: no
+            drive, no brake; :func:`rover_pin.roles.undriven_wheels`).
         differential: (LEFT, RIGHT): couple two passive joints so that their rotations about the chassis's lateral
             axis are equal and opposite (a differential bar or tilt plate, which a URDF cannot express); the
             multiplier's sign comes from the joints' axes in the chassis frame.
@@ -410,7 +436,10 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
         raise OptionError("wheels", unknown[0], f"no joint of that name; joints are "
                           f"{', '.join(j.name for j in description.joints[:10])}")
     package_dirs = dict(package_dirs or {})
-    held = held_joints(description, actuated_joints(data, source), hold_joints, free_joints)
+    actuated = actuated_joints(data, source)
+    free_for_wheels: list = []  # free patterns that match no held joint: they must name wheels
+    freed: set = set()  # the held joints free patterns released (a wheel among them rolls free)
+    held = held_joints(description, actuated, hold_joints, free_joints, unmatched=free_for_wheels, freed=freed)
     released = _released_by_couplings(held, differential, couple)
     model = _pinocchio_model(text, source, spatial)
     found, passive, locked, about_y = classify_joints(model, description, overrides, lock_passive,
@@ -444,6 +473,10 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
         except Exception as e:  # noqa: BLE001
             raise URDFError(source, f"cannot lock the non-planar joints {locked_names} ({e})") from e
     _wheel_centres(model, found)  # where the wheels are with the steering held
+    undriven = undriven_wheels(description, [w["joint"] for w in found], actuated, freed, free_for_wheels,
+                               sorted(held))
+    for w in found:
+        w["driven"] = w["joint"] not in undriven
     wheel_objs = tuple(_wheel(model, w) for w in sorted(
         found, key=lambda w: (-round(w["center"][0], 9), -round(w["center"][1], 9), w["joint"])))
     couplings = _couplings(model, description, about_y, source)
@@ -460,7 +493,7 @@ def rover_from_urdf_bytes(data: bytes, source: str = "<string>", lock_passive: b
                   load_options=dict(lock_passive=lock_passive, wheels=overrides or None, forward=forward,
                                     package_dirs=package_dirs, urdf_dir=urdf_dir, hold_joints=hold_joints,
                                     free_joints=free_joints, differential=differential, couple=couple),
-                  held_joints=held, released_joints=released)
+                  held_joints=held, released_joints=released, undriven_wheels=undriven)
     check_mass_matrix(rover)
     return rover
 
@@ -567,7 +600,8 @@ def _wheel(model, w: dict) -> Wheel:
                  radius_m=w["radius_m"], width_m=w["width_m"], axis_sign=w["axis_sign"],
                  x_in_chassis_m=float(w["center"][0]), y_in_chassis_m=float(w["center"][1]),
                  z_in_chassis_m=float(w["center"][2]), size_source=w["size_source"],
-                 camber_deg=float(w.get("camber_deg", 0.0)), toe_deg=float(w.get("toe_deg", 0.0)))
+                 camber_deg=float(w.get("camber_deg", 0.0)), toe_deg=float(w.get("toe_deg", 0.0)),
+                 driven=bool(w.get("driven", True)))
 
 
 def _couplings(model, description: Description, about_y: set, source) -> tuple:

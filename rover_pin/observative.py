@@ -93,6 +93,7 @@ class WheelReaction:
         stiffness: The contact's relative stiffness of the resolution (None: the minimum-norm resolution).
         drive_torque_determinate: Whether the drive torque is determined: not that of a brake holding a rover
             that cannot roll (:func:`hold_on_brakes`), which is whatever the wheel's reaction needs.
+        driven: Whether a drive acts on the wheel; an undriven one rolls free, its drive torque exactly 0.
     """
 
     joint: str
@@ -112,6 +113,7 @@ class WheelReaction:
     contact_angle_rad: float | None = None
     stiffness: float | None = None
     drive_torque_determinate: bool = True
+    driven: bool = True
 
     @property
     def x_m(self) -> float:
@@ -275,7 +277,7 @@ def _planar_contract(result: ObservativeResult) -> dict:
         "wheels": [
             {"joint": w.joint, "x_m": w.x_m, "radius_m": w.radius_m, "tangential_N": w.tangential_N,
              "normal_N": w.normal_N, "friction_ratio": w.friction_ratio, "drive_torque_Nm": w.drive_torque_Nm,
-             "drive_torque_determinate": w.drive_torque_determinate,
+             "drive_torque_determinate": w.drive_torque_determinate, "driven": w.driven,
              "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
              "contact_angle_rad": w.contact_angle_rad, "in_contact": w.in_contact, "gap_m": w.gap_m}
             for w in result.wheels
@@ -306,7 +308,7 @@ def _spatial_contract(result: ObservativeResult) -> dict:
             "x_in_chassis_m": float(in_chassis[0]), "y_in_chassis_m": float(in_chassis[1]),
             "tangential_N": w.tangential_N, "normal_N": w.normal_N, "friction_ratio": w.friction_ratio,
             "drive_torque_Nm": w.drive_torque_Nm, "drive_torque_determinate": w.drive_torque_determinate,
-            "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
+            "driven": w.driven, "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
             "longitudinal_N": w.tangential_N,
             "lateral_N": w.lateral_N, "contact_point_in_world_m": list(w.contact_point_in_world_m),
             "force_in_world_N": list(w.force_in_world_N), "longitudinal_determinate": w.tangential_determinate,
@@ -336,7 +338,8 @@ def split_weights(rover: Rover, alpha: float | None = None, split=None) -> np.nd
             shared equally by the wheels of an axle.
         split: Ratios per wheel (front to rear) or per axle; normalised by their sum.
 
-    Default: equal torque on every wheel.
+    Default: equal torque on every driven wheel. An undriven wheel (:attr:`~rover_pin.model.Wheel.driven`) takes
+    no share: a per-axle ratio goes to the axle's driven wheels; a rover with no driven wheel has no split (zeros).
 
     Raises:
         SplitError: alpha = -1, a split summing to zero, alpha on a rover without exactly two axles, or a split
@@ -344,6 +347,7 @@ def split_weights(rover: Rover, alpha: float | None = None, split=None) -> np.nd
     """
     groups = axles(rover)
     n = len(rover.wheels)
+    driven = rover.driven
     if alpha is not None and split is not None:
         raise SplitError(split, "give either alpha or a split, not both")
     if alpha is not None:
@@ -355,16 +359,23 @@ def split_weights(rover: Rover, alpha: float | None = None, split=None) -> np.nd
                              "with one ratio per wheel")
         split = [1.0, alpha]
     if split is None:
-        return np.full(n, 1.0 / n)
+        return driven / max(int(driven.sum()), 1)
     ratios = np.asarray([float(s) for s in split])
     if not np.all(np.isfinite(ratios)):
         raise SplitError(list(split), "ratios must be finite")
     if ratios.size == n:
         per_wheel = ratios
+        rolling = [w.joint for w, r, d in zip(rover.wheels, ratios, driven) if r != 0.0 and not d]
+        if rolling:
+            raise SplitError(list(split), f"{', '.join(rolling)} roll free (undriven): give them 0")
     elif ratios.size == len(groups):
         per_wheel = np.zeros(n)
         for ratio, group in zip(ratios, groups):
-            per_wheel[group] = ratio / len(group)
+            group = [i for i in group if driven[i]]
+            if ratio != 0.0 and not group:
+                raise SplitError(list(split), "an axle whose wheels all roll free (undriven) takes no torque: give "
+                                 "it 0")
+            per_wheel[group] = ratio / max(len(group), 1)
     else:
         raise SplitError(list(split), f"give {n} ratios (one per wheel, front to rear) or {len(groups)} "
                          "(one per axle)")
@@ -504,9 +515,7 @@ class ObservativeProblem:
         self.kin = kin
         nv, nc = rover.model.nv, self.couplings.shape[0]
         self.nv, self.nw, self.nc = nv, nw, nc
-        self.selection = np.zeros((nv, nw))  # S^T with axis signs: generalized force of a forward drive torque
-        for i, wheel in enumerate(rover.wheels):
-            self.selection[wheel.idx_v, i] = wheel.axis_sign
+        self.selection = rover.drive_selection  # S with axis signs: generalized force of a forward drive torque
         self.axle_groups = axles(rover)
         tangents = getattr(kin, "tangents_in_world", None)
         self.contact_angles_rad = None if tangents is None else np.arctan2(tangents[:, 1], tangents[:, 0])
@@ -706,6 +715,8 @@ class ObservativeProblem:
     def _solve_one(self, mode: str, value: float, shares: np.ndarray, check: bool) -> tuple[dict, bool]:
         """(:meth:`_batch` of one problem, whether no torque moves the rover): a rover that cannot roll stands on its
         brakes (accel mode, acceleration 0 only; the torque is not determined and shown as zero)."""
+        if not (self.stance & self.rover.driven).any():
+            return self._rolling_free(mode, value, shares, check), False
         out = self._batch(mode, np.array([value]), shares[None, :])
         cannot_roll = not np.isfinite(out["total_torque_Nm"][0])
         if cannot_roll:
@@ -719,6 +730,30 @@ class ObservativeProblem:
         if check and residual > CONSISTENCY_TOLERANCE:
             raise SpecificationError(residual, self._contradiction())
         return out, cannot_roll
+
+    def _rolling_free(self, mode: str, value: float, shares: np.ndarray, check: bool) -> BatchSolution:
+        """The zero-torque solution of a stance with no driven wheel (every wheel on the ground rolls free): no drive
+        and no brake acts, so gravity alone sets the motion, which must be the one asked.
+
+        Raises:
+            RollsFreeError: Gravity alone gives another forward acceleration (a slope, or an acceleration asked).
+            OptionError: A drive torque asked of wheels that roll free.
+        """
+        from .errors import RollsFreeError
+
+        rolling = [w.joint for w, on in zip(self.rover.wheels, self.stance) if on]
+        if mode == "torque" and value != 0.0:
+            raise OptionError("torque_Nm", value, f"no driven wheel touches the ground ({', '.join(rolling)} roll "
+                              "free), so no drive torque acts; give 0 or drive a wheel")
+        out = self._batch("torque", np.zeros(1), shares[None, :])
+        asked = value if mode == "accel" else float(out["accel_m_s2"][0])
+        if abs(asked - float(out["accel_m_s2"][0])) > STILL_ACCEL_M_S2:
+            raise RollsFreeError(rolling, float(out["accel_m_s2"][0]), asked,
+                                 "drive a wheel (a <transmission> for it, or leave it out of free_joints)")
+        residual = float(out["kkt_residual"][0])
+        if check and residual > CONSISTENCY_TOLERANCE:
+            raise SpecificationError(residual, self._contradiction())
+        return out
 
     def _on_brakes(self, out: BatchSolution) -> BatchSolution:
         """The zero-torque solution ``out`` of a rover that cannot roll, on its brakes (:func:`hold_on_brakes`):
@@ -751,8 +786,8 @@ class ObservativeProblem:
     def split_has_no_effect(self, weights: np.ndarray) -> bool:
         """Whether a split other than the equal one changes no determined quantity: it changes the accelerations and
         reactions only along the null space (the undetermined shares of coupled wheels)."""
-        equal = np.full(self.nw, 1.0 / self.nw)
-        if not self.nc or np.max(np.abs(weights - equal)) <= 1e-12:
+        equal = split_weights(self.rover)  # the default: equal over the driven wheels
+        if not self.nc or not equal.any() or np.max(np.abs(weights - equal)) <= 1e-12:
             return False
         rows = slice(0, self.nv + self.kin.components * self.nw)
         change = self.response[rows] @ (weights - equal)
@@ -887,7 +922,7 @@ class ObservativeProblem:
                 joint=wheel.joint, radius_m=wheel.radius_m, tangential_N=tangential, normal_N=normal,
                 friction_ratio=math.hypot(tangential, lateral or 0.0) / normal if normal > 0 else math.inf,
                 drive_torque_Nm=torques[i], tangential_determinate=flags[i][0], normal_determinate=flags[i][-1],
-                drive_torque_determinate=torque_flags[i],
+                drive_torque_determinate=torque_flags[i], driven=wheel.driven,
                 contact_point_in_world_m=tuple(points_list[i]), force_in_world_N=tuple(forces[i]),
                 in_contact=bool(on[i]), gap_m=0.0 if on[i] else float(max(kin.gaps_m[i], 0.0)), lateral_N=lateral,
                 lateral_determinate=flags[i][1] if c == 3 else None,

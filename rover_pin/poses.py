@@ -28,6 +28,8 @@ from itertools import combinations
 
 import numpy as np
 
+from .tree import cross3
+
 NEWTON_ITERATIONS = 20
 """Newton's iterations per triple at most. Three to six put a triple on the ground (the rest poses of the map
 benchmark and of a DEM with a cliff are the same with 12 as with 60); a pose still going after 20 wanders where a
@@ -217,8 +219,8 @@ class RigidPoses(RimContacts):
         lever = points - origin
         roll_axis = self.rotations(u[:, 1], u[:, 2], yaw)[:, :, 0][:, None, :]
         pitch_axis = np.stack([-np.sin(yaw), np.cos(yaw), np.zeros_like(yaw)], axis=-1)[:, None, :]
-        return np.stack([normals[..., 2], np.sum(normals * np.cross(roll_axis, lever), axis=-1),
-                         np.sum(normals * np.cross(pitch_axis, lever), axis=-1)], axis=-1)
+        return np.stack([normals[..., 2], np.sum(normals * cross3(roll_axis, lever), axis=-1),
+                         np.sum(normals * cross3(pitch_axis, lever), axis=-1)], axis=-1)
 
     def put_on_ground(self, x, y, yaw, wheels, u=None, iterations: int = NEWTON_ITERATIONS, normals=None):
         """(u (N, 3), gaps (N, nw), contact points (N, nw, 3), normals there (N, nw, 3)): Newton on the gaps of

@@ -11,7 +11,8 @@ reaction needs) and the multipliers of the couplings of passive joints (a differ
 
 Wheels coupled to each other by ``<mimic>`` are driven together; with every driven wheel's torque free, the coupling
 carries no torque of its own that a wheel's drive could not, so only the passive joints' couplings keep their
-multiplier. An undriven wheel (none yet: every wheel of a rover-pin rover is driven) would keep tau_i = 0.
+multiplier. An undriven wheel (:attr:`~rover_pin.model.Wheel.driven` False: a trailer's wheel, ``free_joints``)
+keeps tau_i = 0: it has no torque column, and a coupling to it keeps its multiplier.
 
 The equations leave an affine set lambda = lambda_0 + N z. ``min_required_friction`` mu* is the smallest mu for
 which some z puts every stance wheel's force inside its exact Coulomb cone, ||(tangential, lateral)|| <= mu normal.
@@ -103,9 +104,9 @@ def imposed_motion(problem, result) -> np.ndarray:
 
 
 def _equations(problem, result, a=None):
-    """(E, h, reaction columns per stance wheel (s, c), torque columns (nw,), the stance's indices): the dynamics
-    E u = h over u = [lambda (c per stance wheel); mu (couplings of passive joints); tau (wheels)], for the joint
-    accelerations ``a`` (default :func:`imposed_motion`).
+    """(E, h, reaction columns per stance wheel (s, c), torque columns (nw,; -1 for an undriven wheel), the stance's
+    indices): the dynamics E u = h over u = [lambda (c per stance wheel); mu (couplings of passive joints); tau
+    (driven wheels)], for the joint accelerations ``a`` (default :func:`imposed_motion`).
 
     The stance is the rest pose's (``settled_stance``), not the one the rover's own split may have lifted wheels
     from: under the best torques every wheel the rover rests on can push."""
@@ -119,18 +120,21 @@ def _equations(problem, result, a=None):
     blocks = [kin.rows[rows.ravel()].T]  # A^T over the stance's reactions
     if passive_couplings:
         blocks.append(problem.couplings[passive_couplings].T)
-    blocks.append(problem.selection)  # a forward drive torque per wheel (axis signs included)
+    driven = np.flatnonzero(rover.driven)
+    blocks.append(problem.selection[:, driven])  # a forward drive torque per driven wheel (axis signs included)
     E = np.hstack(blocks)
     n_lambda = rows.size
     reaction_cols = np.arange(n_lambda).reshape(len(stance), c)
-    torque_cols = np.arange(E.shape[1] - problem.nw, E.shape[1])
+    torque_cols = np.full(problem.nw, -1)  # an undriven wheel has no torque column (it rolls free: tau_i = 0)
+    torque_cols[driven] = np.arange(E.shape[1] - driven.size, E.shape[1])
     return E, h, reaction_cols, torque_cols, stance
 
 
 def passive_coupling_indices(rover) -> list[int]:
     """The couplings (indices into ``rover.couplings``) that keep their multiplier under the best torques: those
-    of passive joints (a differential), not those between wheels, whose drives carry any torque the coupling could."""
-    wheel_v = {w.idx_v for w in rover.wheels}
+    of passive joints (a differential) and of undriven wheels, not those between driven wheels, whose drives carry
+    any torque the coupling could."""
+    wheel_v = {w.idx_v for w in rover.wheels if w.driven}
     return [k for k, cp in enumerate(rover.couplings)
             if not (cp.idx_v_follower in wheel_v and cp.idx_v_leader in wheel_v)]
 
@@ -170,7 +174,7 @@ def min_required_friction(problem, result) -> Traction:
         normal = lam[j, -1]
         ratios[i] = float(np.linalg.norm(lam[j, :-1]) / normal) if normal > 0 else math.inf
     axis_signs = np.array([w.axis_sign for w in problem.rover.wheels], dtype=float)
-    torques = axis_signs * u[torque_cols]
+    torques = np.where(torque_cols >= 0, axis_signs * u[np.maximum(torque_cols, 0)], 0.0)
     torques[~problem.settled_stance] = 0.0
     world = (kin.frames_in_world @ forces[:, :, None])[:, :, 0]
     binding = np.zeros(nw, bool)

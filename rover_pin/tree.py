@@ -142,14 +142,14 @@ class TreeKinematics:
         kind, iv = self.kinds[j], self.idx_v[j]
         lever = point - p[:, j]
         if kind == "free":
-            linear = np.concatenate([R[:, j], np.cross(np.transpose(R[:, j], (0, 2, 1)), lever[:, None, :])
+            linear = np.concatenate([R[:, j], cross3(np.transpose(R[:, j], (0, 2, 1)), lever[:, None, :])
                                      .transpose(0, 2, 1)], axis=2)
             angular = np.concatenate([np.zeros_like(R[:, j]), R[:, j]], axis=2)
             return list(range(iv, iv + 6)), linear, angular
         direction = R[:, j] @ self.axes[j]  # the axis in the world
         if kind == "prismatic":
             return [iv], direction[:, :, None], np.zeros_like(direction)[:, :, None]
-        return [iv], np.cross(direction, lever)[:, :, None], direction[:, :, None]
+        return [iv], cross3(direction, lever)[:, :, None], direction[:, :, None]
 
     def jacobian(self, R, p, joint: int, point=None) -> np.ndarray:
         """(N, 6, nv): the LOCAL_WORLD_ALIGNED Jacobian of ``joint``'s frame (module docstring) at ``point`` (N, 3)
@@ -181,3 +181,15 @@ class TreeKinematics:
             columns, linear, _ = self._columns(R, p, j, centre)
             out[:, :, columns] += (mass / self.total_mass) * linear
         return out
+
+
+def cross3(a, b) -> np.ndarray:
+    """a x b over the last axis (3), broadcast: np.cross's own axis handling costs more than the products for the
+    small batches of a Newton step."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out

@@ -301,4 +301,8 @@ def roles_summary(rover, roles: dict | None = None) -> str:
         parts.append(f"{len(roles['held'])} held (" + ", ".join(
             f"{h['joint']}: {h['reason']}" + (f" at {h['angle_deg']:g} deg" if h["angle_deg"] else "")
             for h in roles["held"][:6]) + (", ..." if len(roles["held"]) > 6 else "") + ")")
+    undriven = [w["joint"] for w in roles["wheels"] if w.get("driven") is False]
+    if undriven:
+        parts.append(f"{len(undriven)} undriven (rolling free: " + ", ".join(undriven[:6])
+                     + (", ..." if len(undriven) > 6 else "") + ")")
     return "joints: " + ", ".join(parts)

@@ -33,7 +33,8 @@ def model_options(lock_passive: bool = True) -> list:
                help="hold the joints whose names match PATTERN (a glob) at DEG [deg] (default 0), as an actuator "
                     "does; joints named in a <transmission> or <ros2_control> block are held anyway; repeatable"),
         option("--free", dest="free_joints", repeat=True, metavar="PATTERN",
-               help="make the held joints whose names match PATTERN (a glob) passive again; repeatable"),
+               help="make the held joints whose names match PATTERN (a glob) passive again, and let the wheels "
+                    "it matches roll free (undriven: no drive, no brake); repeatable"),
         option("--differential", kind="joint_pair", metavar="LEFT,RIGHT",
                help="couple two passive joints (rockers) so that their rotations about the chassis's lateral axis "
                     "are equal and opposite, as a differential bar does (signs from the joints' axes)"),

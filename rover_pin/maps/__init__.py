@@ -205,5 +205,6 @@ def rover_identity(rover, rover_source=None) -> dict:
             "mass_kg": float(rover.total_mass_kg),
             "inertias": [np.asarray(model.inertias[k].toDynamicParameters(), dtype=float) for k in range(model.njoints)],
             "placements": [np.asarray(model.jointPlacements[k].homogeneous, dtype=float) for k in range(model.njoints)],
-            "wheels": [(w.joint, float(w.radius_m), int(w.axis_sign)) for w in rover.wheels],
+            "wheels": [(w.joint, float(w.radius_m), int(w.axis_sign)) + (() if w.driven else ("undriven",))
+                       for w in rover.wheels],
             "passive": list(rover.passive_joints)}

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 REASONS = {0: "placed", 1: "off the map", 2: "a hole", 3: "cannot stand", 4: "tips", 5: "wheels would slip",
-           6: "two contacts", 7: "mechanism moves", 8: "joint at its limit"}
+           6: "two contacts", 7: "mechanism moves", 8: "joint at its limit", 9: "rolls free"}
 """Reason codes of a pose: 0 placed; 1 a wheel off the map; 2 a wheel within reach of a hole (no-data); 3 no three
 wheels can carry it with the others above the ground; 4 it rolls over (its COM beyond the support, or a wheel that
 the ground would have to pull down on three wheels); 5 the kinematic specifications contradict each other there
@@ -20,7 +20,8 @@ refuses with a MechanismError; and with ``traction="split"``, also a pose whose 
 hold (the ground would have to pull wheels down, and once they lift the mechanism moves: ``analyze`` refuses it
 with a SplitCannotHoldError). Under the best torques such a pose is placed, on the loads of the best torques, with
 ``max_friction_ratio`` inf (the split holds it at no friction); 8 the rest pose would turn a passive joint beyond its
-URDF limits (``analyze`` refuses it with a JointLimitError: joint stops are not modelled)."""
+URDF limits (``analyze`` refuses it with a JointLimitError: joint stops are not modelled); 9 no driven wheel
+touches the ground and gravity alone moves the rover (its wheels roll free; ``analyze``: RollsFreeError)."""
 
 FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
           "stability_margin_m", "tip_over_margin_deg", "traversable", "min_required_friction")

@@ -25,13 +25,11 @@ class RestingReactions:
 
         self.rover, self.surface = rover, surface
         self.poses = RigidPoses(rover, surface) if poses is None else poses
-        nw, nv = len(rover.wheels), rover.model.nv
+        nw = len(rover.wheels)
         self.weights = split_weights(rover) if weights is None else np.asarray(weights, dtype=float)
         self.stiffness = np.ones(nw) if stiffness is None else np.asarray(stiffness, dtype=float)
         self.couplings = coupling_rows(rover)
-        self.selection = np.zeros((nv, nw))
-        for i, wheel in enumerate(rover.wheels):
-            self.selection[wheel.idx_v, i] = wheel.axis_sign
+        self.selection = rover.drive_selection  # (nv, nw): an undriven wheel's column is zero
 
     def _pinocchio_terms(self, q):
         """Per pose, from Pinocchio at each configuration q (N, nq): M (N, nv, nv), gravity's generalized force
@@ -180,7 +178,8 @@ class RestingReactions:
             h = np.einsum("pij,pj->pi", m, solution["joint_accel"][members]) + solution["gravity"][members]
             E = np.concatenate([np.transpose(rows, (0, 2, 1)),  # A^T, C_p^T, S: the dynamics M a - Q, Q = -g
                                 np.broadcast_to(couplings.T, (members.size, nv, couplings.shape[0])),
-                                np.broadcast_to(self.selection, (members.size, nv, nw))], axis=2)
+                                np.broadcast_to(self.selection[:, self.rover.driven],
+                                                (members.size, nv, int(self.rover.driven.sum())))], axis=2)
             reaction_cols = np.arange(3 * wheels.size).reshape(wheels.size, 3)
             mu, _, ok = solve_batch(E, h, reaction_cols, np.full(members.size, weight_N), split[members],
                                     guess[members])
@@ -274,10 +273,13 @@ class RestingReactions:
         reactions = solved[:, nv:nv + 3 * nw].reshape(count, nw, 3) * stance[..., None]
         axis_sign = np.array([w.axis_sign for w in self.rover.wheels], dtype=float)
         accel_com = np.einsum("nij,nj->ni", jcom, solved[:, :nv])
-        contradict = doubtful | (cannot_roll & (np.abs(target - accel0) > STILL_ACCEL_M_S2))
+        moves = np.abs(target - accel0) > STILL_ACCEL_M_S2
+        rolls_free = ~np.any(stance & self.rover.driven, axis=1) & moves  # no drive touches: gravity moves it
+        contradict = (doubtful | (cannot_roll & moves)) & ~rolls_free
         return {"reaction_N": reactions, "normal_N": reactions[:, :, 2],
                 "drive_torque_Nm": axis_sign[None] * wheel_torques, "accel_com_m_s2": accel_com,
-                "com_m": com, "contradict": contradict, "contact_rows": rows_all, "joint_accel": solved[:, :nv],
+                "com_m": com, "contradict": contradict, "rolls_free": rolls_free, "contact_rows": rows_all,
+                "joint_accel": solved[:, :nv],
                 "gravity": gravity, "forward_row": row}
 
     def _indicators(self, out, idx, stance, solution, geometry, weight_N) -> PoseIndicators:
@@ -285,7 +287,8 @@ class RestingReactions:
 
         reactions, normals = solution["reaction_N"], solution["normal_N"]
         contradict = solution["contradict"].astype(bool)
-        pulled = (stance & (normals < -NORMAL_TOLERANCE * weight_N)).any(axis=1) | contradict
+        rolls_free = solution["rolls_free"].astype(bool)
+        pulled = (stance & (normals < -NORMAL_TOLERANCE * weight_N)).any(axis=1) | contradict | rolls_free
         tangential = np.hypot(reactions[:, :, 0], reactions[:, :, 1])
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(stance, np.where(normals > 0, tangential / normals, np.inf), -np.inf)
@@ -296,7 +299,7 @@ class RestingReactions:
         margin, tip = support_margins(geometry[0], stance, solution["com_m"], resultant)
         placed = ~pulled
         rows = idx[placed]
-        out.reason[idx[~placed]] = np.where(contradict[~placed], 5, 4)
+        out.reason[idx[~placed]] = np.where(rolls_free[~placed], 9, np.where(contradict[~placed], 5, 4))
         out.placed[rows] = True
         out.wheels_in_contact[rows] = stance[placed].sum(axis=1)
         out.min_normal_N[rows] = np.min(np.where(stance, normals, np.inf), axis=1)[placed]
@@ -337,17 +340,30 @@ class ArticulatedReactions(RestingReactions):
         x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
         count, nw = x.size, len(self.rover.wheels)
         rest = self.poses.rest(x, y, yaw)
-        ok = rest.rests.copy()
         (x0, x1), (y0, y1) = self.surface.bounds_m()
         _, _, centers, axes = self.poses._wheels(rest.q)
-        for points in (centers, rest.contact_points_m):  # what the per-pose settle checks (check_inside)
+
+        def inside(points):
             with np.errstate(invalid="ignore"):
-                ok &= np.all((points[..., 0] >= x0) & (points[..., 0] <= x1) & (points[..., 1] >= y0)
-                             & (points[..., 1] <= y1), axis=1)
+                return ((points[..., 0] >= x0) & (points[..., 0] <= x1) & (points[..., 1] >= y0)
+                        & (points[..., 1] <= y1))
+
+        # what analyze --3d checks of the same rest pose (observative._batched_rest), in its order: the chassis on
+        # the map (reason 1, whatever the rest), then wheel by wheel its centre on the map (1) and its contact
+        # point clear of the holes (2); the first wheel that fails decides
+        chassis_on = inside(np.stack([x, y], axis=-1))
+        centre_on = inside(centers)
+        solid = np.ones((count, nw), bool)
         if getattr(self.surface, "holes", None) is not None and self.surface.holes.any():
             points = np.nan_to_num(rest.contact_points_m)
-            ok &= ~self.surface.near_holes(points[..., 0], points[..., 1]).any(axis=1)
-        out = _empty(count, nw, np.where(ok, 0, PENDING))
+            solid = ~self.surface.near_holes(points[..., 0], points[..., 1])
+        failing = ~(centre_on & solid)
+        first = np.argmax(failing, axis=1)
+        wheel_reason = np.where(centre_on[np.arange(count), first], 2, 1)
+        decided = np.where(~chassis_on, 1, np.where(rest.rests & failing.any(axis=1), wheel_reason, 0))
+        # a contact point off the map under a centre on it: the per-pose path (its settle) decides
+        ok = rest.rests & chassis_on & (decided == 0) & np.all(inside(rest.contact_points_m), axis=1)
+        out = _empty(count, nw, np.where(ok, 0, np.where(decided > 0, decided, PENDING)))
         idx = np.flatnonzero(ok)
         if not idx.size:
             return out
@@ -356,7 +372,8 @@ class ArticulatedReactions(RestingReactions):
         geometry = self._geometry(terms, rest.contact_normals[idx], axes[idx])
         weight_N = self.rover.total_mass_kg * 9.81
         solution = self._solve_stance(terms, geometry, stance, np.arange(idx.size), accel_m_s2)
-        bad = (solution["normal_N"] < -NORMAL_TOLERANCE * weight_N).any(axis=1) | solution["contradict"].astype(bool)
+        bad = ((solution["normal_N"] < -NORMAL_TOLERANCE * weight_N).any(axis=1)
+               | solution["contradict"].astype(bool) | solution["rolls_free"])  # the per-pose path says why
         # the wheels, couplings and the forward motion leave a joint free: the mechanism moves (the per-pose path
         # names it), as ObservativeProblem.unheld_joints finds it
         nv = self.rover.model.nv

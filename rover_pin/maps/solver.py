@@ -80,7 +80,7 @@ class _Solver:
         return out
 
     def _one_by_one(self, x, y, yaw) -> PoseIndicators:
-        from ..errors import JointLimitError, SpecificationError, TerrainContactError, TerrainError
+        from ..errors import JointLimitError, RollsFreeError, SpecificationError, TerrainContactError, TerrainError
         from ..indicators import indicators_3d
         from ..observative import ObservativeProblem
 
@@ -92,6 +92,9 @@ class _Solver:
                 result = problem.solve(accel_m_s2=self.accel, weights=self.weights)
             except JointLimitError:
                 out.reason[k] = 8
+                continue
+            except RollsFreeError:
+                out.reason[k] = 9
                 continue
             except TerrainError as e:
                 out.reason[k] = 2 if "holes" in str(e) else 1

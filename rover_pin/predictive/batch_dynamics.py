@@ -179,7 +179,7 @@ class BatchModel:
             return tau
         if self.torque_table is not None:
             times, totals, weights = self.torque_table
-            tau[:, first.wheel_v] = first.axis_signs * np.interp(t, times, totals)[:, None] * weights[members]
+            tau[:, first.wheel_v] = first.drive_signs * np.interp(t, times, totals)[:, None] * weights[members]
             return tau
         for row, (b, time_s) in enumerate(zip(members, t)):
             tau[row] = self.models[b].drive_torques(float(time_s))

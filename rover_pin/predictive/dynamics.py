@@ -152,6 +152,11 @@ class PredictiveModel:
                 raise OptionError("wheels", wheel.joint, "the soil model needs each wheel's width; give it with the "
                                   "radius, wheels={JOINT: (RADIUS_M, WIDTH_M)}")
         self.axis_signs = np.array([w.axis_sign for w in rover.wheels], dtype=float)
+        self.drive_signs = self.axis_signs * rover.driven  # an undriven wheel takes no drive torque: it rolls free
+        if drive.prescribes_wheel_speeds and not rover.driven.all():
+            raise OptionError("omega_rad_s", getattr(drive, "omega_rad_s", None), "a speed drive prescribes every "
+                              f"wheel's speed, but {', '.join(w.joint for w in rover.wheels if not w.driven)} roll "
+                              "free (undriven); drive the rover by torque instead")
         self.wheel_v = np.array([w.idx_v for w in rover.wheels])
         self.wheel_joint_ids = [w.joint_id for w in rover.wheels]
         self.lugs = wheel_lugs(rover, lugs)
@@ -306,7 +311,7 @@ class PredictiveModel:
     def drive_torques(self, t: float) -> np.ndarray:
         """Generalized drive forces tau (nv) at t for a torque drive (zero for a speed drive)."""
         tau = np.zeros(self.nv)
-        tau[self.wheel_v] = self.axis_signs * self.drive.wheel_torques_Nm(t)
+        tau[self.wheel_v] = self.drive_signs * self.drive.wheel_torques_Nm(t)
         return tau
 
     # -- equations of motion -------------------------------------------------------------------------------------
@@ -340,7 +345,7 @@ class PredictiveModel:
         ``state`` is the soil state at (q, v), as :meth:`acceleration` returned it.
         """
         if not self.drive.prescribes_wheel_speeds:
-            return self.axis_signs * self.drive.wheel_torques_Nm(t)
+            return self.drive_signs * self.drive.wheel_torques_Nm(t)
         pin, m, d = self.pin, self.rover.model, self.data
         fext = self._external_forces(state)
         needed = pin.rnea(m, d, q, v, a, fext)
