@@ -373,8 +373,9 @@ def split_weights(rover: Rover, alpha: float | None = None, split=None) -> np.nd
         for ratio, group in zip(ratios, groups):
             group = [i for i in group if driven[i]]
             if ratio != 0.0 and not group:
-                raise SplitError(list(split), "an axle whose wheels all roll free (undriven) takes no torque: give "
-                                 "it 0")
+                raise SplitError(alpha if alpha is not None else list(split), "an axle whose wheels all roll free "
+                                 "(undriven) takes no torque: give it 0" + (" (alpha 0: the rear axle rolls free)"
+                                                                             if alpha is not None else ""))
             per_wheel[group] = ratio / max(len(group), 1)
     else:
         raise SplitError(list(split), f"give {n} ratios (one per wheel, front to rear) or {len(groups)} "
@@ -911,7 +912,8 @@ class ObservativeProblem:
         forces = (frames @ lam[:, :, None])[:, :, 0].tolist()  # the ground's force on each wheel, world frame
         values, points_list = lam.tolist(), points.tolist()
         torques = (np.array([w.axis_sign for w in self.rover.wheels]) * forward_torques).tolist()
-        torque_flags = (~(on & braked)).tolist()  # a brake's torque is whatever its wheel's reaction needs
+        # a brake's torque is whatever its wheel's reaction needs; an undriven wheel has none (exactly 0)
+        torque_flags = (~(on & braked & self.rover.driven)).tolist()
         angles = None if self.contact_angles_rad is None else self.contact_angles_rad.tolist()
         stiffness = None if self.stiffness is None else self.stiffness.tolist()
         wheels = []

@@ -191,3 +191,29 @@ def test_a_speed_drive_is_refused_for_a_rover_with_free_wheels(cli, urdf_file, t
     out = cli("simulate", urdf_file, "--soil", "dry-sand", "--wheel-speed", "1", "--out", tmp_path / "s.npz")
     assert out.status == 2 and "roll free (undriven)" in out.stderr and "--wheel-speed" in out.stderr
     assert not (tmp_path / "s.npz").exists()
+
+
+def test_a_front_drive_rover_that_cannot_roll_holds_on_its_front_brakes_only(cli, urdf_file):
+    """The toed-in front-drive rover (no common centre of rotation) on 10 deg, heading uphill: the front brakes hold
+    it, the free rear wheels take no longitudinal force and no torque (determinate), and the forces obey Newton and
+    Euler (sum -m g, no moment about the COM); each front brake's torque is r times its longitudinal force."""
+    out = cli("analyze", urdf_file, "--3d", "--slope", "10", "--steer", "fl_steer_joint=15,fr_steer_joint=-15",
+              "--json")
+    assert out.status == 0, out.stderr
+    payload = json.loads(out.stdout)
+    assert "cannot-roll" in [w["code"] for w in payload["warnings"]]
+    mass, gravity = payload["total_mass_kg"], np.array(payload["gravity_in_world_m_s2"])
+    weight = mass * np.linalg.norm(gravity)
+    forces = np.array([w["force_in_world_N"] for w in payload["wheels"]])
+    points = np.array([w["contact_point_in_world_m"] for w in payload["wheels"]])
+    np.testing.assert_allclose(forces.sum(axis=0), -mass * gravity, rtol=0, atol=1e-9 * weight)
+    np.testing.assert_allclose(np.cross(points - np.array(payload["com_in_world_m"]), forces).sum(axis=0), 0.0,
+                               rtol=0, atol=1e-9 * weight)
+    front, rear = payload["wheels"][:2], payload["wheels"][2:]
+    for wheel in rear:
+        assert wheel["drive_torque_Nm"] == 0.0 and wheel["drive_torque_determinate"] is True
+        assert abs(wheel["longitudinal_N"]) <= 1e-9 * weight
+    for wheel in front:
+        assert wheel["drive_torque_determinate"] is False  # a brake holds what its reaction needs
+        assert abs(wheel["drive_torque_Nm"]) == pytest.approx(0.12 * abs(wheel["longitudinal_N"]), rel=1e-9)
+    assert payload["min_required_friction"] >= math.tan(math.radians(10.0))
