@@ -795,6 +795,67 @@ def _settle_free_flyer(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: fl
     return pose.configuration(unknowns)
 
 
+def settle_stances(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
+                   yaw_rad: float = 0.0, start=None) -> tuple[np.ndarray, np.ndarray]:
+    """(q, gaps [m] per wheel): a 3-D rover's rest pose on as many wheels as it has unknowns (chassis height, roll,
+    pitch and the passive joints), the others lifted, where its wheels cannot all touch: every such stance put on the
+    ground by Newton on its gaps from ``start`` (:class:`RestPose`'s unknowns; default the level start), kept where
+    the lifted wheels are above the ground, no joint
+    is beyond its limits and the loads that hold the energy's minimum there are >= 0 (its KKT conditions: the
+    gravity gradient is a non-negative combination of the stance's gap gradients); the lowest COM wins. A rover on
+    a joint stop (a rocker held at its limit) rests so; unlike the energy's SLSQP (:func:`settle_unilateral`), the
+    poses it tries stay near the level start (a whole rover's energy is lowest upside down).
+
+    Raises:
+        TerrainContactError: No stance carries the rover here.
+    """
+    from itertools import combinations
+
+    pose = RestPose(rover, surface, x_m, y_m, yaw_rad)
+    nw, nu = len(rover.wheels), 3 + pose.passive.shape[1]
+    tolerance = touch_tolerances_m(rover)
+    weight_N = rover.total_mass_kg * float(np.linalg.norm(rover.model.gravity.linear))
+    start = pose.start() if start is None else np.asarray(start, dtype=float)
+    best, best_height, best_gaps = None, math.inf, None
+    for stance in combinations(range(nw), min(nu, nw)):
+        stance = list(stance)
+        u = start.copy()
+        try:
+            gaps, jac = pose.gaps_and_jacobian(u)
+            for _ in range(40):
+                residual = gaps[stance]
+                if np.max(np.abs(residual)) < 1e-13:
+                    break
+                step = np.linalg.lstsq(jac[stance], -residual, rcond=None)[0]
+                for _halving in range(12):
+                    trial_gaps, trial_jac = pose.gaps_and_jacobian(u + step)
+                    if np.all(np.isfinite(trial_gaps)) and (np.linalg.norm(trial_gaps[stance])
+                                                            < np.linalg.norm(residual)):
+                        break
+                    step = 0.5 * step
+                else:
+                    break
+                u, gaps, jac = u + step, trial_gaps, trial_jac
+        except (TerrainError, TerrainContactError):  # an iterate where a wheel finds no single ground point
+            continue
+        if not (np.all(np.abs(gaps[stance]) <= tolerance[stance]) and np.all(gaps >= -tolerance)):
+            continue
+        q = pose.configuration(u)
+        if beyond_limits(rover, q)[0]:
+            continue
+        height, gradient = pose.com_height_and_gradient(u)
+        loads = np.linalg.lstsq(jac[stance].T, gradient * weight_N, rcond=None)[0]
+        if np.linalg.norm(jac[stance].T @ loads - gradient * weight_N) > 1e-8 * weight_N or np.any(
+                loads < -1e-9 * weight_N):
+            continue  # no balance on these wheels, or one the ground would pull down
+        if height < best_height:
+            best, best_height, best_gaps = q, float(height), gaps
+    if best is None:
+        raise TerrainContactError({}, "no stance of the rover's wheels carries it here with the others above the "
+                                  "ground; move the rover")
+    return best, best_gaps
+
+
 def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
                                   yaw_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The rest pose of a rover that need not touch with every wheel: (q, gaps [m] per wheel).

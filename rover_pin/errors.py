@@ -220,8 +220,9 @@ class RollsFreeError(InputError):
 
 
 class JointLimitError(InputError):
-    """The rest pose would turn a passive joint beyond its URDF limits (a rocker against its stop): there a wheel
-    would lift and the stop would hold the joint, which the model does not represent.
+    """The rest pose would turn a passive joint beyond its URDF limits, and no rest on its stop was found (at speed,
+    in the plane, a coupled joint beyond its own limit there, a rover edited after loading; or, as
+    :class:`StopCannotHoldError`, a stop that would have to pull).
 
     Attributes:
         joints: {joint: (angle, lower, upper)} [rad].
@@ -233,8 +234,26 @@ class JointLimitError(InputError):
         self.joints = dict(joints)
         named = ", ".join(f"{name} at {math.degrees(a):.1f} deg (limits {math.degrees(lo):.1f} to "
                           f"{math.degrees(hi):.1f} deg)" for name, (a, lo, hi) in self.joints.items())
-        super().__init__(f"the rest pose here would turn {named}: against its stop a wheel would lift, which "
-                         "rover-pin does not model yet; move the rover")
+        super().__init__(f"the rest pose here would turn {named}: its stop cannot hold it there; move the "
+                         "rover")
+
+
+class StopCannotHoldError(JointLimitError):
+    """A rest pose against a joint's stop whose reactions would need the stop to pull the joint further (no stop
+    can): the mechanism has no rest there.
+
+    Attributes:
+        joints: {joint: (stop torque [N·m] the reactions need, limit [rad], "upper" | "lower")}.
+    """
+
+    def __init__(self, joints: dict):
+        import math
+
+        self.joints = dict(joints)
+        named = ", ".join(f"{name} (its {side} stop at {math.degrees(limit):.1f} deg would have to give "
+                          f"{torque:+.3g} N·m)" for name, (torque, limit, side) in self.joints.items())
+        InputError.__init__(self, f"the rest pose here leans on {named}: a stop only pushes, so the mechanism has no "
+                            "rest here; move the rover")
 
 
 class SpecificationError(InputError):

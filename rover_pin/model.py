@@ -207,6 +207,30 @@ class Rover:
                      dict(self.steering_axis_signs), self.steering_held, dict(self.load_options),
                      dict(self.held_joints), dict(self.released_joints), dict(self.undriven_wheels))
 
+    def on_stops(self, angles_rad: dict) -> "Rover":
+        """The same rover with the joints ``angles_rad`` {joint: angle [rad]} held there by their stops (a rest pose
+        against a URDF limit, :func:`rover_pin.observative._rest_on_stops`): rebuilt from the URDF as loaded, those
+        joints held (role "held", reason "stop") and the user's couplings that name them dropped (the stop holds
+        the whole coupled group, each joint at its coupled angle).
+
+        Raises:
+            InputError: The loader cannot hold the joints (the caller refuses the pose then).
+        """
+        options = dict(self.load_options)
+        stopped = set(angles_rad)
+        options["hold_joints"] = list(options.get("hold_joints") or []) + [
+            (name, math.degrees(float(angle))) for name, angle in angles_rad.items()]
+        if options.get("differential") and stopped & set(options["differential"]):
+            options["differential"] = None
+        options["couple"] = [c for c in (options.get("couple") or []) if not stopped & {c[0], c[1]}]
+        rover = rover_from_urdf_bytes(self.urdf_text.encode("utf-8"), source=self.path, spatial=self.spatial,
+                                      steer=dict(self.steer_rad) or None, hold_steering=self.steering_held,
+                                      **options)
+        for name in stopped:
+            if name in rover.held_joints:
+                rover.held_joints[name]["reason"] = "stop"
+        return rover
+
     @property
     def driven(self) -> np.ndarray:
         """(nw,) bool: the wheels a drive acts on, front to rear (read-only)."""

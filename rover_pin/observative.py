@@ -42,7 +42,8 @@ from typing import Callable
 
 import numpy as np
 
-from .contact import ConstraintTerms, check_in_plane, contacts, settle, settle_unilateral, touch_tolerances_m
+from .contact import (ConstraintTerms, check_in_plane, contacts, settle, settle_stances, settle_unilateral,
+                      touch_tolerances_m)
 from .errors import (STANDING_HINT, InputError, JointLimitError, OptionError, SpecificationError, SplitError,
                      TerrainContactError, TerrainError)
 from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
@@ -221,6 +222,13 @@ class ObservativeResult:
     gravity_in_world_m_s2: np.ndarray | None = None
     mu: float | None = None
     at_friction_limit: tuple = ()
+    joint_stops: tuple = ()
+    """The joints the rest pose leans on their stops (:meth:`ObservativeProblem.stop_torques_Nm`): per stop a dict
+    {"joint", "side" ("upper" | "lower"), "limit_rad", "coupled" (the joints held with it), "coupled_on_stops"
+    (those of them on their own stops at the same time, as a differential's other rocker on symmetric limits: the
+    stops then share the torque in any proportion that keeps each pushing), "stop_torque_Nm" (what the stop gives
+    its joint about the joint's axis, signed as the joint's coordinate: <= 0 at an upper stop, >= 0 at a lower;
+    all of the group's, as if it alone held it)}."""
 
     @property
     def contacts(self) -> ConstraintTerms:
@@ -291,6 +299,7 @@ def _planar_contract(result: ObservativeResult) -> dict:
         "rank_deficiency": result.rank_deficiency,
         "geometry_mismatch_m": result.geometry_mismatch_m(),
         "external_forces": [f.to_dict() for f in result.external_forces],
+        "joint_stops": _stops_contract(result),
         "warnings": [{"code": code, "message": message} for code, message in result.warnings],
     }
 
@@ -327,7 +336,15 @@ def _spatial_contract(result: ObservativeResult) -> dict:
             "wheels_in_contact": sum(w.in_contact for w in result.wheels),
             "stance": [w.joint for w in result.wheels if w.in_contact],
             "mu": result.mu, "at_friction_limit": list(result.at_friction_limit),
+            "joint_stops": _stops_contract(result),
             "warnings": [{"code": c, "message": m} for c, m in result.warnings]}
+
+
+def _stops_contract(result: ObservativeResult) -> list:
+    """``joint_stops``: [{"joint", "side", "limit_rad", "coupled", "coupled_on_stops", "stop_torque_Nm"}] (empty:
+    no joint on a stop)."""
+    return [{k: stop[k] for k in ("joint", "side", "limit_rad", "coupled", "coupled_on_stops", "stop_torque_Nm")}
+            for stop in result.joint_stops]
 
 
 def split_weights(rover: Rover, alpha: float | None = None, split=None) -> np.ndarray:
@@ -504,8 +521,17 @@ class ObservativeProblem:
         self.root = ROOTS[bool(rover.spatial)]
         nw = len(rover.wheels)
         self.stiffness = _stiffness(stiffness, nw, self.root.equal_stiffness)
+        self.free_rover = rover  # as given: a joint on its stop is free in it (the stops' torques are its statics)
+        self.joint_stops = ()
+        """The stops the rest pose leans on (:func:`_rest_on_stops`); their joints are held in ``self.rover``."""
         if q is None:
-            q, stance = self.root.rest(rover, self.terrain, x_m, y_m, math.radians(self.yaw_deg), self.speed_m_s)
+            try:
+                q, stance = self.root.rest(rover, self.terrain, x_m, y_m, math.radians(self.yaw_deg), self.speed_m_s)
+            except JointLimitError as beyond:
+                rover, q, stance, self.joint_stops = _rest_on_stops(rover, self.terrain, x_m, y_m,
+                                                                    math.radians(self.yaw_deg), self.speed_m_s,
+                                                                    self.root, beyond)
+                self.rover = rover
         q = np.asarray(q, dtype=float)
         self.settled_stance = np.ones(nw, bool) if stance is None else np.asarray(stance, bool).copy()
         """The wheels that touch the terrain at rest (all, unless the settle had to lift some)."""
@@ -708,7 +734,7 @@ class ObservativeProblem:
             normals = out["normal_N"][0]
             pulled = self.stance & (normals < -NORMAL_TOLERANCE * self.total_mass_kg * 9.81)
             if not self.root.lifts_pulled_wheels or not pulled.any() or self.stance.sum() <= 3:
-                return self._result(mode, out, weights, shares, cannot_roll, mu)
+                return self._on_stops(self._result(mode, out, weights, shares, cannot_roll, mu))
             stance = self.stance.copy()
             stance[int(np.argmin(np.where(self.stance, normals, np.inf)))] = False
             self._set_stance(stance)
@@ -731,6 +757,76 @@ class ObservativeProblem:
         if check and residual > CONSISTENCY_TOLERANCE:
             raise SpecificationError(residual, self._contradiction())
         return out, cannot_roll
+
+    def _on_stops(self, result: ObservativeResult) -> ObservativeResult:
+        """``result`` with its stops' torques (:attr:`ObservativeResult.joint_stops`) and a warning, or refused.
+
+        Raises:
+            StopCannotHoldError: The reactions need a stop to pull its joint (a stop only pushes).
+        """
+        if not self.joint_stops:
+            return result
+        import dataclasses
+
+        from .errors import StopCannotHoldError
+
+        torques = self.stop_torques_Nm(np.array([w.force_in_world_N for w in result.wheels]),
+                                       np.array([w.contact_point_in_world_m for w in result.wheels]),
+                                       np.array([w.drive_torque_Nm for w in result.wheels]), result)
+        stops, pulled = [], {}
+        for stop, torque in zip(self.joint_stops, torques):
+            stops.append({**stop, "stop_torque_Nm": float(torque)})
+            if not _pushes(stop, torque, self.total_mass_kg):
+                pulled[stop["joint"]] = (float(torque), stop["limit_rad"], stop["side"])
+        if pulled:
+            raise StopCannotHoldError(pulled)
+        named = ", ".join(f"{s['joint']} on its {s['side']} stop ({math.degrees(s['limit_rad']):.1f} deg, "
+                          f"{s['stop_torque_Nm']:.3g} N·m)" for s in stops)
+        warning = ("at-joint-stop", f"the rest pose leans on {named}: the stop holds the joint"
+                   + (" with " + ", ".join(c for s in stops for c in s["coupled"]) if any(s["coupled"] for s in stops)
+                      else "") + ", and the wheels that would need it to pull lift")
+        return dataclasses.replace(result, joint_stops=tuple(stops), warnings=result.warnings + (warning,))
+
+    def stop_torques_Nm(self, forces_in_world_N, points_in_world_m, drive_torques_Nm, result) -> np.ndarray:
+        """(stops,) the torque [N·m] each stop gives its joint (about the joint's axis, in its coordinate's sense)
+        for the ground's forces ``forces_in_world_N`` (nw, 3) at ``points_in_world_m`` and the wheel torques
+        ``drive_torques_Nm`` (about the URDF axes): the virtual work of the rover as given, the stopped joints free,
+        along each stop's coupled group, rnea(q, v, a) - external loads - sum J_P^T f - S tau (the couplings do no
+        work along it)."""
+        import pinocchio as pin
+
+        full, held = self.free_rover, self.rover
+        model, data = full.model, full.new_data()
+        q, v, a = full.q_neutral.copy(), np.zeros(model.nv), np.zeros(model.nv)
+        angles = {name: stop_angle for stop in self.joint_stops for name, stop_angle in stop["angles"].items()}
+        for j in range(1, model.njoints):
+            name, joint = model.names[j], model.joints[j]
+            if held.model.existJointName(name):
+                other = held.model.joints[held.model.getJointId(name)]
+                q[joint.idx_q:joint.idx_q + joint.nq] = result.q[other.idx_q:other.idx_q + other.nq]
+                v[joint.idx_v:joint.idx_v + joint.nv] = result.v[other.idx_v:other.idx_v + other.nv]
+                a[joint.idx_v:joint.idx_v + joint.nv] = result.joint_accelerations[other.idx_v:other.idx_v + joint.nv]
+            elif name in angles:
+                q[joint.idx_q] = angles[name]
+        from .loads import generalized_forces
+
+        needed = np.array(pin.rnea(model, data, q, v, a), dtype=float) - generalized_forces(full, q,
+                                                                                             self.external_forces)
+        pin.computeJointJacobians(model, data, q)
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for wheel, force, point, torque in zip(full.wheels, forces_in_world_N, points_in_world_m, drive_torques_Nm):
+            jac = pin.getJointJacobian(model, data, wheel.joint_id, frame)
+            lever = np.asarray(point, float) - data.oMi[wheel.joint_id].translation
+            force = np.asarray(force, float)
+            needed -= jac[:3].T @ force + jac[3:].T @ np.cross(lever, force)
+            needed[wheel.idx_v] -= torque
+        out = []
+        for stop in self.joint_stops:
+            motion = np.zeros(model.nv)
+            for name, coefficient in stop["motion"].items():
+                motion[model.joints[model.getJointId(name)].idx_v] = coefficient
+            out.append(float(motion @ needed) / stop["motion"][stop["joint"]])
+        return np.array(out)
 
     def _rolling_free(self, mode: str, value: float, shares: np.ndarray, check: bool) -> BatchSolution:
         """The zero-torque solution of a stance with no driven wheel (every wheel on the ground rolls free): no drive
@@ -1025,6 +1121,118 @@ def _batched_rest(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_ra
         terrain.check_inside(center[0], center[1], f"wheel {wheel.joint}")
         terrain.check_solid(point[0], point[1], f"wheel {wheel.joint}")
     return rest.q[0]
+
+
+STOP_ROUNDS = 4
+"""How many times a rest pose may put further joints on their stops (a joint held on its stop can push another
+beyond its own)."""
+
+
+def _rest_on_stops(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad: float, speed_m_s: float, root,
+                   beyond: JointLimitError):
+    """(rover with the stopped joints held, q, stance, stops): the rest pose of a rover whose every-wheel rest would
+    turn passive joints beyond their URDF limits. Each such joint goes to the limit it passed, with its coupled
+    group (a differential's other rocker at its coupled angle), held there by its stop (:meth:`Rover.on_stops`);
+    the rest is found again with the other joints free, and the wheels that cannot reach the ground lift (the
+    unilateral rest). The minimum of the energy with the joint on its bound is that rest, where the stop pushes
+    (:meth:`ObservativeProblem._on_stops` checks it from the reactions).
+
+    Raises:
+        JointLimitError: ``beyond`` again where the stop cannot hold it: at speed, a coupled joint beyond its own
+            limit at the stop's angle, a rover edited after loading (its URDF would rebuild another), or a rest that
+            still turns joints beyond their limits after :data:`STOP_ROUNDS` rounds.
+    """
+    from .contact import joints_beyond_limits, limited_joints, passive_motions
+
+    if speed_m_s != 0.0:
+        raise beyond
+    limits = {name: (lower, upper) for name, _, lower, upper in limited_joints(rover)}
+    motions = passive_motions(rover)
+    model = rover.model
+    index = {model.names[j]: j for j in range(1, model.njoints)}
+    angles, stops, error = {}, {}, beyond
+    free = _free_rest(rover, terrain, x_m, y_m, yaw_rad)
+    if free is not None and joints_beyond_limits(rover, free[1]):
+        # the joints past their stops at the rest the map finds (the settle's fallback can take another root,
+        # past the other stop)
+        error = JointLimitError(joints_beyond_limits(rover, free[1]))
+    for _ in range(STOP_ROUNDS):
+        for name, (angle, lower, upper) in error.joints.items():
+            if any(name in stop["motion"] for stop in stops.values()):
+                continue  # a coupled joint of a group already on a stop (a differential's other rocker)
+            limit, side = (upper, "upper") if angle > upper else (lower, "lower")
+            column = motions[model.joints[index[name]].idx_v]
+            k = int(np.argmax(np.abs(column)))
+            group = {model.names[j]: float(motions[model.joints[j].idx_v, k]) for j in range(2, model.njoints)
+                     if model.joints[j].nv == 1 and motions[model.joints[j].idx_v, k] != 0.0}
+            neutral = {n: float(rover.q_neutral[model.joints[index[n]].idx_q]) for n in group}
+            t = (limit - neutral[name]) / group[name]
+            for member, coefficient in group.items():
+                angles[member] = neutral[member] + coefficient * t
+                lo, hi = limits.get(member, (-np.inf, np.inf))
+                if not lo - 1e-9 <= angles[member] <= hi + 1e-9:
+                    raise beyond
+            on_limit = [m for m in group if m != name and min(abs(angles[m] - bound) for bound in
+                                                               limits.get(m, (np.inf, np.inf))) <= 1e-9]
+            stops[name] = {"joint": name, "side": side, "limit_rad": float(limit),
+                           "coupled": [m for m in group if m != name], "coupled_on_stops": on_limit,
+                           "motion": group, "angles": {m: float(angles[m]) for m in group}}
+        try:
+            held = rover.on_stops(angles)
+        except InputError:
+            raise beyond from None
+        if abs(held.total_mass_kg - rover.total_mass_kg) > 1e-9 * rover.total_mass_kg:
+            raise beyond  # edited after loading: the URDF would rebuild another rover
+        try:
+            try:
+                q, stance = root.rest(held, terrain, x_m, y_m, yaw_rad, speed_m_s)
+            except TerrainContactError:
+                if not held.spatial:
+                    raise beyond from None
+                q, gaps = settle_stances(held, terrain, x_m, y_m, yaw_rad,  # the wheels the stop lifts
+                                         _held_unknowns(rover, held, None if free is None else free[0]))
+                stance = np.abs(gaps) <= touch_tolerances_m(held)
+        except JointLimitError as again:
+            error = again
+            continue
+        except TerrainContactError:
+            raise beyond from None
+        return held, q, stance, tuple(stops[name] for name in sorted(stops))
+    raise beyond
+
+
+def _free_rest(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad: float):
+    """(u, q) of the free rover's every-wheel rest, its limits ignored (batched from the level chassis, as the map
+    and ``analyze --3d`` find it: :class:`rover_pin.articulated.ArticulatedPoses`), or None where the surface is not
+    vectorised or that rest does not converge."""
+    from .articulated import ArticulatedPoses
+    from .contact import touch_tolerances_m
+    from .poses import vectorised
+
+    if not vectorised(terrain):
+        return None
+    try:
+        rest = ArticulatedPoses(rover, terrain).rest(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]))
+    except InputError:
+        return None
+    if not np.all(np.abs(rest.gaps_m[0]) <= touch_tolerances_m(rover)):
+        return None
+    return rest.u[0], rest.q[0]
+
+
+def _held_unknowns(rover: Rover, held: Rover, u):
+    """The held rover's rest unknowns (:class:`rover_pin.contact.RestPose`) from the free rover's ``u``: the stopped
+    joints left out (a start near the rest on the stops)."""
+    if u is None:
+        return None
+    free = list(rover.passive_joints)
+    return np.r_[u[:3], [u[3 + free.index(name)] for name in held.passive_joints]]
+
+
+def _pushes(stop: dict, torque_Nm: float, mass_kg: float) -> bool:
+    """Whether a stop's torque pushes its joint back within its limits (<= 0 at an upper stop), to 1e-9 m g · 1 m."""
+    tolerance = 1e-9 * mass_kg * 9.81
+    return torque_Nm <= tolerance if stop["side"] == "upper" else torque_Nm >= -tolerance
 
 
 def _within_limits(rover: Rover, q):

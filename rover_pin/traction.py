@@ -402,6 +402,18 @@ def traction_fields(problem, result) -> tuple[dict, list[dict]]:
     top = {"min_required_friction": best.min_required_friction,
            "binding_wheels": [w.joint for w, b in zip(problem.rover.wheels, best.binding) if b],
            "min_required_friction_note": NOTE}
+    if getattr(problem, "joint_stops", ()):  # a joint on its stop: the stop must still push under the optimum
+        from .observative import _pushes
+
+        points = np.array([w.contact_point_in_world_m for w in result.wheels])
+        torques = problem.stop_torques_Nm(best.forces_in_world_N, points, best.drive_torques_Nm, result)
+        top["optimal_stop_torques_Nm"] = {stop["joint"]: float(t) for stop, t in zip(problem.joint_stops, torques)}
+        pulled = [stop["joint"] for stop, t in zip(problem.joint_stops, torques)
+                  if not _pushes(stop, t, problem.total_mass_kg)]
+        if pulled:
+            top["min_required_friction_note"] = (
+                f"a lower bound: the optimum's forces would need the stop of {', '.join(pulled)} to pull (the cone "
+                "program leaves the stops' torques free); " + NOTE)
     return top, wheels
 
 

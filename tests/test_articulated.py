@@ -5,6 +5,7 @@ rovers are published (held deploy and steering joints, a transverse rear bogie).
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -117,14 +118,7 @@ def _left_step():
     return Heightmap(x, y, z, "left step")
 
 
-def test_a_rest_pose_past_a_joint_stop_is_refused_and_mapped_as_such(cli, tmp_path):
-    """The shipped rocker-bogie with rocker stops at +-0.2 rad (11.5 deg) instead of +-0.6: every wheel down on a
-    0.9 m step under the left side would turn the rockers to 27 deg: analyze refuses it in one line naming the
-    joints, and a map (batched, or pose by pose where the batch leaves it) gives the reason "joint at its limit".
-    Behind the step, where the rockers stay within them, the pose is placed; with the shipped stops it is placed
-    on the step too (the rockers at 27 deg, within 34.4)."""
-    import rover_pin.maps.solver as solver
-    from rover_pin.maps.fields import REASONS
+def _tight_rockers(tmp_path):
     from tests.conftest import URDF_DIR
 
     text = (URDF_DIR / "rocker_bogie.urdf").read_text().replace('lower="-0.6" upper="0.6"', 'lower="-0.2" upper="0.2"')
@@ -133,18 +127,115 @@ def test_a_rest_pose_past_a_joint_stop_is_refused_and_mapped_as_such(cli, tmp_pa
     surface = _left_step()
     dem = tmp_path / "step.npz"
     np.savez(dem, x_m=surface.x_m, y_m=surface.y_m, z_m=surface.z_m)
-    out = cli("analyze", urdf, "--3d", "--heightmap", dem, "--x", "0.1", "--y", "0")
-    assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
-    assert "left_rocker_joint at" in out.stderr and "(limits -11.5 to 11.5 deg)" in out.stderr
-    assert cli("analyze", "rocker_bogie", "--3d", "--heightmap", dem, "--x", "0.1", "--y", "0").status == 0
+    return urdf, surface, dem
+
+
+def _free_configuration(free, held_model, q_held, angles):
+    """The configuration of the rover as published (its rockers free) from the held model's, the stopped joints at
+    their stops' angles."""
+    q = free.q_neutral.copy()
+    for j in range(1, free.model.njoints):
+        name, joint = free.model.names[j], free.model.joints[j]
+        if held_model.existJointName(name):
+            other = held_model.joints[held_model.getJointId(name)]
+            q[joint.idx_q:joint.idx_q + joint.nq] = q_held[other.idx_q:other.idx_q + other.nq]
+        elif name in angles:
+            q[joint.idx_q] = angles[name]
+    return q
+
+
+def test_a_rest_pose_against_a_joint_stop_lifts_a_wheel_and_the_stop_pushes(cli, tmp_path):
+    """The shipped rocker-bogie with rocker stops at +-0.2 rad (11.5 deg) instead of +-0.6, on a 0.9 m step under
+    its left wheels: every wheel down would turn the left rocker to -27 deg. The rocker rests on its lower stop (the
+    differential puts the right one on its upper stop), the right front wheel lifts, and the stop pushes.
+
+    Checks independent of the model's held joints, on the rover as published (rockers free): Newton and Euler for
+    the whole rover (the ground's forces sum to -m g and have no moment about the COM, to 1e-9 m g); and the
+    virtual work along each passive motion by finite differences of the potential energy and of the contact points
+    (each carried by its wheel's body): zero along the bogies, and along the rockers' differential exactly the
+    stop's torque, which is >= 0 at a lower stop (it pushes)."""
+    import pinocchio as pin
+
+    from rover_pin.contact import passive_motions
     from rover_pin.model import load_rover
 
+    urdf, surface, dem = _tight_rockers(tmp_path)
+    out = cli("analyze", urdf, "--3d", "--heightmap", dem, "--x", "0.1", "--y", "0", "--json")
+    assert out.status == 0, out.stderr
+    payload = json.loads(out.stdout)
+    (stop,) = payload["joint_stops"]
+    assert (stop["joint"], stop["side"], stop["limit_rad"]) == ("left_rocker_joint", "lower", -0.2)
+    assert stop["coupled_on_stops"] == ["right_rocker_joint"] and stop["stop_torque_Nm"] > 0.0
+    assert "at-joint-stop" in [w["code"] for w in payload["warnings"]]
+    lifted = [w["joint"] for w in payload["wheels"] if not w["in_contact"]]
+    assert lifted == ["right_front_wheel_joint"]
+    mass, gravity = payload["total_mass_kg"], np.array(payload["gravity_in_world_m_s2"])
+    weight = mass * np.linalg.norm(gravity)
+    forces = np.array([w["force_in_world_N"] for w in payload["wheels"]])
+    points = np.array([w["contact_point_in_world_m"] for w in payload["wheels"]])
+    np.testing.assert_allclose(forces.sum(axis=0), -mass * gravity, rtol=0, atol=1e-9 * weight)
+    np.testing.assert_allclose(np.cross(points - np.array(payload["com_in_world_m"]), forces).sum(axis=0), 0.0,
+                               rtol=0, atol=1e-9 * weight)
+    # the rest pose's configuration, rebuilt on the rover as published
+    from rover_pin.observative import ObservativeProblem
+    from rover_pin.terrain import Heightmap
+
+    free = load_rover(urdf, spatial=True)
+    problem = ObservativeProblem(free, Heightmap(surface.x_m, surface.y_m, surface.z_m), x_m=0.1, y_m=0.0)
+    angles = {"left_rocker_joint": -0.2, "right_rocker_joint": 0.2}
+    q = _free_configuration(free, problem.rover.model, problem.kin.q, angles)
+    model, data = free.model, free.new_data()
+    pin.forwardKinematics(model, data, q)
+    placements = [data.oMi[w.joint_id].copy() for w in free.wheels]
+    local_points = [placement.actInv(point) for placement, point in zip(placements, points)]
+    motions = passive_motions(free)
+    step = 1e-6
+
+    def work(column, t):  # gravity's and the ground's forces' work along a passive motion, to first order
+        moved = pin.integrate(model, q, t * motions[:, column])
+        com = pin.centerOfMass(model, data, moved)  # also runs the forward kinematics
+        return mass * float(gravity @ com) + sum(float(f @ data.oMi[w.joint_id].act(p))
+                                                  for w, f, p in zip(free.wheels, forces, local_points))
+
+    for column, name in enumerate(free.passive_joints):
+        generalized = (work(column, step) - work(column, -step)) / (2 * step)  # [N·m] along the motion
+        if name == "left_rocker_joint":  # the stop balances it: its torque on the left rocker (coefficient 1)
+            assert -generalized == pytest.approx(stop["stop_torque_Nm"], rel=1e-5)
+        else:  # a bogie: balanced by the ground alone
+            assert abs(generalized) <= 1e-6 * weight * 1.0, (name, generalized)
+
+
+def test_a_map_places_a_rover_on_its_joint_stop_as_analyze_does(cli, tmp_path):
+    """The same step in a map: the batch leaves the pose to the per-pose path, which rests it on the stop as analyze
+    does (its cell's min_required_friction equals analyze's); behind the step both are placed all-wheels-down."""
+    import rover_pin.maps.solver as solver
+    from rover_pin.maps.fields import REASONS
+    from rover_pin.model import load_rover
+
+    urdf, surface, dem = _tight_rockers(tmp_path)
     rover = load_rover(urdf, spatial=True)
     local = surface.local_frame()
     origin = local.origin_m
     x, y, yaw = np.array([0.1, -0.3]) - origin[0], np.array([0.0, 0.0]) - origin[1], np.zeros(2)
-    batched = solver._Solver(rover, local, 0.0, None, None, False, "best")(x, y, yaw)
-    assert [REASONS[int(r)] for r in batched.reason] == ["joint at its limit", "placed"]
+    cells = solver._Solver(rover, local, 0.0, None, None, False, "best")(x, y, yaw)
+    assert [REASONS[int(r)] for r in cells.reason] == ["placed", "placed"]
+    assert cells.wheels_in_contact.tolist() == [5, 6]
+    single = json.loads(cli("analyze", urdf, "--3d", "--heightmap", dem, "--x", "0.1", "--y", "0", "--json").stdout)
+    assert cells.min_required_friction[0] == pytest.approx(single["min_required_friction"], rel=1e-6)
+
+
+def test_a_stop_that_would_have_to_pull_is_refused(tmp_path):
+    """A stop only pushes: reactions that need it to pull are refused in one line (StopCannotHoldError, a
+    JointLimitError: map reason "joint at its limit"), checked here on the sign rule itself."""
+    from rover_pin.errors import JointLimitError, StopCannotHoldError
+    from rover_pin.observative import _pushes
+
+    upper, lower = {"side": "upper"}, {"side": "lower"}
+    assert _pushes(upper, -5.0, 30.0) and not _pushes(upper, 5.0, 30.0)
+    assert _pushes(lower, 5.0, 30.0) and not _pushes(lower, -5.0, 30.0)
+    error = StopCannotHoldError({"left_rocker_joint": (17.1, 0.2, "upper")})
+    assert isinstance(error, JointLimitError) and error.exit_status == 2
+    assert "would have to give +17.1 N·m" in str(error) and "\n" not in str(error)
 
 
 def test_an_articulated_rover_is_never_placed_on_a_dems_holes(cli, tmp_path):

@@ -20,8 +20,10 @@ refuses with a MechanismError; and with ``traction="split"``, also a pose whose 
 hold (the ground would have to pull wheels down, and once they lift the mechanism moves: ``analyze`` refuses it
 with a SplitCannotHoldError). Under the best torques such a pose is placed, on the loads of the best torques, with
 ``max_friction_ratio`` inf (the split holds it at no friction); 8 the rest pose would turn a passive joint beyond its
-URDF limits (``analyze`` refuses it with a JointLimitError: joint stops are not modelled); 9 no driven wheel
-touches the ground and gravity alone moves the rover (its wheels roll free; ``analyze``: RollsFreeError)."""
+URDF limits and the stop would have to pull to hold it (``analyze`` refuses it: JointLimitError,
+StopCannotHoldError; where the stop pushes the pose is placed on it, :func:`rover_pin.observative._rest_on_stops`);
+9 no driven wheel touches the ground and gravity alone moves the rover (its wheels roll free; ``analyze``:
+RollsFreeError)."""
 
 FIELDS = ("placed", "reason", "wheels_in_contact", "min_normal_N", "max_drive_torque_Nm", "max_friction_ratio",
           "stability_margin_m", "tip_over_margin_deg", "traversable", "min_required_friction")
