@@ -272,7 +272,8 @@ def touch_tolerances_m(rover: Rover) -> np.ndarray:
 
 
 def _settle_planar_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(q, gaps [m] per wheel): the rest pose of a rigid planar rover (no passive joint) where not every wheel can touch.
+    """(q, gaps [m] per wheel): the rest pose of a planar rover where not every wheel can touch (an articulated one:
+    :func:`_settle_planar_stances`).
 
     Its pose is the chassis root's height and pitch at the abscissa ``x_m`` [m]; the rest pose minimises the
     potential energy (the COM's height) subject to every gap >= 0, at a vertex: two wheels on the ground, with the
@@ -281,8 +282,8 @@ def _settle_planar_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) 
     join the stance. The lowest COM among the candidates wins.
 
     Raises:
-        TerrainContactError: The rover has passive joints (not built: the planar settle of an articulated rover
-            needs every wheel down), or no pair of wheels carries it with the others above the ground.
+        TerrainContactError: No pair of wheels (no stance, for an articulated rover) carries it with the others
+            above the ground.
     """
     import pinocchio as pin
 
@@ -290,13 +291,12 @@ def _settle_planar_unilateral(rover: Rover, terrain: Surface, x_m: float = 0.0) 
 
     model, data = rover.model, rover.new_data()
     tolerance = touch_tolerances_m(rover)
-    gaps_and_jacobian = _gap_evaluator(rover, terrain, data, [1, 2])
-    if rover.passive_joints:
-        raise TerrainContactError({}, "an articulated planar rover rests with every wheel down here or not at all "
-                                  "(its unilateral settle is 3-D only: spatial=True)")
     start = rover.q_neutral.copy()
     start[0] = check_position("x_m", x_m)
     start[1] = float(terrain.height(x_m)) + max(w.radius_m - w.z_in_chassis_m for w in rover.wheels)
+    if rover.passive_joints:
+        return _settle_planar_stances(rover, terrain, start)
+    gaps_and_jacobian = _gap_evaluator(rover, terrain, data, [1, 2])
     best, best_height, best_gaps = None, math.inf, None
     for i in range(len(rover.wheels)):
         for j in range(i + 1, len(rover.wheels)):
@@ -371,6 +371,51 @@ def passive_motions(rover: Rover) -> np.ndarray:
         if coupling.leader in column:
             out[coupling.idx_v_follower, column[coupling.leader]] = coupling.multiplier
     return out
+
+
+def _settle_planar_stances(rover: Rover, terrain: Surface, start) -> tuple[np.ndarray, np.ndarray]:
+    """(q, gaps [m]): an articulated planar rover's rest on as many wheels as it has unknowns (root height, pitch,
+    the passive joints with their followers), the others lifted, where its wheels cannot all touch (a joint held on
+    its stop): each such stance put on the profile by Gauss-Newton from ``start``, kept where the lifted wheels are
+    above the ground, no joint is beyond its limits and the energy minimum's loads are >= 0 (the COM's gradient a
+    non-negative combination of the stance's gap gradients); the lowest COM wins (as :func:`settle_stances`).
+
+    Raises:
+        TerrainContactError: No stance carries the rover here.
+    """
+    from itertools import combinations
+
+    import pinocchio as pin
+
+    model, data = rover.model, rover.new_data()
+    free = np.c_[np.eye(model.nv)[:, [1, 2]], passive_motions(rover)]  # height, pitch, passive (and followers)
+    evaluate = _gap_evaluator(rover, terrain, data, free)
+    tolerance = touch_tolerances_m(rover)
+    weight_N = rover.total_mass_kg * float(np.linalg.norm(model.gravity.linear))
+    motions = _motions(model, free)
+    best, best_height, best_gaps = None, math.inf, None
+    for stance in combinations(range(len(rover.wheels)), min(free.shape[1], len(rover.wheels))):
+        stance = list(stance)
+        try:
+            q, gaps, _ = _gauss_newton(evaluate, start, model, free, stance)
+            _, jac, _ = evaluate(q)
+        except TerrainError:  # an iterate where a wheel finds no single ground point: no candidate
+            continue
+        if not (np.all(np.abs(gaps[stance]) <= tolerance[stance]) and np.all(gaps >= -tolerance)):
+            continue
+        if beyond_limits(rover, q)[0]:
+            continue
+        gradient = (pin.jacobianCenterOfMass(model, data, q)[2] @ motions) * weight_N
+        height = float(data.com[0][2])
+        loads = np.linalg.lstsq(jac[stance].T, gradient, rcond=None)[0]
+        if np.linalg.norm(jac[stance].T @ loads - gradient) > 1e-8 * weight_N or np.any(loads < -1e-9 * weight_N):
+            continue
+        if height < best_height:
+            best, best_height, best_gaps = q, height, gaps
+    if best is None:
+        raise TerrainContactError({}, "no stance of the rover's wheels carries it here with the others above the "
+                                  "profile; move the rover")
+    return best, best_gaps
 
 
 def _gap_evaluator(rover: Rover, terrain: Surface, data, free):

@@ -1068,12 +1068,13 @@ def check_stands(rover: Rover, hint: str = STANDING_HINT) -> None:
 
 def _rest_planar(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad: float, speed_m_s: float):
     """(q, stance or None) on the planar root: every wheel on the profile (:func:`rover_pin.contact.settle`), or,
-    where not every wheel can touch (a wheel over a dip finds no single ground point on the way), the stance a rigid
-    rover at rest really takes (:func:`rover_pin.contact.settle_unilateral`)."""
+    where not every wheel can touch (a wheel over a dip finds no single ground point on the way, a joint on its
+    stop), the stance the rover at rest really takes (:func:`rover_pin.contact.settle_unilateral`: a rigid rover on
+    two wheels, an articulated one on as many as it has unknowns)."""
     try:
         return _within_limits(rover, settle(rover, terrain, x_m)), None
     except (TerrainContactError, TerrainError) as first:
-        if rover.passive_joints or speed_m_s != 0.0:
+        if speed_m_s != 0.0:
             raise
         try:
             q, gaps = settle_unilateral(rover, terrain, x_m)
@@ -1095,7 +1096,13 @@ def _rest_free_flyer(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw
     try:
         return _within_limits(rover, settle(rover, terrain, x_m, y_m, yaw_rad)), None
     except TerrainContactError:
-        q, gaps = settle_unilateral(rover, terrain, x_m, y_m, yaw_rad)
+        try:
+            q, gaps = settle_unilateral(rover, terrain, x_m, y_m, yaw_rad)
+        except TerrainContactError:
+            if not rover.passive_joints:
+                raise
+            # the energy's SLSQP can leave the level start for a flipped rover: the stances near it instead
+            q, gaps = settle_stances(rover, terrain, x_m, y_m, yaw_rad)
         return _within_limits(rover, q), np.abs(gaps) <= touch_tolerances_m(rover)
 
 
@@ -1187,10 +1194,11 @@ def _rest_on_stops(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_r
             try:
                 q, stance = root.rest(held, terrain, x_m, y_m, yaw_rad, speed_m_s)
             except TerrainContactError:
-                if not held.spatial:
-                    raise beyond from None
-                q, gaps = settle_stances(held, terrain, x_m, y_m, yaw_rad,  # the wheels the stop lifts
-                                         _held_unknowns(rover, held, None if free is None else free[0]))
+                if held.spatial:
+                    q, gaps = settle_stances(held, terrain, x_m, y_m, yaw_rad,  # the wheels the stop lifts
+                                             _held_unknowns(rover, held, None if free is None else free[0]))
+                else:
+                    q, gaps = settle_unilateral(held, terrain, x_m)
                 stance = np.abs(gaps) <= touch_tolerances_m(held)
         except JointLimitError as again:
             error = again

@@ -261,3 +261,61 @@ def test_an_articulated_rover_is_never_placed_on_a_dems_holes(cli, tmp_path):
     cells = solver._Solver(_rover("rocker_bogie", True), local, 0.0, None, None, False, "best")(
         np.array([5.6, 3.0]) - o[0], np.array([4.0, 6.0]) - o[1], np.zeros(2))
     assert [REASONS[int(r)] for r in cells.reason] == ["a hole", "placed"]
+
+
+def test_a_planar_rocker_bogie_on_its_bogie_stops_lifts_its_middle_wheels(tmp_path):
+    """In the plane, the shipped rocker-bogie with its bogies made revolute with +-0.15 rad stops, on a 0.2 m step
+    ahead: every wheel down would turn the bogies past their upper stops; they rest on them, the middle wheels
+    lift, and the front and rear wheels carry the rover. Hand statics of the free bodies: the whole rover's forces
+    sum to -m g; the bogie (its two wheels with it) balances about its pivot with the stop's torque, which pushes
+    (<= 0 at an upper stop)."""
+    import pinocchio as pin
+
+    from rover_pin.model import load_rover
+    from rover_pin.observative import ObservativeProblem
+    from rover_pin.terrain import Profile
+    from tests.conftest import URDF_DIR
+
+    text = (URDF_DIR / "rocker_bogie.urdf").read_text()
+    for side in ("left", "right"):
+        text = text.replace(f'<joint name="{side}_bogie_joint" type="continuous">',
+                            f'<joint name="{side}_bogie_joint" type="revolute">')
+        head, tail = text.split(f'<joint name="{side}_bogie_joint"', 1)
+        element, rest = tail.split("</joint>", 1)
+        text = (head + f'<joint name="{side}_bogie_joint"' + element
+                + '<limit lower="-0.15" upper="0.15" effort="0" velocity="1"/></joint>' + rest)
+    urdf = tmp_path / "tight_bogies.urdf"
+    urdf.write_text(text)
+    rover = load_rover(urdf)
+    x = np.arange(-3.0, 3.0, 0.01)
+    profile = Profile(x, 0.2 / (1 + np.exp(-(x - 0.45) / 0.1)))
+    problem = ObservativeProblem(rover, profile, x_m=0.1)
+    result = problem.solve()
+    stops = {s["joint"]: s for s in result.joint_stops}
+    assert sorted(stops) == ["left_bogie_joint", "right_bogie_joint"]
+    assert all(s["side"] == "upper" and s["stop_torque_Nm"] < 0.0 for s in stops.values())
+    in_contact = [w.joint for w in result.wheels if w.in_contact]
+    assert "left_middle_wheel_joint" not in in_contact and "right_middle_wheel_joint" not in in_contact
+    mass = rover.total_mass_kg
+    gravity = np.asarray(rover.model.gravity.linear)
+    forces = np.array([w.force_in_world_N for w in result.wheels])
+    points = np.array([w.contact_point_in_world_m for w in result.wheels])
+    np.testing.assert_allclose(forces.sum(axis=0), -mass * gravity, rtol=0, atol=1e-9 * mass * 9.81)
+    # the left bogie's free body on the rover as published: its subtree's gravity and the ground's forces on its
+    # wheels, moments about the pivot (about +y, the joint's axis), plus the stop's torque, sum to zero
+    q = _free_configuration(rover, problem.rover.model, result.q, {n: s["angles"][n] for s in stops.values()
+                                                                   for n in s["angles"]})
+    model, data = rover.model, rover.new_data()
+    pin.forwardKinematics(model, data, q)
+    pivot = model.getJointId("left_bogie_joint")
+    subtree = [j for j in range(1, model.njoints) if pivot in model.supports[j].tolist()]
+    origin = data.oMi[pivot].translation
+    moment = 0.0
+    for j in subtree:
+        centre = data.oMi[j].act(model.inertias[j].lever)
+        moment += np.cross(centre - origin, model.inertias[j].mass * gravity)[1]
+    for i, wheel in enumerate(rover.wheels):
+        if wheel.joint_id in subtree:
+            moment += np.cross(points[i] - origin, forces[i])[1]
+    axis_sign = float(data.oMi[pivot].rotation[:, 1] @ np.array([0.0, 1.0, 0.0]))  # the joint's axis along +y
+    assert stops["left_bogie_joint"]["stop_torque_Nm"] == pytest.approx(-moment * axis_sign, rel=1e-7)
