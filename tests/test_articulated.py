@@ -13,6 +13,7 @@ import pinocchio as pin
 import pytest
 
 from rover_pin.model import rover_from_urdf_bytes
+from tests.statics import assert_whole_rover_at_rest
 from tests.test_traction import _gentle_bumps, _rough_bumps, _rover
 
 SEED = 20261224
@@ -169,13 +170,10 @@ def test_a_rest_pose_against_a_joint_stop_lifts_a_wheel_and_the_stop_pushes(cli,
     assert "at-joint-stop" in [w["code"] for w in payload["warnings"]]
     lifted = [w["joint"] for w in payload["wheels"] if not w["in_contact"]]
     assert lifted == ["right_front_wheel_joint"]
+    weight = assert_whole_rover_at_rest(payload)
     mass, gravity = payload["total_mass_kg"], np.array(payload["gravity_in_world_m_s2"])
-    weight = mass * np.linalg.norm(gravity)
     forces = np.array([w["force_in_world_N"] for w in payload["wheels"]])
     points = np.array([w["contact_point_in_world_m"] for w in payload["wheels"]])
-    np.testing.assert_allclose(forces.sum(axis=0), -mass * gravity, rtol=0, atol=1e-9 * weight)
-    np.testing.assert_allclose(np.cross(points - np.array(payload["com_in_world_m"]), forces).sum(axis=0), 0.0,
-                               rtol=0, atol=1e-9 * weight)
     # the rest pose's configuration, rebuilt on the rover as published
     from rover_pin.observative import ObservativeProblem
     from rover_pin.terrain import Heightmap

@@ -32,6 +32,7 @@ from rover_pin.observative import ObservativeProblem, split_weights
 from rover_pin.terrain import Plane
 from rover_pin.traction import min_required_friction
 from tests.rocker_bogie import steered_four_wheeler_urdf
+from tests.statics import assert_whole_rover_at_rest
 
 G_M_S2 = 9.81
 MASS_KG = 30.0 + 4 * 2.0 + 2 * 0.5
@@ -202,13 +203,7 @@ def test_a_front_drive_rover_that_cannot_roll_holds_on_its_front_brakes_only(cli
     assert out.status == 0, out.stderr
     payload = json.loads(out.stdout)
     assert "cannot-roll" in [w["code"] for w in payload["warnings"]]
-    mass, gravity = payload["total_mass_kg"], np.array(payload["gravity_in_world_m_s2"])
-    weight = mass * np.linalg.norm(gravity)
-    forces = np.array([w["force_in_world_N"] for w in payload["wheels"]])
-    points = np.array([w["contact_point_in_world_m"] for w in payload["wheels"]])
-    np.testing.assert_allclose(forces.sum(axis=0), -mass * gravity, rtol=0, atol=1e-9 * weight)
-    np.testing.assert_allclose(np.cross(points - np.array(payload["com_in_world_m"]), forces).sum(axis=0), 0.0,
-                               rtol=0, atol=1e-9 * weight)
+    weight = assert_whole_rover_at_rest(payload)
     front, rear = payload["wheels"][:2], payload["wheels"][2:]
     for wheel in rear:
         assert wheel["drive_torque_Nm"] == 0.0 and wheel["drive_torque_determinate"] is True
