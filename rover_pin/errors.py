@@ -336,3 +336,15 @@ class SimulationError(RoverPinError):
         where = f" at t = {time_s:.3f} s" if time_s is not None else ""
         which = f" (wheel {wheel})" if wheel else ""
         super().__init__(f"simulation failed{where}{which}: {reason}")
+
+
+class WorkerError(RoverPinError):
+    """A worker process of a pool ended abruptly (killed, out of memory, or started by a script whose top level is
+    not guarded, which each spawned worker runs again). Exit status 3."""
+
+    exit_status = 3
+
+    def __init__(self):
+        super().__init__("a worker process ended abruptly (killed, out of memory, or, from a script, a pool started "
+                         "without 'if __name__ == \"__main__\":' guarding the script's top level, which each worker "
+                         "runs again); run with one worker (jobs=1) to see the worker's own error")

@@ -211,3 +211,32 @@ def test_the_resource_tracker_of_a_pool_keeps_quiet_about_what_it_cleans():
                            env=env)
     assert "leaked semaphore" in loud.stderr
     assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_a_script_that_starts_a_map_pool_unguarded_gets_one_error_and_leaves_no_process(tmp_path):
+    """A script that calls traversability_map with two workers at its top level, with no __main__ guard: each
+    spawned worker runs the script again and dies starting a pool of its own. The pool is broken: a WorkerError
+    that says why (not concurrent.futures' BrokenProcessPool), and no process left in the script's session."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import numpy as np\n"
+        "from rover_pin.commands.model import load_rover\n"
+        "from rover_pin.maps import grid, read_dem, traversability_map\n"
+        f"path = {str(tmp_path / 'd.npz')!r}\n"
+        "x = np.arange(0, 20, 0.5)\n"
+        "np.savez(path, x_m=x, y_m=x, z_m=0.05 * np.meshgrid(x, x)[0])\n"
+        "dem = read_dem(path)\n"
+        "gx, gy = grid(dem)\n"
+        "traversability_map(load_rover('juno', spatial=True), dem, gx, gy, np.array([0.0, 90.0]), jobs=2,\n"
+        "                   rover_source=('juno', None, {'spatial': True}))\n")
+    process = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, start_new_session=True, cwd=tmp_path)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode != 0
+    assert "WorkerError" in stderr and "__main__" in stderr and "BrokenProcessPool" not in stderr
+    rows = subprocess.run(["ps", "-eo", "sid=,stat="], capture_output=True, text=True).stdout.splitlines()
+    alive = [row for row in rows if row.split()[0] == str(process.pid) and not row.split()[1].startswith("Z")]
+    assert not alive  # the script's session (its workers with it) is gone; a killed worker's zombie init reaps

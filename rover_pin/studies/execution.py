@@ -142,16 +142,22 @@ def _on_pool(jobs: int, tasks: list, batches: list, runner, running: dict, finis
 @contextlib.contextmanager
 def ended_on_interrupt(pool):
     """On Ctrl-C, SIGTERM or an error, kill the pool's workers at once: the pool's own exit would wait for the
-    running batches (minutes) to finish."""
+    running batches (minutes) to finish. A worker that ended abruptly (the pool broken) is a WorkerError."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from ..errors import WorkerError
+
     try:
         yield
-    except BaseException:
+    except BaseException as e:
         for process in list(getattr(pool, "_processes", {}).values()):
             process.kill()
         call_queue = getattr(pool, "_call_queue", None)
         if call_queue is not None:  # its feeder may be blocked sending a task to a worker just killed: never join it
             call_queue.cancel_join_thread()
         pool.shutdown(wait=False, cancel_futures=True)
+        if isinstance(e, BrokenProcessPool):
+            raise WorkerError() from None
         raise
 
 
