@@ -317,7 +317,8 @@ def _spatial_contract(result: ObservativeResult) -> dict:
             "x_in_chassis_m": float(in_chassis[0]), "y_in_chassis_m": float(in_chassis[1]),
             "tangential_N": w.tangential_N, "normal_N": w.normal_N, "friction_ratio": w.friction_ratio,
             "drive_torque_Nm": w.drive_torque_Nm, "drive_torque_determinate": w.drive_torque_determinate,
-            "driven": w.driven, "tangential_determinate": w.tangential_determinate, "normal_determinate": w.normal_determinate,
+            "driven": w.driven, "tangential_determinate": w.tangential_determinate,
+            "normal_determinate": w.normal_determinate,
             "longitudinal_N": w.tangential_N,
             "lateral_N": w.lateral_N, "contact_point_in_world_m": list(w.contact_point_in_world_m),
             "force_in_world_N": list(w.force_in_world_N), "longitudinal_determinate": w.tangential_determinate,
@@ -1172,6 +1173,8 @@ def _rest_on_stops(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_r
             k = int(np.argmax(np.abs(column)))
             group = {model.names[j]: float(motions[model.joints[j].idx_v, k]) for j in range(2, model.njoints)
                      if model.joints[j].nv == 1 and motions[model.joints[j].idx_v, k] != 0.0}
+            if any(model.joints[index[member]].nq != 1 for member in group):
+                raise beyond  # a continuous joint coupled to the stopped one: no angle to hold it at here
             neutral = {n: float(rover.q_neutral[model.joints[index[n]].idx_q]) for n in group}
             t = (limit - neutral[name]) / group[name]
             for member, coefficient in group.items():
