@@ -161,21 +161,25 @@ class ArticulatedPoses(RimContacts):
             out[:, i] = np.einsum("nc,ncv,nvu->nu", normals[:, i], linear, dv_du)
         return out
 
-    def rest(self, x, y, yaw, u=None, normals=None) -> ArticulatedRest:
+    def rest(self, x, y, yaw, u=None, normals=None, stance=None) -> ArticulatedRest:
         """Every wheel put on the ground at chassis origins (x, y) [m] and yaws [rad] (arrays of N), from ``u``
-        (default :meth:`start`) and the contact normals of a nearby pose (default those below the wheels)."""
+        (default :meth:`start`) and the contact normals of a nearby pose (default those below the wheels); or, with
+        ``stance`` (N, nw) bool, the wheels of each pose's stance, the others free to lift (``rests`` then also asks
+        them to be clear of the ground)."""
         x, y, yaw = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (x, y, yaw))
         u = self.start(x, y) if u is None else np.array(u, dtype=float)
-        residual, points, normals, q, R, p = self.gaps(x, y, yaw, u, normals, NEWTON_RIM_TOLERANCE,
-                                                       NEWTON_RIM_ITERATIONS)
-        active = np.isfinite(residual).all(axis=1)
+        mask = np.ones((x.size, len(self.wheel_ids)), bool) if stance is None else np.asarray(stance, bool)
+        gaps, points, normals, q, R, p = self.gaps(x, y, yaw, u, normals, NEWTON_RIM_TOLERANCE,
+                                                   NEWTON_RIM_ITERATIONS)
+        residual = np.where(mask, gaps, 0.0)
+        active = np.isfinite(gaps).all(axis=1)
         for _ in range(NEWTON_ITERATIONS):
             active &= np.max(np.abs(residual), axis=1) >= 1e-13
             if not active.any():
                 break
             idx = np.flatnonzero(active)
             jac = self.jacobian(R[idx], p[idx], points[idx], normals[idx], self.velocity_of_unknowns(u[idx], yaw[idx]))
-            step = _newton_steps(jac, residual[idx])
+            step = _newton_steps(np.where(mask[idx, :, None], jac, 0.0), residual[idx])
             norm = np.linalg.norm(residual[idx], axis=1)
             improved = np.zeros(idx.size, bool)
             for _halving in range(HALVINGS):
@@ -184,10 +188,12 @@ class ArticulatedPoses(RimContacts):
                 trial_u = u[rows] + step[pending]
                 trial = self.gaps(x[rows], y[rows], yaw[rows], trial_u, normals[rows], NEWTON_RIM_TOLERANCE,
                                   NEWTON_RIM_ITERATIONS)
-                better = np.linalg.norm(trial[0], axis=1) < norm[pending]
+                trial_residual = np.where(mask[rows], trial[0], 0.0)
+                better = np.linalg.norm(trial_residual, axis=1) < norm[pending]
                 chosen = rows[better]
                 u[chosen] = trial_u[better]
-                residual[chosen], points[chosen], normals[chosen] = trial[0][better], trial[1][better], trial[2][better]
+                residual[chosen], points[chosen], normals[chosen] = (trial_residual[better], trial[1][better],
+                                                                     trial[2][better])
                 q[chosen], R[chosen], p[chosen] = trial[3][better], trial[4][better], trial[5][better]
                 improved[pending[better]] = True
                 if improved.all():
@@ -195,12 +201,13 @@ class ArticulatedPoses(RimContacts):
                 step[pending[~better]] *= 0.5
             active[idx[~improved]] = False
         gaps, points, normals, q, R, p = self.gaps(x, y, yaw, u, normals, NEWTON_RIM_TOLERANCE, unsettled_nan=True)
-        converged = np.all(np.abs(gaps) <= self.tolerance_m, axis=1)
+        converged = np.all(np.where(mask, np.abs(gaps) <= self.tolerance_m, gaps >= -self.tolerance_m), axis=1)
         loads = np.full(gaps.shape, np.nan)
         ok = np.flatnonzero(converged)
         if ok.size:
             dv_du = self.velocity_of_unknowns(u[ok], yaw[ok])
             jac = self.jacobian(R[ok], p[ok], points[ok], normals[ok], dv_du)  # (n, nw, nu)
+            jac = np.where(mask[ok, :, None], jac, 0.0)  # a lifted wheel carries nothing
             gradient = np.einsum("nv,nvu->nu", self.tree.com_jacobian(R[ok], p[ok])[:, 2], dv_du) * self.weight_N
             loads[ok] = np.einsum("nwu,nu->nw", np.linalg.pinv(np.transpose(jac, (0, 2, 1))), gradient)
         rests = converged & np.all(np.nan_to_num(loads, nan=-1.0) >= -1e-9 * self.weight_N, axis=1)

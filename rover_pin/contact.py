@@ -856,6 +856,9 @@ def settle_stances(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float 
     """
     from itertools import combinations
 
+    batched = _settle_stances_batched(rover, surface, x_m, y_m, yaw_rad, start)
+    if batched is not None:
+        return batched
     pose = RestPose(rover, surface, x_m, y_m, yaw_rad)
     nw, nu = len(rover.wheels), 3 + pose.passive.shape[1]
     tolerance = touch_tolerances_m(rover)
@@ -898,7 +901,50 @@ def settle_stances(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float 
     if best is None:
         raise TerrainContactError({}, "no stance of the rover's wheels carries it here with the others above the "
                                   "ground; move the rover")
+    terms = contacts(rover, surface, best)
+    for wheel, center, point in zip(rover.wheels, terms.centers_in_world_m, terms.contact_points_in_world_m):
+        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")  # as the settle checks them
+        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
     return best, best_gaps
+
+
+def _settle_stances_batched(rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: float, start):
+    """:func:`settle_stances` with every stance solved at once by the batched rest
+    (:meth:`rover_pin.articulated.ArticulatedPoses.rest` with a stance per row), on a vectorised surface; None
+    where it does not apply (the per-stance loop then runs)."""
+    from itertools import combinations
+
+    from .articulated import ArticulatedPoses
+    from .errors import InputError
+    from .poses import vectorised
+
+    if not vectorised(surface):
+        return None
+    try:
+        poses = ArticulatedPoses(rover, surface)
+    except InputError:
+        return None
+    surface.check_inside(x_m, y_m, "the chassis")
+    nw = len(rover.wheels)
+    stances = list(combinations(range(nw), min(poses.unknowns, nw)))
+    mask = np.zeros((len(stances), nw), bool)
+    for row, stance in enumerate(stances):
+        mask[row, list(stance)] = True
+    x, y, yaw = (np.full(len(stances), value) for value in (x_m, y_m, yaw_rad))
+    u = np.tile(poses.start(x[:1], y[:1])[0] if start is None else np.asarray(start, dtype=float), (len(stances), 1))
+    rest = poses.rest(x, y, yaw, u=u, stance=mask)
+    if not rest.rests.any():
+        raise TerrainContactError({}, "no stance of the rover's wheels carries it here with the others above the "
+                                  "ground; move the rover")
+    R, p = poses.tree.forward(rest.q)
+    heights = np.where(rest.rests, poses.tree.com(R, p)[:, 2], np.inf)
+    best = int(np.argmin(heights))
+    q, gaps = rest.q[best], rest.gaps_m[best]
+    terms = contacts(rover, surface, q)
+    for wheel, center, point in zip(rover.wheels, terms.centers_in_world_m, terms.contact_points_in_world_m):
+        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")  # as the settle checks them
+        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+    return q, gaps
 
 
 def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,

@@ -1123,6 +1123,12 @@ def _batched_rest(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_ra
         return None
     rest = poses.rest(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]))
     if not rest.rests[0]:
+        from .contact import joints_beyond_limits, touch_tolerances_m
+
+        beyond = joints_beyond_limits(rover, rest.q[0])
+        if beyond and np.all(np.abs(rest.gaps_m[0]) <= touch_tolerances_m(rover)) and np.all(
+                rest.loads_N[0] >= -1e-9 * poses.weight_N):
+            raise JointLimitError(beyond)  # it rests there but for its stops (the settle would find another root)
         return None
     centers = poses._wheels(rest.q[:1])[2][0]
     for wheel, center, point in zip(rover.wheels, centers, rest.contact_points_m[0]):  # as the settle checks them
@@ -1194,15 +1200,22 @@ def _rest_on_stops(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_r
         if abs(held.total_mass_kg - rover.total_mass_kg) > 1e-9 * rover.total_mass_kg:
             raise beyond  # edited after loading: the URDF would rebuild another rover
         try:
-            try:
-                q, stance = root.rest(held, terrain, x_m, y_m, yaw_rad, speed_m_s)
-            except TerrainContactError:
-                if held.spatial:
-                    q, gaps = settle_stances(held, terrain, x_m, y_m, yaw_rad,  # the wheels the stop lifts
-                                             _held_unknowns(rover, held, None if free is None else free[0]))
+            if held.spatial and free is not None:  # every wheel down as the map finds it, else the stances near it
+                q, stance = _batched_rest(held, terrain, x_m, y_m, yaw_rad), None
+                if q is None:
+                    q, gaps = settle_stances(held, terrain, x_m, y_m, yaw_rad, _held_unknowns(rover, held, free[0]))
+                    stance = np.abs(gaps) <= touch_tolerances_m(held)
                 else:
-                    q, gaps = settle_unilateral(held, terrain, x_m)
-                stance = np.abs(gaps) <= touch_tolerances_m(held)
+                    q = _within_limits(held, q)
+            else:
+                try:
+                    q, stance = root.rest(held, terrain, x_m, y_m, yaw_rad, speed_m_s)
+                except TerrainContactError:
+                    if held.spatial:
+                        q, gaps = settle_stances(held, terrain, x_m, y_m, yaw_rad)  # the wheels the stop lifts
+                    else:
+                        q, gaps = settle_unilateral(held, terrain, x_m)
+                    stance = np.abs(gaps) <= touch_tolerances_m(held)
         except JointLimitError as again:
             error = again
             continue
