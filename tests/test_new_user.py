@@ -588,9 +588,34 @@ def test_map_plot_hatches_every_no_go_cell_whole_and_draws_holes_apart(cli, tmp_
     pyplot().close(captured["fig"])
 
 
+def test_a_planar_rover_whose_wheels_cannot_all_touch_rests_on_those_that_can():
+    """The rocker-bogie with its bogies held at 2 deg: its six wheels cannot all touch flat ground in the plane, so
+    it rests on the wheels that can (before, it was refused). Hand statics of the whole rover on flat ground at rest:
+    the normals carry its weight, and their moment about the COM is zero (no tangential force is needed)."""
+    import pinocchio as pin
+
+    from rover_pin.model import load_rover
+    from rover_pin.observative import ObservativeProblem
+
+    rover = load_rover("rocker_bogie", hold_joints=["*bogie*=2"])
+    problem = ObservativeProblem(rover)
+    result = problem.solve()
+    touching = [w for w in result.wheels if w.in_contact]
+    assert 2 <= len(touching) < 6
+    weight = rover.total_mass_kg * 9.81
+    normals = np.array([w.normal_N for w in result.wheels])
+    x = np.array([w.x_m for w in result.wheels])
+    assert np.all(normals >= -1e-9 * weight)
+    assert normals.sum() == pytest.approx(weight, rel=1e-9)
+    com_x = float(pin.centerOfMass(rover.model, rover.new_data(), result.q)[0])
+    assert float(normals @ (x - com_x)) == pytest.approx(0.0, abs=1e-9 * weight)
+    assert max(abs(w.tangential_N) for w in result.wheels) <= 1e-9 * weight
+
+
 def test_the_planar_message_names_the_wheel_farthest_from_the_ground_and_its_gap(cli):
-    """The rocker-bogie with its bogies held at 2 deg: its six wheels cannot all touch flat ground in the plane."""
-    out = cli("analyze", "rocker_bogie", "--hold", "*bogie*=2")
+    """The rocker-bogie with its bogies held at 2 deg, moving (the rest on fewer wheels is a standing rover's): its
+    six wheels cannot all touch flat ground in the plane."""
+    out = cli("analyze", "rocker_bogie", "--hold", "*bogie*=2", "--speed", "0.1")
     assert out.status == 2 and len(out.stderr.strip().splitlines()) == 1
     said = out.stderr.split("cannot all touch the terrain (")[1]
     wheel, gap = said.split(" is ")[0], float(said.split(" is ")[1].split(" mm")[0])
