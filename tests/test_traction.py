@@ -547,3 +547,14 @@ def test_a_rest_pose_keeps_the_differential_in_position():
         assert q[right] == pytest.approx(-q[left], abs=1e-12)
         turned = max(turned, abs(q[left]))
     assert turned > 1e-3  # the rockers did turn
+
+
+def test_holding_torques_at_round_off_are_said_as_zero(cli):
+    """On flat ground no torque holds Juno: the optimum's torques are round-off (1e-13 N·m), and the table says 0,
+    not 3.77e-13; on a slope they carry it and are printed."""
+    flat = cli("analyze", "juno").stdout
+    line = next(s for s in flat.splitlines() if "their holding torques" in s)
+    assert all(part.rsplit(" ", 1)[1] == "0" for part in line.split(": ", 1)[1].split(", ")), line
+    sloped = cli("analyze", "juno", "--slope", "5").stdout
+    line = next(s for s in sloped.splitlines() if "their holding torques" in s)
+    assert all(float(part.rsplit(" ", 1)[1]) > 10.0 for part in line.split(": ", 1)[1].split(", ")), line

@@ -161,7 +161,12 @@ def min_friction_lines(payload: dict) -> list[str]:
     if payload["min_required_friction"] is None:
         return ["min required friction           not determined (the mechanism moves: no rest state to hold)"]
     holding = "holding" if abs(float(payload.get("accel_m_s2") or 0.0)) == 0.0 else "optimal drive"
-    torques = ", ".join(f"{w['joint']} {w['optimal_drive_torque_Nm']:.3g}" for w in payload["wheels"])
+    # round-off (below 1e-9 of the loads' torque scale, sum of normals x largest radius) is said as 0
+    scale = sum(abs(float(w.get("normal_N") or 0.0)) for w in payload["wheels"]) * max(
+        float(w.get("radius_m") or 0.0) for w in payload["wheels"])
+    torques = ", ".join(f"{w['joint']} " + (f"{w['optimal_drive_torque_Nm']:.3g}"
+                                             if abs(w["optimal_drive_torque_Nm"]) > 1e-9 * scale else "0")
+                        for w in payload["wheels"])
     binding = ", ".join(payload["binding_wheels"]) or "none"
     return [f"min required friction           {payload['min_required_friction']:.3f} under the best wheel torques "
             f"(binding: {binding})",
