@@ -46,6 +46,12 @@ GLOSSARY = (
              "a wheel's friction ratio under the best torques (min_required_friction at the binding wheels)"),
     Quantity("optimal_force_in_world_N", "λ*", "N", "the ground's force on the wheel", "world",
              "a wheel's reaction under the best torques"),
+    Quantity("stop_torque_Nm", "τ_stop", "N·m", "in the joint coordinate's sense: <= 0 at an upper stop, >= 0 at a "
+             "lower (a stop only pushes)", "joint axis",
+             "the torque a joint's stop gives it where the rest pose leans on the stop (joint_stops; "
+             "optimal_stop_torques_Nm: the same under the best torques)"),
+    Quantity("limit_rad", "q_lim", "rad", "the joint's URDF lower or upper limit", "joint axis",
+             "the limit of a joint on its stop (joint_stops)"),
     Quantity("camber_deg", "γ", "deg", "> 0 the wheel's top leans outward", "chassis (about x)",
              "tilt of a wheel's plane from vertical, from its joint axis"),
     Quantity("toe_deg", "", "deg", "> 0 toe-in: the wheel's front toward the centreline", "chassis (about z)",
