@@ -213,3 +213,54 @@ class ArticulatedPoses(RimContacts):
         rests = converged & np.all(np.nan_to_num(loads, nan=-1.0) >= -1e-9 * self.weight_N, axis=1)
         rests &= ~beyond_limits(self.rover, q)  # a joint past its stop: the per-pose path refuses it
         return ArticulatedRest(q, u, gaps, points, normals, loads, rests)
+
+
+def settle_stances(rover, surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: float = 0.0,
+                   start=None) -> tuple[np.ndarray, np.ndarray]:
+    """(q, gaps [m] per wheel): a 3-D rover's rest pose on as many wheels as it has unknowns (chassis height, roll,
+    pitch and the passive joints), the others lifted, where its wheels cannot all touch (a joint held on its stop):
+    every such stance put on the ground by Newton on its gaps from ``start`` (:class:`rover_pin.contact.RestPose`'s
+    unknowns; default the level start), kept where the lifted wheels are clear of the ground, no joint is beyond its
+    limits and the energy minimum's loads are >= 0 (its KKT conditions); the lowest COM wins. All the stances are
+    solved at once by :meth:`ArticulatedPoses.rest` (a stance per row) on a vectorised surface, else one by one
+    (:func:`rover_pin.contact.settle_stances_pose_by_pose`). Unlike the energy's SLSQP
+    (:func:`rover_pin.contact.settle_unilateral`), the poses tried stay near the start (a whole rover's energy is
+    lowest upside down).
+
+    Raises:
+        TerrainContactError: No stance carries the rover here.
+        TerrainError: The rest puts a wheel off the map or on its holes.
+    """
+    from itertools import combinations
+
+    from .contact import contacts, settle_stances_pose_by_pose
+    from .errors import TerrainContactError
+    from .poses import vectorised
+
+    if not vectorised(surface):
+        return settle_stances_pose_by_pose(rover, surface, x_m, y_m, yaw_rad, start)
+    try:
+        poses = ArticulatedPoses(rover, surface)
+    except InputError:
+        return settle_stances_pose_by_pose(rover, surface, x_m, y_m, yaw_rad, start)
+    surface.check_inside(x_m, y_m, "the chassis")
+    nw = len(rover.wheels)
+    stances = list(combinations(range(nw), min(poses.unknowns, nw)))
+    mask = np.zeros((len(stances), nw), bool)
+    for row, stance in enumerate(stances):
+        mask[row, list(stance)] = True
+    x, y, yaw = (np.full(len(stances), value) for value in (x_m, y_m, yaw_rad))
+    u = np.tile(poses.start(x[:1], y[:1])[0] if start is None else np.asarray(start, dtype=float), (len(stances), 1))
+    rest = poses.rest(x, y, yaw, u=u, stance=mask)
+    if not rest.rests.any():
+        raise TerrainContactError({}, "no stance of the rover's wheels carries it here with the others above the "
+                                  "ground; move the rover")
+    R, p = poses.tree.forward(rest.q)
+    heights = np.where(rest.rests, poses.tree.com(R, p)[:, 2], np.inf)
+    best = int(np.argmin(heights))
+    q, gaps = rest.q[best], rest.gaps_m[best]
+    terms = contacts(rover, surface, q)
+    for wheel, center, point in zip(rover.wheels, terms.centers_in_world_m, terms.contact_points_in_world_m):
+        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")  # as the settle checks them
+        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+    return q, gaps

@@ -378,7 +378,8 @@ def _settle_planar_stances(rover: Rover, terrain: Surface, start) -> tuple[np.nd
     the passive joints with their followers), the others lifted, where its wheels cannot all touch (a joint held on
     its stop): each such stance put on the profile by Gauss-Newton from ``start``, kept where the lifted wheels are
     above the ground, no joint is beyond its limits and the energy minimum's loads are >= 0 (the COM's gradient a
-    non-negative combination of the stance's gap gradients); the lowest COM wins (as :func:`settle_stances`).
+    non-negative combination of the stance's gap gradients); the lowest COM wins (as
+    :func:`rover_pin.articulated.settle_stances`).
 
     Raises:
         TerrainContactError: No stance carries the rover here.
@@ -840,25 +841,20 @@ def _settle_free_flyer(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: fl
     return pose.configuration(unknowns)
 
 
-def settle_stances(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
-                   yaw_rad: float = 0.0, start=None) -> tuple[np.ndarray, np.ndarray]:
-    """(q, gaps [m] per wheel): a 3-D rover's rest pose on as many wheels as it has unknowns (chassis height, roll,
-    pitch and the passive joints), the others lifted, where its wheels cannot all touch: every such stance put on the
-    ground by Newton on its gaps from ``start`` (:class:`RestPose`'s unknowns; default the level start), kept where
-    the lifted wheels are above the ground, no joint
-    is beyond its limits and the loads that hold the energy's minimum there are >= 0 (its KKT conditions: the
-    gravity gradient is a non-negative combination of the stance's gap gradients); the lowest COM wins. A rover on
-    a joint stop (a rocker held at its limit) rests so; unlike the energy's SLSQP (:func:`settle_unilateral`), the
-    poses it tries stay near the level start (a whole rover's energy is lowest upside down).
+def settle_stances_pose_by_pose(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,
+                                yaw_rad: float = 0.0, start=None) -> tuple[np.ndarray, np.ndarray]:
+    """(q, gaps [m] per wheel): :func:`rover_pin.articulated.settle_stances` one stance at a time on Pinocchio's
+    kinematics (a surface the batch does not take, and the batch's reference in the tests): every stance put on
+    the ground by Newton on its gaps from ``start`` (:class:`RestPose`'s unknowns; default the level start), kept
+    where the lifted wheels are above the ground, no joint is beyond its limits and the loads that hold the
+    energy's minimum there are >= 0 (its KKT conditions: the gravity gradient is a non-negative combination of the
+    stance's gap gradients); the lowest COM wins.
 
     Raises:
         TerrainContactError: No stance carries the rover here.
     """
     from itertools import combinations
 
-    batched = _settle_stances_batched(rover, surface, x_m, y_m, yaw_rad, start)
-    if batched is not None:
-        return batched
     pose = RestPose(rover, surface, x_m, y_m, yaw_rad)
     nw, nu = len(rover.wheels), 3 + pose.passive.shape[1]
     tolerance = touch_tolerances_m(rover)
@@ -906,45 +902,6 @@ def settle_stances(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float 
         surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")  # as the settle checks them
         surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
     return best, best_gaps
-
-
-def _settle_stances_batched(rover: Rover, surface: Surface, x_m: float, y_m: float, yaw_rad: float, start):
-    """:func:`settle_stances` with every stance solved at once by the batched rest
-    (:meth:`rover_pin.articulated.ArticulatedPoses.rest` with a stance per row), on a vectorised surface; None
-    where it does not apply (the per-stance loop then runs)."""
-    from itertools import combinations
-
-    from .articulated import ArticulatedPoses
-    from .errors import InputError
-    from .poses import vectorised
-
-    if not vectorised(surface):
-        return None
-    try:
-        poses = ArticulatedPoses(rover, surface)
-    except InputError:
-        return None
-    surface.check_inside(x_m, y_m, "the chassis")
-    nw = len(rover.wheels)
-    stances = list(combinations(range(nw), min(poses.unknowns, nw)))
-    mask = np.zeros((len(stances), nw), bool)
-    for row, stance in enumerate(stances):
-        mask[row, list(stance)] = True
-    x, y, yaw = (np.full(len(stances), value) for value in (x_m, y_m, yaw_rad))
-    u = np.tile(poses.start(x[:1], y[:1])[0] if start is None else np.asarray(start, dtype=float), (len(stances), 1))
-    rest = poses.rest(x, y, yaw, u=u, stance=mask)
-    if not rest.rests.any():
-        raise TerrainContactError({}, "no stance of the rover's wheels carries it here with the others above the "
-                                  "ground; move the rover")
-    R, p = poses.tree.forward(rest.q)
-    heights = np.where(rest.rests, poses.tree.com(R, p)[:, 2], np.inf)
-    best = int(np.argmin(heights))
-    q, gaps = rest.q[best], rest.gaps_m[best]
-    terms = contacts(rover, surface, q)
-    for wheel, center, point in zip(rover.wheels, terms.centers_in_world_m, terms.contact_points_in_world_m):
-        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")  # as the settle checks them
-        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
-    return q, gaps
 
 
 def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,

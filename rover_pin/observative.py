@@ -42,8 +42,7 @@ from typing import Callable
 
 import numpy as np
 
-from .contact import (ConstraintTerms, check_in_plane, contacts, settle, settle_stances, settle_unilateral,
-                      touch_tolerances_m)
+from .contact import ConstraintTerms, check_in_plane, contacts, settle, settle_unilateral, touch_tolerances_m
 from .errors import (STANDING_HINT, InputError, JointLimitError, OptionError, SpecificationError, SplitError,
                      TerrainContactError, TerrainError)
 from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
@@ -1103,6 +1102,8 @@ def _rest_free_flyer(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw
             if not rover.passive_joints:
                 raise
             # the energy's SLSQP can leave the level start for a flipped rover: the stances near it instead
+            from .articulated import settle_stances
+
             q, gaps = settle_stances(rover, terrain, x_m, y_m, yaw_rad)
         return _within_limits(rover, q), np.abs(gaps) <= touch_tolerances_m(rover)
 
@@ -1156,6 +1157,7 @@ def _rest_on_stops(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_r
             limit at the stop's angle, a rover edited after loading (its URDF would rebuild another), or a rest that
             still turns joints beyond their limits after :data:`STOP_ROUNDS` rounds.
     """
+    from .articulated import settle_stances
     from .contact import joints_beyond_limits, limited_joints, passive_motions
 
     if speed_m_s != 0.0:

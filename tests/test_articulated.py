@@ -317,3 +317,23 @@ def test_a_planar_rocker_bogie_on_its_bogie_stops_lifts_its_middle_wheels(tmp_pa
             moment += np.cross(points[i] - origin, forces[i])[1]
     axis_sign = float(data.oMi[pivot].rotation[:, 1] @ np.array([0.0, 1.0, 0.0]))  # the joint's axis along +y
     assert stops["left_bogie_joint"]["stop_torque_Nm"] == pytest.approx(-moment * axis_sign, rel=1e-7)
+
+
+def test_the_batched_stances_equal_the_pose_by_pose_ones_on_pinocchio(tmp_path):
+    """The rocker-bogie held on its rocker stops on the 0.9 m step: every stance of five wheels solved at once on
+    the batched tree kinematics (articulated.settle_stances) and one at a time on Pinocchio's
+    (contact.settle_stances_pose_by_pose), from the same start, give the same rest pose and gaps."""
+    from rover_pin.articulated import settle_stances
+    from rover_pin.contact import settle_stances_pose_by_pose
+    from rover_pin.model import load_rover
+    from rover_pin.observative import _free_rest, _held_unknowns
+
+    urdf, surface, _ = _tight_rockers(tmp_path)
+    rover = load_rover(urdf, spatial=True)
+    held = rover.on_stops({"left_rocker_joint": -0.2, "right_rocker_joint": 0.2})
+    start = _held_unknowns(rover, held, _free_rest(rover, surface, 0.1, 0.0, 0.0)[0])
+    q_batch, gaps_batch = settle_stances(held, surface, 0.1, 0.0, 0.0, start)
+    q_one, gaps_one = settle_stances_pose_by_pose(held, surface, 0.1, 0.0, 0.0, start)
+    np.testing.assert_allclose(q_batch, q_one, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(gaps_batch, gaps_one, rtol=0, atol=1e-9)
+    assert int(np.sum(gaps_batch > 1e-6)) == 1  # one wheel lifted
