@@ -355,7 +355,8 @@ def test_the_geotiff_is_cloud_optimized(tmp_path):
                        crs="EPSG:32633", transform=from_origin(500000.0, 4200000.0, 1.0, 1.0)) as dst:
         dst.write(z, 1)
     out = run_cli("map", "juno", "--heightmap", source, "--headings", "1", "--geotiff", tmp_path / "map.tif",
-                  "--out", tmp_path / "map.npz", "--json")
+                  "--out", tmp_path / "map.npz", "--traction", "split", "--json")  # the file's layout is tested here:
+    # the split's rule alone maps the 100 000 poses it needs in half the time
     assert out.status == 0, out.stderr
     with rasterio.open(tmp_path / "map.tif") as cog:
         assert cog.tags(ns="IMAGE_STRUCTURE").get("LAYOUT") == "COG"
