@@ -10,10 +10,12 @@ kinematics (:class:`rover_pin.tree.TreeKinematics`), the rims' contact points fr
 RimContacts`, and each gap's Jacobian d gap_i / du = n_i · J_P,i · dv/du from the batched point Jacobians.
 
 **Newton** puts every wheel on the ground (minimum-norm steps, halved until the residual falls, as
-:meth:`rover_pin.poses.RigidPoses.put_on_ground`). The pose is a rest pose where it converged (every gap within the
-touch tolerance) and is the energy minimum there: its KKT multipliers, the normal loads lambda of
-J_u^T lambda = M g grad_u z_COM, are all >= 0 (:attr:`ArticulatedRest.rests`). The other poses (a wheel the ground
-would have to pull down, a joint at its limit, a wheel over a dip) are left to the per-pose path.
+:meth:`rover_pin.poses.RigidPoses.put_on_ground`), or, given a stance per pose, the stance's wheels, the others free
+to lift. The pose is a rest pose where it converged (every stance gap within the touch tolerance, the other wheels
+clear) and is the energy minimum there: its KKT multipliers, the normal loads lambda of
+J_u^T lambda = M g grad_u z_COM, are all >= 0 (:attr:`ArticulatedRest.rests`). :func:`settle_stances` rests a
+rover on its stops so. The other poses (a wheel the ground would have to pull down, a joint at its limit, a wheel
+over a dip) are left to the per-pose path.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ NEWTON_ITERATIONS = 30
 
 @dataclass(frozen=True)
 class ArticulatedRest:
-    """Rest poses with every wheel down (arrays over N poses).
+    """Rest poses with every wheel down, or each on its stance (arrays over N poses).
 
     Attributes:
         q: (N, nq) Pinocchio configurations.
@@ -40,7 +42,8 @@ class ArticulatedRest:
         gaps_m: (N, nw) each wheel's gap [m] there (within the touch tolerance where converged).
         contact_points_m: (N, nw, 3) the rims' contact points [m]; contact_normals: (N, nw, 3) the ground's normals.
         loads_N: (N, nw) the energy minimum's multipliers (normal loads of a frictionless rest) [N].
-        rests: (N,) converged with every load >= 0: a rest pose with every wheel down.
+        rests: (N,) converged with every load >= 0 and no joint past its limits: a rest pose with every wheel (of
+            its stance) down, the others clear.
     """
 
     q: np.ndarray
@@ -233,7 +236,7 @@ def settle_stances(rover, surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: 
     """
     from itertools import combinations
 
-    from .contact import contacts, settle_stances_pose_by_pose
+    from .contact import check_wheels_on_terrain, settle_stances_pose_by_pose
     from .errors import TerrainContactError
     from .poses import vectorised
 
@@ -258,9 +261,5 @@ def settle_stances(rover, surface, x_m: float = 0.0, y_m: float = 0.0, yaw_rad: 
     R, p = poses.tree.forward(rest.q)
     heights = np.where(rest.rests, poses.tree.com(R, p)[:, 2], np.inf)
     best = int(np.argmin(heights))
-    q, gaps = rest.q[best], rest.gaps_m[best]
-    terms = contacts(rover, surface, q)
-    for wheel, center, point in zip(rover.wheels, terms.centers_in_world_m, terms.contact_points_in_world_m):
-        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")  # as the settle checks them
-        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
-    return q, gaps
+    check_wheels_on_terrain(rover, surface, p[best, poses.wheel_ids], rest.contact_points_m[best])
+    return rest.q[best], rest.gaps_m[best]

@@ -402,14 +402,9 @@ def _settle_planar_stances(rover: Rover, terrain: Surface, start) -> tuple[np.nd
             _, jac, _ = evaluate(q)
         except TerrainError:  # an iterate where a wheel finds no single ground point: no candidate
             continue
-        if not (np.all(np.abs(gaps[stance]) <= tolerance[stance]) and np.all(gaps >= -tolerance)):
-            continue
-        if beyond_limits(rover, q)[0]:
-            continue
         gradient = (pin.jacobianCenterOfMass(model, data, q)[2] @ motions) * weight_N
         height = float(data.com[0][2])
-        loads = np.linalg.lstsq(jac[stance].T, gradient, rcond=None)[0]
-        if np.linalg.norm(jac[stance].T @ loads - gradient) > 1e-8 * weight_N or np.any(loads < -1e-9 * weight_N):
+        if not _rests_on(rover, stance, q, gaps, jac, gradient, tolerance, weight_N):
             continue
         if height < best_height:
             best, best_height, best_gaps = q, height, gaps
@@ -417,6 +412,20 @@ def _settle_planar_stances(rover: Rover, terrain: Surface, start) -> tuple[np.nd
         raise TerrainContactError({}, "no stance of the rover's wheels carries it here with the others above the "
                                   "profile; move the rover")
     return best, best_gaps
+
+
+def _rests_on(rover: Rover, stance, q, gaps, jac, gravity_gradient_N, tolerance, weight_N: float) -> bool:
+    """Whether a stance's solution q is a rest pose: the stance's wheels on the ground (gaps [m] within
+    ``tolerance``), the others clear of it, no joint beyond its limits, and the energy minimum's KKT conditions:
+    the gradient of M g z_COM over the unknowns [N or N·m] a non-negative combination of the stance's gap
+    gradients ``jac`` [m per unknown] (the loads [N], balanced to 1e-8 of the weight, each >= -1e-9 of it)."""
+    if not (np.all(np.abs(gaps[stance]) <= tolerance[stance]) and np.all(gaps >= -tolerance)):
+        return False
+    if beyond_limits(rover, q)[0]:
+        return False
+    loads = np.linalg.lstsq(jac[stance].T, gravity_gradient_N, rcond=None)[0]
+    return bool(np.linalg.norm(jac[stance].T @ loads - gravity_gradient_N) <= 1e-8 * weight_N
+                and np.all(loads >= -1e-9 * weight_N))  # balanced on these wheels, none pulled down
 
 
 def _gap_evaluator(rover: Rover, terrain: Surface, data, free):
@@ -788,6 +797,27 @@ class RestPose:
             jacobian[i] = self.surface.signed_distance_gradient(point) @ point_rate
         return gaps, jacobian
 
+    def put_on_ground(self, u, wheels=slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(u, gaps [m], d gaps / du): Gauss-Newton on the gaps of ``wheels`` (default all) from ``u``, with the
+        exact Jacobian (:meth:`gaps_and_jacobian`) and minimum-norm steps, halved (on the gaps alone) until the
+        gaps shrink."""
+        residual, jac = self.gaps_and_jacobian(u)
+        for _ in range(60):
+            if np.max(np.abs(residual[wheels])) < 1e-13:
+                break
+            step = np.linalg.lstsq(jac[wheels], -residual[wheels], rcond=None)[0]
+            for _halving in range(30):  # the gaps alone while halving; the Jacobian once a step is taken
+                trial = u + step
+                trial_residual = self.gaps(trial)
+                if np.linalg.norm(trial_residual[wheels]) < np.linalg.norm(residual[wheels]):
+                    break
+                step = 0.5 * step
+            else:
+                break
+            u = trial
+            residual, jac = self.gaps_and_jacobian(u)
+        return u, residual, jac
+
     def com_height(self, u) -> float:
         """z of the COM [m]."""
         import pinocchio as pin
@@ -817,22 +847,7 @@ def _settle_free_flyer(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: fl
 
     x_m, y_m = check_position("x_m", x_m), check_position("y_m", y_m)
     pose = RestPose(rover, surface, x_m, y_m, yaw_rad)
-    unknowns = pose.start()
-    residual, jac = pose.gaps_and_jacobian(unknowns)
-    for _ in range(60):
-        if np.max(np.abs(residual)) < 1e-13:
-            break
-        step = np.linalg.lstsq(jac, -residual, rcond=None)[0]
-        for _halving in range(30):  # the gaps alone while halving; the Jacobian once a step is taken
-            trial = unknowns + step
-            trial_residual = pose.gaps(trial)
-            if np.linalg.norm(trial_residual) < np.linalg.norm(residual):
-                break
-            step = 0.5 * step
-        else:
-            break
-        unknowns = trial
-        residual, jac = pose.gaps_and_jacobian(unknowns)
+    unknowns, residual, _ = pose.put_on_ground(pose.start())
     limit = touch_tolerances_m(rover) if tolerance_m is None else tolerance_m
     if not np.all(np.isfinite(residual)) or np.any(np.abs(residual) > limit):
         raise TerrainContactError({w.joint: float(g) for w, g in zip(rover.wheels, residual)},
@@ -863,45 +878,30 @@ def settle_stances_pose_by_pose(rover: Rover, surface: Surface, x_m: float = 0.0
     best, best_height, best_gaps = None, math.inf, None
     for stance in combinations(range(nw), min(nu, nw)):
         stance = list(stance)
-        u = start.copy()
         try:
-            gaps, jac = pose.gaps_and_jacobian(u)
-            for _ in range(40):
-                residual = gaps[stance]
-                if np.max(np.abs(residual)) < 1e-13:
-                    break
-                step = np.linalg.lstsq(jac[stance], -residual, rcond=None)[0]
-                for _halving in range(12):
-                    trial_gaps, trial_jac = pose.gaps_and_jacobian(u + step)
-                    if np.all(np.isfinite(trial_gaps)) and (np.linalg.norm(trial_gaps[stance])
-                                                            < np.linalg.norm(residual)):
-                        break
-                    step = 0.5 * step
-                else:
-                    break
-                u, gaps, jac = u + step, trial_gaps, trial_jac
+            u, gaps, jac = pose.put_on_ground(start.copy(), stance)
         except (TerrainError, TerrainContactError):  # an iterate where a wheel finds no single ground point
             continue
-        if not (np.all(np.abs(gaps[stance]) <= tolerance[stance]) and np.all(gaps >= -tolerance)):
-            continue
         q = pose.configuration(u)
-        if beyond_limits(rover, q)[0]:
-            continue
         height, gradient = pose.com_height_and_gradient(u)
-        loads = np.linalg.lstsq(jac[stance].T, gradient * weight_N, rcond=None)[0]
-        if np.linalg.norm(jac[stance].T @ loads - gradient * weight_N) > 1e-8 * weight_N or np.any(
-                loads < -1e-9 * weight_N):
-            continue  # no balance on these wheels, or one the ground would pull down
+        if not _rests_on(rover, stance, q, gaps, jac, gradient * weight_N, tolerance, weight_N):
+            continue
         if height < best_height:
             best, best_height, best_gaps = q, float(height), gaps
     if best is None:
         raise TerrainContactError({}, "no stance of the rover's wheels carries it here with the others above the "
                                   "ground; move the rover")
     terms = contacts(rover, surface, best)
-    for wheel, center, point in zip(rover.wheels, terms.centers_in_world_m, terms.contact_points_in_world_m):
-        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")  # as the settle checks them
-        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+    check_wheels_on_terrain(rover, surface, terms.centers_in_world_m, terms.contact_points_in_world_m)
     return best, best_gaps
+
+
+def check_wheels_on_terrain(rover: Rover, surface: Surface, centers_in_world_m, contact_points_in_world_m) -> None:
+    """What a rest pose must meet on a surface, as the settle checks it: every wheel centre on its extent and every
+    contact point clear of its holes (TerrainError naming the wheel otherwise)."""
+    for wheel, center, point in zip(rover.wheels, centers_in_world_m, contact_points_in_world_m):
+        surface.check_inside(center[0], center[1], f"wheel {wheel.joint}")
+        surface.check_solid(point[0], point[1], f"wheel {wheel.joint}")
 
 
 def _settle_free_flyer_unilateral(rover: Rover, surface: Surface, x_m: float = 0.0, y_m: float = 0.0,

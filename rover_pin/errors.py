@@ -226,12 +226,14 @@ class JointLimitError(InputError):
 
     Attributes:
         joints: {joint: (angle, lower, upper)} [rad].
+        rest: (unknowns, configuration) of the every-wheel rest beyond the limits where the batched rest found it
+            (:func:`rover_pin.observative._rest_on_stops` starts there), else None.
     """
 
-    def __init__(self, joints: dict):
+    def __init__(self, joints: dict, rest=None):
         import math
 
-        self.joints = dict(joints)
+        self.joints, self.rest = dict(joints), rest
         named = ", ".join(f"{name} at {math.degrees(a):.1f} deg (limits {math.degrees(lo):.1f} to "
                           f"{math.degrees(hi):.1f} deg)" for name, (a, lo, hi) in self.joints.items())
         super().__init__(f"the rest pose here would turn {named}: its stop cannot hold it there; move the "
@@ -249,7 +251,7 @@ class StopCannotHoldError(JointLimitError):
     def __init__(self, joints: dict):
         import math
 
-        self.joints = dict(joints)
+        self.joints, self.rest = dict(joints), None
         named = ", ".join(f"{name} (its {side} stop at {math.degrees(limit):.1f} deg would have to give "
                           f"{torque:+.3g} N·m)" for name, (torque, limit, side) in self.joints.items())
         InputError.__init__(self, f"the rest pose here leans on {named}: a stop only pushes, so the mechanism has no "

@@ -37,12 +37,13 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
-from .contact import ConstraintTerms, check_in_plane, contacts, settle, settle_unilateral, touch_tolerances_m
+from .contact import (ConstraintTerms, check_in_plane, check_wheels_on_terrain, contacts, joints_beyond_limits,
+                      limited_joints, passive_motions, settle, settle_unilateral, touch_tolerances_m)
 from .errors import (STANDING_HINT, InputError, JointLimitError, OptionError, SpecificationError, SplitError,
                      TerrainContactError, TerrainError)
 from .kkt import DETERMINACY_TOLERANCE, KKT, RANK_TOLERANCE, assemble  # noqa: F401 - tolerances re-exported
@@ -766,8 +767,6 @@ class ObservativeProblem:
         """
         if not self.joint_stops:
             return result
-        import dataclasses
-
         from .errors import StopCannotHoldError
 
         torques = self.stop_torques_Nm(np.array([w.force_in_world_N for w in result.wheels]),
@@ -785,7 +784,7 @@ class ObservativeProblem:
         warning = ("at-joint-stop", f"the rest pose leans on {named}: the stop holds the joint"
                    + (" with " + ", ".join(c for s in stops for c in s["coupled"]) if any(s["coupled"] for s in stops)
                       else "") + ", and the wheels that would need it to pull lift")
-        return dataclasses.replace(result, joint_stops=tuple(stops), warnings=result.warnings + (warning,))
+        return replace(result, joint_stops=tuple(stops), warnings=result.warnings + (warning,))
 
     def stop_torques_Nm(self, forces_in_world_N, points_in_world_m, drive_torques_Nm, result) -> np.ndarray:
         """(stops,) the torque [N·m] each stop gives its joint (about the joint's axis, in its coordinate's sense)
@@ -1124,17 +1123,13 @@ def _batched_rest(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_ra
         return None
     rest = poses.rest(np.array([x_m]), np.array([y_m]), np.array([yaw_rad]))
     if not rest.rests[0]:
-        from .contact import joints_beyond_limits, touch_tolerances_m
-
         beyond = joints_beyond_limits(rover, rest.q[0])
         if beyond and np.all(np.abs(rest.gaps_m[0]) <= touch_tolerances_m(rover)) and np.all(
                 rest.loads_N[0] >= -1e-9 * poses.weight_N):
-            raise JointLimitError(beyond)  # it rests there but for its stops (the settle would find another root)
+            # it rests there but for its stops (the settle would find another root): the rest goes with the error
+            raise JointLimitError(beyond, rest=(rest.u[0], rest.q[0]))
         return None
-    centers = poses._wheels(rest.q[:1])[2][0]
-    for wheel, center, point in zip(rover.wheels, centers, rest.contact_points_m[0]):  # as the settle checks them
-        terrain.check_inside(center[0], center[1], f"wheel {wheel.joint}")
-        terrain.check_solid(point[0], point[1], f"wheel {wheel.joint}")
+    check_wheels_on_terrain(rover, terrain, poses._wheels(rest.q[:1])[2][0], rest.contact_points_m[0])
     return rest.q[0]
 
 
@@ -1158,7 +1153,6 @@ def _rest_on_stops(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_r
             still turns joints beyond their limits after :data:`STOP_ROUNDS` rounds.
     """
     from .articulated import settle_stances
-    from .contact import joints_beyond_limits, limited_joints, passive_motions
 
     if speed_m_s != 0.0:
         raise beyond
@@ -1167,7 +1161,7 @@ def _rest_on_stops(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_r
     model = rover.model
     index = {model.names[j]: j for j in range(1, model.njoints)}
     angles, stops, error = {}, {}, beyond
-    free = _free_rest(rover, terrain, x_m, y_m, yaw_rad)
+    free = beyond.rest if beyond.rest is not None else _free_rest(rover, terrain, x_m, y_m, yaw_rad)
     if free is not None and joints_beyond_limits(rover, free[1]):
         # the joints past their stops at the rest the map finds (the settle's fallback can take another root,
         # past the other stop)
@@ -1232,7 +1226,6 @@ def _free_rest(rover: Rover, terrain: Surface, x_m: float, y_m: float, yaw_rad: 
     and ``analyze --3d`` find it: :class:`rover_pin.articulated.ArticulatedPoses`), or None where the surface is not
     vectorised or that rest does not converge."""
     from .articulated import ArticulatedPoses
-    from .contact import touch_tolerances_m
     from .poses import vectorised
 
     if not vectorised(terrain):
@@ -1263,8 +1256,6 @@ def _pushes(stop: dict, torque_Nm: float, mass_kg: float) -> bool:
 
 def _within_limits(rover: Rover, q):
     """``q``, refused (JointLimitError) where it turns a passive joint beyond its URDF limits."""
-    from .contact import joints_beyond_limits
-
     beyond = joints_beyond_limits(rover, q)
     if beyond:
         raise JointLimitError(beyond)

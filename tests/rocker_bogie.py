@@ -19,6 +19,22 @@ RADIUS_M, WIDTH_M = 0.10, 0.08
 WHEEL_MASS_KG, CHASSIS_MASS_KG, ROCKER_MASS_KG, BOGIE_MASS_KG = 1.2, 20.0, 2.0, 1.0
 
 
+def transmission(joint: str, interface: str = "EffortJointInterface", reduction: float | None = 160) -> str:
+    """A ROS 1 ``<transmission>`` for ``joint``, as ROS packages write them (SimpleTransmission, a motor with its
+    gear reduction, or none)."""
+    gear = f"<mechanicalReduction>{reduction:g}</mechanicalReduction>" if reduction is not None else ""
+    return (f'<transmission name="{joint}_trans"><type>transmission_interface/SimpleTransmission</type>'
+            f'<joint name="{joint}"><hardwareInterface>hardware_interface/{interface}</hardwareInterface></joint>'
+            f'<actuator name="{joint}_motor">{gear}</actuator></transmission>')
+
+
+def ros2_control(joints) -> str:
+    """A ROS 2 ``<ros2_control>`` block commanding ``joints`` by velocity."""
+    return ('<ros2_control name="drive" type="system">' + "".join(
+        f'<joint name="{joint}"><command_interface name="velocity"/></joint>' for joint in joints)
+        + "</ros2_control>")
+
+
 def _rot_x(a):
     c, s = math.cos(a), math.sin(a)
     return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
@@ -163,12 +179,6 @@ def three_bogie_urdf() -> str:
         return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
                 f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>{bounds}</joint>')
 
-    def transmission(name):
-        return (f'<transmission name="{name}_trans"><type>transmission_interface/SimpleTransmission</type>'
-                f'<joint name="{name}"><hardwareInterface>hardware_interface/EffortJointInterface'
-                f'</hardwareInterface></joint><actuator name="{name}_motor"><mechanicalReduction>160'
-                '</mechanicalReduction></actuator></transmission>')
-
     cylinder = (f'<collision><geometry><cylinder radius="{radius}" length="{width}"/></geometry></collision>')
     parts = [link("base_link", 40.0, com="0.02 0 0.12", inertia=1.5)]
     legs = []
@@ -210,7 +220,5 @@ def oblique_joints_urdf() -> str:
              '<origin xyz="0 0 0.4" rpy="0.3 -0.2 0.5"/><axis xyz="0.6 0 0.8"/><limit lower="-2" upper="2" '
              'effort="50" velocity="1"/></joint>')
     for name in ("mast_joint", "arm_joint"):
-        extra += (f'<transmission name="{name}_trans"><type>transmission_interface/SimpleTransmission</type>'
-                  f'<joint name="{name}"><hardwareInterface>hardware_interface/PositionJointInterface'
-                  f'</hardwareInterface></joint><actuator name="{name}_motor"/></transmission>')
+        extra += transmission(name, "PositionJointInterface", None)
     return base.replace("</robot>", extra + "\n</robot>")

@@ -15,6 +15,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from tests.conftest import run_cli
+from tests.rocker_bogie import transmission
 
 G = 9.81
 
@@ -36,10 +37,7 @@ def _joint(name, kind, parent, child, xyz, rpy="0 0 0", mimic=None, limits=True)
 
 
 def _transmission(joint):
-    return (f'<transmission name="{joint}_trans"><type>transmission_interface/SimpleTransmission</type>'
-            f'<joint name="{joint}"><hardwareInterface>hardware_interface/PositionJointInterface</hardwareInterface>'
-            f'</joint><actuator name="{joint}_motor"><mechanicalReduction>100</mechanicalReduction></actuator>'
-            '</transmission>')
+    return transmission(joint, "PositionJointInterface", 100)
 
 
 def walking_rover(mast_joint_type="revolute", mast_rpy="0 0 0") -> str:

@@ -31,7 +31,7 @@ from rover_pin.model import rover_from_urdf_bytes
 from rover_pin.observative import ObservativeProblem, split_weights
 from rover_pin.terrain import Plane
 from rover_pin.traction import min_required_friction
-from tests.rocker_bogie import steered_four_wheeler_urdf
+from tests.rocker_bogie import ros2_control, steered_four_wheeler_urdf
 from tests.statics import assert_whole_rover_at_rest
 
 G_M_S2 = 9.81
@@ -42,9 +42,7 @@ HALF_BASE_M = 0.45
 
 
 def _front_drive_urdf() -> str:
-    block = ('<ros2_control name="drive" type="system">' + "".join(
-        f'<joint name="{j}"><command_interface name="velocity"/></joint>' for j in ("fl_wheel_joint", "fr_wheel_joint"))
-        + "</ros2_control>")
+    block = ros2_control(("fl_wheel_joint", "fr_wheel_joint"))
     return steered_four_wheeler_urdf().replace("</robot>", block + "</robot>")
 
 
@@ -80,9 +78,7 @@ def test_a_wheel_that_mimics_a_driven_wheel_is_driven_through_its_coupling():
     from tests.conftest import URDF_DIR
 
     text = (URDF_DIR / "juno.urdf").read_text()
-    block = ('<ros2_control name="drive" type="system">' + "".join(
-        f'<joint name="{j}"><command_interface name="velocity"/></joint>'
-        for j in ("front_left_wheel_joint", "front_right_wheel_joint")) + "</ros2_control>")
+    block = ros2_control(("front_left_wheel_joint", "front_right_wheel_joint"))
     rover = rover_from_urdf_bytes(text.replace("</robot>", block + "</robot>").encode())
     assert all(w.driven for w in rover.wheels)
 
@@ -102,11 +98,11 @@ def test_a_front_drive_rover_on_a_plane_needs_the_hand_statics_friction(spatial,
     assert best.min_required_friction == pytest.approx(expected, rel=1e-7)
     assert best.min_required_friction > math.tan(math.radians(slope_deg)) * 1.05  # more than if all were driven
     weight_N = MASS_KG * G_M_S2
-    for wheels in (result.wheels,):  # the split's: the rear wheels roll free, exactly no torque, no longitudinal
-        assert [w.drive_torque_Nm for w in wheels[2:]] == [0.0, 0.0]
-        assert [w.driven for w in wheels] == [True, True, False, False]
-        for w in wheels[2:]:
-            assert abs(w.tangential_N) <= 1e-9 * weight_N
+    # the split's: the rear wheels roll free, exactly no torque and no longitudinal force
+    assert [w.drive_torque_Nm for w in result.wheels[2:]] == [0.0, 0.0]
+    assert [w.driven for w in result.wheels] == [True, True, False, False]
+    for w in result.wheels[2:]:
+        assert abs(w.tangential_N) <= 1e-9 * weight_N
     np.testing.assert_array_equal(best.drive_torques_Nm[2:], 0.0)
     np.testing.assert_allclose(best.forces_in_contact_N[2:, 0], 0.0, atol=1e-7 * weight_N)
     # the front pair holds the whole slope force: r (tau_fl + tau_fr) = r^2 ... = m g sin s r

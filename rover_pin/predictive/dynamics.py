@@ -155,13 +155,12 @@ class PredictiveModel:
         self.drive_signs = self.axis_signs * rover.driven  # an undriven wheel takes no drive torque: it rolls free
         if drive.prescribes_wheel_speeds and not rover.driven.all():
             raise OptionError("omega_rad_s", getattr(drive, "omega_rad_s", None), "a speed drive prescribes every "
-                              f"wheel's speed, but {', '.join(w.joint for w in rover.wheels if not w.driven)} roll "
-                              "free (undriven); drive the rover by torque instead")
+                              f"wheel's speed, but {', '.join(rover.undriven_wheels)} roll free (undriven); drive "
+                              "the rover by torque instead")
         torques = np.asarray(getattr(drive, "torques_Nm", 0.0), dtype=float)
         if torques.ndim == 2 and torques.shape[1] == len(rover.wheels) and np.any(torques[:, ~rover.driven] != 0.0):
-            raise OptionError("torque_profile", "per-wheel torques", "it gives torque to "
-                              f"{', '.join(w.joint for w in rover.wheels if not w.driven)}, which roll free "
-                              "(undriven); give them 0")
+            raise OptionError("torque_profile", "per-wheel torques", f"it gives torque to "
+                              f"{', '.join(rover.undriven_wheels)}, which roll free (undriven); give them 0")
         self.wheel_v = np.array([w.idx_v for w in rover.wheels])
         self.wheel_joint_ids = [w.joint_id for w in rover.wheels]
         self.lugs = wheel_lugs(rover, lugs)
