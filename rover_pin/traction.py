@@ -23,7 +23,8 @@ It is quasi-convex in mu: for each mu the largest smallest cone margin over z,
 is a second-order cone program (Clarabel, an interior-point conic solver), increasing in mu, and mu* is its root,
 found between 0 and the rover's own split's largest friction ratio (a point the split's reactions already satisfy)
 by Newton's method on s from the total contact force's ratio (:func:`total_force_ratio`), with the slope ds/dmu
-the cone program's duals give, safeguarded by regula falsi in the bracket: two to four cone programs per pose. Many poses go to Clarabel as one block-diagonal program per step
+the cone program's duals give, safeguarded by regula falsi in the bracket: one cone program where the guess is mu* (a plane), else two to four
+(two, mostly, in a map: :data:`NEWTON_PREDICTED_RTOL`). Many poses go to Clarabel as one block-diagonal program per step
 (:func:`solve_batch`); one pose is a batch of one, so a map's cell and ``analyze`` solve the same problem. The torques and forces reported are those of the maximiser at mu* (one of the optimal choices;
 the wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
 
@@ -45,9 +46,25 @@ from .errors import SpecificationError
 MARGIN_CAP = 1.0
 """The margin s of the inner problem is capped at this fraction of the rover's weight [-]: internal forces that
 raise every normal load together (wheels squeezing a valley) would make it unbounded otherwise."""
+NEWTON_PREDICTED_RTOL = 1e-11
+"""Where only mu* is wanted (a map: ``solve_batch(..., maximiser=False)``), a pose also stops once the error of
+Newton's step from its last point c, predicted as |s''| / (2 s') step^2 with s'' the change of the slope between its
+last two points, is below this fraction of c [-], and the step itself below :data:`NEWTON_STEP_RTOL` of c (s is
+smooth there; the two points at least :data:`CURVATURE_SPAN_RTOL` apart): on rough bumps most poses then need two
+cone programs instead of three (6 642 against 12 809 for 3 200 rocker-bogie poses), and mu* agrees with the full
+rule's (``analyze``'s) to 5e-9 relative, within mu*'s own precision (:data:`RATIO_RTOL`; the tests compare a map's
+cells with analyze's to 1e-7, tests/test_articulated.py)."""
+NEWTON_STEP_RTOL = 1e-3
+"""The largest Newton step [-, of c] :data:`NEWTON_PREDICTED_RTOL` takes on its prediction."""
+CURVATURE_SPAN_RTOL = 1e-6
+"""The least distance [-, of c] between the two points whose slopes give the curvature: the slopes (the cone
+programs' duals) carry about 1e-6 of relative noise, so closer points give no curvature."""
 RATIO_RTOL = 1e-10
-"""Relative width [-] at which a pose's bracket on mu* counts as closed; the cone programs are solved to 1e-11 of
-the weight, and Newton's steps usually stop first, once |s| < 1e-11 of the weight."""
+"""Relative width [-] at which a pose's bracket on mu* counts as closed; Newton's steps usually stop first, once
+|s| < 1e-11 of the weight. mu* itself is determined to about 1e-8 relative: the cone programs ask for 1e-11 of the
+weight, but Clarabel often ends a block of many poses at its reduced accuracy ("almost solved"), and the margin s at
+one mu then varies by up to 5e-10 of the weight from one block to another (measured on a 10 deg plane, where mu* =
+tan 10 deg: the tests hold maps and analyze to it at 1e-8)."""
 
 
 @dataclass(frozen=True)
@@ -198,7 +215,8 @@ def total_force_ratio(forces_in_world_N, normals_in_world, stance):
         return np.where(normal > 0, tangential / np.where(normal > 0, normal, 1.0), np.nan)
 
 
-def solve_batch(E, h, reaction_cols, weight_N, upper, estimate=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def solve_batch(E, h, reaction_cols, weight_N, upper, estimate=None, maximiser=True
+                ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """mu* of many poses that share one layout of unknowns: (mu* (P,), the optimum's unknowns u (P, m), solvable
     (P,) bool). Where a pose's dynamics have no solution, its mu* is NaN and ``solvable`` False.
 
@@ -210,6 +228,9 @@ def solve_batch(E, h, reaction_cols, weight_N, upper, estimate=None) -> tuple[np
             which each pose is known to be feasible (the split's largest ratio), or inf / NaN where none is known.
         estimate: (P,) a guess of mu* to start from (:func:`total_force_ratio`: exact on a plane, close on gentle
             ground), or None to start from ``upper``.
+        maximiser: False where only mu* is wanted (a map): u is then None, and a pose may stop one cone program
+            earlier, on Newton's predicted error (:data:`NEWTON_PREDICTED_RTOL`), since no optimum's forces are
+            needed at mu* itself.
 
     Each pose's affine set u = u0 + N z (its null space from an SVD) and the margin problem s(mu) of the module
     docstring; the poses' margin problems go to Clarabel as one block-diagonal cone program per step, and mu* is
@@ -217,10 +238,7 @@ def solve_batch(E, h, reaction_cols, weight_N, upper, estimate=None) -> tuple[np
     E, h = np.asarray(E, float), np.asarray(h, float)
     count, _, m = E.shape
     weight_N = np.asarray(weight_N, float)
-    left, sv, vt = np.linalg.svd(E)  # one SVD per pose: the least-squares solution and the null space
-    rank = np.sum(sv > 1e-10 * np.maximum(sv[:, :1], 1e-300), axis=1)
-    inverse = np.where(np.arange(sv.shape[1])[None] < rank[:, None], 1.0 / np.where(sv > 0, sv, 1.0), 0.0)
-    u0 = np.einsum("pji,pj->pi", vt[:, :sv.shape[1], :], inverse * np.einsum("pij,pi->pj", left, h))
+    u0, rank, vt = _affine_sets(E, h)
     solvable = np.linalg.norm(np.einsum("pij,pj->pi", E, u0) - h, axis=1) <= 1e-7 * np.maximum(
         np.linalg.norm(h, axis=1), weight_N)
     mu_star = np.full(count, np.nan)
@@ -233,14 +251,44 @@ def solve_batch(E, h, reaction_cols, weight_N, upper, estimate=None) -> tuple[np
         lam0 = u0[group][:, reaction_cols] / weight_N[group, None, None]  # (g, s, c), in weights
         lamN = null[:, reaction_cols, :]  # (g, s, c, k): per weight of z
         mu, z = _minimum_friction(lam0, lamN, np.asarray(upper, float)[group],
-                                  None if estimate is None else np.asarray(estimate, float)[group])
+                                  None if estimate is None else np.asarray(estimate, float)[group], maximiser)
         mu_star[group] = mu
         u_best[group] = u0[group] + np.einsum("pmk,pk->pm", null, z) * weight_N[group, None]
-    return mu_star, u_best, solvable
+    return mu_star, u_best if maximiser else None, solvable
 
 
-def _minimum_friction(lam0, lamN, upper, estimate=None):
+def _affine_sets(E, h):
+    """Each pose's least-squares solution u0 (P, m) of E u = h, the rank of E (P,) and an orthonormal basis (P, m, m)
+    whose rows beyond the rank span E's null space (the rows before it, its row space).
+
+    By a QR factorisation of E^T (E^T = Q R; four times cheaper than an SVD) where E has full row rank with room to
+    spare (every |R_ii| above 1e-8 of the largest: R is then far from singular, the SVD's rank 1e-10 is met):
+    u0 = Q_1 R_1^-T h, the minimum-norm solution, and the basis Q^T; by the SVD elsewhere (a rank to judge)."""
+    count, n, m = E.shape
+    u0, rank, basis = np.zeros((count, m)), np.full(count, n), np.zeros((count, m, m))
+    regular = np.zeros(count, bool)
+    if n <= m:
+        q, r = np.linalg.qr(np.transpose(E, (0, 2, 1)), mode="complete")  # (P, m, m), (P, m, n)
+        diagonal = np.abs(np.diagonal(r[:, :n, :], axis1=1, axis2=2))
+        regular = diagonal.min(axis=1) > 1e-8 * np.maximum(diagonal.max(axis=1), 1e-300)
+        if regular.any():
+            r1 = r[regular][:, :n, :]
+            y = np.linalg.solve(np.transpose(r1, (0, 2, 1)), h[regular][:, :, None])  # R_1^T y = h
+            u0[regular] = (q[regular][:, :, :n] @ y)[:, :, 0]
+            basis[regular] = np.transpose(q[regular], (0, 2, 1))
+    rest = np.flatnonzero(~regular)
+    if rest.size:
+        left, sv, vt = np.linalg.svd(E[rest])
+        rank[rest] = np.sum(sv > 1e-10 * np.maximum(sv[:, :1], 1e-300), axis=1)
+        inverse = np.where(np.arange(sv.shape[1])[None] < rank[rest][:, None], 1.0 / np.where(sv > 0, sv, 1.0), 0.0)
+        u0[rest] = np.einsum("pji,pj->pi", vt[:, :sv.shape[1], :], inverse * np.einsum("pij,pi->pj", left, h[rest]))
+        basis[rest] = vt
+    return u0, rank, basis
+
+
+def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
     """mu* and the maximiser z (in weights) for poses of one layout: lam0 (P, s, c), lamN (P, s, c, k).
+    ``maximiser`` False: mu* only (:func:`solve_batch`), z that of the last cone program solved.
 
     ``upper`` is a friction known feasible (the split's ratio). Where it is tiny or unknown, s(0) is solved first
     (mu* = 0 where s(0) >= 0: every force can be normal to the ground); elsewhere the search starts at ``upper``
@@ -284,6 +332,8 @@ def _minimum_friction(lam0, lamN, upper, estimate=None):
     # has closed. The maximiser is the last point's (inside every cone to 1e-11 of the weight)
     last, f_last, slope_last, z_last = start.copy(), f_start.copy(), slope_start.copy(), z_start.copy()
     found = np.full(todo.size, np.nan)
+    at_start = (np.abs(f_start) < 1e-11) & (slope_start > 0)  # the guess was mu* (a plane): no Newton step
+    found[at_start] = start[at_start] - f_start[at_start] / slope_start[at_start]
     for _ in range(100):
         open_ = np.flatnonzero(np.isnan(found))
         if not open_.size:
@@ -296,6 +346,14 @@ def _minimum_friction(lam0, lamN, upper, estimate=None):
         c = np.where(good & (newton > a) & (newton < b), newton, falsi)
         c = np.where((c > a) & (c < b), c, 0.5 * (a + b))
         fc, zc, slope_c = _margins(lam0[todo[open_]], lamN[todo[open_]], c)
+        if not maximiser:  # Newton's error from c, predicted by the curvature between the last two points
+            with np.errstate(divide="ignore", invalid="ignore"):
+                step = fc / slope_c
+                curvature = (slope_c - slope_last[open_]) / (c - last[open_])
+                predicted = 0.5 * np.abs(curvature / slope_c) * step**2
+            settled = ((slope_c > 0) & (slope_last[open_] > 0) & np.isfinite(predicted)
+                       & (predicted <= NEWTON_PREDICTED_RTOL * c) & (np.abs(step) <= NEWTON_STEP_RTOL * c)
+                       & (np.abs(c - last[open_]) >= CURVATURE_SPAN_RTOL * c))
         below = fc < 0.0
         lo[open_] = np.where(below, c, a)
         f_lo[open_] = np.where(below, fc, fa)
@@ -304,6 +362,8 @@ def _minimum_friction(lam0, lamN, upper, estimate=None):
         z_hi[open_] = np.where(below[:, None], z_hi[open_], zc)
         last[open_], f_last[open_], slope_last[open_], z_last[open_] = c, fc, slope_c, zc
         close = (np.abs(fc) < 1e-11) & (slope_c > 0)
+        if not maximiser:
+            close |= settled
         found[open_[close]] = c[close] - fc[close] / slope_c[close]
         closed = ~close & (hi[open_] - lo[open_] <= RATIO_RTOL * np.maximum(hi[open_], 1e-12))
         found[open_[closed]] = hi[open_[closed]]
@@ -343,6 +403,9 @@ def _margins(lam0, lamN, mu):
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
+    # iterative refinement off: a third faster, the same margins to 6e-13 of the weight and slopes to 1e-10 on 2 048
+    # rough-bump poses, within the 5e-10 the blocks' reduced accuracy leaves anyway (RATIO_RTOL)
+    settings.iterative_refinement_enable = False
     solution = clarabel.DefaultSolver(_BlockDiagonal(np.zeros((count, n_var, n_var)), empty=True), q.ravel(), A,
                                       b.ravel(), cones, settings).solve()
     x = np.asarray(solution.x, dtype=float).reshape(count, n_var)

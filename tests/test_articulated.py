@@ -337,3 +337,54 @@ def test_the_batched_stances_equal_the_pose_by_pose_ones_on_pinocchio(tmp_path):
     np.testing.assert_allclose(q_batch, q_one, rtol=0, atol=1e-9)
     np.testing.assert_allclose(gaps_batch, gaps_one, rtol=0, atol=1e-9)
     assert int(np.sum(gaps_batch > 1e-6)) == 1  # one wheel lifted
+
+
+def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
+    """maps.reactions._null_space_solutions against rover_pin.kkt's SVD of the whole KKT matrix K, on seeded random
+    systems shaped as the rocker-bogie's (16 joint velocities, 19 rows: 6 wheels x 3 and a differential): where the
+    rows are far from allowing a motion, the two solutions agree to 1e-9; where a motion is nearly allowed (a planted
+    singular value sigma of the rows), K's singular value is sigma^2 / (v^T M v) to 5 % and the pose is marked near
+    (K's own SVD solves it) whenever K's SVD would count that motion as free."""
+    from rover_pin.kkt import RANK_TOLERANCE, assemble, solution_maps
+    from rover_pin.maps.reactions import _null_space_solutions
+
+    rng = np.random.default_rng(SEED)
+    count, nv, m, nw = 40, 16, 19, 6
+    root = rng.normal(size=(count, nv, nv))
+    mass = root @ np.transpose(root, (0, 2, 1)) + nv * np.eye(nv)  # SPD, like a mass matrix [kg, kg m^2]
+    left = np.linalg.qr(rng.normal(size=(count, m, m)))[0]
+    right = np.linalg.qr(rng.normal(size=(count, nv, nv)))[0]
+    sigma = np.sort(rng.uniform(0.5, 3.0, (count, nv)))[:, ::-1].copy()
+    planted = np.r_[np.zeros(count // 2), 10.0 ** rng.uniform(-8, -4, count - count // 2)]
+    sigma[:, -1] = np.where(planted > 0, planted * sigma[:, 0], sigma[:, -1])
+    rows = left[:, :, :nv] @ (sigma[:, :, None] * np.transpose(right, (0, 2, 1)))
+    force = rng.normal(size=(count, nv)) * 50.0
+    selection = np.zeros((nv, nw))
+    selection[10:, :] = np.eye(nw)
+    weights = np.r_[np.ones(m - 1), 0.0]  # equal stiffness on the contact rows, none on the coupling
+    x0, response, free, near = _null_space_solutions(mass, rows, force, selection, weights, RANK_TOLERANCE)
+    K, r0, torque_rhs = assemble(mass, rows, np.zeros((0, nv)), force, np.zeros((count, m)), selection)
+    solution_map = solution_maps(K, np.r_[np.zeros(nv), weights])
+    reference, reference_response = (solution_map @ r0[:, :, None])[:, :, 0], solution_map @ torque_rhs
+    k_values = np.linalg.svd(K, compute_uv=False)
+    k_drops_motion = np.sum(k_values > RANK_TOLERANCE * k_values[:, :1], axis=1) < nv + nv
+    assert near[k_drops_motion].all()  # every pose whose K's SVD frees the near motion goes to it
+    clear = ~near
+    assert clear[: count // 2].all() and clear.sum() >= count // 2
+    # K's SVD solves to about 1e-15 of its condition number (its smallest kept singular value: a near motion's
+    # sigma^2 / (v^T M v)): the tolerance follows it, per pose
+    condition = k_values[:, 0] / k_values[:, nv + nv - 1]
+    tolerance = np.maximum(1e-10, 1e-14 * condition)
+    for k in np.flatnonzero(clear):
+        assert np.abs(x0[k] - reference[k]).max() <= tolerance[k] * np.abs(reference[k]).max(), k
+        assert np.abs(response[k] - reference_response[k]).max() <= tolerance[k] * np.abs(
+            reference_response[k]).max(), k
+    # K's small singular value against its estimate, for the planted motions
+    v = right[:, :, -1]
+    estimate = planted[count // 2:] ** 2 * sigma[count // 2:, 0] ** 2 / np.einsum(
+        "ni,nij,nj->n", v[count // 2:], mass[count // 2:], v[count // 2:])
+    scaled = k_values[count // 2:, nv + nv - 1]  # K's 32nd value: the near motion's (then the 3 internal forces)
+    resolved = scaled > 1e3 * np.finfo(float).eps * k_values[count // 2:, 0]  # above K's SVD's round-off
+    assert resolved.sum() >= 10
+    np.testing.assert_allclose(estimate[resolved], scaled[resolved], rtol=0.05)
+    assert np.all(np.abs(free[:, :, 0]).sum(axis=1) == 0)  # no motion is exactly free here

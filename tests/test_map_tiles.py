@@ -238,8 +238,10 @@ def test_a_region_of_a_raster_is_read_by_window_and_maps_as_the_whole_raster_doe
     for name in FIELDS_EXACT + ("min_required_friction",):
         if a[name].dtype == bool or a[name].dtype.kind == "i":
             np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-        else:
-            np.testing.assert_allclose(a[name], b[name], rtol=1e-9, atol=1e-12, err_msg=name)
+        else:  # mu* is converged to about 1e-9 relative (its cone programs to 1e-11 of the weight, a map stopping
+            # on Newton's predicted error): a round-off apart, two maps may stop one cone program apart
+            rtol = 1e-8 if name == "min_required_friction" else 1e-9
+            np.testing.assert_allclose(a[name], b[name], rtol=rtol, atol=1e-12, err_msg=name)
 
 
 PEAK = ("import resource, sys\nfrom rover_pin.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n"

@@ -12,8 +12,9 @@ from ..errors import OptionError
 from .model import load_rover_for, model_options
 
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
-PARALLEL_POSES = 20_000
-"""Above this many poses a map runs on every core unless --jobs says otherwise."""
+PARALLEL_POSES = {True: 20_000, False: 2_000}
+"""Above this many poses a map runs on every core unless --jobs says otherwise, for a rigid rover (True) and an
+articulated one: a worker costs about 0.7 s to start, the time of some 10 000 rigid poses or 1 500 articulated ones."""
 
 
 def headings_of(request) -> np.ndarray:
@@ -74,7 +75,9 @@ def run(request, load=load_rover_for, progress=None):
     if jobs is None:  # worker processes cost a second or two to start: worth it for large maps only
         import os
 
-        jobs = (os.cpu_count() or 1) if x.size * y.size * headings.size > PARALLEL_POSES else 1
+        from ..poses import rigid
+
+        jobs = (os.cpu_count() or 1) if x.size * y.size * headings.size > PARALLEL_POSES[rigid(rover)] else 1
     traction = getattr(request, "traction", "best") or "best"
     cache = cache_folder(request)
     try:

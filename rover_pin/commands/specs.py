@@ -570,7 +570,8 @@ MAP = Command(
             help="with --costmap: a cell is free where the rover can go at some heading (best, default) or at every "
                  "heading (all)"),
      option("--jobs", kind="positive_int", api=False, metavar="N",
-            help="worker processes sharing the tiles (default: all cores for maps of over 20 000 poses, else 1)"),
+            help="worker processes sharing the tiles (default: all cores for maps of over 20 000 poses, 2 000 for an "
+                 "articulated rover, else 1)"),
      option("--tile", kind="int", metavar="CELLS",
             help="a tile's side [cells]: the map is solved and cached tile by tile, CELLS x CELLS cells at every "
                  "heading (default: about 16 tiles, at most 64 cells a side for a rigid rover, 32 for an "

@@ -15,9 +15,10 @@ class RestingReactions:
     """The observative reactions of a rigid rover at rest at many poses at once (see the module docstring)."""
 
     exact_kkt = False
-    """Solve each pose's KKT system by its own SVD instead of through the Delassus matrix (whose condition number is
-    the square of K's): where the contacts nearly allow a motion (six wheels on bumps nearly share a centre of
-    rotation: a singular value of 1e-5 of the rows), the Delassus route cannot tell whether they do."""
+    """Solve each pose's KKT system on the null space of its constraint rows (:func:`_null_space_solutions`, one
+    SVD of the rows) instead of through the Delassus matrix (whose condition number is the square of the rows'):
+    where the contacts nearly allow a motion (six wheels on bumps nearly share a centre of rotation: a singular
+    value of 1e-5 of the rows), the Delassus route cannot tell whether they do."""
 
     def __init__(self, rover, surface, weights=None, stiffness=None, poses=None):
         from ..observative import coupling_rows, split_weights
@@ -130,6 +131,8 @@ class RestingReactions:
             pulled = stance[pending] & (normals < -NORMAL_TOLERANCE * weight_N)
             lift = pulled.any(axis=1) & (stance[pending].sum(axis=1) > 3)
             for key, value in solved.items():
+                if value is None:  # free_motions: the articulated path's
+                    continue
                 solution.setdefault(key, np.full((idx.size,) + value.shape[1:], np.nan))[pending[~lift]] = value[~lift]
             worst = np.argmin(np.where(stance[pending], normals, np.inf), axis=1)
             stance[pending[lift], worst[lift]] = False
@@ -182,7 +185,7 @@ class RestingReactions:
                                                 (members.size, nv, int(self.rover.driven.sum())))], axis=2)
             reaction_cols = np.arange(3 * wheels.size).reshape(wheels.size, 3)
             mu, _, ok = solve_batch(E, h, reaction_cols, np.full(members.size, weight_N), split[members],
-                                    guess[members])
+                                    guess[members], maximiser=False)  # mu* only: no forces at the optimum
             out.min_required_friction[idx[members]] = np.where(ok, mu, np.nan)
 
     def _geometry(self, terms, normals=None, axes=None):
@@ -228,10 +231,15 @@ class RestingReactions:
         rows = np.where(lifted[..., None], 0.0, rows)
         weights = np.r_[np.repeat(1.0 / self.stiffness, 3), np.zeros(c)]
         active = np.concatenate([~lifted, np.ones((count, c), bool)], axis=1)
-        if self.exact_kkt:  # K's own SVD, as rover_pin.kkt solves it (the Delassus matrix squares its condition)
-            solution_map = solution_maps(K, np.r_[np.zeros(nv), weights])
-            x0 = (solution_map @ r0[:, :, None])[:, :, 0]
-            response = solution_map @ torque_rhs
+        free_motions = None
+        if self.exact_kkt:  # on the rows' null space, their own SVD (the Delassus matrix squares their condition)
+            x0, response, free_motions, near = _null_space_solutions(
+                mass, np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))], axis=1), -gravity,
+                self.selection, weights, RANK_TOLERANCE)
+            if near.any():  # K's own SVD may count a motion the rows nearly allow as free: solved as K is
+                solution_map = solution_maps(K[near], np.r_[np.zeros(nv), weights])
+                x0[near] = (solution_map @ r0[near][:, :, None])[:, :, 0]
+                response[near] = solution_map @ torque_rhs[near]
         else:
             x0, response = _weighted_solutions(shared_mass if shared_mass is not None else mass,
                                                np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))],
@@ -280,7 +288,7 @@ class RestingReactions:
                 "drive_torque_Nm": axis_sign[None] * wheel_torques, "accel_com_m_s2": accel_com,
                 "com_m": com, "contradict": contradict, "rolls_free": rolls_free, "contact_rows": rows_all,
                 "joint_accel": solved[:, :nv],
-                "gravity": gravity, "forward_row": row}
+                "gravity": gravity, "forward_row": row, "free_motions": free_motions}
 
     def _indicators(self, out, idx, stance, solution, geometry, weight_N) -> PoseIndicators:
         from ..observative import NORMAL_TOLERANCE
@@ -376,15 +384,8 @@ class ArticulatedReactions(RestingReactions):
                | solution["contradict"].astype(bool) | solution["rolls_free"])  # the per-pose path says why
         # the wheels, couplings and the forward motion leave a joint free: the mechanism moves (the per-pose path
         # names it), as ObservativeProblem.unheld_joints finds it
-        nv = self.rover.model.nv
-        rows = np.concatenate([solution["contact_rows"], np.broadcast_to(self.couplings, (idx.size,) +
-                                                                          self.couplings.shape),
-                               solution["forward_row"][:, None, :]], axis=1)
-        _, sv, vt = np.linalg.svd(rows)
-        rank = np.sum(sv > RANK_TOLERANCE * np.maximum(sv[:, :1], 1e-300), axis=1)
-        free = np.arange(nv)[None, :] >= rank[:, None]  # the right singular vectors beyond the rank
-        motions = np.where(free[:, :, None], vt, 0.0)  # (n, nv, nv): rows are unheld motions
-        bad |= np.any(np.abs(motions[:, :, self._held]) > 1e-9, axis=(1, 2))
+        bad |= np.any(np.abs(_unheld_motions(solution["free_motions"], solution["forward_row"],
+                                             RANK_TOLERANCE)[:, self._held, :]) > 1e-9, axis=(1, 2))
         out.reason[idx[bad]] = PENDING
         keep = np.flatnonzero(~bad)
         if not keep.size:
@@ -398,6 +399,24 @@ class ArticulatedReactions(RestingReactions):
             self._best_torques(out, chosen, stance[keep], solution, sub, geometry, weight_N)
             self._rest_stance_margins(out, chosen, stance[keep], solution, geometry)
         return out
+
+
+def _unheld_motions(free_motions, forward_row, rank_tolerance):
+    """(N, nv, nv): an orthonormal basis (columns, zero beyond its count) of the motions that the contact rows and
+    couplings allow (``free_motions``, :func:`_null_space_solutions`) and the forward motion row (N, nv) does not
+    fix either: the motions the rover's stance leaves free (ObservativeProblem.unheld_joints)."""
+    w = np.einsum("nv,nvd->nd", forward_row, free_motions)  # the forward row on each allowed motion
+    allowed = np.linalg.norm(free_motions, axis=1) > 0.5  # (N, d): the basis's columns
+    scale = np.maximum(np.linalg.norm(forward_row, axis=1), 1e-300)
+    held = np.linalg.norm(w, axis=1) > rank_tolerance * scale  # the forward row fixes one allowed motion
+    unit = w / np.where(held, np.linalg.norm(w, axis=1), 1.0)[:, None]
+    projector = np.eye(w.shape[1])[None] - np.where(held[:, None, None], unit[:, :, None] * unit[:, None, :], 0.0)
+    projector = projector * allowed[:, None, :] * allowed[:, :, None]
+    # the allowed motions the forward row does not fix: their span is the projector's range (an orthonormal basis
+    # from its eigenvectors of eigenvalue 1)
+    values, vectors = np.linalg.eigh(projector)
+    basis = np.where(values[:, None, :] > 0.5, vectors, 0.0)
+    return free_motions @ basis
 
 
 def _subset(rest, idx):
@@ -445,6 +464,64 @@ def _weighted_solutions(mass, rows, force, selection, weights, rank_tolerance, a
     a = free + inverse @ (bt @ nu)
     x = np.concatenate([a, nu], axis=1)
     return x[:, :, 0], x[:, :, 1:]
+
+
+def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance):
+    """(x0 (N, n), response (N, n, nw), free motions (N, nv, nv)): :func:`_weighted_solutions`' solutions, x = (a,
+    nu), on the null space of the rows B (N, m, nv) from their own SVD, B = U S V^T, whose rank is judged on B's
+    singular values (``rank_tolerance`` of the largest), not on their squares as the Delassus matrix has them.
+
+    At rest (no drift) the system M a - B^T nu = force + S tau, B a = 0 always has solutions: a = V_0 a_0 on the
+    rows' null space V_0 (the motions they allow), with V_0^T M V_0 a_0 = V_0^T (force + S tau) (M is positive
+    definite there), and nu solves B^T nu = M a - force - S tau, which lies in B's row space: the minimum-norm nu is
+    U_r S_r^-1 V_r^T (M a - force - S tau), then the weighted minimum along B^T's null space U_0 (the internal
+    forces), as :class:`rover_pin.kkt.KKT` resolves it. The same solutions as K's own SVD where the two judge the
+    rank alike (the tests compare them), at a fifth of its cost (B is 19 x 16 for a rocker-bogie, K 35 x 35).
+
+    The free motions are V_0's columns, zero beyond each pose's count (nv - rank): the motions the rows allow.
+
+    ``near`` (N,) marks the poses whose solutions must come from K's own SVD instead: where the rows nearly allow a
+    motion (a singular value sigma of B, right vector v), K has a singular value sigma^2 / (v^T M v) (to about 1 %:
+    its 2 x 2 block in (v, B's left vector) has determinant sigma^2 / max(diag M) and a larger singular value about
+    v^T M v / max(diag M)), which K's SVD drops below :data:`rover_pin.kkt.RANK_TOLERANCE` of its largest, counting the motion
+    as free, while B's keeps it: the two solutions then differ at 1e-6. A pose is near where, within a factor 2 and
+    the bounds sigma_max(B) <= sigma_max(K) <= ||M||_F / max(diag M) + (1 + 1 / max(diag M)) sigma_max(B), K might
+    drop such a value (about one pose in ten of the rocker-bogie on gentle bumps)."""
+    count, m, nv = rows.shape
+    left, sv, vt = np.linalg.svd(rows)  # left (N, m, m), vt (N, nv, nv)
+    rank = np.sum(sv > rank_tolerance * np.maximum(sv[:, :1], 1e-300), axis=1)
+    rhs = np.concatenate([np.broadcast_to(force[:, :, None], force.shape + (1,)),
+                          np.broadcast_to(selection, (count,) + selection.shape)], axis=2)  # (N, nv, 1 + nw)
+    shared = mass.ndim == 2
+    x = np.zeros((count, nv + m, rhs.shape[2]))
+    free = np.zeros((count, nv, nv))
+    root = np.sqrt(np.asarray(weights, dtype=float))
+    # K's singular values for the motions B nearly allows, against K's rank tolerance (the docstring)
+    diag_max = np.max(np.diagonal(mass, axis1=-2, axis2=-1), axis=-1) * np.ones(count)
+    mass_norm = np.linalg.norm(mass, axis=(-2, -1)) * np.ones(count)
+    k_high = mass_norm / diag_max + (1.0 + 1.0 / diag_max) * sv[:, 0]
+    kept = np.arange(sv.shape[1])[None, :] < rank[:, None]
+    inertia = np.einsum("nkv,vw,nkw->nk" if mass.ndim == 2 else "nkv,nvw,nkw->nk", vt[:, :sv.shape[1]], mass,
+                        vt[:, :sv.shape[1]])  # v^T M v per right singular vector
+    k_small = np.where(kept, sv ** 2 / inertia, np.inf)
+    near = np.any(k_small < 2.0 * rank_tolerance * k_high[:, None], axis=1)
+    for r in np.unique(rank):
+        members = np.flatnonzero(rank == r)
+        v = np.transpose(vt[members], (0, 2, 1))  # (g, nv, nv): columns V_r then V_0
+        m_g = mass if shared else mass[members]
+        a = np.zeros((members.size, nv, rhs.shape[2]))
+        if r < nv:
+            v0 = v[:, :, r:]
+            v0t = np.transpose(v0, (0, 2, 1))
+            a = v0 @ np.linalg.solve(v0t @ m_g @ v0, v0t @ rhs[members])
+            free[members, :, : nv - r] = v0
+        g = m_g @ a - rhs[members]  # = B^T nu
+        nu = left[members][:, :, :r] @ ((np.transpose(v[:, :, :r], (0, 2, 1)) @ g) / sv[members][:, :r, None])
+        if r < m:  # the weighted minimum along the internal forces U_0
+            null = left[members][:, :, r:]
+            nu -= null @ _least_squares(root[None, :, None] * null, root[None, :, None] * nu)
+        x[members, :nv], x[members, nv:] = a, nu
+    return x[:, :, 0], x[:, :, 1:], free, near
 
 
 def _resolved(rows, inverse, free, weights, rank_tolerance):
