@@ -312,7 +312,8 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
     if estimate is not None:  # start from the guess where it lies inside the bracket
         guess = estimate[todo]
         start = np.where(np.isfinite(guess) & (guess > lo) & (guess < hi), guess, hi)
-    f_start, z_start, slope_start = _margins(lam0[todo], lamN[todo], start)
+    programs = _MarginPrograms(lam0[todo], lamN[todo])  # one program for the poses' steps, updated as mu moves
+    f_start, z_start, slope_start = programs.solve(np.arange(todo.size), start)
     feasible = f_start >= 0.0
     lo = np.where(feasible, lo, start)
     f_lo = np.where(feasible, f_lo, f_start)
@@ -325,7 +326,7 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
         if not short.size:
             break
         hi[short] = np.where(np.isnan(f_hi[short]), hi[short], 2.0 * hi[short])
-        f_hi[short], z_hi[short], slope_hi[short] = _margins(lam0[todo[short]], lamN[todo[short]], hi[short])
+        f_hi[short], z_hi[short], slope_hi[short] = programs.solve(short, hi[short])
     # Newton on s from the last point (s is smooth near mu*, nearly linear: two or three steps), kept inside the
     # bracket, else regula falsi (bisection while the low end's margin is unknown); a pose is done once |s| < 1e-11
     # of the weight (mu* is then within 1e-11 / slope of the point, corrected by that Newton step) or its bracket
@@ -345,7 +346,7 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
         newton = last[open_] - f_last[open_] / np.where(good, slope_last[open_], 1.0)
         c = np.where(good & (newton > a) & (newton < b), newton, falsi)
         c = np.where((c > a) & (c < b), c, 0.5 * (a + b))
-        fc, zc, slope_c = _margins(lam0[todo[open_]], lamN[todo[open_]], c)
+        fc, zc, slope_c = programs.solve(open_, c)
         if not maximiser:  # Newton's error from c, predicted by the curvature between the last two points
             with np.errstate(divide="ignore", invalid="ignore"):
                 step = fc / slope_c
@@ -370,7 +371,7 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
         z_last[open_[closed]] = z_hi[open_[closed]]
     unknown = np.flatnonzero(np.isnan(z_last).any(axis=1) | np.isnan(found))  # ended on an end never solved
     if unknown.size:
-        _, z_last[unknown], _ = _margins(lam0[todo[unknown]], lamN[todo[unknown]], hi[unknown])
+        _, z_last[unknown], _ = programs.solve(unknown, hi[unknown])
     hi = np.where(np.isnan(found), hi, np.maximum(found, lo))
     mu[todo] = hi
     z_best[todo] = z_last
@@ -379,42 +380,96 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
 
 def _margins(lam0, lamN, mu):
     """(s(mu), its maximiser z, ds/dmu) per pose (the module docstring's margin problem, in weights), all poses in one
-    block-diagonal cone program: pose p's variables (z_p, sigma_p), its cones (mu n_i - sigma, t_i) per wheel and
-    sigma <= :data:`MARGIN_CAP`; maximising the sum of the sigmas maximises each."""
-    import clarabel
+    block-diagonal cone program (:class:`_MarginPrograms`, used once)."""
+    return _MarginPrograms(lam0, lamN).solve(np.arange(lam0.shape[0]), mu)
 
-    count, s, c, k = lamN.shape
-    n_var, n_row = k + 1, s * c + 1
-    blocks = np.zeros((count, n_row, n_var))  # A_p, with b_p - A_p x_p the cones' slacks
-    b = np.zeros((count, n_row))
-    rows = np.arange(s) * c
-    blocks[:, rows, :k] = -mu[:, None, None] * lamN[:, :, -1, :]
-    blocks[:, rows, k] = 1.0
-    b[:, rows] = mu[:, None] * lam0[:, :, -1]
-    for j in range(c - 1):
-        blocks[:, rows + 1 + j, :k] = -lamN[:, :, j, :]
-        b[:, rows + 1 + j] = lam0[:, :, j]
-    blocks[:, -1, k] = 1.0
-    b[:, -1] = MARGIN_CAP
-    A = _BlockDiagonal(blocks)
-    q = np.zeros((count, n_var))
-    q[:, k] = -1.0
-    cones = ([clarabel.SecondOrderConeT(c)] * s + [clarabel.NonnegativeConeT(1)]) * count
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
-    # iterative refinement off: a third faster, the same margins to 6e-13 of the weight and slopes to 1e-10 on 2 048
-    # rough-bump poses, within the 5e-10 the blocks' reduced accuracy leaves anyway (RATIO_RTOL)
-    settings.iterative_refinement_enable = False
-    solution = clarabel.DefaultSolver(_BlockDiagonal(np.zeros((count, n_var, n_var)), empty=True), q.ravel(), A,
-                                      b.ravel(), cones, settings).solve()
-    x = np.asarray(solution.x, dtype=float).reshape(count, n_var)
-    # ds/dmu by the envelope theorem: mu enters the first slack of each wheel's cone, mu n_i(z) - sigma, so
-    # ds/dmu = sum_i y_i0 n_i(z), with y Clarabel's duals of the cones (checked against differences in the tests)
-    duals = np.asarray(solution.z, dtype=float).reshape(count, n_row)
-    normals = lam0[:, :, -1] + np.einsum("psk,pk->ps", lamN[:, :, -1, :], x[:, :k])
-    slope = np.sum(duals[:, rows] * normals, axis=1)
-    return x[:, k], x[:, :k], slope
+
+class _MarginPrograms:
+    """The margin problems of a set of poses at varying mu, as one block-diagonal cone program: pose p's variables
+    (z_p, sigma_p), its cones (mu n_i - sigma, t_i) per wheel and sigma <= :data:`MARGIN_CAP`; maximising the sum of
+    the sigmas maximises each.
+
+    Clarabel's solver is kept between calls: where at least half of the poses are asked again, only mu's entries of
+    the program change (``DefaultSolver.update``), which skips its setup (a third of a solve: equilibration, the KKT
+    matrix's ordering and symbolic factorisation; the same margins to 4e-13 of the weight). Fewer poses are solved
+    in a program of their own."""
+
+    def __init__(self, lam0, lamN):
+        self.lam0, self.lamN = lam0, lamN
+        self.solver, self.mu = None, None
+
+    def _data(self, lam0, lamN, mu):
+        count, s, c, k = lamN.shape
+        n_var, n_row = k + 1, s * c + 1
+        blocks = np.zeros((count, n_row, n_var))  # A_p, with b_p - A_p x_p the cones' slacks
+        b = np.zeros((count, n_row))
+        rows = np.arange(s) * c
+        blocks[:, rows, :k] = -mu[:, None, None] * lamN[:, :, -1, :]
+        blocks[:, rows, k] = 1.0
+        b[:, rows] = mu[:, None] * lam0[:, :, -1]
+        for j in range(c - 1):
+            blocks[:, rows + 1 + j, :k] = -lamN[:, :, j, :]
+            b[:, rows + 1 + j] = lam0[:, :, j]
+        blocks[:, -1, k] = 1.0
+        b[:, -1] = MARGIN_CAP
+        return _BlockDiagonal(blocks), b.ravel()
+
+    @staticmethod
+    def _settings(updatable: bool):
+        import clarabel
+
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
+        # iterative refinement off: a third faster, the same margins to 6e-13 of the weight and slopes to 1e-10 on
+        # 2 048 rough-bump poses, within the 5e-10 the blocks' reduced accuracy leaves anyway (RATIO_RTOL)
+        settings.iterative_refinement_enable = False
+        settings.presolve_enable = not updatable  # Clarabel updates no presolved program
+        return settings
+
+    def _new_solver(self, lam0, lamN, mu, updatable):
+        import clarabel
+
+        count, s, c, k = lamN.shape
+        A, b = self._data(lam0, lamN, mu)
+        q = np.zeros((count, k + 1))
+        q[:, k] = -1.0
+        cones = ([clarabel.SecondOrderConeT(c)] * s + [clarabel.NonnegativeConeT(1)]) * count
+        return clarabel.DefaultSolver(_BlockDiagonal(np.zeros((count, k + 1, k + 1)), empty=True), q.ravel(), A, b,
+                                      cones, self._settings(updatable))
+
+    def solve(self, idx, mu):
+        """(s(mu), its maximiser z, ds/dmu) of the poses ``idx`` (indices into the set) at ``mu`` (idx.size,)."""
+        count = self.lam0.shape[0]
+        if 2 * idx.size >= count and count > 1:  # the whole set's program, updated where it exists
+            full = np.array(self.mu if self.mu is not None else np.zeros(count))
+            full[idx] = mu
+            if self.solver is None:
+                self.solver = self._new_solver(self.lam0, self.lamN, full, True)
+            else:
+                A, b = self._data(self.lam0, self.lamN, full)
+                self.solver.update(A=A.data, b=b)
+            self.mu = full
+            x, duals = self._solution(self.solver.solve(), count)
+            return self._results(self.lam0[idx], self.lamN[idx], x[idx], duals[idx])
+        lam0, lamN = self.lam0[idx], self.lamN[idx]
+        x, duals = self._solution(self._new_solver(lam0, lamN, mu, False).solve(), idx.size)
+        return self._results(lam0, lamN, x, duals)
+
+    def _solution(self, solution, count):
+        n_var = self.lamN.shape[-1] + 1
+        return (np.asarray(solution.x, dtype=float).reshape(count, n_var),
+                np.asarray(solution.z, dtype=float).reshape(count, -1))
+
+    @staticmethod
+    def _results(lam0, lamN, x, duals):
+        k, c = lamN.shape[-1], lamN.shape[2]
+        rows = np.arange(lamN.shape[1]) * c
+        # ds/dmu by the envelope theorem: mu enters the first slack of each wheel's cone, mu n_i(z) - sigma, so
+        # ds/dmu = sum_i y_i0 n_i(z), with y Clarabel's duals of the cones (checked against differences in the tests)
+        normals = lam0[:, :, -1] + np.einsum("psk,pk->ps", lamN[:, :, -1, :], x[:, :k])
+        slope = np.sum(duals[:, rows] * normals, axis=1)
+        return x[:, k], x[:, :k], slope
 
 
 class _BlockDiagonal:
