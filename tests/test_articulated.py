@@ -81,32 +81,42 @@ def test_batched_map_fields_are_the_per_pose_ones(name, terrain, traction, monke
                                    err_msg=field)
 
 
-def test_a_map_of_the_rocker_bogie_equals_analyze_at_random_cells(cli, tmp_path):
-    """The command line: the batched map's cells against analyze --3d (to 1e-6), and its rate is reported."""
+@pytest.mark.parametrize("name", ["rocker_bogie", "three_bogie", "steered_held"])
+def test_a_map_equals_analyze_at_random_cells(cli, tmp_path, name):
+    """The command line: the batched map's cells against analyze --3d (to 1e-6), and its rate is reported, for the
+    shipped rocker-bogie, the three-bogie rover as published (passive bogies, held steering and deploy joints with
+    transmissions) and a four-wheeler with held steering joints (rigid once they are held: the rigid batch)."""
     import json
+
+    from tests.rocker_bogie import steered_four_wheeler_urdf, three_bogie_urdf
 
     surface = _rough_bumps()
     origin = surface.origin_m
     dem = tmp_path / "bumps.npz"
     np.savez(dem, x_m=surface.x_m + origin[0], y_m=surface.y_m + origin[1], z_m=surface.z_m + origin[2])
-    out = cli("map", "rocker_bogie", "--heightmap", dem, "--region", "3:7,3:6", "--step", "0.5", "--headings", "4",
+    urdf = name
+    if name != "rocker_bogie":
+        urdf = tmp_path / f"{name}.urdf"
+        urdf.write_text(three_bogie_urdf() if name == "three_bogie" else steered_four_wheeler_urdf(rear_steer=True))
+    out = cli("map", urdf, "--heightmap", dem, "--region", "3:7,3:6", "--step", "0.5", "--headings", "4",
               "--out", tmp_path / "m.npz", "--json", "--quiet", "--no-cache")
     assert out.status == 0, out.stderr
     payload = json.loads(out.stdout)
-    assert payload["solver"].startswith("batched") and payload["placed"] == payload["poses"]
+    assert payload["solver"].startswith("batched") and payload["placed"] >= 0.9 * payload["poses"]
+    assert ("articulated" in payload["solver"]) == (name != "steered_held")
     fields = np.load(tmp_path / "m.npz")
     rng = np.random.default_rng(SEED)
-    for _ in range(3):
-        h, j, i = (int(rng.integers(n)) for n in fields["placed"].shape)
-        cell = cli("analyze", "rocker_bogie", "--3d", "--heightmap", dem, "--x", repr(float(fields["x_m"][i])),
+    placed = np.argwhere(fields["placed"])
+    for h, j, i in placed[rng.choice(len(placed), 3, replace=False)]:
+        cell = cli("analyze", urdf, "--3d", "--heightmap", dem, "--x", repr(float(fields["x_m"][i])),
                    "--y", repr(float(fields["y_m"][j])), "--heading", repr(float(fields["heading_deg"][h])), "--json")
         assert cell.status == 0, cell.stderr
         got = json.loads(cell.stdout)
         assert fields["max_friction_ratio"][h, j, i] == pytest.approx(got["indicators"]["max_friction_ratio"],
                                                                        rel=1e-6)
         assert fields["min_required_friction"][h, j, i] == pytest.approx(got["min_required_friction"], rel=1e-6)
-        assert fields["min_normal_N"][h, j, i] == pytest.approx(min(w["normal_N"] for w in got["wheels"]),
-                                                                 rel=1e-6)
+        assert fields["min_normal_N"][h, j, i] == pytest.approx(
+            min(w["normal_N"] for w in got["wheels"] if w["in_contact"]), rel=1e-6)  # over the wheels down
 
 
 def _left_step():

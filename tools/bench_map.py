@@ -99,13 +99,13 @@ def main() -> None:
         print(f"{'map with --traction best, ' + str(corner.poses) + ' poses':<58s} {rates['best']:>12,.0f} poses/s "
               f"(the split on the same poses: {rates['split']:,.0f})")
         print(f"map_best_torques_poses_per_s {rates['best']:.0f}")
-        # the shipped rocker-bogie (issue 39): batched, on a 32 x 32 corner at every heading, against the per-pose
+        # the shipped rocker-bogie (issue 39): batched, on the same 64 x 64 corner at every heading (32 768 poses: a
+        # worker's start, about 1 s, is then a tenth of the time, not a third as on 32 x 32), against the per-pose
         # route (analyze --3d's) on a sample of the same poses, in this run
         import rover_pin.maps.solver as solver
 
         bogie = load_rover("rocker_bogie", spatial=True)
         bogie_source = ("rocker_bogie", None, {"spatial": True})
-        corner_x, corner_y = gx[: min(32, gx.size)], gy[: min(32, gy.size)]
         start = time.perf_counter()
         articulated = traversability_map(bogie, dem, corner_x, corner_y, headings, jobs=args.jobs,
                                          rover_source=bogie_source)
