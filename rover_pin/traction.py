@@ -23,10 +23,11 @@ It is quasi-convex in mu: for each mu the largest smallest cone margin over z,
 is a second-order cone program (Clarabel, an interior-point conic solver), increasing in mu, and mu* is its root,
 found between 0 and the rover's own split's largest friction ratio (a point the split's reactions already satisfy)
 by Newton's method on s from the total contact force's ratio (:func:`total_force_ratio`), with the slope ds/dmu
-the cone program's duals give, safeguarded by regula falsi in the bracket: one cone program where the guess is mu* (a plane), else two to four
-(two, mostly, in a map: :data:`NEWTON_PREDICTED_RTOL`). Many poses go to Clarabel as one block-diagonal program per step
-(:func:`solve_batch`); one pose is a batch of one, so a map's cell and ``analyze`` solve the same problem. The torques and forces reported are those of the maximiser at mu* (one of the optimal choices;
-the wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
+the cone program's duals give, safeguarded by regula falsi in the bracket: one cone program where the guess is mu*
+(a plane), else two to four (two, mostly, in a map: :data:`NEWTON_PREDICTED_RTOL`). Many poses go to Clarabel as one
+block-diagonal program per step (:func:`solve_batch`); one pose is a batch of one, so a map's cell and ``analyze``
+solve the same problem. The torques and forces reported are those of the maximiser at mu* (one of the optimal
+choices; the wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
 
 Checks (tests/test_traction.py): on any plane the optimum puts every contact force parallel to the total one, so
 mu* = sqrt(g^2 sin^2 s + a^2 + 2 a g sin s cos phi) / (g cos s) exactly (phi the heading from uphill in the

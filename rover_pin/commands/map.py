@@ -14,7 +14,8 @@ from .model import load_rover_for, model_options
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 PARALLEL_POSES = {True: 20_000, False: 2_000}
 """Above this many poses a map runs on every core unless --jobs says otherwise, for a rigid rover (True) and an
-articulated one: a worker costs about 0.7 s to start, the time of some 10 000 rigid poses or 1 500 articulated ones."""
+articulated one: a worker costs about 1 s to start (spawn, imports, the rover and the surface), the time of some
+5 000 rigid poses or 1 500 articulated ones on a core."""
 
 
 def headings_of(request) -> np.ndarray:

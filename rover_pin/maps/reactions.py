@@ -483,10 +483,11 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
     ``near`` (N,) marks the poses whose solutions must come from K's own SVD instead: where the rows nearly allow a
     motion (a singular value sigma of B, right vector v), K has a singular value sigma^2 / (v^T M v) (to about 1 %:
     its 2 x 2 block in (v, B's left vector) has determinant sigma^2 / max(diag M) and a larger singular value about
-    v^T M v / max(diag M)), which K's SVD drops below :data:`rover_pin.kkt.RANK_TOLERANCE` of its largest, counting the motion
-    as free, while B's keeps it: the two solutions then differ at 1e-6. A pose is near where, within a factor 2 and
-    the bounds sigma_max(B) <= sigma_max(K) <= ||M||_F / max(diag M) + (1 + 1 / max(diag M)) sigma_max(B), K might
-    drop such a value (about one pose in ten of the rocker-bogie on gentle bumps)."""
+    v^T M v / max(diag M)), which K's SVD drops below :data:`rover_pin.kkt.RANK_TOLERANCE` of its largest,
+    counting the motion as free, while B's keeps it: the two solutions then differ at 1e-6. A pose is near where,
+    within a factor 2 and the bounds sigma_max(B) <= sigma_max(K) <= ||M||_F / max(diag M) + (1 + 1 / max(diag M))
+    sigma_max(B), K might drop such a value: for the rocker-bogie, 17 % of the poses on rough bumps, 53 % on gentle
+    ones and 94 % on the bench DEM, nearly planar at the rover's scale (tools/bench_map.py)."""
     count, m, nv = rows.shape
     left, sv, vt = np.linalg.svd(rows)  # left (N, m, m), vt (N, nv, nv)
     rank = np.sum(sv > rank_tolerance * np.maximum(sv[:, :1], 1e-300), axis=1)
