@@ -53,8 +53,8 @@ Newton's step from its last point c, predicted as |s''| / (2 s') step^2 with s''
 last two points, is below this fraction of c [-], and the step itself below :data:`NEWTON_STEP_RTOL` of c (s is
 smooth there; the two points at least :data:`CURVATURE_SPAN_RTOL` apart): on rough bumps most poses then need two
 cone programs instead of three (6 642 against 12 809 for 3 200 rocker-bogie poses), and mu* agrees with the full
-rule's (``analyze``'s) to 5e-9 relative, within mu*'s own precision (:data:`RATIO_RTOL`; the tests compare a map's
-cells with analyze's to 1e-7, tests/test_articulated.py)."""
+rule's (``analyze``'s) to 1.6e-9, within mu*'s own precision (:data:`RATIO_RTOL`; the tests compare a map's cells
+with analyze's to 1e-7 relative, tests/test_articulated.py)."""
 NEWTON_STEP_RTOL = 1e-3
 """The largest Newton step [-, of c] :data:`NEWTON_PREDICTED_RTOL` takes on its prediction."""
 CURVATURE_SPAN_RTOL = 1e-6
@@ -62,10 +62,11 @@ CURVATURE_SPAN_RTOL = 1e-6
 programs' duals) carry about 1e-6 of relative noise, so closer points give no curvature."""
 RATIO_RTOL = 1e-10
 """Relative width [-] at which a pose's bracket on mu* counts as closed; Newton's steps usually stop first, once
-|s| < 1e-11 of the weight. mu* itself is determined to about 1e-8 relative: the cone programs ask for 1e-11 of the
-weight, but Clarabel often ends a block of many poses at its reduced accuracy ("almost solved"), and the margin s at
-one mu then varies by up to 5e-10 of the weight from one block to another (measured on a 10 deg plane, where mu* =
-tan 10 deg: the tests hold maps and analyze to it at 1e-8)."""
+|s| < 1e-11 of the weight. mu* itself is determined to about 2e-9 (absolute; 1e-8 relative at mu* 0.2, 4e-8 at
+0.015): the cone programs ask for 1e-11 of the weight, but Clarabel often ends a block of many poses at its reduced
+accuracy ("almost solved"), and the margin s at one mu then varies by up to 5e-10 of the weight from one block to
+another (measured on a 10 deg plane, where mu* = tan 10 deg; the full rule and a map's differ by up to 1.6e-9 over
+9 600 poses of three rovers on three terrains). The tests hold maps to the closed forms at 5e-9."""
 
 
 @dataclass(frozen=True)

@@ -128,7 +128,8 @@ def test_a_map_killed_half_way_resumes_from_its_tiles(tmp_path):
     nothing is left running; the same command again reads those tiles, takes less time than a whole run, and its
     fields equal an uninterrupted run's bit for bit."""
     dem = _site(tmp_path, 96, 72)
-    args = ("map", "juno", "--heightmap", dem, "--headings", "4", "--tile", "6", "--jobs", "2", "--quiet", "--json")
+    # 8 headings: the work, not the workers' start (about 1 s), must dominate for the rerun to take clearly less
+    args = ("map", "juno", "--heightmap", dem, "--headings", "8", "--tile", "6", "--jobs", "2", "--quiet", "--json")
     whole = subprocess.run(_command(*args, "--out", tmp_path / "whole.npz", "--no-cache"), capture_output=True,
                            text=True, cwd=tmp_path, timeout=300)
     assert whole.returncode == 0, whole.stderr
@@ -238,10 +239,12 @@ def test_a_region_of_a_raster_is_read_by_window_and_maps_as_the_whole_raster_doe
     for name in FIELDS_EXACT + ("min_required_friction",):
         if a[name].dtype == bool or a[name].dtype.kind == "i":
             np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-        else:  # mu* is converged to about 1e-9 relative (its cone programs to 1e-11 of the weight, a map stopping
-            # on Newton's predicted error): a round-off apart, two maps may stop one cone program apart
-            rtol = 1e-8 if name == "min_required_friction" else 1e-9
-            np.testing.assert_allclose(a[name], b[name], rtol=rtol, atol=1e-12, err_msg=name)
+        elif name == "min_required_friction":  # mu* is determined to about 2e-9 (traction.RATIO_RTOL: Clarabel's
+            # blocks end almost solved, and a map stops on Newton's predicted error): a round-off apart, two maps may
+            # stop one cone program apart
+            np.testing.assert_allclose(a[name], b[name], rtol=0, atol=5e-9, err_msg=name)
+        else:
+            np.testing.assert_allclose(a[name], b[name], rtol=1e-9, atol=1e-12, err_msg=name)
 
 
 PEAK = ("import resource, sys\nfrom rover_pin.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n"

@@ -172,10 +172,11 @@ def test_a_map_gives_the_hand_statics_and_calls_a_free_rolling_rover_so(cli, urd
     fields = np.load(tmp_path / "m.npz")
     placed, mu = fields["placed"], fields["min_required_friction"]
     assert placed.sum(axis=(1, 2)).min() > 100
-    np.testing.assert_allclose(mu[0][placed[0]], _closed_form(10.0, True), rtol=1e-8)
-    np.testing.assert_allclose(mu[1][placed[1]], _closed_form(10.0, False), rtol=1e-8)
+    # mu* is determined to about 2e-9 (traction.RATIO_RTOL: Clarabel's blocks end almost solved)
+    np.testing.assert_allclose(mu[0][placed[0]], _closed_form(10.0, True), rtol=0, atol=5e-9)
+    np.testing.assert_allclose(mu[1][placed[1]], _closed_form(10.0, False), rtol=0, atol=5e-9)
     # across the slope the free wheels' lateral friction helps: the plane identity, tan s
-    np.testing.assert_allclose(mu[2][placed[2]], math.tan(math.radians(10.0)), rtol=1e-8)
+    np.testing.assert_allclose(mu[2][placed[2]], math.tan(math.radians(10.0)), rtol=0, atol=5e-9)
     free = cli("map", urdf_file, "--free", "*wheel*", "--heightmap", dem, "--heading-list", "0",
                "--out", tmp_path / "f.npz", "--json")
     assert free.status == 0, free.stderr
