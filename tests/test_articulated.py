@@ -352,9 +352,9 @@ def test_the_batched_stances_equal_the_pose_by_pose_ones_on_pinocchio(tmp_path):
 def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
     """maps.reactions._null_space_solutions against rover_pin.kkt's SVD of the whole KKT matrix K, on seeded random
     systems shaped as the rocker-bogie's (16 joint velocities, 19 rows: 6 wheels x 3 and a differential): where the
-    rows are far from allowing a motion, the two solutions agree to 1e-9; where a motion is nearly allowed (a planted
-    singular value sigma of the rows), K's singular value is sigma^2 / (v^T M v) to 5 % and the pose is marked near
-    (K's own SVD solves it) whenever K's SVD would count that motion as free."""
+    pose is not marked near, the two solutions agree to 1e-14 of K's condition number (at least 1e-10); where a
+    motion is nearly allowed (a planted singular value sigma of the rows), K's singular value is sigma^2 / (v^T M v)
+    to 5 %, and the pose is marked near (K's own SVD solves it) whenever K's SVD would count that motion as free."""
     from rover_pin.kkt import RANK_TOLERANCE, assemble, solution_maps
     from rover_pin.maps.reactions import _null_space_solutions
 
