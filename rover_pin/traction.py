@@ -255,7 +255,8 @@ def solve_batch(E, h, reaction_cols, weight_N, upper, estimate=None, maximiser=T
         mu, z = _minimum_friction(lam0, lamN, np.asarray(upper, float)[group],
                                   None if estimate is None else np.asarray(estimate, float)[group], maximiser)
         mu_star[group] = mu
-        u_best[group] = u0[group] + np.einsum("pmk,pk->pm", null, z) * weight_N[group, None]
+        if maximiser:
+            u_best[group] = u0[group] + np.einsum("pmk,pk->pm", null, z) * weight_N[group, None]
     return mu_star, u_best if maximiser else None, solvable
 
 
@@ -349,6 +350,7 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
         c = np.where(good & (newton > a) & (newton < b), newton, falsi)
         c = np.where((c > a) & (c < b), c, 0.5 * (a + b))
         fc, zc, slope_c = programs.solve(open_, c)
+        settled = np.zeros(open_.size, bool)
         if not maximiser:  # Newton's error from c, predicted by the curvature between the last two points
             with np.errstate(divide="ignore", invalid="ignore"):
                 step = fc / slope_c
@@ -364,9 +366,7 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
         f_hi[open_] = np.where(below, fb, fc)
         z_hi[open_] = np.where(below[:, None], z_hi[open_], zc)
         last[open_], f_last[open_], slope_last[open_], z_last[open_] = c, fc, slope_c, zc
-        close = (np.abs(fc) < 1e-11) & (slope_c > 0)
-        if not maximiser:
-            close |= settled
+        close = ((np.abs(fc) < 1e-11) & (slope_c > 0)) | settled
         found[open_[close]] = c[close] - fc[close] / slope_c[close]
         closed = ~close & (hi[open_] - lo[open_] <= RATIO_RTOL * np.maximum(hi[open_], 1e-12))
         found[open_[closed]] = hi[open_[closed]]

@@ -131,8 +131,6 @@ class RestingReactions:
             pulled = stance[pending] & (normals < -NORMAL_TOLERANCE * weight_N)
             lift = pulled.any(axis=1) & (stance[pending].sum(axis=1) > 3)
             for key, value in solved.items():
-                if value is None:  # free_motions: the articulated path's
-                    continue
                 solution.setdefault(key, np.full((idx.size,) + value.shape[1:], np.nan))[pending[~lift]] = value[~lift]
             worst = np.argmin(np.where(stance[pending], normals, np.inf), axis=1)
             stance[pending[lift], worst[lift]] = False
@@ -231,9 +229,9 @@ class RestingReactions:
         rows = np.where(lifted[..., None], 0.0, rows)
         weights = np.r_[np.repeat(1.0 / self.stiffness, 3), np.zeros(c)]
         active = np.concatenate([~lifted, np.ones((count, c), bool)], axis=1)
-        free_motions = None
+        extra = {}
         if self.exact_kkt:  # on the rows' null space, their own SVD (the Delassus matrix squares their condition)
-            x0, response, free_motions, near = _null_space_solutions(
+            x0, response, extra["free_motions"], near = _null_space_solutions(
                 mass, np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))], axis=1), -gravity,
                 self.selection, weights, RANK_TOLERANCE)
             if near.any():  # K's own SVD may count a motion the rows nearly allow as free: solved as K is
@@ -288,7 +286,7 @@ class RestingReactions:
                 "drive_torque_Nm": axis_sign[None] * wheel_torques, "accel_com_m_s2": accel_com,
                 "com_m": com, "contradict": contradict, "rolls_free": rolls_free, "contact_rows": rows_all,
                 "joint_accel": solved[:, :nv],
-                "gravity": gravity, "forward_row": row, "free_motions": free_motions}
+                "gravity": gravity, "forward_row": row, **extra}
 
     def _indicators(self, out, idx, stance, solution, geometry, weight_N) -> PoseIndicators:
         from ..observative import NORMAL_TOLERANCE
@@ -473,9 +471,14 @@ closest to K's threshold lay 3.2 times above it."""
 
 
 def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance):
-    """(x0 (N, n), response (N, n, nw), free motions (N, nv, nv)): :func:`_weighted_solutions`' solutions, x = (a,
-    nu), on the null space of the rows B (N, m, nv) from their own SVD, B = U S V^T, whose rank is judged on B's
-    singular values (``rank_tolerance`` of the largest), not on their squares as the Delassus matrix has them.
+    """(x0 (N, n), response (N, n, nw), free motions (N, nv, nv), near (N,)): :func:`_weighted_solutions`'
+    solutions, x = (a, nu), on the null space of the rows B (N, m, nv) from their own SVD, B = U S V^T, whose rank
+    is judged on B's singular values (``rank_tolerance`` of the largest), not on their squares as the Delassus
+    matrix has them. ``mass`` M (N, nv, nv) or (nv, nv) [kg, kg m, kg m^2 by joint], ``force`` Q (N, nv) the
+    generalised force at rest [N, N m] (-g(q)), ``selection`` S (nv, nw) per unit wheel torque, ``weights`` (m,) of
+    the resolution (1 / stiffness per contact row, 0 per coupling). In x0, a are the joint accelerations [m/s^2,
+    rad/s^2] and nu the contact rows' multipliers [N] (each wheel's (t, l, n) frame) then the couplings' [N m];
+    ``response`` is x per unit wheel torque [per N m].
 
     At rest (no drift) the system M a - B^T nu = force + S tau, B a = 0 always has solutions: a = V_0 a_0 on the
     rows' null space V_0 (the motions they allow), with V_0^T M V_0 a_0 = V_0^T (force + S tau) (M is positive
@@ -485,6 +488,7 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
     rank alike (the tests compare them), at a fifth of its cost (B is 19 x 16 for a rocker-bogie, K 35 x 35).
 
     The free motions are V_0's columns, zero beyond each pose's count (nv - rank): the motions the rows allow.
+    The solutions of the near poses (below) are left at zero: their caller solves them by K's SVD.
 
     ``near`` (N,) marks the poses whose solutions must come from K's own SVD instead: where the rows nearly allow a
     motion (a singular value sigma of B, right vector v), K has a singular value sigma^2 / (v^T M v) (to about 1 %:
@@ -513,7 +517,12 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
     k_small = np.where(kept, sv ** 2 / inertia, np.inf)
     near = np.any(k_small < NEAR_FACTOR * rank_tolerance * k_high[:, None], axis=1)
     for r in np.unique(rank):
-        members = np.flatnonzero(rank == r)
+        if r < nv:
+            same = rank == r
+            free[same, :, : nv - r] = np.transpose(vt[same, r:, :], (0, 2, 1))
+        members = np.flatnonzero((rank == r) & ~near)
+        if not members.size:
+            continue
         v = np.transpose(vt[members], (0, 2, 1))  # (g, nv, nv): columns V_r then V_0
         m_g = mass if shared else mass[members]
         a = np.zeros((members.size, nv, rhs.shape[2]))
@@ -521,7 +530,6 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
             v0 = v[:, :, r:]
             v0t = np.transpose(v0, (0, 2, 1))
             a = v0 @ np.linalg.solve(v0t @ m_g @ v0, v0t @ rhs[members])
-            free[members, :, : nv - r] = v0
         g = m_g @ a - rhs[members]  # = B^T nu
         nu = left[members][:, :, :r] @ ((np.transpose(v[:, :, :r], (0, 2, 1)) @ g) / sv[members][:, :r, None])
         if r < m:  # the weighted minimum along the internal forces U_0
