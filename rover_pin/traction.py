@@ -26,7 +26,13 @@ by Newton's method on s from the total contact force's ratio (:func:`total_force
 the cone program's duals give, safeguarded by regula falsi in the bracket: one cone program where the guess is mu*
 (a plane), else two to four (two, mostly, in a map: :data:`NEWTON_PREDICTED_RTOL`). Many poses go to Clarabel as one
 block-diagonal program per step (:func:`solve_batch`); one pose is a batch of one, so a map's cell and ``analyze``
-solve the same problem. The torques and forces reported are those of the maximiser at mu* (one of the optimal
+solve the same problem.
+
+Before any cone program, Newton's method on the problem's KKT conditions with every stance wheel at its cone's
+limit (:func:`_certified_minimum`) gives mu* outright where its point carries a certificate of global optimality
+(every multiplier positive): every rocker-bogie pose measured on rough and gentle bumps and on the bench DEM
+(14 000 poses), about half of random problems. It is exact to 1e-15 of the weight, and costs a tenth of the cone
+programs. The other poses go to the cone programs. The torques and forces reported are those of the maximiser at mu* (one of the optimal
 choices; the wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
 
 Checks (tests/test_traction.py): on any plane the optimum puts every contact force parallel to the total one, so
@@ -67,6 +73,13 @@ RATIO_RTOL = 1e-10
 accuracy ("almost solved"), and the margin s at one mu then varies by up to 5e-10 of the weight from one block to
 another (measured on a 10 deg plane, where mu* = tan 10 deg; the full rule and a map's differ by up to 1.6e-9 over
 9 600 poses of three rovers on three terrains). The tests hold maps to the closed forms at 5e-9."""
+
+
+CERTIFICATE_ATOL = 1e-13
+"""The largest residual [in weights] of the KKT conditions at which :func:`_certified_minimum`'s Newton ends and
+certifies a pose (Newton ends at 1e-15 where it converges, quadratically, in four to six steps)."""
+CERTIFICATE_ITERATIONS = 30
+"""The most Newton steps :func:`_certified_minimum` takes; a pose still open after them goes to the cone programs."""
 
 
 @dataclass(frozen=True)
@@ -315,6 +328,11 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
     if estimate is not None:  # start from the guess where it lies inside the bracket
         guess = estimate[todo]
         start = np.where(np.isfinite(guess) & (guess > lo) & (guess < hi), guess, hi)
+    certain, mu_certain, z_certain = _certified_minimum(lam0[todo], lamN[todo], hi)
+    mu[todo[certain]], z_best[todo[certain]] = mu_certain[certain], z_certain[certain]
+    if certain.all():
+        return mu, z_best
+    todo, lo, f_lo, hi, start = (v[~certain] for v in (todo, lo, f_lo, hi, start))
     programs = _MarginPrograms(lam0[todo], lamN[todo])  # one program for the poses' steps, updated as mu moves
     f_start, z_start, slope_start = programs.solve(np.arange(todo.size), start)
     feasible = f_start >= 0.0
@@ -378,6 +396,107 @@ def _minimum_friction(lam0, lamN, upper, estimate=None, maximiser=True):
     mu[todo] = hi
     z_best[todo] = z_last
     return mu, z_best
+
+
+def _certified_minimum(lam0, lamN, upper):
+    """mu* and its maximiser z (in weights) for poses of one layout (as :func:`_minimum_friction`), where every
+    stance wheel is at its cone's limit at the optimum: (certified (P,) bool, mu* (P,), z (P, k)); the poses not
+    certified are left to the cone programs.
+
+    mu* minimises mu subject to g_i(z, mu) = ||t_i(z)|| - mu n_i(z) <= 0 for every stance wheel i (t_i its
+    tangential (and lateral) reaction, n_i its normal one, both affine in z). Newton's method solves that
+    problem's KKT conditions with every wheel binding,
+
+        sum_i y_i grad_z g_i = 0,   sum_i y_i n_i = 1,   g_i = 0 (every i),
+
+    in (z, mu, y), from the z that minimises sum_i ||t_i||^2 / n_i (its ratios are all equal on a plane: there it
+    is the optimum). A pose is certified where Newton ends with every residual below :data:`CERTIFICATE_ATOL`,
+    every multiplier y_i > 0, every normal n_i > 0, mu* > 0 and at most ``upper``, and where no z unloads every
+    wheel at once. Such a point is the global optimum (the problem is not convex, so the certificate is needed):
+    phi(z) = sum_i y_i (mu* n_i(z) - t_i(z^*) . t_i(z) / ||t_i(z^*)||) is affine in z with zero gradient, so it is 0
+    everywhere (its value at z^*). A z feasible at mu' < mu* makes each term at least (mu* - mu') n_i(z) >= 0, so
+    every n_i(z), hence every t_i(z), would be 0: a z that unloads every wheel, which there is not. The optimum is
+    also the only one: every optimal z puts each wheel's force on the ray of z^*'s.
+
+    Clarabel's interior point leaves mu* to about 2e-9 (:data:`RATIO_RTOL`); a certified pose's mu* is exact to
+    Newton's residual (1e-15 of the weight), and it costs about a tenth of the cone programs (tools/bench_map.py).
+    """
+    count, s, c, k = lamN.shape
+    certified = np.zeros(count, bool)
+    mu, z = np.full(count, np.nan), np.zeros((count, k))
+    if c < 3 or count == 0:  # a planar rover's cones are |t| <= mu n: no curvature, left to the cone programs
+        return certified, mu, z
+    a_t, a_n = lam0[:, :, :-1], lam0[:, :, -1]
+    B_t, b_n = lamN[:, :, :-1, :], lamN[:, :, -1, :]  # (P, s, c-1, k), (P, s, k)
+    Bt_flat = B_t.reshape(count, s * (c - 1), k)
+    BtB = np.einsum("psjk,psjl->pskl", B_t, B_t).reshape(count, s, k * k)
+    Bta = np.einsum("psjk,psj->psk", B_t, a_t)
+    bnb = (b_n[:, :, :, None] * b_n[:, :, None, :]).reshape(count, s, k * k)
+
+    def reactions(idx, z):  # (t (P, s, c-1), n (P, s)) at z
+        t = a_t[idx] + (Bt_flat[idx] @ z[:, :, None]).reshape(idx.size, s, c - 1)
+        return t, a_n[idx] + (b_n[idx] @ z[:, :, None])[:, :, 0]
+
+    everyone = np.arange(count)
+    try:
+        # the start: the least squares of sum_i (||t_i||^2 + 1e-3 (n_i - n_i')^2) / n_i', reweighted twice
+        floor = 1e-3 / s
+        nbar = np.maximum(a_n, floor)
+        for _ in range(3):
+            w = 1.0 / nbar
+            H = (w[:, None, :] @ (BtB + 1e-3 * bnb)).reshape(count, k, k)
+            g = (w[:, None, :] @ Bta)[:, 0] + 1e-3 * ((w * (a_n - nbar))[:, None, :] @ b_n)[:, 0]
+            z = -np.linalg.solve(H, g[:, :, None])[:, :, 0]
+            nbar = np.maximum(reactions(everyone, z)[1], floor)
+        t, n = reactions(everyone, z)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = np.linalg.norm(t, axis=-1)
+            mu = np.max(tn / n, axis=1)
+            U = ((t / tn[..., None])[:, :, None, :] @ B_t)[:, :, 0, :]  # B_t^T t_hat (P, s, k)
+            A = np.concatenate([np.transpose(U - mu[:, None, None] * b_n, (0, 2, 1)), n[:, None, :]], axis=1)
+            y = np.linalg.solve(np.transpose(A, (0, 2, 1)) @ A + 1e-14 * np.eye(s), A[:, -1, :, None])[:, :, 0]
+        m = k + 1 + s
+        open_ = np.flatnonzero(np.isfinite(mu) & np.isfinite(y).all(axis=1) & (n.min(axis=1) > 0))
+        residual = np.full(count, np.inf)
+        for _ in range(CERTIFICATE_ITERATIONS):
+            if not open_.size:
+                break
+            zo, muo, yo = z[open_], mu[open_], y[open_]
+            t, n = reactions(open_, zo)
+            tn = np.linalg.norm(t, axis=-1)
+            U = ((t / tn[..., None])[:, :, None, :] @ B_t[open_])[:, :, 0, :]
+            G = U - muo[:, None, None] * b_n[open_]  # grad_z g_i (P, s, k)
+            R = np.concatenate([(yo[:, None, :] @ G)[:, 0], (1.0 - np.sum(yo * n, axis=1))[:, None],
+                                tn - muo[:, None] * n], axis=1)
+            residual[open_] = np.abs(R).max(axis=1)
+            going = (residual[open_] > CERTIFICATE_ATOL) & (n.min(axis=1) > 0) & (tn.min(axis=1) > 0)
+            if not going.any():
+                break
+            open_, zo, muo, yo, n, tn, U, G, R = (v[going] for v in (open_, zo, muo, yo, n, tn, U, G, R))
+            w = yo / tn
+            J = np.zeros((open_.size, m, m))
+            J[:, :k, :k] = (w[:, None, :] @ BtB[open_]).reshape(-1, k, k) - np.transpose(U, (0, 2, 1)) @ (
+                w[:, :, None] * U)  # sum_i y_i B_t^T (I - t_hat t_hat^T) B_t / ||t_i||
+            J[:, :k, k] = J[:, k, :k] = -(yo[:, None, :] @ b_n[open_])[:, 0]
+            J[:, :k, k + 1:] = np.transpose(G, (0, 2, 1))
+            J[:, k + 1:, :k] = G
+            J[:, k, k + 1:] = J[:, k + 1:, k] = -n
+            step = np.linalg.solve(J, -R[:, :, None])[:, :, 0]
+            z[open_], mu[open_], y[open_] = zo + step[:, :k], muo + step[:, k], yo + step[:, k + 1:]
+        # no z unloads every wheel: the least squares of lambda(z) = 0 leaves a residual (the weight, in weights)
+        flat = lamN.reshape(count, s * c, k)
+        normal = np.transpose(flat, (0, 2, 1)) @ flat
+        unload = -np.linalg.solve(normal + 1e-12 * np.eye(k), (np.transpose(flat, (0, 2, 1))
+                                                              @ lam0.reshape(count, s * c, 1)))
+        unloaded = np.linalg.norm(lam0.reshape(count, s * c) + (flat @ unload)[:, :, 0], axis=1)
+    except np.linalg.LinAlgError:  # a singular system somewhere in the batch: every pose to the cone programs
+        return np.zeros(count, bool), np.full(count, np.nan), np.zeros((count, k))
+    t, n = reactions(everyone, z)
+    with np.errstate(invalid="ignore"):
+        certified = ((residual <= CERTIFICATE_ATOL) & (n.min(axis=1) > 0) & (mu > 1e-9)
+                     & (mu <= np.where(np.isfinite(upper), upper, np.inf) * (1.0 + 1e-9))
+                     & (y.min(axis=1) > 1e-9 * np.abs(y).max(axis=1)) & (unloaded > 1e-3))
+    return certified, mu, z
 
 
 def _margins(lam0, lamN, mu):

@@ -242,6 +242,77 @@ def test_a_batch_of_poses_gives_each_pose_its_own_answer():
     np.testing.assert_allclose(mu, [math.tan(math.radians(s)) for s, _ in cases], rtol=1e-6)
 
 
+def _affine_set_in_weights(problem, result):
+    """(lam0 (1, s, c), lamN (1, s, c, k)): the stance's reactions lambda = lam0 + lamN z the dynamics leave, in
+    weights, from numpy's own least squares and SVD (not rover-pin's)."""
+    E, h, reaction_cols, _, _ = _equations(problem, result)
+    weight = problem.total_mass_kg * G
+    u0 = np.linalg.lstsq(E, h, rcond=None)[0]
+    _, sv, vt = np.linalg.svd(E)
+    null = vt[int(np.sum(sv > 1e-10 * sv[0])):].T
+    return (u0[reaction_cols] / weight)[None], null[reaction_cols][None]
+
+
+def _no_certificate(lam0, lamN, upper):
+    """traction._certified_minimum certifying nothing: every pose to the cone programs."""
+    return np.zeros(len(lam0), bool), np.full(len(lam0), np.nan), np.zeros(lam0.shape[:1] + lamN.shape[-1:])
+
+
+def test_the_certified_optimum_is_the_cone_programs_and_no_nearby_choice_needs_less(monkeypatch):
+    """On rough bumps every rocker-bogie pose is certified (every wheel binds at the optimum, every multiplier is
+    positive). Its mu* equals the cone programs' (Clarabel, with the certificate turned off) to their precision,
+    2e-9. At the certified optimum every wheel's ratio is mu* to 1e-12. No seeded choice in the affine set near it
+    needs less."""
+    import rover_pin.traction as traction
+
+    surface = _rough_bumps()
+    origin = surface.origin_m
+    rover = _rover("rocker_bogie", True)
+    rng = np.random.default_rng(RNG_SEED)
+    for _ in range(6):
+        x, y, heading = rng.uniform(2.5, 9.5), rng.uniform(2.5, 6.5), rng.uniform(0.0, 360.0)
+        problem = ObservativeProblem(rover, surface, x_m=x - origin[0], y_m=y - origin[1], yaw_deg=heading)
+        result = problem.solve()
+        lam0, lamN = _affine_set_in_weights(problem, result)
+        certified, mu, z = traction._certified_minimum(lam0, lamN, np.array([np.inf]))
+        assert certified[0]
+        lam = lam0[0] + lamN[0] @ z[0]
+        ratios = np.linalg.norm(lam[:, :-1], axis=1) / lam[:, -1]
+        np.testing.assert_allclose(ratios, mu[0], rtol=0, atol=1e-12)
+        with monkeypatch.context() as m:
+            m.setattr(traction, "_certified_minimum", _no_certificate)
+            cones, _ = traction._minimum_friction(lam0, lamN, np.array([np.inf]))
+        assert mu[0] == pytest.approx(cones[0], rel=0, abs=2e-9)
+        for spread in (1e-6, 1e-4, 1e-2):
+            trial = z[0] + spread * rng.standard_normal((2000, z.shape[1]))
+            lam = lam0[0][None] + np.einsum("sck,nk->nsc", lamN[0], trial)
+            normal = lam[..., -1]
+            need = np.where(normal > 0, np.linalg.norm(lam[..., :-1], axis=-1) / np.where(normal > 0, normal, 1),
+                            np.inf)
+            assert need.max(axis=1).min() >= mu[0] - 1e-12
+
+
+def test_random_cone_problems_are_certified_only_where_the_certificate_holds(monkeypatch):
+    """300 seeded random problems (four wheels, five internal forces): about half have an optimum where some wheel
+    is inside its cone, so Newton's all-binding point there has a negative multiplier and is not the optimum (it
+    needs up to 0.2 more friction). Only the others are certified, and every mu* equals the cone programs' (the
+    certificate turned off) to their precision, 2e-9."""
+    import rover_pin.traction as traction
+
+    rng = np.random.default_rng(RNG_SEED)
+    count, s, c, k = 300, 4, 3, 5
+    lam0 = np.concatenate([rng.normal(0.0, 0.05, (count, s, 2)), rng.uniform(0.1, 0.4, (count, s, 1))], axis=2)
+    lamN = rng.normal(0.0, 0.1, (count, s, c, k))
+    unknown = np.full(count, np.inf)
+    certified, mu_certified, _ = traction._certified_minimum(lam0, lamN, unknown)
+    assert 0.3 < certified.mean() < 0.8
+    mu, _ = traction._minimum_friction(lam0, lamN, unknown)
+    monkeypatch.setattr(traction, "_certified_minimum", _no_certificate)
+    cones, _ = traction._minimum_friction(lam0, lamN, unknown)
+    np.testing.assert_allclose(mu, cones, rtol=0, atol=2e-9)
+    np.testing.assert_allclose(mu_certified[certified], cones[certified], rtol=0, atol=2e-9)
+
+
 def _gentle_bumps(tmp_path=None):
     """Gently bumpy ground: a 1.7 deg mean fall, two crossed 2 cm swells and a 7 cm mound (no slope over 10 deg)."""
     from rover_pin.terrain import Heightmap
