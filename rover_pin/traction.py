@@ -30,8 +30,8 @@ solve the same problem.
 
 Before any cone program, Newton's method on the problem's KKT conditions with every stance wheel at its cone's
 limit (:func:`_certified_minimum`) gives mu* outright where its point carries a certificate of global optimality
-(every multiplier positive): every rocker-bogie pose measured on rough and gentle bumps and on the bench DEM
-(14 000 poses), about half of random problems. It is exact to 1e-15 of the weight, and costs a tenth of the cone
+(every multiplier positive): every one of 5 900 rocker-bogie poses measured on rough and gentle bumps and on the
+bench DEM, about half of random problems. It is exact to 1e-15 of the weight, and costs a tenth of the cone
 programs. The other poses go to the cone programs. The torques and forces reported are those of the maximiser at mu* (one of the optimal
 choices; the wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
 

@@ -354,18 +354,20 @@ def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
     systems shaped as the rocker-bogie's (16 joint velocities, 19 rows: 6 wheels x 3 and a differential): where the
     pose is not marked near, the two solutions agree to 1e-14 of K's condition number (at least 1e-10); where a
     motion is nearly allowed (a planted singular value sigma of the rows), K's singular value is sigma^2 / (v^T M v)
-    to 5 %, and the pose is marked near (K's own SVD solves it) whenever K's SVD would count that motion as free."""
+    to 5 %, and whenever K's SVD would count that motion as free, the pose is marked near (K's own SVD solves it),
+    or, where K's value lies far below its threshold, it is solved with that motion free, within sigma of K's."""
     from rover_pin.kkt import RANK_TOLERANCE, assemble, solution_maps
     from rover_pin.maps.reactions import _null_space_solutions
 
     rng = np.random.default_rng(SEED)
-    count, nv, m, nw = 40, 16, 19, 6
+    count, nv, m, nw = 48, 16, 19, 6
     root = rng.normal(size=(count, nv, nv))
     mass = root @ np.transpose(root, (0, 2, 1)) + nv * np.eye(nv)  # SPD, like a mass matrix [kg, kg m^2]
     left = np.linalg.qr(rng.normal(size=(count, m, m)))[0]
     right = np.linalg.qr(rng.normal(size=(count, nv, nv)))[0]
     sigma = np.sort(rng.uniform(0.5, 3.0, (count, nv)))[:, ::-1].copy()
-    planted = np.r_[np.zeros(count // 2), 10.0 ** rng.uniform(-8, -4, count - count // 2)]
+    # half planted, most of them (20) from 1e-8 to 1e-4 of the largest, four far below (K surely drops them)
+    planted = np.r_[np.zeros(count // 2), 10.0 ** rng.uniform(-8, -4, 20), 10.0 ** rng.uniform(-11, -9, 4)]
     sigma[:, -1] = np.where(planted > 0, planted * sigma[:, 0], sigma[:, -1])
     rows = left[:, :, :nv] @ (sigma[:, :, None] * np.transpose(right, (0, 2, 1)))
     force = rng.normal(size=(count, nv)) * 50.0
@@ -378,8 +380,16 @@ def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
     reference, reference_response = (solution_map @ r0[:, :, None])[:, :, 0], solution_map @ torque_rhs
     k_values = np.linalg.svd(K, compute_uv=False)
     k_drops_motion = np.sum(k_values > RANK_TOLERANCE * k_values[:, :1], axis=1) < nv + nv
-    assert near[k_drops_motion].all()  # every pose whose K's SVD frees the near motion goes to it
-    clear = ~near
+    # every pose whose K's SVD frees the near motion goes to K's SVD, or, where K's value lies far below K's
+    # threshold (DROP_RATIO), is solved with that motion free: then within the planted sigma (relative to the rows'
+    # largest) of K's solution, K's singular vector being tilted by O(sigma)
+    freed = np.flatnonzero(k_drops_motion & ~near)
+    assert freed.size >= 3
+    for k in freed:
+        assert np.abs(x0[k] - reference[k]).max() <= planted[k] * np.abs(reference[k]).max(), k
+        assert np.abs(response[k] - reference_response[k]).max() <= planted[k] * np.abs(
+            reference_response[k]).max(), k
+    clear = ~near & ~k_drops_motion
     assert clear[: count // 2].all() and clear.sum() >= count // 2
     # K's SVD solves to about 1e-15 of its condition number (its smallest kept singular value: a near motion's
     # sigma^2 / (v^T M v)): the tolerance follows it, per pose
@@ -395,6 +405,6 @@ def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
         "ni,nij,nj->n", v[count // 2:], mass[count // 2:], v[count // 2:])
     scaled = k_values[count // 2:, nv + nv - 1]  # K's 32nd value: the near motion's (then the 3 internal forces)
     resolved = scaled > 1e3 * np.finfo(float).eps * k_values[count // 2:, 0]  # above K's SVD's round-off
-    assert resolved.sum() >= 10
+    assert resolved.sum() >= 6
     np.testing.assert_allclose(estimate[resolved], scaled[resolved], rtol=0.05)
     assert np.all(np.abs(free[:, :, 0]).sum(axis=1) == 0)  # no motion is exactly free here

@@ -16,9 +16,11 @@ from ..errors import InputError, RoverPinError
 from .fields import PoseIndicators, _concatenate, _empty
 from .solver import _off_map, _Solver
 
-CHUNK_POSES = {True: 4096, False: 256}
+CHUNK_POSES = {True: 4096, False: 2048}
 """Poses per batched solve within a tile, rigid (True) and articulated rovers: fixed, so a tile's chunks, and its
-numbers, are the same wherever it runs."""
+numbers, are the same wherever it runs. An articulated rover's chunk was 256 while it went pose by pose; a 15 416-pose
+rocker-bogie map of rough bumps on one core runs at 2 420 poses/s with 2 048 (1 700 to 1 900 with 256; 4 096 is no
+faster and needs 400 MB instead of 280)."""
 
 
 @dataclass(frozen=True)

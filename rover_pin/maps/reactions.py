@@ -470,6 +470,16 @@ poses of rough and gentle bumps, every pose whose K's SVD drops a near motion wa
 closest to K's threshold lay 3.2 times above it."""
 
 
+DROP_RATIO = 1e-6
+"""Where K's estimated singular value for a motion the rows nearly allow lies below this fraction [-] of K's rank
+threshold (with :data:`NEAR_FACTOR`'s margin, against a lower bound of K's largest singular value), K's SVD surely
+drops it: :func:`_null_space_solutions` then solves the pose on the rows' null space with that singular value of B
+set to zero (the motion free), instead of by K's SVD. The two differ by about 2e-5 sqrt(ratio) of each solution's
+largest entry (the O(sigma) tilt of K's singular vector), so below 2e-7 here: measured on 5 900 rocker-bogie poses
+of the bench DEM, gentle and rough bumps (on the bench DEM, 92 % of the poses are such, and were solved by K's SVD
+before)."""
+
+
 def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance):
     """(x0 (N, n), response (N, n, nw), free motions (N, nv, nv), near (N,)): :func:`_weighted_solutions`'
     solutions, x = (a, nu), on the null space of the rows B (N, m, nv) from their own SVD, B = U S V^T, whose rank
@@ -515,12 +525,17 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
     inertia = np.einsum("nkv,vw,nkw->nk" if mass.ndim == 2 else "nkv,nvw,nkw->nk", vt[:, :sv.shape[1]], mass,
                         vt[:, :sv.shape[1]])  # v^T M v per right singular vector
     k_small = np.where(kept, sv ** 2 / inertia, np.inf)
-    near = np.any(k_small < NEAR_FACTOR * rank_tolerance * k_high[:, None], axis=1)
+    k_low = np.maximum(sv[:, 0], 1.0)  # sigma_max(K) >= sigma_max(B) and >= M's scaled largest diagonal entry, 1
+    dropped = kept & (NEAR_FACTOR * k_small < DROP_RATIO * rank_tolerance * k_low[:, None])
+    near = np.any(kept & ~dropped & (k_small < NEAR_FACTOR * rank_tolerance * k_high[:, None]), axis=1)
+    solved_rank = rank - dropped.sum(axis=1)  # K's SVD drops these values: their motions free, as a zero of B
+    near |= np.any(dropped != (kept & (np.arange(sv.shape[1])[None, :] >= solved_rank[:, None])), axis=1)
     for r in np.unique(rank):
         if r < nv:
             same = rank == r
             free[same, :, : nv - r] = np.transpose(vt[same, r:, :], (0, 2, 1))
-        members = np.flatnonzero((rank == r) & ~near)
+    for r in np.unique(solved_rank):
+        members = np.flatnonzero((solved_rank == r) & ~near)
         if not members.size:
             continue
         v = np.transpose(vt[members], (0, 2, 1))  # (g, nv, nv): columns V_r then V_0
