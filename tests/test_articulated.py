@@ -367,7 +367,7 @@ def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
     right = np.linalg.qr(rng.normal(size=(count, nv, nv)))[0]
     sigma = np.sort(rng.uniform(0.5, 3.0, (count, nv)))[:, ::-1].copy()
     # half planted, most of them (20) from 1e-8 to 1e-4 of the largest, four far below (K surely drops them)
-    planted = np.r_[np.zeros(count // 2), 10.0 ** rng.uniform(-8, -4, 20), 10.0 ** rng.uniform(-11, -9, 4)]
+    planted = np.r_[np.zeros(count // 2), 10.0 ** rng.uniform(-8, -4, 20), 10.0 ** rng.uniform(-9.5, -8, 4)]
     sigma[:, -1] = np.where(planted > 0, planted * sigma[:, 0], sigma[:, -1])
     rows = left[:, :, :nv] @ (sigma[:, :, None] * np.transpose(right, (0, 2, 1)))
     force = rng.normal(size=(count, nv)) * 50.0
