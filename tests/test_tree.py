@@ -99,3 +99,23 @@ def test_a_joint_type_not_batched_is_named():
     model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
     with pytest.raises(InputError, match="JointModelSpherical is not batched"):
         TreeKinematics(model)
+
+
+@pytest.mark.parametrize("name", ["rocker_bogie", "rocker_bogie_cad_y", "three_bogie"])
+def test_the_articulated_maps_terms_are_pinocchios(name):
+    """The terms an articulated map solves with (maps.reactions.ArticulatedReactions._articulated_terms: Pinocchio's
+    mass matrix, the rest from the batched tree, gravity's generalized force as -m J_com^T g) against Pinocchio's
+    own calls per pose (crba, computeGeneralizedGravity, jacobianCenterOfMass, computeJointJacobians), to 1e-12 of
+    each term's scale (m g for gravity)."""
+    from rover_pin.maps.reactions import ArticulatedReactions
+    from rover_pin.terrain import Plane
+
+    rover = _rovers()[name]()
+    qs = _configurations(rover.model, np.random.default_rng(SEED), 7)
+    reactions = ArticulatedReactions(rover, Plane(0.0))
+    reference = reactions._pinocchio_terms(qs)  # the rigid path's, Pinocchio's calls only
+    terms = reactions._articulated_terms(qs)
+    names = ("mass", "gravity", "com_jacobian", "com", "chassis_rotation", "wheel_jacobians", "wheel_centres")
+    for label, got, want in zip(names, terms, reference):
+        scale = rover.total_mass_kg * 9.81 if label == "gravity" else max(1.0, float(np.abs(want).max()))
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * scale, err_msg=label)

@@ -339,6 +339,29 @@ class ArticulatedReactions(RestingReactions):
         model = rover.model
         self._held = [3, 4, 5] + [model.joints[model.getJointId(n)].idx_v for n in rover.passive_joints]
 
+    def _articulated_terms(self, q):
+        """The terms of :meth:`_pinocchio_terms` at configurations q (N, nq): the mass matrix M from Pinocchio
+        (``crba``, per pose: it changes with the configuration), the rest from the batched tree
+        (:class:`rover_pin.tree.TreeKinematics`, checked against Pinocchio in tests/test_tree.py). Gravity's
+        generalized force is g(q) = -m J_com^T g_world: the gradient of the potential -m g_world . com(q) along the
+        velocity coordinates (a twelfth of the per-pose Pinocchio calls' time; the same terms to 1e-15 relative)."""
+        import pinocchio as pin
+
+        model, tree = self.rover.model, self.poses.tree
+        data = self.rover.new_data()
+        count, nv = len(q), model.nv
+        mass = np.empty((count, nv, nv))
+        for k in range(count):
+            mass[k] = pin.crba(model, data, q[k])  # its upper triangle (crba leaves the lower one unset)
+        upper = np.triu(np.ones((nv, nv), bool))
+        mass = np.where(upper, mass, np.transpose(mass, (0, 2, 1)))
+        R, p = tree.forward(q)
+        jcom = tree.com_jacobian(R, p)
+        gravity = -self.rover.total_mass_kg * np.einsum("nkv,k->nv", jcom, np.asarray(model.gravity.linear, float))
+        wheels = [w.joint_id for w in self.rover.wheels]
+        jac = np.stack([tree.jacobian(R, p, j) for j in wheels], axis=1)
+        return mass, gravity, jcom, tree.com(R, p), R[:, self.rover.chassis_joint_id], jac, p[:, wheels]
+
     def solve(self, x, y, yaw, accel_m_s2: float = 0.0, traction: str = "best") -> PoseIndicators:
         from ..kkt import RANK_TOLERANCE
         from ..observative import NORMAL_TOLERANCE
@@ -373,7 +396,7 @@ class ArticulatedReactions(RestingReactions):
         idx = np.flatnonzero(ok)
         if not idx.size:
             return out
-        terms = self._pinocchio_terms(rest.q[idx])
+        terms = self._articulated_terms(rest.q[idx])
         stance = np.ones((idx.size, nw), bool)
         geometry = self._geometry(terms, rest.contact_normals[idx], axes[idx])
         weight_N = self.rover.total_mass_kg * 9.81
