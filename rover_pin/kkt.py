@@ -85,6 +85,27 @@ def solution_maps(K: np.ndarray, weights=None) -> np.ndarray:
     return _solution_maps(U, sv, Vt, weights)[0]
 
 
+def solve_stack(K: np.ndarray, rhs: np.ndarray, weights=None) -> np.ndarray:
+    """x (N, n, k) = P rhs for a stack K (N, n, n) and right-hand sides rhs (N, n, k): :func:`solution_maps`'
+    solutions without forming P (its n x n products cost five times the SVD's own time at n = 35, k = 7)."""
+    U, sv, Vt = np.linalg.svd(K)
+    keep = sv > RANK_TOLERANCE * sv[:, :1]
+    inverse = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
+    x = np.transpose(Vt, (0, 2, 1)) @ (inverse[:, :, None] * (np.transpose(U, (0, 2, 1)) @ rhs))
+    if weights is None:
+        return x
+    root = np.sqrt(np.asarray(weights, dtype=float))
+    deficiency = (~keep).sum(axis=1)
+    for k in np.unique(deficiency):
+        if k == 0:
+            continue
+        members = np.flatnonzero(deficiency == k)
+        null = np.transpose(Vt[members][:, -k:, :], (0, 2, 1))
+        x[members] -= null @ (np.linalg.pinv(root[None, :, None] * null, rcond=1e-10) @ (root[None, :, None] *
+                                                                                         x[members]))
+    return x
+
+
 def _solution_maps(U, sv, Vt, weights):
     """(P (N, n, n), kept singular values (N, n)) from the SVDs of a stack (module docstring): the minimum-norm
     map, then, with ``weights``, the weighted minimum along each matrix's null space (the matrices grouped by their

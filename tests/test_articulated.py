@@ -349,6 +349,28 @@ def test_the_batched_stances_equal_the_pose_by_pose_ones_on_pinocchio(tmp_path):
     assert int(np.sum(gaps_batch > 1e-6)) == 1  # one wheel lifted
 
 
+def _planted_systems(near_exponents=(-8.0, -4.0)):
+    """Seeded random KKT systems shaped as the rocker-bogie's (16 joint velocities, 19 rows: 6 wheels x 3 and a
+    differential), half with a planted near motion (20 of them at 10^near_exponents of the rows' largest singular
+    value, 4 far below): (mass, rows, force, selection, weights, planted, sigma, right, count, nv, m)."""
+    rng = np.random.default_rng(SEED)
+    count, nv, m, nw = 48, 16, 19, 6
+    root = rng.normal(size=(count, nv, nv))
+    mass = root @ np.transpose(root, (0, 2, 1)) + nv * np.eye(nv)  # SPD, like a mass matrix [kg, kg m^2]
+    left = np.linalg.qr(rng.normal(size=(count, m, m)))[0]
+    right = np.linalg.qr(rng.normal(size=(count, nv, nv)))[0]
+    sigma = np.sort(rng.uniform(0.5, 3.0, (count, nv)))[:, ::-1].copy()
+    # half planted, most of them (20) from 1e-8 to 1e-4 of the largest, four far below (K surely drops them)
+    planted = np.r_[np.zeros(count // 2), 10.0 ** rng.uniform(*near_exponents, 20), 10.0 ** rng.uniform(-9.5, -8, 4)]
+    sigma[:, -1] = np.where(planted > 0, planted * sigma[:, 0], sigma[:, -1])
+    rows = left[:, :, :nv] @ (sigma[:, :, None] * np.transpose(right, (0, 2, 1)))
+    force = rng.normal(size=(count, nv)) * 50.0
+    selection = np.zeros((nv, nw))
+    selection[10:, :] = np.eye(nw)
+    weights = np.r_[np.ones(m - 1), 0.0]  # equal stiffness on the contact rows, none on the coupling
+    return mass, rows, force, selection, weights, planted, sigma, right, count, nv, m
+
+
 def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
     """maps.reactions._null_space_solutions against rover_pin.kkt's SVD of the whole KKT matrix K, on seeded random
     systems shaped as the rocker-bogie's (16 joint velocities, 19 rows: 6 wheels x 3 and a differential): where the
@@ -359,22 +381,8 @@ def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
     from rover_pin.kkt import RANK_TOLERANCE, assemble, solution_maps
     from rover_pin.maps.reactions import _null_space_solutions
 
-    rng = np.random.default_rng(SEED)
-    count, nv, m, nw = 48, 16, 19, 6
-    root = rng.normal(size=(count, nv, nv))
-    mass = root @ np.transpose(root, (0, 2, 1)) + nv * np.eye(nv)  # SPD, like a mass matrix [kg, kg m^2]
-    left = np.linalg.qr(rng.normal(size=(count, m, m)))[0]
-    right = np.linalg.qr(rng.normal(size=(count, nv, nv)))[0]
-    sigma = np.sort(rng.uniform(0.5, 3.0, (count, nv)))[:, ::-1].copy()
-    # half planted, most of them (20) from 1e-8 to 1e-4 of the largest, four far below (K surely drops them)
-    planted = np.r_[np.zeros(count // 2), 10.0 ** rng.uniform(-8, -4, 20), 10.0 ** rng.uniform(-9.5, -8, 4)]
-    sigma[:, -1] = np.where(planted > 0, planted * sigma[:, 0], sigma[:, -1])
-    rows = left[:, :, :nv] @ (sigma[:, :, None] * np.transpose(right, (0, 2, 1)))
-    force = rng.normal(size=(count, nv)) * 50.0
-    selection = np.zeros((nv, nw))
-    selection[10:, :] = np.eye(nw)
-    weights = np.r_[np.ones(m - 1), 0.0]  # equal stiffness on the contact rows, none on the coupling
-    x0, response, free, near = _null_space_solutions(mass, rows, force, selection, weights, RANK_TOLERANCE)
+    mass, rows, force, selection, weights, planted, sigma, right, count, nv, m = _planted_systems()
+    x0, response, free, near, _ = _null_space_solutions(mass, rows, force, selection, weights, RANK_TOLERANCE)
     K, r0, torque_rhs = assemble(mass, rows, np.zeros((0, nv)), force, np.zeros((count, m)), selection)
     solution_map = solution_maps(K, np.r_[np.zeros(nv), weights])
     reference, reference_response = (solution_map @ r0[:, :, None])[:, :, 0], solution_map @ torque_rhs
@@ -408,3 +416,32 @@ def test_the_null_space_kkt_solve_is_ks_own_svd_and_sends_near_motions_to_it():
     assert resolved.sum() >= 6
     np.testing.assert_allclose(estimate[resolved], scaled[resolved], rtol=0.05)
     assert np.all(np.abs(free[:, :, 0]).sum(axis=1) == 0)  # no motion is exactly free here
+
+
+def test_the_near_poses_are_solved_as_ks_own_svd_solves_them():
+    """maps.reactions._near_solutions (K's smallest singular triplets by subspace iteration, no SVD of K) and
+    kkt.solve_stack (K's SVD, P never formed) against kkt.solution_maps' P times the right-hand sides, on the near
+    poses of the seeded systems: those whose near motion K's SVD keeps and those whose motion it drops, to 1e-14 of
+    K's condition number (at least 1e-10). A wrong call (a dropped value taken as kept, or the reverse) would move
+    the solution by O(1) of its largest entry."""
+    from rover_pin.kkt import RANK_TOLERANCE, assemble, solution_maps, solve_stack
+    from rover_pin.maps.reactions import _near_solutions, _null_space_solutions
+
+    # near motions from 1e-5 to 1e-3.5 of the rows' largest value: K's value for them on both sides of its threshold
+    mass, rows, force, selection, weights, _, _, _, count, nv, m = _planted_systems((-5.0, -3.5))
+    *_, near, terms = _null_space_solutions(mass, rows, force, selection, weights, RANK_TOLERANCE)
+    K, r0, torque_rhs = assemble(mass, rows, np.zeros((0, nv)), force, np.zeros((count, m)), selection)
+    rhs = np.concatenate([r0[:, :, None], torque_rhs], axis=2)[near]
+    weights_k = np.r_[np.zeros(nv), weights]
+    reference = solution_maps(K[near], weights_k) @ rhs
+    k_values = np.linalg.svd(K[near], compute_uv=False)
+    kept = k_values > RANK_TOLERANCE * k_values[:, :1]
+    condition = k_values[:, 0] / np.min(np.where(kept, k_values, np.inf), axis=1)
+    tolerance = np.maximum(1e-10, 1e-14 * condition)[:, None, None] * np.abs(reference).max(axis=(1, 2),
+                                                                                           keepdims=True)
+    assert np.all(np.abs(solve_stack(K[near], rhs, weights_k) - reference) <= tolerance)
+    x, solved = _near_solutions(K[near], rhs, weights_k, terms["internal"], terms["candidates"], terms["k_low"],
+                                terms["k_high"], RANK_TOLERANCE)
+    k_drops_motion = kept.sum(axis=1) < nv + nv
+    assert (solved & k_drops_motion).sum() >= 2 and (solved & ~k_drops_motion).sum() >= 2, (solved, k_drops_motion)
+    assert np.all(np.abs(x - reference)[solved] <= tolerance[solved])

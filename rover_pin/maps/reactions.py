@@ -201,7 +201,7 @@ class RestingReactions:
 
     def _solve_stance(self, terms, geometry, stance, rows_of, accel_m_s2) -> dict:
         """The KKT solve of :class:`~rover_pin.observative.ObservativeProblem` at rest for poses ``rows_of``."""
-        from ..kkt import RANK_TOLERANCE, assemble, solution_maps
+        from ..kkt import RANK_TOLERANCE, assemble, solve_stack
         from ..limits import check_accel
         from ..observative import (BRAKE_MOTION_FRACTION, CONSISTENCY_TOLERANCE, STILL_ACCEL_M_S2, hold_on_brakes,
                                    stance_shares)
@@ -231,13 +231,18 @@ class RestingReactions:
         active = np.concatenate([~lifted, np.ones((count, c), bool)], axis=1)
         extra = {}
         if self.exact_kkt:  # on the rows' null space, their own SVD (the Delassus matrix squares their condition)
-            x0, response, extra["free_motions"], near = _null_space_solutions(
+            x0, response, extra["free_motions"], near, near_terms = _null_space_solutions(
                 mass, np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))], axis=1), -gravity,
                 self.selection, weights, RANK_TOLERANCE)
             if near.any():  # K's own SVD may count a motion the rows nearly allow as free: solved as K is
-                solution_map = solution_maps(K[near], np.r_[np.zeros(nv), weights])
-                x0[near] = (solution_map @ r0[near][:, :, None])[:, :, 0]
-                response[near] = solution_map @ torque_rhs[near]
+                rhs = np.concatenate([r0[near][:, :, None], torque_rhs[near]], axis=2)
+                weights_k = np.r_[np.zeros(nv), weights]
+                near_x, near_solved = _near_solutions(K[near], rhs, weights_k, near_terms["internal"],
+                                                      near_terms["candidates"], near_terms["k_low"],
+                                                      near_terms["k_high"], RANK_TOLERANCE)
+                near_solved &= ~lifted[near].any(axis=1)
+                near_x[~near_solved] = solve_stack(K[near][~near_solved], rhs[~near_solved], weights_k)
+                x0[near], response[near] = near_x[:, :, 0], near_x[:, :, 1:]
         else:
             x0, response = _weighted_solutions(shared_mass if shared_mass is not None else mass,
                                                np.concatenate([rows, np.broadcast_to(couplings, (count, c, nv))],
@@ -267,9 +272,9 @@ class RestingReactions:
                 break
             # ill-conditioned poses (the Delassus matrix squares the condition number): the SVD of K itself, as
             # rover_pin.kkt solves it, decides whether the specifications contradict each other
-            solution_map = solution_maps(K[doubtful], np.r_[np.zeros(nv), weights])
-            x0[doubtful] = (solution_map @ r0[doubtful][:, :, None])[:, :, 0]
-            response[doubtful] = solution_map @ torque_rhs[doubtful]
+            solved = solve_stack(K[doubtful], np.concatenate([r0[doubtful][:, :, None], torque_rhs[doubtful]],
+                                                             axis=2), np.r_[np.zeros(nv), weights])
+            x0[doubtful], response[doubtful] = solved[:, :, 0], solved[:, :, 1:]
         wheel_torques = share * torque[:, None]  # forward [N·m]
         braked = np.flatnonzero(cannot_roll & ~doubtful)
         if braked.size:  # they stand on their brakes, as analyze's (observative.hold_on_brakes)
@@ -504,7 +509,7 @@ before)."""
 
 
 def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance):
-    """(x0 (N, n), response (N, n, nw), free motions (N, nv, nv), near (N,)): :func:`_weighted_solutions`'
+    """(x0 (N, n), response (N, n, nw), free motions (N, nv, nv), near (N,), near_terms): :func:`_weighted_solutions`'
     solutions, x = (a, nu), on the null space of the rows B (N, m, nv) from their own SVD, B = U S V^T, whose rank
     is judged on B's singular values (``rank_tolerance`` of the largest), not on their squares as the Delassus
     matrix has them. ``mass`` M (N, nv, nv) or (nv, nv) [kg, kg m, kg m^2 by joint], ``force`` Q (N, nv) the
@@ -521,7 +526,9 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
     rank alike (the tests compare them), at a fifth of its cost (B is 19 x 16 for a rocker-bogie, K 35 x 35).
 
     The free motions are V_0's columns, zero beyond each pose's count (nv - rank): the motions the rows allow.
-    The solutions of the near poses (below) are left at zero: their caller solves them by K's SVD.
+    The solutions of the near poses (below) are left at zero: their caller solves them by :func:`_near_solutions`
+    (from ``near_terms``: the rows' internal forces, the count of near motions, the bounds of K's largest singular
+    value) or by K's SVD.
 
     ``near`` (N,) marks the poses whose solutions must come from K's own SVD instead: where the rows nearly allow a
     motion (a singular value sigma of B, right vector v), K has a singular value sigma^2 / (v^T M v) (to about 1 %:
@@ -574,7 +581,107 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
             null = left[members][:, :, r:]
             nu -= null @ _least_squares(root[None, :, None] * null, root[None, :, None] * nu)
         x[members, :nv], x[members, nv:] = a, nu
-    return x[:, :, 0], x[:, :, 1:], free, near
+    internal = left * (np.arange(m)[None, None, :] >= rank[:, None, None])
+    candidates = np.sum(kept & (k_small < NEAR_FACTOR * rank_tolerance * k_high[:, None]), axis=1)
+    near_terms = {"internal": internal[near], "candidates": candidates[near], "k_low": k_low[near],
+                  "k_high": k_high[near]}
+    return x[:, :, 0], x[:, :, 1:], free, near, near_terms
+
+
+NEAR_ITERATIONS = 2
+"""Subspace-iteration steps of :func:`_near_solutions` [-]: each multiplies the error of the small singular vectors
+by about the ratio of the largest small singular value to the next one (below 1e-3 on the bench DEM's poses)."""
+NEAR_RESIDUAL = 1e-13
+"""The largest residual ||K r - s l||, ||K^T l - s r|| of a singular triplet :func:`_near_solutions` accepts, as a
+fraction [-] of the lower bound of K's largest singular value: LAPACK's SVD reaches about 1e-15 of it."""
+
+
+def _near_solutions(K, rhs, weights, internal, candidates, k_low, k_high, rank_tolerance):
+    """(x (g, n, k), solved (g,)): :func:`rover_pin.kkt.solve_stack`'s solutions x = P rhs of the near poses
+    (:func:`_null_space_solutions`), found without K's SVD: poses where ``solved`` is False are left to it.
+
+    K (g, n, n) is :func:`rover_pin.kkt.assemble`'s matrix [scaled dynamics rows; contact and coupling rows], n =
+    nv + m, with no lifted row; ``internal`` (g, m, m) the rows' left singular vectors, zero but for their null
+    space U_0 (the internal forces): (0, U_0) is an exact null space of K and of K^T. ``candidates`` (g,) counts the
+    motions the rows nearly allow (their K singular value estimated below twice its threshold), ``k_low`` and
+    ``k_high`` (g,) bound K's largest singular value.
+
+    K's SVD drops the singular values below ``rank_tolerance`` of its largest: those of (0, U_0) and, among the
+    candidates, those that lie below the threshold. The smallest of the others are found by subspace iteration on
+    A^-1, A = K + c (0, U_0)(0, U_0)^T (the internal forces moved to c, K's scale; A is invertible where no other
+    value of K is zero), right and left (A^-T), then Rayleigh-Ritz: the SVD of L^T K R (d x d, d = candidates + 2).
+    K has a singular value within rho / sqrt(2) of each Ritz value s (rho: the larger of the residuals ||K r - s l||,
+    ||K^T l - s r||). The smallest d - 2 Ritz values are the candidates': one is dropped where s lies below the
+    threshold for K's largest value at its lower bound and its residual below :data:`NEAR_RESIDUAL` (its vectors
+    then exact to that), kept where s - rho / sqrt(2) lies above the threshold at K's upper bound; the other two must
+    lie above that too. A pose where any of this fails is left unsolved. With N_R, N_L the dropped right and left
+    vectors (with (0, U_0)), the truncated pseudo-inverse is x = (K + c N_L N_R^T)^-1 (I - N_L N_L^T) rhs (K's kept
+    singular triplets unchanged, the dropped ones moved to c: exact up to the dropped values over c, below 1e-10),
+    then the weighted minimum along N_R, as
+    :func:`rover_pin.kkt.solve_stack` takes it along K's null space."""
+    count, n, _ = K.shape
+    m = internal.shape[1]
+    nv = n - m
+    solved = np.zeros(count, bool)
+    x = np.zeros(rhs.shape)
+    internal = internal[:, :, np.flatnonzero(np.abs(internal).max(axis=(0, 1)) > 0)]  # U_0's columns (some zero)
+    null = np.zeros((count, n, internal.shape[2]))
+    null[:, nv:, :] = internal
+    shifted = K.copy()  # A: the internal forces' block of K (zero) moved to c
+    shifted[:, nv:, nv:] += k_low[:, None, None] * (internal @ np.transpose(internal, (0, 2, 1)))
+    with np.errstate(all="ignore"):
+        try:
+            inverse = np.linalg.inv(shifted)
+        except np.linalg.LinAlgError:
+            return x, solved
+    finite = np.isfinite(inverse).all(axis=(1, 2))
+    start = np.random.default_rng(0).normal(size=(n, n))  # a fixed start: the same answer at every run
+    root = np.sqrt(np.asarray(weights, dtype=float))
+    for d in np.unique(candidates + 2):
+        members = np.flatnonzero((candidates + 2 == d) & finite)
+        if not members.size or d > nv:
+            continue
+        whole = members.size == count
+
+        def take(array, members=members, whole=whole):
+            return array if whole else array[members]
+
+        inv_g, k_g, null_g, shifted_g = take(inverse), take(K), take(null), take(shifted)
+        null_t = np.transpose(null_g, (0, 2, 1))
+
+        def iterate(matrix, vectors, null_g=null_g, null_t=null_t):
+            for _ in range(NEAR_ITERATIONS):
+                vectors = matrix @ (vectors - null_g @ (null_t @ vectors))
+                vectors = np.linalg.qr(vectors)[0]
+            return vectors
+
+        right = iterate(inv_g, np.broadcast_to(start[:, :d], (members.size, n, d)))
+        left = iterate(np.transpose(inv_g, (0, 2, 1)), np.broadcast_to(start[:, :d], (members.size, n, d)))
+        a, small, bt = np.linalg.svd(np.transpose(left, (0, 2, 1)) @ k_g @ right)
+        left, right = left @ a, right @ np.transpose(bt, (0, 2, 1))  # the Ritz triplets, largest first
+        residual = np.maximum(
+            np.linalg.norm(k_g @ right - left * small[:, None, :], axis=1),
+            np.linalg.norm(np.transpose(k_g, (0, 2, 1)) @ left - right * small[:, None, :], axis=1))
+        low, high = rank_tolerance * k_low[members, None], rank_tolerance * k_high[members, None]
+        dropped = small < low
+        tail = np.arange(d)[None, :] >= 2  # the candidates' triplets (the smallest d - 2); the first two: the rest
+        bound = residual / np.sqrt(2.0)  # a singular value of K lies within it of each Ritz value
+        ok = np.all(np.where(tail, np.where(dropped, residual <= NEAR_RESIDUAL * k_low[members, None],
+                                            small - bound > high), small > high), axis=1)
+        if not ok.any():
+            continue
+        columns = np.flatnonzero(dropped[ok].any(axis=0))  # the Ritz columns some pose drops
+        members, drop = members[ok], dropped[ok][:, columns]
+        right_drop = right[ok][:, :, columns] * drop[:, None, :]
+        left_drop = left[ok][:, :, columns] * drop[:, None, :]
+        n_right = np.concatenate([null_g[ok], right_drop], axis=2)
+        n_left = np.concatenate([null_g[ok], left_drop], axis=2)
+        projected = rhs[members] - n_left @ (np.transpose(n_left, (0, 2, 1)) @ rhs[members])
+        moved = shifted_g[ok] + k_low[members, None, None] * (left_drop @ np.transpose(right_drop, (0, 2, 1)))
+        xs = np.linalg.solve(moved, projected)
+        xs -= n_right @ (np.linalg.pinv(root[None, :, None] * n_right, rcond=1e-10) @ (root[None, :, None] * xs))
+        x[members], solved[members] = xs, True
+    return x, solved
 
 
 def _resolved(rows, inverse, free, weights, rank_tolerance):
