@@ -158,6 +158,30 @@ def test_the_map_on_worker_processes_equals_the_map_in_process(tmp_path):
         assert np.array_equal(fields_one[name], fields_two[name], equal_nan=True), name
 
 
+def test_with_two_jobs_the_command_solves_tiles_beside_its_worker(tmp_path, monkeypatch):
+    """--jobs 2: one worker process and the calling process share the tiles (the caller starts at once, while its
+    worker imports and builds the rover), each tile solved once, and the map is the in-process one bit for bit."""
+    import rover_pin.maps.executors as executors
+    from rover_pin.commands.model import load_rover
+    from rover_pin.maps import grid, read_dem, traversability_map
+
+    dem = read_dem(_site(tmp_path))
+    gx, gy = grid(dem)
+    gx, gy = gx[::2], gy[::2]
+    rover, source = load_rover("juno", spatial=True), ("juno", None, {"spatial": True})
+    alone = traversability_map(rover, dem, gx, gy, np.array([0.0, 120.0]), jobs=1, tile_cells=4)
+    here = []
+    solve = executors.TileSolver.__call__
+    monkeypatch.setattr(executors.TileSolver, "__call__", lambda self, x, y, yaw, stop=None: here.append(x.size) or
+                        solve(self, x, y, yaw, stop))
+    shared = traversability_map(rover, dem, gx, gy, np.array([0.0, 120.0]), jobs=2, rover_source=source,
+                                tile_cells=4)
+    assert shared.workers == 2 and shared.tiles >= 4
+    assert 1 <= len(here) < shared.tiles  # the caller's share; the worker solved the rest
+    for name in ("placed", "reason", "min_normal_N", "max_friction_ratio", "min_required_friction"):
+        assert np.array_equal(alone.fields[name], shared.fields[name], equal_nan=True), name
+
+
 def test_the_npz_carries_provenance_and_the_figure_is_drawn(tmp_path):
     path = _site(tmp_path)
     out = run_cli("map", "juno", "--heightmap", path, "--headings", "2", "--step", "2", "--mu", "0.5",

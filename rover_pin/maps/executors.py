@@ -47,6 +47,10 @@ class SolverSpec:
         return dataclasses.replace(self, dem_arrays=None)
 
 
+class TileAbandoned(Exception):
+    """A tile left unfinished: the map it was for has ended (an interrupt, or another tile's error)."""
+
+
 class TileSolver:
     """The solver of one worker: (x, y, yaw) of a tile (world frame) -> its :class:`PoseIndicators`."""
 
@@ -55,7 +59,9 @@ class TileSolver:
         self.solver = _Solver(rover, local_heightmap, spec.accel, spec.weights, spec.stiffness, spec.is_rigid,
                               spec.traction)
 
-    def __call__(self, x, y, yaw) -> PoseIndicators:
+    def __call__(self, x, y, yaw, stop=None) -> PoseIndicators:
+        """``stop`` (a threading.Event, optional): checked between chunks; once set, the tile is abandoned
+        (:class:`TileAbandoned`)."""
         nw = len(self.rover.wheels)
         reason = _off_map(self.rover, self.spec.bounds_m, x, y, yaw)
         full = _empty(x.size, nw, reason)
@@ -63,7 +69,11 @@ class TileSolver:
         ox, oy = self.spec.origin_m[:2]
         lx, ly, lyaw = x[todo] - ox, y[todo] - oy, yaw[todo]
         chunk = CHUNK_POSES[bool(self.spec.is_rigid)]
-        pieces = [self.solver(lx[k:k + chunk], ly[k:k + chunk], lyaw[k:k + chunk]) for k in range(0, todo.size, chunk)]
+        pieces = []
+        for k in range(0, todo.size, chunk):
+            if stop is not None and stop.is_set():
+                raise TileAbandoned()
+            pieces.append(self.solver(lx[k:k + chunk], ly[k:k + chunk], lyaw[k:k + chunk]))
         if pieces:
             solved = _concatenate(pieces, nw)
             for field in dataclasses.fields(PoseIndicators):
@@ -102,9 +112,9 @@ def solve_tiles(tasks: list, spec: SolverSpec, rover, local_heightmap, jobs: int
         return 0
     if scheduler:
         return _on_dask(scheduler, tasks, spec, on_done)
-    if jobs > 1 and len(tasks) > 1 and spec.rover_source is not None:
-        return _on_pool(jobs, tasks, spec, on_done)
     solver = TileSolver(rover, local_heightmap, spec)
+    if jobs > 1 and len(tasks) > 1 and spec.rover_source is not None:
+        return _on_pool(jobs, tasks, spec, on_done, solver)
     for tile, x, y, yaw in tasks:
         on_done(tile, solver(x, y, yaw))
     return 0
@@ -126,25 +136,51 @@ def _worker_run(x, y, yaw):
     return _WORKER(x, y, yaw)
 
 
-def _on_pool(jobs: int, tasks: list, spec: SolverSpec, on_done) -> int:
+def _on_pool(jobs: int, tasks: list, spec: SolverSpec, on_done, own_solver: TileSolver) -> int:
+    """The tiles on ``jobs`` processes: ``jobs`` - 1 pool workers and this one (``own_solver``, on a thread), which
+    has its rover and surface built and so starts at once while the workers start (about 1 s each: imports, the
+    rover, the DEM's spline). The workers take tiles from the front of the list, one each in flight (so none waits
+    in a worker's queue while another process is idle at the end); this process takes them from the back. This
+    thread collects every result (``on_done``) and feeds the workers. Returns the processes that solved tiles."""
     import multiprocessing
     import os
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    import threading
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
 
     from ..processes import deferred_signals, quiet_resource_tracker
     from ..studies.execution import ended_on_interrupt
 
     context = multiprocessing.get_context("spawn")  # no fork of a process that holds Pinocchio data
-    workers = min(jobs, len(tasks))
+    processes = min(jobs, len(tasks))
     with quiet_resource_tracker():  # the pool's queues start the tracker
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_start,
+        pool = ProcessPoolExecutor(max_workers=processes - 1, mp_context=context, initializer=_worker_start,
                                    initargs=(os.getpid(), spec))
-    with pool, ended_on_interrupt(pool):
+    pending = list(tasks)
+    in_flight: dict = {}  # future -> (tile, on this process)
+    stop = threading.Event()
+    own = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rover-pin-tiles")
+
+    def feed():
         with deferred_signals():  # every worker registered with the pool before an interrupt is taken
-            futures = {pool.submit(_worker_run, x, y, yaw): tile for tile, x, y, yaw in tasks}
-        for future in as_completed(futures):
-            on_done(futures[future], future.result())
-    return workers
+            while pending and sum(not mine for _, mine in in_flight.values()) < processes - 1:
+                tile, x, y, yaw = pending.pop(0)
+                in_flight[pool.submit(_worker_run, x, y, yaw)] = (tile, False)
+        if pending and not any(mine for _, mine in in_flight.values()):
+            tile, x, y, yaw = pending.pop()
+            in_flight[own.submit(own_solver, x, y, yaw, stop)] = (tile, True)
+
+    try:
+        with pool, ended_on_interrupt(pool):
+            feed()
+            while in_flight:
+                done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+                for future in done:
+                    on_done(in_flight.pop(future)[0], future.result())
+                feed()
+    finally:
+        stop.set()  # this process's tile ends at its next chunk
+        own.shutdown(wait=True, cancel_futures=True)
+    return processes
 
 
 _DASK_SOLVERS: dict = {}
