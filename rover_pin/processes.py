@@ -48,6 +48,29 @@ def die_with_parent(parent_pid: int | None = None) -> str:
     return how
 
 
+MALLOC_KEEP_BYTES = 512 << 20
+"""What a map's process keeps of the memory it frees [bytes] (:func:`keep_freed_memory`): a 2 048-pose articulated
+chunk allocates about 280 MB at its peak."""
+
+
+def keep_freed_memory() -> bool:
+    """In a process that solves map tiles (:func:`rover_pin.maps.executors.solve_tiles`, its pool workers, a Dask
+    worker): glibc's malloc keeps the large blocks it frees (mmap threshold and trim threshold at
+    :data:`MALLOC_KEEP_BYTES`, ``mallopt``) instead of handing them back to the kernel, which the next chunk's arrays
+    of the same sizes then fault back in page by page (17 000 to 20 000 minor page faults per 2 048-pose
+    rocker-bogie chunk with glibc's defaults, none from the third chunk on with these; 4 to 6 % of a chunk's CPU
+    time, measured with both runs side by side on the two cores). False where the C library has no ``mallopt``
+    (not glibc) or refuses the values: then nothing changes."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3  # malloc.h
+    return bool(mallopt(m_mmap_threshold, MALLOC_KEEP_BYTES)) & bool(mallopt(m_trim_threshold, MALLOC_KEEP_BYTES))
+
+
 def pool_worker_signals() -> None:
     """In a pool's worker process: ignore SIGINT, and take SIGTERM again (:func:`deferred_signals` may have started
     it with the signals blocked). Ctrl-C (or ``timeout -s INT``, which signals the whole process group) reaches the

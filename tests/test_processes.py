@@ -240,3 +240,24 @@ def test_a_script_that_starts_a_map_pool_unguarded_gets_one_error_and_leaves_no_
     rows = subprocess.run(["ps", "-eo", "sid=,stat="], capture_output=True, text=True).stdout.splitlines()
     alive = [row for row in rows if row.split()[0] == str(process.pid) and not row.split()[1].startswith("Z")]
     assert not alive  # the script's session (its workers with it) is gone; a killed worker's zombie init reaps
+
+
+def test_a_map_process_keeps_the_memory_it_frees():
+    """processes.keep_freed_memory: after it, a second 64 MB array (an articulated chunk allocates some 280 MB)
+    reuses the first's pages instead of faulting fresh ones in from the kernel (glibc's default maps any block above
+    32 MB on its own and hands it back when freed: some 800 faults here, most of them 2 MB pages, against none)."""
+    import resource
+
+    import numpy as np
+
+    from rover_pin.processes import keep_freed_memory
+
+    if not keep_freed_memory():
+        pytest.skip("the C library has no mallopt (not glibc)")
+    block = np.ones(8_000_000)
+    del block
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    block = np.ones(8_000_000)
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+    del block
+    assert faults < 100, faults

@@ -107,9 +107,13 @@ def solve_tiles(tasks: list, spec: SolverSpec, rover, local_heightmap, jobs: int
                 on_done=None) -> int:
     """Solve tiles: ``tasks`` [(tile, x, y, yaw)], in this process (``jobs`` 1, no scheduler), on ``jobs`` local
     worker processes, or on the Dask scheduler at ``scheduler``; ``on_done(tile, indicators)`` as each ends.
-    Returns the number of workers used (0: this process)."""
+    Returns the number of workers used (0: this process). A process that solves tiles keeps the memory it frees
+    (:func:`rover_pin.processes.keep_freed_memory`, process-wide: up to 512 MB held for reuse)."""
+    from ..processes import keep_freed_memory
+
     if not tasks:
         return 0
+    keep_freed_memory()
     if scheduler:
         return _on_dask(scheduler, tasks, spec, on_done)
     solver = TileSolver(rover, local_heightmap, spec)
@@ -125,10 +129,11 @@ _WORKER = None
 
 def _worker_start(parent_pid, spec):
     global _WORKER
-    from ..processes import die_with_parent, pool_worker_signals
+    from ..processes import die_with_parent, keep_freed_memory, pool_worker_signals
 
     die_with_parent(parent_pid)
     pool_worker_signals()
+    keep_freed_memory()
     _WORKER = _build(spec)
 
 
@@ -193,6 +198,9 @@ def _dask_tile(x, y, yaw, spec: SolverSpec):
     solver = _DASK_SOLVERS.get(key)
     if solver is None:
         _DASK_SOLVERS.clear()  # one map at a time per worker: the last one's rover and surface go
+        from ..processes import keep_freed_memory
+
+        keep_freed_memory()
         solver = _DASK_SOLVERS[key] = _build(spec)
     return solver(x, y, yaw)
 
