@@ -158,11 +158,11 @@ class ArticulatedPoses(RimContacts):
     def jacobian(self, R, p, points, normals, dv_du) -> np.ndarray:
         """(N, nw, 3 + k) d gaps / du: n_i · J_P,i dv/du, the rim point moving with its wheel (it is the rim's lowest
         point along the normal: its sliding along the rim changes the gap at second order only)."""
-        out = np.empty(points.shape[:2] + (dv_du.shape[2],))
+        along_normal = np.empty(points.shape[:2] + (dv_du.shape[1],))  # (N, nw, nv): n_i · J_P,i
         for i, joint in enumerate(self.wheel_ids):
             linear = self.tree.jacobian(R, p, joint, points[:, i])[:, :3]  # (N, 3, nv)
-            out[:, i] = np.einsum("nc,ncv,nvu->nu", normals[:, i], linear, dv_du)
-        return out
+            along_normal[:, i] = np.einsum("nc,ncv->nv", normals[:, i], linear)
+        return along_normal @ dv_du  # for every wheel at once (a three-operand einsum per wheel: 16 times longer)
 
     def rest(self, x, y, yaw, u=None, normals=None, stance=None) -> ArticulatedRest:
         """Every wheel put on the ground at chassis origins (x, y) [m] and yaws [rad] (arrays of N), from ``u``
