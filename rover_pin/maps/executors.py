@@ -133,6 +133,13 @@ def _worker_start(parent_pid, spec):
 
     die_with_parent(parent_pid)
     pool_worker_signals()
+    # once the pool lets it go, the worker ends at once, after multiprocessing's own finalizers, with nothing left to
+    # flush (its results went through the pool's result pipe): the interpreter's teardown of Pinocchio's models and
+    # a 500 MB heap took 0.2 s, which the pool's shutdown waited for
+    import os
+    from multiprocessing.util import Finalize
+
+    Finalize(None, os._exit, args=(0,), exitpriority=-100)
     keep_freed_memory()
     _WORKER = _build(spec)
 
