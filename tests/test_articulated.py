@@ -440,8 +440,7 @@ def test_the_near_poses_are_solved_as_ks_own_svd_solves_them():
     tolerance = np.maximum(1e-10, 1e-14 * condition)[:, None, None] * np.abs(reference).max(axis=(1, 2),
                                                                                            keepdims=True)
     assert np.all(np.abs(solve_stack(K[near], rhs, weights_k) - reference) <= tolerance)
-    x, solved = _near_solutions(K[near], rhs, weights_k, terms["internal"], terms["candidates"], terms["k_low"],
-                                terms["k_high"], RANK_TOLERANCE)
+    x, solved = _near_solutions(rhs, weights_k, terms, RANK_TOLERANCE)
     k_drops_motion = kept.sum(axis=1) < nv + nv
     assert (solved & k_drops_motion).sum() >= 2 and (solved & ~k_drops_motion).sum() >= 2, (solved, k_drops_motion)
     assert np.all(np.abs(x - reference)[solved] <= tolerance[solved])

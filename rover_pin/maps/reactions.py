@@ -237,9 +237,7 @@ class RestingReactions:
             if near.any():  # K's own SVD may count a motion the rows nearly allow as free: solved as K is
                 rhs = np.concatenate([r0[near][:, :, None], torque_rhs[near]], axis=2)
                 weights_k = np.r_[np.zeros(nv), weights]
-                near_x, near_solved = _near_solutions(K[near], rhs, weights_k, near_terms["internal"],
-                                                      near_terms["candidates"], near_terms["k_low"],
-                                                      near_terms["k_high"], RANK_TOLERANCE)
+                near_x, near_solved = _near_solutions(rhs, weights_k, near_terms, RANK_TOLERANCE)
                 near_solved &= ~lifted[near].any(axis=1)
                 near_x[~near_solved] = solve_stack(K[near][~near_solved], rhs[~near_solved], weights_k)
                 x0[near], response[near] = near_x[:, :, 0], near_x[:, :, 1:]
@@ -527,8 +525,8 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
 
     The free motions are V_0's columns, zero beyond each pose's count (nv - rank): the motions the rows allow.
     The solutions of the near poses (below) are left at zero: their caller solves them by :func:`_near_solutions`
-    (from ``near_terms``: the rows' internal forces, the count of near motions, the bounds of K's largest singular
-    value) or by K's SVD.
+    (from ``near_terms``: the rows' SVD, the mass matrix, the count of near motions, the bounds of K's largest
+    singular value) or by K's SVD.
 
     ``near`` (N,) marks the poses whose solutions must come from K's own SVD instead: where the rows nearly allow a
     motion (a singular value sigma of B, right vector v), K has a singular value sigma^2 / (v^T M v) (to about 1 %:
@@ -581,9 +579,9 @@ def _null_space_solutions(mass, rows, force, selection, weights, rank_tolerance)
             null = left[members][:, :, r:]
             nu -= null @ _least_squares(root[None, :, None] * null, root[None, :, None] * nu)
         x[members, :nv], x[members, nv:] = a, nu
-    internal = left * (np.arange(m)[None, None, :] >= rank[:, None, None])
     candidates = np.sum(kept & (k_small < NEAR_FACTOR * rank_tolerance * k_high[:, None]), axis=1)
-    near_terms = {"internal": internal[near], "candidates": candidates[near], "k_low": k_low[near],
+    near_terms = {"left": left[near], "sv": sv[near], "vt": vt[near], "rank": rank[near],
+                  "mass": mass if shared else mass[near], "candidates": candidates[near], "k_low": k_low[near],
                   "k_high": k_high[near]}
     return x[:, :, 0], x[:, :, 1:], free, near, near_terms
 
@@ -596,90 +594,101 @@ NEAR_RESIDUAL = 1e-13
 fraction [-] of the lower bound of K's largest singular value: LAPACK's SVD reaches about 1e-15 of it."""
 
 
-def _near_solutions(K, rhs, weights, internal, candidates, k_low, k_high, rank_tolerance):
+def _near_solutions(rhs, weights, terms, rank_tolerance):
     """(x (g, n, k), solved (g,)): :func:`rover_pin.kkt.solve_stack`'s solutions x = P rhs of the near poses
-    (:func:`_null_space_solutions`), found without K's SVD: poses where ``solved`` is False are left to it.
+    (:func:`_null_space_solutions`), found without K's SVD or inverse: poses where ``solved`` is False are left to it.
 
-    K (g, n, n) is :func:`rover_pin.kkt.assemble`'s matrix [scaled dynamics rows; contact and coupling rows], n =
-    nv + m, with no lifted row; ``internal`` (g, m, m) the rows' left singular vectors, zero but for their null
-    space U_0 (the internal forces): (0, U_0) is an exact null space of K and of K^T. ``candidates`` (g,) counts the
-    motions the rows nearly allow (their K singular value estimated below twice its threshold), ``k_low`` and
-    ``k_high`` (g,) bound K's largest singular value.
+    K (g, n, n) is :func:`rover_pin.kkt.assemble`'s matrix [s M, -s B^T; B, 0] (n = nv + m, s = 1 / max(diag M),
+    no lifted row), ``rhs`` its right-hand sides, ``weights`` (n,) the resolution's. ``terms`` holds, per pose, the
+    rows' SVD B = U S V^T (``left`` U, ``sv``, ``vt``, ``rank``), ``mass`` M, ``candidates`` (the motions the rows
+    nearly allow: their K singular value estimated below twice its threshold) and ``k_low``, ``k_high`` (bounds of
+    K's largest singular value). Where B has full column rank (the others are left unsolved), K = Q [K_r, 0; 0, 0]
+    Q^T with Q = diag(V, U) orthogonal and K_r = [s M~, -s S; S, 0] (2 nv x 2 nv, M~ = V^T M V): K's nonzero
+    singular values are K_r's, the zero ones those of the internal forces (0, U_0), and K_r^-1 = [0, S^-1;
+    -S^-1 / s, S^-1 M~ S^-1] in closed form.
 
-    K's SVD drops the singular values below ``rank_tolerance`` of its largest: those of (0, U_0) and, among the
-    candidates, those that lie below the threshold. The smallest of the others are found by subspace iteration on
-    A^-1, A = K + c (0, U_0)(0, U_0)^T (the internal forces moved to c, K's scale; A is invertible where no other
-    value of K is zero), right and left (A^-T), then Rayleigh-Ritz: the SVD of L^T K R (d x d, d = candidates + 2).
-    K has a singular value within rho / sqrt(2) of each Ritz value s (rho: the larger of the residuals ||K r - s l||,
-    ||K^T l - s r||). The smallest d - 2 Ritz values are the candidates': one is dropped where s lies below the
+    K's SVD drops the singular values below ``rank_tolerance`` of its largest: the internal forces' and, among the
+    candidates, those that lie below the threshold. The smallest of K_r's are found by subspace iteration on K_r^-1,
+    right and left (K_r^-T), then Rayleigh-Ritz: the SVD of L^T K_r R (d x d, d = candidates + 2). K_r has a
+    singular value within rho / sqrt(2) of each Ritz value s (rho: the larger of the residuals ||K_r r - s l||,
+    ||K_r^T l - s r||). The smallest d - 2 Ritz values are the candidates': one is dropped where s lies below the
     threshold for K's largest value at its lower bound and its residual below :data:`NEAR_RESIDUAL` (its vectors
-    then exact to that), kept where s - rho / sqrt(2) lies above the threshold at K's upper bound; the other two must
-    lie above that too. A pose where any of this fails is left unsolved. With N_R, N_L the dropped right and left
-    vectors (with (0, U_0)), the truncated pseudo-inverse is x = (K + c N_L N_R^T)^-1 (I - N_L N_L^T) rhs (K's kept
-    singular triplets unchanged, the dropped ones moved to c: exact up to the dropped values over c, below 1e-10),
-    then the weighted minimum along N_R, as
+    then exact to that), kept where s - rho / sqrt(2) lies above the threshold at K's upper bound; the other two
+    must lie above that too. A pose where any of this fails is left unsolved. With N_R, N_L the dropped right and
+    left vectors, the truncated pseudo-inverse is y = (K_r + c N_L N_R^T)^-1 (I - N_L N_L^T) Q^T rhs (K_r's kept
+    singular triplets unchanged, the dropped ones moved to c = k_low: exact up to the dropped values over c, below
+    1e-10), x = Q y, then the weighted minimum along the dropped right vectors and the internal forces, as
     :func:`rover_pin.kkt.solve_stack` takes it along K's null space."""
-    count, n, _ = K.shape
-    m = internal.shape[1]
-    nv = n - m
+    count, n, _ = rhs.shape
+    left, sv, vt, mass = terms["left"], terms["sv"], terms["vt"], terms["mass"]
+    nv = vt.shape[1]
+    m = n - nv
     solved = np.zeros(count, bool)
     x = np.zeros(rhs.shape)
-    internal = internal[:, :, np.flatnonzero(np.abs(internal).max(axis=(0, 1)) > 0)]  # U_0's columns (some zero)
-    null = np.zeros((count, n, internal.shape[2]))
-    null[:, nv:, :] = internal
-    shifted = K.copy()  # A: the internal forces' block of K (zero) moved to c
-    shifted[:, nv:, nv:] += k_low[:, None, None] * (internal @ np.transpose(internal, (0, 2, 1)))
-    with np.errstate(all="ignore"):
-        try:
-            inverse = np.linalg.inv(shifted)
-        except np.linalg.LinAlgError:
-            return x, solved
-    finite = np.isfinite(inverse).all(axis=(1, 2))
-    start = np.random.default_rng(0).normal(size=(n, n))  # a fixed start: the same answer at every run
+    full = (terms["rank"] == nv) & (sv[:, -1] > 0)
+    start = np.random.default_rng(0).normal(size=(2 * nv, 2 * nv))  # a fixed start: the same answer at every run
     root = np.sqrt(np.asarray(weights, dtype=float))
+    candidates, k_low, k_high = terms["candidates"], terms["k_low"], terms["k_high"]
     for d in np.unique(candidates + 2):
-        members = np.flatnonzero((candidates + 2 == d) & finite)
+        members = np.flatnonzero((candidates + 2 == d) & full)
         if not members.size or d > nv:
             continue
-        whole = members.size == count
+        v = np.transpose(vt[members], (0, 2, 1))  # (g, nv, nv)
+        u = left[members]  # (g, m, m): U_r then U_0
+        sigma = sv[members][:, :, None]  # (g, nv, 1)
+        m_g = mass if mass.ndim == 2 else mass[members]
+        scale = 1.0 / np.max(np.diagonal(m_g, axis1=-2, axis2=-1), axis=-1) * np.ones(members.size)
+        reduced_mass = np.transpose(v, (0, 2, 1)) @ m_g @ v  # M~ (g, nv, nv)
+        k_r = np.zeros((members.size, 2 * nv, 2 * nv))
+        k_r[:, :nv, :nv] = scale[:, None, None] * reduced_mass
+        k_r[:, :nv, nv:] = -scale[:, None, None] * (np.eye(nv) * sigma)
+        k_r[:, nv:, :nv] = np.eye(nv) * sigma
 
-        def take(array, members=members, whole=whole):
-            return array if whole else array[members]
+        def solve_r(y, sigma=sigma, scale=scale, reduced_mass=reduced_mass):  # K_r^-1 y
+            p, q = y[:, :nv], y[:, nv:] / sigma
+            return np.concatenate([q, (reduced_mass @ q - p / scale[:, None, None]) / sigma], axis=1)
 
-        inv_g, k_g, null_g, shifted_g = take(inverse), take(K), take(null), take(shifted)
-        null_t = np.transpose(null_g, (0, 2, 1))
+        def solve_rt(y, sigma=sigma, scale=scale, reduced_mass=reduced_mass):  # K_r^-T y
+            p, q = y[:, :nv], y[:, nv:] / sigma
+            return np.concatenate([-q / scale[:, None, None], (p + reduced_mass @ q) / sigma], axis=1)
 
-        def iterate(matrix, vectors, null_g=null_g, null_t=null_t):
+        def iterate(apply, vectors):
             for _ in range(NEAR_ITERATIONS):
-                vectors = matrix @ (vectors - null_g @ (null_t @ vectors))
-                vectors = np.linalg.qr(vectors)[0]
+                vectors = np.linalg.qr(apply(vectors))[0]
             return vectors
 
-        right = iterate(inv_g, np.broadcast_to(start[:, :d], (members.size, n, d)))
-        left = iterate(np.transpose(inv_g, (0, 2, 1)), np.broadcast_to(start[:, :d], (members.size, n, d)))
-        a, small, bt = np.linalg.svd(np.transpose(left, (0, 2, 1)) @ k_g @ right)
-        left, right = left @ a, right @ np.transpose(bt, (0, 2, 1))  # the Ritz triplets, largest first
+        begin = np.broadcast_to(start[:, :d], (members.size, 2 * nv, d))
+        right, left_r = iterate(solve_r, begin), iterate(solve_rt, begin)
+        a, small, bt = np.linalg.svd(np.transpose(left_r, (0, 2, 1)) @ k_r @ right)
+        left_r, right = left_r @ a, right @ np.transpose(bt, (0, 2, 1))  # the Ritz triplets, largest first
         residual = np.maximum(
-            np.linalg.norm(k_g @ right - left * small[:, None, :], axis=1),
-            np.linalg.norm(np.transpose(k_g, (0, 2, 1)) @ left - right * small[:, None, :], axis=1))
+            np.linalg.norm(k_r @ right - left_r * small[:, None, :], axis=1),
+            np.linalg.norm(np.transpose(k_r, (0, 2, 1)) @ left_r - right * small[:, None, :], axis=1))
         low, high = rank_tolerance * k_low[members, None], rank_tolerance * k_high[members, None]
         dropped = small < low
         tail = np.arange(d)[None, :] >= 2  # the candidates' triplets (the smallest d - 2); the first two: the rest
-        bound = residual / np.sqrt(2.0)  # a singular value of K lies within it of each Ritz value
+        bound = residual / np.sqrt(2.0)  # a singular value of K_r lies within it of each Ritz value
         ok = np.all(np.where(tail, np.where(dropped, residual <= NEAR_RESIDUAL * k_low[members, None],
                                             small - bound > high), small > high), axis=1)
         if not ok.any():
             continue
         columns = np.flatnonzero(dropped[ok].any(axis=0))  # the Ritz columns some pose drops
         members, drop = members[ok], dropped[ok][:, columns]
+        v, u, k_r = v[ok], u[ok], k_r[ok]
         right_drop = right[ok][:, :, columns] * drop[:, None, :]
-        left_drop = left[ok][:, :, columns] * drop[:, None, :]
-        n_right = np.concatenate([null_g[ok], right_drop], axis=2)
-        n_left = np.concatenate([null_g[ok], left_drop], axis=2)
-        projected = rhs[members] - n_left @ (np.transpose(n_left, (0, 2, 1)) @ rhs[members])
-        moved = shifted_g[ok] + k_low[members, None, None] * (left_drop @ np.transpose(right_drop, (0, 2, 1)))
-        xs = np.linalg.solve(moved, projected)
-        xs -= n_right @ (np.linalg.pinv(root[None, :, None] * n_right, rcond=1e-10) @ (root[None, :, None] * xs))
+        left_drop = left_r[ok][:, :, columns] * drop[:, None, :]
+        r = rhs[members]
+        r_r = np.concatenate([np.transpose(v, (0, 2, 1)) @ r[:, :nv], np.transpose(u[:, :, :nv], (0, 2, 1)) @
+                              r[:, nv:]], axis=1)  # Q^T rhs, its internal forces' part dropped
+        projected = r_r - left_drop @ (np.transpose(left_drop, (0, 2, 1)) @ r_r)
+        k_r += k_low[members, None, None] * (left_drop @ np.transpose(right_drop, (0, 2, 1)))  # the dropped moved
+        y = np.linalg.solve(k_r, projected)
+        xs = np.concatenate([v @ y[:, :nv], u[:, :, :nv] @ y[:, nv:]], axis=1)
+        null = np.zeros((members.size, n, m - nv + columns.size))  # the internal forces, the dropped motions
+        null[:, nv:, :m - nv] = u[:, :, nv:]
+        null[:, :nv, m - nv:] = v @ right_drop[:, :nv]
+        null[:, nv:, m - nv:] = u[:, :, :nv] @ right_drop[:, nv:]
+        xs -= null @ _least_squares(root[None, :, None] * null, root[None, :, None] * xs)
         x[members], solved[members] = xs, True
     return x, solved
 
