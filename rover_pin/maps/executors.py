@@ -107,15 +107,16 @@ def solve_tiles(tasks: list, spec: SolverSpec, rover, local_heightmap, jobs: int
                 on_done=None) -> int:
     """Solve tiles: ``tasks`` [(tile, x, y, yaw)], in this process (``jobs`` 1, no scheduler), on ``jobs`` local
     worker processes, or on the Dask scheduler at ``scheduler``; ``on_done(tile, indicators)`` as each ends.
-    Returns the number of workers used (0: this process). A process that solves tiles keeps the memory it frees
+    Returns the processes that solved tiles: 0 for this process alone, ``jobs`` with local workers (this one among
+    them), the cluster's workers on Dask. A process that solves tiles keeps the memory it frees
     (:func:`rover_pin.processes.keep_freed_memory`, process-wide: up to 512 MB held for reuse)."""
     from ..processes import keep_freed_memory
 
     if not tasks:
         return 0
-    keep_freed_memory()
     if scheduler:
         return _on_dask(scheduler, tasks, spec, on_done)
+    keep_freed_memory()
     solver = TileSolver(rover, local_heightmap, spec)
     if jobs > 1 and len(tasks) > 1 and spec.rover_source is not None:
         return _on_pool(jobs, tasks, spec, on_done, solver)
