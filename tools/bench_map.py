@@ -49,7 +49,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=256)
     parser.add_argument("--headings", type=int, default=8)
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="processes that solve tiles: jobs - 1 workers and this one (default: the cores)")
     parser.add_argument("--sample", type=int, default=40, help="cells timed through the per-pose routes")
     args = parser.parse_args()
     rover = load_rover("juno", spatial=True)
@@ -118,14 +119,14 @@ def main() -> None:
         one(*(np.array(v) for v in zip(*sample)))
         per_pose_rate = len(sample) / (time.perf_counter() - start)
         solver.BATCH_ARTICULATED = True
-        print(f"{'rocker-bogie map, ' + str(articulated.poses) + ' poses on ' + str(args.jobs) + ' worker(s)':<58s} "
+        print(f"{'rocker-bogie map, ' + str(articulated.poses) + ' poses on ' + str(args.jobs) + ' process(es)':<58s} "
               f"{articulated_rate:>12,.0f} poses/s (the per-pose route in this run: {per_pose_rate:,.1f})")
         print(f"map_articulated_poses_per_s {articulated_rate:.0f}")
         start = time.perf_counter()
         result = traversability_map(rover, dem, gx, gy, headings, jobs=args.jobs, rover_source=source)
         seconds = time.perf_counter() - start
         summary = result.summary()
-        print(f"{'map: ' + str(result.poses) + ' poses on ' + str(args.jobs) + ' worker(s)':<58s} "
+        print(f"{'map: ' + str(result.poses) + ' poses on ' + str(args.jobs) + ' process(es)':<58s} "
               f"{result.poses / seconds:>12,.0f} poses/s ({seconds:.1f} s; placed {summary['placed']}, "
               f"traversable {summary['traversable']})")
         print(f"map_poses_per_s {result.poses / seconds:.0f}")
