@@ -89,32 +89,21 @@ def solve_stack(K: np.ndarray, rhs: np.ndarray, weights=None) -> np.ndarray:
     """x (N, n, k) = P rhs for a stack K (N, n, n) and right-hand sides rhs (N, n, k): :func:`solution_maps`'
     solutions without forming P (its n x n products cost five times the SVD's own time at n = 35, k = 7)."""
     U, sv, Vt = np.linalg.svd(K)
-    keep = sv > RANK_TOLERANCE * sv[:, :1]
-    inverse = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
+    keep, inverse = _kept(sv)
     x = np.transpose(Vt, (0, 2, 1)) @ (inverse[:, :, None] * (np.transpose(U, (0, 2, 1)) @ rhs))
-    if weights is None:
-        return x
-    root = np.sqrt(np.asarray(weights, dtype=float))
-    deficiency = (~keep).sum(axis=1)
-    for k in np.unique(deficiency):
-        if k == 0:
-            continue
-        members = np.flatnonzero(deficiency == k)
-        null = np.transpose(Vt[members][:, -k:, :], (0, 2, 1))
-        x[members] -= null @ (np.linalg.pinv(root[None, :, None] * null, rcond=1e-10) @ (root[None, :, None] *
-                                                                                         x[members]))
-    return x
+    return x if weights is None else _weighted_minimum(x, Vt, keep, weights)
 
 
-def _solution_maps(U, sv, Vt, weights):
-    """(P (N, n, n), kept singular values (N, n)) from the SVDs of a stack (module docstring): the minimum-norm
-    map, then, with ``weights``, the weighted minimum along each matrix's null space (the matrices grouped by their
-    rank deficiency)."""
+def _kept(sv):
+    """(kept (N, n) bool, the kept singular values' inverses, 0 elsewhere): the rank rule of the module docstring."""
     keep = sv > RANK_TOLERANCE * sv[:, :1]
-    inverse = np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
-    pinv = (np.transpose(Vt, (0, 2, 1)) * inverse[:, None, :]) @ np.transpose(U, (0, 2, 1))
-    if weights is None:
-        return pinv, keep
+    return keep, np.where(keep, 1.0 / np.where(keep, sv, 1.0), 0.0)
+
+
+def _weighted_minimum(x, Vt, keep, weights):
+    """x (N, n, k), each column moved along its matrix's null space (the right singular vectors of the dropped
+    values) to the weighted minimum of ||W^(1/2) x||, in place (the matrices grouped by their rank deficiency):
+    x_p + N y with y = -(W^(1/2) N)^+ W^(1/2) x_p."""
     root = np.sqrt(np.asarray(weights, dtype=float))
     deficiency = (~keep).sum(axis=1)
     for k in np.unique(deficiency):
@@ -122,9 +111,19 @@ def _solution_maps(U, sv, Vt, weights):
             continue
         members = np.flatnonzero(deficiency == k)
         null = np.transpose(Vt[members][:, -k:, :], (0, 2, 1))  # (m, n, k): the smallest singular values' vectors
-        # x = x_p + N y with y minimising ||W^(1/2) (x_p + N y)||: y = -(W^(1/2) N)^+ W^(1/2) x_p
-        correction = null @ (np.linalg.pinv(root[None, :, None] * null, rcond=1e-10) * root[None, None, :])
-        pinv[members] -= correction @ pinv[members]
+        x[members] -= null @ (np.linalg.pinv(root[None, :, None] * null, rcond=1e-10) @ (root[None, :, None] *
+                                                                                         x[members]))
+    return x
+
+
+def _solution_maps(U, sv, Vt, weights):
+    """(P (N, n, n), kept singular values (N, n)) from the SVDs of a stack (module docstring): the minimum-norm
+    map, then, with ``weights``, the weighted minimum along each matrix's null space (:func:`_weighted_minimum`
+    of its columns)."""
+    keep, inverse = _kept(sv)
+    pinv = (np.transpose(Vt, (0, 2, 1)) * inverse[:, None, :]) @ np.transpose(U, (0, 2, 1))
+    if weights is not None:
+        _weighted_minimum(pinv, Vt, keep, weights)
     return pinv, keep
 
 

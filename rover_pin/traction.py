@@ -31,9 +31,10 @@ solve the same problem.
 Before any cone program, Newton's method on the problem's KKT conditions with every stance wheel at its cone's
 limit (:func:`_certified_minimum`) gives mu* outright where its point carries a certificate of global optimality
 (every multiplier positive): every one of 5 900 rocker-bogie poses measured on rough and gentle bumps and on the
-bench DEM, about half of random problems. It is exact to 1e-15 of the weight, and costs a tenth of the cone
-programs. The other poses go to the cone programs. The torques and forces reported are those of the maximiser at mu* (one of the optimal
-choices; the wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
+bench DEM, about half of random problems. Its KKT residual is at most :data:`CERTIFICATE_ATOL` (1e-13 of the
+weight; about 1e-15 where Newton converges), and it costs a tenth of the cone programs. The other poses go to the
+cone programs. The torques and forces reported are those of the maximiser at mu* (one of the optimal choices; the
+wheels not at their cone's limit there could take others): ``binding_wheels`` are those at the limit.
 
 Checks (tests/test_traction.py): on any plane the optimum puts every contact force parallel to the total one, so
 mu* = sqrt(g^2 sin^2 s + a^2 + 2 a g sin s cos phi) / (g cos s) exactly (phi the heading from uphill in the
@@ -419,7 +420,8 @@ def _certified_minimum(lam0, lamN, upper):
     also the only one: every optimal z puts each wheel's force on the ray of z^*'s.
 
     Clarabel's interior point leaves mu* to about 2e-9 (:data:`RATIO_RTOL`); a certified pose's mu* is exact to
-    Newton's residual (1e-15 of the weight), and it costs about a tenth of the cone programs (tools/bench_map.py).
+    Newton's residual (at most :data:`CERTIFICATE_ATOL`, about 1e-15 of the weight where it converges), and it
+    costs about a tenth of the cone programs (tools/bench_map.py).
     """
     count, s, c, k = lamN.shape
     certified = np.zeros(count, bool)

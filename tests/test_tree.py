@@ -116,6 +116,6 @@ def test_the_articulated_maps_terms_are_pinocchios(name):
     reference = reactions._pinocchio_terms(qs)  # the rigid path's, Pinocchio's calls only
     terms = reactions._articulated_terms(qs)
     names = ("mass", "gravity", "com_jacobian", "com", "chassis_rotation", "wheel_jacobians", "wheel_centres")
-    for label, got, want in zip(names, terms, reference):
+    for label, got, want in zip(names, terms, reference, strict=True):
         scale = rover.total_mass_kg * 9.81 if label == "gravity" else max(1.0, float(np.abs(want).max()))
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * scale, err_msg=label)

@@ -625,7 +625,7 @@ def _near_solutions(rhs, weights, terms, rank_tolerance):
     m = n - nv
     solved = np.zeros(count, bool)
     x = np.zeros(rhs.shape)
-    full = (terms["rank"] == nv) & (sv[:, -1] > 0)
+    full = terms["rank"] == nv  # B of full column rank: every singular value above its threshold, none zero
     start = np.random.default_rng(0).normal(size=(2 * nv, 2 * nv))  # a fixed start: the same answer at every run
     root = np.sqrt(np.asarray(weights, dtype=float))
     candidates, k_low, k_high = terms["candidates"], terms["k_low"], terms["k_high"]
